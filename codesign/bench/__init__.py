@@ -1,0 +1,1 @@
+"""Benchmarks behind ``codesign bench``: each measures a baseline in the same run."""

@@ -1,0 +1,30 @@
+"""``codesign bench ...``: speed against a baseline measured in the same run."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+
+# bench target -> (module under codesign.bench, help)
+TARGETS = {
+    "isotropy": ("isotropy", "batched isotropy against a straightforward numpy einsum"),
+}
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="benchmarks (rates and ratios against a same-run baseline)")
+    bsub = p.add_subparsers(dest="target", metavar="TARGET", required=True)
+    for name, (module, help_text) in TARGETS.items():
+        bp = bsub.add_parser(name, help=help_text, description=help_text)
+        importlib.import_module(f"codesign.bench.{module}").add_arguments(bp)
+        bp.add_argument("--json", action="store_true", help="print one JSON object")
+        bp.set_defaults(func=run, bench_module=module)
+
+
+def run(args: argparse.Namespace) -> int:
+    if getattr(args, "single_thread", False):
+        # Must happen before numpy loads its BLAS; the bench modules import numpy lazily.
+        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ.setdefault(var, "1")
+    return importlib.import_module(f"codesign.bench.{args.bench_module}").run(args)

@@ -1,0 +1,48 @@
+"""The ``codesign`` command line.
+
+Sub-commands live in sibling modules, each with ``add_parser(subparsers)`` and
+``run(args) -> int``; heavy libraries are imported inside ``run`` so that ``--help`` and
+argument errors stay fast. A :class:`~codesign.errors.UserError` becomes one line on stderr and
+exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from codesign import __version__
+from codesign.errors import UserError
+
+# name -> module under codesign.cli; order is the order in --help.
+COMMANDS = {
+    "isotropy": "isotropy_cmd",
+    "bench": "bench_cmd",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="codesign", description="Co-design robot morphologies with their controllers.")
+    parser.add_argument("--version", action="version", version=f"codesign {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name, module in COMMANDS.items():
+        importlib.import_module(f"codesign.cli.{module}").add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except UserError as exc:
+        print(f"codesign {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"codesign {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,24 @@
+"""Exceptions that mean "the user asked for something we cannot do".
+
+The command line turns any :class:`UserError` into one line on stderr and exit status 2,
+without a traceback; everything else is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+__all__ = ["UserError", "MorphologyError", "SpecError"]
+
+
+class UserError(ValueError):
+    """Bad input from a user: a file, a key, a value. The message is shown as is."""
+
+
+class MorphologyError(UserError):
+    """A morphology (leg directions and limits) that fails validation or cannot be read."""
+
+
+class SpecError(UserError):
+    """A study spec, search space or generator spec that is malformed.
+
+    Messages follow ``<file>: <key>: <what was expected>, got <value>``.
+    """

@@ -1,0 +1,347 @@
+"""Leg-direction generators and the ``SPEC`` strings that name them.
+
+Accepted specs (see :func:`parse`):
+
+- ``tetrahedron``, ``octahedron``, ``cube``, ``icosahedron``, ``dodecahedron``,
+  ``rhombic_triacontahedron``: legs along the vertex directions of the polyhedron;
+- ``thomson:N[:SEED]``: N legs at a minimum of the Thomson energy (sum of 1/r between unit
+  points), best of several deterministic starts;
+- ``fibonacci:N``: the N-point spherical Fibonacci lattice;
+- ``random:N[:SEED]``: N directions uniform on the sphere;
+- ``perturbed:BASE:SCALE[:SEED]``: the layout BASE (any spec above) with every leg turned by
+  an isotropic Gaussian angle of standard deviation SCALE radians per tangent axis;
+- ``squashed:BASE:FACTOR``: BASE with z scaled by FACTOR in (0, 1] and re-normalised, which
+  crowds legs towards the equator (a deliberately anisotropic family);
+- a path to a ``.json``, ``.npy`` or ``.csv`` file (see :mod:`codesign.morphology.io`).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy import optimize
+
+from codesign.errors import MorphologyError
+from codesign.morphology.core import Morphology
+
+__all__ = [
+    "POLYHEDRA",
+    "KNOWN_THOMSON_MINIMA",
+    "polyhedron",
+    "thomson",
+    "thomson_energy",
+    "fibonacci",
+    "random_directions",
+    "perturbed",
+    "squashed",
+    "parse",
+    "ACCEPTED_SPECS",
+]
+
+_PHI = (1.0 + math.sqrt(5.0)) / 2.0
+
+#: Thomson energies (sum of 1/r, unit sphere) of the known global minima.
+KNOWN_THOMSON_MINIMA = {
+    12: 49.165253058,
+    20: 150.881568334,
+    32: 412.261274651,
+    40: 660.675278835,
+}
+
+ACCEPTED_SPECS = (
+    "tetrahedron, octahedron, cube, icosahedron, dodecahedron, rhombic_triacontahedron, "
+    "thomson:N[:SEED], fibonacci:N, random:N[:SEED], perturbed:BASE:SCALE[:SEED], "
+    "squashed:BASE:FACTOR, or a .json/.npy/.csv file"
+)
+
+
+def _cyclic(points: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
+    out = []
+    for x, y, z in points:
+        out += [(x, y, z), (z, x, y), (y, z, x)]
+    return out
+
+
+def _signs(*values: float) -> list[tuple[float, ...]]:
+    """Every sign combination of the non-zero entries."""
+    combos: list[tuple[float, ...]] = [()]
+    for v in values:
+        combos = [c + (s * v,) for c in combos for s in ((1.0, -1.0) if v != 0 else (1.0,))]
+    return combos
+
+
+def _icosahedron(dual: bool = False) -> np.ndarray:
+    """Icosahedron vertices; ``dual=True`` gives the one whose vertices are the face centres
+    of :func:`_dodecahedron` (the two lattices of a rhombic triacontahedron)."""
+    a, b = (_PHI, 1.0) if dual else (1.0, _PHI)
+    return np.array(_cyclic([p for p in _signs(0.0, a, b)]))  # type: ignore[arg-type]
+
+
+def _dodecahedron() -> np.ndarray:
+    cube = _signs(1.0, 1.0, 1.0)
+    rest = _cyclic([p for p in _signs(0.0, 1.0 / _PHI, _PHI)])  # type: ignore[arg-type]
+    return np.array(cube + rest)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+POLYHEDRA = {
+    "tetrahedron": lambda: np.array([(1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)], dtype=float),
+    "octahedron": lambda: np.vstack([np.eye(3), -np.eye(3)]),
+    "cube": lambda: np.array(_signs(1.0, 1.0, 1.0)),
+    "icosahedron": _icosahedron,
+    "dodecahedron": _dodecahedron,
+    # 12 five-fold (icosahedron) and 20 three-fold (dodecahedron) vertices of dual orientation;
+    # as leg directions only the unit directions matter, so the two radii need not match.
+    "rhombic_triacontahedron": lambda: np.vstack([_unit(_icosahedron(dual=True)), _unit(_dodecahedron())]),
+}
+
+
+def polyhedron(name: str) -> Morphology:
+    """Legs along the vertex directions of a named polyhedron (see ``POLYHEDRA``)."""
+    try:
+        make = POLYHEDRA[name]
+    except KeyError:
+        raise MorphologyError(f"unknown polyhedron {name!r}; accepted: {', '.join(POLYHEDRA)}") from None
+    return Morphology(_unit(make()), name=name, generator="polyhedron", params={"spec": name})
+
+
+def thomson_energy(directions: np.ndarray) -> float:
+    """Sum over leg pairs of 1 / |d_i - d_j| for unit directions (the Thomson energy)."""
+    d = np.asarray(directions, dtype=np.float64)
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    i, j = np.triu_indices(len(d), 1)
+    r = np.linalg.norm(d[i] - d[j], axis=1)
+    with np.errstate(divide="ignore"):
+        return float(np.sum(1.0 / r))
+
+
+def _thomson_objective(y: np.ndarray, n: int) -> tuple[float, np.ndarray]:
+    """Energy and gradient for unconstrained points y projected onto the sphere."""
+    y = y.reshape(n, 3)
+    norms = np.linalg.norm(y, axis=1, keepdims=True)
+    x = y / norms
+    diff = x[:, None, :] - x[None, :, :]
+    r2 = np.einsum("ijk,ijk->ij", diff, diff)
+    np.fill_diagonal(r2, 1.0)
+    inv_r = 1.0 / np.sqrt(r2)
+    np.fill_diagonal(inv_r, 0.0)
+    energy = 0.5 * inv_r.sum()
+    grad_x = -np.einsum("ij,ijk->ik", inv_r**3, diff)
+    # Chain rule through x = y / |y|: drop the radial part, scale by 1/|y|.
+    grad_y = (grad_x - np.sum(grad_x * x, axis=1, keepdims=True) * x) / norms
+    return float(energy), grad_y.ravel()
+
+
+def _thomson_local(start: np.ndarray) -> tuple[float, np.ndarray]:
+    n = len(start)
+    res = optimize.minimize(
+        _thomson_objective, start.ravel(), args=(n,), jac=True, method="L-BFGS-B",
+        options={"maxiter": 20000, "gtol": 1e-12, "ftol": 1e-15, "maxcor": 30},
+    )
+    x = _unit(res.x.reshape(n, 3))
+    return thomson_energy(x), x
+
+
+def _canonical_orientation(x: np.ndarray) -> np.ndarray:
+    """Rotate so the layout's inertia axes align with x, y, z (ties broken deterministically)."""
+    x = x - 0.0
+    _, vecs = np.linalg.eigh(x.T @ x)
+    vecs = vecs[:, ::-1]
+    # Fix the sign of each axis by the third moment, then make it right-handed.
+    for k in range(3):
+        if np.sum((x @ vecs[:, k]) ** 3) < -1e-12:
+            vecs[:, k] = -vecs[:, k]
+    if np.linalg.det(vecs) < 0:
+        vecs[:, 2] = -vecs[:, 2]
+    return x @ vecs
+
+
+@functools.lru_cache(maxsize=256)
+def _thomson_cached(n: int, seed: int, n_starts: int) -> tuple[float, bytes]:
+    rng = np.random.default_rng([seed, n])
+    starts = [fibonacci(n).directions] + [_unit(rng.standard_normal((n, 3))) for _ in range(n_starts - 1)]
+    best_e, best_x = math.inf, None
+    for start in starts:
+        e, x = _thomson_local(np.asarray(start))
+        if e < best_e - 1e-12:
+            best_e, best_x = e, x
+    assert best_x is not None
+    return best_e, _canonical_orientation(best_x).tobytes()
+
+
+def thomson(n: int, seed: int = 0, n_starts: int = 12) -> Morphology:
+    """N legs at the lowest Thomson energy found from ``n_starts`` starts.
+
+    The first start is the Fibonacci lattice, the others are uniform random points drawn from
+    ``seed``; each is polished with L-BFGS. The result is rotated into its inertia frame, so
+    equal seeds give identical layouts. For N in ``KNOWN_THOMSON_MINIMA`` the default settings
+    reach the published minimum to 1e-8.
+    """
+    n = _check_count(n, "thomson")
+    if n_starts < 1:
+        raise MorphologyError(f"thomson: n_starts must be >= 1, got {n_starts}")
+    energy, raw = _thomson_cached(n, int(seed), int(n_starts))
+    x = np.frombuffer(raw).reshape(n, 3)
+    return Morphology(
+        x, name=f"thomson-{n}", generator="thomson",
+        params={"spec": f"thomson:{n}" + (f":{seed}" if seed else ""), "n": n, "n_starts": n_starts, "energy": energy},
+        seed=int(seed),
+    )
+
+
+def fibonacci(n: int) -> Morphology:
+    """The N-point spherical Fibonacci lattice (golden-angle spiral, equal-area z bands)."""
+    n = _check_count(n, "fibonacci")
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = 2.0 * math.pi * k / _PHI
+    r = np.sqrt(1.0 - z**2)
+    d = np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+    return Morphology(d, name=f"fibonacci-{n}", generator="fibonacci", params={"spec": f"fibonacci:{n}", "n": n})
+
+
+def random_directions(n: int, seed: int = 0) -> Morphology:
+    """N directions drawn uniformly on the sphere (normalised Gaussians) from ``seed``."""
+    n = _check_count(n, "random")
+    rng = np.random.default_rng(seed)
+    d = rng.standard_normal((n, 3))
+    return Morphology(d, name=f"random-{n}-{seed}", generator="random",
+                      params={"spec": f"random:{n}:{seed}", "n": n}, seed=int(seed))
+
+
+def rotate_tangent(directions: np.ndarray, tangent: np.ndarray) -> np.ndarray:
+    """Move unit ``directions`` (n, 3) along great circles by tangent vectors (n, 3).
+
+    The tangent vectors are projected onto each direction's tangent plane first; the
+    rotation angle is their length in radians (the sphere's exponential map).
+    """
+    d = np.asarray(directions, dtype=np.float64)
+    t = tangent - np.sum(tangent * d, axis=1, keepdims=True) * d
+    angle = np.linalg.norm(t, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        axis = np.where(angle > 1e-15, t / angle, 0.0)
+    return np.cos(angle) * d + np.sin(angle) * axis
+
+
+def perturbed(base: Morphology, scale_rad: float, seed: int = 0) -> Morphology:
+    """``base`` with isotropic Gaussian angular noise of ``scale_rad`` radians per axis.
+
+    Each leg is moved along a great circle by a tangent vector whose two components are
+    N(0, scale_rad^2); small scales keep the symmetric layout's isotropy, large scales tend to
+    uniform random directions, which spans a range of isotropy at a fixed leg count.
+    """
+    if not (math.isfinite(scale_rad) and scale_rad >= 0):
+        raise MorphologyError(f"perturbed: scale must be a non-negative number of radians, got {scale_rad}")
+    rng = np.random.default_rng(seed)
+    noise = rng.standard_normal((base.n_legs, 3)) * scale_rad
+    d = rotate_tangent(base.directions, noise)
+    spec = f"perturbed:{base.spec}:{scale_rad:g}:{seed}"
+    return Morphology(d, base.force_limits, name=f"{base.name}~{scale_rad:g}#{seed}", generator="perturbed",
+                      params={"spec": spec, "base": base.spec, "scale_rad": float(scale_rad)}, seed=int(seed))
+
+
+def squashed(base: Morphology, factor: float) -> Morphology:
+    """``base`` with its z components scaled by ``factor`` in (0, 1], then re-normalised.
+
+    Legs crowd towards the xy-plane, so the robot pushes weakly along z: a controlled way to
+    reach low isotropy with many legs.
+    """
+    if not (math.isfinite(factor) and 0 < factor <= 1):
+        raise MorphologyError(f"squashed: factor must be in (0, 1], got {factor}")
+    d = base.directions * np.array([1.0, 1.0, factor])
+    spec = f"squashed:{base.spec}:{factor:g}"
+    return Morphology(d, base.force_limits, name=f"{base.name}/z{factor:g}", generator="squashed",
+                      params={"spec": spec, "base": base.spec, "factor": float(factor)}, seed=base.seed)
+
+
+def _check_count(n: int | str, what: str) -> int:
+    if isinstance(n, (bool, float)) or not isinstance(n, (int, np.integer, str)):
+        raise MorphologyError(f"{what}: leg count must be an integer, got {n!r}")
+    try:
+        value = int(n)
+    except ValueError:
+        raise MorphologyError(f"{what}: leg count must be an integer, got {n!r}") from None
+    if value < 4:
+        raise MorphologyError(f"{what}: leg count must be >= 4, got {value}")
+    return value
+
+
+def _int(token: str, what: str) -> int:
+    try:
+        return int(token)
+    except ValueError:
+        raise MorphologyError(f"{what} must be an integer, got {token!r}") from None
+
+
+def _float(token: str, what: str) -> float:
+    try:
+        return float(token)
+    except ValueError:
+        raise MorphologyError(f"{what} must be a number, got {token!r}") from None
+
+
+def _is_int(token: str) -> bool:
+    try:
+        int(token)
+        return True
+    except ValueError:
+        return False
+
+
+def parse(spec: str | Path) -> Morphology:
+    """Build a morphology from a generator spec string or a file path (see module docs)."""
+    if isinstance(spec, Path):
+        from codesign.morphology import io
+
+        return io.load(spec)
+    text = str(spec).strip()
+    if not text:
+        raise MorphologyError(f"empty morphology spec; accepted: {ACCEPTED_SPECS}")
+    suffix = Path(text).suffix.lower()
+    if suffix in (".json", ".npy", ".csv"):
+        from codesign.morphology import io
+
+        return io.load(Path(text))
+    head, _, rest = text.partition(":")
+    head = head.lower()
+    args = rest.split(":") if rest else []
+    if head in POLYHEDRA:
+        if args:
+            raise MorphologyError(f"{text!r}: polyhedron {head!r} takes no arguments")
+        return polyhedron(head)
+    if head == "thomson":
+        if len(args) not in (1, 2):
+            raise MorphologyError(f"{text!r}: expected thomson:N[:SEED]")
+        return thomson(_check_count(args[0], "thomson"), seed=_int(args[1], "thomson seed") if len(args) == 2 else 0)
+    if head == "fibonacci":
+        if len(args) != 1:
+            raise MorphologyError(f"{text!r}: expected fibonacci:N")
+        return fibonacci(_check_count(args[0], "fibonacci"))
+    if head == "random":
+        if len(args) not in (1, 2):
+            raise MorphologyError(f"{text!r}: expected random:N[:SEED]")
+        return random_directions(_check_count(args[0], "random"), seed=_int(args[1], "random seed") if len(args) == 2 else 0)
+    if head == "perturbed":
+        if len(args) < 2:
+            raise MorphologyError(f"{text!r}: expected perturbed:BASE:SCALE[:SEED]")
+        # BASE may itself contain colons (thomson:20), so read SCALE and SEED from the right.
+        if len(args) >= 3 and _is_int(args[-1]):
+            try:
+                base = parse(":".join(args[:-2]))
+                return perturbed(base, _float(args[-2], "perturbed scale"), seed=int(args[-1]))
+            except MorphologyError:
+                pass
+        return perturbed(parse(":".join(args[:-1])), _float(args[-1], "perturbed scale"), seed=0)
+    if head == "squashed":
+        if len(args) < 2:
+            raise MorphologyError(f"{text!r}: expected squashed:BASE:FACTOR")
+        return squashed(parse(":".join(args[:-1])), _float(args[-1], "squashed factor"))
+    if Path(text).exists():
+        raise MorphologyError(f"{text}: unsupported file type {suffix or '(none)'}; expected .json, .npy or .csv")
+    raise MorphologyError(f"unknown morphology {text!r}; accepted: {ACCEPTED_SPECS}")
