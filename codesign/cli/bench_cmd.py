@@ -9,6 +9,8 @@ import os
 # bench target -> (module under codesign.bench, help)
 TARGETS = {
     "isotropy": ("isotropy", "batched isotropy against a straightforward numpy einsum"),
+    "sim": ("sim", "batched closed-loop evaluator against a raw single-thread mj_step loop"),
+    "train": ("train", "CMA-ES training per task (and PPO at equal wall time with --ppo)"),
 }
 
 

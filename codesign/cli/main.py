@@ -10,7 +10,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+
+# Our arrays are small and parallelism comes from MuJoCo's threads and the executors; a
+# multi-threaded BLAS would only spin on the same cores. Must be set before numpy loads.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 from codesign import __version__
 from codesign.errors import UserError
@@ -18,7 +24,14 @@ from codesign.errors import UserError
 # name -> module under codesign.cli; order is the order in --help.
 COMMANDS = {
     "isotropy": "isotropy_cmd",
+    "model": "model_cmd",
+    "train": "train_cmd",
+    "run": "run_cmd",
+    "status": "status_cmd",
     "bench": "bench_cmd",
+    "analyze": "analyze_cmd",
+    "figures": "figures_cmd",
+    "plot": "plot_cmd",
 }
 
 

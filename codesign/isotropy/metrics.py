@@ -71,7 +71,7 @@ def a_max(robot: Morphology | ActuationModel, u: np.ndarray, kind: str = "bilate
     return as_model(robot, kind, mass_kg).support(u)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # numpy fields: a generated __eq__ would raise on ``==``
 class IsotropyResult:
     """Extremes of the support function and their ratio.
 
@@ -140,9 +140,14 @@ def dynamic_isotropy_batch(directions: np.ndarray, method: str = "sampled", n_di
     if force_limits is None:
         f = np.full((bsz, n), 375.0)
     else:
-        f = np.broadcast_to(np.asarray(force_limits, dtype=np.float64), (bsz, n)) if np.ndim(force_limits) < 2 else np.asarray(force_limits, dtype=np.float64)
-        if f.shape != (bsz, n):
-            raise UserError(f"force_limits must broadcast to {(bsz, n)}, got shape {np.shape(force_limits)}")
+        try:
+            f = np.asarray(force_limits, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise UserError(f"force_limits must be numbers, got {force_limits!r:.80}") from None
+        # Only (B, n), (n,) and scalars: a (B,) vector would silently broadcast wrongly when B == n.
+        if f.ndim > 2 or (f.ndim >= 1 and f.shape[-1] != n) or (f.ndim == 2 and f.shape[0] != bsz):
+            raise UserError(f"force_limits must have shape {(bsz, n)}, ({n},) or be a scalar, got shape {f.shape}")
+        f = np.broadcast_to(f, (bsz, n))
     if not (np.isfinite(d).all() and np.isfinite(f).all()):
         raise UserError("directions and force_limits must be finite")
     if np.any(f < 0):

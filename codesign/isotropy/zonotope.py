@@ -37,11 +37,13 @@ _CHUNK_VALUES = 1 << 17
 
 
 def sphere_directions(n_directions: int = 2048) -> np.ndarray:
-    """K deterministic, near-uniform unit directions: a Fibonacci lattice closed under u -> -u.
+    """K deterministic, near-uniform unit directions: the spherical Fibonacci lattice.
 
-    The first ``ceil(K/2)`` rows are a golden-angle spiral over the upper hemisphere (equal-area
-    z bands); the remaining rows are the negatives of the first ``floor(K/2)``. For a centrally
-    symmetric attainable set (``h(u) = h(-u)``) the first half therefore carries every value.
+    Golden-angle spiral over the whole sphere with equal-area z bands,
+    ``z_k = 1 - 2 (k + 1/2) / K``. It deliberately contains no antipodal pairs: for a centrally
+    symmetric attainable set (``h(u) = h(-u)``) a lattice closed under ``u -> -u`` would repeat
+    every value and resolve only K/2 axes, so the sampled eta would not be the paper's K-direction
+    eta (the dodecahedron would score 0.915 instead of 0.914 at K = 2048).
 
     Returns:
       (K, 3) float64 array.
@@ -49,13 +51,11 @@ def sphere_directions(n_directions: int = 2048) -> np.ndarray:
     k_total = int(n_directions)
     if k_total < 2:
         raise ValueError(f"n_directions must be >= 2, got {n_directions}")
-    half = (k_total + 1) // 2
-    k = np.arange(half) + 0.5
-    z = 1.0 - k / half
+    k = np.arange(k_total) + 0.5
+    z = 1.0 - 2.0 * k / k_total
     phi = 2.0 * math.pi * k / _GOLDEN
     r = np.sqrt(1.0 - z**2)
-    upper = np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
-    return np.vstack([upper, -upper[: k_total - half]])
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
 
 
 def merge_parallel(gens: np.ndarray) -> np.ndarray:
@@ -241,9 +241,10 @@ def _general_vertices(c0, g, ii, jj, valid, symmetric):
 def sampled_extrema(centres: np.ndarray, gens: np.ndarray, directions: np.ndarray):
     """``min_k h(u_k)`` and ``max_k h(u_k)`` over the rows of ``directions`` (K, 3).
 
-    When every centre is zero and ``directions`` is a :func:`sphere_directions` lattice, only
-    its first half is evaluated (``h(u) = h(-u)``). Returns ``(h_min, h_max, k_min, k_max)``:
-    values (B,) and the row indices (B,) into ``directions`` where they occur.
+    When every centre is zero and ``directions`` is closed under ``u -> -u`` (second half the
+    negated first half), only its first half is evaluated (``h(u) = h(-u)``). Returns
+    ``(h_min, h_max, k_min, k_max)``: values (B,) and the row indices (B,) into ``directions``
+    where they occur.
     """
     centres = np.asarray(centres, dtype=np.float64)
     g = merge_parallel(gens)

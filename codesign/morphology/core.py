@@ -21,6 +21,8 @@ MIN_LEGS = 4
 
 # Directions shorter than this (before normalisation) are treated as zero.
 _MIN_NORM = 1e-9
+# A normalised float64 vector has |norm - 1| of a few ulps; leave such rows unchanged.
+_UNIT_TOL = 8 * np.finfo(np.float64).eps
 
 
 def _frozen_array(values: np.ndarray) -> np.ndarray:
@@ -69,7 +71,10 @@ class Morphology:
         zero = norms < _MIN_NORM
         if zero.any():
             raise MorphologyError(f"direction {int(np.flatnonzero(zero)[0])} is zero")
-        d = d / norms[:, None]
+        # Rows already unit to rounding are kept bit for bit: re-normalising them would move them
+        # by an ulp, so Morphology(m.directions), a file round trip or a zero perturbation
+        # would no longer compare equal to m.
+        d = np.where(np.abs(norms - 1.0)[:, None] <= _UNIT_TOL, d, d / norms[:, None])
 
         if self.force_limits is None:
             f = np.full(n, DEFAULT_FORCE_LIMIT_N)
@@ -149,7 +154,8 @@ class Morphology:
         )
 
     def __hash__(self) -> int:
-        return hash((self.directions.tobytes(), self.force_limits.tobytes()))
+        # +0.0 folds -0.0 into 0.0: they compare equal, so they must hash equal.
+        return hash(((self.directions + 0.0).tobytes(), (self.force_limits + 0.0).tobytes()))
 
     def __repr__(self) -> str:
         f = self.force_limits

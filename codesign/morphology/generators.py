@@ -241,7 +241,7 @@ def perturbed(base: Morphology, scale_rad: float, seed: int = 0) -> Morphology:
     rng = np.random.default_rng(seed)
     noise = rng.standard_normal((base.n_legs, 3)) * scale_rad
     d = rotate_tangent(base.directions, noise)
-    spec = f"perturbed:{base.spec}:{scale_rad:g}:{seed}"
+    spec = f"perturbed:{base.spec}:{float(scale_rad)!r}:{seed}"  # repr: the spec must rebuild it exactly
     return Morphology(d, base.force_limits, name=f"{base.name}~{scale_rad:g}#{seed}", generator="perturbed",
                       params={"spec": spec, "base": base.spec, "scale_rad": float(scale_rad)}, seed=int(seed))
 
@@ -255,7 +255,7 @@ def squashed(base: Morphology, factor: float) -> Morphology:
     if not (math.isfinite(factor) and 0 < factor <= 1):
         raise MorphologyError(f"squashed: factor must be in (0, 1], got {factor}")
     d = base.directions * np.array([1.0, 1.0, factor])
-    spec = f"squashed:{base.spec}:{factor:g}"
+    spec = f"squashed:{base.spec}:{float(factor)!r}"
     return Morphology(d, base.force_limits, name=f"{base.name}/z{factor:g}", generator="squashed",
                       params={"spec": spec, "base": base.spec, "factor": float(factor)}, seed=base.seed)
 
@@ -307,6 +307,8 @@ def parse(spec: str | Path) -> Morphology:
     if suffix in (".json", ".npy", ".csv"):
         from codesign.morphology import io
 
+        if not Path(text).is_file():
+            raise MorphologyError(f"{text}: no such file; accepted: {ACCEPTED_SPECS}")
         return io.load(Path(text))
     head, _, rest = text.partition(":")
     head = head.lower()
@@ -331,12 +333,19 @@ def parse(spec: str | Path) -> Morphology:
         if len(args) < 2:
             raise MorphologyError(f"{text!r}: expected perturbed:BASE:SCALE[:SEED]")
         # BASE may itself contain colons (thomson:20), so read SCALE and SEED from the right.
+        # Fall back to "no SEED" only when BASE does not parse with one; a bad SCALE must report
+        # itself rather than be re-read as part of BASE, and when neither reading of BASE parses
+        # the first reading's error is the one that names the user's BASE.
         if len(args) >= 3 and _is_int(args[-1]):
             try:
                 base = parse(":".join(args[:-2]))
-                return perturbed(base, _float(args[-2], "perturbed scale"), seed=int(args[-1]))
-            except MorphologyError:
-                pass
+            except MorphologyError as exc:
+                try:
+                    base = parse(":".join(args[:-1]))
+                except MorphologyError:
+                    raise exc from None
+                return perturbed(base, _float(args[-1], "perturbed scale"), seed=0)
+            return perturbed(base, _float(args[-2], "perturbed scale"), seed=int(args[-1]))
         return perturbed(parse(":".join(args[:-1])), _float(args[-1], "perturbed scale"), seed=0)
     if head == "squashed":
         if len(args) < 2:

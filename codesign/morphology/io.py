@@ -3,7 +3,8 @@
 JSON: ``{"directions": [[x, y, z], ...], "force_limits": [...]}`` with ``force_limits``
 optional (default 375 N per leg); extra keys written by :func:`save` (name, generator,
 params, seed) are read back when present. CSV: a header with ``x,y,z`` and optionally
-``force_limit``. Writes go to a temporary file that is renamed into place.
+``force_limit``. ``.npy`` cannot hold limits, so saving non-default ones there is an error.
+Writes go to a temporary file that is renamed into place.
 """
 
 from __future__ import annotations
@@ -11,14 +12,13 @@ from __future__ import annotations
 import csv
 import io as _io
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from codesign.errors import MorphologyError
-from codesign.morphology.core import Morphology
+from codesign.fileio import atomic_path, atomic_write_text
+from codesign.morphology.core import DEFAULT_FORCE_LIMIT_N, Morphology
 
 __all__ = ["load", "save", "FORMATS"]
 
@@ -47,10 +47,13 @@ def load(path: str | Path) -> Morphology:
     try:
         if suffix == ".npy":
             arr = np.load(path, allow_pickle=False)
-            return _from_file(path, arr)
-        text = path.read_text()
+        else:
+            text = path.read_text()
     except (OSError, ValueError) as exc:
         raise MorphologyError(f"{path}: cannot read: {exc}") from None
+    if suffix == ".npy":
+        # Validated outside the try: a MorphologyError is a ValueError and must not be re-wrapped.
+        return _from_file(path, arr)
     if suffix == ".json":
         try:
             doc = json.loads(text)
@@ -62,6 +65,8 @@ def load(path: str | Path) -> Morphology:
         if unknown:
             raise MorphologyError(f"{path}: unknown key {sorted(unknown)[0]!r}; expected directions, force_limits")
         meta = {k: doc[k] for k in ("name", "generator", "params", "seed") if doc.get(k) is not None}
+        if not isinstance(meta.get("params", {}), dict):
+            raise MorphologyError(f"{path}: params: expected an object, got {type(meta['params']).__name__}")
         return _from_file(path, doc["directions"], doc.get("force_limits"), **meta)
     # CSV
     reader = csv.DictReader(_io.StringIO(text))
@@ -77,35 +82,26 @@ def load(path: str | Path) -> Morphology:
     return _from_file(path, d.reshape(-1, 3), f)
 
 
-def _atomic_write(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def save(morphology: Morphology, path: str | Path) -> Path:
     """Write ``morphology`` to ``path`` in the format given by its suffix."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".json":
-        data = json.dumps(morphology.to_dict(), indent=2).encode()
-        _atomic_write(path, lambda fh: fh.write(data))
+        atomic_write_text(path, json.dumps(morphology.to_dict(), indent=2))
     elif suffix == ".npy":
-        _atomic_write(path, lambda fh: np.save(fh, morphology.directions))
+        # .npy holds directions only; refusing beats reading back different limits later.
+        if np.any(morphology.force_limits != DEFAULT_FORCE_LIMIT_N):
+            raise MorphologyError(f"{path}: .npy stores directions only and would drop the force limits; "
+                                  f"use .json or .csv")
+        with atomic_path(path) as tmp:
+            np.save(tmp, morphology.directions)
     elif suffix == ".csv":
         buf = _io.StringIO()
         w = csv.writer(buf)
         w.writerow(["x", "y", "z", "force_limit"])
         for d, f in zip(morphology.directions, morphology.force_limits):
             w.writerow([repr(float(d[0])), repr(float(d[1])), repr(float(d[2])), repr(float(f))])
-        data = buf.getvalue().encode()
-        _atomic_write(path, lambda fh: fh.write(data))
+        atomic_write_text(path, buf.getvalue())
     else:
         raise MorphologyError(f"{path}: unsupported file type {suffix or '(none)'}; expected one of {', '.join(FORMATS)}")
     return path

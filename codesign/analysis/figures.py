@@ -1,0 +1,560 @@
+"""The paper's figures from result tables (PNG and PDF, one style, every axis labelled with units).
+
+Each figure function takes DataFrames (or morphologies), writes ``path`` and returns the written
+paths: ``path`` with a ``.png``/``.pdf`` suffix writes that one file; without a suffix, or with
+``formats`` given, one file per format. :func:`write_all` draws every figure a results folder
+supports and says why it skipped the others. Figures never go through pyplot (see
+:mod:`codesign.analysis.style`), so they render headless whatever the caller's backend.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from codesign.analysis.io import SYMMETRIC_GENERATORS, load, load_learning_curves, morphology_of, with_designs
+from codesign.analysis.pareto import pareto_front
+from codesign.analysis.stats import (
+    PLATEAU_SLOPE_PER_LEG, _binned, plateau_onset, redundancy_tests, symmetric_isotropy,
+)
+from codesign.analysis.style import FORMATS, METRIC_GOALS, label, leg_colors, new_figure, save, style
+from codesign.errors import UserError
+
+__all__ = [
+    "FIGURES", "FiguresReport", "acceleration_clouds", "isotropy_vs_legs", "metrics_vs_legs", "isotropy_vs_metrics",
+    "redundancy_boxplots", "ranked_configurations", "learning_curves", "write_all",
+]
+
+#: File stem of each figure :func:`write_all` can draw, with the paper figure it follows.
+FIGURES: dict[str, str] = {
+    "fig3a_acceleration_clouds": "Fig. 2 / 3A: a_max(u) over 2,048 directions",
+    "fig3b_isotropy_vs_legs": "Fig. 3B: eta of Thomson layouts against leg count, plateau marked",
+    "fig4_metrics_vs_legs": "Fig. 4: task metrics of the symmetric designs against leg count",
+    "fig5_isotropy_vs_metrics": "Fig. 5: eta against each task metric, Pareto front, symmetric designs labelled",
+    "figS2_ranked_configurations": "Fig. S2: configurations ranked by eta and by Thomson energy",
+    "figS3_redundancy": "Fig. S3: relative distance error per isotropy bin and leg count",
+    "learning_curves": "training curves (best return per generation)",
+}
+
+_TASK_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
+
+
+def _as_morphology(m):
+    from codesign.morphology import Morphology, parse
+
+    if isinstance(m, Morphology):
+        return m
+    if isinstance(m, (str, os.PathLike)):
+        return parse(m if isinstance(m, str) else Path(m))
+    raise UserError(f"expected a Morphology or a morphology spec, got {type(m).__name__}")
+
+
+def _metrics_in(df: pd.DataFrame, metrics: Sequence[str] | None) -> list[str]:
+    if metrics is not None:
+        metrics = [metrics] if isinstance(metrics, str) else list(metrics)
+        for m in metrics:
+            if m not in df.columns:
+                raise UserError(f"no column {m!r} in the table; columns are {', '.join(map(str, df.columns))}")
+        return metrics
+    found = [m for m in ("tracking_error_mps", "success_rate", "cot", "relative_distance_error",
+                         "stabilization_distance_m")
+             if m in df.columns and np.isfinite(df[m].to_numpy(dtype=np.float64, na_value=np.nan)).any()]
+    if not found:
+        raise UserError("no task metric with finite values in the table")
+    return found
+
+
+def _tasks(df: pd.DataFrame) -> list:
+    return sorted(df["task"].dropna().unique(), key=str) if "task" in df.columns else [None]
+
+
+def _task_rows(df: pd.DataFrame, task) -> pd.DataFrame:
+    return df if task is None else df[(df["task"] == task).fillna(False).to_numpy(dtype=bool)]
+
+
+# --- acceleration clouds (Fig. 2, 3A) ----------------------------------------------------------------
+
+def acceleration_clouds(morphologies: Iterable, path: str | os.PathLike, *, n_directions: int = 2048,
+                        titles: Sequence[str] | None = None, columns: int | None = None,
+                        formats: Sequence[str] | None = None) -> list[Path]:
+    """3-D scatter of the attainable CoM acceleration along each of ``n_directions`` lattice
+    directions, one panel per morphology (specs such as ``"thomson:20"`` are parsed).
+
+    Each point sits at ``u * a_max(u) / max_u a_max(u)``: its distance from the centre and its
+    colour are the normalised magnitude, so a perfectly isotropic robot is a uniformly coloured unit
+    sphere; the panel title gives eta (the smallest normalised magnitude) and the peak
+    acceleration in m/s^2 at the Argus mass for that leg count.
+    """
+    from codesign.isotropy import a_max, direction_lattice
+    from codesign.morphology import ARGUS
+
+    morphs = [_as_morphology(m) for m in morphologies]
+    if not morphs:
+        raise UserError("acceleration_clouds: no morphologies given")
+    if titles is not None and len(titles) != len(morphs):
+        raise UserError(f"acceleration_clouds: {len(titles)} titles for {len(morphs)} morphologies")
+    u = direction_lattice(n_directions)
+    clouds = []
+    for m in morphs:
+        a = a_max(m, u, mass_kg=ARGUS.total_kg(m.n_legs))
+        clouds.append((a / a.max(), float(a.max())))
+    vmin = min(float(r.min()) for r, _ in clouds)
+    ncol = int(columns) if columns else min(len(morphs), 4)
+    if ncol < 1:
+        raise UserError(f"acceleration_clouds: columns must be >= 1, got {columns}")
+    nrow = math.ceil(len(morphs) / ncol)
+    import mpl_toolkits.mplot3d  # noqa: F401  (registers the 3-D projection)
+
+    with style():
+        fig = new_figure(2.1 * ncol + 0.8, 2.2 * nrow)
+        axes, scatter = [], None
+        for i, (m, (r, peak)) in enumerate(zip(morphs, clouds)):
+            ax = fig.add_subplot(nrow, ncol, i + 1, projection="3d")
+            p = u * r[:, None]
+            scatter = ax.scatter(p[:, 0], p[:, 1], p[:, 2], c=r, cmap="viridis", vmin=vmin, vmax=1.0, s=2.0,
+                                 depthshade=False, linewidths=0)
+            lim = 1.0
+            ax.set(xlim=(-lim, lim), ylim=(-lim, lim), zlim=(-lim, lim), xticks=[-1, 0, 1], yticks=[-1, 0, 1],
+                   zticks=[-1, 0, 1])
+            ax.set_box_aspect((1, 1, 1))
+            ax.set_xlabel("a_x / max a (–)", labelpad=-10)
+            ax.set_ylabel("a_y / max a (–)", labelpad=-10)
+            ax.set_zlabel("a_z / max a (–)", labelpad=-10)
+            ax.tick_params(pad=-4, labelsize=5)
+            head = titles[i] if titles is not None else m.name
+            ax.set_title(f"{head}\n{m.n_legs} legs, η = {float(r.min()):.3f}, max {peak:.1f} m/s²")
+            axes.append(ax)
+        fig.colorbar(scatter, ax=axes, shrink=0.7, label="normalised a_max(u) / max a (–)")
+        return save(fig, path, formats)
+
+
+# --- eta against leg count (Fig. 3B) -------------------------------------------------------------------
+
+def isotropy_vs_legs(path: str | os.PathLike, table: pd.DataFrame | None = None, *,
+                     leg_counts: Iterable[int] = range(6, 41, 2), n_directions: int = 2048,
+                     slope_per_leg: float = PLATEAU_SLOPE_PER_LEG, observed: pd.DataFrame | None = None,
+                     formats: Sequence[str] | None = None) -> list[Path]:
+    """eta of the Thomson layout against leg count with the plateau shaded.
+
+    ``table`` (columns ``n_legs``, ``eta``, optional ``eta_exact``) defaults to
+    :func:`~codesign.analysis.stats.symmetric_isotropy` of ``leg_counts``; the plateau starts at
+    :func:`~codesign.analysis.stats.plateau_onset` with ``slope_per_leg``. ``observed`` (columns
+    ``n_legs``, ``eta``) overlays the values a study stored for its symmetric trials.
+    """
+    if table is None:
+        table = symmetric_isotropy(leg_counts, n_directions)
+    for col in ("n_legs", "eta"):
+        if col not in table.columns:
+            raise UserError(f"isotropy_vs_legs: table has no column {col!r}")
+    t = table.sort_values("n_legs")
+    n, eta = t["n_legs"].to_numpy(dtype=float), t["eta"].to_numpy(dtype=float)
+    onset = plateau_onset(n, eta, slope_per_leg)
+    with style():
+        fig = new_figure(3.6, 2.6)
+        ax = fig.add_subplot()
+        if onset is not None:
+            ax.axvspan(onset, n.max(), color="0.85", zorder=0,
+                       label=f"plateau from {onset} legs\n(later gain < {slope_per_leg:g} η per leg)")
+            ax.axvline(onset, color="0.4", lw=0.8, ls="--")
+        ax.plot(n, eta, "o-", color="#1f77b4", label=f"Thomson layout, η over {n_directions} directions")
+        if "eta_exact" in t.columns:
+            ax.plot(n, t["eta_exact"].to_numpy(dtype=float), "s--", ms=3, color="#7f7f7f", lw=0.8,
+                    label="Thomson layout, exact η")
+        if observed is not None and len(observed):
+            ax.plot(observed["n_legs"].to_numpy(dtype=float), observed["eta"].to_numpy(dtype=float), "x",
+                    color="#d62728", ms=6, label="study trials")
+        ax.set_xlabel(label("n_legs"))
+        ax.set_ylabel(label("eta"))
+        ax.set_xticks(n[:: max(1, len(n) // 10)])
+        ax.legend(loc="lower right")
+        return save(fig, path, formats)
+
+
+# --- task metrics against leg count (Fig. 4) ------------------------------------------------------------
+
+def metrics_vs_legs(evaluations: pd.DataFrame, path: str | os.PathLike, *, metrics: Sequence[str] | None = None,
+                    formats: Sequence[str] | None = None) -> list[Path]:
+    """Each task metric against leg count, one line per task, for the symmetric designs.
+
+    Where a (task, leg count) has one evaluation the error bar is its stored 95% interval
+    (``<metric>_lo``/``_hi``); where it has several, the point is the median and the bar the IQR.
+    """
+    for col in ("n_legs",):
+        if col not in evaluations.columns:
+            raise UserError(f"metrics_vs_legs: no column {col!r}")
+    if evaluations.empty:
+        raise UserError("metrics_vs_legs: no evaluations")
+    metrics = _metrics_in(evaluations, metrics)
+    tasks = _tasks(evaluations)
+    with style():
+        fig = new_figure(2.5 * len(metrics) + 0.4, 2.5)
+        for j, metric in enumerate(metrics):
+            ax = fig.add_subplot(1, len(metrics), j + 1)
+            for k, task in enumerate(tasks):
+                sub = _task_rows(evaluations, task)
+                xs, ys, lo, hi = [], [], [], []
+                for n_legs, grp in sub.groupby("n_legs", sort=True):
+                    v = grp[metric].to_numpy(dtype=float, na_value=np.nan)
+                    ok = np.isfinite(v)
+                    if not ok.any():
+                        continue
+                    if ok.sum() == 1:
+                        i = int(np.flatnonzero(ok)[0])
+                        y = v[i]
+                        lo_v = grp[f"{metric}_lo"].to_numpy(dtype=float, na_value=np.nan)[i] if f"{metric}_lo" in grp else np.nan
+                        hi_v = grp[f"{metric}_hi"].to_numpy(dtype=float, na_value=np.nan)[i] if f"{metric}_hi" in grp else np.nan
+                    else:
+                        lo_v, y, hi_v = np.percentile(v[ok], [25, 50, 75])
+                    xs.append(float(n_legs))
+                    ys.append(y)
+                    lo.append(y - lo_v if np.isfinite(lo_v) else 0.0)
+                    hi.append(hi_v - y if np.isfinite(hi_v) else 0.0)
+                if xs:
+                    ax.errorbar(xs, ys, yerr=[np.maximum(lo, 0), np.maximum(hi, 0)], fmt="o-", capsize=2,
+                                color=_TASK_COLORS[k % len(_TASK_COLORS)], label=str(task) if task is not None else None)
+            ax.set_xlabel(label("n_legs"))
+            ax.set_ylabel(label(metric))
+        if tasks != [None]:
+            fig.axes[0].legend(title="task")
+        return save(fig, path, formats)
+
+
+# --- eta against task metrics (Fig. 5) -------------------------------------------------------------------
+
+def isotropy_vs_metrics(evaluations: pd.DataFrame, path: str | os.PathLike, *, metrics: Sequence[str] | None = None,
+                        formats: Sequence[str] | None = None) -> list[Path]:
+    """eta against each task metric (columns) for each task (rows), points coloured by leg count.
+
+    The black line joins the Pareto front of (maximise eta, best direction of the metric) over
+    all leg counts of the panel; rows with ``symmetric`` true (see
+    :func:`~codesign.analysis.io.with_designs`) are ringed and labelled "Argus N".
+    """
+    for col in ("eta", "n_legs"):
+        if col not in evaluations.columns:
+            raise UserError(f"isotropy_vs_metrics: no column {col!r}")
+    if evaluations.empty:
+        raise UserError("isotropy_vs_metrics: no evaluations")
+    metrics = _metrics_in(evaluations, metrics)
+    tasks = _tasks(evaluations)
+    colors = leg_colors(evaluations["n_legs"].dropna())
+    sym = evaluations["symmetric"].to_numpy(dtype=bool) if "symmetric" in evaluations.columns else None
+    with style():
+        fig = new_figure(2.5 * len(metrics) + 0.4, 2.3 * len(tasks) + 0.3)
+        for i, task in enumerate(tasks):
+            sub_mask = np.ones(len(evaluations), dtype=bool) if task is None else (
+                (evaluations["task"] == task).fillna(False).to_numpy(dtype=bool))
+            sub = evaluations[sub_mask]
+            sub_sym = sym[sub_mask] if sym is not None else np.zeros(len(sub), dtype=bool)
+            for j, metric in enumerate(metrics):
+                ax = fig.add_subplot(len(tasks), len(metrics), i * len(metrics) + j + 1)
+                for n_legs, color in colors.items():
+                    g = sub[(sub["n_legs"] == n_legs).to_numpy(dtype=bool)]
+                    ax.scatter(g["eta"], g[metric], s=8, color=color, alpha=0.7, linewidths=0, label=f"{n_legs} legs")
+                goal = METRIC_GOALS.get(metric, "min")
+                front = pareto_front(sub, maximize=["eta"] + ([metric] if goal == "max" else []),
+                                     minimize=[metric] if goal == "min" else [])
+                if len(front):
+                    f = front.sort_values("eta")
+                    ax.plot(f["eta"], f[metric], "-", color="k", lw=0.8, marker="D", ms=2.5, label="Pareto front")
+                else:
+                    ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center", color="0.5")
+                if sub_sym.any():
+                    s = sub[sub_sym]
+                    ax.scatter(s["eta"], s[metric], s=30, facecolors="none", edgecolors="k", linewidths=0.8)
+                    for x, y, n_legs in zip(s["eta"], s[metric], s["n_legs"]):
+                        if np.isfinite(x) and np.isfinite(y):
+                            ax.annotate(f"Argus {n_legs}", (x, y), textcoords="offset points", xytext=(3, 3), fontsize=6)
+                ax.set_xlabel(label("eta"))
+                ax.set_ylabel(label(metric))
+                if task is not None:
+                    ax.set_title(str(task))
+        handles, labels_ = fig.axes[0].get_legend_handles_labels()
+        fig.legend(handles, labels_, loc="outside lower center", ncol=min(len(labels_), 6))
+        return save(fig, path, formats)
+
+
+# --- redundancy box plots (Fig. S3) --------------------------------------------------------------------
+
+def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, metric: str = "relative_distance_error",
+                        bins: int = 10, range: tuple[float, float] | None = None,
+                        formats: Sequence[str] | None = None) -> list[Path]:
+    """Box plots of ``metric`` per isotropy bin and leg count, one panel per task.
+
+    Boxes: median, IQR and 1.5 IQR whiskers; the number under each box is its sample count.
+    Brackets join pairs of leg counts whose Bonferroni-adjusted Mann-Whitney U test
+    (:func:`~codesign.analysis.stats.redundancy_tests`) gives p_adj < 0.05, with its stars;
+    unmarked pairs were not significant or had too few samples.
+    """
+    panels = []
+    for task in _tasks(evaluations):
+        sub = _task_rows(evaluations, task)
+        if metric in sub.columns and np.isfinite(sub[metric].to_numpy(dtype=float, na_value=np.nan)).any():
+            panels.append((task, sub))
+    if not panels:
+        raise UserError(f"redundancy_boxplots: no finite {metric!r} values")
+    all_groups = sorted({int(n) for _, s in panels for n in s["n_legs"].dropna()})
+    colors = leg_colors(all_groups)
+    from matplotlib.patches import Patch
+
+    with style():
+        fig = new_figure(max(6.0, 0.75 * bins + 1.0), 2.6 * len(panels) + 0.4)
+        for p, (task, sub) in enumerate(panels):
+            ax = fig.add_subplot(len(panels), 1, p + 1)
+            edges, idx, y, g, groups = _binned(sub, metric, "n_legs", "eta", bins, range, "redundancy_boxplots")
+            tests = redundancy_tests(sub, metric, bins=bins, range=range)
+            width = 0.8 / max(len(all_groups), 1)
+            pos_of = {}
+            finite_y = y[(idx >= 0) & np.isfinite(y)]
+            span = float(np.ptp(finite_y)) if finite_y.size else 1.0
+            span = span if span > 0 else 1.0
+            top = {}
+            for b in np.arange(edges.size - 1):
+                for k, grp in enumerate(all_groups):
+                    pos = b + (k - (len(all_groups) - 1) / 2) * width
+                    pos_of[(int(b), grp)] = pos
+                    v = y[(idx == b) & (g == grp)]
+                    ax.text(pos, 0.01, str(v.size), transform=ax.get_xaxis_transform(), ha="center", va="bottom",
+                            fontsize=5, color="0.3")
+                    if v.size == 0:
+                        continue
+                    bp = ax.boxplot([v], positions=[pos], widths=width * 0.85, patch_artist=True, manage_ticks=False,
+                                    flierprops={"markersize": 1.5, "markeredgewidth": 0.3},
+                                    medianprops={"color": "k", "linewidth": 0.8},
+                                    boxprops={"linewidth": 0.5}, whiskerprops={"linewidth": 0.5},
+                                    capprops={"linewidth": 0.5})
+                    for patch in bp["boxes"]:
+                        patch.set_facecolor(colors[grp])
+                    top[int(b)] = max(top.get(int(b), -np.inf), float(v.max()))
+            for b, rows in tests[tests["p_adj"] < 0.05].groupby("bin"):
+                level = top.get(int(b), 0.0) + 0.05 * span
+                # Neighbouring pairs first, so wider brackets stack above narrower ones.
+                rows = rows.assign(_w=[abs(all_groups.index(int(a)) - all_groups.index(int(c)))
+                                       for a, c in zip(rows["group_a"], rows["group_b"])]).sort_values("_w", kind="stable")
+                for _, r in rows.iterrows():
+                    x0, x1 = pos_of[(int(b), int(r["group_a"]))], pos_of[(int(b), int(r["group_b"]))]
+                    ax.plot([x0, x0, x1, x1], [level, level + 0.02 * span, level + 0.02 * span, level], color="k", lw=0.5)
+                    ax.text((x0 + x1) / 2, level + 0.02 * span, str(r["stars"]), ha="center", va="bottom", fontsize=6)
+                    level += 0.08 * span
+            centres = np.arange(edges.size - 1)
+            ax.set_xticks(centres, [f"{edges[b]:.2f}–{edges[b + 1]:.2f}" for b in centres], rotation=30, ha="right")
+            ax.set_xlim(-0.6, edges.size - 1.4)
+            lo_y = float(finite_y.min()) if finite_y.size else 0.0
+            ax.set_ylim(lo_y - 0.12 * span, None)
+            ax.set_xlabel("dynamic isotropy η bin (–)")
+            ax.set_ylabel(label(metric))
+            title = f"{task}: " if task is not None else ""
+            ax.set_title(f"{title}numbers: samples per box; brackets: Bonferroni-adjusted Mann–Whitney U "
+                         f"(* p<0.05, ** p<0.01, *** p<0.001)")
+        fig.legend([Patch(facecolor=colors[n]) for n in all_groups], [f"{n} legs" for n in all_groups],
+                   loc="outside lower center", ncol=len(all_groups))
+        return save(fig, path, formats)
+
+
+# --- configurations ranked by eta and Thomson energy (Fig. S2) -------------------------------------------
+
+def _sphere_wire(ax) -> None:
+    t = np.linspace(0, 2 * np.pi, 61)
+    for z in (-0.5, 0.0, 0.5):
+        r = math.sqrt(1 - z * z)
+        ax.plot(r * np.cos(t), r * np.sin(t), np.full_like(t, z), color="0.8", lw=0.3)
+    for phi in np.linspace(0, np.pi, 4, endpoint=False):
+        ax.plot(np.cos(phi) * np.sin(t), np.sin(phi) * np.sin(t), np.cos(t), color="0.8", lw=0.3)
+
+
+def ranked_configurations(trials: pd.DataFrame, path: str | os.PathLike, *, per_row: int = 4,
+                          formats: Sequence[str] | None = None) -> list[Path]:
+    """Leg directions of the designs ranked by eta (highest first, "I1", "I2", ...) and by Thomson
+    energy (lowest first, "E1", ...), one row per leg count with at least two distinct designs.
+
+    ``trials`` needs ``n_legs``, ``directions``, ``eta`` and ``thomson_energy``; designs repeated
+    in the table (duplicates a study pruned) are drawn once.
+    """
+    for col in ("n_legs", "directions", "eta", "thomson_energy"):
+        if col not in trials.columns:
+            raise UserError(f"ranked_configurations: no column {col!r}")
+    if isinstance(per_row, bool) or not isinstance(per_row, (int, np.integer)) or per_row < 1:
+        raise UserError(f"ranked_configurations: per_row must be a positive integer, got {per_row!r}")
+    rows = []
+    for n_legs, grp in trials.groupby("n_legs", sort=True):
+        seen, designs = set(), []
+        for _, r in grp.iterrows():
+            if r["directions"] is None or not np.isfinite(r["eta"]) or not np.isfinite(r["thomson_energy"]):
+                continue
+            m = morphology_of(r)
+            if m.key() in seen:
+                continue
+            seen.add(m.key())
+            designs.append((m, float(r["eta"]), float(r["thomson_energy"]), r.get("trial")))
+        if len(designs) >= 2:
+            by_eta = sorted(designs, key=lambda d: -d[1])[:per_row]
+            by_energy = sorted(designs, key=lambda d: d[2])[:per_row]
+            rows.append((int(n_legs), by_eta, by_energy))
+    if not rows:
+        raise UserError("ranked_configurations: needs at least two distinct designs with eta and Thomson energy "
+                        "for one leg count")
+    import mpl_toolkits.mplot3d  # noqa: F401  (registers the 3-D projection)
+
+    ncol = 2 * per_row
+    with style():
+        fig = new_figure(1.25 * ncol, 1.45 * len(rows))
+        for i, (n_legs, by_eta, by_energy) in enumerate(rows):
+            for j, (tag, ranked) in enumerate((("I", by_eta), ("E", by_energy))):
+                for k, (m, eta, energy, trial) in enumerate(ranked):
+                    ax = fig.add_subplot(len(rows), ncol, i * ncol + j * per_row + k + 1, projection="3d")
+                    _sphere_wire(ax)
+                    d = m.directions
+                    for x, y, z in d:
+                        ax.plot([0, x], [0, y], [0, z], color="#444444", lw=0.6)
+                    ax.scatter(d[:, 0], d[:, 1], d[:, 2], s=4, color="#d95f02", depthshade=False, linewidths=0)
+                    ax.set(xlim=(-1, 1), ylim=(-1, 1), zlim=(-1, 1), xticks=[], yticks=[], zticks=[])
+                    ax.set_box_aspect((1, 1, 1))
+                    for setter, name in ((ax.set_xlabel, "x"), (ax.set_ylabel, "y"), (ax.set_zlabel, "z")):
+                        setter(f"{name} (–)", labelpad=-14, fontsize=5)
+                    ax.set_title(f"{n_legs} legs {tag}{k + 1}\nη={eta:.3f} E={energy:.1f}", fontsize=6, pad=0)
+        fig.suptitle("leg directions (unit vectors) ranked by dynamic isotropy η (I) and by Thomson energy E (E)")
+        return save(fig, path, formats)
+
+
+# --- learning curves --------------------------------------------------------------------------------
+
+def learning_curves(curves: pd.DataFrame, path: str | os.PathLike, *, trials: pd.DataFrame | None = None,
+                    formats: Sequence[str] | None = None) -> list[Path]:
+    """Best return per generation (top row) and against training time (bottom row), one column
+    per task; thin lines are trials, coloured by leg count when ``trials`` is given, the thick
+    line the median over the trials of a leg count."""
+    for col in ("trial", "task", "generation", "best", "seconds"):
+        if col not in curves.columns:
+            raise UserError(f"learning_curves: no column {col!r}")
+    if curves.empty:
+        raise UserError("learning_curves: no rows")
+    legs = {}
+    if trials is not None:
+        legs = dict(zip(trials["trial"].tolist(), trials["n_legs"].tolist()))
+    tasks = _tasks(curves)
+    counts = sorted({legs.get(t) for t in curves["trial"].unique()} - {None})
+    colors = leg_colors(counts) if counts else {}
+    with style():
+        fig = new_figure(2.6 * len(tasks) + 0.4, 4.4)
+        for j, task in enumerate(tasks):
+            sub = _task_rows(curves, task)
+            for row, xcol in enumerate(("generation", "seconds")):
+                ax = fig.add_subplot(2, len(tasks), row * len(tasks) + j + 1)
+                for trial, grp in sub.groupby("trial", sort=True):
+                    n = legs.get(trial)
+                    ax.plot(grp[xcol], grp["best"], lw=0.5, alpha=0.4, color=colors.get(n, "#1f77b4"))
+                if xcol == "generation":
+                    for n, color in colors.items():
+                        mine = sub[sub["trial"].map(legs) == n]
+                        if len(mine):
+                            med = mine.groupby("generation")["best"].median()
+                            ax.plot(med.index, med.to_numpy(), lw=1.6, color=color, label=f"{n} legs (median)")
+                ax.set_xlabel(label(xcol))
+                ax.set_ylabel(label("best"))
+                if row == 0 and task is not None:
+                    ax.set_title(str(task))
+                if row == 0 and j == 0 and colors:
+                    ax.legend()
+        return save(fig, path, formats)
+
+
+# --- everything a results folder supports -------------------------------------------------------------
+
+@dataclass
+class FiguresReport:
+    """What :func:`write_all` wrote (paths) and skipped (figure name, reason)."""
+
+    written: list[Path] = field(default_factory=list)
+    skipped: list[tuple[str, str]] = field(default_factory=list)
+
+
+def _cloud_choice(trials: pd.DataFrame) -> tuple[list, list[str]]:
+    ok = trials[trials["directions"].notna() & np.isfinite(trials["eta"].to_numpy(dtype=float))]
+    sym = ok[ok["generator"].isin(SYMMETRIC_GENERATORS).fillna(False).to_numpy(dtype=bool)]
+    picked = []
+    if len(sym):
+        seen = set()
+        for _, r in sym.sort_values(["n_legs", "trial"]).iterrows():
+            m = morphology_of(r)
+            if m.key() not in seen:
+                seen.add(m.key())
+                picked.append((m, f"trial {r['trial']}: {r['morphology']}"))
+        if len(picked) > 8:
+            picked = [picked[i] for i in np.unique(np.linspace(0, len(picked) - 1, 8).round().astype(int))]
+    else:
+        counts = sorted(ok["n_legs"].unique())
+        if len(counts) > 4:
+            counts = [counts[i] for i in np.unique(np.linspace(0, len(counts) - 1, 4).round().astype(int))]
+        for n in counts:
+            grp = ok[ok["n_legs"] == n].sort_values("eta", kind="stable")
+            for tag, pos in (("lowest η", 0), ("median η", (len(grp) - 1) // 2), ("highest η", len(grp) - 1)):
+                r = grp.iloc[pos]
+                picked.append((morphology_of(r), f"trial {r['trial']} ({tag})"))
+    return [m for m, _ in picked], [t for _, t in picked]
+
+
+def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None = None, *,
+              formats: Sequence[str] = FORMATS, n_directions: int = 2048) -> FiguresReport:
+    """Draw every figure in :data:`FIGURES` that the folder's tables support into ``output``
+    (default ``results_dir/figures``). A figure the data cannot support is skipped with its reason;
+    bad tables raise :class:`~codesign.errors.UserError` from :func:`~codesign.analysis.io.load`."""
+    trials, evaluations = load(results_dir)
+    curves = load_learning_curves(results_dir)
+    out = Path(output) if output is not None else Path(results_dir) / "figures"
+    report = FiguresReport()
+    ev = with_designs(trials, evaluations)
+
+    def attempt(name: str, draw) -> None:
+        try:
+            report.written += draw(out / name)
+        except UserError as exc:
+            report.skipped.append((name, str(exc)))
+
+    def skip(name: str, reason: str) -> None:
+        report.skipped.append((name, reason))
+
+    if len(trials) and trials["directions"].notna().any():
+        morphs, titles = _cloud_choice(trials)
+        attempt("fig3a_acceleration_clouds", lambda p: acceleration_clouds(
+            morphs, p, n_directions=n_directions, titles=titles, columns=3 if len(morphs) % 3 == 0 else None,
+            formats=formats))
+    else:
+        skip("fig3a_acceleration_clouds", "no trials with leg directions")
+
+    sym_trials = trials[(trials["generator"] == "thomson").fillna(False).to_numpy(dtype=bool)
+                        & np.isfinite(trials["eta"].to_numpy(dtype=float))]
+    attempt("fig3b_isotropy_vs_legs", lambda p: isotropy_vs_legs(
+        p, n_directions=n_directions, observed=sym_trials[["n_legs", "eta"]] if len(sym_trials) else None,
+        formats=formats))
+
+    sym_ev = ev[ev["symmetric"].to_numpy(dtype=bool)]
+    if sym_ev["n_legs"].nunique() >= 2:
+        attempt("fig4_metrics_vs_legs", lambda p: metrics_vs_legs(sym_ev, p, formats=formats))
+    else:
+        skip("fig4_metrics_vs_legs", "needs evaluated symmetric designs (generator "
+             f"{' or '.join(SYMMETRIC_GENERATORS)}) at two or more leg counts, found "
+             f"{sym_ev['n_legs'].nunique()}")
+
+    if len(ev):
+        attempt("fig5_isotropy_vs_metrics", lambda p: isotropy_vs_metrics(ev, p, formats=formats))
+    else:
+        skip("fig5_isotropy_vs_metrics", "no evaluations (no COMPLETE trials)")
+
+    attempt("figS2_ranked_configurations", lambda p: ranked_configurations(trials, p, formats=formats))
+
+    rde = ev[np.isfinite(ev["relative_distance_error"].to_numpy(dtype=float))] if len(ev) else ev
+    if len(rde) and rde["n_legs"].nunique() >= 2:
+        attempt("figS3_redundancy", lambda p: redundancy_boxplots(rde, p, formats=formats))
+    else:
+        skip("figS3_redundancy", "needs finite relative_distance_error at two or more leg counts")
+
+    if curves is None:
+        skip("learning_curves", f"no learning_curves.parquet in {results_dir}")
+    else:
+        attempt("learning_curves", lambda p: learning_curves(curves, p, trials=trials, formats=formats))
+    return report

@@ -1,0 +1,293 @@
+"""Read a study's result tables into pandas with fixed dtypes; write the analysis tables.
+
+The tables follow the results contract (``results/<name>/trials.parquet`` and
+``evaluations.parquet``); :func:`load` checks that every contract column is present and gives
+each a documented dtype, so notebooks and figures can rely on them:
+
+=====================  ==========================================================================
+dtype                  columns
+=====================  ==========================================================================
+``int64``              key columns that are never null: ``trial``, ``n_legs``
+``Int64`` (nullable)   other integers: ``seed``; ``episodes``, ``diverged_episodes``,
+                       ``train_seed``, ``eval_seed`` (evaluations)
+``float64``            every metric, interval bound, timing and ``objective_*`` column; a null
+                       is ``NaN`` (numpy and scipy read these directly; pandas' ``Float64``
+                       would hand them ``pd.NA`` objects)
+``category``           ``state``, categories ``COMPLETE, PRUNED, FAIL, RUNNING``
+``string`` (nullable)  ``prune_reason``, ``error``, ``morphology``, ``generator``, ``worker``,
+                       ``task``; a null is ``pd.NA``
+``datetime64[us, UTC]``  ``datetime_start``, ``datetime_complete`` (``NaT`` when null)
+``object``             ``directions`` (flat float64 arrays of length ``3 * n_legs``, row-major
+                       x, y, z per leg) and ``force_limits`` (float64 arrays of ``n_legs``)
+=====================  ==========================================================================
+
+Other columns (``param_*`` and anything newer than the contract) are kept as pyarrow reads them.
+Rows come sorted by ``trial`` (and ``task``) with a fresh ``RangeIndex``.
+
+``learning_curves.parquet`` (optional; :func:`load_learning_curves` returns ``None`` without it)
+holds one row per training generation of each (trial, task): ``trial`` int64, ``task`` string,
+``generation`` int64, ``best`` and ``mean`` float64 (best and mean training return of that
+generation), ``evaluations`` Int64 (policy evaluations so far), ``seconds`` float64 (training
+wall time so far). ``codesign figures`` draws the learning curves from it.
+
+The analysis writes Parquet only through :func:`write_table` (``codesign analyze`` output),
+atomically: a temporary file in the same folder, then ``os.replace``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from codesign.errors import UserError
+
+__all__ = [
+    "STATES", "TRIALS_FILE", "EVALUATIONS_FILE", "LEARNING_CURVES_FILE", "TRIALS_DTYPES", "EVALUATIONS_DTYPES",
+    "LEARNING_CURVES_DTYPES", "SYMMETRIC_GENERATORS", "load", "load_learning_curves", "morphology_of",
+    "with_designs", "write_table",
+]
+
+TRIALS_FILE = "trials.parquet"
+EVALUATIONS_FILE = "evaluations.parquet"
+#: Optional: one row per training generation (written by the trainer when it keeps curves).
+LEARNING_CURVES_FILE = "learning_curves.parquet"
+
+STATES = ("COMPLETE", "PRUNED", "FAIL", "RUNNING")
+#: Generators whose layouts count as the "symmetric" designs (labelled "Argus" in Fig. 5).
+SYMMETRIC_GENERATORS = ("thomson", "polyhedron")
+
+_SURROGATE = ("eta", "eta_exact", "eta_ellipsoid", "eta_mvee", "thomson_energy", "min_leg_angle_deg", "a_min",
+              "a_max", "a_min_exact", "a_max_exact", "disturbance_bound_n")
+_TASK_METRICS = ("tracking_error_mps", "relative_distance_error", "success_rate", "cot", "stabilization_distance_m")
+
+#: Contract columns of ``trials.parquet`` and the dtype :func:`load` gives them.
+TRIALS_DTYPES: dict[str, object] = {
+    "trial": "int64",
+    "state": pd.CategoricalDtype(list(STATES)),
+    "prune_reason": "string",
+    "error": "string",
+    "n_legs": "int64",
+    "directions": "object",
+    "force_limits": "object",
+    "morphology": "string",
+    "generator": "string",
+    "seed": "Int64",
+    **{name: "float64" for name in _SURROGATE},
+    **{name: "float64" for name in ("surrogate_seconds", "train_seconds", "eval_seconds", "wall_seconds")},
+    "datetime_start": "datetime64[us, UTC]",
+    "datetime_complete": "datetime64[us, UTC]",
+    "worker": "string",
+}
+
+#: Contract columns of ``evaluations.parquet`` and the dtype :func:`load` gives them.
+EVALUATIONS_DTYPES: dict[str, object] = {
+    "trial": "int64",
+    "task": "string",
+    "n_legs": "int64",
+    "eta": "float64",
+    "eta_exact": "float64",
+    **{f"{m}{s}": "float64" for m in _TASK_METRICS for s in ("", "_lo", "_hi")},
+    "episodes": "Int64",
+    "diverged_episodes": "Int64",
+    "train_seconds": "float64",
+    "eval_seconds": "float64",
+    "train_seed": "Int64",
+    "eval_seed": "Int64",
+}
+
+#: Columns of the optional ``learning_curves.parquet``.
+LEARNING_CURVES_DTYPES: dict[str, object] = {
+    "trial": "int64",
+    "task": "string",
+    "generation": "int64",
+    "best": "float64",
+    "mean": "float64",
+    "evaluations": "Int64",
+    "seconds": "float64",
+}
+
+
+def _results_dir(results_dir: str | os.PathLike) -> Path:
+    path = Path(results_dir)
+    if not path.exists():
+        raise UserError(f"results folder {str(path)!r} does not exist")
+    if not path.is_dir():
+        raise UserError(f"{path}: not a folder; expected a results folder with {TRIALS_FILE} and {EVALUATIONS_FILE}")
+    return path
+
+
+def _read(path: Path) -> pd.DataFrame:
+    if not path.is_file():
+        raise UserError(f"{path}: file not found")
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowException) as exc:
+        raise UserError(f"{path}: not a readable Parquet file ({str(exc).splitlines()[0]})") from None
+    # Integers with nulls would otherwise become float64 and lose exactness above 2**53.
+    mapping = {pa.int64(): pd.Int64Dtype(), pa.int32(): pd.Int64Dtype()}
+    return table.to_pandas(types_mapper=mapping.get)
+
+
+def _convert(df: pd.DataFrame, dtypes: dict[str, object], path: Path) -> pd.DataFrame:
+    missing = [c for c in dtypes if c not in df.columns]
+    if missing:
+        more = f" (and {len(missing) - 1} more: {', '.join(missing[1:])})" if len(missing) > 1 else ""
+        raise UserError(f"{path}: missing column {missing[0]!r}{more}")
+    out = {}
+    for col in df.columns:
+        want = dtypes.get(col)
+        if want is None and col.startswith("objective_"):
+            want = "float64"
+        out[col] = df[col] if want is None else _column(df[col], want, path, col)
+    return pd.DataFrame(out, index=df.index)
+
+
+def _column(s: pd.Series, want: object, path: Path, col: str) -> pd.Series:
+    where = f"{path}: column {col!r}"
+    if want == "int64" or want == "Int64":
+        try:
+            values = pd.to_numeric(s, errors="raise")
+        except (TypeError, ValueError):
+            raise UserError(f"{where}: expected integers, got {s.dtype}") from None
+        if pd.api.types.is_bool_dtype(values) or not pd.api.types.is_numeric_dtype(values):
+            raise UserError(f"{where}: expected integers, got {s.dtype}")
+        finite = values.dropna()
+        if not np.all(np.equal(np.mod(finite.to_numpy(dtype=np.float64), 1.0), 0.0)):
+            raise UserError(f"{where}: expected integers, got non-integral values")
+        if want == "int64":
+            if values.isna().any():
+                raise UserError(f"{where}: {int(values.isna().sum())} null value(s); expected int64 without nulls")
+            return values.astype("int64")
+        return values.astype("Int64")
+    if want == "float64":
+        if not (pd.api.types.is_numeric_dtype(s) or s.isna().all()) or pd.api.types.is_bool_dtype(s):
+            raise UserError(f"{where}: expected float64, got {s.dtype}")
+        return pd.Series(s.to_numpy(dtype=np.float64, na_value=np.nan), index=s.index, name=col)
+    if want == "string":
+        return s.astype("string")
+    if isinstance(want, pd.CategoricalDtype):
+        values = s.astype("string")
+        bad = sorted(set(values.dropna()) - set(want.categories))
+        if bad:
+            raise UserError(f"{where}: unknown value {bad[0]!r}; expected one of {', '.join(want.categories)}")
+        if values.isna().any():
+            raise UserError(f"{where}: {int(values.isna().sum())} null value(s); expected one of {', '.join(want.categories)}")
+        return values.astype(want)
+    if want == "datetime64[us, UTC]":
+        try:
+            return pd.to_datetime(s, utc=True).astype("datetime64[us, UTC]")
+        except (TypeError, ValueError):
+            raise UserError(f"{where}: expected timestamps, got {s.dtype}") from None
+    if want == "object":  # list<float64>
+        return pd.Series([_float_list(v, where) for v in s], index=s.index, name=col, dtype=object)
+    raise AssertionError(f"unhandled dtype {want!r}")  # pragma: no cover - schema tables above are closed
+
+
+def _float_list(value, where: str):
+    if value is None or (np.isscalar(value) and pd.isna(value)):
+        return None
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise UserError(f"{where}: expected lists of numbers, got {value!r:.60}") from None
+    if arr.ndim != 1:
+        raise UserError(f"{where}: expected flat lists of numbers, got shape {arr.shape}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _check_lengths(trials: pd.DataFrame, path: Path) -> None:
+    for col, per_leg in (("directions", 3), ("force_limits", 1)):
+        for trial, n, v in zip(trials["trial"], trials["n_legs"], trials[col]):
+            if v is not None and len(v) != per_leg * n:
+                raise UserError(f"{path}: column {col!r}: trial {trial} has {len(v)} values; "
+                                f"expected {per_leg} x n_legs = {per_leg * n}")
+
+
+def _unique(df: pd.DataFrame, keys: list[str], path: Path) -> None:
+    dup = df.duplicated(keys, keep=False)
+    if dup.any():
+        first = df.loc[dup, keys].iloc[0].tolist()
+        raise UserError(f"{path}: duplicate rows for {', '.join(keys)} = {', '.join(map(str, first))}")
+
+
+def load(results_dir: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """``(trials, evaluations)`` of one results folder, with the dtypes of the module docs.
+
+    Raises :class:`~codesign.errors.UserError` naming the file (and column) when the folder or a
+    table is missing, unreadable, lacks a contract column or holds values of the wrong kind.
+    """
+    root = _results_dir(results_dir)
+    tpath, epath = root / TRIALS_FILE, root / EVALUATIONS_FILE
+    trials = _convert(_read(tpath), TRIALS_DTYPES, tpath)
+    evaluations = _convert(_read(epath), EVALUATIONS_DTYPES, epath)
+    _unique(trials, ["trial"], tpath)
+    _unique(evaluations, ["trial", "task"], epath)
+    _check_lengths(trials, tpath)
+    trials = trials.sort_values("trial", kind="stable").reset_index(drop=True)
+    evaluations = evaluations.sort_values(["trial", "task"], kind="stable").reset_index(drop=True)
+    return trials, evaluations
+
+
+def load_learning_curves(results_dir: str | os.PathLike) -> pd.DataFrame | None:
+    """The folder's ``learning_curves.parquet`` (columns in ``LEARNING_CURVES_DTYPES``), or ``None``
+    when the study did not write one."""
+    root = _results_dir(results_dir)
+    path = root / LEARNING_CURVES_FILE
+    if not path.exists():
+        return None
+    curves = _convert(_read(path), LEARNING_CURVES_DTYPES, path)
+    return curves.sort_values(["trial", "task", "generation"], kind="stable").reset_index(drop=True)
+
+
+def morphology_of(row) -> "object":
+    """The :class:`~codesign.morphology.Morphology` of one ``trials`` row (a Series or namedtuple)."""
+    from codesign.morphology import Morphology
+
+    get = row.get if hasattr(row, "get") else (lambda k, d=None: getattr(row, k, d))
+    directions = get("directions")
+    if directions is None:
+        raise UserError(f"trial {get('trial')}: no directions stored")
+    name = get("morphology")
+    name = f"trial-{get('trial')}" if name is None or pd.isna(name) or not str(name) else str(name)
+    generator = get("generator")
+    generator = "custom" if generator is None or pd.isna(generator) else str(generator)
+    limits = get("force_limits")
+    return Morphology(np.asarray(directions).reshape(-1, 3), None if limits is None else np.asarray(limits),
+                      name=name, generator=generator)
+
+
+def with_designs(trials: pd.DataFrame, evaluations: pd.DataFrame) -> pd.DataFrame:
+    """``evaluations`` with each trial's ``morphology``, ``generator``, ``thomson_energy`` and a boolean
+    ``symmetric`` (generator in ``SYMMETRIC_GENERATORS``) joined on ``trial``."""
+    design = trials[["trial", "morphology", "generator", "thomson_energy"]]
+    out = evaluations.merge(design, on="trial", how="left", validate="many_to_one")
+    out["symmetric"] = out["generator"].isin(SYMMETRIC_GENERATORS).fillna(False).astype(bool)
+    return out
+
+
+def write_table(df: pd.DataFrame, path: str | os.PathLike) -> Path:
+    """Write ``df`` as Parquet at ``path`` atomically (temporary file, then ``os.replace``).
+
+    The one place the analysis writes Parquet; it belongs in the results store module once
+    that exists.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path

@@ -1,0 +1,129 @@
+"""The tables ``codesign analyze`` prints and stores: correlations, Pareto fronts, redundancy tests."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from codesign.analysis.io import with_designs, write_table
+from codesign.analysis.pareto import pareto_front
+from codesign.analysis.stats import bin_edges, bin_summary, correlations, redundancy_tests
+from codesign.analysis.style import METRIC_GOALS
+from codesign.errors import UserError
+
+__all__ = ["ANALYSIS_DIR", "TABLES", "Analysis", "analyze", "write_analysis"]
+
+#: Folder under the results folder that ``codesign analyze`` writes to.
+ANALYSIS_DIR = "analysis"
+#: Table names, in print order; each is stored as ``<name>.parquet``.
+TABLES = ("correlations", "pareto_front", "redundancy_tests", "bin_summary")
+
+_PARETO_COLUMNS = ["task", "metric", "trial", "n_legs", "morphology", "symmetric", "eta", "value"]
+
+
+@dataclass
+class Analysis:
+    """The analysis tables (``TABLES`` order) and notes on what could not be computed."""
+
+    tables: dict[str, pd.DataFrame]
+    notes: list[str] = field(default_factory=list)
+
+
+def _finite(df: pd.DataFrame, col: str) -> np.ndarray:
+    return np.isfinite(df[col].to_numpy(dtype=np.float64, na_value=np.nan))
+
+
+def analyze(trials: pd.DataFrame, evaluations: pd.DataFrame, *, metrics: Sequence[str] | None = None,
+            redundancy_metric: str = "relative_distance_error", bins: int = 10,
+            range: tuple[float, float] | None = None, n_boot: int = 1000, seed: int = 0,
+            maximize: Sequence[str] = (), minimize: Sequence[str] = ()) -> Analysis:
+    """The analysis of one study's ``(trials, evaluations)`` (as :func:`~codesign.analysis.io.load` gives).
+
+    - ``correlations``: :func:`~codesign.analysis.stats.correlations` of eta with each of ``metrics``
+      (default: the task metrics with finite values) per task and leg count, pooled too.
+    - ``pareto_front``: with ``maximize``/``minimize`` (columns of ``trials``, e.g.
+      ``objective_success_rate`` and ``n_legs``), the non-dominated trials; otherwise, per task and
+      metric, the designs on the front of (maximise eta, best direction of the metric), columns
+      ``task, metric, trial, n_legs, morphology, symmetric, eta, value``.
+    - ``redundancy_tests`` and ``bin_summary``: per task, for ``redundancy_metric``, with a ``task``
+      column first (:func:`~codesign.analysis.stats.redundancy_tests`, ``bin_summary``).
+    """
+    notes: list[str] = []
+    ev = with_designs(trials, evaluations)
+    if metrics is None:
+        metrics = [m for m in METRIC_GOALS if m in ev.columns and _finite(ev, m).any()]
+    else:
+        metrics = list(metrics)
+        for m in metrics:
+            if m not in ev.columns:
+                raise UserError(f"no metric {m!r} in evaluations; expected one of {', '.join(METRIC_GOALS)}")
+    if redundancy_metric not in ev.columns:
+        raise UserError(f"no metric {redundancy_metric!r} in evaluations; expected one of {', '.join(METRIC_GOALS)}")
+
+    # Argument errors (bins, range, front columns) should show before the slow bootstrap.
+    bin_edges(np.array([0.0]), bins, range)
+    if maximize or minimize:
+        front = pareto_front(trials, maximize=maximize, minimize=minimize)
+        keep = [c for c in ("trial", "state", "n_legs", "morphology", "generator", "eta") if c in front.columns]
+        keep += [c for c in (*maximize, *minimize) if c not in keep]
+        front = front[keep].reset_index(drop=True)
+    else:
+        parts = []
+        for task in sorted(ev["task"].dropna().unique(), key=str):
+            sub = ev[(ev["task"] == task).fillna(False).to_numpy(dtype=bool)]
+            for m in metrics:
+                goal = METRIC_GOALS.get(m, "min")
+                f = pareto_front(sub, maximize=["eta"] + ([m] if goal == "max" else []),
+                                 minimize=[m] if goal == "min" else [])
+                if len(f):
+                    parts.append(pd.DataFrame({
+                        "task": str(task), "metric": m, "trial": f["trial"].to_numpy(), "n_legs": f["n_legs"].to_numpy(),
+                        "morphology": f["morphology"].to_numpy(), "symmetric": f["symmetric"].to_numpy(dtype=bool),
+                        "eta": f["eta"].to_numpy(dtype=float), "value": f[m].to_numpy(dtype=float)}))
+        front = (pd.concat(parts, ignore_index=True).sort_values(["task", "metric", "eta"], kind="stable")
+                 .reset_index(drop=True) if parts else pd.DataFrame(columns=_PARETO_COLUMNS))
+        front = front.astype({"task": "string", "metric": "string", "morphology": "string"})
+
+    if ev.empty:
+        notes.append("no evaluations (no COMPLETE trials): correlations and redundancy tests are empty")
+    if metrics and not ev.empty:
+        corr = correlations(ev, metrics, n_boot=n_boot, seed=seed)
+    else:
+        corr = pd.DataFrame(columns=["task", "metric", "group", "n"])
+        if not ev.empty:
+            notes.append("no task metric with finite values: no correlations")
+
+    tests, summaries = [], []
+    for task in sorted(ev["task"].dropna().unique(), key=str):
+        sub = ev[(ev["task"] == task).fillna(False).to_numpy(dtype=bool)]
+        if not (_finite(sub, redundancy_metric) & _finite(sub, "eta")).any():
+            notes.append(f"task {task}: no finite {redundancy_metric}; no redundancy tests")
+            continue
+        if sub.loc[_finite(sub, redundancy_metric), "n_legs"].nunique() < 2:
+            notes.append(f"task {task}: one leg count only; no redundancy tests")
+            continue
+        t = redundancy_tests(sub, redundancy_metric, bins=bins, range=range)
+        s = bin_summary(sub, redundancy_metric, bins=bins, range=range)
+        t.insert(0, "metric", redundancy_metric)
+        s.insert(0, "metric", redundancy_metric)
+        t.insert(0, "task", str(task))
+        s.insert(0, "task", str(task))
+        tests.append(t)
+        summaries.append(s)
+    red = pd.concat(tests, ignore_index=True) if tests else pd.DataFrame(columns=["task", "metric", "bin"])
+    summ = pd.concat(summaries, ignore_index=True) if summaries else pd.DataFrame(columns=["task", "metric", "bin"])
+    for df in (red, summ):
+        for col in ("task", "metric"):
+            df[col] = df[col].astype("string")
+    return Analysis({"correlations": corr, "pareto_front": front, "redundancy_tests": red, "bin_summary": summ}, notes)
+
+
+def write_analysis(analysis: Analysis, output: str | os.PathLike) -> list[Path]:
+    """Store each table as ``output/<name>.parquet`` (atomically, one file at a time)."""
+    out = Path(output)
+    return [write_table(analysis.tables[name], out / f"{name}.parquet") for name in TABLES]

@@ -1,0 +1,82 @@
+"""``codesign analyze DIR``: correlations, Pareto fronts and redundancy tests of a study."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("analyze", help="statistics of a results folder (correlations, Pareto front, redundancy tests)",
+                       description="Print the analysis tables of a results folder and store them as Parquet under "
+                                   "DIR/analysis/ (correlations.parquet, pareto_front.parquet, "
+                                   "redundancy_tests.parquet, bin_summary.parquet).")
+    p.add_argument("results_dir", metavar="DIR", help="results folder with trials.parquet and evaluations.parquet")
+    p.add_argument("--metric", action="append", dest="metrics", metavar="M",
+                   help="task metric to correlate with eta (repeatable; default: every metric with data)")
+    p.add_argument("--redundancy-metric", default="relative_distance_error", metavar="M",
+                   help="metric of the redundancy tests (default relative_distance_error)")
+    p.add_argument("--bins", type=int, default=10, help="equal-width isotropy bins (default 10)")
+    p.add_argument("--range", type=float, nargs=2, metavar=("LOW", "HIGH"), default=None,
+                   help="isotropy range of the bins (default: the observed range)")
+    p.add_argument("--boot", type=int, default=1000, metavar="N", help="bootstrap resamples (default 1000)")
+    p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
+    p.add_argument("--maximize", action="append", default=[], metavar="COL",
+                   help="trials column to maximise for the Pareto front (repeatable; default: eta against each "
+                        "task metric per task)")
+    p.add_argument("--minimize", action="append", default=[], metavar="COL",
+                   help="trials column to minimise for the Pareto front (repeatable)")
+    p.add_argument("--output", metavar="OUT", default=None, help="folder for the Parquet tables (default DIR/analysis)")
+    p.add_argument("--no-write", action="store_true", help="print only, write nothing")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def _text(name: str, df) -> str:
+    import pandas as pd
+
+    if df.empty:
+        return f"== {name} ==\n(empty)"
+    df = df.copy()
+    for col in df.columns:
+        if pd.api.types.is_string_dtype(df[col]) and not isinstance(df[col].dtype, pd.CategoricalDtype):
+            df[col] = df[col].fillna("")
+    if "note" in df.columns and not df["note"].astype(bool).any():
+        df = df.drop(columns="note")
+    with pd.option_context("display.width", 200, "display.max_columns", None, "display.max_rows", None,
+                           "display.max_colwidth", 40):
+        return f"== {name} ==\n" + df.to_string(index=False, float_format=lambda v: f"{v:.4g}", na_rep="-")
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from codesign.analysis import analyze, load, write_analysis
+    from codesign.analysis.tables import ANALYSIS_DIR, TABLES
+
+    trials, evaluations = load(args.results_dir)
+    analysis = analyze(trials, evaluations, metrics=args.metrics, redundancy_metric=args.redundancy_metric,
+                       bins=args.bins, range=tuple(args.range) if args.range else None, n_boot=args.boot,
+                       seed=args.seed, maximize=args.maximize, minimize=args.minimize)
+    written = []
+    if not args.no_write:
+        out = Path(args.output) if args.output else Path(args.results_dir) / ANALYSIS_DIR
+        written = [str(p) for p in write_analysis(analysis, out)]
+    if args.json:
+        tables = {name: json.loads(analysis.tables[name].to_json(orient="records")) for name in TABLES}
+        print(json.dumps({"results_dir": str(args.results_dir), "trials": len(trials),
+                          "evaluations": len(evaluations), "tables": tables, "notes": analysis.notes,
+                          "written": written}))
+        return 0
+    states = trials["state"].value_counts().reindex(["COMPLETE", "PRUNED", "FAIL", "RUNNING"], fill_value=0)
+    print(f"{args.results_dir}: {len(trials)} trials ({', '.join(f'{int(v)} {k}' for k, v in states.items())}), "
+          f"{len(evaluations)} evaluations")
+    for name in TABLES:
+        print()
+        print(_text(name, analysis.tables[name]))
+    for note in analysis.notes:
+        print(f"note: {note}")
+    if written:
+        print()
+        print("wrote " + ", ".join(written))
+    return 0

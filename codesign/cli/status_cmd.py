@@ -1,0 +1,210 @@
+"""``codesign status DIR``: summarise a study folder, running or finished."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("status", help="summarise a study's results folder",
+                       description="Counts per state and leg count, best objectives, quota fill, the simulation "
+                                   "time pruning saved and the last update of a results folder (results/<name>).")
+    p.add_argument("directory", metavar="DIR", help="results folder of a study")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def _driver_state(directory: Path) -> str:
+    from codesign.study.driver import LOCK_FILE
+
+    path = directory / LOCK_FILE
+    if not path.is_file():
+        return "not running"
+    text = path.read_text(encoding="utf-8").strip()
+    try:
+        pid = int(text)
+        os.kill(pid, 0)
+    except (ValueError, ProcessLookupError):
+        return "not running (stale lock)"
+    except PermissionError:  # alive, owned by someone else
+        pass
+    return f"running (pid {text})"
+
+
+def _journal_counts(directory: Path, name: str) -> dict[str, int] | None:
+    """Live counts from the default journal (the tables may be a few seconds behind)."""
+    from codesign.study.driver import JOURNAL_FILE
+
+    path = directory / JOURNAL_FILE
+    if not path.is_file():
+        return None
+    import optuna
+    from optuna.storages.journal import JournalFileBackend
+
+    from codesign.results.schema import ATTR_INTERRUPTED
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = optuna.storages.JournalStorage(JournalFileBackend(str(path)))
+    try:
+        study = optuna.load_study(study_name=name, storage=storage)
+    except KeyError:
+        return None
+    counts = {"COMPLETE": 0, "PRUNED": 0, "FAIL": 0, "RUNNING": 0, "WAITING": 0, "interrupted": 0}
+    for t in study.get_trials(deepcopy=False):
+        counts[t.state.name] = counts.get(t.state.name, 0) + 1
+        if t.state.name == "FAIL" and t.user_attrs.get(ATTR_INTERRUPTED):
+            counts["interrupted"] += 1
+    return counts
+
+
+def _pareto_size(values) -> int:
+    import numpy as np
+
+    v = np.asarray(values, dtype=float)
+    keep = 0
+    for i in range(len(v)):
+        dominated = np.any(np.all(v <= v[i], axis=1) & np.any(v < v[i], axis=1))
+        keep += not dominated
+    return int(keep)
+
+
+def summarise(directory: Path) -> dict[str, Any]:
+    import pandas as pd
+    import yaml
+
+    from codesign.errors import UserError
+    from codesign.results.schema import INTERRUPTED_MESSAGE
+    from codesign.results.store import SPEC_FILE, TRIALS_FILE, read_meta
+
+    if not directory.is_dir():
+        raise UserError(f"{directory}: a results folder, got no such folder")
+    spec_path = directory / SPEC_FILE
+    if not spec_path.is_file():
+        raise UserError(f"{directory}: a results folder written by codesign run, got no {SPEC_FILE}")
+    spec = yaml.safe_load(spec_path.read_text(encoding="utf-8"))
+    meta = read_meta(directory)
+    name = spec.get("name", directory.name)
+    out: dict[str, Any] = {
+        "name": name, "directory": str(directory), "evaluator": (meta.get("evaluator") or {}).get("name", "?"),
+        "driver": _driver_state(directory), "n_trials": spec.get("n_trials"), "updated": meta.get("updated"),
+    }
+    trials_path = directory / TRIALS_FILE
+    df = pd.read_parquet(trials_path) if trials_path.is_file() else None
+    out["tables_updated"] = (datetime.fromtimestamp(trials_path.stat().st_mtime, timezone.utc).isoformat(timespec="seconds")
+                             if df is not None else None)
+    live = _journal_counts(directory, name) if spec.get("storage") is None else None
+    if df is None:
+        out["states"] = live or {}
+        return out
+    interrupted = df["error"].eq(INTERRUPTED_MESSAGE).fillna(False)
+    table_counts = {s: int((df["state"] == s).sum()) for s in ("COMPLETE", "PRUNED", "FAIL", "RUNNING")}
+    table_counts["interrupted"] = int(interrupted.sum())
+    out["states"] = live or table_counts
+    out["states_source"] = "journal" if live else "trials.parquet"
+    real = df[~interrupted]
+    per = real.groupby("n_legs")["state"].value_counts().unstack(fill_value=0)
+    out["per_leg_count"] = {int(n): {s: int(row.get(s, 0)) for s in ("COMPLETE", "PRUNED", "FAIL", "RUNNING")}
+                            for n, row in per.iterrows()}
+    pruned = real[real["state"] == "PRUNED"]
+    from codesign.study.pruning import reason_kind
+
+    reasons = pruned["prune_reason"].fillna("").map(reason_kind)
+    out["prune_reasons"] = {str(k): int(v) for k, v in reasons.value_counts().items()}
+    complete = df[df["state"] == "COMPLETE"]
+    sim = (complete["train_seconds"].fillna(0) + complete["eval_seconds"].fillna(0))
+    mean_sim = float(sim.mean()) if len(complete) and complete["train_seconds"].notna().any() else math.nan
+    out["simulation_saved"] = {
+        "pruned_trials": int(len(pruned)), "mean_train_eval_seconds": mean_sim,
+        "seconds": float(len(pruned) * mean_sim) if math.isfinite(mean_sim) else None,
+    }
+    objectives = spec.get("objectives") or []
+    best = []
+    for obj in objectives:
+        col = f"objective_{obj['metric']}"
+        if col not in complete or complete[col].isna().all():
+            continue
+        i = complete[col].idxmax() if obj["direction"] == "maximize" else complete[col].idxmin()
+        best.append({"metric": obj["metric"], "task": obj.get("task"), "direction": obj["direction"],
+                     "value": float(complete.at[i, col]), "trial": int(complete.at[i, "trial"]),
+                     "n_legs": int(complete.at[i, "n_legs"])})
+    out["best"] = best
+    if len(objectives) > 1 and len(complete):
+        cols = [f"objective_{o['metric']}" for o in objectives]
+        signs = [-1.0 if o["direction"] == "maximize" else 1.0 for o in objectives]
+        out["pareto_front_size"] = _pareto_size(complete[cols].to_numpy() * signs)
+    quotas = ((spec.get("surrogate") or {}).get("prune") or {}).get("quotas")
+    if quotas:
+        from codesign.study.pruning import quota_bin
+        from codesign.study.spec import QuotaSpec
+
+        q = QuotaSpec(metric=quotas["metric"], by=quotas["by"], bins=quotas["bins"], range=tuple(quotas["range"]),
+                      per_bin=quotas["per_bin"])
+        taken = df[df["state"].isin(["COMPLETE", "RUNNING"])]
+        fill: dict[str, list[int]] = {}
+        groups = sorted(df["n_legs"].dropna().unique()) if q.by == "n_legs" else [None]
+        for g in groups:
+            rows = taken if g is None else taken[taken["n_legs"] == g]
+            bins = [0] * q.bins
+            for v in rows[q.metric].dropna():
+                b = quota_bin(float(v), q)
+                if b is not None:
+                    bins[b] += 1
+            fill["all" if g is None else str(int(g))] = bins
+        out["quota_fill"] = {"per_bin": q.per_bin, "range": list(q.range), "metric": q.metric, "bins": fill}
+    last = df["datetime_complete"].dropna()
+    out["last_trial_told"] = last.max().isoformat() if len(last) else None
+    return out
+
+
+def _print(s: dict[str, Any]) -> None:
+    from codesign.study.progress import format_duration
+
+    fake = "  [FAKE evaluator: made-up numbers]" if s["evaluator"] == "fake" else ""
+    print(f"{s['name']} ({s['directory']}), evaluator {s['evaluator']}{fake}")
+    print(f"  driver: {s['driver']}; tables written {s.get('tables_updated') or '-'}; "
+          f"last trial told {s.get('last_trial_told') or '-'}")
+    st = s.get("states") or {}
+    finished = st.get("COMPLETE", 0) + st.get("PRUNED", 0) + st.get("FAIL", 0) - st.get("interrupted", 0)
+    print(f"  trials: {finished} finished of n_trials {s.get('n_trials')}: COMPLETE {st.get('COMPLETE', 0)}, "
+          f"PRUNED {st.get('PRUNED', 0)}, FAIL {st.get('FAIL', 0) - st.get('interrupted', 0)} "
+          f"(+{st.get('interrupted', 0)} interrupted and redone), RUNNING {st.get('RUNNING', 0)}"
+          + (f", WAITING {st['WAITING']}" if st.get("WAITING") else ""))
+    if "per_leg_count" not in s:
+        print("  no trials table yet")
+        return
+    print("  n_legs  COMPLETE  PRUNED  FAIL  RUNNING")
+    for n, row in s["per_leg_count"].items():
+        print(f"  {n:>6}  {row['COMPLETE']:>8}  {row['PRUNED']:>6}  {row['FAIL']:>4}  {row['RUNNING']:>7}")
+    if s["prune_reasons"]:
+        print("  pruned by: " + ", ".join(f"{k} {v}" for k, v in s["prune_reasons"].items()))
+    for b in s["best"]:
+        task = f" on {b['task']}" if b["task"] else (" (mean over tasks)" if b["metric"] not in ("eta", "n_legs") else "")
+        print(f"  best {b['metric']}{task} ({b['direction']}): {b['value']:.4g} (trial {b['trial']}, {b['n_legs']} legs)")
+    if "pareto_front_size" in s:
+        print(f"  Pareto front: {s['pareto_front_size']} trials")
+    saved = s["simulation_saved"]
+    if saved["seconds"] is not None:
+        print(f"  pruning saved about {format_duration(saved['seconds'])} of simulation "
+              f"({saved['pruned_trials']} pruned x {saved['mean_train_eval_seconds']:.1f} s mean train+eval of completed trials)")
+    else:
+        print(f"  pruning saved: unknown ({saved['pruned_trials']} pruned, no completed trial to time yet)")
+    q = s.get("quota_fill")
+    if q:
+        print(f"  quota fill ({q['metric']} bins over [{q['range'][0]:g}, {q['range'][1]:g}], {q['per_bin']} per bin):")
+        for g, bins in q["bins"].items():
+            print(f"    {g:>4}: " + " ".join(f"{b:>3}" for b in bins))
+
+
+def run(args: argparse.Namespace) -> int:
+    summary = summarise(Path(args.directory))
+    if args.json:
+        print(json.dumps(summary, default=str))
+    else:
+        _print(summary)
+    return 0

@@ -1,0 +1,108 @@
+"""Saved policies: ``.npz`` with the parameters, the architecture and where they came from.
+
+Keys: ``params`` (P,), ``hidden`` (layer sizes), ``features`` (feature-map version) and
+``meta`` (a JSON string: morphology name/spec/leg count/fingerprint, task, seed, budget,
+generations, package version, training seeds, learning curve). :func:`load_policy` refuses a
+file whose architecture cannot run here; :func:`check_policy` lists what differs from the
+morphology and task it is about to be used with.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from codesign.control.policy import SharedLegPolicy
+from codesign.errors import UserError
+from codesign.fileio import atomic_write_bytes
+from codesign.morphology import Morphology
+
+__all__ = ["FEATURE_VERSION", "SavedPolicy", "save_policy", "load_policy", "check_policy", "morphology_fingerprint"]
+
+#: Bumped whenever leg_features changes meaning; saved policies of another version are refused.
+FEATURE_VERSION = 2
+
+
+def morphology_fingerprint(morphology: Morphology) -> str:
+    return hashlib.sha256(morphology.key()).hexdigest()[:16]
+
+
+@dataclass(frozen=True, eq=False)
+class SavedPolicy:
+    params: np.ndarray
+    hidden: tuple[int, ...]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def architecture(self) -> SharedLegPolicy:
+        return SharedLegPolicy(self.hidden)
+
+
+def save_policy(path: str | Path, params: np.ndarray, hidden: tuple[int, ...], meta: dict[str, Any]) -> Path:
+    """Write atomically (temp file, then rename)."""
+    from codesign import __version__
+
+    path = Path(path)
+    if path.suffix != ".npz":
+        raise UserError(f"{path}: policy files must end in .npz")
+    arch = SharedLegPolicy(tuple(hidden))
+    params = np.asarray(params, dtype=np.float64)
+    if params.shape != (arch.n_params,):
+        raise UserError(f"{path}: {arch.n_params} parameters expected for hidden={tuple(hidden)}, got {params.shape}")
+    full_meta = {"package_version": __version__, **meta}
+    buf = io.BytesIO()
+    np.savez(buf, params=params, hidden=np.asarray(hidden, dtype=np.int64), features=np.int64(FEATURE_VERSION),
+             meta=np.array(json.dumps(full_meta, default=_json_default)))
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def load_policy(path: str | Path) -> SavedPolicy:
+    """Read a policy file; raise :class:`UserError` if it is not one this version can run."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{path}: no such policy file")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = {"params", "hidden", "features", "meta"} - set(z.files)
+            if missing:
+                raise UserError(f"{path}: not a codesign policy (missing {', '.join(sorted(missing))})")
+            params = np.array(z["params"], dtype=np.float64)
+            hidden = tuple(int(h) for h in z["hidden"])
+            features = int(z["features"])
+            meta = json.loads(str(z["meta"]))
+    except (OSError, ValueError) as exc:
+        raise UserError(f"{path}: cannot read policy: {exc}") from None
+    if features != FEATURE_VERSION:
+        raise UserError(f"{path}: feature version {features} does not match this codesign ({FEATURE_VERSION}); retrain")
+    arch = SharedLegPolicy(hidden)
+    if params.shape != (arch.n_params,):
+        raise UserError(f"{path}: {params.size} parameters do not fit hidden={hidden} ({arch.n_params} expected)")
+    return SavedPolicy(params, hidden, meta)
+
+
+def check_policy(saved: SavedPolicy, morphology: Morphology | None = None, task: str | None = None) -> list[str]:
+    """What differs between the policy's training setup and its intended use (may be empty)."""
+    out = []
+    m = saved.meta.get("morphology", {})
+    if morphology is not None and m:
+        if m.get("n_legs") != morphology.n_legs:
+            out.append(f"trained on {m.get('n_legs')} legs, used on {morphology.n_legs}")
+        elif m.get("fingerprint") != morphology_fingerprint(morphology):
+            out.append(f"trained on morphology {m.get('name')!r}, used on {morphology.name!r}")
+    if task is not None and saved.meta.get("task") not in (None, task):
+        out.append(f"trained for task {saved.meta.get('task')!r}, used for {task!r}")
+    return out

@@ -1,0 +1,130 @@
+"""The result tables' schemas (pyarrow) and the Optuna user attributes they are rebuilt from.
+
+``trials.parquet``, one row per trial (PRUNED and FAIL included; WAITING ones are not trials yet):
+
+==========================  =========================  ===============================================
+column                      dtype                      meaning
+==========================  =========================  ===============================================
+trial                       int64                      Optuna trial number
+state                       string                     COMPLETE, PRUNED, FAIL or RUNNING
+prune_reason                string (null)              why the surrogate pruned it (PRUNED only)
+error                       string (null)              the failure message (FAIL only)
+n_legs                      int64                      leg count
+directions                  list<float64>              n*3 unit leg axes, row-major x, y, z per leg
+force_limits                list<float64>              n peak leg forces, newtons
+morphology                  string                     generator spec (or name) of the morphology
+generator                   string                     generator that made it
+seed                        int64 (null)               the seed that made this morphology (null: none)
+eta ... disturbance_bound_n float64 (null)             surrogate metrics (null when not computed)
+param_<name>                float64 / int64 / string   search-space parameters (null when not used)
+objective_<metric>          float64 (null)             objective values (COMPLETE only)
+surrogate_seconds           float64 (null)             time to compute the surrogate metrics
+train_seconds               float64 (null)             training time summed over tasks
+eval_seconds                float64 (null)             evaluation time summed over tasks
+wall_seconds                float64 (null)             the worker's wall time for the whole evaluation
+datetime_start              timestamp[us, UTC] (null)  when the driver asked for the trial
+datetime_complete           timestamp[us, UTC] (null)  when the driver told its result
+worker                      string (null)              host (serial) or Ray node id that evaluated it
+==========================  =========================  ===============================================
+
+``evaluations.parquet``: one row per COMPLETE trial and task (:data:`EVALUATIONS_SCHEMA`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import pyarrow as pa
+
+__all__ = [
+    "SURROGATE_COLUMNS", "EVALUATION_METRICS", "TRIAL_STATES", "PARAM_TYPES", "EVALUATIONS_SCHEMA",
+    "trials_schema", "param_column", "objective_column", "ATTR_SEEDS", "ATTR_MORPHOLOGY", "ATTR_SURROGATE",
+    "ATTR_PRUNE_REASON", "ATTR_ERROR", "ATTR_INTERRUPTED", "ATTR_REDO_OF", "ATTR_RUN", "ATTR_EVALUATIONS",
+    "STUDY_ATTR", "INTERRUPTED_MESSAGE",
+]
+
+# Optuna user attributes written by the driver (codesign.study.driver) and read back here; the
+# storage is the single source of truth, the tables are views of it.
+ATTR_SEEDS = "seeds"                # {"morphology", "train", "eval"}
+ATTR_MORPHOLOGY = "morphology"      # {"spec", "name", "generator", "n_legs", "seed", "key", "directions", "force_limits"}
+ATTR_SURROGATE = "surrogate"        # {metric: value, ..., "seconds": float}
+ATTR_PRUNE_REASON = "prune_reason"  # str
+ATTR_ERROR = "error"                # str
+ATTR_INTERRUPTED = "interrupted"    # true on trials a killed driver left RUNNING
+ATTR_REDO_OF = "redo_of"            # number of the interrupted trial this one redoes
+ATTR_RUN = "run"                    # {"worker", "wall_seconds", "train_seconds", "eval_seconds"}
+ATTR_EVALUATIONS = "evaluations"    # list of evaluate_morphology result dicts
+STUDY_ATTR = "codesign"             # study user attribute: {"design_hash", "evaluator", "spec", ...}
+INTERRUPTED_MESSAGE = "interrupted: driver stopped"
+
+TRIAL_STATES = ("COMPLETE", "PRUNED", "FAIL", "RUNNING")
+
+#: Surrogate metric columns, in table order.
+SURROGATE_COLUMNS = (
+    "eta", "eta_exact", "eta_ellipsoid", "eta_mvee", "thomson_energy", "min_leg_angle_deg",
+    "a_min", "a_max", "a_min_exact", "a_max_exact", "disturbance_bound_n",
+)
+#: Per-task metrics of evaluations.parquet; each also has ``_lo`` and ``_hi`` (95% interval).
+EVALUATION_METRICS = ("tracking_error_mps", "relative_distance_error", "success_rate", "cot", "stabilization_distance_m")
+
+#: Search-space parameter kinds (codesign.study.search_space) -> column dtype.
+PARAM_TYPES = {"float": pa.float64(), "int": pa.int64(), "str": pa.string()}
+
+_TIMESTAMP = pa.timestamp("us", tz="UTC")
+
+_TRIALS_HEAD = [
+    pa.field("trial", pa.int64(), nullable=False),
+    pa.field("state", pa.string(), nullable=False),
+    pa.field("prune_reason", pa.string()),
+    pa.field("error", pa.string()),
+    pa.field("n_legs", pa.int64()),
+    pa.field("directions", pa.list_(pa.float64())),
+    pa.field("force_limits", pa.list_(pa.float64())),
+    pa.field("morphology", pa.string()),
+    pa.field("generator", pa.string()),
+    pa.field("seed", pa.int64()),
+    *[pa.field(name, pa.float64()) for name in SURROGATE_COLUMNS],
+]
+_TRIALS_TAIL = [
+    pa.field("surrogate_seconds", pa.float64()),
+    pa.field("train_seconds", pa.float64()),
+    pa.field("eval_seconds", pa.float64()),
+    pa.field("wall_seconds", pa.float64()),
+    pa.field("datetime_start", _TIMESTAMP),
+    pa.field("datetime_complete", _TIMESTAMP),
+    pa.field("worker", pa.string()),
+]
+
+
+def param_column(name: str) -> str:
+    return f"param_{name}"
+
+
+def objective_column(metric: str) -> str:
+    return f"objective_{metric}"
+
+
+def trials_schema(param_types: Mapping[str, str], objective_metrics: Sequence[str]) -> pa.Schema:
+    """The trials table schema for a search space's parameters and a study's objective metrics."""
+    unknown = {k: v for k, v in param_types.items() if v not in PARAM_TYPES}
+    if unknown:
+        raise ValueError(f"parameter kinds must be one of {', '.join(PARAM_TYPES)}, got {unknown}")
+    params = [pa.field(param_column(k), PARAM_TYPES[v]) for k, v in param_types.items()]
+    objectives = [pa.field(objective_column(m), pa.float64()) for m in objective_metrics]
+    return pa.schema(_TRIALS_HEAD + params + objectives + _TRIALS_TAIL)
+
+
+EVALUATIONS_SCHEMA = pa.schema([
+    pa.field("trial", pa.int64(), nullable=False),
+    pa.field("task", pa.string(), nullable=False),
+    pa.field("n_legs", pa.int64()),
+    pa.field("eta", pa.float64()),
+    pa.field("eta_exact", pa.float64()),
+    *[pa.field(f"{m}{s}", pa.float64()) for m in EVALUATION_METRICS for s in ("", "_lo", "_hi")],
+    pa.field("episodes", pa.int64()),
+    pa.field("diverged_episodes", pa.int64()),
+    pa.field("train_seconds", pa.float64()),
+    pa.field("eval_seconds", pa.float64()),
+    pa.field("train_seed", pa.int64()),
+    pa.field("eval_seed", pa.int64()),
+])

@@ -1,0 +1,214 @@
+"""The one module that writes a study's result files, always write-then-rename.
+
+The tables are rebuilt from the Optuna trials (the storage is the single source of truth), so a
+killed driver never leaves them disagreeing with the study: at worst they are a few seconds old.
+Every file is written to a hidden temporary name in the same folder (:func:`codesign.fileio.atomic_path`),
+flushed to disk and moved over the old one, so a reader sees the old or the new file, never a torn one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Mapping, Sequence
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import yaml
+
+from codesign.fileio import atomic_path
+from codesign.results.schema import (
+    ATTR_EVALUATIONS,
+    ATTR_ERROR,
+    ATTR_MORPHOLOGY,
+    ATTR_PRUNE_REASON,
+    ATTR_RUN,
+    ATTR_SURROGATE,
+    EVALUATION_METRICS,
+    EVALUATIONS_SCHEMA,
+    SURROGATE_COLUMNS,
+    objective_column,
+    param_column,
+    trials_schema,
+)
+
+__all__ = [
+    "TRIALS_FILE", "EVALUATIONS_FILE", "SPEC_FILE", "META_FILE", "ResultStore", "trials_table",
+    "evaluations_table", "write_table", "write_text", "read_meta",
+]
+
+TRIALS_FILE = "trials.parquet"
+EVALUATIONS_FILE = "evaluations.parquet"
+SPEC_FILE = "spec.yaml"
+META_FILE = "meta.json"
+
+_TABLE_STATES = ("COMPLETE", "PRUNED", "FAIL", "RUNNING")
+
+
+def _atomic(path: Path, write: Callable[[Path], None]) -> None:
+    # ".tmp" so that a file left by a driver killed mid-write is git-ignored (results folders are committed).
+    with atomic_path(path, suffix=".tmp") as tmp:
+        write(tmp)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)  # on disk before the rename, so that a power cut cannot leave an empty table either
+        finally:
+            os.close(fd)
+
+
+def write_table(table: pa.Table, path: str | Path) -> None:
+    """Write ``table`` as Parquet at ``path`` atomically."""
+    _atomic(Path(path), lambda tmp: pq.write_table(table, tmp))
+
+
+def write_text(text: str, path: str | Path) -> None:
+    """Write ``text`` (UTF-8) at ``path`` atomically."""
+    _atomic(Path(path), lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
+def read_meta(directory: str | Path) -> dict[str, Any]:
+    """meta.json of a results folder, or {} when there is none yet."""
+    path = Path(directory) / META_FILE
+    if not path.is_file():
+        return {}
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def _utc(dt: datetime | None) -> datetime | None:
+    # Optuna records naive local times; make them explicit UTC instants.
+    if dt is None:
+        return None
+    return dt.astimezone(timezone.utc)
+
+
+def _float(value: Any) -> float | None:
+    if value is None:
+        return None
+    return float(value)
+
+
+def _int(value: Any) -> int | None:
+    return None if value is None else int(value)
+
+
+def trials_table(trials: Sequence[Any], param_types: Mapping[str, str], objective_metrics: Sequence[str]) -> pa.Table:
+    """One row per trial (Optuna ``FrozenTrial`` objects) with :func:`trials_schema`."""
+    schema = trials_schema(param_types, objective_metrics)
+    rows = []
+    for t in sorted(trials, key=lambda t: t.number):
+        state = t.state.name
+        if state not in _TABLE_STATES:
+            continue
+        ua = t.user_attrs
+        morph = ua.get(ATTR_MORPHOLOGY) or {}
+        sur = ua.get(ATTR_SURROGATE) or {}
+        run = ua.get(ATTR_RUN) or {}
+        row: dict[str, Any] = {
+            "trial": t.number,
+            "state": state,
+            "prune_reason": ua.get(ATTR_PRUNE_REASON) if state == "PRUNED" else None,
+            "error": ua.get(ATTR_ERROR) if state == "FAIL" else None,
+            "n_legs": _int(morph.get("n_legs")),
+            "directions": morph.get("directions"),
+            "force_limits": morph.get("force_limits"),
+            "morphology": morph.get("spec"),
+            "generator": morph.get("generator"),
+            "seed": _int(morph.get("seed")),
+        }
+        for name in SURROGATE_COLUMNS:
+            row[name] = _float(sur.get(name))
+        for name in param_types:
+            row[param_column(name)] = t.params.get(name)
+        values = t.values if state == "COMPLETE" and t.values is not None else [None] * len(objective_metrics)
+        for metric, value in zip(objective_metrics, values):
+            row[objective_column(metric)] = _float(value)
+        row.update({
+            "surrogate_seconds": _float(sur.get("seconds")),
+            "train_seconds": _float(run.get("train_seconds")),
+            "eval_seconds": _float(run.get("eval_seconds")),
+            "wall_seconds": _float(run.get("wall_seconds")),
+            "datetime_start": _utc(t.datetime_start),
+            "datetime_complete": _utc(t.datetime_complete),
+            "worker": run.get("worker"),
+        })
+        rows.append(row)
+    return pa.Table.from_pylist(rows, schema=schema)
+
+
+def evaluations_table(trials: Sequence[Any]) -> pa.Table:
+    """One row per COMPLETE trial and task, with :data:`EVALUATIONS_SCHEMA`."""
+    rows = []
+    for t in sorted(trials, key=lambda t: t.number):
+        if t.state.name != "COMPLETE":
+            continue
+        ua = t.user_attrs
+        morph = ua.get(ATTR_MORPHOLOGY) or {}
+        sur = ua.get(ATTR_SURROGATE) or {}
+        for r in ua.get(ATTR_EVALUATIONS) or ():
+            row: dict[str, Any] = {
+                "trial": t.number, "task": r["task"], "n_legs": _int(morph.get("n_legs")),
+                "eta": _float(sur.get("eta")), "eta_exact": _float(sur.get("eta_exact")),
+            }
+            for m in EVALUATION_METRICS:
+                for suffix in ("", "_lo", "_hi"):
+                    row[f"{m}{suffix}"] = _float(r.get(f"{m}{suffix}"))
+            row.update({
+                "episodes": _int(r.get("episodes")), "diverged_episodes": _int(r.get("diverged_episodes")),
+                "train_seconds": _float(r.get("train_seconds")), "eval_seconds": _float(r.get("eval_seconds")),
+                "train_seed": _int(r.get("train_seed")), "eval_seed": _int(r.get("eval_seed")),
+            })
+            rows.append(row)
+    return pa.Table.from_pylist(rows, schema=EVALUATIONS_SCHEMA)
+
+
+class ResultStore:
+    """Writes the tables, spec.yaml and meta.json of one results folder.
+
+    Args:
+      directory: the results folder (created if missing).
+      param_types: search-space parameter name -> ``"float"``, ``"int"`` or ``"str"``.
+      objective_metrics: objective metric names, in the study's order.
+      min_interval_s: :meth:`maybe_write` writes at most this often (and never spends more than
+        about a quarter of the time writing, for studies with many trials).
+    """
+
+    def __init__(self, directory: str | Path, param_types: Mapping[str, str], objective_metrics: Sequence[str],
+                 min_interval_s: float = 2.0) -> None:
+        if not (isinstance(min_interval_s, (int, float)) and min_interval_s >= 0):
+            raise ValueError(f"min_interval_s must be a number >= 0, got {min_interval_s!r}")
+        self.directory = Path(directory)
+        self.param_types = dict(param_types)
+        self.objective_metrics = tuple(objective_metrics)
+        self.min_interval_s = float(min_interval_s)
+        trials_schema(self.param_types, self.objective_metrics)  # fail early on bad kinds
+        self._last_write = -math.inf
+        self._last_cost = 0.0
+        self.directory.mkdir(parents=True, exist_ok=True)
+
+    def write(self, trials: Sequence[Any]) -> None:
+        """Rebuild and write both tables from these Optuna trials."""
+        start = time.perf_counter()
+        write_table(trials_table(trials, self.param_types, self.objective_metrics), self.directory / TRIALS_FILE)
+        write_table(evaluations_table(trials), self.directory / EVALUATIONS_FILE)
+        self._last_cost = time.perf_counter() - start
+        self._last_write = time.monotonic()
+
+    def maybe_write(self, get_trials: Callable[[], Sequence[Any]]) -> bool:
+        """Write if the last write is old enough; ``get_trials`` is only called when writing."""
+        interval = max(self.min_interval_s, 3.0 * self._last_cost)
+        if time.monotonic() - self._last_write < interval:
+            return False
+        self.write(get_trials())
+        return True
+
+    def write_spec(self, resolved: Mapping[str, Any]) -> None:
+        header = "# The resolved study spec (every default filled in), written by codesign run.\n"
+        write_text(header + yaml.safe_dump(dict(resolved), sort_keys=False), self.directory / SPEC_FILE)
+
+    def write_meta(self, meta: Mapping[str, Any]) -> None:
+        write_text(json.dumps(dict(meta), indent=2, sort_keys=True) + "\n", self.directory / META_FILE)

@@ -1,0 +1,608 @@
+"""Batched closed-loop episodes of one morphology: policy at 25 Hz, physics at 200 Hz.
+
+A policy is ``policy(obs: Observation) -> actions`` with actions (B, n) in [-1, 1], called
+once per control step for all B episodes. Each step the actions go through the paper's
+first-order filter ``a* = alpha a + (1 - alpha) a*_prev`` (alpha drawn in [0.5, 0.9] per
+episode and step), become target extensions ``q* = k_q a*`` (k_q = 0.105 m), and reach the
+actuators after MuJoCo's 20 ms actuator delay. Physics runs in ``mujoco.batch.Batch`` on a
+thread pool (the GIL is released while MuJoCo steps), eight 5 ms substeps per control step,
+recording every substep for the work integral and for delayed observations.
+
+Two backends produce identical records: ``"batch"`` (fast) and ``"loop"`` (one ``MjData``
+per episode stepped with ``mj_step`` in Python, the slow reference).
+
+A diverging episode (MuJoCo warning, non-finite or runaway state) stops there, is marked
+failed with its reason and never raises.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from codesign.errors import UserError
+from codesign.morphology import Morphology
+from codesign.sim import metrics as M
+from codesign.sim.config import RobotConfig
+from codesign.sim.robot import Block, build_spec, standing_height_m
+from codesign.sim.tasks import EpisodeBatch
+
+__all__ = ["Observation", "EpisodeResults", "EpisodeRunner", "Session", "Policy", "REWARD_WEIGHTS"]
+
+# Paper, Table S3: weights of the reward terms (phi terms are exp(sum w psi^2)).
+REWARD_WEIGHTS = {
+    "lin_vel": 1.0, "joint_vel": 0.1, "joint_torque": 0.4, "joint_limit": -1.0, "action_rate": 0.2,
+    "action": 0.2, "foot_impact": -0.01, "foot_slip": -0.01,
+}
+_CONTACT_N = 1.0  # touch sensor reading above which a foot counts as in contact
+_MAX_SPEED = 100.0  # m/s or rad/s: anything faster is a blow-up, not locomotion
+_RECORD = ("qpos", "qvel", "actuator_force", "actuator_velocity", "sensordata")
+
+
+@dataclass(frozen=True, eq=False)
+class Observation:
+    """What the policy sees at one control step, for B episodes of an n-leg robot.
+
+    Attributes (world frame unless noted; measured values include the episode's sensor
+    noise, encoder offsets and observation delay):
+      time_s: seconds since the episode start.
+      rotation: (B, 3, 3) core orientation, body to world.
+      gravity_body: (B, 3) unit gravity direction in the body frame (projected gravity).
+      lin_vel: (B, 3) core linear velocity, m/s.
+      ang_vel: (B, 3) core angular velocity, rad/s.
+      leg_axis: (B, n, 3) unit leg directions.
+      leg_pos: (B, n) leg extensions from home, m; leg_vel: (B, n) m/s.
+      contact: (B, n) 1.0 where the foot touches something.
+      command: (B, 2) commanded horizontal velocity, m/s.
+      prev_action: (B, n) the previous (unfiltered) action.
+      leg_dirs: (n, 3) leg directions in the body frame.
+    """
+
+    time_s: float
+    rotation: np.ndarray
+    gravity_body: np.ndarray
+    lin_vel: np.ndarray
+    ang_vel: np.ndarray
+    leg_axis: np.ndarray
+    leg_pos: np.ndarray
+    leg_vel: np.ndarray
+    contact: np.ndarray
+    command: np.ndarray
+    prev_action: np.ndarray
+    leg_dirs: np.ndarray
+
+
+Policy = "Callable[[Observation], np.ndarray]"
+
+
+@dataclass
+class EpisodeResults:
+    """Per-episode outcomes (arrays of length B) and how they were produced."""
+
+    task: str
+    split: str
+    seed: int
+    indices: np.ndarray
+    tracking_error_mps: np.ndarray
+    relative_distance_error: np.ndarray
+    success: np.ndarray
+    cot: np.ndarray
+    stabilization_distance_m: np.ndarray
+    distance_m: np.ndarray
+    displacement_m: np.ndarray
+    positive_work_j: np.ndarray
+    returns: np.ndarray
+    diverged: np.ndarray
+    reasons: list[str]
+    steps: int
+    sim_steps: int
+    trajectories: dict | None = field(default=None, repr=False)
+
+    def per_episode(self) -> dict[str, np.ndarray]:
+        return {
+            "tracking_error_mps": self.tracking_error_mps,
+            "relative_distance_error": self.relative_distance_error,
+            "success": self.success,
+            "cot": self.cot,
+            "stabilization_distance_m": self.stabilization_distance_m,
+        }
+
+    def summary(self, confidence: float = 0.95) -> dict[str, float]:
+        """Mean and 95% interval of every metric; diverged episodes count as failures."""
+        out = M.summarize(self.per_episode(), confidence)
+        out["diverged_episodes"] = int(self.diverged.sum())
+        return out
+
+
+def _quat_to_mat(q: np.ndarray) -> np.ndarray:
+    """(B, 4) MuJoCo (w, x, y, z) unit quaternions to (B, 3, 3) rotation matrices."""
+    w, x, y, z = (q[..., k] for k in range(4))
+    out = np.empty(q.shape[:-1] + (3, 3))
+    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    out[..., 0, 1] = 2 * (x * y - z * w)
+    out[..., 0, 2] = 2 * (x * z + y * w)
+    out[..., 1, 0] = 2 * (x * y + z * w)
+    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    out[..., 1, 2] = 2 * (y * z - x * w)
+    out[..., 2, 0] = 2 * (x * z - y * w)
+    out[..., 2, 1] = 2 * (y * z + x * w)
+    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def _mat_to_quat(r: np.ndarray) -> np.ndarray:
+    import mujoco
+
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(r).ravel())
+    return q
+
+
+class _BatchBackend:
+    """All episodes in one ``mujoco.batch.Batch`` on ``nthread`` threads."""
+
+    def __init__(self, models, nthread: int):
+        from mujoco import batch as mjb
+
+        self._mjb = mjb
+        self.batch = mjb.Batch(models[0], nsim=len(models), nthread=nthread)
+        self.batch.set_models(models)
+        self.batch.reset()
+        self.qpos = self.batch.bind("qpos")
+        self.qvel = self.batch.bind("qvel")
+        self.ctrl = self.batch.bind("ctrl")
+
+    def forward(self) -> None:
+        self.batch.forward()
+
+    def warnings(self) -> np.ndarray:
+        return self.batch.warning[:, :, 0].copy()
+
+    def rollout(self, nstep: int, alive: np.ndarray, out: dict) -> np.ndarray:
+        """Step the alive episodes; return the positions (in ``alive``) that MuJoCo failed."""
+        try:
+            self.batch.rollout(nstep, record=_RECORD, ids=alive, out=out)
+        except self._mjb.SimulationError as exc:
+            return np.searchsorted(alive, exc.ids)
+        return np.zeros(0, dtype=int)
+
+
+class _LoopBackend:
+    """Reference: one ``MjData`` per episode, ``mj_step`` called from Python."""
+
+    def __init__(self, models, nthread: int):
+        import mujoco
+
+        self._mujoco = mujoco
+        self.models = models
+        self.datas = [mujoco.MjData(m) for m in models]
+        self.qpos = np.zeros((len(models), models[0].nq))
+        self.qvel = np.zeros((len(models), models[0].nv))
+        self.ctrl = np.zeros((len(models), models[0].nu))
+        for k, (m, d) in enumerate(zip(models, self.datas)):
+            mujoco.mj_resetData(m, d)
+            self.qpos[k] = d.qpos
+            self.qvel[k] = d.qvel
+
+    def forward(self) -> None:
+        for k, (m, d) in enumerate(zip(self.models, self.datas)):
+            d.qpos[:] = self.qpos[k]
+            d.qvel[:] = self.qvel[k]
+            d.ctrl[:] = self.ctrl[k]
+            self._mujoco.mj_forward(m, d)
+
+    def warnings(self) -> np.ndarray:
+        return np.array([[w.number for w in d.warning] for d in self.datas])
+
+    def rollout(self, nstep: int, alive: np.ndarray, out: dict) -> np.ndarray:
+        failed = []
+        for pos, k in enumerate(alive):
+            m, d = self.models[k], self.datas[k]
+            d.ctrl[:] = self.ctrl[k]
+            before = sum(w.number for w in d.warning)
+            for s in range(nstep):
+                self._mujoco.mj_step(m, d)
+                if sum(w.number for w in d.warning) > before:
+                    # As the batch does: stop stepping, repeat the last records.
+                    for key in _RECORD:
+                        out[key][pos, s:] = out[key][pos, s - 1] if s else getattr(d, key)
+                    break
+                for key in _RECORD:
+                    out[key][pos, s] = getattr(d, key)
+            self.qpos[k] = d.qpos
+            self.qvel[k] = d.qvel
+        return np.array(failed, dtype=int)
+
+
+_BACKENDS = {"batch": _BatchBackend, "loop": _LoopBackend}
+
+
+class EpisodeRunner:
+    """Runs episodes of one morphology on any task.
+
+    Args:
+      morphology: the robot.
+      config: physical constants (default :class:`RobotConfig`).
+      nthread: threads for the batch backend (default: all CPUs).
+      backend: ``"batch"`` or ``"loop"`` (reference).
+    """
+
+    def __init__(self, morphology: Morphology, config: RobotConfig | None = None, nthread: int | None = None,
+                 backend: str = "batch"):
+        if backend not in _BACKENDS:
+            raise UserError(f"unknown backend {backend!r}; expected batch or loop")
+        if nthread is not None and (not isinstance(nthread, int) or nthread < 1):
+            raise UserError(f"nthread must be a positive integer, got {nthread!r}")
+        import mujoco
+
+        self._mujoco = mujoco
+        self.morphology = morphology
+        self.config = config or RobotConfig()
+        self.nthread = nthread or os.cpu_count() or 1
+        self.backend = backend
+        self.n = morphology.n_legs
+        self._specs: dict[int, object] = {}
+        self._models: dict[int, object] = {}
+        self._scratch: dict[int, object] = {}
+
+    # -- models --------------------------------------------------------------------------
+    def base_model(self, n_blocks: int = 0):
+        if n_blocks not in self._models:
+            placeholder = tuple(Block(100.0 + 2 * k, 100.0, 0.1, 0.1, 0.05) for k in range(n_blocks))
+            spec = build_spec(self.morphology, self.config, placeholder)
+            self._specs[n_blocks] = spec
+            self._models[n_blocks] = spec.compile()
+        return self._models[n_blocks]
+
+    def _terrain_model(self, blocks: tuple):
+        """Recompile the terrain spec with this episode's blocks (about 1 ms)."""
+        n_blocks = len(blocks)
+        self.base_model(n_blocks)
+        spec = self._specs[n_blocks]
+        for k, (x, y, hx, hy, height, yaw) in enumerate(blocks):
+            g = spec.geom(f"block{k}")
+            g.size = [hx, hy, height / 2.0]
+            g.pos = [x, y, height / 2.0]
+            g.quat = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        return spec.compile()
+
+    def episode_models(self, episodes: EpisodeBatch) -> list:
+        """One model per episode with its physics draws, payload and disabled legs applied."""
+        mujoco = self._mujoco
+        cfg = self.config
+        n = self.n
+        models = []
+        core = 1  # body 0 is the world
+        for e in range(episodes.size):
+            if episodes.blocks[e]:
+                m = self._terrain_model(episodes.blocks[e])
+            else:
+                m = copy.copy(self.base_model(0))
+            mu = episodes.friction[e]
+            if math.isfinite(mu):
+                m.geom_friction[:, 0] = mu
+            scale = episodes.link_mass_scale[e]
+            core_mass = (m.body_mass[core] + episodes.core_mass_delta_kg[e]) * scale[0]
+            inertia = np.diag(m.body_inertia[core] * scale[0])
+            com = episodes.core_com_m[e].copy()
+            pay = float(episodes.payload_kg[e])
+            if pay > 0:
+                p_off = episodes.payload_offset_m[e]
+                total = core_mass + pay
+                new_com = (core_mass * com + pay * p_off) / total
+                inertia = inertia + _point_inertia(core_mass, com - new_com) + _point_inertia(pay, p_off - new_com)
+                com, core_mass = new_com, total
+            evals, evecs = np.linalg.eigh(inertia)
+            if np.linalg.det(evecs) < 0:
+                evecs[:, 0] = -evecs[:, 0]
+            m.body_mass[core] = core_mass
+            m.body_ipos[core] = com
+            m.body_inertia[core] = evals
+            m.body_iquat[core] = _mat_to_quat(evecs)
+            m.body_mass[2:2 + n] *= scale[1:]
+            m.body_inertia[2:2 + n] *= scale[1:, None]
+            pd = episodes.pd_scale[e]
+            m.actuator_gainprm[:, 4] *= pd  # kp of the dcmotor's on-board controller
+            m.actuator_gainprm[:, 6] *= pd  # kd
+            strength = episodes.motor_strength[e]
+            m.actuator_forcerange[:] *= strength[:, None]
+            m.actuator_gainprm[:, 0] /= strength  # R: keeps the speed envelope proportional
+            m.actuator_forcerange[episodes.disabled[e]] = 0.0
+            # Masses changed: refresh the derived constants (inverse weights, mean inertia).
+            nb = len(episodes.blocks[e])
+            if nb not in self._scratch:
+                self._scratch[nb] = mujoco.MjData(m)
+            mujoco.mj_setConst(m, self._scratch[nb])
+            models.append(m)
+        return models
+
+    # -- episodes ------------------------------------------------------------------------
+    def run(self, episodes: EpisodeBatch, policy, *, reward: bool = False, record: bool = False) -> EpisodeResults:
+        """Run every episode of ``episodes`` to the end (or divergence) under ``policy``."""
+        session = self.start(episodes, reward=reward, record=record)
+        while not session.done:
+            session.step(policy(session.observe()))
+        return session.results()
+
+    def start(self, episodes: EpisodeBatch, *, reward: bool = False, record: bool = False) -> "Session":
+        """A :class:`Session` at the start of ``episodes``, to be stepped one control period at a time."""
+        if episodes.n_legs != self.n:
+            raise UserError(f"episodes were drawn for {episodes.n_legs} legs, the robot has {self.n}")
+        return Session(self, episodes, reward, record)
+
+
+class Session:
+    """B episodes in progress: ``observe()``, then ``step(actions)``, until ``done``.
+
+    ``step`` returns the per-episode reward of that control period (Table S3) when the session
+    was started with ``reward=True`` (zero for diverged episodes), else ``None``.
+    """
+
+    def __init__(self, runner: EpisodeRunner, episodes: EpisodeBatch, reward: bool, record: bool):
+        cfg = runner.config
+        task = episodes.task
+        n, bsz = runner.n, episodes.size
+        self.runner, self.episodes, self.cfg, self.task = runner, episodes, cfg, task
+        self.n, self.size = n, bsz
+        models = runner.episode_models(episodes)
+        backend = _BACKENDS[runner.backend](models, runner.nthread)
+        self.backend = backend
+        self.total_mass = np.array([float(m.body_mass.sum()) for m in models])
+        self.n_ctrl = n_ctrl = int(round(task.duration_s / cfg.control_dt_s))
+        sub = self.sub = cfg.substeps
+        dt = cfg.timestep_s
+        self.dirs = runner.morphology.directions
+
+        # Initial state: legs at home, lowest foot ``lift`` above the ground (plus 5 mm).
+        for e in range(bsz):
+            r = episodes.rotation[e]
+            z = standing_height_m(runner.morphology, cfg, r, 0.0, 0.005 + float(episodes.lift_m[e]))
+            backend.qpos[e, :3] = (0.0, 0.0, z)
+            backend.qpos[e, 3:7] = _mat_to_quat(r)
+            backend.qpos[e, 7:7 + n] = 0.0
+            backend.qvel[e, :] = 0.0
+            backend.qvel[e, :3] = episodes.lin_vel_mps[e]
+            backend.qvel[e, 3:6] = r.T @ episodes.ang_vel_rps[e]  # free-joint angular velocity is local
+        backend.ctrl[:] = 0.0
+        backend.forward()
+
+        # Per-step random draws, from each episode's own stream, made up front.
+        dr = task.randomization
+        self.alpha = np.empty((bsz, n_ctrl))
+        self.noise_w = np.zeros((bsz, n_ctrl, 3))
+        self.noise_q = np.zeros((bsz, n_ctrl, n))
+        self.noise_qd = np.zeros((bsz, n_ctrl, n))
+        lo_a, hi_a = cfg.filter_alpha
+        for e, noise_seed in enumerate(episodes.noise_seeds):
+            rng = np.random.default_rng(int(noise_seed))
+            self.alpha[e] = rng.uniform(lo_a, hi_a, n_ctrl)
+            if dr.enabled:
+                self.noise_w[e] = rng.uniform(-dr.ang_vel_noise_rps, dr.ang_vel_noise_rps, (n_ctrl, 3))
+                self.noise_q[e] = rng.uniform(-dr.joint_pos_noise_m, dr.joint_pos_noise_m, (n_ctrl, n))
+                self.noise_qd[e] = rng.uniform(-dr.joint_vel_noise_mps, dr.joint_vel_noise_mps, (n_ctrl, n))
+        self.delay_steps = np.clip(np.rint(episodes.obs_delay_s / dt).astype(int), 0, sub)
+        self.offsets = episodes.joint_offset_m
+
+        nq, nv, ns = models[0].nq, models[0].nv, models[0].nsensordata
+        self.out = {k: np.zeros((bsz, sub, d)) for k, d in
+                    (("qpos", nq), ("qvel", nv), ("actuator_force", n), ("actuator_velocity", n), ("sensordata", ns))}
+        # history[:, 0] is the state before the last period, history[:, 1:] its substeps.
+        self.hist_q = np.repeat(backend.qpos[:, None, :], sub + 1, axis=1)
+        self.hist_v = np.repeat(backend.qvel[:, None, :], sub + 1, axis=1)
+        self.hist_s = np.zeros((bsz, sub + 1, ns))
+
+        self.alive = np.ones(bsz, dtype=bool)
+        self.reasons = [""] * bsz
+        self.last_warn = backend.warnings()
+        self.positions = np.zeros((bsz, n_ctrl + 1, 2))
+        self.positions[:, 0] = backend.qpos[:, :2]
+        self.vel_xy = np.zeros((bsz, n_ctrl, 2))
+        self.speed = np.zeros((bsz, n_ctrl))
+        self.touching = np.zeros((bsz, n_ctrl), dtype=bool)
+        self.work = np.zeros(bsz)
+        self.rewards = np.zeros((bsz, n_ctrl)) if reward else None
+        self.end_step = np.full(bsz, n_ctrl)
+        self.a_prev = np.zeros((bsz, n))
+        self.a_filt = np.zeros((bsz, n))
+        self.rows = np.arange(bsz)
+        self.traj = ({"qpos": np.zeros((bsz, n_ctrl + 1, nq)), "action": np.zeros((bsz, n_ctrl, n)),
+                      "ctrl": np.zeros((bsz, n_ctrl, n))} if record else None)
+        if record:
+            self.traj["qpos"][:, 0] = backend.qpos
+            self.traj["qvel0"] = backend.qvel.copy()
+        self.sim_steps = 0
+        self.k = 0
+
+    @property
+    def done(self) -> bool:
+        return self.k >= self.n_ctrl
+
+    def observe(self) -> Observation:
+        """The observation at the current control step (delayed, noisy, as the policy sees it)."""
+        k, sub, n = self.k, self.sub, self.n
+        # Delayed by whole substeps into the last period's records.
+        pick = sub - self.delay_steps if k > 0 else np.full(self.size, sub)
+        q_obs = self.hist_q[self.rows, pick]
+        v_obs = self.hist_v[self.rows, pick]
+        s_obs = self.hist_s[self.rows, pick]
+        rot = _quat_to_mat(q_obs[:, 3:7])
+        kk = min(k, self.n_ctrl - 1)
+        return Observation(
+            time_s=k * self.cfg.control_dt_s,
+            rotation=rot,
+            gravity_body=-rot[:, 2, :],
+            lin_vel=v_obs[:, :3],
+            ang_vel=np.einsum("bij,bj->bi", rot, v_obs[:, 3:6]) + self.noise_w[:, kk],
+            leg_axis=np.einsum("bij,nj->bni", rot, self.dirs),
+            leg_pos=q_obs[:, 7:7 + n] + self.offsets + self.noise_q[:, kk],
+            leg_vel=v_obs[:, 6:6 + n] + self.noise_qd[:, kk],
+            contact=(s_obs[:, :n] > _CONTACT_N).astype(float),
+            command=self.episodes.command_mps,
+            prev_action=self.a_prev,
+            leg_dirs=self.dirs,
+        )
+
+    def step(self, action: np.ndarray) -> np.ndarray | None:
+        """Apply actions (B, n) in [-1, 1] for one control period."""
+        if self.done:
+            raise UserError("the episodes are over; start a new session")
+        cfg, backend, sub, n, k = self.cfg, self.backend, self.sub, self.n, self.k
+        h = cfg.half_stroke_m
+        dt = cfg.timestep_s
+        action = np.asarray(action, dtype=float)
+        if action.shape != (self.size, n):
+            raise UserError(f"policy returned actions of shape {action.shape}, expected {(self.size, n)}")
+        if not np.isfinite(action).all():
+            raise UserError("policy returned non-finite actions (NaN or inf)")
+        action = np.clip(action, -1.0, 1.0)
+        al = self.alpha[:, k:k + 1]
+        self.a_filt = al * action + (1.0 - al) * self.a_filt
+        target = np.clip(cfg.action_scale_m * self.a_filt - self.offsets, -h, h)
+        backend.ctrl[:] = target
+        if self.traj is not None:
+            self.traj["action"][:, k] = action
+            self.traj["ctrl"][:, k] = target
+
+        alive = self.alive
+        step_reward = np.zeros(self.size) if self.rewards is not None else None
+        ids = np.flatnonzero(alive)
+        if ids.size:
+            view = {key: arr[: ids.size] for key, arr in self.out.items()}
+            failed = backend.rollout(sub, ids, view)
+            self.sim_steps += ids.size * sub
+            rec = view
+            for hist, key in ((self.hist_q, "qpos"), (self.hist_v, "qvel"), (self.hist_s, "sensordata")):
+                hist[ids, 0] = hist[ids, sub]
+                hist[ids, 1:] = rec[key]
+            warn = backend.warnings()
+            bad = np.zeros(ids.size, dtype=bool)
+            bad[failed] = True
+            rose = (warn[ids] > self.last_warn[ids]).any(axis=1)
+            self.last_warn = warn
+            qp, qv = rec["qpos"], rec["qvel"]
+            finite = np.isfinite(qp).all(axis=(1, 2)) & np.isfinite(qv).all(axis=(1, 2))
+            runaway = ~finite | (np.abs(np.nan_to_num(qv, nan=np.inf)) > _MAX_SPEED).any(axis=(1, 2))
+            runaway |= (np.nan_to_num(qp[:, -1, 2], nan=-np.inf) < -0.5)
+            t_s = k * cfg.control_dt_s
+            for pos in np.flatnonzero(bad | rose | runaway):
+                e = ids[pos]
+                if bad[pos]:
+                    self.reasons[e] = f"MuJoCo error at t={t_s:.2f} s"
+                elif rose[pos]:
+                    self.reasons[e] = f"MuJoCo warning {_warning_names(np.flatnonzero(warn[e] > 0))} at t={t_s:.2f} s"
+                else:
+                    self.reasons[e] = f"state blow-up (non-finite or > {_MAX_SPEED:g} m/s) at t={t_s:.2f} s"
+                alive[e] = False
+                self.end_step[e] = k
+            ok = ~(bad | rose | runaway)
+            good = ids[ok]
+            if good.size:
+                rq, rv = qp[ok], qv[ok]
+                self.positions[good, k + 1] = rq[:, -1, :2]
+                self.vel_xy[good, k] = rv[:, :, :2].mean(axis=1)
+                self.speed[good, k] = np.linalg.norm(rv[:, -1, :3], axis=1)
+                self.touching[good, k] = (rec["sensordata"][ok][:, -1, :n] > _CONTACT_N).any(axis=1)
+                power = rec["actuator_force"][ok] * rec["actuator_velocity"][ok]
+                self.work[good] += np.maximum(power, 0.0).sum(axis=(1, 2)) * dt
+                if step_reward is not None:
+                    step_reward[good] = _reward(rv, rec["actuator_force"][ok], rec["sensordata"][ok], rq, n,
+                                                self.episodes.command_mps[good], action[good], self.a_prev[good],
+                                                cfg, self.total_mass[good])
+                    self.rewards[good, k] = step_reward[good]
+                if self.traj is not None:
+                    self.traj["qpos"][good, k + 1] = rq[:, -1]
+        self.a_prev = action
+        for e in np.flatnonzero(~alive):
+            # Frozen episodes keep their last good state so displacements stay defined.
+            self.positions[e, k + 1] = self.positions[e, min(k, self.end_step[e])]
+            if self.traj is not None:
+                self.traj["qpos"][e, k + 1] = self.traj["qpos"][e, min(k, self.end_step[e])]
+        self.k += 1
+        return step_reward
+
+    def results(self) -> EpisodeResults:
+        """Metrics of the episodes so far (call when ``done``)."""
+        cfg, task, episodes = self.cfg, self.task, self.episodes
+        bsz, n_ctrl = self.size, self.n_ctrl
+        positions, alive = self.positions, self.alive
+        times = (np.arange(n_ctrl) + 1) * cfg.control_dt_s
+        te = np.full(bsz, np.nan)
+        rde = np.full(bsz, np.nan)
+        succ = np.zeros(bsz, dtype=bool)
+        cot = np.full(bsz, np.nan)
+        stab = np.full(bsz, np.nan)
+        dist = np.zeros(bsz)
+        disp = positions[:, -1] - positions[:, 0]
+        for e in range(bsz):
+            dist[e] = M.path_length(positions[e])
+            if not alive[e]:
+                continue
+            cmd = episodes.command_mps[e]
+            te[e] = M.tracking_error(self.vel_xy[e], cmd, times, task.metric_start_s)
+            if task.is_locomotion:
+                rde[e] = M.relative_distance_error(disp[e], cmd, task.duration_s)
+                succ[e] = M.success(disp[e], cmd, task.duration_s, task.success_fraction)
+                cot[e] = M.cost_of_transport(self.work[e], self.total_mass[e], dist[e], cfg.gravity_mps2)
+            else:
+                stab[e], succ[e] = M.stabilization_distance(positions[e, 1:], self.touching[e], self.speed[e],
+                                                            cfg.control_dt_s, task.rest_speed_mps, task.rest_hold_s)
+        returns = self.rewards.mean(axis=1) if self.rewards is not None else np.full(bsz, np.nan)
+        traj = self.traj
+        return EpisodeResults(
+            task=task.name, split=episodes.split, seed=episodes.seed, indices=episodes.indices.copy(),
+            tracking_error_mps=te, relative_distance_error=rde, success=succ, cot=cot, stabilization_distance_m=stab,
+            distance_m=dist, displacement_m=disp, positive_work_j=self.work.copy(), returns=returns,
+            diverged=~alive.copy(), reasons=list(self.reasons), steps=n_ctrl, sim_steps=self.sim_steps,
+            trajectories=None if traj is None else {**traj, "positions": positions, "vel_xy": self.vel_xy},
+        )
+
+
+def _point_inertia(mass: float, r: np.ndarray) -> np.ndarray:
+    r = np.asarray(r, dtype=float)
+    return mass * (np.dot(r, r) * np.eye(3) - np.outer(r, r))
+
+
+def _warning_names(idx) -> str:
+    import mujoco
+
+    names = []
+    for i in idx:
+        try:
+            names.append(mujoco.mjtWarning(int(i)).name.removeprefix("mjWARN_"))
+        except ValueError:
+            names.append(str(int(i)))
+    return "/".join(names) or "?"
+
+
+def _phi(sq_sum: np.ndarray, w: float) -> np.ndarray:
+    return np.exp(w * sq_sum)
+
+
+def _reward(qvel, force, sensors, qpos, n, command, action, a_prev, cfg: RobotConfig, mass) -> np.ndarray:
+    """Paper's Table S3 reward for one control period, per episode (weights in REWARD_WEIGHTS)."""
+    v = qvel[:, :, :3].mean(axis=1)
+    err = np.column_stack([v[:, 0] - command[:, 0], v[:, 1] - command[:, 1], v[:, 2]])
+    lin = _phi(err[:, 0] ** 2 + err[:, 1] ** 2 + 0.1 * err[:, 2] ** 2, -5.0)
+    qd = qvel[:, -1, 6:6 + n]
+    joint_vel = _phi((qd**2).sum(axis=1), -0.2)
+    x = force[:, -1] / cfg.force_limit_n
+    joint_torque = _phi(((x - np.clip(x, -0.3, 0.3)) ** 2).sum(axis=1), -0.1)
+    q = qpos[:, -1, 7:7 + n]
+    h = cfg.half_stroke_m
+    joint_limit = ((q - np.clip(q, -h, h)) ** 2).sum(axis=1)
+    rate = (action - a_prev) / cfg.control_dt_s
+    action_rate = _phi((rate**2).sum(axis=1), -2e-4)
+    act = _phi(((action - np.clip(action, -0.5, 0.5)) ** 2).sum(axis=1), -0.2)
+    weight = mass * cfg.gravity_mps2
+    touch = sensors[:, -1, :n]
+    impact = (np.clip(touch / weight[:, None] - 1.0, 0.0, 2.0) ** 2).sum(axis=1)
+    foot_v = sensors[:, -1, n:4 * n].reshape(-1, n, 3)
+    slip = ((np.linalg.norm(foot_v, axis=2) * (touch > _CONTACT_N)) ** 2).sum(axis=1)
+    w = REWARD_WEIGHTS
+    return (w["lin_vel"] * lin + w["joint_vel"] * joint_vel + w["joint_torque"] * joint_torque
+            + w["joint_limit"] * joint_limit + w["action_rate"] * action_rate + w["action"] * act
+            + w["foot_impact"] * impact + w["foot_slip"] * slip)

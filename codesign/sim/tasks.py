@@ -1,0 +1,366 @@
+"""The paper's tasks as configurable episode definitions (no MuJoCo import here).
+
+Each task has a frozen :class:`TaskConfig` from :func:`default_config` with the paper's
+defaults ("Policy training, tasks and evaluations"); :meth:`TaskConfig.replace` overrides
+fields with validation. :func:`sample_episodes` turns a config, a seed and episode indices into
+an :class:`EpisodeBatch`: episode ``i`` of ``(seed, split)`` is drawn from its own
+``SeedSequence([task code, split code, seed, i])`` stream, so the same seed gives the same
+episodes whatever the batch size, and training and evaluation streams (``split``) never share
+an episode.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from codesign.errors import UserError
+
+__all__ = [
+    "TASK_NAMES",
+    "SPLITS",
+    "DomainRandomization",
+    "TaskConfig",
+    "default_config",
+    "EpisodeBatch",
+    "sample_episodes",
+    "episode_rng",
+]
+
+TASK_NAMES = ("flat", "leg_failure", "payload", "terrain", "stabilization")
+SPLITS = ("train", "eval")
+_TASK_CODE = {name: k + 1 for k, name in enumerate(TASK_NAMES)}
+_SPLIT_CODE = {"train": 101, "eval": 202}
+
+
+@dataclass(frozen=True)
+class DomainRandomization:
+    """Per-episode randomisation ranges (paper, Table S2). ``enabled=False`` gives nominal physics."""
+
+    enabled: bool = True
+    friction: tuple[float, float] = (0.1, 0.8)
+    core_com_m: float = 0.05  # additive, per axis
+    core_mass_kg: float = 0.5  # additive
+    link_mass_scale: tuple[float, float] = (0.95, 1.05)  # masses and inertias of every body
+    joint_offset_m: float = 0.01  # encoder calibration offset per leg
+    joint_pos_noise_m: float = 0.005
+    joint_vel_noise_mps: float = 0.2
+    motor_strength: tuple[float, float] = (0.98, 1.02)
+    obs_delay_s: tuple[float, float] = (0.0, 0.040)
+    ang_vel_noise_rps: float = 0.2
+    pd_scale: tuple[float, float] = (0.9, 1.1)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise UserError(f"randomization.enabled must be true or false, got {self.enabled!r}")
+        ranges = {"friction": 0.0, "link_mass_scale": 1e-9, "motor_strength": 1e-9, "obs_delay_s": 0.0,
+                  "pd_scale": 1e-9}
+        for key, floor in ranges.items():
+            lo, hi = _pair(getattr(self, key), f"randomization.{key}")
+            if not (math.isfinite(lo) and math.isfinite(hi) and floor <= lo <= hi):
+                raise UserError(f"randomization.{key} must be a range [lo, hi] with {floor:g} <= lo <= hi, "
+                                f"got {getattr(self, key)!r}")
+        for key in ("core_com_m", "core_mass_kg", "joint_offset_m", "joint_pos_noise_m", "joint_vel_noise_mps",
+                    "ang_vel_noise_rps"):
+            if not (_number(getattr(self, key), f"randomization.{key}") >= 0) or not math.isfinite(getattr(self, key)):
+                raise UserError(f"randomization.{key} must be >= 0, got {getattr(self, key)!r}")
+
+
+def _number(value: Any, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise UserError(f"{key} must be a number, got {value!r}")
+    return float(value)
+
+
+def _pair(value: Any, key: str) -> tuple[float, float]:
+    if not isinstance(value, (tuple, list)) or len(value) != 2:
+        raise UserError(f"{key} must be a range [lo, hi], got {value!r}")
+    return _number(value[0], key), _number(value[1], key)
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """One task's episode definition. Times in s, speeds in m/s, masses in kg, lengths in m.
+
+    Attributes:
+      name: one of ``TASK_NAMES``.
+      duration_s: episode length.
+      eval_speed_mps: evaluation command speed, in a uniformly random horizontal heading.
+      train_command_mps: training commands are uniform in ``[-v, v]^2``.
+      metric_start_s: tracking error ignores the first ``metric_start_s`` (acceleration).
+      success_fraction: success = displacement along the command >= this fraction of the
+        commanded distance (the paper's criterion; 4 m of 8 m on terrain).
+      random_orientation: start in a uniformly random orientation.
+      leg_failure_prob: each leg is disabled (exerts no force) with this probability.
+      payload_kg: payload mass range added to the core, uniform; ``payload_offset_m`` puts it
+        at that distance from the centre in a random direction (0: centred).
+      terrain_blocks, terrain_max_height_m, terrain_block_size_m, terrain_corridor_m: random
+        rectangular blocks in a corridor along the command (length, half width) from 1 m ahead.
+      drop_height_m, drop_lin_vel_mps, drop_ang_vel_rps, rest_speed_mps, rest_hold_s:
+        stabilisation: dropped with the lowest foot this high, random velocities in +-range
+        per axis, zero command; at rest once the core is slower than ``rest_speed_mps`` for
+        ``rest_hold_s``.
+      randomization: domain randomisation ranges.
+    """
+
+    name: str
+    duration_s: float = 5.0
+    eval_speed_mps: float = 0.8
+    train_command_mps: float = 0.8
+    metric_start_s: float = 1.0
+    success_fraction: float = 0.5
+    random_orientation: bool = True
+    leg_failure_prob: float = 0.0
+    payload_kg: tuple[float, float] = (0.0, 0.0)
+    payload_offset_m: float = 0.0
+    terrain_blocks: int = 0
+    terrain_max_height_m: float = 0.10
+    terrain_block_size_m: tuple[float, float] = (0.2, 0.6)
+    terrain_corridor_m: tuple[float, float] = (9.0, 1.5)
+    drop_height_m: float = 0.0
+    drop_lin_vel_mps: float = 0.0
+    drop_ang_vel_rps: float = 0.0
+    rest_speed_mps: float = 0.05
+    rest_hold_s: float = 0.2
+    randomization: DomainRandomization = field(default_factory=DomainRandomization)
+
+    def __post_init__(self) -> None:
+        if self.name not in TASK_NAMES:
+            raise UserError(f"unknown task {self.name!r}; expected one of {', '.join(TASK_NAMES)}")
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            key = f"task {self.name}: {f.name}"
+            if f.type in ("float", float):
+                if not math.isfinite(_number(value, key)):
+                    raise UserError(f"{key} is out of range: {value!r}")
+            elif f.type in ("tuple[float, float]",):
+                _pair(value, key)
+            elif f.type in ("bool",) and not isinstance(value, bool):
+                raise UserError(f"{key} must be true or false, got {value!r}")
+            elif f.type in ("int",) and (isinstance(value, bool) or not isinstance(value, (int, np.integer))):
+                raise UserError(f"{key} must be an integer, got {value!r}")
+        if not isinstance(self.randomization, DomainRandomization):
+            raise UserError(f"task {self.name}: randomization must be a mapping of ranges")
+        checks = {
+            "duration_s": math.isfinite(self.duration_s) and self.duration_s > 0,
+            "eval_speed_mps": self.eval_speed_mps >= 0,
+            "train_command_mps": self.train_command_mps >= 0,
+            "metric_start_s": 0 <= self.metric_start_s < self.duration_s,
+            "success_fraction": 0 < self.success_fraction <= 1,
+            "leg_failure_prob": 0 <= self.leg_failure_prob < 1,
+            "payload_kg": 0 <= self.payload_kg[0] <= self.payload_kg[1],
+            "payload_offset_m": self.payload_offset_m >= 0,
+            "terrain_blocks": isinstance(self.terrain_blocks, int) and self.terrain_blocks >= 0,
+            "terrain_max_height_m": self.terrain_max_height_m >= 0,
+            "drop_height_m": self.drop_height_m >= 0,
+        }
+        for key, ok in checks.items():
+            if not ok:
+                raise UserError(f"task {self.name}: {key} is out of range: {getattr(self, key)!r}")
+
+    @property
+    def is_locomotion(self) -> bool:
+        return self.name != "stabilization"
+
+    def replace(self, **overrides: Any) -> "TaskConfig":
+        """A copy with fields changed; unknown keys raise with a close-match suggestion."""
+        names = {f.name for f in dataclasses.fields(self)}
+        dr_names = {f.name for f in dataclasses.fields(DomainRandomization)}
+        changes: dict[str, Any] = {}
+        for key, value in overrides.items():
+            if key == "randomization" and isinstance(value, dict):
+                bad = set(value) - dr_names
+                if bad:
+                    k = sorted(bad)[0]
+                    raise UserError(f"task {self.name}: unknown key randomization.{k}{_suggest(k, dr_names)}")
+                value = dataclasses.replace(self.randomization, **{k: _coerce(v) for k, v in value.items()})
+            elif key not in names or key == "name":
+                raise UserError(f"task {self.name}: unknown key {key!r}{_suggest(key, names - {'name'})}")
+            changes[key] = _coerce(value)
+        return dataclasses.replace(self, **changes)
+
+
+def _coerce(value: Any) -> Any:
+    return tuple(value) if isinstance(value, list) else value
+
+
+def _suggest(key: str, names) -> str:
+    close = difflib.get_close_matches(key, sorted(names), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def default_config(name: str) -> TaskConfig:
+    """The paper's defaults for task ``name`` (see the module docs)."""
+    if name not in TASK_NAMES:
+        raise UserError(f"unknown task {name!r}; expected one of {', '.join(TASK_NAMES)}")
+    if name == "flat":
+        return TaskConfig("flat", duration_s=5.0)
+    if name == "leg_failure":
+        return TaskConfig("leg_failure", duration_s=10.0, leg_failure_prob=0.1)
+    if name == "payload":
+        return TaskConfig("payload", duration_s=10.0, payload_kg=(0.0, 20.0))
+    if name == "terrain":
+        return TaskConfig("terrain", duration_s=10.0, terrain_blocks=30)
+    return TaskConfig("stabilization", duration_s=5.0, drop_height_m=0.5, drop_lin_vel_mps=2.0, drop_ang_vel_rps=2.0,
+                      eval_speed_mps=0.0, train_command_mps=0.0, metric_start_s=0.0)
+
+
+def episode_rng(task: str, split: str, seed: int, index: int) -> np.random.Generator:
+    """The generator of one episode (initial conditions, then per-step noise)."""
+    if split not in SPLITS:
+        raise UserError(f"unknown split {split!r}; expected train or eval")
+    return np.random.default_rng(np.random.SeedSequence([_TASK_CODE[task], _SPLIT_CODE[split], int(seed), int(index)]))
+
+
+@dataclass(frozen=True, eq=False)
+class EpisodeBatch:
+    """Initial conditions and per-episode parameters of B episodes of one task (n legs).
+
+    Arrays: ``rotation`` (B, 3, 3) initial body-to-world rotation; ``lin_vel_mps``,
+    ``ang_vel_rps`` (B, 3) initial world-frame velocities; ``lift_m`` (B,) height of the lowest
+    foot above the ground at the start; ``command_mps`` (B, 2) world-frame velocity command;
+    ``disabled`` (B, n) legs that exert no force; ``payload_kg`` (B,), ``payload_offset_m``
+    (B, 3) in the body frame; ``blocks`` per episode (tuple of terrain block tuples
+    ``(x, y, hx, hy, height, yaw)``, or empty); DR draws: ``friction`` (B,), ``core_mass_delta_kg``
+    (B,), ``core_com_m`` (B, 3), ``link_mass_scale`` (B, n + 1) (core first), ``joint_offset_m``,
+    ``motor_strength``, ``pd_scale`` (B, n), ``obs_delay_s`` (B,). ``noise_seeds`` (B,) seed
+    each episode's per-step draws (filter alpha, sensor noise), so an episode repeated in a
+    batch (one copy per candidate policy) sees the same noise in every copy.
+    """
+
+    task: TaskConfig
+    split: str
+    seed: int
+    indices: np.ndarray
+    n_legs: int
+    rotation: np.ndarray
+    lin_vel_mps: np.ndarray
+    ang_vel_rps: np.ndarray
+    lift_m: np.ndarray
+    command_mps: np.ndarray
+    disabled: np.ndarray
+    payload_kg: np.ndarray
+    payload_offset_m: np.ndarray
+    blocks: tuple
+    friction: np.ndarray
+    core_mass_delta_kg: np.ndarray
+    core_com_m: np.ndarray
+    link_mass_scale: np.ndarray
+    joint_offset_m: np.ndarray
+    motor_strength: np.ndarray
+    pd_scale: np.ndarray
+    obs_delay_s: np.ndarray
+    noise_seeds: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return int(len(self.indices))
+
+    def subset(self, idx) -> "EpisodeBatch":
+        """Episodes ``idx`` (positions in this batch; repeats allowed)."""
+        idx = np.asarray(idx, dtype=int)
+        arrays = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, np.ndarray):
+                arrays[f.name] = v[idx]
+            elif f.name == "blocks":
+                arrays[f.name] = tuple(v[i] for i in idx)
+            else:
+                arrays[f.name] = v
+        return EpisodeBatch(**arrays)
+
+
+def _random_rotation(rng: np.random.Generator) -> np.ndarray:
+    """Uniform random rotation (Shoemake's quaternion method)."""
+    u1, u2, u3 = rng.random(3)
+    q = np.array([math.sqrt(1 - u1) * math.sin(2 * math.pi * u2), math.sqrt(1 - u1) * math.cos(2 * math.pi * u2),
+                  math.sqrt(u1) * math.sin(2 * math.pi * u3), math.sqrt(u1) * math.cos(2 * math.pi * u3)])
+    w, x, y, z = q[3], q[0], q[1], q[2]
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def _uniform(rng, lo_hi, size=None):
+    lo, hi = lo_hi
+    return rng.uniform(lo, hi, size) if hi > lo else np.full(size, lo) if size is not None else lo
+
+
+def sample_episodes(task: TaskConfig, n_legs: int, seed: int, indices, split: str = "eval") -> EpisodeBatch:
+    """Draw the episodes ``indices`` (ints) of ``(task, split, seed)`` for an ``n_legs`` robot."""
+    idx = np.atleast_1d(np.asarray(indices, dtype=np.int64))
+    if idx.ndim != 1 or len(idx) == 0:
+        raise UserError("indices must be a non-empty 1-D sequence of episode numbers")
+    dr = task.randomization
+    cols: dict[str, list] = {k: [] for k in (
+        "rotation", "lin_vel_mps", "ang_vel_rps", "lift_m", "command_mps", "disabled", "payload_kg", "payload_offset_m",
+        "blocks", "friction", "core_mass_delta_kg", "core_com_m", "link_mass_scale", "joint_offset_m",
+        "motor_strength", "pd_scale", "obs_delay_s", "noise_seeds")}
+    for i in idx:
+        rng = episode_rng(task.name, split, seed, int(i))
+        rot = _random_rotation(rng) if task.random_orientation else np.eye(3)
+        if not task.is_locomotion:
+            cmd = np.zeros(2)
+        elif split == "eval":
+            heading = rng.uniform(0, 2 * math.pi)
+            cmd = task.eval_speed_mps * np.array([math.cos(heading), math.sin(heading)])
+        else:
+            cmd = rng.uniform(-task.train_command_mps, task.train_command_mps, 2)
+        lin = rng.uniform(-task.drop_lin_vel_mps, task.drop_lin_vel_mps, 3) if task.drop_lin_vel_mps else np.zeros(3)
+        ang = rng.uniform(-task.drop_ang_vel_rps, task.drop_ang_vel_rps, 3) if task.drop_ang_vel_rps else np.zeros(3)
+        disabled = rng.random(n_legs) < task.leg_failure_prob if task.leg_failure_prob > 0 else np.zeros(n_legs, bool)
+        payload = float(_uniform(rng, task.payload_kg)) if task.payload_kg[1] > 0 else 0.0
+        if task.payload_offset_m > 0 and payload > 0:
+            v = rng.standard_normal(3)
+            offset = task.payload_offset_m * v / np.linalg.norm(v)
+        else:
+            offset = np.zeros(3)
+        blocks = _blocks(task, rng, cmd) if task.terrain_blocks else ()
+        if dr.enabled:
+            friction = rng.uniform(*dr.friction)
+            mass_delta = rng.uniform(-dr.core_mass_kg, dr.core_mass_kg)
+            com = rng.uniform(-dr.core_com_m, dr.core_com_m, 3)
+            link_scale = rng.uniform(*dr.link_mass_scale, n_legs + 1)
+            offsets = rng.uniform(-dr.joint_offset_m, dr.joint_offset_m, n_legs)
+            strength = rng.uniform(*dr.motor_strength, n_legs)
+            pd = rng.uniform(*dr.pd_scale, n_legs)
+            delay = rng.uniform(*dr.obs_delay_s)
+        else:
+            friction, mass_delta, com = math.nan, 0.0, np.zeros(3)
+            link_scale, offsets = np.ones(n_legs + 1), np.zeros(n_legs)
+            strength, pd, delay = np.ones(n_legs), np.ones(n_legs), 0.0
+        for key, value in (("rotation", rot), ("lin_vel_mps", lin), ("ang_vel_rps", ang), ("lift_m", task.drop_height_m),
+                           ("command_mps", cmd), ("disabled", disabled), ("payload_kg", payload),
+                           ("payload_offset_m", offset), ("blocks", blocks), ("friction", friction),
+                           ("core_mass_delta_kg", mass_delta), ("core_com_m", com), ("link_mass_scale", link_scale),
+                           ("joint_offset_m", offsets), ("motor_strength", strength), ("pd_scale", pd),
+                           ("obs_delay_s", delay), ("noise_seeds", int(rng.integers(2**62)))):
+            cols[key].append(value)
+    arrays = {k: np.array(v) for k, v in cols.items() if k != "blocks"}
+    return EpisodeBatch(task=task, split=split, seed=int(seed), indices=idx, n_legs=n_legs,
+                        blocks=tuple(cols["blocks"]), **arrays)
+
+
+def _blocks(task: TaskConfig, rng: np.random.Generator, cmd: np.ndarray) -> tuple:
+    """Blocks in a corridor along the command (or along a random heading for zero command)."""
+    speed = float(np.linalg.norm(cmd))
+    heading = math.atan2(cmd[1], cmd[0]) if speed > 1e-9 else rng.uniform(0, 2 * math.pi)
+    length, half_width = task.terrain_corridor_m
+    c, s = math.cos(heading), math.sin(heading)
+    out = []
+    for _ in range(task.terrain_blocks):
+        along = rng.uniform(1.0, 1.0 + length)
+        across = rng.uniform(-half_width, half_width)
+        hx, hy = rng.uniform(*task.terrain_block_size_m, 2) / 2.0
+        height = rng.uniform(0.2, 1.0) * task.terrain_max_height_m
+        yaw = heading + rng.uniform(-math.pi / 4, math.pi / 4)
+        out.append((along * c - across * s, along * s + across * c, hx, hy, height, yaw))
+    return tuple(out)

@@ -1,0 +1,444 @@
+"""The study driver: owns the Optuna study and talks to it with ask/tell only.
+
+For each asked trial it derives the trial's seeds, builds the morphology from the search space,
+computes the surrogate metrics (cached per morphology), applies the pruning rules and either
+tells PRUNED (reason in the ``prune_reason`` user attribute) or hands a :class:`Job` to the
+executor; outcomes are told as they arrive, up to ``executor.capacity`` trials at once. Workers
+never touch the storage. Everything a trial needs to be rebuilt (seeds, morphology, surrogate,
+results) is stored as Optuna user attributes, and the Parquet tables are rebuilt from them.
+
+Resume: running the same spec again loads the study. COMPLETE and PRUNED trials stay. Trials a
+killed driver left RUNNING are told FAIL (``interrupted: driver stopped``) and their parameters
+and seeds are enqueued again (``study.enqueue_trial``), so exactly that work is redone, once.
+``n_trials`` counts finished trials: COMPLETE, PRUNED and FAIL except the interrupted ones.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import math
+import os
+import platform
+import time
+import warnings
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, TextIO
+
+from codesign import __version__
+from codesign.errors import UserError
+from codesign.isotropy import surrogate_report
+from codesign.morphology import Morphology
+from codesign.results.schema import (
+    ATTR_ERROR,
+    ATTR_EVALUATIONS,
+    ATTR_INTERRUPTED,
+    ATTR_MORPHOLOGY,
+    ATTR_PRUNE_REASON,
+    ATTR_REDO_OF,
+    ATTR_RUN,
+    ATTR_SEEDS,
+    ATTR_SURROGATE,
+    INTERRUPTED_MESSAGE,
+    STUDY_ATTR,
+)
+from codesign.results.store import ResultStore, read_meta
+from codesign.study.evaluators import Evaluator
+from codesign.study.executors import Executor, Job, make_executor
+from codesign.study.executors.base import error_message
+from codesign.study.progress import Counts, Progress
+from codesign.study.pruning import Pruning
+from codesign.study.spec import StudySpec, derive_seed, make_sampler
+
+__all__ = ["run_study", "StudySummary", "JOURNAL_FILE", "LOCK_FILE", "open_storage", "morphology_key"]
+
+JOURNAL_FILE = "optuna.journal"
+LOCK_FILE = "driver.lock"
+
+
+@dataclass(frozen=True)
+class StudySummary:
+    """How a run of the driver ended."""
+
+    output_dir: Path
+    counts: Counts
+    stopped: str
+    told: int
+    wall_seconds: float
+    evaluator: str
+
+
+def morphology_key(morphology: Morphology) -> str:
+    """A short hex digest of :meth:`Morphology.key` (stored per trial for duplicate checks)."""
+    return hashlib.sha1(morphology.key()).hexdigest()
+
+
+def open_storage(spec: StudySpec) -> Any:
+    """The Optuna storage of a study: the journal file in the output folder unless ``storage`` names a URL."""
+    import optuna
+
+    if spec.storage is None:
+        from optuna.storages.journal import JournalFileBackend
+
+        return optuna.storages.JournalStorage(JournalFileBackend(str(spec.output_dir / JOURNAL_FILE)))
+    return optuna.storages.get_storage(spec.storage)
+
+
+def _masked(url: str | None) -> str:
+    if url is None:
+        return JOURNAL_FILE
+    head, sep, tail = url.partition("://")
+    if "@" in tail:  # do not copy a password into meta.json
+        tail = "***@" + tail.split("@", 1)[1]
+    return head + sep + tail
+
+
+class _DriverLock:
+    """An exclusive ``flock`` on ``driver.lock``; the kernel drops it when the process dies, even by SIGKILL."""
+
+    def __init__(self, directory: Path) -> None:
+        self.path = directory / LOCK_FILE
+        self._fh: Any = None
+
+    def __enter__(self) -> "_DriverLock":
+        import fcntl
+
+        fh = open(self.path, "a+", encoding="utf-8")
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            pid = fh.read().strip() or "?"
+            fh.close()
+            raise UserError(f"{self.path.parent}: another codesign run (pid {pid}) is driving this study; "
+                            "wait for it to finish or stop it first") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"{os.getpid()}\n")
+        fh.flush()
+        self._fh = fh
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.path.unlink(missing_ok=True)
+        self._fh.close()
+
+
+def run_study(spec: StudySpec, evaluator: Evaluator, *, executor: Executor | None = None, progress: bool = True,
+              stream: TextIO | None = None, write_interval_s: float = 2.0) -> StudySummary:
+    """Run (or continue) the study of ``spec`` until ``n_trials`` trials are finished.
+
+    Args:
+      spec: a loaded :class:`StudySpec`.
+      evaluator: what evaluates dispatched trials (:class:`SimEvaluator` or :class:`FakeEvaluator`).
+      executor: where jobs run; ``None`` makes the one ``spec.executor`` names (and closes it after).
+      progress: print the progress line on ``stream`` (default stderr).
+      write_interval_s: the Parquet tables are rewritten at most this often (and at the end).
+    """
+    if not isinstance(spec, StudySpec):
+        raise TypeError(f"spec must be a StudySpec, got {type(spec).__name__}")
+    if not isinstance(evaluator, Evaluator):
+        raise TypeError(f"evaluator must be an Evaluator, got {type(evaluator).__name__}")
+    if spec.needs_simulation:
+        evaluator.check_available()
+    return _Driver(spec, evaluator, executor, Progress(spec.name, spec.n_trials, stream, progress), write_interval_s).run()
+
+
+class _Driver:
+    def __init__(self, spec: StudySpec, evaluator: Evaluator, executor: Executor | None, progress: Progress,
+                 write_interval_s: float) -> None:
+        self.spec = spec
+        self.evaluator = evaluator
+        self.executor = executor
+        self.owns_executor = executor is None
+        self.progress = progress
+        self.write_interval_s = write_interval_s
+        self.space = spec.search_space
+        self.metrics = spec.surrogate.metrics
+        self.pruning = Pruning(spec.surrogate.prune, spec.min_leg_angle_deg, self.space.leg_count_values())
+        self.counts = Counts()
+        self.running: dict[int, tuple[Any, int, dict[str, float]]] = {}
+        self.cache: dict[str, dict[str, float]] = {}
+        self.told = 0
+        self.study: Any = None
+        self.store: ResultStore | None = None
+
+    # -- the run -------------------------------------------------------------------------
+    def run(self) -> StudySummary:
+        import optuna
+
+        optuna.logging.set_verbosity(logging.WARNING)
+        start = time.monotonic()
+        started = datetime.now(timezone.utc).isoformat(timespec="seconds")
+        if self.executor is None and self.spec.needs_simulation:
+            self.executor = make_executor(self.spec.executor, self.evaluator)
+        try:
+            self.spec.output_dir.mkdir(parents=True, exist_ok=True)
+            with _DriverLock(self.spec.output_dir):
+                self.study = self._open_study()
+                self.store = ResultStore(self.spec.output_dir, self.space.param_types(),
+                                         [o.metric for o in self.spec.objectives], self.write_interval_s)
+                self.store.write_spec(self.spec.to_dict())
+                self._write_meta(None)
+                self._recover()
+                n_existing = len(self.study.get_trials(deepcopy=False))
+                seed = derive_seed(self.spec.seed, "sampler") if self.spec.sampler.type == "qmc" else \
+                    derive_seed(self.spec.seed, "sampler", n_existing)  # a resumed run must not replay the first draws
+                self.study.sampler = make_sampler(self.spec, seed)
+                try:
+                    self._loop()
+                finally:
+                    self.store.write(self.study.get_trials(deepcopy=False))
+                    self.progress.close(self.counts, self.pruning.open_slots())
+                stopped = self._stop_reason() or "stopped"
+                wall = time.monotonic() - start
+                self._write_meta({"started": started, "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                                  "wall_seconds": round(wall, 3), "told": self.told, "stopped": stopped})
+        finally:
+            if self.owns_executor and self.executor is not None:
+                self.executor.close()
+        return StudySummary(self.spec.output_dir, self.counts, stopped, self.told, wall, self.evaluator.name)
+
+    def _open_study(self) -> Any:
+        import optuna
+
+        storage = open_storage(self.spec)
+        study = optuna.create_study(storage=storage, study_name=self.spec.name, load_if_exists=True,
+                                    directions=[o.direction for o in self.spec.objectives])
+        mine = {"design_hash": self.spec.design_hash(), "evaluator": self.evaluator.name,
+                "codesign_version": __version__, "spec": self.spec.to_dict()}
+        attrs = study.user_attrs.get(STUDY_ATTR)
+        where = self.spec.output_dir if self.spec.storage is None else _masked(self.spec.storage)
+        if attrs is None:
+            if study.trials:
+                raise UserError(f"{where}: study {self.spec.name!r} exists but was not made by codesign run; use another name")
+            study.set_user_attr(STUDY_ATTR, mine)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # set_metric_names is marked experimental
+                study.set_metric_names([o.label for o in self.spec.objectives])
+        else:
+            if attrs.get("evaluator") != self.evaluator.name:
+                raise UserError(f"{where}: the study was run with the {attrs.get('evaluator')} evaluator, not "
+                                f"{self.evaluator.name}; use another output folder")
+            if attrs.get("design_hash") != mine["design_hash"]:
+                changed = ", ".join(_differences(attrs.get("spec", {}), mine["spec"])) or "?"
+                raise UserError(f"{where}: the study was started with a different spec (changed: {changed}); only "
+                                "n_trials, executor, storage and output may change on resume; use another name or output")
+        return study
+
+    def _write_meta(self, run: dict[str, Any] | None) -> None:
+        import optuna
+
+        meta = read_meta(self.spec.output_dir)
+        now = datetime.now(timezone.utc).isoformat(timespec="seconds")
+        meta.setdefault("created", now)
+        meta.update({
+            "updated": now, "study_name": self.spec.name, "spec_hash": self.spec.design_hash(),
+            "codesign_version": __version__, "optuna_version": optuna.__version__, "python": platform.python_version(),
+            "evaluator": self.evaluator.describe(), "storage": _masked(self.spec.storage),
+        })
+        if run is not None:
+            meta.setdefault("runs", []).append(run)
+        self.store.write_meta(meta)
+
+    # -- resume --------------------------------------------------------------------------
+    def _recover(self) -> None:
+        """Fail and re-enqueue trials a killed driver left RUNNING; rebuild the counts and pruning state."""
+        import optuna
+        from optuna.trial import TrialState
+
+        trials = self.study.get_trials(deepcopy=False)
+        redone = {t.user_attrs.get(ATTR_REDO_OF) for t in trials if ATTR_REDO_OF in t.user_attrs}
+        for t in trials:
+            if t.state != TrialState.RUNNING:
+                continue
+            if t.number not in redone:  # a driver killed between enqueue and tell already re-enqueued it
+                attrs = {ATTR_REDO_OF: t.number}
+                if ATTR_SEEDS in t.user_attrs:
+                    attrs[ATTR_SEEDS] = t.user_attrs[ATTR_SEEDS]
+                self.study.enqueue_trial(t.params, user_attrs=attrs)
+            handle = optuna.trial.Trial(self.study, t._trial_id)
+            handle.set_user_attr(ATTR_INTERRUPTED, True)
+            handle.set_user_attr(ATTR_ERROR, INTERRUPTED_MESSAGE)
+            self.study.tell(t.number, state=TrialState.FAIL)
+        for t in sorted(self.study.get_trials(deepcopy=False), key=lambda t: t.number):
+            morph = t.user_attrs.get(ATTR_MORPHOLOGY)
+            if t.state == TrialState.COMPLETE:
+                self.counts.complete += 1
+                if morph:
+                    self.pruning.admit(t.number, morph["key"], morph["n_legs"], t.user_attrs.get(ATTR_SURROGATE, {}))
+            elif t.state == TrialState.PRUNED:
+                self.counts.pruned += 1
+                if morph:
+                    self.pruning.seen(t.number, morph["key"])
+            elif t.state == TrialState.FAIL:
+                if t.user_attrs.get(ATTR_INTERRUPTED):
+                    self.counts.interrupted += 1
+                else:
+                    self.counts.failed += 1
+                    if morph:
+                        self.pruning.seen(t.number, morph["key"])
+
+    # -- the loop ------------------------------------------------------------------------
+    def _stop_reason(self) -> str | None:
+        if self.pruning.full():
+            return "all quotas full"
+        if self.spec.sampler.type == "grid" and self.study.sampler.is_exhausted(self.study):
+            return "grid exhausted"
+        if self.counts.finished + len(self.running) >= self.spec.n_trials:
+            return "n_trials reached"
+        return None
+
+    def _capacity(self) -> int:
+        return self.executor.capacity if self.executor is not None else 1
+
+    def _loop(self) -> None:
+        while True:
+            while len(self.running) < self._capacity() and self._stop_reason() is None:
+                self._ask_one()
+                self._after_tell()
+            if not self.running:
+                return
+            for outcome in self.executor.wait(timeout_s=1.0):
+                self._finish(outcome)
+                self._after_tell()
+            self.progress.update(self._live_counts(), self.pruning.open_slots())
+
+    def _live_counts(self) -> Counts:
+        self.counts.running = len(self.running)
+        return self.counts
+
+    def _after_tell(self) -> None:
+        self.store.maybe_write(lambda: self.study.get_trials(deepcopy=False))
+        self.progress.update(self._live_counts(), self.pruning.open_slots())
+
+    def _seeds(self, number: int) -> dict[str, int]:
+        train = self.spec.training.seed
+        return {
+            "morphology": derive_seed(self.spec.seed, "morphology", number),
+            "train": train if train is not None else derive_seed(self.spec.seed, "train", number),
+            "eval": self.spec.eval_seed,
+        }
+
+    def _surrogate(self, morph: Morphology, key: str) -> dict[str, float]:
+        start = time.perf_counter()
+        if key not in self.cache:
+            report = surrogate_report(morph, n_directions=self.spec.surrogate.n_directions, mvee="eta_mvee" in self.metrics)
+            self.cache[key] = {m: float(report[m]) for m in self.metrics}
+        return {**self.cache[key], "seconds": time.perf_counter() - start}
+
+    def _ask_one(self) -> None:
+        from optuna.trial import TrialState
+
+        trial = self.study.ask()
+        try:
+            seeds = trial.user_attrs.get(ATTR_SEEDS)
+            if seeds is None:
+                seeds = self._seeds(trial.number)
+                trial.set_user_attr(ATTR_SEEDS, seeds)
+            morph = self.space.sample(trial, seeds["morphology"])
+            key = morphology_key(morph)
+            trial.set_user_attr(ATTR_MORPHOLOGY, {
+                "spec": morph.spec, "name": morph.name, "generator": morph.generator, "n_legs": morph.n_legs,
+                "seed": morph.seed, "key": key, "directions": morph.directions.ravel().tolist(),
+                "force_limits": morph.force_limits.tolist(),
+            })
+            sur = self._surrogate(morph, key)
+            trial.set_user_attr(ATTR_SURROGATE, sur)
+        except Exception as exc:  # a broken trial fails alone; the study goes on
+            self._fail(trial, f"preparing the trial: {error_message(exc)}")
+            return
+        angle = math.degrees(morph.min_leg_angle_rad())
+        reason = self.pruning.reason(key, morph.n_legs, angle, sur)
+        if reason is not None:
+            trial.set_user_attr(ATTR_PRUNE_REASON, reason)
+            self.pruning.seen(trial.number, key)
+            self.study.tell(trial, state=TrialState.PRUNED)
+            self.counts.pruned += 1
+            self.told += 1
+            return
+        self.pruning.admit(trial.number, key, morph.n_legs, sur)
+        if not self.spec.needs_simulation:
+            self._complete(trial, morph.n_legs, sur, [])
+            return
+        t = self.spec.training
+        self.executor.submit(Job(
+            number=trial.number, morphology=morph.to_dict(), tasks=tuple(self.spec.tasks), train_budget_s=t.budget_s,
+            train_seed=int(seeds["train"]), eval_episodes=self.spec.evaluation.episodes, eval_seed=int(seeds["eval"]),
+            warm_start=t.warm_start, task_overrides=_plain(self.spec.task_overrides),
+        ))
+        self.running[trial.number] = (trial, morph.n_legs, sur)
+
+    def _finish(self, outcome: Any) -> None:
+        trial, n_legs, sur = self.running.pop(outcome.number)
+        results = outcome.results or []
+        trial.set_user_attr(ATTR_RUN, {
+            "worker": outcome.worker, "wall_seconds": outcome.wall_seconds,
+            "train_seconds": sum(float(r["train_seconds"]) for r in results) if results else None,
+            "eval_seconds": sum(float(r["eval_seconds"]) for r in results) if results else None,
+        })
+        if outcome.error is not None:
+            self.pruning.release(outcome.number)
+            self._fail(trial, outcome.error)
+            return
+        self._complete(trial, n_legs, sur, results)
+
+    def _complete(self, trial: Any, n_legs: int, sur: dict[str, float], results: list[dict[str, Any]]) -> None:
+        try:
+            values = self._values(n_legs, sur, results)
+        except ValueError as exc:
+            self.pruning.release(trial.number)
+            self._fail(trial, str(exc))
+            return
+        if results:
+            trial.set_user_attr(ATTR_EVALUATIONS, results)
+        self.study.tell(trial, values)
+        self.counts.complete += 1
+        self.told += 1
+
+    def _fail(self, trial: Any, message: str) -> None:
+        from optuna.trial import TrialState
+
+        trial.set_user_attr(ATTR_ERROR, message)
+        self.study.tell(trial, state=TrialState.FAIL)
+        self.counts.failed += 1
+        self.told += 1
+
+    def _values(self, n_legs: int, sur: dict[str, float], results: list[dict[str, Any]]) -> list[float]:
+        by_task = {r["task"]: r for r in results}
+        values = []
+        for obj in self.spec.objectives:
+            if obj.metric == "n_legs":
+                value = float(n_legs)
+            elif obj.surrogate:
+                value = sur[obj.metric]
+            elif obj.task is not None:
+                value = float(by_task[obj.task][obj.metric])
+            else:
+                value = float(sum(float(r[obj.metric]) for r in results) / len(results))
+            if not math.isfinite(value):
+                raise ValueError(f"objective {obj.label} is {value}")
+            values.append(value)
+        return values
+
+
+def _plain(value: Any) -> Any:
+    from codesign.study.config import thaw
+
+    return thaw(value)
+
+
+def _differences(old: Any, new: Any, path: str = "") -> list[str]:
+    """Dotted keys whose values differ between two plain specs (design keys only)."""
+    from codesign.study.spec import _RUN_ONLY_KEYS
+
+    if isinstance(old, dict) and isinstance(new, dict):
+        out = []
+        for key in sorted(set(old) | set(new), key=str):
+            if not path and key in _RUN_ONLY_KEYS:
+                continue
+            out += _differences(old.get(key), new.get(key), f"{path}.{key}" if path else str(key))
+        return out
+    return [] if old == new else [path or "(top level)"]

@@ -1,0 +1,166 @@
+"""Evaluators: train and evaluate one morphology on a study's tasks.
+
+:class:`SimEvaluator` calls ``codesign.control.evaluate_morphology`` (MuJoCo; imported on first
+use, in the worker). :class:`FakeEvaluator` is a deterministic stand-in with no simulation, for
+tests and dry runs of a study's pruning and bookkeeping: its numbers are made up from eta and
+the leg count, and every output made with it says ``evaluator: fake``.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
+from typing import Any, ClassVar
+
+import numpy as np
+
+from codesign.errors import UserError
+from codesign.morphology import Morphology
+
+__all__ = ["Evaluator", "SimEvaluator", "FakeEvaluator", "RESULT_KEYS", "check_results"]
+
+_METRICS = ("tracking_error_mps", "relative_distance_error", "success_rate", "cot", "stabilization_distance_m")
+#: Keys every per-task result dict must have (contracts.md).
+RESULT_KEYS = (
+    "task", *[f"{m}{s}" for m in _METRICS for s in ("", "_lo", "_hi")], "episodes", "diverged_episodes",
+    "train_seconds", "eval_seconds", "train_generations", "train_seed", "eval_seed",
+)
+
+
+class Evaluator(ABC):
+    """Turns a morphology into one result dict per task (the contract of ``evaluate_morphology``)."""
+
+    name: ClassVar[str]
+    fake: ClassVar[bool] = False
+
+    def check_available(self) -> None:
+        """Raise :class:`UserError` when this evaluator cannot run here (checked before anything is written)."""
+
+    @abstractmethod
+    def evaluate(self, morphology: Morphology, tasks: Sequence[str], *, train_budget_s: float, train_seed: int,
+                 eval_episodes: int, eval_seed: int, warm_start: bool = True,
+                 task_overrides: Mapping[str, Any] | None = None) -> list[dict[str, Any]]:
+        """Train and evaluate ``morphology`` on each task; raise on failure (the trial becomes FAIL)."""
+
+    def describe(self) -> dict[str, Any]:
+        """What to record about this evaluator with the results."""
+        return {"name": self.name, "fake": self.fake}
+
+
+class SimEvaluator(Evaluator):
+    """MuJoCo training and evaluation through ``codesign.control.evaluate_morphology``."""
+
+    name = "sim"
+
+    def check_available(self) -> None:
+        if importlib.util.find_spec("codesign.control") is None:
+            raise UserError("the simulation evaluator needs codesign.control.evaluate_morphology, which this "
+                            "installation does not have; use --fake for a dry run without simulation")
+
+    def evaluate(self, morphology, tasks, *, train_budget_s, train_seed, eval_episodes, eval_seed, warm_start=True,
+                 task_overrides=None):
+        from codesign.control import evaluate_morphology
+
+        return evaluate_morphology(
+            morphology, list(tasks), train_budget_s=train_budget_s, train_seed=train_seed,
+            eval_episodes=eval_episodes, eval_seed=eval_seed, warm_start=warm_start,
+            task_overrides=dict(task_overrides or {}),
+        )
+
+
+_DIFFICULTY = {"flat": 0.0, "leg_failure": 0.15, "payload": 0.2, "terrain": 0.3, "stabilization": 0.1}
+
+
+class FakeEvaluator(Evaluator):
+    """Deterministic made-up results from eta, the leg count and the seeds (no MuJoCo).
+
+    Args:
+      delay_s: seconds to sleep per task (to exercise concurrency and kills).
+      fail_n_legs: leg counts whose evaluation raises (to exercise FAIL handling).
+      n_directions: directions for the eta it computes itself.
+    """
+
+    name = "fake"
+    fake = True
+
+    def __init__(self, delay_s: float = 0.0, fail_n_legs: Sequence[int] = (), n_directions: int = 512) -> None:
+        if not (isinstance(delay_s, (int, float)) and math.isfinite(delay_s) and delay_s >= 0):
+            raise ValueError(f"delay_s must be a finite number >= 0, got {delay_s!r}")
+        if isinstance(n_directions, bool) or not isinstance(n_directions, int) or n_directions < 2:
+            raise ValueError(f"n_directions must be an integer >= 2, got {n_directions!r}")
+        self.delay_s = float(delay_s)
+        self.fail_n_legs = tuple(int(n) for n in fail_n_legs)
+        self.n_directions = n_directions
+
+    def describe(self) -> dict[str, Any]:
+        return {**super().describe(), "delay_s": self.delay_s, "fail_n_legs": list(self.fail_n_legs)}
+
+    def evaluate(self, morphology, tasks, *, train_budget_s, train_seed, eval_episodes, eval_seed, warm_start=True,
+                 task_overrides=None):
+        from codesign.isotropy import dynamic_isotropy
+
+        if morphology.n_legs in self.fail_n_legs:
+            raise RuntimeError(f"fake failure for {morphology.n_legs} legs")
+        eta = dynamic_isotropy(morphology, n_directions=self.n_directions)
+        out = []
+        for k, task in enumerate(tasks):
+            start = time.perf_counter()
+            if self.delay_s:
+                time.sleep(self.delay_s)
+            rng = np.random.default_rng([train_seed, eval_seed, morphology.n_legs, k])
+            quality = float(np.clip(eta * (1.0 - _DIFFICULTY.get(task, 0.0)) + 0.02 * rng.standard_normal(), 0.0, 1.0))
+            successes = int(round(quality**2 * eval_episodes))
+            values = {
+                "tracking_error_mps": 0.8 * (1.0 - quality),
+                "relative_distance_error": 1.0 - quality,
+                "success_rate": successes / eval_episodes,
+                "cot": 0.5 + 0.02 * morphology.n_legs / max(quality, 0.05),
+                "stabilization_distance_m": 1.5 + 2.0 * (1.0 - quality) if task == "stabilization" else math.nan,
+            }
+            result: dict[str, Any] = {"task": task}
+            for name, value in values.items():
+                result[name] = value
+                result[f"{name}_lo"] = value - 0.05 if math.isfinite(value) else math.nan
+                result[f"{name}_hi"] = value + 0.05 if math.isfinite(value) else math.nan
+            seconds = time.perf_counter() - start
+            result.update(episodes=int(eval_episodes), diverged_episodes=0, train_seconds=seconds / 2,
+                          eval_seconds=seconds / 2, train_generations=0, train_seed=int(train_seed),
+                          eval_seed=int(eval_seed))
+            out.append(result)
+        return out
+
+
+def check_results(results: Any, tasks: Sequence[str]) -> list[dict[str, Any]]:
+    """The evaluator's results as plain JSON-ready dicts, or ValueError saying what is wrong."""
+    if not isinstance(results, (list, tuple)) or len(results) != len(tasks):
+        raise ValueError(f"evaluator returned {type(results).__name__} of length "
+                         f"{len(results) if hasattr(results, '__len__') else '?'}, expected one dict per task ({len(tasks)})")
+    out = []
+    for task, r in zip(tasks, results):
+        if not isinstance(r, Mapping):
+            raise ValueError(f"evaluator result for {task} is a {type(r).__name__}, expected a dict")
+        missing = [k for k in RESULT_KEYS if k not in r]
+        if missing:
+            raise ValueError(f"evaluator result for {task} lacks {', '.join(missing)}")
+        if r["task"] != task:
+            raise ValueError(f"evaluator results out of order: expected {task}, got {r['task']!r}")
+        out.append({str(k): _jsonable(v, f"{task}.{k}") for k, v in r.items()})
+    return out
+
+
+def _jsonable(value: Any, where: str) -> Any:
+    """Plain JSON data (numpy scalars and arrays converted); extra keys such as learning curves are kept."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if value is None or isinstance(value, (str, int, float, bool)):
+        return value
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v, f"{where}.{k}") for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v, where) for v in value]
+    raise ValueError(f"evaluator result {where} is a {type(value).__name__}, which cannot be stored")

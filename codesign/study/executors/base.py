@@ -1,0 +1,99 @@
+"""The executor interface: run evaluation jobs somewhere and hand back their outcomes.
+
+Workers get a :class:`Job` (plain data) and return an :class:`Outcome`; they never touch the
+Optuna storage. :func:`run_job` is what a worker runs: it rebuilds the morphology, calls the
+evaluator and turns any exception into an error message, so one bad trial never stops a study.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any
+
+from codesign.morphology import Morphology
+from codesign.study.evaluators import Evaluator, check_results
+
+__all__ = ["Job", "Outcome", "Executor", "run_job", "error_message"]
+
+
+@dataclass(frozen=True)
+class Job:
+    """One trial's evaluation, as plain picklable data."""
+
+    number: int
+    morphology: dict[str, Any]  # Morphology.to_dict()
+    tasks: tuple[str, ...]
+    train_budget_s: float
+    train_seed: int
+    eval_episodes: int
+    eval_seed: int
+    warm_start: bool = True
+    task_overrides: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What came back for a job: results (one dict per task) or an error message."""
+
+    number: int
+    results: list[dict[str, Any]] | None
+    error: str | None
+    worker: str | None
+    wall_seconds: float
+
+
+def error_message(exc: BaseException) -> str:
+    """``Type: message (at file:line)``, the line being the innermost frame of the traceback."""
+    where = ""
+    frames = traceback.extract_tb(exc.__traceback__)
+    if frames:
+        where = f" (at {frames[-1].filename}:{frames[-1].lineno})"
+    return f"{type(exc).__name__}: {exc}{where}"
+
+
+def morphology_from_dict(data: dict[str, Any]) -> Morphology:
+    return Morphology(data["directions"], data["force_limits"], data["name"], data["generator"],
+                      data.get("params", {}), data.get("seed"))
+
+
+def run_job(evaluator: Evaluator, job: Job, worker: str | None) -> Outcome:
+    """Evaluate one job; exceptions become the outcome's error."""
+    start = time.perf_counter()
+    try:
+        results = evaluator.evaluate(
+            morphology_from_dict(job.morphology), job.tasks, train_budget_s=job.train_budget_s,
+            train_seed=job.train_seed, eval_episodes=job.eval_episodes, eval_seed=job.eval_seed,
+            warm_start=job.warm_start, task_overrides=job.task_overrides,
+        )
+        return Outcome(job.number, check_results(results, job.tasks), None, worker, time.perf_counter() - start)
+    except Exception as exc:  # any failure of one trial is that trial's FAIL, not the study's
+        return Outcome(job.number, None, error_message(exc), worker, time.perf_counter() - start)
+
+
+class Executor(ABC):
+    """Runs up to :attr:`capacity` jobs at once."""
+
+    @property
+    @abstractmethod
+    def capacity(self) -> int:
+        """How many jobs may be in flight."""
+
+    @abstractmethod
+    def submit(self, job: Job) -> None:
+        """Start ``job`` (the driver never submits more than :attr:`capacity` at once)."""
+
+    @abstractmethod
+    def wait(self, timeout_s: float | None = None) -> list[Outcome]:
+        """Outcomes of jobs that finished, waiting up to ``timeout_s`` for at least one ([] on timeout)."""
+
+    def close(self) -> None:
+        """Stop unfinished jobs and release resources."""
+
+    def __enter__(self) -> "Executor":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()

@@ -1,0 +1,98 @@
+"""Ray executor: jobs as Ray tasks on a local or remote cluster (the only module importing ray).
+
+``address=None`` starts a local Ray instance (``ray.init()``); otherwise it connects to that
+cluster (``"auto"`` or ``"host:port"``). Each job asks for ``cpus_per_trial`` CPUs; at most
+``workers`` jobs are in flight (default: the cluster's CPUs / cpus_per_trial). The Ray node id
+that ran a job is its ``worker``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import Any
+
+from codesign.errors import UserError
+from codesign.study.evaluators import Evaluator
+from codesign.study.executors.base import Executor, Job, Outcome, error_message, run_job
+
+__all__ = ["RayExecutor"]
+
+
+def _run_on_node(evaluator: Evaluator, job: Job) -> Outcome:
+    import ray
+
+    return run_job(evaluator, job, ray.get_runtime_context().get_node_id())
+
+
+class RayExecutor(Executor):
+    """Args:
+      evaluator: what each job runs (pickled to the workers).
+      address: Ray cluster address, or ``None`` for a new local instance.
+      workers: jobs in flight at most (``None``: cluster CPUs / cpus_per_trial, at least 1).
+      cpus_per_trial: CPUs Ray reserves for each job.
+    """
+
+    def __init__(self, evaluator: Evaluator, address: str | None = None, workers: int | None = None,
+                 cpus_per_trial: float = 1.0) -> None:
+        if not isinstance(evaluator, Evaluator):
+            raise TypeError(f"evaluator must be an Evaluator, got {type(evaluator).__name__}")
+        if address is not None and (not isinstance(address, str) or not address):
+            raise ValueError(f"address must be a non-empty string or None, got {address!r}")
+        if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+            raise ValueError(f"workers must be an integer >= 1 or None, got {workers!r}")
+        if isinstance(cpus_per_trial, bool) or not isinstance(cpus_per_trial, (int, float)) or not (
+                math.isfinite(cpus_per_trial) and cpus_per_trial > 0):
+            raise ValueError(f"cpus_per_trial must be a number > 0, got {cpus_per_trial!r}")
+        import ray
+
+        self._ray = ray
+        self._owns = not ray.is_initialized()
+        if self._owns:
+            try:
+                ray.init(address=address, include_dashboard=False, logging_level=logging.WARNING,
+                         log_to_driver=False, configure_logging=True)
+            except ConnectionError as exc:
+                raise UserError(f"executor.address: a reachable Ray cluster, got {address!r} ({exc})") from None
+        total = float(ray.cluster_resources().get("CPU", 0.0))
+        if total < cpus_per_trial:
+            self.close()
+            raise UserError(f"executor.cpus_per_trial: at most the cluster's {total:g} CPUs, got {cpus_per_trial:g}")
+        self._capacity = workers if workers is not None else max(1, int(total // cpus_per_trial))
+        self._remote = ray.remote(num_cpus=cpus_per_trial, max_retries=0)(_run_on_node)
+        self._evaluator = ray.put(evaluator)
+        self._pending: dict[Any, Job] = {}
+
+    @property
+    def capacity(self) -> int:
+        return self._capacity
+
+    def submit(self, job: Job) -> None:
+        if len(self._pending) >= self._capacity:
+            raise RuntimeError(f"RayExecutor has {len(self._pending)} jobs in flight, its capacity")
+        self._pending[self._remote.remote(self._evaluator, job)] = job
+
+    def wait(self, timeout_s: float | None = None) -> list[Outcome]:
+        if not self._pending:
+            return []
+        ready, _ = self._ray.wait(list(self._pending), num_returns=1, timeout=timeout_s)
+        rest = [r for r in self._pending if r not in ready]
+        if ready and rest:  # collect everything else that is done too
+            more, _ = self._ray.wait(rest, num_returns=len(rest), timeout=0)
+            ready = list(ready) + list(more)
+        out = []
+        for ref in ready:
+            job = self._pending.pop(ref)
+            try:
+                out.append(self._ray.get(ref))
+            except Exception as exc:  # the worker process died (OOM, segfault): that trial FAILs
+                out.append(Outcome(job.number, None, f"worker lost: {error_message(exc).splitlines()[0]}", None, math.nan))
+        return out
+
+    def close(self) -> None:
+        for ref in list(getattr(self, "_pending", {})):
+            self._ray.cancel(ref, force=True)
+        self._pending = {}
+        if getattr(self, "_owns", False) and self._ray.is_initialized():
+            self._ray.shutdown()
+            self._owns = False

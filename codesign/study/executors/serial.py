@@ -1,0 +1,37 @@
+"""In-process executor: one job at a time in the driver's process (debugging, tests)."""
+
+from __future__ import annotations
+
+import socket
+
+from codesign.study.evaluators import Evaluator
+from codesign.study.executors.base import Executor, Job, Outcome, run_job
+
+__all__ = ["SerialExecutor"]
+
+
+class SerialExecutor(Executor):
+    """Runs each job when the driver waits for it."""
+
+    def __init__(self, evaluator: Evaluator) -> None:
+        if not isinstance(evaluator, Evaluator):
+            raise TypeError(f"evaluator must be an Evaluator, got {type(evaluator).__name__}")
+        self.evaluator = evaluator
+        self._pending: Job | None = None
+        self._worker = socket.gethostname()
+
+    @property
+    def capacity(self) -> int:
+        return 1
+
+    def submit(self, job: Job) -> None:
+        if self._pending is not None:
+            raise RuntimeError(f"SerialExecutor runs one job at a time; job {self._pending.number} is pending")
+        self._pending = job
+
+    def wait(self, timeout_s: float | None = None) -> list[Outcome]:
+        job, self._pending = self._pending, None
+        return [] if job is None else [run_job(self.evaluator, job, self._worker)]
+
+    def close(self) -> None:
+        self._pending = None

@@ -1,0 +1,492 @@
+"""Search spaces: which morphologies a study may ask for (``search_spaces/*.yaml``).
+
+A search space gives the leg counts and one or more *direction families*; when there are several,
+a categorical Optuna parameter ``family`` picks one per trial. Each family turns Optuna parameters
+(named ``<family name>_<parameter>``) and a per-trial seed into a :class:`Morphology`:
+
+- ``free``: two angles per leg, the polar angle through its cosine ``free_z_<i>`` in [-1, 1]
+  (so that uniform sampling is uniform on the sphere) and the azimuth ``free_azimuth_<i>`` in
+  [-pi, pi] radians;
+- ``thomson``: the Thomson layout of the leg count (no parameters besides ``n_legs``);
+- ``polyhedra``: a categorical choice among named polyhedra (the leg count is the polyhedron's);
+- ``perturbed``: a base layout with Gaussian angular noise of ``scale_rad`` radians;
+- ``squashed``: a base layout (optionally perturbed) with z scaled by ``factor`` and
+  re-normalised, which crowds legs towards the equator and lowers isotropy;
+- ``band``: a base layout (optionally perturbed) whose z is compressed linearly into
+  ``|z| <= height`` (see :func:`band`); unlike ``squashed`` it keeps the legs spread out, so it
+  reaches low isotropy with many legs without the feet touching.
+
+Continuous parameters are a number (fixed, no Optuna parameter), ``[low, high]`` or
+``{low, high, log}``. ``constraints.min_leg_angle_deg`` is the smallest angle allowed between two
+legs; the default, :data:`FOOT_CONTACT_ANGLE_DEG`, is where the feet of a retracted Argus touch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+
+from codesign.errors import MorphologyError, SpecError
+from codesign.morphology import (
+    MIN_LEGS,
+    POLYHEDRA,
+    Morphology,
+    fibonacci,
+    perturbed,
+    polyhedron,
+    random_directions,
+    squashed,
+    thomson,
+)
+from codesign.study.config import NOTHING, Context, build, convert, option, read_yaml, to_plain
+
+__all__ = [
+    "FOOT_RADIUS_M", "RETRACTED_FOOT_CENTRE_M", "FOOT_CONTACT_ANGLE_DEG", "BASES", "FAMILIES",
+    "Range", "LegCounts", "Constraints", "Family", "SearchSpace", "band", "load_search_space",
+]
+
+#: Radius of the Argus foot ball (argus-facts: "Foot: ball of radius 0.06 m").
+FOOT_RADIUS_M = 0.06
+#: Distance of a fully retracted foot's centre from the body centre (0.95 m retracted span / 2 - 0.06 m).
+RETRACTED_FOOT_CENTRE_M = 0.415
+#: Below this angle between two legs the retracted feet overlap: 2 asin(r / R), about 16.6 degrees.
+FOOT_CONTACT_ANGLE_DEG = 2.0 * math.degrees(math.asin(FOOT_RADIUS_M / RETRACTED_FOOT_CENTRE_M))
+
+#: Base layouts for the perturbed, squashed and band families.
+BASES = ("thomson", "fibonacci", "random", *POLYHEDRA)
+
+
+def band(base: Morphology, height: float) -> Morphology:
+    """``base`` with z compressed linearly into ``[-height, height]``, azimuths kept.
+
+    The map z -> height z (x, y rescaled onto the sphere) scales every area by ``height``, so an
+    evenly spread base stays evenly spread inside the band; a leg exactly at the north (south)
+    pole goes to azimuth 0 (pi).
+    The robot pushes weakly along z: eta falls roughly as 0.78 * height for a Fibonacci base.
+    """
+    if not (math.isfinite(height) and 0 < height <= 1):
+        raise MorphologyError(f"band: height must be in (0, 1], got {height}")
+    d = base.directions
+    z = height * d[:, 2]
+    rho = np.hypot(d[:, 0], d[:, 1])
+    new_rho = np.sqrt(np.maximum(1.0 - z**2, 0.0))
+    at_pole = rho < 1e-12
+    scale = np.divide(new_rho, rho, out=np.zeros_like(rho), where=~at_pole)
+    xy = d[:, :2] * scale[:, None]
+    # A pole has no azimuth; send north to +x and south to -x so antipodal legs stay antipodal.
+    xy[at_pole] = np.column_stack([np.sign(z[at_pole]) * new_rho[at_pole], np.zeros(int(at_pole.sum()))])
+    spec = f"band:{base.spec}:{float(height)!r}"
+    return Morphology(np.column_stack([xy, z]), base.force_limits, name=f"{base.name}|band{height:g}", generator="band",
+                      params={"spec": spec, "base": base.spec, "height": float(height)}, seed=base.seed)
+
+
+@dataclass(frozen=True)
+class Range:
+    """A continuous parameter: fixed when ``low == high``, else an Optuna float parameter."""
+
+    low: float
+    high: float
+    log: bool = False
+
+    yaml_expected: ClassVar[str] = "a number, [low, high] or {low: .., high: .., log: ..}"
+
+    @classmethod
+    def from_yaml(cls, value: Any, path: str, ctx: Context) -> "Range":
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            out = cls(float(value), float(value))
+        elif isinstance(value, (list, tuple)) and len(value) == 2:
+            out = cls(*convert(tuple[float, float], value, path, ctx))
+        elif isinstance(value, Mapping):
+            out = build(cls, value, path, ctx)
+        else:
+            raise ctx.error(path, cls.yaml_expected, value)
+        if not (math.isfinite(out.low) and math.isfinite(out.high) and out.low <= out.high):
+            raise ctx.error(path, "finite bounds with low <= high", value)
+        if out.log and out.low <= 0:
+            raise ctx.error(path, "low > 0 for a log range", value)
+        return out
+
+    @property
+    def fixed(self) -> bool:
+        return self.low == self.high
+
+    def within(self, low: float, high: float, low_open: bool = False) -> bool:
+        above = self.low > low if low_open else self.low >= low
+        return above and self.high <= high
+
+    def suggest(self, trial: Any, name: str) -> float:
+        return self.low if self.fixed else float(trial.suggest_float(name, self.low, self.high, log=self.log))
+
+    def to_yaml(self) -> Any:
+        if self.fixed:
+            return self.low
+        return {"low": self.low, "high": self.high, "log": True} if self.log else [self.low, self.high]
+
+
+@dataclass(frozen=True)
+class LegCounts:
+    """Leg counts: a list of choices (categorical ``n_legs``) or ``{low, high, step}`` (integer ``n_legs``)."""
+
+    values: tuple[int, ...]
+    step: int | None = None  # None: categorical choices
+
+    yaml_expected: ClassVar[str] = f"a list of leg counts >= {MIN_LEGS} or {{low: .., high: .., step: ..}}"
+
+    @classmethod
+    def from_yaml(cls, value: Any, path: str, ctx: Context) -> "LegCounts":
+        if isinstance(value, (list, tuple)):
+            counts = convert(tuple[int, ...], value, path, ctx)
+            if not counts or min(counts) < MIN_LEGS or len(set(counts)) != len(counts):
+                raise ctx.error(path, f"a non-empty list of distinct leg counts >= {MIN_LEGS}", value)
+            return cls(counts)
+        if isinstance(value, Mapping):
+            r = build(_IntRange, value, path, ctx)
+            if r.low < MIN_LEGS or r.high < r.low or r.step < 1:
+                raise ctx.error(path, f"{MIN_LEGS} <= low <= high and step >= 1", value)
+            return cls(tuple(range(r.low, r.high + 1, r.step)), r.step)
+        raise ctx.error(path, cls.yaml_expected, value)
+
+    def suggest(self, trial: Any) -> int:
+        if self.step is None:
+            return int(trial.suggest_categorical("n_legs", list(self.values)))
+        return int(trial.suggest_int("n_legs", self.values[0], self.values[-1], step=self.step))
+
+    def to_yaml(self) -> Any:
+        if self.step is None:
+            return list(self.values)
+        return {"low": self.values[0], "high": self.values[-1], "step": self.step}
+
+
+@dataclass(frozen=True)
+class _IntRange:
+    low: int
+    high: int
+    step: int = 1
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Physical limits every morphology of the space must meet (else the trial is PRUNED)."""
+
+    min_leg_angle_deg: float = option(FOOT_CONTACT_ANGLE_DEG, check=lambda v: None if 0 <= v < 180 else "a number in [0, 180)")
+
+
+class Family(ABC):
+    """One way of turning Optuna parameters and a seed into leg directions."""
+
+    type: ClassVar[str]
+    name: str
+
+    @classmethod
+    def from_yaml(cls, value: Any, path: str, ctx: Context) -> "Family":
+        if not isinstance(value, Mapping):
+            raise ctx.error(path, f"a mapping with a type ({', '.join(FAMILIES)})", value)
+        kind = value.get("type", NOTHING)
+        if not isinstance(kind, str) or kind not in FAMILIES:
+            close = difflib.get_close_matches(kind, list(FAMILIES), n=1) if isinstance(kind, str) else []
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ctx.error(f"{path}.type", f"one of {', '.join(FAMILIES)}{hint}", kind)
+        family = build(FAMILIES[kind], value, path, ctx)
+        family.check(path, ctx, value)
+        return family
+
+    def check(self, path: str, ctx: Context, raw: Mapping) -> None:
+        """Cross-field checks (the generic loader checks types)."""
+
+    def fixed_leg_counts(self) -> tuple[int, ...] | None:
+        """The leg counts this family makes by itself, or ``None`` when it takes the ``n_legs`` parameter."""
+        return None
+
+    def param_types(self, leg_counts: tuple[int, ...]) -> dict[str, str]:
+        """Optuna parameters this family may suggest: name -> ``"float"``, ``"int"`` or ``"str"``."""
+        return {f"{self.name}_{k}": "float" for k, r in self._ranges().items() if not r.fixed}
+
+    def grid(self) -> dict[str, list]:
+        """Grid-sampler values of this family's parameters (only for families without continuous ones)."""
+        free = [k for k, r in self._ranges().items() if not r.fixed]
+        if free:
+            raise ValueError(f"family {self.name!r} has continuous parameters ({', '.join(free)})")
+        return {}
+
+    def _ranges(self) -> dict[str, Range]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if isinstance(getattr(self, f.name), Range)}
+
+    @abstractmethod
+    def build(self, trial: Any, n_legs: int | None, seed: int) -> Morphology:
+        """The morphology for this trial; ``seed`` drives any random draw."""
+
+    def to_yaml(self) -> dict[str, Any]:
+        return {f.name: to_plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+def _base_layout(name: str, n_legs: int | None, seed: int) -> Morphology:
+    if name == "thomson":
+        return thomson(n_legs)
+    if name == "fibonacci":
+        return fibonacci(n_legs)
+    if name == "random":
+        return random_directions(n_legs, seed)
+    return polyhedron(name)
+
+
+def _check_base(base: str, path: str, ctx: Context) -> None:
+    if base not in BASES:
+        close = difflib.get_close_matches(base, list(BASES), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ctx.error(f"{path}.base", f"one of {', '.join(BASES)}{hint}", base)
+
+
+def _noisy(base: Morphology, scale: Range, trial: Any, name: str, seed: int) -> Morphology:
+    s = scale.suggest(trial, name)
+    return perturbed(base, s, seed) if s > 0 else base
+
+
+@dataclass(frozen=True, kw_only=True)
+class FreeFamily(Family):
+    type: Literal["free"] = "free"
+    name: str = "free"
+
+    def param_types(self, leg_counts: tuple[int, ...]) -> dict[str, str]:
+        n = max(leg_counts)
+        return {**{f"{self.name}_z_{i}": "float" for i in range(n)}, **{f"{self.name}_azimuth_{i}": "float" for i in range(n)}}
+
+    def grid(self) -> dict[str, list]:
+        raise ValueError(f"family {self.name!r} has continuous parameters (two angles per leg)")
+
+    def build(self, trial: Any, n_legs: int | None, seed: int) -> Morphology:
+        z = np.array([trial.suggest_float(f"{self.name}_z_{i}", -1.0, 1.0) for i in range(n_legs)])
+        phi = np.array([trial.suggest_float(f"{self.name}_azimuth_{i}", -math.pi, math.pi) for i in range(n_legs)])
+        r = np.sqrt(np.maximum(1.0 - z**2, 0.0))
+        d = np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+        return Morphology(d, name=f"free-{n_legs}", generator="free", params={"spec": f"free:{n_legs}"})
+
+
+@dataclass(frozen=True, kw_only=True)
+class ThomsonFamily(Family):
+    type: Literal["thomson"] = "thomson"
+    name: str = "thomson"
+    seed: int = 0  # the Thomson generator's start seed; the layout does not depend on the trial
+
+    def build(self, trial: Any, n_legs: int | None, seed: int) -> Morphology:
+        return thomson(n_legs, seed=self.seed)
+
+
+@dataclass(frozen=True, kw_only=True)
+class PolyhedraFamily(Family):
+    type: Literal["polyhedra"] = "polyhedra"
+    name: str = "polyhedra"
+    names: tuple[str, ...] = tuple(POLYHEDRA)
+
+    def check(self, path: str, ctx: Context, raw: Mapping) -> None:
+        if not self.names:
+            raise ctx.error(f"{path}.names", "a non-empty list of polyhedra", raw.get("names"))
+        for i, n in enumerate(self.names):
+            if n not in POLYHEDRA:
+                close = difflib.get_close_matches(n, list(POLYHEDRA), n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise ctx.error(f"{path}.names[{i}]", f"one of {', '.join(POLYHEDRA)}{hint}", n)
+
+    def fixed_leg_counts(self) -> tuple[int, ...] | None:
+        return tuple(sorted({polyhedron(n).n_legs for n in self.names}))
+
+    def param_types(self, leg_counts: tuple[int, ...]) -> dict[str, str]:
+        return {f"{self.name}_polyhedron": "str"}
+
+    def grid(self) -> dict[str, list]:
+        return {f"{self.name}_polyhedron": list(self.names)}
+
+    def build(self, trial: Any, n_legs: int | None, seed: int) -> Morphology:
+        return polyhedron(trial.suggest_categorical(f"{self.name}_polyhedron", list(self.names)))
+
+
+@dataclass(frozen=True, kw_only=True)
+class PerturbedFamily(Family):
+    type: Literal["perturbed"] = "perturbed"
+    name: str = "perturbed"
+    base: str = "thomson"
+    scale_rad: Range
+
+    def check(self, path: str, ctx: Context, raw: Mapping) -> None:
+        _check_base(self.base, path, ctx)
+        if not self.scale_rad.within(0.0, math.pi):
+            raise ctx.error(f"{path}.scale_rad", "radians in [0, pi]", raw.get("scale_rad"))
+
+    def fixed_leg_counts(self) -> tuple[int, ...] | None:
+        return (polyhedron(self.base).n_legs,) if self.base in POLYHEDRA else None
+
+    def build(self, trial: Any, n_legs: int | None, seed: int) -> Morphology:
+        base = _base_layout(self.base, n_legs, seed)
+        return perturbed(base, self.scale_rad.suggest(trial, f"{self.name}_scale_rad"), seed)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SquashedFamily(Family):
+    type: Literal["squashed"] = "squashed"
+    name: str = "squashed"
+    base: str = "fibonacci"
+    factor: Range
+    scale_rad: Range = Range(0.0, 0.0)
+
+    def check(self, path: str, ctx: Context, raw: Mapping) -> None:
+        _check_base(self.base, path, ctx)
+        if not self.factor.within(0.0, 1.0, low_open=True):
+            raise ctx.error(f"{path}.factor", "factors in (0, 1]", raw.get("factor"))
+        if not self.scale_rad.within(0.0, math.pi):
+            raise ctx.error(f"{path}.scale_rad", "radians in [0, pi]", raw.get("scale_rad"))
+
+    fixed_leg_counts = PerturbedFamily.fixed_leg_counts
+
+    def build(self, trial: Any, n_legs: int | None, seed: int) -> Morphology:
+        base = _noisy(_base_layout(self.base, n_legs, seed), self.scale_rad, trial, f"{self.name}_scale_rad", seed)
+        return squashed(base, self.factor.suggest(trial, f"{self.name}_factor"))
+
+
+@dataclass(frozen=True, kw_only=True)
+class BandFamily(Family):
+    type: Literal["band"] = "band"
+    name: str = "band"
+    base: str = "fibonacci"
+    height: Range
+    scale_rad: Range = Range(0.0, 0.0)
+
+    def check(self, path: str, ctx: Context, raw: Mapping) -> None:
+        _check_base(self.base, path, ctx)
+        if not self.height.within(0.0, 1.0, low_open=True):
+            raise ctx.error(f"{path}.height", "heights in (0, 1]", raw.get("height"))
+        if not self.scale_rad.within(0.0, math.pi):
+            raise ctx.error(f"{path}.scale_rad", "radians in [0, pi]", raw.get("scale_rad"))
+
+    fixed_leg_counts = PerturbedFamily.fixed_leg_counts
+
+    def build(self, trial: Any, n_legs: int | None, seed: int) -> Morphology:
+        base = _noisy(_base_layout(self.base, n_legs, seed), self.scale_rad, trial, f"{self.name}_scale_rad", seed)
+        return band(base, self.height.suggest(trial, f"{self.name}_height"))
+
+
+FAMILIES: dict[str, type[Family]] = {
+    "free": FreeFamily, "thomson": ThomsonFamily, "polyhedra": PolyhedraFamily,
+    "perturbed": PerturbedFamily, "squashed": SquashedFamily, "band": BandFamily,
+}
+
+
+@dataclass(frozen=True, kw_only=True)
+class SearchSpace:
+    """Leg counts, direction families and constraints; :meth:`sample` makes one trial's morphology."""
+
+    description: str = ""
+    leg_counts: LegCounts | None = None
+    families: tuple[Family, ...]
+    constraints: Constraints = option(factory=Constraints)
+    source: str = option("(inline)", yaml_key=False)
+
+    def check(self, ctx: Context, path: str = "") -> None:
+        prefix = f"{path}." if path else ""
+        if not self.families:
+            raise ctx.error(f"{prefix}families", "a non-empty list of families", [])
+        seen: set[str] = set()
+        for i, fam in enumerate(self.families):
+            if fam.name in seen or fam.name in ("n_legs", "family"):
+                raise ctx.error(f"{prefix}families[{i}].name", "a name no other family uses (nor n_legs, family)", fam.name)
+            seen.add(fam.name)
+            if fam.fixed_leg_counts() is None and self.leg_counts is None:
+                raise ctx.error(f"{prefix}leg_counts", f"leg counts for the {fam.name} family", NOTHING)
+
+    @property
+    def needs_leg_count(self) -> bool:
+        return any(f.fixed_leg_counts() is None for f in self.families)
+
+    def leg_count_values(self) -> tuple[int, ...]:
+        """Every leg count this space can produce."""
+        counts: set[int] = set(self.leg_counts.values) if self.needs_leg_count else set()
+        for fam in self.families:
+            counts.update(fam.fixed_leg_counts() or ())
+        return tuple(sorted(counts))
+
+    def family_names(self) -> list[str]:
+        return [f.name for f in self.families]
+
+    def sample(self, trial: Any, seed: int) -> Morphology:
+        """Suggest this trial's parameters and build its morphology (``seed``: the per-trial seed)."""
+        if len(self.families) == 1:
+            fam = self.families[0]
+        else:
+            chosen = trial.suggest_categorical("family", self.family_names())
+            fam = next(f for f in self.families if f.name == chosen)
+        n = None if fam.fixed_leg_counts() else self.leg_counts.suggest(trial)
+        return fam.build(trial, n, seed)
+
+    def param_types(self) -> dict[str, str]:
+        """Every Optuna parameter name this space may suggest, with its kind (for table columns)."""
+        out: dict[str, str] = {}
+        if len(self.families) > 1:
+            out["family"] = "str"
+        if self.needs_leg_count:
+            out["n_legs"] = "int"
+        counts = self.leg_count_values()
+        for fam in self.families:
+            out.update(fam.param_types(counts))
+        return out
+
+    def grid(self) -> dict[str, list]:
+        """The search space for Optuna's GridSampler; ``ValueError`` when it has continuous parameters."""
+        out: dict[str, list] = {}
+        if len(self.families) > 1:
+            out["family"] = self.family_names()
+        if self.needs_leg_count:
+            out["n_legs"] = list(self.leg_counts.values)
+        for fam in self.families:
+            out.update(fam.grid())
+        return out
+
+    def to_yaml(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        if self.description:
+            out["description"] = self.description
+        if self.leg_counts is not None:
+            out["leg_counts"] = self.leg_counts.to_yaml()
+        out["families"] = [f.to_yaml() for f in self.families]
+        out["constraints"] = to_plain(self.constraints)
+        return out
+
+    @classmethod
+    def from_yaml(cls, value: Any, path: str, ctx: Context) -> "SearchSpace":
+        """A path (relative to the spec's folder) to a search-space file, or an inline mapping."""
+        if isinstance(value, str):
+            return load_search_space(ctx.base_dir / value, display=_display(ctx.base_dir / value), spec_ctx=(ctx, path))
+        if isinstance(value, Mapping):
+            space = build(cls, value, path, ctx, source=f"{ctx.file} ({path})")
+            space.check(ctx, path)
+            return space
+        raise ctx.error(path, "a search-space file (relative to the spec) or a mapping", value)
+
+    yaml_expected: ClassVar[str] = "a search-space file (relative to the spec) or a mapping"
+
+
+def _display(path: Path) -> str:
+    import os
+
+    return os.path.normpath(str(path))
+
+
+def load_search_space(path: str | Path, display: str | None = None, spec_ctx: tuple[Context, str] | None = None) -> SearchSpace:
+    """Read and validate one search-space YAML file."""
+    path = Path(path)
+    shown = display or str(path)
+    if not path.is_file():
+        if spec_ctx is not None:
+            ctx, key = spec_ctx
+            raise ctx.error(key, "an existing search-space file (relative to the spec)", shown)
+        raise SpecError(f"{shown}: an existing search-space file, got no such file")
+    ctx = Context(shown, path.parent)
+    data = read_yaml(path, ctx)
+    space = build(SearchSpace, data, "", ctx, source=shown)
+    space.check(ctx)
+    return space

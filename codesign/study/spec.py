@@ -1,0 +1,390 @@
+"""Study specs (``studies/*.yaml``): read once into frozen, validated dataclasses.
+
+Every section has defaults (:func:`default_config` lists them all); a spec names what it
+changes. :func:`load_spec` applies ``--set key.sub=value`` overrides, validates everything a
+run needs (including the Optuna sampler and its options) and raises :class:`SpecError` with
+one line ``<file>: <key.path>: <expected>, got <value>`` otherwise. See docs/study-spec.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+import inspect
+import json
+import re
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+
+from codesign.errors import SpecError
+from codesign.isotropy import DEFAULT_DIRECTIONS, SURROGATE_METRICS
+from codesign.sim.tasks import TASK_NAMES  # imports without MuJoCo, so validating a spec stays light
+from codesign.study.config import Context, Raw, build, option, read_yaml, thaw, to_plain
+from codesign.study.search_space import SearchSpace
+
+__all__ = [
+    "TASK_NAMES", "EVALUATION_METRICS", "OBJECTIVE_METRICS", "SAMPLERS", "StudySpec", "SamplerSpec",
+    "ObjectiveSpec", "SurrogateSpec", "PruneSpec", "QuotaSpec", "TrainingSpec", "EvaluationSpec",
+    "ExecutorSpec", "load_spec", "default_config", "apply_overrides", "make_sampler", "derive_seed",
+    "SEED_STREAMS",
+]
+
+
+#: Per-task metrics of ``evaluate_morphology`` usable as objectives (each also has _lo and _hi bounds).
+EVALUATION_METRICS = ("tracking_error_mps", "relative_distance_error", "success_rate", "cot", "stabilization_distance_m")
+#: Surrogate metrics usable as objectives (no simulation needed).
+SURROGATE_OBJECTIVES = (*SURROGATE_METRICS, "n_legs")
+OBJECTIVE_METRICS = (*EVALUATION_METRICS, *SURROGATE_OBJECTIVES)
+#: Surrogate metrics recorded by default: all but eta_mvee, whose convex solve (cvxpy) costs about
+#: 0.1 s per trial, a hundred times the rest, and fails for some layouts (then the trial FAILs).
+DEFAULT_SURROGATE_METRICS = tuple(m for m in SURROGATE_METRICS if m != "eta_mvee")
+
+SAMPLERS = ("random", "tpe", "cmaes", "nsga2", "qmc", "grid")
+_SAMPLER_CLASSES = {
+    "random": "RandomSampler", "tpe": "TPESampler", "cmaes": "CmaEsSampler",
+    "nsga2": "NSGAIISampler", "qmc": "QMCSampler", "grid": "GridSampler",
+}
+_SINGLE_OBJECTIVE_SAMPLERS = ("cmaes",)
+
+#: Keys of :func:`derive_seed`'s first argument after the root seed: one stream per purpose.
+SEED_STREAMS = {"sampler": 0, "morphology": 1, "train": 2, "eval": 3}
+
+# Keys that may change between runs of one study without changing its results.
+_RUN_ONLY_KEYS = ("n_trials", "executor", "storage", "output")
+
+
+def derive_seed(root: int, stream: str, *keys: int) -> int:
+    """A 31-bit seed for ``stream`` ("sampler", "morphology", "train", "eval") and ``keys``, from ``root``."""
+    seq = np.random.SeedSequence(int(root), spawn_key=(SEED_STREAMS[stream], *map(int, keys)))
+    return int(seq.generate_state(1, np.uint32)[0] >> 1)
+
+
+def _at_least(low: float, what: str = "an integer"):
+    return lambda v: None if v >= low else f"{what} >= {low:g}"
+
+
+def _positive(v: float) -> str | None:
+    return None if v > 0 else "a number > 0"
+
+
+def _one_of(choices: Sequence[str], what: str):
+    def check(v: str) -> str | None:
+        if v in choices:
+            return None
+        close = difflib.get_close_matches(v, list(choices), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        return f"{what}, one of {', '.join(choices)}{hint}"
+    return check
+
+
+def _each_of(choices: Sequence[str], what: str):
+    def check(values: tuple[str, ...]) -> str | None:
+        for v in values:
+            if v not in choices:
+                close = difflib.get_close_matches(v, list(choices), n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                return f"{what}, each one of {', '.join(choices)}{hint}"
+        if len(set(values)) != len(values):
+            return f"{what} without repeats"
+        return None
+    return check
+
+
+@dataclass(frozen=True)
+class SamplerSpec:
+    """The Optuna sampler; ``options`` are passed to its constructor (the seed comes from the study)."""
+
+    type: Literal[SAMPLERS] = "random"
+    options: Mapping[str, Any] = option(factory=dict)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ObjectiveSpec:
+    """One objective: a metric, the task it is read from (null: mean over the tasks, or a surrogate metric)."""
+
+    metric: str = option(check=_one_of(OBJECTIVE_METRICS, "a metric"))
+    task: str | None = None
+    direction: Literal["maximize", "minimize"] = "maximize"
+
+    @property
+    def label(self) -> str:
+        return self.metric if self.task is None else f"{self.task}.{self.metric}"
+
+    @property
+    def surrogate(self) -> bool:
+        return self.metric in SURROGATE_OBJECTIVES
+
+
+@dataclass(frozen=True)
+class QuotaSpec:
+    """At most ``per_bin`` trials (COMPLETE or running) per bin of ``metric`` and group ``by``."""
+
+    metric: str = option("eta", check=_one_of(SURROGATE_METRICS, "a surrogate metric"))
+    by: Literal["n_legs"] | None = "n_legs"
+    bins: int = option(8, check=_at_least(1))
+    range: tuple[float, float] = (0.25, 0.93)
+    per_bin: int = option(64, check=_at_least(1))
+
+
+@dataclass(frozen=True)
+class PruneSpec:
+    """Rules that stop a trial before simulation (told PRUNED with the reason)."""
+
+    eta_min: float | None = None
+    eta_exact_min: float | None = None
+    min_leg_angle_deg: float | None = option(None, check=lambda v: None if 0 <= v < 180 else "a number in [0, 180) or null")
+    duplicates: bool = True
+    quotas: QuotaSpec | None = None
+
+
+@dataclass(frozen=True)
+class SurrogateSpec:
+    """Which isotropy metrics to record for every trial and how to prune on them."""
+
+    metrics: tuple[str, ...] = option(DEFAULT_SURROGATE_METRICS, check=_each_of(SURROGATE_METRICS, "surrogate metrics"))
+    n_directions: int = option(DEFAULT_DIRECTIONS, check=_at_least(2))
+    prune: PruneSpec = option(factory=PruneSpec)
+
+
+@dataclass(frozen=True)
+class TrainingSpec:
+    budget_s: float = option(60.0, check=_positive)
+    warm_start: bool = True
+    seed: int | None = option(None, check=_at_least(0))
+
+
+@dataclass(frozen=True)
+class EvaluationSpec:
+    episodes: int = option(32, check=_at_least(1))
+    seed: int | None = option(None, check=_at_least(0))
+
+
+@dataclass(frozen=True)
+class ExecutorSpec:
+    type: Literal["serial", "ray"] = "ray"
+    address: str | None = None
+    workers: int | None = option(None, check=_at_least(1))
+    cpus_per_trial: float = option(1.0, check=_positive)
+
+
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+
+
+@dataclass(frozen=True, kw_only=True)
+class StudySpec:
+    """A whole study. ``source`` (the file) and ``output_dir`` (resolved) are filled by the loader."""
+
+    name: str = option(check=lambda v: None if _NAME.match(v) else "a name of letters, digits, '.', '_' or '-'")
+    seed: int = option(0, check=_at_least(0))
+    search_space: SearchSpace
+    n_trials: int = option(100, check=_at_least(1))
+    sampler: SamplerSpec = option(factory=SamplerSpec)
+    objectives: tuple[ObjectiveSpec, ...] = (ObjectiveSpec(metric="eta", direction="maximize"),)
+    surrogate: SurrogateSpec = option(factory=SurrogateSpec)
+    tasks: tuple[Literal[TASK_NAMES], ...] = ("flat",)
+    training: TrainingSpec = option(factory=TrainingSpec)
+    evaluation: EvaluationSpec = option(factory=EvaluationSpec)
+    task_overrides: Mapping[str, Any] = option(factory=dict)
+    executor: ExecutorSpec = option(factory=ExecutorSpec)
+    storage: str | None = option(None, check=lambda v: None if "://" in v else "an Optuna storage URL (e.g. sqlite:///study.db) or null")
+    output: str | None = None
+    source: str = option("(inline)", yaml_key=False)
+    output_dir: Path = option(Path("."), yaml_key=False)
+
+    @property
+    def needs_simulation(self) -> bool:
+        return bool(self.tasks)
+
+    @property
+    def min_leg_angle_deg(self) -> float:
+        """The prune rule if set, else the search space's constraint."""
+        rule = self.surrogate.prune.min_leg_angle_deg
+        return self.search_space.constraints.min_leg_angle_deg if rule is None else rule
+
+    @property
+    def train_seed(self) -> int | None:
+        """The training seed shared by every trial, or ``None`` for one derived per trial."""
+        return self.training.seed
+
+    @property
+    def eval_seed(self) -> int:
+        """Every trial is evaluated on the same held-out episodes, so morphologies compare fairly."""
+        return self.evaluation.seed if self.evaluation.seed is not None else derive_seed(self.seed, "eval")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved spec as plain data (the search space inlined), as written to spec.yaml."""
+        return to_plain(self)
+
+    def design_hash(self) -> str:
+        """SHA-256 of everything that changes results (not n_trials, executor, storage, output)."""
+        design = {k: v for k, v in self.to_dict().items() if k not in _RUN_ONLY_KEYS}
+        return hashlib.sha256(json.dumps(design, sort_keys=True).encode()).hexdigest()
+
+
+def default_config() -> dict[str, Any]:
+    """Every key with its default (``name`` and ``search_space`` have none)."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(StudySpec):
+        if not f.metadata.get("yaml", True):
+            continue
+        if f.default is not dataclasses.MISSING:
+            out[f.name] = to_plain(f.default)
+        elif f.default_factory is not dataclasses.MISSING:
+            out[f.name] = to_plain(f.default_factory())
+        else:
+            out[f.name] = None
+    return out
+
+
+def apply_overrides(data: Mapping[str, Any], overrides: Sequence[str], ctx: Context) -> dict[str, Any]:
+    """``data`` with each ``KEY.SUB=VALUE`` set (VALUE read as YAML; integer parts index lists)."""
+    out = thaw(data)
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep or not key or any(not part for part in key.split(".")):
+            raise SpecError(f"--set: KEY.SUB=VALUE, got {item!r}")
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise SpecError(f"--set {key}: a YAML value, got {text!r}") from None
+        parts = key.split(".")
+        node: Any = out
+        for depth, part in enumerate(parts):
+            last = depth == len(parts) - 1
+            where = ".".join(parts[:depth]) or "(top level)"
+            if isinstance(node, list):
+                if not part.isdigit() or int(part) >= len(node):
+                    raise ctx.error(where, f"a list index below {len(node)} (--set {key})", part)
+                index: Any = int(part)
+            elif isinstance(node, dict):
+                index = part
+                if not last and not isinstance(node.get(part), (dict, list)):
+                    if node.get(part) is not None:
+                        raise ctx.error(".".join(parts[: depth + 1]), f"a mapping to set {'.'.join(parts[depth + 1:])} in (--set {key})", node[part])
+                    node[part] = {}
+            else:  # pragma: no cover - guarded above
+                raise ctx.error(where, "a mapping", node)
+            if last:
+                node[index] = value
+            else:
+                node = node[index]
+    return out
+
+
+def load_spec(path: str | Path, overrides: Sequence[str] = ()) -> StudySpec:
+    """Read, override and validate a study spec; nothing is written."""
+    path = Path(path)
+    shown = str(path)
+    if not path.is_file():
+        raise SpecError(f"{shown}: an existing study spec file, got no such file")
+    ctx = Context(shown, path.parent)
+    data = read_yaml(path, ctx)
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ctx.error("", "a mapping of study keys", data)
+    data = apply_overrides(data, overrides, ctx)
+    spec = build(StudySpec, data, "", ctx, source=shown)
+    output = Path(spec.output) if spec.output is not None else Path("results") / spec.name
+    spec = dataclasses.replace(spec, output_dir=output)
+    _check(spec, ctx, data)
+    return spec
+
+
+def _check(spec: StudySpec, ctx: Context, raw: Mapping[str, Any]) -> None:
+    """Checks that span several keys (each field's own type and range are checked while reading)."""
+    if not spec.objectives:
+        raise ctx.error("objectives", "at least one objective", [])
+    seen: set[str] = set()
+    metrics = set(spec.surrogate.metrics)
+    for i, obj in enumerate(spec.objectives):
+        key = f"objectives[{i}]"
+        if obj.surrogate:
+            if obj.task is not None:
+                raise ctx.error(f"{key}.task", f"null for the surrogate metric {obj.metric}", obj.task)
+            if obj.metric != "n_legs" and obj.metric not in metrics:
+                raise ctx.error(f"{key}.metric", "a metric listed in surrogate.metrics", obj.metric)
+        else:
+            if not spec.tasks:
+                raise ctx.error(f"{key}.metric", "a surrogate metric (the study has no tasks)", obj.metric)
+            if obj.task is not None and obj.task not in spec.tasks:
+                raise ctx.error(f"{key}.task", f"one of the study's tasks ({', '.join(spec.tasks)}) or null", obj.task)
+            if obj.metric == "stabilization_distance_m" and (obj.task or spec.tasks) not in ("stabilization", ("stabilization",)):
+                raise ctx.error(f"{key}.task", "stabilization (stabilization_distance_m is NaN for other tasks)", obj.task)
+        if obj.metric in seen:
+            raise ctx.error(f"{key}.metric", "a metric no other objective uses (columns are objective_<metric>)", obj.metric)
+        seen.add(obj.metric)
+    if len(spec.tasks) != len(set(spec.tasks)):
+        raise ctx.error("tasks", "a list of tasks without repeats", list(spec.tasks))
+    for task, overrides in spec.task_overrides.items():
+        if task not in spec.tasks:
+            raise ctx.error(f"task_overrides.{task}", f"one of the study's tasks ({', '.join(spec.tasks)})", task)
+        if not isinstance(overrides, Mapping):
+            raise ctx.error(f"task_overrides.{task}", "a mapping of task settings", overrides)
+    prune = spec.surrogate.prune
+    for rule, metric in (("eta_min", "eta"), ("eta_exact_min", "eta_exact")):
+        value = getattr(prune, rule)
+        if value is not None and metric not in metrics:
+            raise ctx.error(f"surrogate.prune.{rule}", f"{metric} in surrogate.metrics", value)
+    quotas = prune.quotas
+    if quotas is not None:
+        low, high = quotas.range
+        if not low < high:
+            raise ctx.error("surrogate.prune.quotas.range", "[low, high] with low < high", list(quotas.range))
+        if quotas.metric not in metrics:
+            raise ctx.error("surrogate.prune.quotas.metric", "a metric listed in surrogate.metrics", quotas.metric)
+    if len(spec.objectives) > 1 and spec.sampler.type in _SINGLE_OBJECTIVE_SAMPLERS:
+        multi = ", ".join(s for s in SAMPLERS if s not in _SINGLE_OBJECTIVE_SAMPLERS)
+        raise ctx.error("sampler.type", f"a multi-objective sampler ({multi}) for {len(spec.objectives)} objectives", spec.sampler.type)
+    make_sampler(spec, 0, ctx)
+
+
+def make_sampler(spec: StudySpec, seed: int, ctx: Context | None = None) -> Any:
+    """The Optuna sampler of ``spec``, seeded with ``seed``; bad options raise SpecError."""
+    import optuna
+
+    ctx = ctx or Context(spec.source, Path("."))
+    cls = getattr(optuna.samplers, _SAMPLER_CLASSES[spec.sampler.type])
+    reserved = {"self", "seed", "search_space"}
+    accepted = [p for p in inspect.signature(cls.__init__).parameters if p not in reserved]
+    options = thaw(spec.sampler.options)
+    for key in options:
+        if key in reserved:
+            raise ctx.error(f"sampler.options.{key}", "an option other than seed and search_space (the study sets them)", options[key])
+        if key not in accepted:
+            close = difflib.get_close_matches(key, accepted, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ctx.error(f"sampler.options.{key}", f"an option of optuna's {cls.__name__}{hint}", Raw(f"unknown option {key!r}"))
+    kwargs: dict[str, Any] = dict(options, seed=seed)
+    if spec.sampler.type == "grid":
+        cls = _ask_tell_grid_sampler()
+        try:
+            kwargs["search_space"] = spec.search_space.grid()
+        except ValueError as exc:
+            raise ctx.error("sampler.type", f"a search space without continuous parameters for grid ({exc})", "grid") from None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ctx.error("sampler.options", f"options optuna's {cls.__name__} accepts ({exc})", options) from None
+
+
+def _ask_tell_grid_sampler() -> type:
+    import optuna
+
+    class AskTellGridSampler(optuna.samplers.GridSampler):
+        """GridSampler without its ``study.stop()`` after the last grid point, which only works inside
+        ``study.optimize``; the driver asks ``is_exhausted`` itself."""
+
+        def after_trial(self, study, trial, state, values) -> None:
+            return None
+
+    return AskTellGridSampler

@@ -1,0 +1,23 @@
+# Co-design: find robots that perform well with few legs. Multi-objective TPE over leg count and
+# layout; the surrogate prunes poorly isotropic candidates, touching feet and repeats before any
+# simulation (`codesign status results/codesign` prints how much simulation that saved).
+name: codesign
+seed: 11
+search_space: ../search_spaces/codesign.yaml
+n_trials: 300
+sampler:
+  type: tpe
+  options: {n_startup_trials: 20}
+objectives:
+  - {metric: success_rate, direction: maximize}   # mean over the tasks
+  - {metric: n_legs, direction: minimize}
+surrogate:
+  prune:
+    eta_min: 0.8
+tasks: [flat, leg_failure]
+training:
+  budget_s: 60
+evaluation:
+  episodes: 32
+executor:
+  type: ray

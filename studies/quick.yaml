@@ -1,0 +1,21 @@
+# The main job's smoke test: a dozen trials, some pruned by the surrogate, the rest trained and
+# evaluated on flat ground (under 10 minutes on a 2-core machine).  codesign run studies/quick.yaml
+name: quick
+seed: 1
+search_space: ../search_spaces/quick.yaml
+n_trials: 12
+sampler:
+  type: random
+objectives:
+  - {metric: success_rate, task: flat, direction: maximize}
+surrogate:
+  prune:
+    eta_min: 0.75          # perturbed layouts below this are not worth simulating here
+tasks: [flat]
+training:
+  budget_s: 20
+evaluation:
+  episodes: 16
+executor:
+  type: ray
+  workers: 2

@@ -1,0 +1,22 @@
+# The paper's redundancy study (Fig. 5, S3): 512 morphologies each for 12, 20 and 32 legs with
+# isotropy spread evenly over [0.25, 0.93], four tasks. The quotas (8 bins x 64 per leg count)
+# decide which candidates are simulated; the study stops when every bin is full (n_trials only
+# caps the number of candidates looked at, pruned ones included).
+name: redundancy
+seed: 2026
+search_space: ../search_spaces/redundancy.yaml
+n_trials: 20000
+sampler:
+  type: random
+objectives:
+  - {metric: relative_distance_error, direction: minimize}   # mean over the tasks; a survey, not an optimisation
+surrogate:
+  prune:
+    quotas: {metric: eta, by: n_legs, bins: 8, range: [0.25, 0.93], per_bin: 64}
+tasks: [flat, leg_failure, payload, terrain]
+training:
+  budget_s: 120
+evaluation:
+  episodes: 64
+executor:
+  type: ray

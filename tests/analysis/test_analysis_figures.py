@@ -1,0 +1,136 @@
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from codesign.analysis import figures, load, with_designs
+from codesign.analysis.style import output_paths
+from codesign.errors import UserError
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _check_file(path):
+    assert path.is_file() and path.stat().st_size > 1000, path
+    head = path.read_bytes()[:8]
+    if path.suffix == ".png":
+        assert head == PNG_MAGIC, path
+    else:
+        assert path.suffix == ".pdf" and head.startswith(b"%PDF-"), path
+
+
+@pytest.fixture(scope="module")
+def all_figures(results_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("figures")
+    return out, figures.write_all(results_dir, out)
+
+
+def test_write_all_draws_every_figure_the_data_supports(all_figures):
+    out, report = all_figures
+    assert report.skipped == []
+    names = sorted({p.stem for p in report.written})
+    assert names == sorted(figures.FIGURES)
+    assert sorted(p.name for p in out.iterdir()) == sorted(f"{n}.{ext}" for n in figures.FIGURES for ext in ("png", "pdf"))
+    for path in report.written:
+        _check_file(path)
+
+
+def test_write_all_skips_with_reasons(results_dir, tmp_path):
+    root = tmp_path / "study"
+    shutil.copytree(results_dir, root)
+    (root / "learning_curves.parquet").unlink()
+    ev = pq.read_table(root / "evaluations.parquet")
+    pq.write_table(ev.slice(0, 0), root / "evaluations.parquet")  # nothing completed yet
+    report = figures.write_all(root, formats=("png",), n_directions=128)
+    assert sorted(p.name for p in report.written) == ["fig3a_acceleration_clouds.png", "fig3b_isotropy_vs_legs.png",
+                                                      "figS2_ranked_configurations.png"]
+    assert all(p.parent == root / "figures" for p in report.written)
+    assert dict(report.skipped) == {
+        "fig4_metrics_vs_legs": "needs evaluated symmetric designs (generator thomson or polyhedron) at two or more "
+                                "leg counts, found 0",
+        "fig5_isotropy_vs_metrics": "no evaluations (no COMPLETE trials)",
+        "figS3_redundancy": "needs finite relative_distance_error at two or more leg counts",
+        "learning_curves": f"no learning_curves.parquet in {root}",
+    }
+    for p in report.written:
+        _check_file(p)
+
+
+def test_clouds_of_specs_write_the_requested_file(tmp_path):
+    written = figures.acceleration_clouds(["octahedron", "dodecahedron"], tmp_path / "c.png", n_directions=256)
+    assert written == [tmp_path / "c.png"]
+    _check_file(written[0])
+    both = figures.acceleration_clouds(["thomson:12"], tmp_path / "stem", n_directions=128)
+    assert both == [tmp_path / "stem.png", tmp_path / "stem.pdf"]
+    for p in both:
+        _check_file(p)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.png", "stem.pdf", "stem.png"]  # no temporary files left
+
+
+def test_figure_functions_on_tables(results_dir, tmp_path):
+    trials, evaluations = load(results_dir)
+    ev = with_designs(trials, evaluations)
+    table = pd.DataFrame({"n_legs": [6, 8, 10, 12], "eta": [0.58, 0.80, 0.82, 0.85]})
+    for paths in (
+        figures.isotropy_vs_legs(tmp_path / "b.png", table),
+        figures.metrics_vs_legs(ev, tmp_path / "m.pdf", metrics=["cot"]),
+        figures.isotropy_vs_metrics(ev[ev.task == "flat"], tmp_path / "e.png", metrics=["success_rate"]),
+        figures.redundancy_boxplots(ev, tmp_path / "r.png", bins=5, range=(0.4, 1.0)),
+    ):
+        assert len(paths) == 1
+        _check_file(paths[0])
+
+
+def test_redundancy_boxplots_with_significant_pairs(tmp_path):
+    rng = np.random.default_rng(0)
+    df = pd.DataFrame({"n_legs": np.repeat([12, 20, 32], 60), "eta": rng.uniform(0.3, 0.9, 180),
+                       "relative_distance_error": rng.normal(0, 0.05, 180) + np.repeat([0.5, 0.5, 0.2], 60)})
+    (path,) = figures.redundancy_boxplots(df, tmp_path / "s3.png", bins=3)
+    _check_file(path)
+
+
+def test_figure_errors(tmp_path):
+    with pytest.raises(UserError) as exc:
+        output_paths(tmp_path / "f.svg", None)
+    assert str(exc.value) == f"{tmp_path / 'f.svg'}: unsupported figure format '.svg'; expected .png or .pdf"
+    with pytest.raises(UserError, match="^acceleration_clouds: no morphologies given$"):
+        figures.acceleration_clouds([], tmp_path / "x.png")
+    with pytest.raises(UserError, match="^redundancy_boxplots: no finite 'relative_distance_error' values$"):
+        figures.redundancy_boxplots(pd.DataFrame({"n_legs": [12], "eta": [0.5], "relative_distance_error": [np.nan]}),
+                                    tmp_path / "x.png")
+    one = pd.DataFrame({"n_legs": [12], "directions": [np.eye(3).ravel().tolist() * 2], "eta": [0.5],
+                        "thomson_energy": [10.0]})
+    with pytest.raises(UserError, match="^ranked_configurations: needs at least two distinct designs"):
+        figures.ranked_configurations(one, tmp_path / "x.png")
+    assert not list(tmp_path.iterdir())
+
+
+def test_figures_render_headless_without_pyplot(tmp_path):
+    code = (
+        "import sys\n"
+        "import codesign, codesign.analysis\n"
+        "assert 'matplotlib' not in sys.modules, 'codesign.analysis imported matplotlib'\n"
+        "from codesign.analysis import figures\n"
+        "figures.acceleration_clouds(['octahedron'], sys.argv[1], n_directions=64)\n"
+        "assert 'matplotlib.pyplot' not in sys.modules, 'a figure went through pyplot'\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    env["MPLBACKEND"] = "TkAgg"  # a GUI backend that cannot start here: figures must not depend on it
+    target = tmp_path / "o.pdf"
+    subprocess.run([sys.executable, "-c", code, str(target)], check=True, env=env, timeout=120)
+    _check_file(target)
+
+
+def test_figures_are_byte_reproducible(tmp_path):
+    # Committed figures must regenerate identically from the same tables (no timestamps inside).
+    table = pd.DataFrame({"n_legs": [6, 8, 10], "eta": [0.5, 0.8, 0.81]})
+    first = figures.isotropy_vs_legs(tmp_path / "a", table)
+    second = figures.isotropy_vs_legs(tmp_path / "b", table)
+    assert [p.read_bytes() for p in first] == [p.read_bytes() for p in second]

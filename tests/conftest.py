@@ -1,0 +1,24 @@
+"""Suite-wide test settings.
+
+- BLAS runs single-threaded. The suite's arrays are tiny, and on a shared 2-core machine a
+  multi-threaded OpenBLAS spin-waits for busy cores: ``thomson(32)`` (L-BFGS) takes 0.1 s with one
+  thread and over 6 s with two when another job holds a core. Must be set before numpy loads.
+- MuJoCo renders offscreen through EGL unless a display is present.
+- Hypothesis runs derandomized (the project's determinism rule: a failure reproduces on every
+  run and machine), without a deadline (shared machines time noisily) and without an example
+  database in the checkout.
+"""
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+# Offscreen rendering tests: MuJoCo picks its OpenGL backend when first imported, so choose EGL
+# (headless) before any test imports it; tests skip where no backend works.
+if not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+from hypothesis import settings  # noqa: E402  (after the thread settings, which numpy reads on import)
+
+settings.register_profile("codesign", deadline=None, derandomize=True, database=None, print_blob=True)
+settings.load_profile("codesign")

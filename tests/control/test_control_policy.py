@@ -1,0 +1,122 @@
+"""Shared-leg policy: shapes for several leg counts, features, save/load and mismatch errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from codesign.control.io import FEATURE_VERSION, check_policy, load_policy, morphology_fingerprint, save_policy
+from codesign.control.policy import N_HARMONICS, N_MODULATORS, N_OWN, SharedLegPolicy, leg_features
+from codesign.errors import UserError
+from codesign.morphology import parse
+from codesign.sim.runner import Observation
+
+
+def _obs(b: int, n: int, rng: np.random.Generator, command=None) -> Observation:
+    d = rng.standard_normal((n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    rot = np.repeat(np.eye(3)[None], b, axis=0)
+    return Observation(
+        time_s=0.0, rotation=rot, gravity_body=np.tile([0.0, 0.0, -1.0], (b, 1)),
+        lin_vel=rng.standard_normal((b, 3)), ang_vel=rng.standard_normal((b, 3)),
+        leg_axis=np.einsum("bij,nj->bni", rot, d), leg_pos=rng.uniform(-0.1, 0.1, (b, n)),
+        leg_vel=rng.standard_normal((b, n)), contact=(rng.random((b, n)) < 0.3).astype(float),
+        command=rng.uniform(-0.8, 0.8, (b, 2)) if command is None else np.tile(command, (b, 1)),
+        prev_action=rng.uniform(-1, 1, (b, n)), leg_dirs=d)
+
+
+@pytest.mark.parametrize("n", [6, 12, 20, 32])
+@pytest.mark.parametrize("hidden", [(), (8,), (4, 4)])
+def test_actions_have_one_value_per_leg_for_any_leg_count(n, hidden):
+    rng = np.random.default_rng(n)
+    arch = SharedLegPolicy(hidden)
+    feats = leg_features(_obs(5, n, rng))
+    assert feats.shape == (5, n, N_HARMONICS * N_MODULATORS + N_OWN) == (5, n, arch.n_inputs)
+    params = arch.init_params(rng)
+    assert params.shape == (arch.n_params,)
+    a = arch.act(params, feats)
+    assert a.shape == (5, n)
+    assert np.all(np.abs(a) <= 1.0)
+    pop = np.stack([params, 2 * params, params + 0.5])
+    many = arch.act(pop, np.stack([feats] * 3))
+    assert many.shape == (3, 5, n)
+    np.testing.assert_allclose(many[0], a)
+    assert not np.allclose(many[0], many[2])
+
+
+def test_parameter_count_of_a_linear_and_a_hidden_policy():
+    f = N_HARMONICS * N_MODULATORS + N_OWN
+    assert SharedLegPolicy(()).n_params == f + 1
+    assert SharedLegPolicy((8,)).n_params == f * 8 + 8 + 8 + 1
+
+
+def test_bad_parameters_and_feature_shapes_are_refused_with_a_message():
+    arch = SharedLegPolicy(())
+    feats = np.zeros((2, 4, arch.n_inputs))
+    with pytest.raises(UserError, match=f"policy expects {arch.n_params} parameters, got 3"):
+        arch.act(np.zeros(3), feats)
+    with pytest.raises(UserError, match=r"features must have shape \(K, E, n, 58\) for K = 1 policies, got \(1, 2, 4, 5\)"):
+        arch.act(np.zeros(arch.n_params), np.zeros((2, 4, 5)))
+    with pytest.raises(UserError, match="hidden layer sizes must be positive integers, got \\(0,\\)"):
+        SharedLegPolicy((0,))
+
+
+def test_features_are_invariant_to_a_rotation_about_the_vertical():
+    """The command frame makes a yawed world look the same to every leg."""
+    rng = np.random.default_rng(3)
+    obs = _obs(4, 10, rng, command=[0.8, 0.0])
+    c, s = np.cos(0.7), np.sin(0.7)
+    yaw = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    turned = Observation(**{**obs.__dict__, "lin_vel": obs.lin_vel @ yaw.T, "ang_vel": obs.ang_vel @ yaw.T,
+                            "leg_axis": obs.leg_axis @ yaw.T, "command": obs.command @ yaw[:2, :2].T})
+    np.testing.assert_allclose(leg_features(turned), leg_features(obs), atol=1e-12)
+
+
+def test_save_load_round_trip(tmp_path):
+    arch = SharedLegPolicy(())
+    params = np.random.default_rng(0).standard_normal(arch.n_params)
+    morph = parse("dodecahedron")
+    meta = {"morphology": {"name": morph.name, "n_legs": 20, "fingerprint": morphology_fingerprint(morph)},
+            "task": "flat", "seed": 3, "budget_s": 90.0}
+    path = save_policy(tmp_path / "p.npz", params, (), meta)
+    saved = load_policy(path)
+    np.testing.assert_array_equal(saved.params, params)
+    assert saved.hidden == ()
+    assert saved.meta["task"] == "flat" and saved.meta["seed"] == 3 and "package_version" in saved.meta
+    assert check_policy(saved, morph, "flat") == []
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_check_policy_says_what_does_not_match(tmp_path):
+    arch = SharedLegPolicy(())
+    morph = parse("dodecahedron")
+    meta = {"morphology": {"name": morph.name, "n_legs": 20, "fingerprint": morphology_fingerprint(morph)},
+            "task": "flat"}
+    saved = load_policy(save_policy(tmp_path / "p.npz", np.zeros(arch.n_params), (), meta))
+    assert check_policy(saved, parse("icosahedron"), "payload") == [
+        "trained on 20 legs, used on 12", "trained for task 'flat', used for 'payload'"]
+    assert check_policy(saved, parse("thomson:20")) == ["trained on morphology 'dodecahedron', used on 'thomson-20'"]
+
+
+def test_load_refuses_files_it_cannot_run(tmp_path):
+    with pytest.raises(UserError, match="no such policy file"):
+        load_policy(tmp_path / "missing.npz")
+    bad = tmp_path / "other.npz"
+    np.savez(bad, x=np.zeros(3))
+    with pytest.raises(UserError, match="not a codesign policy \\(missing features, hidden, meta, params\\)"):
+        load_policy(bad)
+    old = tmp_path / "old.npz"
+    np.savez(old, params=np.zeros(59), hidden=np.zeros(0, dtype=np.int64), features=np.int64(FEATURE_VERSION - 1),
+             meta=np.array(json.dumps({})))
+    with pytest.raises(UserError, match=f"feature version {FEATURE_VERSION - 1} does not match this codesign "
+                                        f"\\({FEATURE_VERSION}\\); retrain"):
+        load_policy(old)
+    wrong = tmp_path / "wrong.npz"
+    np.savez(wrong, params=np.zeros(7), hidden=np.zeros(0, dtype=np.int64), features=np.int64(FEATURE_VERSION),
+             meta=np.array(json.dumps({})))
+    with pytest.raises(UserError, match=r"7 parameters do not fit hidden=\(\) \(59 expected\)"):
+        load_policy(wrong)
+    with pytest.raises(UserError, match="policy files must end in .npz"):
+        save_policy(tmp_path / "p.bin", np.zeros(59), (), {})

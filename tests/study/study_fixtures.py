@@ -1,0 +1,34 @@
+"""Small, fast study helpers: Fibonacci-based search spaces (no Thomson solve) and spec writers."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+
+SPACE = """\
+leg_counts: [12, 20]
+families:
+  - type: perturbed
+    base: fibonacci
+    scale_rad: [0.0, 0.4]
+"""
+
+
+def write_spec(directory: Path, body: str = "", *, name: str = "t", space: str = SPACE, output: str | None = "out") -> Path:
+    """A spec file (and its search space) in ``directory``; ``body`` adds or replaces top-level keys."""
+    (directory / "space.yaml").write_text(space)
+    head = {"name": name, "search_space": "space.yaml", "executor": "{type: serial}"}
+    if output is not None:
+        head["output"] = str(directory / output)
+    text = textwrap.dedent(body)
+    lines = [f"{k}: {v}" for k, v in head.items() if not any(line.startswith(f"{k}:") for line in text.splitlines())]
+    path = directory / f"{name}.yaml"
+    path.write_text("\n".join(lines) + "\n" + text)
+    return path
+
+
+@pytest.fixture
+def spec_file(tmp_path: Path):
+    return lambda body="", **kw: write_spec(tmp_path, body, **kw)

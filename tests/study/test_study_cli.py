@@ -1,0 +1,116 @@
+"""``codesign run`` and ``codesign status``: exit codes, one-line errors, nothing written on bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from codesign.cli.main import main
+
+from study_fixtures import write_spec
+
+BODY = """\
+seed: 2
+n_trials: 8
+tasks: [flat]
+objectives: [{metric: success_rate, direction: maximize}]
+surrogate: {prune: {eta_min: 0.75}}
+evaluation: {episodes: 4}
+"""
+
+
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+
+
+def test_bad_spec_exits_2_with_one_line_and_writes_nothing(tmp_path):
+    write_spec(tmp_path, BODY.replace("n_trials: 8", "n_trials: 0"), output=None)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    proc = subprocess.run([sys.executable, "-m", "codesign.cli.main", "run", "t.yaml", "--fake"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr == "codesign run: error: t.yaml: n_trials: an integer >= 1, got 0\n"
+    assert proc.stdout == "" and sorted(p.name for p in tmp_path.iterdir()) == before  # no results/ folder
+
+
+@pytest.mark.parametrize("args, message", [
+    (["run", "missing.yaml"], "codesign run: error: missing.yaml: an existing study spec file, got no such file\n"),
+    (["run", "t.yaml", "--set", "sampler.tpye=tpe"],
+     "codesign run: error: t.yaml: sampler.tpye: one of the keys type, options (did you mean 'type'?), got unknown key 'tpye'\n"),
+    (["run", "t.yaml", "--set", "tasks"], "codesign run: error: --set: KEY.SUB=VALUE, got 'tasks'\n"),
+    (["status", "nowhere"], "codesign status: error: nowhere: a results folder, got no such folder\n"),
+])
+def test_user_errors_in_process(tmp_path, capsys, args, message):
+    write_spec(tmp_path, BODY, output=None)
+    assert main(args) == 2
+    out = capsys.readouterr()
+    assert out.err == message and out.out == ""
+    assert not (tmp_path / "results").exists()
+
+
+def test_missing_simulation_evaluator_is_a_user_error(tmp_path, capsys, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "codesign.control" else real(name, *a))
+    write_spec(tmp_path, BODY, output=None)
+    assert main(["run", "t.yaml"]) == 2
+    assert capsys.readouterr().err == (
+        "codesign run: error: the simulation evaluator needs codesign.control.evaluate_morphology, which this "
+        "installation does not have; use --fake for a dry run without simulation\n")
+    assert not (tmp_path / "results").exists()
+
+
+def test_check_prints_the_resolved_spec_and_writes_nothing(tmp_path, capsys):
+    write_spec(tmp_path, BODY, output=None)
+    assert main(["run", "t.yaml", "--check", "--set", "training.budget_s=7", "--address", "10.0.0.1:6379"]) == 0
+    out = capsys.readouterr().out
+    resolved = yaml.safe_load(out)
+    assert resolved["training"]["budget_s"] == 7.0 and resolved["executor"]["address"] == "10.0.0.1:6379"
+    assert resolved["search_space"]["families"][0]["type"] == "perturbed"
+    assert out.rstrip().endswith("# output folder: results/t")
+    assert not (tmp_path / "results").exists()
+
+
+def test_fake_run_then_status(tmp_path, capsys):
+    write_spec(tmp_path, BODY, output=None)
+    assert main(["run", "t.yaml", "--fake", "--quiet"]) == 0
+    out = capsys.readouterr()
+    assert out.err == ""
+    line = out.out.strip()
+    assert line.startswith("t: ") and "(n_trials reached); 8 trials told in " in line
+    assert line.endswith("results in results/t-fake [FAKE evaluator: made-up numbers, no simulation]")
+    folder = Path("results/t-fake")
+    assert {p.name for p in folder.iterdir()} == {"trials.parquet", "evaluations.parquet", "spec.yaml", "meta.json", "optuna.journal"}
+
+    assert main(["status", str(folder)]) == 0
+    text = capsys.readouterr().out
+    lines = text.splitlines()
+    assert lines[0] == "t (results/t-fake), evaluator fake  [FAKE evaluator: made-up numbers]"
+    assert lines[1].startswith("  driver: not running; tables written 20")
+    assert lines[2].startswith("  trials: 8 finished of n_trials 8: COMPLETE ")
+    assert "  n_legs  COMPLETE  PRUNED  FAIL  RUNNING" in lines
+    assert any(s.startswith("  pruning saved about ") and "pruned x " in s for s in lines)
+    assert any(s.startswith("  best success_rate (mean over tasks) (maximize): ") for s in lines)
+
+    assert main(["status", str(folder), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    states = summary["states"]
+    assert summary["evaluator"] == "fake" and summary["states_source"] == "journal"
+    assert states["COMPLETE"] + states["PRUNED"] + states["FAIL"] == 8 and states["RUNNING"] == 0
+    assert sum(sum(r.values()) for r in summary["per_leg_count"].values()) == 8
+    saved = summary["simulation_saved"]
+    assert saved["pruned_trials"] == states["PRUNED"]
+    assert saved["seconds"] == pytest.approx(saved["pruned_trials"] * saved["mean_train_eval_seconds"])
+
+
+def test_status_of_a_folder_without_a_spec(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    assert main(["status", "empty"]) == 2
+    assert capsys.readouterr().err == "codesign status: error: empty: a results folder written by codesign run, got no spec.yaml\n"
