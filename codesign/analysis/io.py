@@ -273,21 +273,11 @@ def with_designs(trials: pd.DataFrame, evaluations: pd.DataFrame) -> pd.DataFram
 
 
 def write_table(df: pd.DataFrame, path: str | os.PathLike) -> Path:
-    """Write ``df`` as Parquet at ``path`` atomically (temporary file, then ``os.replace``).
-
-    The one place the analysis writes Parquet; it belongs in the results store module once
-    that exists.
-    """
+    """Write ``df`` as Parquet at ``path`` atomically, through the results store."""
     import pyarrow as pa
-    import pyarrow.parquet as pq
+
+    from codesign.results.store import write_table as store_write
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    store_write(pa.Table.from_pandas(df, preserve_index=False), path)
     return path

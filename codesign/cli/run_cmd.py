@@ -33,7 +33,9 @@ def run(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec, args.overrides)
     if args.address:
         spec = dataclasses.replace(spec, executor=dataclasses.replace(spec.executor, address=args.address))
-    evaluator = FakeEvaluator() if args.fake else SimEvaluator()
+    # Each Ray trial gets its CPU share for MuJoCo's threads; a serial run uses every core.
+    share = max(1, int(spec.executor.cpus_per_trial)) if spec.executor.type == "ray" else None
+    evaluator = FakeEvaluator() if args.fake else SimEvaluator(nthread=share)
     if args.fake and spec.output is None:
         spec = dataclasses.replace(spec, output_dir=Path("results") / f"{spec.name}-fake")
     if args.check:

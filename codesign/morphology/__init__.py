@@ -3,6 +3,7 @@
 from codesign.morphology.core import DEFAULT_FORCE_LIMIT_N, MIN_LEGS, Morphology
 from codesign.morphology.generators import (
     ACCEPTED_SPECS,
+    band,
     KNOWN_THOMSON_MINIMA,
     POLYHEDRA,
     fibonacci,
@@ -19,7 +20,7 @@ from codesign.morphology.io import load, save
 from codesign.morphology.mass import ARGUS, ArgusMassModel
 
 __all__ = [
-    "ACCEPTED_SPECS", "ARGUS", "ArgusMassModel", "DEFAULT_FORCE_LIMIT_N", "KNOWN_THOMSON_MINIMA",
+    "ACCEPTED_SPECS", "ARGUS", "band", "ArgusMassModel", "DEFAULT_FORCE_LIMIT_N", "KNOWN_THOMSON_MINIMA",
     "MIN_LEGS", "Morphology", "POLYHEDRA", "fibonacci", "load", "parse", "perturbed", "polyhedron",
     "random_directions", "rotate_tangent", "save", "squashed", "thomson", "thomson_energy",
 ]

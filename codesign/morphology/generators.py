@@ -12,6 +12,8 @@ Accepted specs (see :func:`parse`):
   an isotropic Gaussian angle of standard deviation SCALE radians per tangent axis;
 - ``squashed:BASE:FACTOR``: BASE with z scaled by FACTOR in (0, 1] and re-normalised, which
   crowds legs towards the equator (a deliberately anisotropic family);
+- ``band:BASE:HEIGHT``: BASE with z compressed linearly into ``|z| <= HEIGHT`` (azimuths kept,
+  area-preserving, so an even base stays evenly spread inside the band);
 - a path to a ``.json``, ``.npy`` or ``.csv`` file (see :mod:`codesign.morphology.io`).
 """
 
@@ -37,6 +39,7 @@ __all__ = [
     "random_directions",
     "perturbed",
     "squashed",
+    "band",
     "parse",
     "ACCEPTED_SPECS",
 ]
@@ -54,7 +57,7 @@ KNOWN_THOMSON_MINIMA = {
 ACCEPTED_SPECS = (
     "tetrahedron, octahedron, cube, icosahedron, dodecahedron, rhombic_triacontahedron, "
     "thomson:N[:SEED], fibonacci:N, random:N[:SEED], perturbed:BASE:SCALE[:SEED], "
-    "squashed:BASE:FACTOR, or a .json/.npy/.csv file"
+    "squashed:BASE:FACTOR, band:BASE:HEIGHT, or a .json/.npy/.csv file"
 )
 
 
@@ -260,6 +263,30 @@ def squashed(base: Morphology, factor: float) -> Morphology:
                       params={"spec": spec, "base": base.spec, "factor": float(factor)}, seed=base.seed)
 
 
+def band(base: Morphology, height: float) -> Morphology:
+    """``base`` with z compressed linearly into ``[-height, height]``, azimuths kept.
+
+    The map z -> height z (x, y rescaled onto the sphere) scales every area by ``height``, so an
+    evenly spread base stays evenly spread inside the band; a leg exactly at the north (south)
+    pole goes to azimuth 0 (pi).
+    The robot pushes weakly along z: eta falls roughly as 0.78 * height for a Fibonacci base.
+    """
+    if not (math.isfinite(height) and 0 < height <= 1):
+        raise MorphologyError(f"band: height must be in (0, 1], got {height}")
+    d = base.directions
+    z = height * d[:, 2]
+    rho = np.hypot(d[:, 0], d[:, 1])
+    new_rho = np.sqrt(np.maximum(1.0 - z**2, 0.0))
+    at_pole = rho < 1e-12
+    scale = np.divide(new_rho, rho, out=np.zeros_like(rho), where=~at_pole)
+    xy = d[:, :2] * scale[:, None]
+    # A pole has no azimuth; send north to +x and south to -x so antipodal legs stay antipodal.
+    xy[at_pole] = np.column_stack([np.sign(z[at_pole]) * new_rho[at_pole], np.zeros(int(at_pole.sum()))])
+    spec = f"band:{base.spec}:{float(height)!r}"
+    return Morphology(np.column_stack([xy, z]), base.force_limits, name=f"{base.name}|band{height:g}", generator="band",
+                      params={"spec": spec, "base": base.spec, "height": float(height)}, seed=base.seed)
+
+
 def _check_count(n: int | str, what: str) -> int:
     if isinstance(n, (bool, float)) or not isinstance(n, (int, np.integer, str)):
         raise MorphologyError(f"{what}: leg count must be an integer, got {n!r}")
@@ -347,6 +374,10 @@ def parse(spec: str | Path) -> Morphology:
                 return perturbed(base, _float(args[-1], "perturbed scale"), seed=0)
             return perturbed(base, _float(args[-2], "perturbed scale"), seed=int(args[-1]))
         return perturbed(parse(":".join(args[:-1])), _float(args[-1], "perturbed scale"), seed=0)
+    if head == "band":
+        if len(args) < 2:
+            raise MorphologyError(f"{text!r}: expected band:BASE:HEIGHT")
+        return band(parse(":".join(args[:-1])), _float(args[-1], "band height"))
     if head == "squashed":
         if len(args) < 2:
             raise MorphologyError(f"{text!r}: expected squashed:BASE:FACTOR")

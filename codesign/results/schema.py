@@ -37,7 +37,7 @@ from collections.abc import Mapping, Sequence
 import pyarrow as pa
 
 __all__ = [
-    "SURROGATE_COLUMNS", "EVALUATION_METRICS", "TRIAL_STATES", "PARAM_TYPES", "EVALUATIONS_SCHEMA",
+    "SURROGATE_COLUMNS", "EVALUATION_METRICS", "TRIAL_STATES", "PARAM_TYPES", "EVALUATIONS_SCHEMA", "LEARNING_CURVES_SCHEMA",
     "trials_schema", "param_column", "objective_column", "ATTR_SEEDS", "ATTR_MORPHOLOGY", "ATTR_SURROGATE",
     "ATTR_PRUNE_REASON", "ATTR_ERROR", "ATTR_INTERRUPTED", "ATTR_REDO_OF", "ATTR_RUN", "ATTR_EVALUATIONS",
     "STUDY_ATTR", "INTERRUPTED_MESSAGE",
@@ -113,6 +113,17 @@ def trials_schema(param_types: Mapping[str, str], objective_metrics: Sequence[st
     objectives = [pa.field(objective_column(m), pa.float64()) for m in objective_metrics]
     return pa.schema(_TRIALS_HEAD + params + objectives + _TRIALS_TAIL)
 
+
+#: ``learning_curves.parquet``: one row per COMPLETE trial, task and training generation.
+LEARNING_CURVES_SCHEMA = pa.schema([
+    pa.field("trial", pa.int64(), nullable=False),
+    pa.field("task", pa.string(), nullable=False),
+    pa.field("generation", pa.int64(), nullable=False),
+    pa.field("best", pa.float64()),
+    pa.field("mean", pa.float64()),
+    pa.field("evaluations", pa.int64()),
+    pa.field("seconds", pa.float64()),
+])
 
 EVALUATIONS_SCHEMA = pa.schema([
     pa.field("trial", pa.int64(), nullable=False),

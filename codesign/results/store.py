@@ -31,6 +31,7 @@ from codesign.results.schema import (
     ATTR_SURROGATE,
     EVALUATION_METRICS,
     EVALUATIONS_SCHEMA,
+    LEARNING_CURVES_SCHEMA,
     SURROGATE_COLUMNS,
     objective_column,
     param_column,
@@ -39,11 +40,12 @@ from codesign.results.schema import (
 
 __all__ = [
     "TRIALS_FILE", "EVALUATIONS_FILE", "SPEC_FILE", "META_FILE", "ResultStore", "trials_table",
-    "evaluations_table", "write_table", "write_text", "read_meta",
+    "evaluations_table", "learning_curves_table", "LEARNING_CURVES_FILE", "write_table", "write_text", "read_meta",
 ]
 
 TRIALS_FILE = "trials.parquet"
 EVALUATIONS_FILE = "evaluations.parquet"
+LEARNING_CURVES_FILE = "learning_curves.parquet"
 SPEC_FILE = "spec.yaml"
 META_FILE = "meta.json"
 
@@ -166,6 +168,20 @@ def evaluations_table(trials: Sequence[Any]) -> pa.Table:
     return pa.Table.from_pylist(rows, schema=EVALUATIONS_SCHEMA)
 
 
+def learning_curves_table(trials: Sequence[Any]) -> pa.Table:
+    """One row per COMPLETE trial, task and training generation (:data:`LEARNING_CURVES_SCHEMA`)."""
+    rows = []
+    for t in sorted(trials, key=lambda t: t.number):
+        if t.state.name != "COMPLETE":
+            continue
+        for r in t.user_attrs.get(ATTR_EVALUATIONS) or ():
+            for g in r.get("curve") or ():
+                rows.append({"trial": t.number, "task": r["task"], "generation": _int(g.get("generation")),
+                             "best": _float(g.get("best")), "mean": _float(g.get("mean")),
+                             "evaluations": _int(g.get("evaluations")), "seconds": _float(g.get("seconds"))})
+    return pa.Table.from_pylist(rows, schema=LEARNING_CURVES_SCHEMA)
+
+
 class ResultStore:
     """Writes the tables, spec.yaml and meta.json of one results folder.
 
@@ -195,6 +211,7 @@ class ResultStore:
         start = time.perf_counter()
         write_table(trials_table(trials, self.param_types, self.objective_metrics), self.directory / TRIALS_FILE)
         write_table(evaluations_table(trials), self.directory / EVALUATIONS_FILE)
+        write_table(learning_curves_table(trials), self.directory / LEARNING_CURVES_FILE)
         self._last_cost = time.perf_counter() - start
         self._last_write = time.monotonic()
 

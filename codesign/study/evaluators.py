@@ -55,6 +55,14 @@ class SimEvaluator(Evaluator):
 
     name = "sim"
 
+    def __init__(self, nthread: int | None = None) -> None:
+        if nthread is not None and (isinstance(nthread, bool) or not isinstance(nthread, int) or nthread < 1):
+            raise ValueError(f"nthread must be a positive integer or None, got {nthread!r}")
+        self.nthread = nthread
+
+    def describe(self) -> dict[str, Any]:
+        return {**super().describe(), "nthread": self.nthread}
+
     def check_available(self) -> None:
         if importlib.util.find_spec("codesign.control") is None:
             raise UserError("the simulation evaluator needs codesign.control.evaluate_morphology, which this "
@@ -67,7 +75,7 @@ class SimEvaluator(Evaluator):
         return evaluate_morphology(
             morphology, list(tasks), train_budget_s=train_budget_s, train_seed=train_seed,
             eval_episodes=eval_episodes, eval_seed=eval_seed, warm_start=warm_start,
-            task_overrides=dict(task_overrides or {}),
+            task_overrides=dict(task_overrides or {}), nthread=self.nthread,
         )
 
 

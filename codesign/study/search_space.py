@@ -36,6 +36,7 @@ import numpy as np
 
 from codesign.errors import MorphologyError, SpecError
 from codesign.morphology import (
+    band,
     MIN_LEGS,
     POLYHEDRA,
     Morphology,
@@ -62,30 +63,6 @@ FOOT_CONTACT_ANGLE_DEG = 2.0 * math.degrees(math.asin(FOOT_RADIUS_M / RETRACTED_
 
 #: Base layouts for the perturbed, squashed and band families.
 BASES = ("thomson", "fibonacci", "random", *POLYHEDRA)
-
-
-def band(base: Morphology, height: float) -> Morphology:
-    """``base`` with z compressed linearly into ``[-height, height]``, azimuths kept.
-
-    The map z -> height z (x, y rescaled onto the sphere) scales every area by ``height``, so an
-    evenly spread base stays evenly spread inside the band; a leg exactly at the north (south)
-    pole goes to azimuth 0 (pi).
-    The robot pushes weakly along z: eta falls roughly as 0.78 * height for a Fibonacci base.
-    """
-    if not (math.isfinite(height) and 0 < height <= 1):
-        raise MorphologyError(f"band: height must be in (0, 1], got {height}")
-    d = base.directions
-    z = height * d[:, 2]
-    rho = np.hypot(d[:, 0], d[:, 1])
-    new_rho = np.sqrt(np.maximum(1.0 - z**2, 0.0))
-    at_pole = rho < 1e-12
-    scale = np.divide(new_rho, rho, out=np.zeros_like(rho), where=~at_pole)
-    xy = d[:, :2] * scale[:, None]
-    # A pole has no azimuth; send north to +x and south to -x so antipodal legs stay antipodal.
-    xy[at_pole] = np.column_stack([np.sign(z[at_pole]) * new_rho[at_pole], np.zeros(int(at_pole.sum()))])
-    spec = f"band:{base.spec}:{float(height)!r}"
-    return Morphology(np.column_stack([xy, z]), base.force_limits, name=f"{base.name}|band{height:g}", generator="band",
-                      params={"spec": spec, "base": base.spec, "height": float(height)}, seed=base.seed)
 
 
 @dataclass(frozen=True)

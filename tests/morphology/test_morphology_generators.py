@@ -390,3 +390,21 @@ def test_argus_mass_model():
     assert ARGUS.core_inertia_kgm2(20) == pytest.approx((0.9, 0.9, 0.95), rel=1e-12)
     assert ARGUS.core_inertia_kgm2(12) == pytest.approx(tuple(11.64 / 17.0 * i for i in (0.9, 0.9, 0.95)), rel=1e-12)
 
+
+
+def test_band_compresses_z_keeps_azimuths_and_lowers_isotropy():
+    from codesign.isotropy import dynamic_isotropy
+    from codesign.morphology import band, fibonacci, parse
+
+    base = fibonacci(32)
+    m = band(base, 0.3)
+    assert np.abs(m.directions[:, 2]).max() <= 0.3 + 1e-12
+    np.testing.assert_allclose(np.arctan2(m.directions[:, 1], m.directions[:, 0]),
+                               np.arctan2(base.directions[:, 1], base.directions[:, 0]), atol=1e-12)
+    assert parse(m.spec) == m and m.spec == "band:fibonacci:32:0.3"
+    np.testing.assert_allclose(band(base, 1.0).directions, base.directions, atol=1e-15)
+    assert dynamic_isotropy(m) < 0.5 * dynamic_isotropy(base)
+    with pytest.raises(MorphologyError, match=r"^band: height must be in \(0, 1\], got 0.0$"):
+        band(base, 0.0)
+    with pytest.raises(MorphologyError, match=r"^'band:fibonacci:32': expected band:BASE:HEIGHT$"):
+        parse("band:fibonacci:32")

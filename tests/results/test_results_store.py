@@ -40,7 +40,9 @@ def result(task: str, value: float) -> dict:
     for m in METRICS:
         out.update({m: value, f"{m}_lo": value - 0.1, f"{m}_hi": value + 0.1})
     out.update(episodes=8, diverged_episodes=1, train_seconds=2.0, eval_seconds=0.5, train_generations=3,
-               train_seed=11, eval_seed=22)
+               train_seed=11, eval_seed=22,
+               curve=[{"generation": g, "best": value + g, "mean": value, "policy": value, "evaluations": 8 * (g + 1),
+                       "seconds": 0.5 * (g + 1)} for g in range(3)])
     return out
 
 
@@ -103,7 +105,21 @@ def test_store_writes_both_tables_with_exact_schemas(tmp_path):
     assert pq.read_schema(tmp_path / "r" / "evaluations.parquet").remove_metadata() == EVALUATIONS_SCHEMA
     s.write_meta({"a": 1})
     s.write_spec({"name": "x"})
-    assert sorted(p.name for p in (tmp_path / "r").iterdir()) == ["evaluations.parquet", "meta.json", "spec.yaml", "trials.parquet"]
+    assert sorted(p.name for p in (tmp_path / "r").iterdir()) == [
+        "evaluations.parquet", "learning_curves.parquet", "meta.json", "spec.yaml", "trials.parquet"]
+
+
+def test_learning_curves_have_one_row_per_complete_trial_task_and_generation(tmp_path):
+    from codesign.results.schema import LEARNING_CURVES_SCHEMA
+
+    s = ResultStore(tmp_path, PARAMS, OBJECTIVES)
+    s.write(make_trials())
+    table = pq.read_table(tmp_path / "learning_curves.parquet")
+    assert table.schema.remove_metadata() == LEARNING_CURVES_SCHEMA
+    rows = table.to_pylist()
+    assert [(r["task"], r["generation"]) for r in rows] == [("flat", 0), ("flat", 1), ("flat", 2),
+                                                            ("payload", 0), ("payload", 1), ("payload", 2)]
+    assert {r["trial"] for r in rows} == {0} and rows[2]["best"] == pytest.approx(2.4) and rows[5]["evaluations"] == 24
 
 
 def test_maybe_write_is_throttled(tmp_path):

@@ -87,7 +87,8 @@ def test_fake_run_then_status(tmp_path, capsys):
     assert line.startswith("t: ") and "(n_trials reached); 8 trials told in " in line
     assert line.endswith("results in results/t-fake [FAKE evaluator: made-up numbers, no simulation]")
     folder = Path("results/t-fake")
-    assert {p.name for p in folder.iterdir()} == {"trials.parquet", "evaluations.parquet", "spec.yaml", "meta.json", "optuna.journal"}
+    assert {p.name for p in folder.iterdir()} == {"trials.parquet", "evaluations.parquet", "learning_curves.parquet", "spec.yaml", "meta.json",
+                                               "optuna.journal"}
 
     assert main(["status", str(folder)]) == 0
     text = capsys.readouterr().out
