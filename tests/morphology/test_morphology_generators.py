@@ -406,5 +406,5 @@ def test_band_compresses_z_keeps_azimuths_and_lowers_isotropy():
     assert dynamic_isotropy(m) < 0.5 * dynamic_isotropy(base)
     with pytest.raises(MorphologyError, match=r"^band: height must be in \(0, 1\], got 0.0$"):
         band(base, 0.0)
-    with pytest.raises(MorphologyError, match=r"^'band:fibonacci:32': expected band:BASE:HEIGHT$"):
-        parse("band:fibonacci:32")
+    with pytest.raises(MorphologyError, match=r"^'band:dodecahedron': expected band:BASE:HEIGHT$"):
+        parse("band:dodecahedron")
