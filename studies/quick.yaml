@@ -7,7 +7,7 @@ n_trials: 12
 sampler:
   type: random
 objectives:
-  - {metric: success_rate, task: flat, direction: maximize}
+  - {metric: tracking_error_mps, task: flat, direction: minimize}
 surrogate:
   prune:
     eta_min: 0.75          # perturbed layouts below this are not worth simulating here

@@ -23,9 +23,15 @@ from codesign.morphology import Morphology
 from codesign.sim.config import RobotConfig
 from codesign.sim.tasks import TaskConfig, default_config, sample_episodes
 
-__all__ = ["TrainConfig", "TrainResult", "train", "evaluate", "population_policy", "FITNESS"]
+__all__ = ["TrainConfig", "TrainResult", "train", "train_prior", "evaluate", "population_policy", "FITNESS",
+           "TASK_FITNESS"]
 
-FITNESS = ("return", "tracking_error", "relative_distance_error", "success", "stabilization_distance")
+FITNESS = ("return", "return+success", "tracking_error", "relative_distance_error", "success", "stabilization_distance")
+#: Default fitness per task. Leg failure trains on its success criterion: in 90 s runs on the
+#: dodecahedron it reached 0.78 and 0.77 held-out success (seeds 0, 1) against 0.61 and 0.67
+#: with the return, whose velocity term keeps rewarding a robot stuck on a collapsed leg.
+TASK_FITNESS = {"flat": "return", "leg_failure": "success", "payload": "return", "terrain": "return",
+                "stabilization": "return"}
 
 
 @dataclass(frozen=True)
@@ -39,7 +45,8 @@ class TrainConfig:
       episodes: training episodes per candidate per generation (common to all candidates).
       sigma0: initial CMA-ES step size.
       hidden: hidden layer sizes of the shared-leg network.
-      fitness: ``"return"`` (Table S3 reward) or a metric name from ``FITNESS``.
+      fitness: ``"return"`` (Table S3 reward), a metric name from ``FITNESS``, or None for the
+        task's default (``TASK_FITNESS``).
       episode_s: training episode length (None: the task's duration).
       seed: seeds CMA-ES and the training episode stream.
       warm_start: start from the packaged prior policy when its architecture matches.
@@ -52,7 +59,7 @@ class TrainConfig:
     episodes: int = 8
     sigma0: float = 0.2
     hidden: tuple[int, ...] = ()
-    fitness: str = "return"
+    fitness: str | None = None
     episode_s: float | None = 4.0
     seed: int = 0
     warm_start: bool = True
@@ -71,7 +78,7 @@ class TrainConfig:
             raise UserError(f"episodes must be a positive integer, got {self.episodes!r}")
         if not (self.sigma0 > 0):
             raise UserError(f"sigma0 must be positive, got {self.sigma0!r}")
-        if self.fitness not in FITNESS:
+        if self.fitness is not None and self.fitness not in FITNESS:
             raise UserError(f"unknown fitness {self.fitness!r}; expected one of {', '.join(FITNESS)}")
         if self.episode_s is not None and not (self.episode_s > 1.0):
             raise UserError(f"episode_s must exceed 1 s, got {self.episode_s!r}")
@@ -124,6 +131,8 @@ def population_policy(arch: SharedLegPolicy, params: np.ndarray, episodes_per_po
 def _fitness(results, name: str, k: int, e: int) -> np.ndarray:
     if name == "return":
         v = results.returns
+    elif name == "return+success":
+        v = results.returns + results.success.astype(float)
     elif name == "success":
         v = results.success.astype(float)
     elif name == "tracking_error":
@@ -145,8 +154,6 @@ def train(morphology: Morphology, task: str | TaskConfig, config: TrainConfig | 
           init_params: np.ndarray | None = None, robot: RobotConfig | None = None,
           progress: Callable[[str], None] | None = None, runner=None) -> TrainResult:
     """Train the shared-leg policy for ``morphology`` on ``task`` with CMA-ES."""
-    from cmaes import CMA
-
     from codesign.sim.runner import EpisodeRunner
 
     cfg = config or TrainConfig()
@@ -154,6 +161,7 @@ def train(morphology: Morphology, task: str | TaskConfig, config: TrainConfig | 
     train_task = task_cfg if cfg.episode_s is None else task_cfg.replace(
         duration_s=cfg.episode_s, metric_start_s=min(task_cfg.metric_start_s, cfg.episode_s / 2))
     arch = SharedLegPolicy(tuple(cfg.hidden))
+    fitness = cfg.fitness or TASK_FITNESS[task_cfg.name]
     init = "random"
     if init_params is not None:
         x0 = np.asarray(init_params, dtype=float)
@@ -171,37 +179,53 @@ def train(morphology: Morphology, task: str | TaskConfig, config: TrainConfig | 
     else:
         x0 = arch.init_params(np.random.default_rng(cfg.seed), scale=0.5)
     runner = runner or EpisodeRunner(morphology, robot, nthread=cfg.nthread)
-    cma = CMA(mean=x0.copy(), sigma=cfg.sigma0, population_size=cfg.population, seed=cfg.seed)
     result = TrainResult(params=x0.copy(), policy=arch, task=task_cfg, morphology=morphology, config=cfg,
                          train_seed=cfg.seed, init=init)
+
+    def run_population(pop: np.ndarray, gen: int) -> tuple[np.ndarray, dict]:
+        k, e = pop.shape[0], cfg.episodes
+        episodes = sample_episodes(train_task, morphology.n_legs, cfg.seed, range(gen * e, (gen + 1) * e), "train")
+        res = runner.run(episodes.subset(np.tile(np.arange(e), k)), population_policy(arch, pop, e),
+                         reward=fitness.startswith("return"))
+        return _fitness(res, fitness, k, e), {}
+
+    return _cma_loop(result, x0, run_population, progress)
+
+
+def _cma_loop(result: TrainResult, x0: np.ndarray, run_population, progress) -> TrainResult:
+    """CMA-ES generations until the budget or generation limit of ``result.config``.
+
+    ``run_population(pop, gen)`` evaluates the (K, P) candidates of generation ``gen`` (the last
+    row is the current mean, carried along so the curve shows the returned policy's fitness)
+    and returns their fitness (K,) and extra curve fields.
+    """
+    from cmaes import CMA
+
+    cfg = result.config
+    cma = CMA(mean=x0.copy(), sigma=cfg.sigma0, population_size=cfg.population, seed=cfg.seed)
     t0 = time.perf_counter()
-    gen = 0
-    last_gen_s = 0.0
-    evaluations = 0
+    gen, last_gen_s, evaluations = 0, 0.0, 0
     while True:
         elapsed = time.perf_counter() - t0
         if cfg.generations is not None and gen >= cfg.generations:
             break
+        # Stop before a generation that would overrun the budget (the first always runs).
         if cfg.budget_s is not None and gen > 0 and elapsed + last_gen_s > cfg.budget_s:
             break
         g0 = time.perf_counter()
         cands = np.array([cma.ask() for _ in range(cma.population_size)])
-        # The current mean rides along, so the curve shows the policy training returns.
         pop = np.vstack([cands, cma.mean[None]])
-        k, e = pop.shape[0], cfg.episodes
-        episodes = sample_episodes(train_task, morphology.n_legs, cfg.seed, range(gen * e, (gen + 1) * e), "train")
-        tiled = episodes.subset(np.tile(np.arange(e), k))
-        res = runner.run(tiled, population_policy(arch, pop, e), reward=cfg.fitness == "return")
-        fit = _fitness(res, cfg.fitness, k, e)
+        fit, extra = run_population(pop, gen)
         cma.tell([(cands[i], -float(fit[i])) for i in range(len(cands))])
-        evaluations += k * e
+        evaluations += pop.shape[0] * cfg.episodes * max(1, len(extra.get("layouts", ())))
         last_gen_s = time.perf_counter() - g0
         result.curve.append({"generation": gen, "best": float(fit[:-1].max()), "mean": float(fit[:-1].mean()),
                              "policy": float(fit[-1]), "evaluations": evaluations,
-                             "seconds": time.perf_counter() - t0})
+                             "seconds": time.perf_counter() - t0, **extra})
         if progress is not None:
-            progress(f"gen {gen:3d}  best {fit[:-1].max():+.4f}  mean {fit[:-1].mean():+.4f}  policy {fit[-1]:+.4f}  "
-                     f"sigma {cma._sigma:.3f}  {time.perf_counter() - t0:6.1f} s")
+            where = f"legs {sorted(extra['layouts'])}  " if "layouts" in extra else ""
+            progress(f"gen {gen:3d}  {where}best {fit[:-1].max():+.4f}  mean {fit[:-1].mean():+.4f}  "
+                     f"policy {fit[-1]:+.4f}  {time.perf_counter() - t0:6.1f} s")
         gen += 1
     result.params = np.array(cma.mean, dtype=float)
     result.train_episodes = gen * cfg.episodes
@@ -239,8 +263,6 @@ def train_prior(leg_counts, task: str | TaskConfig, config: TrainConfig, layouts
     Each generation runs every candidate on the common episodes of ``layouts_per_generation``
     layouts drawn (seeded) from the list; fitness is the mean over layouts.
     """
-    from cmaes import CMA
-
     from codesign.morphology import thomson
     from codesign.sim.runner import EpisodeRunner
 
@@ -253,44 +275,24 @@ def train_prior(leg_counts, task: str | TaskConfig, config: TrainConfig, layouts
     train_task = task_cfg if config.episode_s is None else task_cfg.replace(
         duration_s=config.episode_s, metric_start_s=min(task_cfg.metric_start_s, config.episode_s / 2))
     arch = SharedLegPolicy(tuple(config.hidden))
+    fitness = config.fitness or TASK_FITNESS[task_cfg.name]
     morphs = [thomson(n) for n in counts]
     runners = [EpisodeRunner(m, nthread=config.nthread) for m in morphs]
     x0 = arch.init_params(np.random.default_rng(config.seed), scale=0.5)
-    cma = CMA(mean=x0, sigma=config.sigma0, population_size=config.population, seed=config.seed)
     rng = np.random.default_rng([config.seed, 7])
     result = TrainResult(params=x0.copy(), policy=arch, task=task_cfg, morphology=morphs[0], config=config,
                          train_seed=config.seed, init="random")
-    t0 = time.perf_counter()
-    gen, last, evaluations = 0, 0.0, 0
-    while True:
-        elapsed = time.perf_counter() - t0
-        if config.generations is not None and gen >= config.generations:
-            break
-        if config.budget_s is not None and gen > 0 and elapsed + last > config.budget_s:
-            break
-        g0 = time.perf_counter()
-        cands = np.array([cma.ask() for _ in range(cma.population_size)])
-        pop = np.vstack([cands, cma.mean[None]])
+
+    def run_population(pop: np.ndarray, gen: int) -> tuple[np.ndarray, dict]:
         k, e = pop.shape[0], config.episodes
         fit = np.zeros(k)
         picks = rng.choice(len(morphs), size=layouts_per_generation, replace=False)
         for j in picks:
             episodes = sample_episodes(train_task, morphs[j].n_legs, config.seed, range(gen * e, (gen + 1) * e), "train")
             res = runners[j].run(episodes.subset(np.tile(np.arange(e), k)), population_policy(arch, pop, e),
-                                 reward=config.fitness == "return")
-            fit += _fitness(res, config.fitness, k, e) / len(picks)
-            evaluations += k * e
-        cma.tell([(cands[i], -float(fit[i])) for i in range(len(cands))])
-        last = time.perf_counter() - g0
-        result.curve.append({"generation": gen, "best": float(fit[:-1].max()), "mean": float(fit[:-1].mean()),
-                             "policy": float(fit[-1]), "evaluations": evaluations,
-                             "seconds": time.perf_counter() - t0,
-                             "layouts": [counts[j] for j in picks]})
-        if progress is not None:
-            progress(f"gen {gen:4d}  legs {sorted(counts[j] for j in picks)}  best {fit[:-1].max():+.4f}  "
-                     f"mean {fit[:-1].mean():+.4f}  policy {fit[-1]:+.4f}  {time.perf_counter() - t0:7.1f} s")
-        gen += 1
-    result.params = np.array(cma.mean, dtype=float)
-    result.train_episodes = gen * config.episodes
-    result.seconds = time.perf_counter() - t0
+                                 reward=fitness.startswith("return"))
+            fit += _fitness(res, fitness, k, e) / len(picks)
+        return fit, {"layouts": [counts[j] for j in picks]}
+
+    result = _cma_loop(result, x0, run_population, progress)
     return result, [m.spec for m in morphs]

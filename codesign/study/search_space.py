@@ -304,48 +304,55 @@ class PerturbedFamily(Family):
         return perturbed(base, self.scale_rad.suggest(trial, f"{self.name}_scale_rad"), seed)
 
 
+class _ReshapedFamily(Family):
+    """A base layout, optionally perturbed, then reshaped by one parameter in (0, 1]."""
+
+    _param: ClassVar[str]
+    _what: ClassVar[str]
+
+    def _reshape(self, base: Morphology, value: float) -> Morphology:
+        raise NotImplementedError
+
+    def check(self, path: str, ctx: Context, raw: Mapping) -> None:
+        _check_base(self.base, path, ctx)
+        if not getattr(self, self._param).within(0.0, 1.0, low_open=True):
+            raise ctx.error(f"{path}.{self._param}", f"{self._what} in (0, 1]", raw.get(self._param))
+        if not self.scale_rad.within(0.0, math.pi):
+            raise ctx.error(f"{path}.scale_rad", "radians in [0, pi]", raw.get("scale_rad"))
+
+    fixed_leg_counts = PerturbedFamily.fixed_leg_counts
+
+    def build(self, trial: Any, n_legs: int | None, seed: int) -> Morphology:
+        base = _noisy(_base_layout(self.base, n_legs, seed), self.scale_rad, trial, f"{self.name}_scale_rad", seed)
+        return self._reshape(base, getattr(self, self._param).suggest(trial, f"{self.name}_{self._param}"))
+
+
 @dataclass(frozen=True, kw_only=True)
-class SquashedFamily(Family):
+class SquashedFamily(_ReshapedFamily):
     type: Literal["squashed"] = "squashed"
     name: str = "squashed"
     base: str = "fibonacci"
     factor: Range
     scale_rad: Range = Range(0.0, 0.0)
+    _param: ClassVar[str] = "factor"
+    _what: ClassVar[str] = "factors"
 
-    def check(self, path: str, ctx: Context, raw: Mapping) -> None:
-        _check_base(self.base, path, ctx)
-        if not self.factor.within(0.0, 1.0, low_open=True):
-            raise ctx.error(f"{path}.factor", "factors in (0, 1]", raw.get("factor"))
-        if not self.scale_rad.within(0.0, math.pi):
-            raise ctx.error(f"{path}.scale_rad", "radians in [0, pi]", raw.get("scale_rad"))
-
-    fixed_leg_counts = PerturbedFamily.fixed_leg_counts
-
-    def build(self, trial: Any, n_legs: int | None, seed: int) -> Morphology:
-        base = _noisy(_base_layout(self.base, n_legs, seed), self.scale_rad, trial, f"{self.name}_scale_rad", seed)
-        return squashed(base, self.factor.suggest(trial, f"{self.name}_factor"))
+    def _reshape(self, base: Morphology, value: float) -> Morphology:
+        return squashed(base, value)
 
 
 @dataclass(frozen=True, kw_only=True)
-class BandFamily(Family):
+class BandFamily(_ReshapedFamily):
     type: Literal["band"] = "band"
     name: str = "band"
     base: str = "fibonacci"
     height: Range
     scale_rad: Range = Range(0.0, 0.0)
+    _param: ClassVar[str] = "height"
+    _what: ClassVar[str] = "heights"
 
-    def check(self, path: str, ctx: Context, raw: Mapping) -> None:
-        _check_base(self.base, path, ctx)
-        if not self.height.within(0.0, 1.0, low_open=True):
-            raise ctx.error(f"{path}.height", "heights in (0, 1]", raw.get("height"))
-        if not self.scale_rad.within(0.0, math.pi):
-            raise ctx.error(f"{path}.scale_rad", "radians in [0, pi]", raw.get("scale_rad"))
-
-    fixed_leg_counts = PerturbedFamily.fixed_leg_counts
-
-    def build(self, trial: Any, n_legs: int | None, seed: int) -> Morphology:
-        base = _noisy(_base_layout(self.base, n_legs, seed), self.scale_rad, trial, f"{self.name}_scale_rad", seed)
-        return band(base, self.height.suggest(trial, f"{self.name}_height"))
+    def _reshape(self, base: Morphology, value: float) -> Morphology:
+        return band(base, value)
 
 
 FAMILIES: dict[str, type[Family]] = {

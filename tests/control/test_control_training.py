@@ -77,7 +77,7 @@ def test_train_config_validation_messages():
         TrainConfig(budget_s=-1)
     with pytest.raises(UserError, match="population must be an integer >= 4, got 2"):
         TrainConfig(population=2)
-    with pytest.raises(UserError, match="unknown fitness 'speed'; expected one of return, tracking_error"):
+    with pytest.raises(UserError, match="unknown fitness .speed.; expected one of return, return\\+success, tracking_error"):
         TrainConfig(fitness="speed")
 
 
