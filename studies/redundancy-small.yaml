@@ -12,6 +12,9 @@ surrogate:
   prune:
     quotas: {metric: eta, by: n_legs, bins: 8, range: [0.25, 0.93], per_bin: 4}
 tasks: [flat, leg_failure]
+# The paper's sweeps (Fig. 4, 5, S3) score 5 s trajectories at 0.8 m/s for every task.
+task_overrides:
+  leg_failure: {duration_s: 5.0}
 training:
   budget_s: 20
 evaluation:

@@ -9,8 +9,13 @@ sampler:
 objectives:
   - {metric: relative_distance_error, direction: minimize}
 tasks: [flat, leg_failure, payload, terrain]
+# The paper's sweeps (Fig. 4, 5, S3) score 5 s trajectories at 0.8 m/s for every task.
+task_overrides:
+  leg_failure: {duration_s: 5.0}
+  payload: {duration_s: 5.0}
+  terrain: {duration_s: 5.0}
 training:
-  budget_s: 120
+  budget_s: 60
 evaluation:
   episodes: 64
 executor:
