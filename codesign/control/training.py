@@ -9,7 +9,6 @@ episode with training (see :mod:`codesign.sim.tasks`).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -129,6 +128,11 @@ def population_policy(arch: SharedLegPolicy, params: np.ndarray, episodes_per_po
 
 
 def _fitness(results, name: str, k: int, e: int) -> np.ndarray:
+    """Mean fitness (higher is better) of K policies over their E episodes each.
+
+    Diverged episodes and undefined metrics score one below the worst defined episode, so a
+    candidate that blows the simulation up never looks better than one that does not.
+    """
     if name == "return":
         v = results.returns
     elif name == "return+success":
@@ -141,9 +145,9 @@ def _fitness(results, name: str, k: int, e: int) -> np.ndarray:
         v = -results.relative_distance_error
     else:
         v = -results.stabilization_distance_m
-    v = np.where(np.isfinite(v), v, np.nanmin(np.where(np.isfinite(v), v, np.nan)) - 1.0 if np.isfinite(v).any() else -1e3)
-    v = np.where(results.diverged, np.min(v) - 1.0, v)
-    return v.reshape(k, e).mean(axis=1)
+    ok = np.isfinite(v) & ~results.diverged
+    worst = float(v[ok].min()) if ok.any() else 0.0
+    return np.where(ok, v, worst - 1.0).reshape(k, e).mean(axis=1)
 
 
 def _resolve_task(task: str | TaskConfig) -> TaskConfig:
@@ -250,10 +254,6 @@ def evaluate(morphology: Morphology, task: str | TaskConfig, params: np.ndarray,
     runner = runner or EpisodeRunner(morphology, robot, nthread=nthread)
     batch = sample_episodes(task_cfg, morphology.n_legs, seed, range(episodes), "eval")
     return runner.run(batch, population_policy(arch, np.asarray(params, dtype=float)[None], episodes), reward=True)
-
-
-def replace(config: TrainConfig, **changes) -> TrainConfig:
-    return dataclasses.replace(config, **changes)
 
 
 def train_prior(leg_counts, task: str | TaskConfig, config: TrainConfig, layouts_per_generation: int = 3, *,

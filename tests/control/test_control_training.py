@@ -84,3 +84,17 @@ def test_train_config_validation_messages():
 def test_given_initial_parameters_are_checked(runner):
     with pytest.raises(UserError, match="init_params must have 59 values, got shape \\(3,\\)"):
         train(runner.morphology, TASK, _tiny(generations=1), init_params=np.zeros(3), runner=runner)
+
+
+def test_fitness_puts_diverged_and_undefined_episodes_below_the_worst():
+    from types import SimpleNamespace
+
+    from codesign.control.training import _fitness
+
+    res = SimpleNamespace(tracking_error_mps=np.array([0.2, np.nan, 0.4, 0.3]),
+                          diverged=np.array([False, False, False, True]),
+                          returns=np.array([1.0, 1.2, 0.8, 5.0]), success=np.array([True, False, True, True]))
+    # Two policies x two episodes; worst defined tracking fitness is -0.4.
+    np.testing.assert_allclose(_fitness(res, "tracking_error", 2, 2), [(-0.2 - 1.4) / 2, (-0.4 - 1.4) / 2])
+    np.testing.assert_allclose(_fitness(res, "return", 2, 2), [1.1, (0.8 - 0.2) / 2])
+    np.testing.assert_allclose(_fitness(res, "success", 2, 2), [0.5, 0.0])
