@@ -2,19 +2,21 @@
 
 The robot is symmetric, so every leg runs the same network on its own features, expressed in
 the *command frame* ``(e1, e2, e3)``: ``e1`` the commanded heading (or the current horizontal
-velocity when the command is zero), ``e3`` up, ``e2 = e3 x e1``. A leg's input is
+velocity when the command is zero), ``e3`` up, ``e2 = e3 x e1``. Gravity is ``-e3`` in this
+frame, so the projected gravity carries no information a leg does not already have through
+its own axis. A leg's input (:func:`leg_features`, 58 values) is
 
-- its own features (7): leg axis in the command frame (3), extension / 0.105 m, leg velocity
-  (m/s), contact (0/1), previous action;
-- global context (13), the same for all legs: command speed / 0.8 m/s; core velocity error
-  along e1 and velocity along e2, e3 (/ 0.8 m/s); core angular velocity in the command frame
-  (/ 3 rad/s); projected gravity is constant in this frame and therefore left out; pooled leg
-  features: the mean axis of the legs in contact (3), the fraction of legs in contact, the mean
-  extension / 0.105 m, and a bias 1.
+- its axis in the command frame through the real spherical harmonics of degree 0 to 2 (9),
+  each multiplied by one of 6 global modulators: 1, command speed / 0.8 m/s, forward speed
+  error and lateral velocity (/ 0.8 m/s), rolling rate about e2 and spin about e3 (/ 3 rad/s);
+- its own state (4): extension / 0.105 m, velocity (m/s), contact (0/1), previous action.
 
-and the network (``hidden`` tanh layers) outputs ``tanh(.)``, the leg's action in [-1, 1]
-(target extension = 0.105 m x filtered action). Parameters are a flat float vector; many
-parameter vectors (a CMA-ES population) evaluate together on one batch of observations.
+The products let a linear map place "push here" anywhere on the sphere and scale it with the
+speed error; pooled features over legs (the mean axis of the legs in contact, say) are not in
+this feature version. The network (``hidden`` tanh layers; the default is linear) outputs
+``tanh(.)``, the leg's action in [-1, 1] (target extension = 0.105 m x filtered action).
+Parameters are a flat float vector; many parameter vectors (a CMA-ES population) evaluate
+together on one batch of observations.
 """
 
 from __future__ import annotations

@@ -1,0 +1,30 @@
+"""The results folders committed under ``results/`` load with the documented schema."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from codesign.analysis import load
+from codesign.results.schema import EVALUATIONS_SCHEMA, LEARNING_CURVES_SCHEMA
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+FOLDERS = sorted(p for p in RESULTS.iterdir() if (p / "trials.parquet").is_file()) if RESULTS.is_dir() else []
+
+
+@pytest.mark.skipif(not FOLDERS, reason="no results folders in this checkout")
+@pytest.mark.parametrize("folder", FOLDERS, ids=[p.name for p in FOLDERS])
+def test_committed_tables_have_the_schema(folder):
+    trials, evaluations = load(folder)
+    assert len(trials) > 0
+    assert set(trials["state"].astype(str)) <= {"COMPLETE", "PRUNED", "FAIL", "RUNNING"}
+    complete = set(trials.loc[trials["state"] == "COMPLETE", "trial"])
+    assert set(evaluations["trial"]) <= complete
+    assert pq.read_schema(folder / "evaluations.parquet").remove_metadata() == EVALUATIONS_SCHEMA
+    curves = folder / "learning_curves.parquet"
+    if curves.is_file():
+        assert pq.read_schema(curves).remove_metadata() == LEARNING_CURVES_SCHEMA
+    for name in ("spec.yaml", "meta.json"):
+        assert (folder / name).is_file(), name
