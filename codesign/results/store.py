@@ -142,43 +142,42 @@ def trials_table(trials: Sequence[Any], param_types: Mapping[str, str], objectiv
     return pa.Table.from_pylist(rows, schema=schema)
 
 
+def _task_results(trials: Sequence[Any]):
+    """(trial, per-task result dict) for every COMPLETE trial, in trial order."""
+    for t in sorted(trials, key=lambda t: t.number):
+        if t.state.name == "COMPLETE":
+            for r in t.user_attrs.get(ATTR_EVALUATIONS) or ():
+                yield t, r
+
+
 def evaluations_table(trials: Sequence[Any]) -> pa.Table:
     """One row per COMPLETE trial and task, with :data:`EVALUATIONS_SCHEMA`."""
     rows = []
-    for t in sorted(trials, key=lambda t: t.number):
-        if t.state.name != "COMPLETE":
-            continue
-        ua = t.user_attrs
-        morph = ua.get(ATTR_MORPHOLOGY) or {}
-        sur = ua.get(ATTR_SURROGATE) or {}
-        for r in ua.get(ATTR_EVALUATIONS) or ():
-            row: dict[str, Any] = {
-                "trial": t.number, "task": r["task"], "n_legs": _int(morph.get("n_legs")),
-                "eta": _float(sur.get("eta")), "eta_exact": _float(sur.get("eta_exact")),
-            }
-            for m in EVALUATION_METRICS:
-                for suffix in ("", "_lo", "_hi"):
-                    row[f"{m}{suffix}"] = _float(r.get(f"{m}{suffix}"))
-            row.update({
-                "episodes": _int(r.get("episodes")), "diverged_episodes": _int(r.get("diverged_episodes")),
-                "train_seconds": _float(r.get("train_seconds")), "eval_seconds": _float(r.get("eval_seconds")),
-                "train_seed": _int(r.get("train_seed")), "eval_seed": _int(r.get("eval_seed")),
-            })
-            rows.append(row)
+    for t, r in _task_results(trials):
+        morph = t.user_attrs.get(ATTR_MORPHOLOGY) or {}
+        sur = t.user_attrs.get(ATTR_SURROGATE) or {}
+        row: dict[str, Any] = {
+            "trial": t.number, "task": r["task"], "n_legs": _int(morph.get("n_legs")),
+            "eta": _float(sur.get("eta")), "eta_exact": _float(sur.get("eta_exact")),
+        }
+        for m in EVALUATION_METRICS:
+            for suffix in ("", "_lo", "_hi"):
+                row[f"{m}{suffix}"] = _float(r.get(f"{m}{suffix}"))
+        row.update({
+            "episodes": _int(r.get("episodes")), "diverged_episodes": _int(r.get("diverged_episodes")),
+            "train_seconds": _float(r.get("train_seconds")), "eval_seconds": _float(r.get("eval_seconds")),
+            "train_seed": _int(r.get("train_seed")), "eval_seed": _int(r.get("eval_seed")),
+        })
+        rows.append(row)
     return pa.Table.from_pylist(rows, schema=EVALUATIONS_SCHEMA)
 
 
 def learning_curves_table(trials: Sequence[Any]) -> pa.Table:
     """One row per COMPLETE trial, task and training generation (:data:`LEARNING_CURVES_SCHEMA`)."""
-    rows = []
-    for t in sorted(trials, key=lambda t: t.number):
-        if t.state.name != "COMPLETE":
-            continue
-        for r in t.user_attrs.get(ATTR_EVALUATIONS) or ():
-            for g in r.get("curve") or ():
-                rows.append({"trial": t.number, "task": r["task"], "generation": _int(g.get("generation")),
-                             "best": _float(g.get("best")), "mean": _float(g.get("mean")),
-                             "evaluations": _int(g.get("evaluations")), "seconds": _float(g.get("seconds"))})
+    rows = [{"trial": t.number, "task": r["task"], "generation": _int(g.get("generation")),
+             "best": _float(g.get("best")), "mean": _float(g.get("mean")),
+             "evaluations": _int(g.get("evaluations")), "seconds": _float(g.get("seconds"))}
+            for t, r in _task_results(trials) for g in r.get("curve") or ()]
     return pa.Table.from_pylist(rows, schema=LEARNING_CURVES_SCHEMA)
 
 
