@@ -281,3 +281,14 @@ def write_table(df: pd.DataFrame, path: str | os.PathLike) -> Path:
     path = Path(path)
     store_write(pa.Table.from_pandas(df, preserve_index=False), path)
     return path
+
+
+def fake_notice(results_dir: str | os.PathLike) -> str | None:
+    """A warning line when the folder was made with the FAKE evaluator (made-up task metrics)."""
+    from codesign.results.store import read_meta
+
+    meta = read_meta(results_dir)
+    if (meta.get("evaluator") or {}).get("fake"):
+        return (f"{results_dir} was made with the FAKE evaluator: its task metrics are made up from eta, "
+                "so any relation between them and isotropy is there by construction")
+    return None

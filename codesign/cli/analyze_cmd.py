@@ -51,10 +51,16 @@ def _text(name: str, df) -> str:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    import sys
+
     from codesign.analysis import analyze, load, write_analysis
+    from codesign.analysis.io import fake_notice
     from codesign.analysis.tables import ANALYSIS_DIR, TABLES
 
     trials, evaluations = load(args.results_dir)
+    fake = fake_notice(args.results_dir)
+    if fake:
+        print(f"codesign analyze: warning: {fake}", file=sys.stderr)
     analysis = analyze(trials, evaluations, metrics=args.metrics, redundancy_metric=args.redundancy_metric,
                        bins=args.bins, range=tuple(args.range) if args.range else None, n_boot=args.boot,
                        seed=args.seed, maximize=args.maximize, minimize=args.minimize)
@@ -66,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         tables = {name: json.loads(analysis.tables[name].to_json(orient="records")) for name in TABLES}
         print(json.dumps({"results_dir": str(args.results_dir), "trials": len(trials),
                           "evaluations": len(evaluations), "tables": tables, "notes": analysis.notes,
-                          "written": written}))
+                          "fake_evaluator": fake is not None, "written": written}))
         return 0
     states = trials["state"].value_counts().reindex(["COMPLETE", "PRUNED", "FAIL", "RUNNING"], fill_value=0)
     print(f"{args.results_dir}: {len(trials)} trials ({', '.join(f'{int(v)} {k}' for k, v in states.items())}), "

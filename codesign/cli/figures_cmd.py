@@ -21,12 +21,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import sys
+
     from codesign.analysis.figures import FIGURES, write_all
+    from codesign.analysis.io import fake_notice
     from codesign.analysis.style import FORMATS
     from codesign.errors import UserError
 
     if args.directions < 2:
         raise UserError(f"--directions must be >= 2, got {args.directions}")
+    fake = fake_notice(args.results_dir)
+    if fake:
+        print(f"codesign figures: warning: {fake}", file=sys.stderr)
     report = write_all(args.results_dir, args.output, formats=tuple(args.formats or FORMATS),
                        n_directions=args.directions)
     for path in report.written:

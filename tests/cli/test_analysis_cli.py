@@ -146,3 +146,18 @@ def test_analyze_without_completed_trials(study, tmp_path, capsys):
 def test_analyze_bad_bins_fail_fast(study, capsys):
     assert main(["analyze", str(study), "--no-write", "--bins", "0"]) == 2
     assert capsys.readouterr().err == "codesign analyze: error: bins must be a positive integer, got 0\n"
+
+
+def test_results_of_the_fake_evaluator_are_flagged(study, tmp_path, capsys):
+    import shutil
+
+    fake = tmp_path / "fake"
+    shutil.copytree(study, fake)
+    (fake / "meta.json").write_text(json.dumps({"evaluator": {"name": "fake", "fake": True}}))
+    assert main(["analyze", str(fake), "--no-write", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["fake_evaluator"] is True
+    assert captured.err.startswith(f"codesign analyze: warning: {fake} was made with the FAKE evaluator")
+    assert main(["analyze", str(study), "--no-write", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["fake_evaluator"] is False and "FAKE" not in captured.err
