@@ -32,8 +32,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-
     from codesign.control.pipeline import task_config
     from codesign.control.training import TrainConfig, evaluate, train
     from codesign.errors import UserError
@@ -83,7 +81,6 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"spec": args.spec, "budget_s": args.budget_s, "episodes": args.episodes, "rows": rows},
                          default=float))
-    del np
     return 0
 
 

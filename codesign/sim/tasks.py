@@ -289,9 +289,10 @@ def _random_rotation(rng: np.random.Generator) -> np.ndarray:
     ])
 
 
-def _uniform(rng, lo_hi, size=None):
+def _uniform(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
+    """A uniform draw in [lo, hi]; no draw at all for a fixed value (lo == hi)."""
     lo, hi = lo_hi
-    return rng.uniform(lo, hi, size) if hi > lo else np.full(size, lo) if size is not None else lo
+    return float(rng.uniform(lo, hi)) if hi > lo else float(lo)
 
 
 def sample_episodes(task: TaskConfig, n_legs: int, seed: int, indices, split: str = "eval") -> EpisodeBatch:
@@ -317,7 +318,7 @@ def sample_episodes(task: TaskConfig, n_legs: int, seed: int, indices, split: st
         lin = rng.uniform(-task.drop_lin_vel_mps, task.drop_lin_vel_mps, 3) if task.drop_lin_vel_mps else np.zeros(3)
         ang = rng.uniform(-task.drop_ang_vel_rps, task.drop_ang_vel_rps, 3) if task.drop_ang_vel_rps else np.zeros(3)
         disabled = rng.random(n_legs) < task.leg_failure_prob if task.leg_failure_prob > 0 else np.zeros(n_legs, bool)
-        payload = float(_uniform(rng, task.payload_kg)) if task.payload_kg[1] > 0 else 0.0
+        payload = _uniform(rng, task.payload_kg) if task.payload_kg[1] > 0 else 0.0
         if task.payload_offset_m > 0 and payload > 0:
             v = rng.standard_normal(3)
             offset = task.payload_offset_m * v / np.linalg.norm(v)
