@@ -210,12 +210,14 @@ def _best_vertex(c0, cand, valid, symmetric):
     return flat[rows, arg], verts.reshape(flat.shape[0], -1, 3)[rows, arg]
 
 
-def _general_vertices(c0, g, ii, jj, valid, symmetric):
-    """Vertices of facets that hold more than two generators (coplanar legs).
+def _facet_edge_ends(g, ii, jj) -> list[np.ndarray]:
+    """Vertex candidates of the centred zonotope for every generator pair, coplanar legs included.
 
-    The facet with normal n is c_out + zonogon(coplanar generators). Its edges along g_e have
-    ends c_out +- t_e +- g_e, where t_e sums the other coplanar generators with the sign they
-    have along the in-plane edge normal n x g_e; pair (i, j) supplies the edges along g_i, g_j.
+    The facet with normal n = g_i x g_j is c_out + zonogon(coplanar generators). Its edges along
+    g_e have ends c_out +- t_e +- g_e, where t_e sums the other coplanar generators with the
+    sign they have along the in-plane edge normal n x g_e; pair (i, j) supplies the edges along
+    g_i and g_j. Returns eight (b, P, 3) arrays; pairs of parallel generators give junk rows
+    that callers mask out.
     """
     pair_rows = np.arange(ii.size)
     gnorm = np.linalg.norm(g, axis=-1)
@@ -235,7 +237,12 @@ def _general_vertices(c0, g, ii, jj, valid, symmetric):
         mask[:, pair_rows, e_idx] = False
         t = np.matmul(np.where(mask, np.sign(d2), 0.0), g)
         cand += [c_out + a * t + b * ge for a in (1.0, -1.0) for b in (1.0, -1.0)]
-    return _best_vertex(c0, cand, valid, symmetric)
+    return cand
+
+
+def _general_vertices(c0, g, ii, jj, valid, symmetric):
+    """Farthest vertex when some facet holds more than two generators (coplanar legs)."""
+    return _best_vertex(c0, _facet_edge_ends(g, ii, jj), valid, symmetric)
 
 
 def sampled_extrema(centres: np.ndarray, gens: np.ndarray, directions: np.ndarray):
@@ -298,27 +305,11 @@ def vertices(centre: np.ndarray, gens: np.ndarray) -> np.ndarray:
         return c0[None].copy()
     if m == 1:
         return np.stack([c0 + g[0], c0 - g[0]])
-    pts = []
+    ii, jj = np.triu_indices(m, 1)
     gnorm = np.linalg.norm(g, axis=1)
-    for i in range(m):
-        for j in range(i + 1, m):
-            n = np.cross(g[i], g[j])
-            nn = np.linalg.norm(n)
-            if nn <= 1e-12 * gnorm[i] * gnorm[j]:
-                continue
-            d = g @ n
-            cop = np.abs(d) <= _COPLANAR_TOL * nn * gnorm
-            c_out = np.where(cop, 0.0, np.sign(d)) @ g
-            for e in (i, j):
-                w = np.cross(n, g[e])
-                mask = cop.copy()
-                mask[e] = False
-                t = np.where(mask, np.sign(g @ w), 0.0) @ g
-                for a in (1.0, -1.0):
-                    for b in (1.0, -1.0):
-                        v = c_out + a * t + b * g[e]
-                        pts += [c0 + v, c0 - v]
-    pts = np.array(pts)
+    valid = np.linalg.norm(np.cross(g[ii], g[jj]), axis=1) > 1e-12 * gnorm[ii] * gnorm[jj]
+    ends = np.concatenate([v[0][valid] for v in _facet_edge_ends(g[None], ii, jj)])
+    pts = np.concatenate([c0 + ends, c0 - ends])
     scale = max(float(np.abs(pts).max()), 1e-300)
     _, idx = np.unique(np.round(pts / scale, 9), axis=0, return_index=True)
     return pts[np.sort(idx)]
