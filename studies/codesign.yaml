@@ -16,7 +16,7 @@ surrogate:
     eta_min: 0.8
 tasks: [flat, leg_failure]
 training:
-  budget_s: 60
+  sim_steps: 500000   # physics steps per body and task: the same compute for every body
 evaluation:
   episodes: 32
 executor:

@@ -13,7 +13,7 @@ surrogate:
     eta_min: 0.75          # perturbed layouts below this are not worth simulating here
 tasks: [flat]
 training:
-  budget_s: 20
+  sim_steps: 200000   # a smoke test: less than the studies (500000), the same for every body
 evaluation:
   episodes: 16
 executor:

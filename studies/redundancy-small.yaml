@@ -1,6 +1,7 @@
 # The redundancy study at a scale this 2-core machine runs in about an hour: 32 morphologies
-# per leg count (8 isotropy bins x 4), flat ground and leg failure.
-name: redundancy-small-v1
+# per leg count (8 isotropy bins x 4), flat ground and leg failure, every body trained with the
+# same simulation budget (training.sim_steps), then audited (codesign audit).
+name: redundancy-small-v2
 seed: 2026
 search_space: ../search_spaces/redundancy.yaml
 n_trials: 3000
@@ -16,9 +17,12 @@ tasks: [flat, leg_failure]
 task_overrides:
   leg_failure: {duration_s: 5.0}
 training:
-  budget_s: 20
+  sim_steps: 500000   # physics steps per body and task: the same compute for every body
 evaluation:
   episodes: 32
 executor:
   type: ray
   workers: 2
+audit:
+  size: 4          # bodies per leg count, one per eta bin
+  tasks: [flat]

@@ -20,7 +20,7 @@ task_overrides:
   payload: {duration_s: 5.0}
   terrain: {duration_s: 5.0}
 training:
-  budget_s: 120
+  sim_steps: 500000   # physics steps per body and task: the same compute for every body
 evaluation:
   episodes: 64
 executor:

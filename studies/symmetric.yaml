@@ -15,8 +15,12 @@ task_overrides:
   payload: {duration_s: 5.0}
   terrain: {duration_s: 5.0}
 training:
-  budget_s: 60
+  sim_steps: 500000   # physics steps per body and task: the same compute for every body
 evaluation:
   episodes: 64
 executor:
   type: ray
+audit:
+  size: 1                        # one body per leg count
+  leg_counts: [6, 12, 20, 32, 40]
+  tasks: [flat]

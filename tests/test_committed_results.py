@@ -8,7 +8,12 @@ import pyarrow.parquet as pq
 import pytest
 
 from codesign.analysis import load
-from codesign.results.schema import EVALUATIONS_SCHEMA, LEARNING_CURVES_SCHEMA
+from codesign.results.schema import (
+    EVALUATIONS_SCHEMA,
+    LEARNING_CURVES_SCHEMA,
+    LEGACY_EVALUATIONS_SCHEMA,
+    LEGACY_LEARNING_CURVES_SCHEMA,
+)
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 FOLDERS = sorted(p for p in RESULTS.iterdir() if (p / "trials.parquet").is_file()) if RESULTS.is_dir() else []
@@ -22,9 +27,14 @@ def test_committed_tables_have_the_schema(folder):
     assert set(trials["state"].astype(str)) <= {"COMPLETE", "PRUNED", "FAIL", "RUNNING"}
     complete = set(trials.loc[trials["state"] == "COMPLETE", "trial"])
     assert set(evaluations["trial"]) <= complete
-    assert pq.read_schema(folder / "evaluations.parquet").remove_metadata() == EVALUATIONS_SCHEMA
+    schema = pq.read_schema(folder / "evaluations.parquet").remove_metadata()
+    # Folders from before the step-budget protocol (wall-clock budgets) keep their schema; new ones
+    # carry the protocol columns. Either is whole: no folder mixes the two.
+    legacy = schema == LEGACY_EVALUATIONS_SCHEMA
+    assert legacy or schema == EVALUATIONS_SCHEMA
     curves = folder / "learning_curves.parquet"
     if curves.is_file():
-        assert pq.read_schema(curves).remove_metadata() == LEARNING_CURVES_SCHEMA
+        assert pq.read_schema(curves).remove_metadata() == (LEGACY_LEARNING_CURVES_SCHEMA if legacy
+                                                            else LEARNING_CURVES_SCHEMA)
     for name in ("spec.yaml", "meta.json"):
         assert (folder / name).is_file(), name

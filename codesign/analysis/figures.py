@@ -21,14 +21,16 @@ import pandas as pd
 from codesign.analysis.io import SYMMETRIC_GENERATORS, load, load_learning_curves, morphology_of, with_designs
 from codesign.analysis.pareto import pareto_front
 from codesign.analysis.stats import (
-    PLATEAU_SLOPE_PER_LEG, _binned, plateau_onset, redundancy_tests, symmetric_isotropy,
+    MIN_GROUP_SAMPLES, PLATEAU_SLOPE_PER_LEG, Binning, _binned, plateau_onset, redundancy_tests, study_binning,
+    symmetric_isotropy,
 )
 from codesign.analysis.style import FORMATS, METRIC_GOALS, label, leg_colors, new_figure, save, style
 from codesign.errors import UserError
 
 __all__ = [
     "FIGURES", "FiguresReport", "acceleration_clouds", "isotropy_vs_legs", "metrics_vs_legs", "isotropy_vs_metrics",
-    "redundancy_boxplots", "ranked_configurations", "learning_curves", "write_all",
+    "redundancy_boxplots", "ranked_configurations", "learning_curves", "leg_effect_curves", "predictor_comparison",
+    "fitness_label", "write_all",
 ]
 
 #: File stem of each figure :func:`write_all` can draw, with the paper figure it follows.
@@ -39,8 +41,27 @@ FIGURES: dict[str, str] = {
     "fig5_isotropy_vs_metrics": "Fig. 5: eta against each task metric, Pareto front, symmetric designs labelled",
     "figS2_ranked_configurations": "Fig. S2: configurations ranked by eta and by Thomson energy",
     "figS3_redundancy": "Fig. S3: relative distance error per isotropy bin and leg count",
-    "learning_curves": "training curves (best return per generation)",
+    "learning_curves": "training curves (validation score against physics steps, or best training fitness)",
+    "fig_leg_effects": "effect of more legs on the redundancy metric against eta, by model (OLS and rank, HC3 95%)",
+    "fig_predictors": "which isotropy proxy predicts the redundancy metric, per leg count",
 }
+
+#: What each training fitness (codesign.control.training.FITNESS) measures, for axis labels; higher is better.
+FITNESS_LABELS = {
+    "return": "episode return (Table S3 reward)",
+    "return+success": "episode return + success",
+    "success": "success fraction",
+    "tracking_error": "−tracking error (m/s)",
+    "relative_distance_error": "−relative distance error",
+    "stabilization_distance": "−stabilisation distance (m)",
+}
+
+_PROXY_LABELS = {"eta": "η (sampled)", "eta_exact": "η exact", "eta_ellipsoid": "η ellipsoid",
+                 "thomson_energy": "Thomson energy", "min_leg_angle_deg": "min leg angle"}
+#: Default training fitness per task before the step-budget protocol (codesign 0.1.0 wall-clock
+#: budgets, e.g. results/redundancy-small-v1), for labelling the curves of such folders.
+_LEGACY_FITNESS = {"flat": "return", "leg_failure": "success", "payload": "return", "terrain": "return",
+                   "stabilization": "return"}
 
 _TASK_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 
@@ -244,6 +265,7 @@ def isotropy_vs_metrics(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
     tasks = _tasks(evaluations)
     colors = leg_colors(evaluations["n_legs"].dropna())
     sym = evaluations["symmetric"].to_numpy(dtype=bool) if "symmetric" in evaluations.columns else None
+    labelled = []
     with style():
         fig = new_figure(2.5 * len(metrics) + 0.4, 2.3 * len(tasks) + 0.3)
         for i, task in enumerate(tasks):
@@ -267,29 +289,61 @@ def isotropy_vs_metrics(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
                 if sub_sym.any():
                     s = sub[sub_sym]
                     ax.scatter(s["eta"], s[metric], s=30, facecolors="none", edgecolors="k", linewidths=0.8)
-                    for x, y, n_legs in zip(s["eta"], s[metric], s["n_legs"]):
-                        if np.isfinite(x) and np.isfinite(y):
-                            ax.annotate(f"Argus {n_legs}", (x, y), textcoords="offset points", xytext=(3, 3), fontsize=6)
+                    labelled.append((ax, [(x, y, f"Argus {n}") for x, y, n in zip(s["eta"], s[metric], s["n_legs"])
+                                          if np.isfinite(x) and np.isfinite(y)]))
                 ax.set_xlabel(label("eta"))
                 ax.set_ylabel(label(metric))
                 if task is not None:
                     ax.set_title(str(task))
         handles, labels_ = fig.axes[0].get_legend_handles_labels()
         fig.legend(handles, labels_, loc="outside lower center", ncol=min(len(labels_), 6))
+        if labelled:
+            _place_labels(fig, labelled)
         return save(fig, path, formats)
+
+
+_LABEL_OFFSETS = ((3, 3), (3, -9), (-30, 3), (-30, -9), (3, 10), (-30, 10), (3, -16), (-30, -16), (12, 0), (-40, 0))
+
+
+def _place_labels(fig, labelled) -> None:
+    """Annotate points so that no two labels (and no label and axis edge) overlap: each label takes
+    the first offset that is free; one that finds none is left out and counted in the panel."""
+    fig.canvas.draw()  # final layout first, so display extents are those of the saved figure
+    # Freeze it: a relayout at save time would move the axes under the placed labels.
+    fig.set_layout_engine("none")
+    renderer = fig.canvas.get_renderer()
+    for ax, items in labelled:
+        placed, skipped = [], 0
+        box = ax.get_window_extent(renderer)
+        for x, y, text in sorted(items, key=lambda t: (-t[1], t[0])):
+            for dx, dy in _LABEL_OFFSETS:
+                a = ax.annotate(text, (x, y), textcoords="offset points", xytext=(dx, dy), fontsize=6)
+                bb = a.get_window_extent(renderer)
+                inside = bb.x0 >= box.x0 and bb.x1 <= box.x1 and bb.y0 >= box.y0 and bb.y1 <= box.y1
+                if inside and not any(bb.overlaps(o) for o in placed):
+                    placed.append(bb)
+                    break
+                a.remove()
+            else:
+                skipped += 1
+        if skipped:
+            ax.text(0.99, 0.01, f"{skipped} label(s) left out (no room)", transform=ax.transAxes, ha="right",
+                    va="bottom", fontsize=5, color="0.4")
 
 
 # --- redundancy box plots (Fig. S3) --------------------------------------------------------------------
 
 def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, metric: str = "relative_distance_error",
-                        bins: int = 10, range: tuple[float, float] | None = None,
+                        bins: int = 10, range: tuple[float, float] | None = None, binning: Binning | None = None,
                         formats: Sequence[str] | None = None) -> list[Path]:
     """Box plots of ``metric`` per isotropy bin and leg count, one panel per task.
 
-    Boxes: median, IQR and 1.5 IQR whiskers; the number under each box is its sample count.
-    Brackets join pairs of leg counts whose Bonferroni-adjusted Mann-Whitney U test
-    (:func:`~codesign.analysis.stats.redundancy_tests`) gives p_adj < 0.05, with its stars;
-    unmarked pairs were not significant or had too few samples.
+    Boxes: median, IQR and 1.5 IQR whiskers; the number under each box is its sample count
+    (boxes with no robots get neither). Brackets join pairs of leg counts whose Bonferroni-adjusted
+    Mann-Whitney U test (:func:`~codesign.analysis.stats.redundancy_tests`) gives p_adj < 0.05, with
+    its stars; unmarked pairs were not significant or had too few samples. Grey bins are cells in
+    which no pair can reach p_adj < 0.05 at its counts. ``binning`` (e.g. the study's quota bins)
+    replaces ``bins`` and ``range``.
     """
     panels = []
     for task in _tasks(evaluations):
@@ -302,12 +356,18 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
     colors = leg_colors(all_groups)
     from matplotlib.patches import Patch
 
+    n_bins = binning.bins if binning is not None else bins
     with style():
-        fig = new_figure(max(6.0, 0.75 * bins + 1.0), 2.6 * len(panels) + 0.4)
+        fig = new_figure(max(6.0, 0.75 * n_bins + 0.25 * n_bins * max(len(all_groups) - 3, 0) + 1.0),
+                         2.6 * len(panels) + 0.4)
         for p, (task, sub) in enumerate(panels):
             ax = fig.add_subplot(len(panels), 1, p + 1)
-            edges, idx, y, g, groups = _binned(sub, metric, "n_legs", "eta", bins, range, "redundancy_boxplots")
-            tests = redundancy_tests(sub, metric, bins=bins, range=range)
+            edges, idx, y, g, groups = _binned(sub, metric, "n_legs", "eta", bins, range, "redundancy_boxplots",
+                                               binning)
+            tests = redundancy_tests(sub, metric, bins=bins, range=range, binning=binning)
+            for b, rows in tests.groupby("bin"):
+                if not rows["attainable"].any():
+                    ax.axvspan(b - 0.5, b + 0.5, color="0.92", zorder=0, lw=0)
             width = 0.8 / max(len(all_groups), 1)
             pos_of = {}
             finite_y = y[(idx >= 0) & np.isfinite(y)]
@@ -319,10 +379,12 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
                     pos = b + (k - (len(all_groups) - 1) / 2) * width
                     pos_of[(int(b), grp)] = pos
                     v = y[(idx == b) & (g == grp)]
-                    ax.text(pos, 0.01, str(v.size), transform=ax.get_xaxis_transform(), ha="center", va="bottom",
-                            fontsize=5, color="0.3")
                     if v.size == 0:
                         continue
+                    # Counts of neighbouring boxes would run together into one long number when
+                    # boxes are narrow, so they stand upright there.
+                    ax.text(pos, 0.01, f"{int(v.size):d}", transform=ax.get_xaxis_transform(), ha="center",
+                            va="bottom", fontsize=5, color="0.3", rotation=90 if len(all_groups) > 3 else 0)
                     bp = ax.boxplot([v], positions=[pos], widths=width * 0.85, patch_artist=True, manage_ticks=False,
                                     flierprops={"markersize": 1.5, "markeredgewidth": 0.3},
                                     medianprops={"color": "k", "linewidth": 0.8},
@@ -349,8 +411,8 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
             ax.set_xlabel("dynamic isotropy η bin (–)")
             ax.set_ylabel(label(metric))
             title = f"{task}: " if task is not None else ""
-            ax.set_title(f"{title}numbers: samples per box; brackets: Bonferroni-adjusted Mann–Whitney U "
-                         f"(* p<0.05, ** p<0.01, *** p<0.001)")
+            ax.set_title(f"{title}numbers: robots per box; brackets: Bonferroni-adjusted Mann–Whitney U "
+                         f"(* p<0.05, ** p<0.01, *** p<0.001); grey: no pair can reach p<0.05 at its counts")
         fig.legend([Patch(facecolor=colors[n]) for n in all_groups], [f"{n} legs" for n in all_groups],
                    loc="outside lower center", ncol=len(all_groups))
         return save(fig, path, formats)
@@ -402,7 +464,7 @@ def ranked_configurations(trials: pd.DataFrame, path: str | os.PathLike, *, per_
 
     ncol = 2 * per_row
     with style():
-        fig = new_figure(1.25 * ncol, 1.45 * len(rows))
+        fig = new_figure(2.0 * ncol, 2.3 * len(rows) + 0.3)
         for i, (n_legs, by_eta, by_energy) in enumerate(rows):
             for j, (tag, ranked) in enumerate((("I", by_eta), ("E", by_energy))):
                 for k, (m, eta, energy, trial) in enumerate(ranked):
@@ -416,50 +478,175 @@ def ranked_configurations(trials: pd.DataFrame, path: str | os.PathLike, *, per_
                     ax.set_box_aspect((1, 1, 1))
                     for setter, name in ((ax.set_xlabel, "x"), (ax.set_ylabel, "y"), (ax.set_zlabel, "z")):
                         setter(f"{name} (–)", labelpad=-14, fontsize=5)
-                    ax.set_title(f"{n_legs} legs {tag}{k + 1}\nη={eta:.3f} E={energy:.1f}", fontsize=6, pad=0)
+                    ax.set_title(f"{n_legs} legs {tag}{k + 1}{'' if trial is None else f', trial {trial}'}\n"
+                                 f"η={eta:.3f} E={energy:.1f}", fontsize=7, pad=0)
         fig.suptitle("leg directions (unit vectors) ranked by dynamic isotropy η (I) and by Thomson energy E (E)")
         return save(fig, path, formats)
 
 
 # --- learning curves --------------------------------------------------------------------------------
 
+def fitness_label(name: str | None, kind: str = "best training fitness") -> str:
+    """Axis label for a training fitness or validation score (``FITNESS_LABELS``), e.g.
+    ``"validation score:\n−relative distance error (–)"`` (two lines, so it fits beside a panel)."""
+    what = FITNESS_LABELS.get(str(name), str(name)) if name is not None else "return"
+    unit = "" if what.endswith(")") else " (–)"
+    return f"{kind}:\n{what}{unit}"
+
+
 def learning_curves(curves: pd.DataFrame, path: str | os.PathLike, *, trials: pd.DataFrame | None = None,
+                    fitness: dict | None = None, val_metric: dict | None = None,
                     formats: Sequence[str] | None = None) -> list[Path]:
-    """Best return per generation (top row) and against training time (bottom row), one column
-    per task; thin lines are trials, coloured by leg count when ``trials`` is given, the thick
-    line the median over the trials of a leg count."""
+    """Training curves, one column per task; thin lines are trials (coloured by leg count when
+    ``trials`` is given), thick lines the median over the trials of a leg count.
+
+    Where the table has a ``val`` column with values (the step-budget protocol), the top row is the
+    validation score of the CMA-ES mean (what the returned policy is chosen by) against physics
+    steps (``sim_steps``) and the bottom row the best training fitness per generation; otherwise
+    (older tables) the best training fitness per generation and against training time. ``fitness``
+    and ``val_metric`` map task to the name of what was measured (``FITNESS_LABELS``), for the
+    y labels. With ``trials``, only COMPLETE trials are drawn.
+    """
     for col in ("trial", "task", "generation", "best", "seconds"):
         if col not in curves.columns:
             raise UserError(f"learning_curves: no column {col!r}")
-    if curves.empty:
-        raise UserError("learning_curves: no rows")
     legs = {}
     if trials is not None:
-        legs = dict(zip(trials["trial"].tolist(), trials["n_legs"].tolist()))
+        done = trials[(trials["state"] == "COMPLETE").to_numpy(dtype=bool)] if "state" in trials.columns else trials
+        legs = dict(zip(done["trial"].tolist(), done["n_legs"].tolist()))
+        curves = curves[curves["trial"].isin(list(legs)).to_numpy(dtype=bool)]
+    if curves.empty:
+        raise UserError("learning_curves: no rows" + (" of COMPLETE trials" if trials is not None else ""))
+    fitness, val_metric = fitness or {}, val_metric or {}
+    has_val = ("val" in curves.columns and "sim_steps" in curves.columns
+               and np.isfinite(curves["val"].to_numpy(dtype=np.float64, na_value=np.nan)).any())
+    panels = ([("sim_steps", "val"), ("generation", "best")] if has_val
+              else [("generation", "best"), ("seconds", "best")])
     tasks = _tasks(curves)
     counts = sorted({legs.get(t) for t in curves["trial"].unique()} - {None})
     colors = leg_colors(counts) if counts else {}
     with style():
-        fig = new_figure(2.6 * len(tasks) + 0.4, 4.4)
+        fig = new_figure(2.8 * len(tasks) + 0.4, 4.6)
         for j, task in enumerate(tasks):
             sub = _task_rows(curves, task)
-            for row, xcol in enumerate(("generation", "seconds")):
+            for row, (xcol, ycol) in enumerate(panels):
                 ax = fig.add_subplot(2, len(tasks), row * len(tasks) + j + 1)
                 for trial, grp in sub.groupby("trial", sort=True):
-                    n = legs.get(trial)
-                    ax.plot(grp[xcol], grp["best"], lw=0.5, alpha=0.4, color=colors.get(n, "#1f77b4"))
+                    ok = np.isfinite(grp[ycol].to_numpy(dtype=np.float64, na_value=np.nan))
+                    ax.plot(grp[xcol][ok], grp[ycol][ok], lw=0.5, alpha=0.4, color=colors.get(legs.get(trial), "#1f77b4"))
                 if xcol == "generation":
                     for n, color in colors.items():
                         mine = sub[sub["trial"].map(legs) == n]
                         if len(mine):
-                            med = mine.groupby("generation")["best"].median()
+                            med = mine.groupby("generation")[ycol].median()
                             ax.plot(med.index, med.to_numpy(), lw=1.6, color=color, label=f"{n} legs (median)")
-                ax.set_xlabel(label(xcol))
-                ax.set_ylabel(label("best"))
+                ax.set_xlabel("physics steps, training and validation (–)" if xcol == "sim_steps" else label(xcol))
+                key = None if task is None else str(task)
+                if ycol == "val":
+                    ax.set_ylabel(fitness_label(val_metric.get(key), "validation score"))
+                else:
+                    ax.set_ylabel(fitness_label(fitness.get(key), "best training fitness"))
                 if row == 0 and task is not None:
                     ax.set_title(str(task))
-                if row == 0 and j == 0 and colors:
+                if xcol == "generation" and j == 0 and colors:
                     ax.legend()
+        return save(fig, path, formats)
+
+
+# --- leg-count effect by model and proxy comparison -------------------------------------------------
+
+def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, metric: str = "relative_distance_error",
+                      n_points: int = 41, formats: Sequence[str] | None = None) -> list[Path]:
+    """Effect of more legs on ``metric`` against eta (:func:`~codesign.analysis.models.leg_effects`),
+    one row per task, one column per model (OLS, rank), a line and 95% band per pair of leg counts;
+    dotted where the eta lies outside the observed range of either leg count (extrapolated)."""
+    from codesign.analysis.models import leg_effects
+
+    if "eta" not in evaluations.columns or evaluations.empty:
+        raise UserError("leg_effect_curves: no evaluations with eta")
+    eta = evaluations["eta"].to_numpy(dtype=np.float64, na_value=np.nan)
+    eta = eta[np.isfinite(eta)]
+    if eta.size == 0:
+        raise UserError("leg_effect_curves: no finite eta")
+    grid = np.linspace(eta.min(), eta.max(), int(n_points))
+    table = leg_effects(evaluations, metric, eta_at=grid)
+    table = table[table["eta"].notna()]
+    if table.empty:
+        raise UserError(f"leg_effect_curves: no task with two leg counts of enough robots for {metric!r}")
+    tasks = sorted(table["task"].dropna().unique(), key=str) or [None]
+    models = [m for m in ("ols_hc3", "rank_hc3") if m in set(table["model"])]
+    pair_colors = dict(zip(sorted({(int(a), int(b)) for a, b in zip(table["group_a"], table["group_b"])}),
+                           _TASK_COLORS))
+    with style():
+        fig = new_figure(3.0 * len(models) + 0.4, 2.4 * len(tasks) + 0.5)
+        for i, task in enumerate(tasks):
+            for j, model in enumerate(models):
+                ax = fig.add_subplot(len(tasks), len(models), i * len(models) + j + 1)
+                part = table[(table["model"] == model) & ((table["task"] == task) if task is not None else True)]
+                for (a, b), color in pair_colors.items():
+                    t = part[(part["group_a"] == a) & (part["group_b"] == b)].sort_values("eta")
+                    if t.empty:
+                        continue
+                    x, e = t["eta"].to_numpy(float), t["effect"].to_numpy(float)
+                    ex = t["extrapolated"].to_numpy(bool)
+                    ax.fill_between(x, t["lo"].to_numpy(float), t["hi"].to_numpy(float), where=~ex, color=color,
+                                    alpha=0.2, lw=0)
+                    ax.plot(x, np.where(ex, np.nan, e), "-", color=color, label=f"{b} vs {a} legs")
+                    ax.plot(x, np.where(ex, e, np.nan), ":", color=color, lw=0.8)
+                ax.axhline(0.0, color="0.3", lw=0.6)
+                ax.set_xlabel(label("eta"))
+                what = label(metric) if model == "ols_hc3" else f"rank fraction of {metric} (–)"
+                ax.set_ylabel(f"effect of more legs on\n{what}")
+                ax.set_title(f"{'' if task is None else f'{task}: '}"
+                             f"{'OLS' if model == 'ols_hc3' else 'rank'} model, HC3 95% band")
+        handles, labels_ = fig.axes[0].get_legend_handles_labels()
+        fig.legend(handles, labels_, loc="outside lower center", ncol=max(len(labels_), 1))
+        return save(fig, path, formats)
+
+
+def predictor_comparison(evaluations: pd.DataFrame, path: str | os.PathLike, *,
+                         metric: str = "relative_distance_error", formats: Sequence[str] | None = None) -> list[Path]:
+    """|Spearman| of each isotropy proxy with ``metric`` (top row) and the cross-validated R² of a
+    monotone fit (bottom row) per leg count, one column per task
+    (:func:`~codesign.analysis.predictors.predictor_table`); the best proxy of each leg count is hatched."""
+    from codesign.analysis.predictors import predictor_table
+
+    table = predictor_table(evaluations, metric)
+    table = table[np.isfinite(table["cv_rmse"].to_numpy(dtype=float))]
+    if table.empty:
+        raise UserError(f"predictor_comparison: no leg count with enough robots and proxies for {metric!r}")
+    tasks = sorted(table["task"].dropna().unique(), key=str) or [None]
+    proxies = [p for p in dict.fromkeys(table["proxy"])]
+    colors = dict(zip(proxies, _TASK_COLORS))
+    with style():
+        fig = new_figure(3.0 * len(tasks) + 0.4, 4.6)
+        for j, task in enumerate(tasks):
+            part = table if task is None else table[table["task"] == task]
+            groups = sorted(part["group"].unique(), key=lambda g: float(g) if str(g).replace(".", "").isdigit() else 0)
+            width = 0.8 / len(proxies)
+            for row, (col, ylab) in enumerate((("spearman", "|Spearman ρ| with the metric (–)"),
+                                               ("cv_r2", "cross-validated R² of a monotone fit (–)"))):
+                ax = fig.add_subplot(2, len(tasks), row * len(tasks) + j + 1)
+                for k, proxy in enumerate(proxies):
+                    t = part[part["proxy"] == proxy].set_index("group").reindex(groups)
+                    v = t[col].to_numpy(dtype=float)
+                    v = np.abs(v) if col == "spearman" else v
+                    xs = np.arange(len(groups)) + (k - (len(proxies) - 1) / 2) * width
+                    bars = ax.bar(xs, v, width=width * 0.9, color=colors[proxy], label=_PROXY_LABELS.get(proxy, proxy))
+                    for bar, best in zip(bars, t["best"].fillna(False).to_numpy(dtype=bool)):
+                        if best:
+                            bar.set_hatch("///")
+                            bar.set_edgecolor("k")
+                ax.set_xticks(np.arange(len(groups)), [f"{g} legs" for g in groups])
+                ax.set_ylabel(ylab)
+                ax.set_ylim(min(0.0, float(np.nanmin(part[col].abs() if col == "spearman" else part[col]))), 1.0)
+                if row == 0:
+                    ax.set_title(f"{'' if task is None else f'{task}: '}{label(metric)}")
+        from matplotlib.patches import Patch
+
+        # Own handles: a legend entry copies its first bar, which may be a hatched "best" one.
+        fig.legend([Patch(facecolor=colors[p]) for p in proxies], [_PROXY_LABELS.get(p, p) for p in proxies],
+                   loc="outside lower center", ncol=len(proxies), title="hatched: smallest cross-validated error")
         return save(fig, path, formats)
 
 
@@ -473,7 +660,13 @@ class FiguresReport:
     skipped: list[tuple[str, str]] = field(default_factory=list)
 
 
+def _complete(trials: pd.DataFrame) -> pd.DataFrame:
+    return trials[(trials["state"] == "COMPLETE").to_numpy(dtype=bool)]
+
+
 def _cloud_choice(trials: pd.DataFrame) -> tuple[list, list[str]]:
+    # Only simulated designs: a pruned candidate (outside the range, over quota) is not a study result.
+    trials = _complete(trials)
     ok = trials[trials["directions"].notna() & np.isfinite(trials["eta"].to_numpy(dtype=float))]
     sym = ok[ok["generator"].isin(SYMMETRIC_GENERATORS).fillna(False).to_numpy(dtype=bool)]
     picked = []
@@ -498,16 +691,72 @@ def _cloud_choice(trials: pd.DataFrame) -> tuple[list, list[str]]:
     return [m for m, _ in picked], [t for _, t in picked]
 
 
+def _training_names(results_dir: Path, evaluations: pd.DataFrame, curves: pd.DataFrame) -> tuple[dict, dict]:
+    """(task -> training fitness, task -> validation score) of a results folder, for labels."""
+    import yaml
+
+    spec = {}
+    path = results_dir / "spec.yaml"
+    if path.is_file():
+        try:
+            spec = yaml.safe_load(path.read_text()) or {}
+        except (OSError, yaml.YAMLError):
+            spec = {}
+    training = spec.get("training") if isinstance(spec, dict) else None
+    training = training if isinstance(training, dict) else {}
+    tasks = sorted({str(t) for t in curves["task"].dropna()})
+    legacy = "val" not in curves.columns and "sim_steps" not in training
+    if legacy:
+        defaults, scores = _LEGACY_FITNESS, {}
+    else:
+        from codesign.control.training import TASK_FITNESS, TASK_SCORE
+
+        defaults, scores = TASK_FITNESS, TASK_SCORE
+    fitness = {t: training.get("fitness") or defaults.get(t, "return") for t in tasks}
+    val = {t: training.get("val_metric") or scores.get(t) for t in tasks}
+    if "train_val_metric" in evaluations.columns:
+        # What training actually validated on, as recorded per evaluation row.
+        for t, grp in evaluations.groupby("task"):
+            names = grp["train_val_metric"].dropna().unique()
+            if len(names) == 1:
+                val[str(t)] = str(names[0])
+    return fitness, val
+
+
+def _comparable_cell(ev: pd.DataFrame, binning: Binning | None) -> bool:
+    """Whether some task has a bin with two leg counts of at least MIN_GROUP_SAMPLES robots each."""
+    for task in _tasks(ev):
+        sub = _task_rows(ev, task)
+        edges, idx, y, g, groups = _binned(sub, "relative_distance_error", "n_legs", "eta", 10, None,
+                                           "redundancy_boxplots", binning)
+        for b in np.arange(edges.size - 1):
+            sizes = [int(((idx == b) & (g == grp)).sum()) for grp in groups]
+            if sum(n >= MIN_GROUP_SAMPLES for n in sizes) >= 2:
+                return True
+    return False
+
+
 def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None = None, *,
               formats: Sequence[str] = FORMATS, n_directions: int = 2048) -> FiguresReport:
     """Draw every figure in :data:`FIGURES` that the folder's tables support into ``output``
     (default ``results_dir/figures``). A figure the data cannot support is skipped with its reason;
-    bad tables raise :class:`~codesign.errors.UserError` from :func:`~codesign.analysis.io.load`."""
+    bad tables raise :class:`~codesign.errors.UserError` from :func:`~codesign.analysis.io.load`.
+
+    Every figure shows COMPLETE (simulated) trials only; the redundancy box plots use the study's
+    quota bins when its spec has them."""
     trials, evaluations = load(results_dir)
     curves = load_learning_curves(results_dir)
     out = Path(output) if output is not None else Path(results_dir) / "figures"
     report = FiguresReport()
+    done = _complete(trials)
+    evaluations = evaluations[evaluations["trial"].isin(done["trial"]).to_numpy(dtype=bool)]
     ev = with_designs(trials, evaluations)
+    extra = [c for c in ("eta_ellipsoid", "min_leg_angle_deg") if c in trials.columns and c not in ev.columns]
+    if extra:
+        ev = ev.merge(trials[["trial", *extra]], on="trial", how="left", validate="many_to_one")
+    binning = study_binning(results_dir)
+    if binning is not None and binning.metric not in ev.columns:
+        ev = ev.merge(trials[["trial", binning.metric]], on="trial", how="left", validate="many_to_one")
 
     def attempt(name: str, draw) -> None:
         try:
@@ -518,16 +767,16 @@ def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None =
     def skip(name: str, reason: str) -> None:
         report.skipped.append((name, reason))
 
-    if len(trials) and trials["directions"].notna().any():
+    if len(done) and done["directions"].notna().any():
         morphs, titles = _cloud_choice(trials)
         attempt("fig3a_acceleration_clouds", lambda p: acceleration_clouds(
             morphs, p, n_directions=n_directions, titles=titles, columns=3 if len(morphs) % 3 == 0 else None,
             formats=formats))
     else:
-        skip("fig3a_acceleration_clouds", "no trials with leg directions")
+        skip("fig3a_acceleration_clouds", "no COMPLETE trials with leg directions")
 
-    sym_trials = trials[(trials["generator"] == "thomson").fillna(False).to_numpy(dtype=bool)
-                        & np.isfinite(trials["eta"].to_numpy(dtype=float))]
+    sym_trials = done[(done["generator"] == "thomson").fillna(False).to_numpy(dtype=bool)
+                      & np.isfinite(done["eta"].to_numpy(dtype=float))]
     attempt("fig3b_isotropy_vs_legs", lambda p: isotropy_vs_legs(
         p, n_directions=n_directions, observed=sym_trials[["n_legs", "eta"]] if len(sym_trials) else None,
         formats=formats))
@@ -545,16 +794,31 @@ def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None =
     else:
         skip("fig5_isotropy_vs_metrics", "no evaluations (no COMPLETE trials)")
 
-    attempt("figS2_ranked_configurations", lambda p: ranked_configurations(trials, p, formats=formats))
+    if len(done):
+        attempt("figS2_ranked_configurations", lambda p: ranked_configurations(done, p, formats=formats))
+    else:
+        skip("figS2_ranked_configurations", "no COMPLETE trials")
 
     rde = ev[np.isfinite(ev["relative_distance_error"].to_numpy(dtype=float))] if len(ev) else ev
-    if len(rde) and rde["n_legs"].nunique() >= 2:
-        attempt("figS3_redundancy", lambda p: redundancy_boxplots(rde, p, formats=formats))
-    else:
+    if not (len(rde) and rde["n_legs"].nunique() >= 2):
         skip("figS3_redundancy", "needs finite relative_distance_error at two or more leg counts")
+    elif not _comparable_cell(rde, binning):
+        skip("figS3_redundancy", f"no isotropy bin holds two leg counts with at least {MIN_GROUP_SAMPLES} robots "
+                                 "each: nothing to compare")
+    else:
+        attempt("figS3_redundancy", lambda p: redundancy_boxplots(rde, p, binning=binning, formats=formats))
 
     if curves is None:
         skip("learning_curves", f"no learning_curves.parquet in {results_dir}")
     else:
-        attempt("learning_curves", lambda p: learning_curves(curves, p, trials=trials, formats=formats))
+        fitness, val = _training_names(Path(results_dir), evaluations, curves)
+        attempt("learning_curves", lambda p: learning_curves(curves, p, trials=trials, fitness=fitness,
+                                                             val_metric=val, formats=formats))
+
+    if len(rde) and rde["n_legs"].nunique() >= 2:
+        attempt("fig_leg_effects", lambda p: leg_effect_curves(rde, p, formats=formats))
+        attempt("fig_predictors", lambda p: predictor_comparison(rde, p, formats=formats))
+    else:
+        for name in ("fig_leg_effects", "fig_predictors"):
+            skip(name, "needs finite relative_distance_error at two or more leg counts")
     return report

@@ -4,6 +4,11 @@ Binning (``bin_edges``/``assign_bins``) is exactly ``numpy.histogram``'s: ``bins
 over ``range`` (default: the observed range of the finite values), half-open ``[low, high)``
 except the last, which is closed ``[low, high]``; values outside ``range`` or not finite fall in
 no bin.
+
+A study's quota bins (spec ``surrogate.prune.quotas``: ``metric``, ``bins``, ``range``) are the
+analysis bins by default (:func:`study_binning`): :class:`Binning` assigns values with
+:func:`codesign.study.pruning.quota_bin`, the function the pruner fills its quotas with, so a cell
+of the analysis is a quota cell. Its edges are ``numpy.histogram``'s over the quota range.
 """
 
 from __future__ import annotations
@@ -12,6 +17,8 @@ import itertools
 import math
 import zlib
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -19,9 +26,13 @@ import pandas as pd
 from codesign.errors import UserError
 
 __all__ = [
-    "MIN_GROUP_SAMPLES", "MIN_CORRELATION_SAMPLES", "PLATEAU_SLOPE_PER_LEG", "assign_bins", "bin_edges",
-    "bin_summary", "correlations", "plateau_onset", "redundancy_tests", "stars", "symmetric_isotropy",
+    "ALPHA", "MIN_GROUP_SAMPLES", "MIN_CORRELATION_SAMPLES", "PLATEAU_SLOPE_PER_LEG", "Binning", "assign_bins",
+    "bin_edges", "bin_summary", "binning_note", "correlations", "min_p_value", "plateau_onset", "redundancy_tests",
+    "stars", "study_binning", "symmetric_isotropy",
 ]
+
+#: Significance level of the redundancy tests (on the Bonferroni-adjusted p).
+ALPHA = 0.05
 
 #: Fewest samples per group for a Mann-Whitney test; smaller pairs are reported with a note.
 MIN_GROUP_SAMPLES = 2
@@ -89,6 +100,88 @@ def assign_bins(values: np.ndarray, edges: np.ndarray) -> np.ndarray:
     return np.where(inside, idx, -1).astype(np.int64)
 
 
+@dataclass(frozen=True)
+class Binning:
+    """Equal-width bins of ``metric``: ``bins`` over ``range`` (None: the observed range).
+
+    ``source`` says where they come from (``"quotas"``: the study spec's quota section, assigned
+    with the pruner's own :func:`~codesign.study.pruning.quota_bin`; ``"options"``: the caller's).
+    """
+
+    metric: str = "eta"
+    bins: int = 10
+    range: tuple[float, float] | None = None
+    source: str = "options"
+
+    def edges(self, values: np.ndarray) -> np.ndarray:
+        return bin_edges(values, self.bins, self.range)
+
+    def assign(self, values: np.ndarray, edges: np.ndarray) -> np.ndarray:
+        if self.source != "quotas":
+            return assign_bins(values, edges)
+        from codesign.study.pruning import quota_bin
+
+        # quota_bin reads only .range and .bins, so the cell of a robot is the quota cell it filled.
+        out = [quota_bin(float(v), self) for v in np.asarray(values, dtype=np.float64)]
+        return np.array([-1 if i is None else i for i in out], dtype=np.int64)
+
+    def describe(self) -> str:
+        where = f"[{self.range[0]:g}, {self.range[1]:g}]" if self.range is not None else "the observed range"
+        return f"{self.bins} bins of {self.metric} over {where}"
+
+
+def study_binning(results_dir) -> Binning | None:
+    """The quota bins of the study in ``results_dir`` (``spec.yaml``: ``surrogate.prune.quotas``),
+    or None when the folder has no spec or the spec no quotas."""
+    import yaml
+
+    path = Path(results_dir) / "spec.yaml"
+    if not path.is_file():
+        return None
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise UserError(f"{path}: not a readable YAML study spec ({str(exc).splitlines()[0]})") from None
+    node = data
+    for key in ("surrogate", "prune", "quotas"):
+        node = node.get(key) if isinstance(node, dict) else None
+    if node is None:
+        return None
+    where = f"{path}: surrogate.prune.quotas"
+    if not isinstance(node, dict):
+        raise UserError(f"{where}: expected a mapping with metric, bins and range, got {node!r:.60}")
+    metric, bins, rng = node.get("metric", "eta"), node.get("bins", 8), node.get("range", (0.25, 0.93))
+    if not isinstance(metric, str):
+        raise UserError(f"{where}.metric: expected a surrogate metric name, got {metric!r}")
+    if isinstance(bins, bool) or not isinstance(bins, int) or bins < 1:
+        raise UserError(f"{where}.bins: expected a positive integer, got {bins!r}")
+    try:
+        lo, hi = (float(v) for v in rng)
+    except (TypeError, ValueError):
+        raise UserError(f"{where}.range: expected two numbers [low, high], got {rng!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise UserError(f"{where}.range: expected finite numbers with low < high, got {rng!r}")
+    return Binning(metric, bins, (lo, hi), "quotas")
+
+
+def binning_note(used: Binning, quotas: Binning | None) -> str | None:
+    """A line saying how the analysis bins differ from the study's quota bins (None when they agree)."""
+    if quotas is None:
+        return None
+    if (used.metric, used.bins, used.range) == (quotas.metric, quotas.bins, quotas.range):
+        return None
+    return (f"analysis bins ({used.describe()}) differ from the study's quota bins ({quotas.describe()}): "
+            "a cell is not a quota cell, so its counts are not what the study filled")
+
+
+def min_p_value(n_a: int, n_b: int) -> float:
+    """Smallest two-sided p the exact Mann-Whitney test can give for ``n_a`` vs ``n_b`` samples
+    (no ties): both extreme orderings, ``2 / C(n_a + n_b, n_a)``, at most 1."""
+    if n_a < 1 or n_b < 1:
+        return 1.0
+    return min(1.0, 2.0 / math.comb(int(n_a) + int(n_b), int(n_a)))
+
+
 def stars(p_adj: float) -> str:
     """``***`` below 0.001, ``**`` below 0.01, ``*`` below 0.05, ``ns`` otherwise, ``n/a`` for NaN."""
     if p_adj is None or not np.isfinite(p_adj):
@@ -96,7 +189,12 @@ def stars(p_adj: float) -> str:
     return "***" if p_adj < 0.001 else "**" if p_adj < 0.01 else "*" if p_adj < 0.05 else "ns"
 
 
-def _binned(df: pd.DataFrame, metric: str, by: str, value: str, bins: int, range, what: str):
+def _binned(df: pd.DataFrame, metric: str, by: str, value: str, bins: int, range, what: str,
+            binning: Binning | None = None):
+    if binning is not None:
+        value, bins, range = binning.metric, binning.bins, binning.range
+    else:
+        binning = Binning(value, bins, range)
     _require(df, [metric, by, value], what)
     _one_task(df, what)
     x = _numeric(df, value, what)
@@ -105,14 +203,15 @@ def _binned(df: pd.DataFrame, metric: str, by: str, value: str, bins: int, range
     ok = np.isfinite(x) & np.isfinite(y) & ~pd.isna(df[by]).to_numpy()
     if range is None and not ok.any():
         raise UserError(f"{what}: no rows with finite {value!r} and {metric!r}")
-    edges = bin_edges(x[ok], bins, range)
-    idx = np.where(ok, assign_bins(x, edges), -1)
+    edges = binning.edges(x[ok])
+    idx = np.where(ok, binning.assign(x, edges), -1)
     groups = sorted(pd.unique(g[ok]).tolist())
     return edges, idx, y, g, groups
 
 
 def redundancy_tests(df: pd.DataFrame, metric: str, by: str = "n_legs", value: str = "eta", bins: int = 10,
-                     range: tuple[float, float] | None = None) -> pd.DataFrame:
+                     range: tuple[float, float] | None = None, *, binning: Binning | None = None,
+                     alpha: float = ALPHA) -> pd.DataFrame:
     """Pairwise two-sided Mann-Whitney U tests of ``metric`` between groups of ``by`` within each
     equal-width bin of ``value`` (the paper's Fig. S3 analysis).
 
@@ -128,14 +227,21 @@ def redundancy_tests(df: pd.DataFrame, metric: str, by: str = "n_legs", value: s
     - ``rank_biserial = 2 U / (n_a n_b) - 1`` = P(a > b) - P(a < b): positive when group a's
       values tend to be larger, in [-1, 1];
     - ``note``: why a pair was not tested (fewer than ``MIN_GROUP_SAMPLES`` samples in a group),
-      with ``U``, ``p``, ``p_adj`` and ``rank_biserial`` NaN and ``stars`` ``n/a``; null otherwise.
+      with ``U``, ``p``, ``p_adj`` and ``rank_biserial`` NaN and ``stars`` ``n/a``; or that it cannot
+      reach significance whatever the data; null otherwise;
+    - ``n_pairs``: pairs of groups per bin, the design's Bonferroni factor; ``min_p``: the smallest
+      p the exact two-sided test can give at these counts (:func:`min_p_value`); ``min_p_adj =
+      min(1, min_p * n_pairs)``; ``attainable``: ``min_p_adj < alpha``. A cell with ``attainable``
+      false cannot show a difference, however large: its "ns" says nothing about redundancy.
 
-    The frame must hold one task (a ``task`` column with several values is an error).
+    ``binning`` (e.g. :func:`study_binning`) replaces ``value``, ``bins`` and ``range``. The frame
+    must hold one task (a ``task`` column with several values is an error).
     """
     from scipy.stats import mannwhitneyu
 
     what = "redundancy_tests"
-    edges, idx, y, g, groups = _binned(df, metric, by, value, bins, range, what)
+    edges, idx, y, g, groups = _binned(df, metric, by, value, bins, range, what, binning)
+    n_pairs = math.comb(len(groups), 2)
     rows = []
     for b in np.arange(edges.size - 1):
         in_bin = idx == b
@@ -144,7 +250,10 @@ def redundancy_tests(df: pd.DataFrame, metric: str, by: str = "n_legs", value: s
             ya, yb = y[in_bin & (g == ga)], y[in_bin & (g == gb)]
             row = {"bin": int(b), "bin_low": float(edges[b]), "bin_high": float(edges[b + 1]), "group_a": ga,
                    "group_b": gb, "n_a": int(ya.size), "n_b": int(yb.size), "U": np.nan, "p": np.nan,
-                   "p_adj": np.nan, "stars": "n/a", "rank_biserial": np.nan, "n_tests": 0, "note": None}
+                   "p_adj": np.nan, "stars": "n/a", "rank_biserial": np.nan, "n_tests": 0, "note": None,
+                   "n_pairs": n_pairs, "min_p": min_p_value(ya.size, yb.size)}
+            row["min_p_adj"] = min(1.0, row["min_p"] * n_pairs)
+            row["attainable"] = bool(row["min_p_adj"] < alpha)
             if ya.size < MIN_GROUP_SAMPLES or yb.size < MIN_GROUP_SAMPLES:
                 row["note"] = (f"too few samples (n_a={ya.size}, n_b={yb.size}; "
                                f"need at least {MIN_GROUP_SAMPLES} per group)")
@@ -153,6 +262,9 @@ def redundancy_tests(df: pd.DataFrame, metric: str, by: str = "n_legs", value: s
                 row["U"] = float(res.statistic)
                 row["p"] = float(res.pvalue)
                 row["rank_biserial"] = 2.0 * row["U"] / (ya.size * yb.size) - 1.0
+                if not row["attainable"]:
+                    row["note"] = (f"cannot reach p_adj < {alpha:g} at n_a={ya.size}, n_b={yb.size} "
+                                   f"(smallest attainable p_adj {row['min_p_adj']:.3g})")
             block.append(row)
         tested = sum(1 for r in block if np.isfinite(r["p"]))
         for r in block:
@@ -162,20 +274,21 @@ def redundancy_tests(df: pd.DataFrame, metric: str, by: str = "n_legs", value: s
                 r["stars"] = stars(r["p_adj"])
         rows += block
     columns = ["bin", "bin_low", "bin_high", "group_a", "group_b", "n_a", "n_b", "U", "p", "p_adj", "stars",
-               "rank_biserial", "n_tests", "note"]
+               "rank_biserial", "n_tests", "note", "n_pairs", "min_p", "min_p_adj", "attainable"]
     out = pd.DataFrame(rows, columns=columns)
     out = out.astype({"bin": "int64", "n_a": "int64", "n_b": "int64", "n_tests": "int64", "U": "float64",
+                      "n_pairs": "int64", "min_p": "float64", "min_p_adj": "float64", "attainable": "bool",
                       "p": "float64", "p_adj": "float64", "rank_biserial": "float64", "stars": "string",
                       "note": "string", "bin_low": "float64", "bin_high": "float64"})
     return out
 
 
 def bin_summary(df: pd.DataFrame, metric: str, by: str = "n_legs", value: str = "eta", bins: int = 10,
-                range: tuple[float, float] | None = None) -> pd.DataFrame:
+                range: tuple[float, float] | None = None, *, binning: Binning | None = None) -> pd.DataFrame:
     """Per bin of ``value`` (as in :func:`redundancy_tests`) and group of ``by``: ``n``, ``mean``,
     ``sd`` (ddof 1), ``median``, ``q1``, ``q3`` and ``iqr`` of ``metric`` (linear-interpolated
     quartiles, numpy's default). Empty groups are listed with ``n = 0`` and NaN statistics."""
-    edges, idx, y, g, groups = _binned(df, metric, by, value, bins, range, "bin_summary")
+    edges, idx, y, g, groups = _binned(df, metric, by, value, bins, range, "bin_summary", binning)
     rows = []
     for b in np.arange(edges.size - 1):
         for grp in groups:

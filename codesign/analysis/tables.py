@@ -1,4 +1,5 @@
-"""The tables ``codesign analyze`` prints and stores: correlations, Pareto fronts, redundancy tests."""
+"""The tables ``codesign analyze`` prints and stores: correlations, Pareto fronts, redundancy tests,
+the model-based leg-count effect at equal eta and the comparison of isotropy proxies."""
 
 from __future__ import annotations
 
@@ -12,7 +13,11 @@ import pandas as pd
 
 from codesign.analysis.io import with_designs, write_table
 from codesign.analysis.pareto import pareto_front
-from codesign.analysis.stats import bin_edges, bin_summary, correlations, redundancy_tests
+from codesign.analysis.models import ETA_AT, leg_effects
+from codesign.analysis.predictors import PROXIES, predictor_table
+from codesign.analysis.stats import (
+    ALPHA, Binning, bin_edges, bin_summary, binning_note, correlations, redundancy_tests,
+)
 from codesign.analysis.style import METRIC_GOALS
 from codesign.errors import UserError
 
@@ -21,7 +26,7 @@ __all__ = ["ANALYSIS_DIR", "TABLES", "Analysis", "analyze", "write_analysis"]
 #: Folder under the results folder that ``codesign analyze`` writes to.
 ANALYSIS_DIR = "analysis"
 #: Table names, in print order; each is stored as ``<name>.parquet``.
-TABLES = ("correlations", "pareto_front", "redundancy_tests", "bin_summary")
+TABLES = ("correlations", "pareto_front", "redundancy_tests", "bin_summary", "leg_effects", "predictors")
 
 _PARETO_COLUMNS = ["task", "metric", "trial", "n_legs", "morphology", "symmetric", "eta", "value"]
 
@@ -32,16 +37,26 @@ class Analysis:
 
     tables: dict[str, pd.DataFrame]
     notes: list[str] = field(default_factory=list)
+    #: The isotropy bins of the redundancy tests.
+    binning: Binning | None = None
 
 
 def _finite(df: pd.DataFrame, col: str) -> np.ndarray:
     return np.isfinite(df[col].to_numpy(dtype=np.float64, na_value=np.nan))
 
 
+def _binning(bins: int | None, range, quotas: Binning | None) -> Binning:
+    if bins is None and range is None and quotas is not None:
+        return quotas
+    metric = quotas.metric if quotas is not None else "eta"
+    return Binning(metric, 10 if bins is None else bins, None if range is None else tuple(range))
+
+
 def analyze(trials: pd.DataFrame, evaluations: pd.DataFrame, *, metrics: Sequence[str] | None = None,
-            redundancy_metric: str = "relative_distance_error", bins: int = 10,
-            range: tuple[float, float] | None = None, n_boot: int = 1000, seed: int = 0,
-            maximize: Sequence[str] = (), minimize: Sequence[str] = ()) -> Analysis:
+            redundancy_metric: str = "relative_distance_error", bins: int | None = None,
+            range: tuple[float, float] | None = None, quotas: Binning | None = None, n_boot: int = 1000,
+            seed: int = 0, maximize: Sequence[str] = (), minimize: Sequence[str] = (),
+            eta_at: Sequence[float] = ETA_AT, alpha: float = ALPHA) -> Analysis:
     """The analysis of one study's ``(trials, evaluations)`` (as :func:`~codesign.analysis.io.load` gives).
 
     - ``correlations``: :func:`~codesign.analysis.stats.correlations` of eta with each of ``metrics``
@@ -51,7 +66,14 @@ def analyze(trials: pd.DataFrame, evaluations: pd.DataFrame, *, metrics: Sequenc
       metric, the designs on the front of (maximise eta, best direction of the metric), columns
       ``task, metric, trial, n_legs, morphology, symmetric, eta, value``.
     - ``redundancy_tests`` and ``bin_summary``: per task, for ``redundancy_metric``, with a ``task``
-      column first (:func:`~codesign.analysis.stats.redundancy_tests`, ``bin_summary``).
+      column first (:func:`~codesign.analysis.stats.redundancy_tests`, ``bin_summary``). The bins
+      are the study's quota bins ``quotas`` (:func:`~codesign.analysis.stats.study_binning`) unless
+      ``bins`` or ``range`` is given (then ``bins`` (default 10) over ``range`` (default the
+      observed range)); a note says when they differ from the quotas, and how many comparisons
+      cannot reach ``p_adj < alpha`` at their counts.
+    - ``leg_effects``: :func:`~codesign.analysis.models.leg_effects` of ``redundancy_metric`` at
+      ``eta_at``, OLS and rank models.
+    - ``predictors``: :func:`~codesign.analysis.predictors.predictor_table` of each metric.
     """
     notes: list[str] = []
     ev = with_designs(trials, evaluations)
@@ -66,7 +88,16 @@ def analyze(trials: pd.DataFrame, evaluations: pd.DataFrame, *, metrics: Sequenc
         raise UserError(f"no metric {redundancy_metric!r} in evaluations; expected one of {', '.join(METRIC_GOALS)}")
 
     # Argument errors (bins, range, front columns) should show before the slow bootstrap.
-    bin_edges(np.array([0.0]), bins, range)
+    binning = _binning(bins, range, quotas)
+    bin_edges(np.array([0.0]), binning.bins, binning.range)
+    note = binning_note(binning, quotas)
+    if note:
+        notes.append(note)
+    extra = [c for c in dict.fromkeys([binning.metric, *PROXIES]) if c not in ev.columns and c in trials.columns]
+    if extra:
+        ev = ev.merge(trials[["trial", *extra]], on="trial", how="left", validate="many_to_one")
+    if binning.metric not in ev.columns:
+        raise UserError(f"bins: no column {binning.metric!r} in trials or evaluations (the quota metric)")
     if maximize or minimize:
         front = pareto_front(trials, maximize=maximize, minimize=minimize)
         keep = [c for c in ("trial", "state", "n_legs", "morphology", "generator", "eta") if c in front.columns]
@@ -107,8 +138,15 @@ def analyze(trials: pd.DataFrame, evaluations: pd.DataFrame, *, metrics: Sequenc
         if sub.loc[_finite(sub, redundancy_metric), "n_legs"].nunique() < 2:
             notes.append(f"task {task}: one leg count only; no redundancy tests")
             continue
-        t = redundancy_tests(sub, redundancy_metric, bins=bins, range=range)
-        s = bin_summary(sub, redundancy_metric, bins=bins, range=range)
+        t = redundancy_tests(sub, redundancy_metric, binning=binning, alpha=alpha)
+        s = bin_summary(sub, redundancy_metric, binning=binning)
+        tested = t[t["n_a"].gt(0) & t["n_b"].gt(0)]
+        blocked = tested[~tested["attainable"]]
+        if len(blocked):
+            notes.append(f"task {task}: {len(blocked)} of {len(tested)} comparisons with robots on both sides "
+                         f"cannot reach p_adj < {alpha:g} at their counts (smallest attainable p_adj "
+                         f"{blocked['min_p_adj'].min():.3g} to {blocked['min_p_adj'].max():.3g}); their 'ns' is "
+                         "no evidence either way")
         t.insert(0, "metric", redundancy_metric)
         s.insert(0, "metric", redundancy_metric)
         t.insert(0, "task", str(task))
@@ -120,7 +158,15 @@ def analyze(trials: pd.DataFrame, evaluations: pd.DataFrame, *, metrics: Sequenc
     for df in (red, summ):
         for col in ("task", "metric"):
             df[col] = df[col].astype("string")
-    return Analysis({"correlations": corr, "pareto_front": front, "redundancy_tests": red, "bin_summary": summ}, notes)
+
+    effects = leg_effects(ev, redundancy_metric, eta_at=eta_at) if len(ev) else pd.DataFrame(columns=["task"])
+    if len(effects) and effects["note"].notna().any():
+        notes += [f"leg_effects, task {r.task}: {r.note}" for r in effects[effects["note"].notna()].itertuples()]
+    preds = (predictor_table(ev, metrics or [redundancy_metric], seed=seed) if len(ev)
+             else pd.DataFrame(columns=["task", "metric", "group", "proxy"]))
+    tables = {"correlations": corr, "pareto_front": front, "redundancy_tests": red, "bin_summary": summ,
+              "leg_effects": effects, "predictors": preds}
+    return Analysis(tables, notes, binning)
 
 
 def write_analysis(analysis: Analysis, output: str | os.PathLike) -> list[Path]:

@@ -1,4 +1,5 @@
-"""``codesign analyze DIR``: correlations, Pareto fronts and redundancy tests of a study."""
+"""``codesign analyze DIR``: correlations, Pareto fronts, redundancy tests, leg-count effects by model and
+the isotropy-proxy comparison of a study."""
 
 from __future__ import annotations
 
@@ -7,18 +8,23 @@ import json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("analyze", help="statistics of a results folder (correlations, Pareto front, redundancy tests)",
+    p = sub.add_parser("analyze", help="statistics of a results folder (correlations, Pareto front, redundancy tests, "
+                                       "leg-count effect by model, which proxy predicts)",
                        description="Print the analysis tables of a results folder and store them as Parquet under "
-                                   "DIR/analysis/ (correlations.parquet, pareto_front.parquet, "
-                                   "redundancy_tests.parquet, bin_summary.parquet).")
+                                   "DIR/analysis/ (correlations, pareto_front, redundancy_tests, bin_summary, "
+                                   "leg_effects, predictors .parquet). The redundancy tests use the study's quota "
+                                   "bins (spec.yaml surrogate.prune.quotas) unless --bins or --range is given.")
     p.add_argument("results_dir", metavar="DIR", help="results folder with trials.parquet and evaluations.parquet")
     p.add_argument("--metric", action="append", dest="metrics", metavar="M",
                    help="task metric to correlate with eta (repeatable; default: every metric with data)")
     p.add_argument("--redundancy-metric", default="relative_distance_error", metavar="M",
                    help="metric of the redundancy tests (default relative_distance_error)")
-    p.add_argument("--bins", type=int, default=10, help="equal-width isotropy bins (default 10)")
+    p.add_argument("--bins", type=int, default=None,
+                   help="equal-width isotropy bins (default: the study's quota bins, else 10)")
     p.add_argument("--range", type=float, nargs=2, metavar=("LOW", "HIGH"), default=None,
-                   help="isotropy range of the bins (default: the observed range)")
+                   help="isotropy range of the bins (default: the study's quota range, else the observed range)")
+    p.add_argument("--eta-at", type=float, nargs="+", default=None, metavar="ETA",
+                   help="eta values of the leg-count effect table (default 0.5 0.6 0.7 0.75 0.8 0.85 0.9)")
     p.add_argument("--boot", type=int, default=1000, metavar="N", help="bootstrap resamples (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
     p.add_argument("--maximize", action="append", default=[], metavar="COL",
@@ -55,15 +61,21 @@ def run(args: argparse.Namespace) -> int:
 
     from codesign.analysis import analyze, load, write_analysis
     from codesign.analysis.io import fake_notice
+    from codesign.analysis.models import ETA_AT
+    from codesign.analysis.stats import study_binning
     from codesign.analysis.tables import ANALYSIS_DIR, TABLES
 
     trials, evaluations = load(args.results_dir)
+    quotas = study_binning(args.results_dir)
     fake = fake_notice(args.results_dir)
     if fake:
         print(f"codesign analyze: warning: {fake}", file=sys.stderr)
     analysis = analyze(trials, evaluations, metrics=args.metrics, redundancy_metric=args.redundancy_metric,
-                       bins=args.bins, range=tuple(args.range) if args.range else None, n_boot=args.boot,
-                       seed=args.seed, maximize=args.maximize, minimize=args.minimize)
+                       bins=args.bins, range=tuple(args.range) if args.range else None, quotas=quotas,
+                       n_boot=args.boot, seed=args.seed, maximize=args.maximize, minimize=args.minimize,
+                       eta_at=tuple(args.eta_at) if args.eta_at else ETA_AT)
+    binning = analysis.binning
+    bins_line = binning.describe() + (" (the study's quota bins)" if binning.source == "quotas" else "")
     written = []
     if not args.no_write:
         out = Path(args.output) if args.output else Path(args.results_dir) / ANALYSIS_DIR
@@ -72,11 +84,12 @@ def run(args: argparse.Namespace) -> int:
         tables = {name: json.loads(analysis.tables[name].to_json(orient="records")) for name in TABLES}
         print(json.dumps({"results_dir": str(args.results_dir), "trials": len(trials),
                           "evaluations": len(evaluations), "tables": tables, "notes": analysis.notes,
+                          "bins": bins_line,
                           "fake_evaluator": fake is not None, "written": written}))
         return 0
     states = trials["state"].value_counts().reindex(["COMPLETE", "PRUNED", "FAIL", "RUNNING"], fill_value=0)
     print(f"{args.results_dir}: {len(trials)} trials ({', '.join(f'{int(v)} {k}' for k, v in states.items())}), "
-          f"{len(evaluations)} evaluations")
+          f"{len(evaluations)} evaluations; redundancy tests in {bins_line}")
     for name in TABLES:
         print()
         print(_text(name, analysis.tables[name]))

@@ -26,12 +26,17 @@ COMMANDS = {
     "isotropy": "isotropy_cmd",
     "model": "model_cmd",
     "train": "train_cmd",
+    "render": "render_cmd",
     "run": "run_cmd",
+    "dashboard": "dashboard_cmd",
     "status": "status_cmd",
+    "audit": "audit_cmd",
     "bench": "bench_cmd",
     "analyze": "analyze_cmd",
+    "power": "power_cmd",
     "figures": "figures_cmd",
     "plot": "plot_cmd",
+    "report": "report_cmd",
 }
 
 

@@ -1,9 +1,19 @@
-"""``codesign run SPEC``: run a study, or continue it where it stopped."""
+"""``codesign run SPEC``: run a study, or continue it where it stopped.
+
+SIGINT (Ctrl-C) and SIGTERM stop the driver the same way: the tables are written, the executor
+is shut down, and one line on stderr gives the command that continues the study (exit status
+130 or 143).
+"""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
+import shlex
+import signal
+import sys
+import threading
 from pathlib import Path
 
 
@@ -13,7 +23,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "completed and pruned trials are kept, interrupted ones are redone.")
     p.add_argument("spec", metavar="SPEC", help="study spec YAML file")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a spec key, e.g. --set training.budget_s=30 (VALUE is read as YAML); repeatable")
+                   help="override a spec key, e.g. --set training.sim_steps=200000 (VALUE is read as YAML); repeatable")
+    p.add_argument("--output", "-o", metavar="DIR", help="results folder (the same as --set output=DIR)")
     p.add_argument("--address", metavar="ADDR", help="Ray cluster address (overrides executor.address)")
     p.add_argument("--fake", action="store_true",
                    help="dry run with the FAKE evaluator (no simulation, made-up results) into results/<name>-fake "
@@ -30,7 +41,10 @@ def run(args: argparse.Namespace) -> int:
     from codesign.study.progress import format_duration
     from codesign.study.spec import load_spec
 
-    spec = load_spec(args.spec, args.overrides)
+    overrides = list(args.overrides)
+    if args.output is not None:
+        overrides.append(f"output={json.dumps(args.output)}")  # a JSON string is YAML, so DIR stays a string
+    spec = load_spec(args.spec, overrides)
     if args.address:
         spec = dataclasses.replace(spec, executor=dataclasses.replace(spec.executor, address=args.address))
     # Each Ray trial gets its CPU share for MuJoCo's threads; a serial run uses every core.
@@ -45,10 +59,122 @@ def run(args: argparse.Namespace) -> int:
     if spec.needs_simulation:
         evaluator.check_available()
     from codesign.study.driver import run_study
+    from codesign.study.executors import make_executor
 
-    summary = run_study(spec, evaluator, progress=not args.quiet)
+    # The executor is made here, not in the driver, so that the signal handlers go in after
+    # ray.init: Ray's C++ failure handler would otherwise catch SIGTERM and print a stack dump.
+    executor = make_executor(spec.executor, evaluator) if spec.needs_simulation else None
+    try:
+        with _stop_on_signal():
+            summary = run_study(spec, evaluator, executor=executor, progress=not args.quiet)
+    except (KeyboardInterrupt, _Terminated) as exc:
+        return _stopped(exc, args, spec.output_dir)
+    finally:
+        if executor is not None:
+            executor.close()
     c = summary.counts
     fake = " [FAKE evaluator: made-up numbers, no simulation]" if evaluator.fake else ""
     print(f"{spec.name}: {c.complete} complete, {c.pruned} pruned, {c.failed} failed ({summary.stopped}); "
           f"{summary.told} trials told in {format_duration(summary.wall_seconds)}; results in {summary.output_dir}{fake}")
+    if spec.audit is not None and not evaluator.fake and c.complete:
+        try:
+            with _stop_on_signal():
+                _audit(spec)
+        except (KeyboardInterrupt, _Terminated) as exc:
+            return _stopped(exc, args, spec.output_dir)
     return 0
+
+
+def _stopped(exc: BaseException, args: argparse.Namespace, output_dir: Path) -> int:
+    name, status = ("SIGTERM", 143) if isinstance(exc, _Terminated) else ("SIGINT", 130)
+    print(f"codesign run: stopped by {name}; continue with: {continue_command(args, output_dir)}",
+          file=sys.stderr, flush=True)
+    return status
+
+
+def _audit(spec) -> None:
+    """The spec's ``audit:`` section, run once the study's trials are done (it resumes like the study)."""
+    import pyarrow as pa
+
+    from codesign.analysis.audit import AuditConfig, audit_figure, run_audit, summarize_audit
+    from codesign.results.store import write_table
+
+    a = spec.audit
+    cfg = AuditConfig(size=a.size, seed=a.seed, budget_factor=a.budget_factor, mpc_episodes=a.mpc_episodes,
+                      mpc_samples=a.mpc_samples, mpc_horizon_s=a.mpc_horizon_s, tasks=a.tasks,
+                      leg_counts=a.leg_counts)
+    df = run_audit(spec.output_dir, cfg, progress=lambda m: print(m, file=sys.stderr, flush=True))
+    write_table(pa.Table.from_pandas(summarize_audit(df), preserve_index=False), spec.output_dir / "audit_summary.parquet")
+    for task in sorted(set(df.task)):
+        audit_figure(df[df.task == task], spec.output_dir / "figures" / f"audit_{task}.png")
+    print(f"{spec.name}: audit of {df.trial.nunique()} bodies written to {spec.output_dir / 'audit.parquet'}")
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread; a BaseException so that no ``except Exception`` swallows it."""
+
+
+_RAISED = -1
+
+
+def _in_storage(frame) -> bool:
+    while frame is not None:
+        if str(frame.f_globals.get("__name__", "")).startswith("optuna.storages"):
+            return True
+        frame = frame.f_back
+    return False
+
+
+class _stop_on_signal:
+    """SIGINT and SIGTERM stop the study as Ctrl-C does: an exception unwinds the driver (tables written,
+    executor closed). It is raised once the main thread is outside Optuna's storage code, whose journal
+    lock turns an exception raised inside it into another one (an OSError that would fail the trial
+    being prepared and let the study run on)."""
+
+    _RETRY_S = 0.02
+
+    def __enter__(self) -> _stop_on_signal:
+        self._pending: int | None = None
+        self._active = threading.current_thread() is threading.main_thread()  # only it may set handlers
+        if self._active:
+            self._previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+            self._previous[signal.SIGALRM] = signal.signal(signal.SIGALRM, self._retry)
+        return self
+
+    def _on_signal(self, signum, frame) -> None:
+        if self._pending is None:
+            self._pending = signum
+            self._raise_when_safe(frame)
+
+    def _retry(self, signum, frame) -> None:
+        if self._pending not in (None, _RAISED):
+            self._raise_when_safe(frame)
+
+    def _raise_when_safe(self, frame) -> None:
+        if _in_storage(frame):
+            signal.setitimer(signal.ITIMER_REAL, self._RETRY_S)
+            return
+        signum, self._pending = self._pending, _RAISED  # later signals wait for the unwinding to finish
+        raise _Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+    def __exit__(self, *exc) -> None:
+        if self._active:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            for s, handler in self._previous.items():
+                signal.signal(s, handler)
+
+
+def continue_command(args: argparse.Namespace, output_dir: Path) -> str:
+    """The ``codesign run`` command line that continues this study: same spec, overrides and evaluator."""
+    argv = ["codesign", "run", args.spec]
+    for item in args.overrides:
+        if item.partition("=")[0].strip() != "output":
+            argv += ["--set", item]
+    if args.address:
+        argv += ["--address", args.address]
+    if args.fake:
+        argv.append("--fake")
+    if args.quiet:
+        argv.append("--quiet")
+    argv += ["-o", str(output_dir)]
+    return shlex.join(argv)

@@ -159,7 +159,45 @@ def summarise(directory: Path) -> dict[str, Any]:
         out["quota_fill"] = {"per_bin": q.per_bin, "range": list(q.range), "metric": q.metric, "bins": fill}
     last = df["datetime_complete"].dropna()
     out["last_trial_told"] = last.max().isoformat() if len(last) else None
+    out["training"] = _training_summary(directory)
+    out["audit"] = _audit_summary(directory)
     return out
+
+
+def _training_summary(directory: Path) -> dict[str, Any] | None:
+    """Compute per body and task as run: equal simulation budgets, wall-clock caps hit, core-seconds."""
+    import pandas as pd
+
+    path = directory / "evaluations.parquet"
+    if not path.is_file():
+        return None
+    ev = pd.read_parquet(path)
+    if "train_sim_steps" not in ev or ev["train_sim_steps"].isna().all():
+        return {"protocol": "wall-clock budget (before sim_steps budgets); compute per body not recorded"}
+    steps = ev["train_sim_steps"].dropna()
+    capped = ev["train_hit_wall_cap"].fillna(False).astype(bool)
+    out = {"observation": sorted(ev["observation"].dropna().unique().tolist()),
+           "sim_steps_min": int(steps.min()), "sim_steps_max": int(steps.max()),
+           "generations": sorted(int(g) for g in ev["train_generations"].dropna().unique()),
+           "wall_cap_hit": int(capped.sum()), "wall_cap_trials": sorted(int(t) for t in ev.loc[capped, "trial"]),
+           "core_seconds_median": float(ev["core_seconds"].median()), "core_seconds_max": float(ev["core_seconds"].max())}
+    if "train_val" in ev:
+        gain = ev["train_val"] - ev["train_init_val"]
+        out["val_gain_median"] = float(gain.median())
+        out["val_improved_fraction"] = float((gain > 0).mean())
+    return out
+
+
+def _audit_summary(directory: Path) -> list[dict[str, Any]] | None:
+    import pandas as pd
+
+    path = directory / "audit_summary.parquet"
+    if not path.is_file():
+        return None
+    keep = ("task", "n_legs", "bodies", "spearman_long_tracking_error_mps", "median_gap_long_tracking_error_mps",
+            "beaten_by_long_tracking_error_mps", "spearman_mpc_tracking_error_mps", "beaten_by_mpc_tracking_error_mps")
+    df = pd.read_parquet(path)
+    return [{k: (None if pd.isna(r[k]) else r[k]) for k in keep if k in r} for r in df.to_dict("records")]
 
 
 def _print(s: dict[str, Any]) -> None:
@@ -194,6 +232,27 @@ def _print(s: dict[str, Any]) -> None:
               f"({saved['pruned_trials']} pruned x {saved['mean_train_eval_seconds']:.1f} s mean train+eval of completed trials)")
     else:
         print(f"  pruning saved: unknown ({saved['pruned_trials']} pruned, no completed trial to time yet)")
+    t = s.get("training")
+    if t and "sim_steps_min" in t:
+        same = "equal for every body" if t["sim_steps_min"] == t["sim_steps_max"] else "NOT equal"
+        print(f"  training ({', '.join(t['observation'])} observations): {t['sim_steps_min']}-{t['sim_steps_max']} "
+              f"physics steps per body and task ({same}), generations {t['generations']}; core-seconds per body and "
+              f"task median {t['core_seconds_median']:.1f}, max {t['core_seconds_max']:.1f}; validation improved "
+              f"in {100 * t.get('val_improved_fraction', float('nan')):.0f}% of runs")
+        if t["wall_cap_hit"]:
+            print(f"  WARNING: {t['wall_cap_hit']} runs hit the wall-clock safety cap (trials {t['wall_cap_trials']}): "
+                  f"they trained less than the others")
+    elif t:
+        print(f"  training: {t['protocol']}")
+    if s.get("audit"):
+        print("  audit (study score vs retrained at 10x budget / MPC reference, tracking error):")
+        for r in s["audit"]:
+            def f(key):
+                v = r.get(key)
+                return "-" if v is None else f"{v:.2f}"
+            print(f"    {r['task']:>11} {r['n_legs']:>4} legs ({r['bodies']} bodies): Spearman 10x "
+                  f"{f('spearman_long_tracking_error_mps')}, median gap {f('median_gap_long_tracking_error_mps')} m/s, "
+                  f"beaten by 10x {f('beaten_by_long_tracking_error_mps')}, by MPC {f('beaten_by_mpc_tracking_error_mps')}")
     q = s.get("quota_fill")
     if q:
         print(f"  quota fill ({q['metric']} bins over [{q['range'][0]:g}, {q['range'][1]:g}], {q['per_bin']} per bin):")

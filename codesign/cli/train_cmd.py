@@ -1,4 +1,4 @@
-"""``codesign train``, ``codesign evaluate``, ``codesign render`` and ``codesign train-prior``."""
+"""``codesign train``, ``codesign evaluate`` and ``codesign train-prior`` (``render`` is in render_cmd)."""
 
 from __future__ import annotations
 
@@ -11,53 +11,58 @@ _TASK_HELP = "flat, leg_failure, payload, terrain or stabilization"
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("train", help="train a policy for a morphology on a task (CMA-ES)")
+    p = sub.add_parser("train", help="train a policy for a morphology on a task (CMA-ES, the study protocol)")
     p.add_argument("spec", metavar="SPEC", help="morphology spec or file")
     p.add_argument("--task", default="flat", help=_TASK_HELP)
-    p.add_argument("--budget-s", type=float, default=90.0, help="wall-clock training budget (default 90)")
-    p.add_argument("--generations", type=int, default=None, help="stop after this many generations")
+    p.add_argument("--sim-steps", type=int, default=None,
+                   help="training budget in physics steps (default: the study default, 500000)")
+    p.add_argument("--generations", type=int, default=None, help="an explicit number of generations instead")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--no-warm-start", action="store_true", help="start from random parameters, not the prior")
-    p.add_argument("--eval-episodes", type=int, default=64, help="held-out episodes evaluated after training")
+    p.add_argument("--no-warm-start", action="store_true", help="start from the hand-written rule, not the prior")
+    p.add_argument("--train", action="append", default=[], metavar="KEY=VALUE",
+                   help="training protocol key (TrainConfig), e.g. adapt=full or observation=privileged")
+    p.add_argument("--eval-episodes", type=int, default=32, help="held-out episodes evaluated after training")
     p.add_argument("--eval-seed", type=int, default=None, help="held-out seed (default: --seed)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="task override, e.g. payload_kg=[20,20]")
     p.add_argument("--output", "-o", required=True, metavar="P.npz")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run_train)
 
-    e = sub.add_parser("evaluate", help="evaluate a saved policy on held-out episodes")
+    e = sub.add_parser("evaluate", help="evaluate a saved policy, the packaged prior or the MPC reference")
     e.add_argument("spec", metavar="SPEC")
-    e.add_argument("--policy", required=True, metavar="P.npz")
+    who = e.add_mutually_exclusive_group(required=True)
+    who.add_argument("--policy", metavar="P.npz", help="a saved policy, or 'prior' (the packaged prior, zero-shot)")
+    who.add_argument("--controller", choices=["mpc", "rule"],
+                     help="mpc: the predictive-sampling reference (slow); rule: the hand-written rolling rule")
     e.add_argument("--task", default="flat", help=_TASK_HELP)
-    e.add_argument("--episodes", type=int, default=64)
+    e.add_argument("--episodes", type=int, default=None, help="episodes (default 32; 4 for mpc)")
     e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--split", default="eval", choices=["eval", "val"], help="episode stream (default eval)")
+    e.add_argument("--mpc", action="append", default=[], metavar="KEY=VALUE",
+                   help="MPC setting, e.g. samples=32 or horizon_s=0.8")
     e.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="task override")
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=run_evaluate)
 
-    r = sub.add_parser("render", help="render an episode to .mp4 (needs ffmpeg) or a .png strip of frames")
-    r.add_argument("spec", metavar="SPEC")
-    r.add_argument("--policy", metavar="P.npz", help="policy (default: the passive robot)")
-    r.add_argument("--task", default="flat", help=_TASK_HELP)
-    r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--episode", type=int, default=0)
-    r.add_argument("--frames", type=int, default=8, help="frames in a .png strip")
-    r.add_argument("--output", "-o", required=True, metavar="FILE.mp4|FILE.png")
-    r.set_defaults(func=run_render)
-
-    pr = sub.add_parser("train-prior", help="train the warm-start prior across Thomson layouts")
-    pr.add_argument("--legs", default="6-40:2", help="leg counts: LO-HI:STEP or a comma list (default 6-40:2)")
+    pr = sub.add_parser("train-prior", help="train the warm-start prior across a search space's bodies")
+    pr.add_argument("--search-space", default="search_spaces/redundancy.yaml", metavar="FILE.yaml",
+                    help="draw training bodies from this search space (default search_spaces/redundancy.yaml)")
+    pr.add_argument("--bodies", type=int, default=48, help="training bodies drawn from the search space")
+    pr.add_argument("--val-bodies", type=int, default=6, help="held-out bodies (other seeds) for validation")
+    pr.add_argument("--thomson", default="6-40:2", help="Thomson layouts added to the training bodies (LO-HI:STEP, "
+                    "a comma list, or 'none')")
     pr.add_argument("--task", default="flat", help=_TASK_HELP)
-    pr.add_argument("--budget-s", type=float, default=None, help="wall-clock budget (not reproducible)")
-    pr.add_argument("--generations", type=int, default=100, help="generations (default 100; reproducible)")
-    pr.add_argument("--layouts-per-generation", type=int, default=3)
+    pr.add_argument("--generations", type=int, default=60, help="generations (default 60)")
+    pr.add_argument("--layouts-per-generation", type=int, default=4)
     pr.add_argument("--seed", type=int, default=0)
-    pr.add_argument("--sigma0", type=float, default=0.5, help="initial CMA-ES step size (default 0.5)")
+    pr.add_argument("--sigma0", type=float, default=0.3, help="initial CMA-ES step size (default 0.3)")
+    pr.add_argument("--train", action="append", default=[], metavar="KEY=VALUE", help="training protocol key")
     pr.add_argument("--output", "-o", required=True, metavar="P.npz")
+    pr.add_argument("--curve", metavar="CURVE.parquet", help="also write the training curve (one row per generation)")
     pr.set_defaults(func=run_train_prior)
 
 
-def _overrides(items: list[str]) -> dict:
+def _overrides(items: list[str], flag: str = "--set") -> dict:
     import yaml
 
     from codesign.errors import UserError
@@ -66,11 +71,11 @@ def _overrides(items: list[str]) -> dict:
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key:
-            raise UserError(f"--set: expected KEY=VALUE, got {item!r}")
+            raise UserError(f"{flag}: expected KEY=VALUE, got {item!r}")
         try:
             out[key.strip()] = yaml.safe_load(value)
         except yaml.YAMLError:
-            raise UserError(f"--set {key}: cannot parse value {value!r}") from None
+            raise UserError(f"{flag} {key}: cannot parse value {value!r}") from None
     return out
 
 
@@ -89,94 +94,208 @@ def _summary_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def _train_config(args: argparse.Namespace, **fixed):
+    from codesign.control.training import TrainConfig
+
+    changes = _overrides(args.train, "--train")
+    if "hidden" in changes:
+        changes["hidden"] = tuple(changes["hidden"] or ())
+    changes.update(fixed)
+    return TrainConfig().replace(**changes)
+
+
 def run_train(args: argparse.Namespace) -> int:
     from codesign.control.io import morphology_fingerprint, save_policy
     from codesign.control.pipeline import task_config
-    from codesign.control.training import TrainConfig, evaluate, train
+    from codesign.control.training import evaluate, train
     from codesign.morphology import parse
 
     morph = parse(args.spec)
     task = task_config(args.task, _overrides(args.set))
-    cfg = TrainConfig(budget_s=args.budget_s, generations=args.generations, seed=args.seed,
-                      warm_start=not args.no_warm_start)
+    fixed = {"seed": args.seed}
+    if args.no_warm_start:
+        fixed["warm_start"] = False
+    if args.sim_steps is not None:
+        fixed["sim_steps"] = args.sim_steps
+    if args.generations is not None:
+        fixed["generations"] = args.generations
+    cfg = _train_config(args, **fixed)
     result = train(morph, task, cfg, progress=None if args.json else _stderr)
     eval_seed = args.seed if args.eval_seed is None else args.eval_seed
-    ev = evaluate(morph, task, result.params, episodes=args.eval_episodes, seed=eval_seed, hidden=cfg.hidden)
+    ev = evaluate(morph, task, result.params, episodes=args.eval_episodes, seed=eval_seed, hidden=cfg.hidden,
+                  observation=cfg.observation)
     summary = ev.summary()
     meta = {
         "morphology": {"name": morph.name, "spec": morph.spec, "n_legs": morph.n_legs,
                        "fingerprint": morphology_fingerprint(morph), "directions": morph.directions.tolist()},
-        "task": args.task, "task_overrides": _overrides(args.set), "seed": args.seed, "budget_s": args.budget_s,
-        "generations": result.generations, "train_seconds": result.seconds, "init": result.init,
+        "task": args.task, "task_overrides": _overrides(args.set), "seed": args.seed,
+        "observation": cfg.observation, "training": cfg.to_dict(), **result.record(),
+        "train_seconds": result.seconds,
         "train_stream": {"split": "train", "seed": args.seed, "episodes": [0, result.train_episodes]},
+        "val_stream": {"split": "val", "seed": args.seed, "episodes": [0, cfg.val_episodes]},
         "eval_stream": {"split": "eval", "seed": eval_seed, "episodes": [0, args.eval_episodes]},
         "curve": result.curve, "eval": summary,
     }
     save_policy(args.output, result.params, cfg.hidden, meta)
     report = {"output": args.output, "task": args.task, "generations": result.generations,
-              "train_seconds": result.seconds, "init": result.init,
-              "train_seeds": meta["train_stream"], "eval_seeds": meta["eval_stream"], **summary}
+              "sim_steps": result.sim_steps, "core_seconds": result.core_seconds, "train_seconds": result.seconds,
+              "init": result.init, "init_val": result.init_val, "val": result.val,
+              "chosen_generation": result.chosen_generation, "val_metric": result.val_metric,
+              "hit_wall_cap": result.hit_wall_cap, "observation": cfg.observation,
+              "train_seeds": meta["train_stream"], "val_seeds": meta["val_stream"], "eval_seeds": meta["eval_stream"],
+              **summary}
     if args.json:
         print(json.dumps(report))
     else:
-        print(f"trained {morph.name} on {args.task}: {result.generations} generations in {result.seconds:.1f} s "
-              f"(start: {result.init}); wrote {args.output}")
+        print(f"trained {morph.name} on {args.task}: {result.generations} generations, {result.sim_steps} physics steps, "
+              f"{result.core_seconds:.1f} core-s (start: {result.init}; val {result.val_metric} "
+              f"{result.init_val:+.3f} -> {result.val:+.3f}){' [wall-clock cap hit]' if result.hit_wall_cap else ''}; "
+              f"wrote {args.output}")
         print(f"held-out evaluation (split eval, seed {eval_seed}, episodes 0-{args.eval_episodes - 1}; "
-              f"training used split train, seed {args.seed}, episodes 0-{result.train_episodes - 1}):")
+              f"training used split train, validation split val, seed {args.seed}):")
         print(_summary_table(summary))
     return 0
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
-    from codesign.control.io import check_policy, load_policy
     from codesign.control.pipeline import task_config
-    from codesign.control.training import evaluate
+    from codesign.errors import UserError
     from codesign.morphology import parse
+    from codesign.sim.runner import EpisodeRunner
+    from codesign.sim.tasks import sample_episodes
 
     morph = parse(args.spec)
-    saved = load_policy(args.policy)
-    for note in check_policy(saved, morph, args.task):
-        _stderr(f"codesign evaluate: note: {args.policy}: {note}")
     task = task_config(args.task, _overrides(args.set))
-    ev = evaluate(morph, task, saved.params, episodes=args.episodes, seed=args.seed, hidden=saved.hidden)
-    summary = ev.summary()
-    if args.json:
-        print(json.dumps({"task": args.task, "eval_seeds": {"split": "eval", "seed": args.seed,
-                                                            "episodes": [0, args.episodes]}, **summary}))
+    episodes = args.episodes if args.episodes is not None else (4 if args.controller == "mpc" else 32)
+    if isinstance(episodes, bool) or episodes < 1:
+        raise UserError(f"--episodes: expected a positive integer, got {episodes}")
+    if args.controller == "mpc":
+        from codesign.control.mpc import MPCConfig, run_mpc
+
+        try:
+            mcfg = MPCConfig(**_overrides(args.mpc, "--mpc"))
+        except TypeError as exc:
+            raise UserError(f"--mpc: {exc}") from None
+        ev = run_mpc(morph, task, episodes=episodes, seed=args.seed, split=args.split, config=mcfg,
+                     progress=None if args.json else _stderr)
+        who = f"MPC reference ({mcfg.samples} samples, {mcfg.horizon_s:g} s horizon)"
+    elif args.controller == "rule":
+        batch = sample_episodes(task, morph.n_legs, args.seed, range(episodes), args.split)
+        from codesign.control.training import population_policy, rule_params
+        from codesign.control.policy import SharedLegPolicy
+
+        ev = EpisodeRunner(morph).run(batch, population_policy(SharedLegPolicy(()), rule_params()[None], episodes),
+                                      reward=True)
+        who = "hand-written rule"
     else:
-        print(f"{morph.name} on {args.task}, {args.policy} (split eval, seed {args.seed}, episodes 0-{args.episodes - 1}):")
+        from codesign.control.io import check_policy, load_policy
+        from codesign.control.prior import load_prior, prior_file
+        from codesign.control.training import evaluate
+
+        if args.policy == "prior":
+            path = prior_file("proprio")
+            if not path.is_file():
+                raise UserError("--policy prior: this installation ships no prior (run codesign train-prior)")
+            from importlib import resources
+
+            with resources.as_file(path) as p:
+                saved = load_policy(p)
+            who = "packaged prior (zero-shot)"
+        else:
+            saved = load_policy(args.policy)
+            for note in check_policy(saved, morph, args.task):
+                _stderr(f"codesign evaluate: note: {args.policy}: {note}")
+            who = args.policy
+        ev = evaluate(morph, task, saved.params, episodes=episodes, seed=args.seed, hidden=saved.hidden,
+                      observation=saved.observation, split=args.split)
+    summary = ev.summary()
+    seeds = {"split": args.split, "seed": args.seed, "episodes": [0, episodes]}
+    if args.json:
+        print(json.dumps({"task": args.task, "controller": who, "eval_seeds": seeds, "sim_steps": int(ev.sim_steps),
+                          **summary}))
+    else:
+        print(f"{morph.name} on {args.task}, {who} (split {args.split}, seed {args.seed}, episodes 0-{episodes - 1}):")
         print(_summary_table(summary))
     return 0
 
 
-def run_render(args: argparse.Namespace) -> int:
-    from codesign.control.render import render_episode
+def _pool(args: argparse.Namespace):
+    """(training bodies, validation bodies): search-space draws (validation ones from other seeds) and Thomson layouts."""
+    import logging
 
-    path = render_episode(args.spec, args.output, policy_path=args.policy, task=args.task, seed=args.seed,
-                          episode=args.episode, frames=args.frames)
-    print(f"wrote {path}")
-    return 0
+    import optuna
+
+    from codesign.errors import UserError
+    from codesign.morphology import thomson
+    from codesign.study.search_space import load_search_space
+    from codesign.study.spec import derive_seed
+
+    space = load_search_space(args.search_space)
+    limit = getattr(space.constraints, "min_leg_angle_deg", None)
+
+    def draw(count: int, stream: int) -> list:
+        quiet = logging.getLogger("optuna")
+        level = quiet.level
+        quiet.setLevel(logging.WARNING)  # "A new study created in memory" is noise here
+        try:
+            study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=derive_seed(args.seed, "sampler", stream)))
+        finally:
+            quiet.setLevel(level)
+        out, tries = [], 0
+        while len(out) < count:
+            tries += 1
+            if tries > 50 * count:
+                raise UserError(f"train-prior: cannot draw {count} bodies that meet the search space's constraints")
+            trial = study.ask()
+            # Only asked, never told: this in-memory study is a seeded source of parameters.
+            m = space.sample(trial, derive_seed(args.seed, "morphology", stream, tries))
+            if limit is not None and math.degrees(m.min_leg_angle_rad()) < limit:
+                continue
+            out.append(m)
+        return out
+
+    train_bodies = draw(args.bodies, 1) if args.bodies else []
+    if args.thomson != "none":
+        train_bodies += [thomson(n) for n in _leg_counts(args.thomson)]
+    val_bodies = draw(args.val_bodies, 2) if args.val_bodies else []
+    if not train_bodies:
+        raise UserError("train-prior: no training bodies (--bodies 0 and --thomson none)")
+    return train_bodies, val_bodies
 
 
 def run_train_prior(args: argparse.Namespace) -> int:
     from codesign.control.io import save_policy
-    from codesign.control.training import TrainConfig, train_prior
+    from codesign.control.training import train_prior
     from codesign.errors import UserError
 
-    legs = _leg_counts(args.legs)
-    cfg = TrainConfig(budget_s=args.budget_s, generations=args.generations, seed=args.seed, warm_start=False,
-                      sigma0=args.sigma0)
-    result, layouts = train_prior(legs, args.task, cfg, args.layouts_per_generation, progress=_stderr)
+    train_bodies, val_bodies = _pool(args)
+    # The prior's budget is its generation count; no wall-clock cap unless asked (--train max_wall_s=S).
+    cfg = _train_config(args, **{"max_wall_s": None, **_overrides(args.train, "--train"), "generations": args.generations,
+                                 "seed": args.seed, "sigma0": args.sigma0, "warm_start": False, "adapt": "full"})
+    result = train_prior(train_bodies, args.task, cfg, args.layouts_per_generation, val_morphologies=val_bodies,
+                         progress=_stderr)
     if not result.curve:
-        raise UserError("train-prior: the budget ended before the first generation")
-    meta = {"morphology": {"name": "thomson prior", "layouts": layouts}, "task": args.task, "seed": args.seed,
-            "budget_s": args.budget_s, "generations": result.generations, "train_seconds": result.seconds,
-            "command": f"codesign train-prior --legs {args.legs} --task {args.task} --generations {args.generations} "
-                       f"--layouts-per-generation {args.layouts_per_generation} --seed {args.seed} "
-                       f"--sigma0 {args.sigma0:g} -o {args.output}",
-            "curve": result.curve}
+        raise UserError("train-prior: no generation ran")
+    if result.hit_wall_cap:
+        _stderr(f"codesign train-prior: warning: stopped by max_wall_s after {result.generations} of "
+                f"{args.generations} generations; this prior is not reproducible")
+    command = " ".join(["codesign", "train-prior", *sys.argv[2:]]) if sys.argv[1:2] == ["train-prior"] else ""
+    meta = {"morphology": {"name": "prior", "train_bodies": [m.spec for m in train_bodies],
+                           "val_bodies": [m.spec for m in val_bodies]},
+            "task": args.task, "seed": args.seed, "observation": cfg.observation, "training": cfg.to_dict(),
+            **result.record(), "train_seconds": result.seconds, "command": command, "curve": result.curve}
     save_policy(args.output, result.params, cfg.hidden, meta)
-    print(f"wrote {args.output}: {result.generations} generations in {result.seconds:.0f} s over {len(layouts)} layouts")
+    if args.curve:
+        import pyarrow as pa
+
+        from codesign.results.store import write_table
+
+        write_table(pa.Table.from_pylist([{k: v for k, v in row.items() if k != "layouts"} for row in result.curve]),
+                    args.curve)
+    print(f"wrote {args.output}: {result.generations} generations, {result.sim_steps} physics steps, "
+          f"{result.core_seconds:.0f} core-s over {len(train_bodies)} bodies; val {result.val_metric} on "
+          f"{len(val_bodies)} held-out bodies {result.init_val:+.3f} -> {result.val:+.3f} (generation "
+          f"{result.chosen_generation})")
     return 0
 
 

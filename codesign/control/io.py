@@ -26,7 +26,7 @@ from codesign.morphology import Morphology
 __all__ = ["FEATURE_VERSION", "SavedPolicy", "save_policy", "load_policy", "check_policy", "morphology_fingerprint"]
 
 #: Bumped whenever leg_features changes meaning; saved policies of another version are refused.
-FEATURE_VERSION = 2
+FEATURE_VERSION = 3
 
 
 def morphology_fingerprint(morphology: Morphology) -> str:
@@ -42,6 +42,11 @@ class SavedPolicy:
     @property
     def architecture(self) -> SharedLegPolicy:
         return SharedLegPolicy(self.hidden)
+
+    @property
+    def observation(self) -> str:
+        """The observation mode the policy was trained on (``"proprio"`` unless its meta says otherwise)."""
+        return str(self.meta.get("observation", "proprio"))
 
 
 def save_policy(path: str | Path, params: np.ndarray, hidden: tuple[int, ...], meta: dict[str, Any]) -> Path:

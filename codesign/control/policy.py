@@ -1,22 +1,33 @@
 """A policy for any leg count: one small network shared by all legs.
 
 The robot is symmetric, so every leg runs the same network on its own features, expressed in
-the *command frame* ``(e1, e2, e3)``: ``e1`` the commanded heading (or the current horizontal
+the *command frame* ``(e1, e2, e3)``: ``e1`` the commanded heading (or the estimated horizontal
 velocity when the command is zero), ``e3`` up, ``e2 = e3 x e1``. Gravity is ``-e3`` in this
 frame, so the projected gravity carries no information a leg does not already have through
-its own axis. A leg's input (:func:`leg_features`, 58 values) is
+its own axis. A leg's input (:class:`FeatureMap`, 59 values) is
 
 - its axis in the command frame through the real spherical harmonics of degree 0 to 2 (9),
   each multiplied by one of 6 global modulators: 1, command speed / 0.8 m/s, forward speed
-  error and lateral velocity (/ 0.8 m/s), rolling rate about e2 and spin about e3 (/ 3 rad/s);
-- its own state (4): extension / 0.105 m, velocity (m/s), contact (0/1), previous action.
+  error and lateral velocity (/ 0.8 m/s), rolling acceleration about e2 and spin about e3;
+- its own state (5): extension / 0.105 m, velocity (m/s), load (see below), previous action,
+  and how isolated the leg is on the body (a constant of the morphology).
 
-The products let a linear map place "push here" anywhere on the sphere and scale it with the
-speed error; pooled features over legs (the mean axis of the legs in contact, say) are not in
-this feature version. The network (``hidden`` tanh layers; the default is linear) outputs
-``tanh(.)``, the leg's action in [-1, 1] (target extension = 0.105 m x filtered action).
-Parameters are a flat float vector; many parameter vectors (a CMA-ES population) evaluate
-together on one batch of observations.
+What the network may read is the *observation mode*:
+
+- ``"proprio"`` (default): what the paper's actor sees ("Observations", Table S1): base angular
+  velocity, base rotation, joint positions and velocities, previous action, the command, with
+  the episode's noise and delay and a three-frame history. The base linear velocity is not
+  observed: it is estimated from the rolling kinematics ``v = r (w x e3)`` (``r`` the rolling
+  radius, ``ROLL_RADIUS_M``) on the three-frame mean of the angular velocity, and the rolling
+  acceleration is the difference over that history. Foot contact is not observed either; a
+  leg's load is the gap between its commanded and measured extension, which its encoder and
+  previous action give.
+- ``"privileged"``: the true base linear velocity and the foot-contact sensors replace those
+  estimates (the paper's critic states); results name the mode and a study never mixes them.
+
+The network (``hidden`` tanh layers; the default is linear) outputs ``tanh(.)``, the leg's
+action in [-1, 1] (target extension = 0.105 m x filtered action). Parameters are a flat float
+vector; many parameter vectors (a CMA-ES population) evaluate together on one batch.
 """
 
 from __future__ import annotations
@@ -28,15 +39,22 @@ import numpy as np
 
 from codesign.errors import UserError
 
-__all__ = ["SharedLegPolicy", "leg_features", "N_HARMONICS", "N_MODULATORS", "N_OWN"]
+__all__ = ["SharedLegPolicy", "FeatureMap", "leg_features", "leg_isolation", "OBSERVATIONS", "N_HARMONICS",
+           "N_MODULATORS", "N_OWN", "HISTORY_FRAMES", "ROLL_RADIUS_M"]
 
 _SPEED_SCALE = 0.8
 _ANG_SCALE = 3.0
 _EXT_SCALE = 0.105
+#: Distance from the core centre to the ground contact when rolling on a foot at mid-stroke:
+#: foot centre 0.52 m plus foot radius 0.06 m (``RobotConfig``).
+ROLL_RADIUS_M = 0.58
+#: Observation frames the proprioceptive actor sees (the paper stacks three).
+HISTORY_FRAMES = 3
+OBSERVATIONS = ("proprio", "privileged")
 
 
 def _command_frame(command: np.ndarray, lin_vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(B, 3) unit e1 and e2 of the command frame."""
+    """(B, 3) unit e1 and e2 of the command frame (``lin_vel`` is the fallback heading)."""
     b = command.shape[0]
     c = np.zeros((b, 3))
     c[:, :2] = command
@@ -57,38 +75,86 @@ def _harmonics(a1: np.ndarray, a2: np.ndarray, a3: np.ndarray) -> list[np.ndarra
 
 N_HARMONICS = 9
 N_MODULATORS = 6
-N_OWN = 4
+N_OWN = 5
 
 
-def leg_features(obs) -> np.ndarray:
-    """(B, n, F) network inputs from an :class:`~codesign.sim.runner.Observation`.
+def leg_isolation(directions: np.ndarray) -> np.ndarray:
+    """(n,) how isolated each leg is: its nearest-neighbour angle over the body's mean, minus 1.
 
-    ``F = N_HARMONICS * N_MODULATORS + N_OWN``: the leg axis in the command frame enters through
-    its degree-0..2 spherical harmonics, each multiplied by a global modulator (1, command speed,
-    forward speed error, lateral velocity, rolling rate about e2, spin about e3), so that even a
-    linear map can place "push here" anywhere on the sphere and scale it with the speed error;
-    then the leg's own state (extension, velocity, contact, previous action).
+    Zero for every leg of a uniform layout; positive for a leg with a gap around it (it has to
+    push for its missing neighbours), negative inside a cluster.
     """
-    e1, e2 = _command_frame(obs.command, obs.lin_vel)
-    axis = obs.leg_axis
-    a1 = np.einsum("bni,bi->bn", axis, e1)
-    a2 = np.einsum("bni,bi->bn", axis, e2)
-    a3 = axis[..., 2]
-    speed = np.linalg.norm(obs.command, axis=1)
-    v = obs.lin_vel
-    w = obs.ang_vel
-    mods = [
-        np.ones_like(speed),
-        speed / _SPEED_SCALE,
-        (np.einsum("bi,bi->b", v, e1) - speed) / _SPEED_SCALE,
-        np.einsum("bi,bi->b", v, e2) / _SPEED_SCALE,
-        np.einsum("bi,bi->b", w, e2) / _ANG_SCALE,
-        w[:, 2] / _ANG_SCALE,
-    ]
-    harm = _harmonics(a1, a2, a3)
-    cols = [h * m[:, None] for m in mods for h in harm]
-    cols += [obs.leg_pos / _EXT_SCALE, obs.leg_vel, obs.contact, obs.prev_action]
-    return np.stack(cols, axis=-1)
+    d = np.asarray(directions, dtype=float)
+    cos = np.clip(d @ d.T, -1.0, 1.0)
+    np.fill_diagonal(cos, -1.0)
+    nearest = np.arccos(cos.max(axis=1))
+    return nearest / nearest.mean() - 1.0
+
+
+class FeatureMap:
+    """Network inputs, step by step, for one batch of episodes (it keeps the observation history).
+
+    Call it once per control step in order; an observation at ``time_s == 0`` starts a new
+    history. ``features(obs)`` returns (B, n, F) with ``F = N_HARMONICS * N_MODULATORS + N_OWN``.
+    """
+
+    def __init__(self, observation: str = "proprio") -> None:
+        if observation not in OBSERVATIONS:
+            raise UserError(f"unknown observation mode {observation!r}; expected one of {', '.join(OBSERVATIONS)}")
+        self.observation = observation
+        self._ang_vel: list[np.ndarray] = []
+        self._isolation: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _leg_isolation(self, dirs: np.ndarray) -> np.ndarray:
+        if self._isolation is None or self._isolation[0].shape != dirs.shape or not np.array_equal(self._isolation[0], dirs):
+            self._isolation = (np.array(dirs, copy=True), leg_isolation(dirs))
+        return self._isolation[1]
+
+    def __call__(self, obs) -> np.ndarray:
+        if obs.time_s == 0.0 or (self._ang_vel and self._ang_vel[-1].shape != obs.ang_vel.shape):
+            self._ang_vel.clear()
+        self._ang_vel.append(np.array(obs.ang_vel, dtype=float))
+        del self._ang_vel[:-HISTORY_FRAMES]
+        w_now = self._ang_vel[-1]
+        w_old = self._ang_vel[0]
+        if self.observation == "proprio":
+            w_mean = np.mean(self._ang_vel, axis=0)
+            # Rolling without slip on a sphere of radius r: v = w x (r e3).
+            vel = ROLL_RADIUS_M * np.stack([w_mean[:, 1], -w_mean[:, 0], np.zeros(len(w_mean))], axis=1)
+            load = np.clip(obs.prev_action - obs.leg_pos / _EXT_SCALE, -2.0, 2.0)
+        else:
+            w_mean = w_now
+            vel = obs.lin_vel
+            load = obs.contact
+        e1, e2 = _command_frame(obs.command, vel)
+        axis = obs.leg_axis
+        a1 = np.einsum("bni,bi->bn", axis, e1)
+        a2 = np.einsum("bni,bi->bn", axis, e2)
+        a3 = axis[..., 2]
+        speed = np.linalg.norm(obs.command, axis=1)
+        steps = max(1, len(self._ang_vel) - 1)
+        roll_acc = np.einsum("bi,bi->b", w_now - w_old, e2) / steps
+        mods = [
+            np.ones_like(speed),
+            speed / _SPEED_SCALE,
+            (np.einsum("bi,bi->b", vel, e1) - speed) / _SPEED_SCALE,
+            np.einsum("bi,bi->b", vel, e2) / _SPEED_SCALE,
+            roll_acc / _ANG_SCALE if self.observation == "proprio" else np.einsum("bi,bi->b", w_mean, e2) / _ANG_SCALE,
+            w_mean[:, 2] / _ANG_SCALE,
+        ]
+        harm = _harmonics(a1, a2, a3)
+        iso = np.broadcast_to(self._leg_isolation(obs.leg_dirs), obs.leg_pos.shape)
+        cols = [h * m[:, None] for m in mods for h in harm]
+        cols += [obs.leg_pos / _EXT_SCALE, obs.leg_vel, load, obs.prev_action, iso]
+        return np.stack(cols, axis=-1)
+
+
+def leg_features(obs, observation: str = "proprio") -> np.ndarray:
+    """(B, n, F) network inputs of a single observation (no history: the first frame of an episode).
+
+    Policies stepping through episodes use :class:`FeatureMap`, which keeps the history.
+    """
+    return FeatureMap(observation)(obs)
 
 
 @dataclass(frozen=True)

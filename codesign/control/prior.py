@@ -1,4 +1,4 @@
-"""The packaged warm-start policy (``codesign/data/prior.npz``)."""
+"""The packaged warm-start policies (``codesign/data/prior.npz``, one per observation mode)."""
 
 from __future__ import annotations
 
@@ -6,20 +6,28 @@ from importlib import resources
 
 import numpy as np
 
-__all__ = ["PRIOR_FILE", "load_prior"]
+__all__ = ["PRIOR_FILES", "load_prior", "prior_file"]
 
-PRIOR_FILE = "prior.npz"
+#: Packaged prior per observation mode (see ``codesign train-prior``).
+PRIOR_FILES = {"proprio": "prior.npz", "privileged": "prior-privileged.npz"}
 
 
-def load_prior(arch) -> np.ndarray | None:
-    """Parameters of the packaged prior for ``arch``, or None when none ships for it."""
+def prior_file(observation: str = "proprio"):
+    """The packaged prior's resource path for ``observation`` (it may not exist)."""
+    return resources.files("codesign") / "data" / PRIOR_FILES.get(observation, "")
+
+
+def load_prior(arch, observation: str = "proprio") -> np.ndarray | None:
+    """Parameters of the packaged prior for ``arch`` and ``observation``, or None when none ships for it."""
     from codesign.control.io import load_policy
 
-    path = resources.files("codesign") / "data" / PRIOR_FILE
+    if observation not in PRIOR_FILES:
+        return None
+    path = prior_file(observation)
     if not path.is_file():
         return None
     with resources.as_file(path) as p:
         saved = load_policy(p)
-    if tuple(saved.hidden) != tuple(arch.hidden):
+    if tuple(saved.hidden) != tuple(arch.hidden) or saved.observation != observation:
         return None
     return saved.params

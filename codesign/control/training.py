@@ -1,86 +1,177 @@
-"""Short CMA-ES training runs of the shared-leg policy, and held-out evaluation.
+"""Per-body CMA-ES training of the shared-leg policy at a fixed simulation budget, and evaluation.
 
-Each generation draws a fresh set of training episodes (``split="train"``) shared by every
-candidate (common random numbers), runs all candidates x episodes as one batch, and tells
-CMA-ES the fitness: by default the episode return under the paper's reward (Table S3), or
-minus a task metric. Evaluation uses the ``"eval"`` episode stream, which never shares an
-episode with training (see :mod:`codesign.sim.tasks`).
+Protocol (what a study's score rests on):
+
+- **Equal compute.** The budget is ``sim_steps``: physics steps (5 ms each) spent on training
+  rollouts, the same for every body of a study whatever its leg count or layout. A generation
+  costs ``(population + 1) x episodes x steps per episode`` (the ``+ 1`` is the current mean,
+  run alongside so the curve shows the returned policy), so the number of generations follows
+  from the budget alone. Validation checks cost ``val_episodes`` episodes each, the same for every
+  body too, and are counted in ``TrainResult.sim_steps``. Wall clock is only a safety cap
+  (``max_wall_s``); a run that hits it says so (``hit_wall_cap``).
+- **Three episode streams** (:mod:`codesign.sim.tasks`): each generation draws fresh ``train``
+  episodes shared by every candidate (common random numbers); the current mean is scored on a
+  fixed set of ``val`` episodes (drawn like evaluation episodes) every ``val_every`` generations
+  and at the start; the returned policy is the checkpoint with the best validation score, so
+  training never returns a policy that validates worse than where it started. ``eval``
+  episodes are only for :func:`evaluate`.
+- **Observations**: the paper's proprioceptive actor by default (:mod:`codesign.control.policy`).
+
+The search runs either over all parameters (``adapt="full"``) or over a few gains of the
+starting policy (``adapt="gains"``: one scale per global modulator and per own-state input,
+plus the bias), which a small budget can fit on one body.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
-from dataclasses import dataclass, field
-from typing import Callable
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Callable, Sequence
 
 import numpy as np
 
-from codesign.control.policy import SharedLegPolicy, leg_features
+from codesign.control.policy import N_HARMONICS, N_MODULATORS, N_OWN, OBSERVATIONS, FeatureMap, SharedLegPolicy
 from codesign.errors import UserError
 from codesign.morphology import Morphology
 from codesign.sim.config import RobotConfig
 from codesign.sim.tasks import TaskConfig, default_config, sample_episodes
 
 __all__ = ["TrainConfig", "TrainResult", "train", "train_prior", "evaluate", "population_policy", "FITNESS",
-           "TASK_FITNESS"]
+           "TASK_FITNESS", "TASK_SCORE", "ADAPT", "score", "rule_params", "start_params", "steps_per_generation",
+           "planned_generations"]
 
 FITNESS = ("return", "return+success", "tracking_error", "relative_distance_error", "success", "stabilization_distance")
-#: Default fitness per task. Leg failure trains on its success criterion: in 90 s runs on the
-#: dodecahedron it reached 0.78 and 0.77 held-out success (seeds 0, 1) against 0.61 and 0.67
-#: with the return, whose velocity term keeps rewarding a robot stuck on a collapsed leg.
-TASK_FITNESS = {"flat": "return", "leg_failure": "success", "payload": "return", "terrain": "return",
+#: Default training fitness per task. Locomotion trains on the relative distance error (the
+#: redundancy studies' objective): on the ``val`` stream it beat the Table S3 return, which
+#: rewards a timid robot that does not roll (REPRODUCTION.md, "Controller protocol").
+TASK_FITNESS = {"flat": "relative_distance_error", "leg_failure": "relative_distance_error",
+                "payload": "relative_distance_error", "terrain": "relative_distance_error",
                 "stabilization": "return"}
+#: Validation score per task (higher is better, in :func:`score`'s sense): what checkpoints are
+#: chosen by, read on the fixed ``val`` episodes.
+TASK_SCORE = {"flat": "relative_distance_error", "leg_failure": "relative_distance_error",
+              "payload": "relative_distance_error", "terrain": "relative_distance_error",
+              "stabilization": "stabilization_distance"}
+ADAPT = ("full", "gains")
+TRAIN_COMMANDS = ("box", "eval")
 
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """CMA-ES settings. Times in seconds.
+    """CMA-ES settings and the training protocol. Times in seconds.
 
     Attributes:
-      budget_s: wall-clock budget (None: only ``generations`` limits).
-      generations: maximum generations (None: only the budget limits).
+      sim_steps: budget of physics steps (5 ms) for training rollouts; the generation count is
+        ``floor(sim_steps / steps_per_generation)`` (at least 1). None: only ``generations``.
+      generations: an explicit number of generations (overrides ``sim_steps``).
+      max_wall_s: wall-clock safety cap (None: none); hitting it is recorded.
       population: candidates per generation (CMA-ES lambda).
       episodes: training episodes per candidate per generation (common to all candidates).
-      sigma0: initial CMA-ES step size.
-      hidden: hidden layer sizes of the shared-leg network.
-      fitness: ``"return"`` (Table S3 reward), a metric name from ``FITNESS``, or None for the
-        task's default (``TASK_FITNESS``).
       episode_s: training episode length (None: the task's duration).
-      seed: seeds CMA-ES and the training episode stream.
+      train_commands: ``"box"`` (commands uniform in [-v, v]^2, the paper's training) or
+        ``"eval"`` (the evaluation speed in a random heading).
+      sigma0: initial CMA-ES step size.
+      adapt: ``"full"`` (every parameter) or ``"gains"`` (a few gains of the start policy).
+      hidden: hidden layer sizes of the shared-leg network.
+      observation: ``"proprio"`` (the paper's actor) or ``"privileged"``.
+      fitness: training fitness (``FITNESS``; None: ``TASK_FITNESS``).
+      val_episodes: fixed validation episodes per check (0: no validation, return the mean).
+      val_every: generations between validation checks (the last generation is always checked).
+      val_metric: validation score (``FITNESS`` name; None: ``TASK_SCORE``).
+      seed: seeds CMA-ES and the train and val streams.
       warm_start: start from the packaged prior policy when its architecture matches.
       nthread: simulation threads (None: all CPUs).
     """
 
-    budget_s: float | None = 90.0
+    sim_steps: int | None = 500_000
     generations: int | None = None
-    population: int = 16
-    episodes: int = 8
-    sigma0: float = 0.2
-    hidden: tuple[int, ...] = ()
-    fitness: str | None = None
+    max_wall_s: float | None = 600.0
+    population: int = 8
+    episodes: int = 4
     episode_s: float | None = 4.0
+    train_commands: str = "eval"
+    sigma0: float = 0.2
+    adapt: str = "gains"
+    hidden: tuple[int, ...] = ()
+    observation: str = "proprio"
+    fitness: str | None = None
+    val_episodes: int = 12
+    val_every: int = 3
+    val_metric: str | None = None
     seed: int = 0
     warm_start: bool = True
     nthread: int | None = None
 
     def __post_init__(self) -> None:
-        if self.budget_s is None and self.generations is None:
-            raise UserError("training needs a budget_s or a number of generations")
-        if self.budget_s is not None and not (math.isfinite(self.budget_s) and self.budget_s > 0):
-            raise UserError(f"budget_s must be a positive number of seconds, got {self.budget_s!r}")
-        if self.generations is not None and (not isinstance(self.generations, int) or self.generations < 1):
+        if self.sim_steps is None and self.generations is None:
+            raise UserError("training needs a sim_steps budget or a number of generations")
+        if self.sim_steps is not None and (isinstance(self.sim_steps, bool) or not isinstance(self.sim_steps, int)
+                                           or self.sim_steps < 1):
+            raise UserError(f"sim_steps must be a positive integer, got {self.sim_steps!r}")
+        if self.generations is not None and (isinstance(self.generations, bool) or not isinstance(self.generations, int)
+                                             or self.generations < 1):
             raise UserError(f"generations must be a positive integer, got {self.generations!r}")
-        if not isinstance(self.population, int) or self.population < 4:
+        if self.max_wall_s is not None and not (isinstance(self.max_wall_s, (int, float)) and math.isfinite(self.max_wall_s)
+                                                and self.max_wall_s > 0):
+            raise UserError(f"max_wall_s must be a positive number of seconds, got {self.max_wall_s!r}")
+        if isinstance(self.population, bool) or not isinstance(self.population, int) or self.population < 4:
             raise UserError(f"population must be an integer >= 4, got {self.population!r}")
-        if not isinstance(self.episodes, int) or self.episodes < 1:
+        if isinstance(self.episodes, bool) or not isinstance(self.episodes, int) or self.episodes < 1:
             raise UserError(f"episodes must be a positive integer, got {self.episodes!r}")
-        if not (self.sigma0 > 0):
+        if not (isinstance(self.sigma0, (int, float)) and math.isfinite(self.sigma0) and self.sigma0 > 0):
             raise UserError(f"sigma0 must be positive, got {self.sigma0!r}")
-        if self.fitness is not None and self.fitness not in FITNESS:
-            raise UserError(f"unknown fitness {self.fitness!r}; expected one of {', '.join(FITNESS)}")
-        if self.episode_s is not None and not (self.episode_s > 1.0):
+        for key, allowed in (("fitness", FITNESS), ("val_metric", FITNESS)):
+            value = getattr(self, key)
+            if value is not None and value not in allowed:
+                raise UserError(f"unknown {key} {value!r}; expected one of {', '.join(allowed)}")
+        for key, allowed in (("adapt", ADAPT), ("observation", OBSERVATIONS), ("train_commands", TRAIN_COMMANDS)):
+            if getattr(self, key) not in allowed:
+                raise UserError(f"unknown {key} {getattr(self, key)!r}; expected one of {', '.join(allowed)}")
+        if self.episode_s is not None and not (isinstance(self.episode_s, (int, float)) and self.episode_s > 1.0):
             raise UserError(f"episode_s must exceed 1 s, got {self.episode_s!r}")
+        if isinstance(self.val_episodes, bool) or not isinstance(self.val_episodes, int) or self.val_episodes < 0:
+            raise UserError(f"val_episodes must be an integer >= 0, got {self.val_episodes!r}")
+        if isinstance(self.val_every, bool) or not isinstance(self.val_every, int) or self.val_every < 1:
+            raise UserError(f"val_every must be a positive integer, got {self.val_every!r}")
+        if not isinstance(self.hidden, tuple):
+            object.__setattr__(self, "hidden", tuple(self.hidden))
+
+    def replace(self, **changes) -> "TrainConfig":
+        names = {f.name for f in fields(self)}
+        bad = sorted(set(changes) - names)
+        if bad:
+            import difflib
+
+            close = difflib.get_close_matches(bad[0], sorted(names), n=1)
+            raise UserError(f"unknown training key {bad[0]!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["hidden"] = list(self.hidden)
+        return d
+
+
+def _train_task(task: TaskConfig, cfg: TrainConfig) -> TaskConfig:
+    if cfg.episode_s is None:
+        return task
+    return task.replace(duration_s=float(cfg.episode_s), metric_start_s=min(task.metric_start_s, cfg.episode_s / 2))
+
+
+def steps_per_generation(task: str | TaskConfig, config: TrainConfig, robot: RobotConfig | None = None) -> int:
+    """Physics steps one generation spends on training rollouts (the same for every body)."""
+    rc = robot or RobotConfig()
+    t = _train_task(_resolve_task(task), config)
+    n_ctrl = int(round(t.duration_s / rc.control_dt_s))
+    return (config.population + 1) * config.episodes * n_ctrl * rc.substeps
+
+
+def planned_generations(task: str | TaskConfig, config: TrainConfig, robot: RobotConfig | None = None) -> int:
+    if config.generations is not None:
+        return config.generations
+    return max(1, config.sim_steps // steps_per_generation(task, config, robot))
 
 
 @dataclass
@@ -88,12 +179,16 @@ class TrainResult:
     """A trained policy and how it got there.
 
     Attributes:
-      params: (P,) final parameters (the CMA-ES mean).
-      policy: the architecture.
-      curve: one row per generation: generation, best, mean, evaluations (episodes so far),
-        seconds (since the start).
-      train_seed, train_episodes: the training stream (split "train", indices 0..N-1).
-      init: ``"prior"``, ``"given"`` or ``"random"``.
+      params: (P,) the returned parameters: the best checkpoint on the ``val`` stream (or the
+        final CMA-ES mean when ``val_episodes`` is 0).
+      curve: one row per generation: generation, best, mean, policy (train fitness of the
+        candidates and of the mean), val (validation score of the mean; NaN where not
+        checked), sim_steps (cumulative, training and validation), seconds.
+      init: ``"prior"``, ``"given"`` or ``"random"``; ``init_val``: validation score of the
+        start; ``val``: of the returned policy; ``chosen_generation``: which checkpoint (-1:
+        the start).
+      sim_steps: physics steps simulated (training and validation); ``planned_sim_steps``
+        what the budget allowed; ``core_seconds``: CPU time of this process (all threads).
     """
 
     params: np.ndarray
@@ -105,20 +200,39 @@ class TrainResult:
     train_seed: int = 0
     train_episodes: int = 0
     seconds: float = 0.0
+    core_seconds: float = 0.0
+    sim_steps: int = 0
+    planned_sim_steps: int = 0
+    hit_wall_cap: bool = False
     init: str = "random"
+    init_val: float = math.nan
+    val: float = math.nan
+    chosen_generation: int = -1
+    val_metric: str = ""
 
     @property
     def generations(self) -> int:
         return len(self.curve)
 
+    def record(self) -> dict:
+        """What a results table keeps about this run."""
+        return {"train_generations": self.generations, "train_sim_steps": int(self.sim_steps),
+                "train_planned_sim_steps": int(self.planned_sim_steps), "train_core_seconds": float(self.core_seconds),
+                "train_hit_wall_cap": bool(self.hit_wall_cap), "train_init": self.init,
+                "train_init_val": float(self.init_val), "train_val": float(self.val),
+                "train_chosen_generation": int(self.chosen_generation), "train_val_metric": self.val_metric,
+                "observation": self.config.observation}
 
-def population_policy(arch: SharedLegPolicy, params: np.ndarray, episodes_per_policy: int) -> Callable:
-    """A batch policy running ``params`` (K, P) on consecutive blocks of E episodes."""
+
+def population_policy(arch: SharedLegPolicy, params: np.ndarray, episodes_per_policy: int,
+                      observation: str = "proprio") -> Callable:
+    """A batch policy running ``params`` (K, P) on consecutive blocks of E episodes (stateful: one batch)."""
     params = np.atleast_2d(params)
     k = params.shape[0]
+    features = FeatureMap(observation)
 
     def policy(obs) -> np.ndarray:
-        f = leg_features(obs)
+        f = features(obs)
         b, n, nf = f.shape
         if b != k * episodes_per_policy:
             raise UserError(f"batch of {b} episodes does not match {k} policies x {episodes_per_policy} episodes")
@@ -127,12 +241,8 @@ def population_policy(arch: SharedLegPolicy, params: np.ndarray, episodes_per_po
     return policy
 
 
-def _fitness(results, name: str, k: int, e: int) -> np.ndarray:
-    """Mean fitness (higher is better) of K policies over their E episodes each.
-
-    Diverged episodes and undefined metrics score one below the worst defined episode, so a
-    candidate that blows the simulation up never looks better than one that does not.
-    """
+def score(results, name: str) -> np.ndarray:
+    """(B,) per-episode fitness, higher is better; diverged or undefined episodes score below the worst."""
     if name == "return":
         v = results.returns
     elif name == "return+success":
@@ -147,152 +257,266 @@ def _fitness(results, name: str, k: int, e: int) -> np.ndarray:
         v = -results.stabilization_distance_m
     ok = np.isfinite(v) & ~results.diverged
     worst = float(v[ok].min()) if ok.any() else 0.0
-    return np.where(ok, v, worst - 1.0).reshape(k, e).mean(axis=1)
+    return np.where(ok, v, worst - 1.0)
+
+
+def _fitness(results, name: str, k: int, e: int) -> np.ndarray:
+    """Mean fitness (higher is better) of K policies over their E episodes each."""
+    return score(results, name).reshape(k, e).mean(axis=1)
 
 
 def _resolve_task(task: str | TaskConfig) -> TaskConfig:
     return default_config(task) if isinstance(task, str) else task
 
 
-def train(morphology: Morphology, task: str | TaskConfig, config: TrainConfig | None = None, *,
-          init_params: np.ndarray | None = None, robot: RobotConfig | None = None,
-          progress: Callable[[str], None] | None = None, runner=None) -> TrainResult:
-    """Train the shared-leg policy for ``morphology`` on ``task`` with CMA-ES."""
-    from codesign.sim.runner import EpisodeRunner
+def rule_params(arch: SharedLegPolicy | None = None) -> np.ndarray:
+    """A linear policy that rolls with no learning: push with the legs that point down and back.
 
-    cfg = config or TrainConfig()
-    task_cfg = _resolve_task(task)
-    train_task = task_cfg if cfg.episode_s is None else task_cfg.replace(
-        duration_s=cfg.episode_s, metric_start_s=min(task_cfg.metric_start_s, cfg.episode_s / 2))
-    arch = SharedLegPolicy(tuple(cfg.hidden))
-    fitness = cfg.fitness or TASK_FITNESS[task_cfg.name]
-    init = "random"
+    Each leg's action is ``tanh(3 d b + 2 b)`` with ``d = -a3`` how much it points down and
+    ``b = -a1`` how much it points against the command, i.e. weight -2 on the harmonic ``a1``
+    and 3 on ``a1 a3`` (constant modulator). The random-init fallback when no prior ships.
+    """
+    arch = arch or SharedLegPolicy(())
+    if arch.hidden:
+        raise UserError("the rule is a linear policy (hidden=())")
+    p = np.zeros(arch.n_params)
+    p[1], p[5] = -2.0, 3.0
+    return p
+
+
+def _gain_basis(arch: SharedLegPolicy, x0: np.ndarray) -> np.ndarray:
+    """(P, G) directions of the ``"gains"`` search: scale each modulator block and own input, shift the bias."""
+    if arch.hidden:
+        raise UserError('adapt="gains" needs a linear policy (hidden=())')
+    cols = []
+    for m in range(N_MODULATORS):
+        c = np.zeros(arch.n_params)
+        c[m * N_HARMONICS:(m + 1) * N_HARMONICS] = x0[m * N_HARMONICS:(m + 1) * N_HARMONICS]
+        cols.append(c)
+    base = N_MODULATORS * N_HARMONICS
+    for j in range(N_OWN):
+        c = np.zeros(arch.n_params)
+        # Own inputs the start does not use get a unit direction, so the search can switch them on.
+        c[base + j] = x0[base + j] if abs(x0[base + j]) > 1e-3 else 1.0
+        cols.append(c)
+    c = np.zeros(arch.n_params)
+    c[-1] = 1.0
+    cols.append(c)
+    return np.stack(cols, axis=1)
+
+
+def start_params(arch: SharedLegPolicy, cfg: TrainConfig, init_params=None) -> tuple[np.ndarray, str]:
+    """Where training starts: ``init_params``, else the packaged prior (``warm_start``), else the rule
+    (linear policies) or random parameters; with its name (``"given"``, ``"prior"``, ``"rule"``, ``"random"``)."""
     if init_params is not None:
         x0 = np.asarray(init_params, dtype=float)
         if x0.shape != (arch.n_params,):
             raise UserError(f"init_params must have {arch.n_params} values, got shape {x0.shape}")
-        init = "given"
-    elif cfg.warm_start:
+        return x0.copy(), "given"
+    if cfg.warm_start:
         from codesign.control.prior import load_prior
 
-        prior = load_prior(arch)
+        prior = load_prior(arch, cfg.observation)
         if prior is not None:
-            x0, init = prior, "prior"
-        else:
-            x0 = arch.init_params(np.random.default_rng(cfg.seed), scale=0.5)
-    else:
-        x0 = arch.init_params(np.random.default_rng(cfg.seed), scale=0.5)
+            return prior, "prior"
+    if not arch.hidden:
+        return rule_params(arch), "rule"
+    return arch.init_params(np.random.default_rng(cfg.seed), scale=0.5), "random"
+
+
+def train(morphology: Morphology, task: str | TaskConfig, config: TrainConfig | None = None, *,
+          init_params: np.ndarray | None = None, robot: RobotConfig | None = None,
+          progress: Callable[[str], None] | None = None, runner=None) -> TrainResult:
+    """Train the shared-leg policy for ``morphology`` on ``task`` with CMA-ES (module docs: the protocol)."""
+    from codesign.sim.runner import EpisodeRunner
+
+    cfg = config or TrainConfig()
+    task_cfg = _resolve_task(task)
+    arch = SharedLegPolicy(tuple(cfg.hidden))
+    x0, init = start_params(arch, cfg, init_params)
     runner = runner or EpisodeRunner(morphology, robot, nthread=cfg.nthread)
     result = TrainResult(params=x0.copy(), policy=arch, task=task_cfg, morphology=morphology, config=cfg,
                          train_seed=cfg.seed, init=init)
+    fitness = cfg.fitness or TASK_FITNESS[task_cfg.name]
+    train_task = _train_task(task_cfg, cfg)
+    basis = _gain_basis(arch, x0) if cfg.adapt == "gains" else None
+    to_params = (lambda z: x0 + z @ basis.T) if basis is not None else (lambda z: z)
+    z0 = np.zeros(basis.shape[1]) if basis is not None else x0
+    val_batch = (sample_episodes(task_cfg, morphology.n_legs, cfg.seed, range(cfg.val_episodes), "val")
+                 if cfg.val_episodes else None)
 
-    def run_population(pop: np.ndarray, gen: int) -> tuple[np.ndarray, dict]:
+    def run_population(pop_z: np.ndarray, gen: int) -> tuple[np.ndarray, int]:
+        pop = np.array([to_params(z) for z in pop_z])
         k, e = pop.shape[0], cfg.episodes
-        episodes = sample_episodes(train_task, morphology.n_legs, cfg.seed, range(gen * e, (gen + 1) * e), "train")
-        res = runner.run(episodes.subset(np.tile(np.arange(e), k)), population_policy(arch, pop, e),
+        episodes = _train_episodes(train_task, morphology.n_legs, cfg.seed, range(gen * e, (gen + 1) * e),
+                                   cfg.train_commands)
+        res = runner.run(episodes.subset(np.tile(np.arange(e), k)), population_policy(arch, pop, e, cfg.observation),
                          reward=fitness.startswith("return"))
-        return _fitness(res, fitness, k, e), {}
+        return _fitness(res, fitness, k, e), res.sim_steps
 
-    return _cma_loop(result, x0, run_population, progress)
+    def validate(z: np.ndarray) -> tuple[float, int]:
+        res = runner.run(val_batch, population_policy(arch, to_params(z)[None], val_batch.size, cfg.observation),
+                         reward=result.val_metric.startswith("return"))
+        return float(score(res, result.val_metric).mean()), res.sim_steps
+
+    result.val_metric = cfg.val_metric or TASK_SCORE[task_cfg.name]
+    n_gen = planned_generations(task_cfg, cfg, runner.config)
+    result.planned_sim_steps = n_gen * steps_per_generation(task_cfg, cfg, runner.config)
+    return _cma_loop(result, n_gen, z0, to_params, run_population, validate if val_batch is not None else None,
+                     progress)
 
 
-def _cma_loop(result: TrainResult, x0: np.ndarray, run_population, progress) -> TrainResult:
-    """CMA-ES generations until the budget or generation limit of ``result.config``.
+def _train_episodes(task: TaskConfig, n_legs: int, seed: int, indices, commands: str):
+    """Training episodes; with ``commands="eval"`` each gets the evaluation speed in a random heading."""
+    batch = sample_episodes(task, n_legs, seed, indices, "train")
+    if commands == "eval" and task.is_locomotion:
+        heading = np.arctan2(batch.command_mps[:, 1], batch.command_mps[:, 0])
+        cmd = task.eval_speed_mps * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+        batch = dataclasses.replace(batch, command_mps=cmd)
+    return batch
 
-    ``run_population(pop, gen)`` evaluates the (K, P) candidates of generation ``gen`` (the last
-    row is the current mean, carried along so the curve shows the returned policy's fitness)
-    and returns their fitness (K,) and extra curve fields.
+
+def _cma_loop(result: TrainResult, n_gen: int, z0: np.ndarray, to_params, run_population, validate,
+              progress) -> TrainResult:
+    """CMA-ES generations within the budget of ``result.config``, with validation checkpoints.
+
+    ``run_population(pop, gen)`` evaluates the (K, D) search points of generation ``gen`` (the
+    last row is the current mean) and returns their fitness (K,) and the physics steps used;
+    ``validate(z)`` scores one search point on the fixed validation episodes.
     """
     from cmaes import CMA
 
     cfg = result.config
-    cma = CMA(mean=x0.copy(), sigma=cfg.sigma0, population_size=cfg.population, seed=cfg.seed)
-    t0 = time.perf_counter()
-    gen, last_gen_s, evaluations = 0, 0.0, 0
-    while True:
-        elapsed = time.perf_counter() - t0
-        if cfg.generations is not None and gen >= cfg.generations:
+    cma = CMA(mean=z0.copy(), sigma=cfg.sigma0, population_size=cfg.population, seed=cfg.seed)
+    t0, c0 = time.perf_counter(), time.process_time()
+    steps = 0
+    best_z, best_val, chosen = z0.copy(), math.nan, -1
+    if validate is not None:
+        best_val, used = validate(z0)
+        steps += used
+        result.init_val = best_val
+    for gen in range(n_gen):
+        if cfg.max_wall_s is not None and gen > 0 and time.perf_counter() - t0 > cfg.max_wall_s:
+            result.hit_wall_cap = True
             break
-        # Stop before a generation that would overrun the budget (the first always runs).
-        if cfg.budget_s is not None and gen > 0 and elapsed + last_gen_s > cfg.budget_s:
-            break
-        g0 = time.perf_counter()
         cands = np.array([cma.ask() for _ in range(cma.population_size)])
         pop = np.vstack([cands, cma.mean[None]])
-        fit, extra = run_population(pop, gen)
+        fit, used = run_population(pop, gen)
+        steps += used
         cma.tell([(cands[i], -float(fit[i])) for i in range(len(cands))])
-        evaluations += pop.shape[0] * cfg.episodes * max(1, len(extra.get("layouts", ())))
-        last_gen_s = time.perf_counter() - g0
+        val = math.nan
+        if validate is not None and ((gen + 1) % cfg.val_every == 0 or gen == n_gen - 1):
+            mean = np.array(cma.mean, dtype=float)
+            val, used = validate(mean)
+            steps += used
+            if val > best_val:
+                best_z, best_val, chosen = mean, val, gen
         result.curve.append({"generation": gen, "best": float(fit[:-1].max()), "mean": float(fit[:-1].mean()),
-                             "policy": float(fit[-1]), "evaluations": evaluations,
-                             "seconds": time.perf_counter() - t0, **extra})
+                             "policy": float(fit[-1]), "val": val, "sim_steps": int(steps),
+                             "seconds": time.perf_counter() - t0})
         if progress is not None:
-            where = f"legs {sorted(extra['layouts'])}  " if "layouts" in extra else ""
-            progress(f"gen {gen:3d}  {where}best {fit[:-1].max():+.4f}  mean {fit[:-1].mean():+.4f}  "
-                     f"policy {fit[-1]:+.4f}  {time.perf_counter() - t0:6.1f} s")
-        gen += 1
-    result.params = np.array(cma.mean, dtype=float)
-    result.train_episodes = gen * cfg.episodes
+            vtxt = f"  val {val:+.4f}" if math.isfinite(val) else ""
+            progress(f"gen {gen:3d}/{n_gen}  best {fit[:-1].max():+.4f}  mean {fit[:-1].mean():+.4f}  "
+                     f"policy {fit[-1]:+.4f}{vtxt}  {time.perf_counter() - t0:6.1f} s")
+    if validate is None:
+        best_z = np.array(cma.mean, dtype=float)
+        chosen = len(result.curve) - 1
+    result.params = np.asarray(to_params(best_z), dtype=float)
+    result.val, result.chosen_generation = best_val, chosen
+    result.train_episodes = len(result.curve) * cfg.episodes
+    result.sim_steps = steps
     result.seconds = time.perf_counter() - t0
+    result.core_seconds = time.process_time() - c0
     return result
 
 
-def evaluate(morphology: Morphology, task: str | TaskConfig, params: np.ndarray, *, episodes: int = 64, seed: int = 0,
-             hidden: tuple[int, ...] = (), robot: RobotConfig | None = None, nthread: int | None = None,
-             runner=None):
-    """Held-out evaluation on episodes ``0..episodes-1`` of the ``"eval"`` stream of ``seed``.
+def evaluate(morphology: Morphology, task: str | TaskConfig, params: np.ndarray, *, episodes: int = 32, seed: int = 0,
+             hidden: tuple[int, ...] = (), observation: str = "proprio", robot: RobotConfig | None = None,
+             nthread: int | None = None, runner=None, split: str = "eval"):
+    """Evaluation on episodes ``0..episodes-1`` of the ``split`` stream of ``seed`` (``"eval"``: held out).
 
     Returns the :class:`~codesign.sim.runner.EpisodeResults`; ``.summary()`` gives means and
     95% intervals.
     """
     from codesign.sim.runner import EpisodeRunner
 
-    if not isinstance(episodes, int) or episodes < 1:
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise UserError(f"episodes must be a positive integer, got {episodes!r}")
     task_cfg = _resolve_task(task)
     arch = SharedLegPolicy(tuple(hidden))
     runner = runner or EpisodeRunner(morphology, robot, nthread=nthread)
-    batch = sample_episodes(task_cfg, morphology.n_legs, seed, range(episodes), "eval")
-    return runner.run(batch, population_policy(arch, np.asarray(params, dtype=float)[None], episodes), reward=True)
+    batch = sample_episodes(task_cfg, morphology.n_legs, seed, range(episodes), split)
+    return runner.run(batch, population_policy(arch, np.asarray(params, dtype=float)[None], episodes, observation),
+                      reward=True)
 
 
-def train_prior(leg_counts, task: str | TaskConfig, config: TrainConfig, layouts_per_generation: int = 3, *,
-                progress: Callable[[str], None] | None = None) -> tuple[TrainResult, list[str]]:
-    """Train one policy across Thomson layouts of ``leg_counts`` (the warm-start prior).
+def train_prior(morphologies: Sequence[Morphology], task: str | TaskConfig, config: TrainConfig,
+                layouts_per_generation: int = 4, *, val_morphologies: Sequence[Morphology] = (),
+                init_params: np.ndarray | None = None,
+                progress: Callable[[str], None] | None = None) -> TrainResult:
+    """Train one policy across many bodies (the warm-start prior); every parameter is searched.
 
-    Each generation runs every candidate on the common episodes of ``layouts_per_generation``
-    layouts drawn (seeded) from the list; fitness is the mean over layouts.
+    Each generation runs every candidate on the common ``train`` episodes of
+    ``layouts_per_generation`` bodies drawn (seeded) from ``morphologies``; fitness is the mean
+    over bodies. Validation (``val_every``) scores the mean on the ``val`` episodes of
+    ``val_morphologies`` (bodies held out of training), and the best checkpoint is returned.
     """
-    from codesign.morphology import thomson
     from codesign.sim.runner import EpisodeRunner
 
-    counts = [int(n) for n in leg_counts]
-    if not counts or min(counts) < 4:
-        raise UserError(f"leg counts must be integers >= 4, got {list(leg_counts)!r}")
-    if not 1 <= layouts_per_generation <= len(counts):
-        raise UserError(f"layouts_per_generation must be in 1..{len(counts)}, got {layouts_per_generation}")
+    morphs = list(morphologies)
+    if not morphs:
+        raise UserError("train_prior needs at least one morphology")
+    if not 1 <= layouts_per_generation <= len(morphs):
+        raise UserError(f"layouts_per_generation must be in 1..{len(morphs)}, got {layouts_per_generation}")
+    cfg = config.replace(adapt="full")
     task_cfg = _resolve_task(task)
-    train_task = task_cfg if config.episode_s is None else task_cfg.replace(
-        duration_s=config.episode_s, metric_start_s=min(task_cfg.metric_start_s, config.episode_s / 2))
-    arch = SharedLegPolicy(tuple(config.hidden))
-    fitness = config.fitness or TASK_FITNESS[task_cfg.name]
-    morphs = [thomson(n) for n in counts]
-    runners = [EpisodeRunner(m, nthread=config.nthread) for m in morphs]
-    x0 = arch.init_params(np.random.default_rng(config.seed), scale=0.5)
-    rng = np.random.default_rng([config.seed, 7])
-    result = TrainResult(params=x0.copy(), policy=arch, task=task_cfg, morphology=morphs[0], config=config,
-                         train_seed=config.seed, init="random")
+    arch = SharedLegPolicy(tuple(cfg.hidden))
+    if init_params is not None:
+        x0, init = start_params(arch, cfg, init_params)
+    else:
+        x0, init = (rule_params(arch), "rule") if not arch.hidden else (
+            arch.init_params(np.random.default_rng(cfg.seed), scale=0.5), "random")
+    fitness = cfg.fitness or TASK_FITNESS[task_cfg.name]
+    train_task = _train_task(task_cfg, cfg)
+    rng = np.random.default_rng([cfg.seed, 7])
+    runners: dict[int, object] = {}
 
-    def run_population(pop: np.ndarray, gen: int) -> tuple[np.ndarray, dict]:
-        k, e = pop.shape[0], config.episodes
-        fit = np.zeros(k)
+    def runner_for(j: int, pool) -> object:
+        key = id(pool[j])
+        if key not in runners:
+            runners[key] = EpisodeRunner(pool[j], nthread=cfg.nthread)
+        return runners[key]
+
+    result = TrainResult(params=x0.copy(), policy=arch, task=task_cfg, morphology=morphs[0], config=cfg,
+                         train_seed=cfg.seed, init=init)
+    result.val_metric = cfg.val_metric or TASK_SCORE[task_cfg.name]
+    vals = list(val_morphologies)
+
+    def run_population(pop: np.ndarray, gen: int) -> tuple[np.ndarray, int]:
+        k, e = pop.shape[0], cfg.episodes
+        fit, used = np.zeros(k), 0
         picks = rng.choice(len(morphs), size=layouts_per_generation, replace=False)
         for j in picks:
-            episodes = sample_episodes(train_task, morphs[j].n_legs, config.seed, range(gen * e, (gen + 1) * e), "train")
-            res = runners[j].run(episodes.subset(np.tile(np.arange(e), k)), population_policy(arch, pop, e),
-                                 reward=fitness.startswith("return"))
+            episodes = _train_episodes(train_task, morphs[j].n_legs, cfg.seed, range(gen * e, (gen + 1) * e),
+                                       cfg.train_commands)
+            res = runner_for(j, morphs).run(episodes.subset(np.tile(np.arange(e), k)),
+                                            population_policy(arch, pop, e, cfg.observation),
+                                            reward=fitness.startswith("return"))
             fit += _fitness(res, fitness, k, e) / len(picks)
-        return fit, {"layouts": [counts[j] for j in picks]}
+            used += res.sim_steps
+        return fit, used
 
-    result = _cma_loop(result, x0, run_population, progress)
-    return result, [m.spec for m in morphs]
+    def validate(z: np.ndarray) -> tuple[float, int]:
+        total, used = 0.0, 0
+        for j, m in enumerate(vals):
+            batch = sample_episodes(task_cfg, m.n_legs, cfg.seed, range(cfg.val_episodes), "val")
+            res = runner_for(j, vals).run(batch, population_policy(arch, z[None], batch.size, cfg.observation),
+                                          reward=result.val_metric.startswith("return"))
+            total += float(score(res, result.val_metric).mean()) / len(vals)
+            used += res.sim_steps
+        return total, used
+
+    use_val = bool(vals) and cfg.val_episodes > 0
+    n_gen = planned_generations(task_cfg, cfg)
+    result.planned_sim_steps = n_gen * steps_per_generation(task_cfg, cfg) * layouts_per_generation
+    return _cma_loop(result, n_gen, x0, lambda z: z, run_population, validate if use_val else None, progress)

@@ -40,7 +40,8 @@ __all__ = [
     "SURROGATE_COLUMNS", "EVALUATION_METRICS", "TRIAL_STATES", "PARAM_TYPES", "EVALUATIONS_SCHEMA", "LEARNING_CURVES_SCHEMA",
     "trials_schema", "param_column", "objective_column", "ATTR_SEEDS", "ATTR_MORPHOLOGY", "ATTR_SURROGATE",
     "ATTR_PRUNE_REASON", "ATTR_ERROR", "ATTR_INTERRUPTED", "ATTR_REDO_OF", "ATTR_RUN", "ATTR_EVALUATIONS",
-    "STUDY_ATTR", "INTERRUPTED_MESSAGE",
+    "STUDY_ATTR", "INTERRUPTED_MESSAGE", "PROTOCOL_COLUMNS", "LEGACY_EVALUATIONS_SCHEMA",
+    "LEGACY_LEARNING_CURVES_SCHEMA",
 ]
 
 # Optuna user attributes written by the driver (codesign.study.driver) and read back here; the
@@ -121,6 +122,9 @@ LEARNING_CURVES_SCHEMA = pa.schema([
     pa.field("generation", pa.int64(), nullable=False),
     pa.field("best", pa.float64()),
     pa.field("mean", pa.float64()),
+    pa.field("policy", pa.float64()),      # train fitness of the CMA-ES mean
+    pa.field("val", pa.float64()),         # validation score of the mean (null where not checked)
+    pa.field("sim_steps", pa.int64()),     # physics steps so far (training and validation)
     pa.field("evaluations", pa.int64()),
     pa.field("seconds", pa.float64()),
 ])
@@ -138,4 +142,25 @@ EVALUATIONS_SCHEMA = pa.schema([
     pa.field("eval_seconds", pa.float64()),
     pa.field("train_seed", pa.int64()),
     pa.field("eval_seed", pa.int64()),
+    # The training protocol as run (codesign.control.training): equal compute is checkable per row.
+    pa.field("observation", pa.string()),
+    pa.field("train_generations", pa.int64()),
+    pa.field("train_sim_steps", pa.int64()),
+    pa.field("eval_sim_steps", pa.int64()),
+    pa.field("core_seconds", pa.float64()),
+    pa.field("train_hit_wall_cap", pa.bool_()),
+    pa.field("train_init", pa.string()),
+    pa.field("train_val_metric", pa.string()),
+    pa.field("train_init_val", pa.float64()),
+    pa.field("train_val", pa.float64()),
+    pa.field("train_chosen_generation", pa.int64()),
 ])
+#: Columns of EVALUATIONS_SCHEMA that tables written before the step-budget protocol lack.
+PROTOCOL_COLUMNS = ("observation", "train_generations", "train_sim_steps", "eval_sim_steps", "core_seconds",
+                    "train_hit_wall_cap", "train_init", "train_val_metric", "train_init_val", "train_val",
+                    "train_chosen_generation")
+#: The schemas of results folders written with wall-clock training budgets (codesign 0.1.0 before the
+#: step-budget protocol, e.g. ``results/redundancy-small-v1``): readable, kept for comparison.
+LEGACY_EVALUATIONS_SCHEMA = pa.schema([f for f in EVALUATIONS_SCHEMA if f.name not in PROTOCOL_COLUMNS])
+LEGACY_LEARNING_CURVES_SCHEMA = pa.schema([f for f in LEARNING_CURVES_SCHEMA
+                                           if f.name not in ("policy", "val", "sim_steps")])

@@ -167,6 +167,13 @@ def evaluations_table(trials: Sequence[Any]) -> pa.Table:
             "episodes": _int(r.get("episodes")), "diverged_episodes": _int(r.get("diverged_episodes")),
             "train_seconds": _float(r.get("train_seconds")), "eval_seconds": _float(r.get("eval_seconds")),
             "train_seed": _int(r.get("train_seed")), "eval_seed": _int(r.get("eval_seed")),
+            "observation": r.get("observation"), "train_generations": _int(r.get("train_generations")),
+            "train_sim_steps": _int(r.get("train_sim_steps")), "eval_sim_steps": _int(r.get("eval_sim_steps")),
+            "core_seconds": _float(r.get("core_seconds")),
+            "train_hit_wall_cap": None if r.get("train_hit_wall_cap") is None else bool(r["train_hit_wall_cap"]),
+            "train_init": r.get("train_init"), "train_val_metric": r.get("train_val_metric"),
+            "train_init_val": _float(r.get("train_init_val")), "train_val": _float(r.get("train_val")),
+            "train_chosen_generation": _int(r.get("train_chosen_generation")),
         })
         rows.append(row)
     return pa.Table.from_pylist(rows, schema=EVALUATIONS_SCHEMA)
@@ -175,7 +182,8 @@ def evaluations_table(trials: Sequence[Any]) -> pa.Table:
 def learning_curves_table(trials: Sequence[Any]) -> pa.Table:
     """One row per COMPLETE trial, task and training generation (:data:`LEARNING_CURVES_SCHEMA`)."""
     rows = [{"trial": t.number, "task": r["task"], "generation": _int(g.get("generation")),
-             "best": _float(g.get("best")), "mean": _float(g.get("mean")),
+             "best": _float(g.get("best")), "mean": _float(g.get("mean")), "policy": _float(g.get("policy")),
+             "val": _float(g.get("val")), "sim_steps": _int(g.get("sim_steps")),
              "evaluations": _int(g.get("evaluations")), "seconds": _float(g.get("seconds"))}
             for t, r in _task_results(trials) for g in r.get("curve") or ()]
     return pa.Table.from_pylist(rows, schema=LEARNING_CURVES_SCHEMA)

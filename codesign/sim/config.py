@@ -29,6 +29,13 @@ class RobotConfig:
     braking keeps the full 375 N. MuJoCo evaluates this inside every 5 ms physics step. With a
     0.3 kg moving part the envelope acts from the step after a saturated push starts, so a
     free (unloaded) leg can exceed 2 m/s for one step.
+
+    Per-leg limits: leg ``i`` of a robot saturates at its morphology's ``force_limits[i]``, not at
+    ``force_limit_n`` (the Argus motor's 375 N, which is also the default of every
+    :class:`~codesign.morphology.Morphology`); :meth:`motor_resistance` is taken per leg, so each
+    leg keeps the envelope above scaled to its own limit. Limits above ``max_force_limit_n`` are
+    refused: the back-EMF damping (limit / rated speed) then overwhelms the 0.3 kg moving part
+    at the 5 ms step and the simulation diverges (from about 22 kN with the defaults).
     """
 
     mass: ArgusMassModel = field(default_factory=lambda: ARGUS)
@@ -44,6 +51,7 @@ class RobotConfig:
     kp_n_per_m: float = 2000.0
     kd_n_s_per_m: float = 100.0
     force_limit_n: float = 375.0
+    max_force_limit_n: float = 10_000.0
     rated_speed_mps: float = 1.0
     no_load_speed_mps: float = 2.0
     motor_constant: float = 10.0  # N/A; only K^2/R matters for the linear actuator
@@ -57,7 +65,7 @@ class RobotConfig:
 
     def __post_init__(self) -> None:
         positive = ("stroke_m", "foot_radius_m", "foot_center_home_m", "core_radius_m", "kp_n_per_m", "force_limit_n",
-                    "rated_speed_mps", "no_load_speed_mps", "motor_constant", "timestep_s", "control_dt_s",
+                    "max_force_limit_n", "rated_speed_mps", "no_load_speed_mps", "motor_constant", "timestep_s", "control_dt_s",
                     "action_scale_m", "friction", "gravity_mps2")
         for name in positive:
             value = getattr(self, name)
@@ -89,8 +97,12 @@ class RobotConfig:
 
     @property
     def motor_resistance(self) -> float:
-        """R such that K^2 / R = force_limit / rated_speed (Ohm)."""
-        return self.motor_constant**2 * self.rated_speed_mps / self.force_limit_n
+        """R such that K^2 / R = force_limit_n / rated_speed (Ohm)."""
+        return self.leg_motor_resistance(self.force_limit_n)
+
+    def leg_motor_resistance(self, force_limit_n: float) -> float:
+        """R such that K^2 / R = force_limit_n / rated_speed (Ohm), for a leg with that limit."""
+        return self.motor_constant**2 * self.rated_speed_mps / force_limit_n
 
     @property
     def motor_vmax(self) -> float:

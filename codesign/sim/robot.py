@@ -9,7 +9,8 @@ Model layout (names are part of the API):
   ``foot{i}`` (the only contact geometry of the leg), visual rod ``rod{i}``, site ``foot{i}``
   and touch sensor ``touch{i}``;
 - actuator ``leg{i}``: dcmotor with on-board PD on a position input, ctrl = target extension (m),
-  20 ms delay (MuJoCo's actuator delay buffer);
+  20 ms delay (MuJoCo's actuator delay buffer), force saturated at the morphology's
+  ``force_limits[i]`` with the speed envelope scaled to it (see :class:`RobotConfig`);
 - sensors: ``touch{i}`` (n values, N) then ``foot_vel{i}`` (3n values, world-frame m/s);
 - ``ground``: plane with friction 0.7; optional ``block{k}`` boxes for the terrain task.
 
@@ -23,10 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from codesign.errors import MorphologyError
 from codesign.morphology import Morphology
 from codesign.sim.config import RobotConfig
 
-__all__ = ["build_spec", "build_model", "GeometryReport", "geometry_report", "Block", "to_xml"]
+__all__ = ["build_spec", "build_model", "check_force_limits", "GeometryReport", "geometry_report", "Block", "to_xml"]
 
 # Contact bits: ground and blocks (1) collide with feet and core (2); feet and core never
 # touch each other (2 & 1 == 0 both ways).
@@ -52,10 +54,23 @@ def _mj():
     return mujoco
 
 
+def check_force_limits(morphology: Morphology, config: RobotConfig | None = None) -> np.ndarray:
+    """The morphology's per-leg force limits (N) if the simulator can step them, else MorphologyError."""
+    cfg = config or RobotConfig()
+    f = np.asarray(morphology.force_limits, dtype=np.float64)
+    bad = ~(np.isfinite(f) & (f > 0) & (f <= cfg.max_force_limit_n))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise MorphologyError(f"{morphology.spec}: force_limits[{i}]: a force the simulator can step, in "
+                              f"(0, {cfg.max_force_limit_n:g}] N, got {f[i]:g}")
+    return f
+
+
 def build_spec(morphology: Morphology, config: RobotConfig | None = None, blocks: tuple[Block, ...] = ()):
     """An ``mujoco.MjSpec`` of the robot standing on the ground (not compiled)."""
     mujoco = _mj()
     cfg = config or RobotConfig()
+    limits = check_force_limits(morphology, cfg)
     n = morphology.n_legs
     spec = mujoco.MjSpec()
     spec.modelname = f"argus_{morphology.name}".replace(" ", "_")
@@ -117,7 +132,8 @@ def build_spec(morphology: Morphology, config: RobotConfig | None = None, blocks
                         objname=f"foot{i}")
         act = spec.add_actuator(name=f"leg{i}", target=f"leg{i}", trntype=mujoco.mjtTrn.mjTRN_JOINT)
         k = cfg.motor_constant
-        act.set_to_dcmotor(motorconst=[k, k], resistance=cfg.motor_resistance, saturation=[cfg.force_limit_n, 0, 0],
+        f = float(limits[i])
+        act.set_to_dcmotor(motorconst=[k, k], resistance=cfg.leg_motor_resistance(f), saturation=[f, 0, 0],
                            controller=[cfg.kp_n_per_m, 0, cfg.kd_n_s_per_m, 0, 0, cfg.motor_vmax],
                            ctrlspec=int(mujoco.mjtCtrlInput.mjINPUT_POS))
         act.ctrlrange = [-h, h]

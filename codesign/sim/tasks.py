@@ -5,8 +5,9 @@ defaults ("Policy training, tasks and evaluations"); :meth:`TaskConfig.replace` 
 fields with validation. :func:`sample_episodes` turns a config, a seed and episode indices into
 an :class:`EpisodeBatch`: episode ``i`` of ``(seed, split)`` is drawn from its own
 ``SeedSequence([task code, split code, seed, i])`` stream, so the same seed gives the same
-episodes whatever the batch size, and training and evaluation streams (``split``) never share
-an episode.
+episodes whatever the batch size. The three streams (``split``) never share an episode: ``train``
+for optimisation, ``val`` (drawn like ``eval``) for every choice made during or about training,
+``eval`` for reported numbers only.
 """
 
 from __future__ import annotations
@@ -33,9 +34,9 @@ __all__ = [
 ]
 
 TASK_NAMES = ("flat", "leg_failure", "payload", "terrain", "stabilization")
-SPLITS = ("train", "eval")
+SPLITS = ("train", "val", "eval")
 _TASK_CODE = {name: k + 1 for k, name in enumerate(TASK_NAMES)}
-_SPLIT_CODE = {"train": 101, "eval": 202}
+_SPLIT_CODE = {"train": 101, "eval": 202, "val": 303}
 
 
 @dataclass(frozen=True)
@@ -213,7 +214,7 @@ def default_config(name: str) -> TaskConfig:
 def episode_rng(task: str, split: str, seed: int, index: int) -> np.random.Generator:
     """The generator of one episode (initial conditions, then per-step noise)."""
     if split not in SPLITS:
-        raise UserError(f"unknown split {split!r}; expected train or eval")
+        raise UserError(f"unknown split {split!r}; expected one of {', '.join(SPLITS)}")
     return np.random.default_rng(np.random.SeedSequence([_TASK_CODE[task], _SPLIT_CODE[split], int(seed), int(index)]))
 
 
@@ -310,7 +311,9 @@ def sample_episodes(task: TaskConfig, n_legs: int, seed: int, indices, split: st
         rot = _random_rotation(rng) if task.random_orientation else np.eye(3)
         if not task.is_locomotion:
             cmd = np.zeros(2)
-        elif split == "eval":
+        elif split in ("eval", "val"):
+            # Validation episodes are drawn like evaluation ones (so choices made on them
+            # transfer) from their own stream (so they never are evaluation episodes).
             heading = rng.uniform(0, 2 * math.pi)
             cmd = task.eval_speed_mps * np.array([math.cos(heading), math.sin(heading)])
         else:

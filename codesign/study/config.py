@@ -25,7 +25,18 @@ import yaml
 
 from codesign.errors import SpecError
 
-__all__ = ["Context", "NOTHING", "Raw", "build", "convert", "option", "read_yaml", "show", "thaw", "to_plain"]
+__all__ = ["Context", "NOTHING", "Raw", "SEED_MAX", "build", "check_seed", "convert", "option", "read_yaml", "show",
+           "thaw", "to_plain"]
+
+#: Seeds are kept to what every consumer takes: numpy's legacy RandomState (inside Optuna's
+#: samplers) and uint32 seed arrays stop at 2**32 - 1, and the tables store seeds as int64;
+#: SeedSequence alone would take any size.
+SEED_MAX = 2**32 - 1
+
+
+def check_seed(value: int) -> str | None:
+    """An :func:`option` check for seeds."""
+    return None if 0 <= value <= SEED_MAX else f"a seed, an integer in [0, {SEED_MAX}]"
 
 
 class _Nothing:

@@ -11,21 +11,31 @@ Resume: running the same spec again loads the study. COMPLETE and PRUNED trials 
 killed driver left RUNNING are told FAIL (``interrupted: driver stopped``) and their parameters
 and seeds are enqueued again (``study.enqueue_trial``), so exactly that work is redone, once.
 ``n_trials`` counts finished trials: COMPLETE, PRUNED and FAIL except the interrupted ones.
+
+A folder's results are continued only from the storage that made them: results beside no journal,
+an empty one, one without this study, with fewer trials than ``trials.parquet`` or another spec
+hash than ``meta.json`` are refused before anything is written. Under the driver lock a journal
+lock left by a killed driver is removed and a torn last journal record is cut (said on stderr).
 """
 
 from __future__ import annotations
 
+import glob
 import hashlib
+import json
 import logging
 import math
 import os
 import platform
+import sys
 import time
 import warnings
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, Callable, TextIO
+
+import numpy as np
 
 from codesign import __version__
 from codesign.errors import UserError
@@ -41,10 +51,19 @@ from codesign.results.schema import (
     ATTR_RUN,
     ATTR_SEEDS,
     ATTR_SURROGATE,
+    EVALUATION_METRICS,
     INTERRUPTED_MESSAGE,
     STUDY_ATTR,
 )
-from codesign.results.store import ResultStore, read_meta
+from codesign.results.store import (
+    EVALUATIONS_FILE,
+    LEARNING_CURVES_FILE,
+    META_FILE,
+    SPEC_FILE,
+    TRIALS_FILE,
+    ResultStore,
+    read_meta,
+)
 from codesign.study.evaluators import Evaluator
 from codesign.study.executors import Executor, Job, make_executor
 from codesign.study.executors.base import error_message
@@ -52,7 +71,8 @@ from codesign.study.progress import Counts, Progress
 from codesign.study.pruning import Pruning
 from codesign.study.spec import StudySpec, derive_seed, make_sampler
 
-__all__ = ["run_study", "StudySummary", "JOURNAL_FILE", "LOCK_FILE", "open_storage", "morphology_key"]
+__all__ = ["run_study", "StudySummary", "JOURNAL_FILE", "LOCK_FILE", "RESULT_FILES", "open_storage", "journal_path",
+           "morphology_key"]
 
 JOURNAL_FILE = "optuna.journal"
 LOCK_FILE = "driver.lock"
@@ -75,6 +95,16 @@ def morphology_key(morphology: Morphology) -> str:
     return hashlib.sha1(morphology.key()).hexdigest()
 
 
+def journal_path(spec: StudySpec) -> Path:
+    """The study's journal file, as an absolute path.
+
+    Optuna's journal lock is a symlink whose target is this path: a relative target resolves
+    against the link's own folder, so a lock left by a killed driver would dangle, and Optuna's
+    wait for a dangling lock spins at full CPU without ever reaching its 30 s grace period.
+    """
+    return (spec.output_dir / JOURNAL_FILE).absolute()
+
+
 def open_storage(spec: StudySpec) -> Any:
     """The Optuna storage of a study: the journal file in the output folder unless ``storage`` names a URL."""
     import optuna
@@ -82,8 +112,67 @@ def open_storage(spec: StudySpec) -> Any:
     if spec.storage is None:
         from optuna.storages.journal import JournalFileBackend
 
-        return optuna.storages.JournalStorage(JournalFileBackend(str(spec.output_dir / JOURNAL_FILE)))
+        return optuna.storages.JournalStorage(JournalFileBackend(str(journal_path(spec))))
     return optuna.storages.get_storage(spec.storage)
+
+
+#: Files whose presence means a results folder holds a study's results.
+RESULT_FILES = (TRIALS_FILE, EVALUATIONS_FILE, LEARNING_CURVES_FILE, META_FILE, SPEC_FILE)
+
+
+def _clear_stale_journal_lock(path: Path, note: Callable[[str], None]) -> None:
+    """Remove Optuna's journal lock (and its half-renamed copies) left by a driver that was killed.
+
+    Only called under the driver lock: no other codesign process can be appending to this
+    journal (workers never touch the storage), so any lock found here is stale.
+    """
+    lock = Path(str(path) + ".lock")
+    stale = [lock] if os.path.lexists(lock) else []
+    stale += sorted(path.parent.glob(glob.escape(lock.name) + "*.rename"))
+    for p in stale:
+        p.unlink(missing_ok=True)
+    if stale:
+        note(f"{lock}: removed the journal lock left by a stopped run")
+
+
+def _repair_journal_tail(path: Path, note: Callable[[str], None]) -> None:
+    """Cut a torn last record (a kill or power cut mid-append) so that the journal reads again.
+
+    Every record is one JSON line. A last line without its newline is torn: it is dropped (or,
+    if it parses, only its newline was lost and that is restored). A bad line with complete lines
+    after it is not a torn tail but damage this cannot undo, and is refused.
+    """
+    if not path.is_file():
+        return
+    data = path.read_bytes()
+    end = data.rfind(b"\n") + 1
+    lines = data[:end].split(b"\n")[:-1]
+    for i, line in enumerate(lines):
+        if not _is_record(line):
+            raise UserError(f"{path}: line {i + 1} of {len(lines)} is not a journal record (damaged, not just a torn "
+                            "end); restore the journal from a copy or use another output folder")
+    tail = data[end:]
+    if not tail:
+        return
+    with open(path, "r+b") as fh:
+        if _is_record(tail):
+            fh.seek(len(data))
+            fh.write(b"\n")
+            what = "restored the newline of its last record"
+        else:
+            fh.truncate(end)
+            shown = tail[:60].decode("utf-8", "replace") + ("..." if len(tail) > 60 else "")
+            what = f"dropped its torn last record ({len(tail)} bytes: {shown}); interrupted trials are redone"
+        fh.flush()
+        os.fsync(fh.fileno())
+    note(f"{path}: {what}")
+
+
+def _is_record(line: bytes) -> bool:
+    try:
+        return isinstance(json.loads(line), dict)
+    except ValueError:  # JSONDecodeError and UnicodeDecodeError
+        return False
 
 
 def _masked(url: str | None) -> str:
@@ -143,13 +232,15 @@ def run_study(spec: StudySpec, evaluator: Evaluator, *, executor: Executor | Non
         raise TypeError(f"evaluator must be an Evaluator, got {type(evaluator).__name__}")
     if spec.needs_simulation:
         evaluator.check_available()
-    return _Driver(spec, evaluator, executor, Progress(spec.name, spec.n_trials, stream, progress), write_interval_s).run()
+    return _Driver(spec, evaluator, executor, Progress(spec.name, spec.n_trials, stream, progress), write_interval_s,
+                   stream if stream is not None else sys.stderr).run()
 
 
 class _Driver:
     def __init__(self, spec: StudySpec, evaluator: Evaluator, executor: Executor | None, progress: Progress,
-                 write_interval_s: float) -> None:
+                 write_interval_s: float, notes: TextIO) -> None:
         self.spec = spec
+        self.notes = notes
         self.evaluator = evaluator
         self.executor = executor
         self.owns_executor = executor is None
@@ -177,6 +268,9 @@ class _Driver:
         try:
             self.spec.output_dir.mkdir(parents=True, exist_ok=True)
             with _DriverLock(self.spec.output_dir):
+                if self.spec.storage is None:
+                    _clear_stale_journal_lock(journal_path(self.spec), self._note)
+                    _repair_journal_tail(journal_path(self.spec), self._note)
                 self.study = self._open_study()
                 self.store = ResultStore(self.spec.output_dir, self.space.param_types(),
                                          [o.metric for o in self.spec.objectives], self.write_interval_s)
@@ -201,12 +295,24 @@ class _Driver:
                 self.executor.close()
         return StudySummary(self.spec.output_dir, self.counts, stopped, self.told, wall, self.evaluator.name)
 
+    def _note(self, text: str) -> None:
+        print(f"codesign: {text}", file=self.notes, flush=True)
+
     def _open_study(self) -> Any:
         import optuna
 
+        results = [name for name in RESULT_FILES if (self.spec.output_dir / name).exists()]
+        journal = journal_path(self.spec)
+        if results and self.spec.storage is None and (not journal.exists() or journal.stat().st_size == 0):
+            raise UserError(self._unproven(results, ""))  # before opening it: that would create the journal
         storage = open_storage(self.spec)
-        study = optuna.create_study(storage=storage, study_name=self.spec.name, load_if_exists=True,
-                                    directions=[o.direction for o in self.spec.objectives])
+        if self.spec.name in optuna.study.get_all_study_names(storage):
+            study = optuna.load_study(storage=storage, study_name=self.spec.name)
+        elif results:
+            raise UserError(self._unproven(results, "no record of this study"))
+        else:
+            study = optuna.create_study(storage=storage, study_name=self.spec.name,
+                                        directions=[o.direction for o in self.spec.objectives])
         mine = {"design_hash": self.spec.design_hash(), "evaluator": self.evaluator.name,
                 "codesign_version": __version__, "spec": self.spec.to_dict()}
         attrs = study.user_attrs.get(STUDY_ATTR)
@@ -214,6 +320,8 @@ class _Driver:
         if attrs is None:
             if study.trials:
                 raise UserError(f"{where}: study {self.spec.name!r} exists but was not made by codesign run; use another name")
+            if results:
+                raise UserError(self._unproven(results, "no record of this study"))
             study.set_user_attr(STUDY_ATTR, mine)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # set_metric_names is marked experimental
@@ -225,8 +333,54 @@ class _Driver:
             if attrs.get("design_hash") != mine["design_hash"]:
                 changed = ", ".join(_differences(attrs.get("spec", {}), mine["spec"])) or "?"
                 raise UserError(f"{where}: the study was started with a different spec (changed: {changed}); only "
-                                "n_trials, executor, storage and output may change on resume; use another name or output")
+                                "n_trials, executor, storage, output and audit may change on resume; use another name or output")
+            if results:
+                self._check_tables_match(study)
         return study
+
+    def _storage_name(self) -> str:
+        return str(journal_path(self.spec)) if self.spec.storage is None else _masked(self.spec.storage)
+
+    def _unproven(self, results: list[str], why: str) -> str:
+        """The refusal for a folder holding results that the storage cannot show to be this study's."""
+        out = self.spec.output_dir
+        if self.spec.storage is None:
+            path = journal_path(self.spec)
+            why = "no journal" if not path.exists() else "an empty journal" if path.stat().st_size == 0 else \
+                f"a journal with {why}"
+            store = JOURNAL_FILE
+        else:
+            why = f"storage {_masked(self.spec.storage)} with {why}"
+            store = "the storage"
+        return (f"{out}: holds results ({', '.join(results)}) but {why} (study {self.spec.name!r}), so this run "
+                f"cannot continue them and would overwrite them; to continue, put back the {store} that made "
+                "them (committed results folders leave optuna.journal* out), else set another output")
+
+    def _check_tables_match(self, study: Any) -> None:
+        """The folder's tables must be this study's: the same spec and no more trials than it has."""
+        import pyarrow.parquet as pq
+
+        out = self.spec.output_dir
+        try:
+            meta = read_meta(out)
+        except (OSError, ValueError) as exc:
+            raise UserError(f"{out / META_FILE}: a JSON object written by codesign run, got {error_message(exc)}; "
+                            "move it away to continue the study (it is rewritten)") from None
+        for key, mine in (("study_name", self.spec.name), ("spec_hash", self.spec.design_hash())):
+            if meta and meta.get(key) != mine:
+                raise UserError(f"{out / META_FILE}: {key}: {mine!r} (the study in {self._storage_name()}), got "
+                                f"{meta.get(key)!r}: these results are another study's; set another output")
+        trials = out / TRIALS_FILE
+        if trials.exists():
+            try:
+                rows = pq.read_metadata(trials).num_rows
+            except (OSError, ValueError) as exc:
+                raise UserError(f"{trials}: a Parquet table, got {error_message(exc)}; move it away to continue the "
+                                "study (the tables are rebuilt from the storage)") from None
+            if rows > len(study.trials):
+                raise UserError(f"{trials}: has {rows} trials but {self._storage_name()} only {len(study.trials)}: "
+                                "it is not the storage that made these results; put that one back, else set another "
+                                "output")
 
     def _write_meta(self, run: dict[str, Any] | None) -> None:
         import optuna
@@ -347,6 +501,7 @@ class _Driver:
             })
             sur = self._surrogate(morph, key)
             trial.set_user_attr(ATTR_SURROGATE, sur)
+            _readable(trial, {"n_legs": morph.n_legs, **{f"surrogate.{m}": v for m, v in sur.items() if m != "seconds"}})
         except Exception as exc:  # a broken trial fails alone; the study goes on
             self._fail(trial, f"preparing the trial: {error_message(exc)}")
             return
@@ -363,11 +518,11 @@ class _Driver:
         if not self.spec.needs_simulation:
             self._complete(trial, morph.n_legs, sur, [])
             return
-        t = self.spec.training
         self.executor.submit(Job(
-            number=trial.number, morphology=morph.to_dict(), tasks=tuple(self.spec.tasks), train_budget_s=t.budget_s,
+            number=trial.number, morphology=morph.to_dict(), tasks=tuple(self.spec.tasks),
+            training=self.spec.training.train_config(int(seeds["train"])),
             train_seed=int(seeds["train"]), eval_episodes=self.spec.evaluation.episodes, eval_seed=int(seeds["eval"]),
-            warm_start=t.warm_start, task_overrides=_plain(self.spec.task_overrides),
+            task_overrides=_plain(self.spec.task_overrides),
         ))
         self.running[trial.number] = (trial, morph.n_legs, sur)
 
@@ -383,7 +538,31 @@ class _Driver:
             self.pruning.release(outcome.number)
             self._fail(trial, outcome.error)
             return
+        self._save_policies(trial, results)
         self._complete(trial, n_legs, sur, results)
+
+    def _save_policies(self, trial: Any, results: list[dict[str, Any]]) -> None:
+        """Each task's trained policy as ``policies/trial-NNNNN-TASK.npz`` (written before the trial is told)."""
+        if not any(r.get("policy") for r in results):
+            return  # the fake evaluator trains nothing; keep codesign.control (and MuJoCo) unimported
+        from codesign.control.io import morphology_fingerprint, save_policy
+        from codesign.results.paths import policy_path
+
+        m = trial.user_attrs.get(ATTR_MORPHOLOGY) or {}
+        morph_meta = {k: m.get(k) for k in ("name", "spec", "n_legs")}
+        if m.get("directions") is not None:
+            morph = Morphology(np.reshape(m["directions"], (-1, 3)), m.get("force_limits"), m.get("name"))
+            morph_meta.update(directions=morph.directions.tolist(), fingerprint=morphology_fingerprint(morph))
+        for r in results:
+            pol = r.get("policy")
+            if not pol:
+                continue
+            path = policy_path(self.spec.output_dir, trial.number, r["task"])
+            path.parent.mkdir(parents=True, exist_ok=True)
+            save_policy(path, pol["params"], tuple(pol["hidden"]), {
+                "observation": pol["observation"], "task": r["task"], "trial": trial.number, "study": self.spec.name,
+                "seed": r.get("train_seed"), "morphology": morph_meta, "curve": r.get("curve", []),
+            })
 
     def _complete(self, trial: Any, n_legs: int, sur: dict[str, float], results: list[dict[str, Any]]) -> None:
         try:
@@ -394,6 +573,7 @@ class _Driver:
             return
         if results:
             trial.set_user_attr(ATTR_EVALUATIONS, results)
+            _readable(trial, {f"{r['task']}.{m}": r.get(m) for r in results for m in EVALUATION_METRICS})
         self.study.tell(trial, values)
         self.counts.complete += 1
         self.told += 1
@@ -422,6 +602,14 @@ class _Driver:
                 raise ValueError(f"objective {obj.label} is {value}")
             values.append(value)
         return values
+
+
+def _readable(trial: Any, attrs: dict[str, Any]) -> None:
+    """Flat numeric user attributes, one per metric, for optuna-dashboard's trial view (the tables
+    are rebuilt from the structured attributes, not from these)."""
+    for key, value in attrs.items():
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+            trial.set_user_attr(key, value)
 
 
 def _plain(value: Any) -> Any:

@@ -26,7 +26,8 @@ _METRICS = ("tracking_error_mps", "relative_distance_error", "success_rate", "co
 #: Keys every per-task result dict must have (contracts.md).
 RESULT_KEYS = (
     "task", *[f"{m}{s}" for m in _METRICS for s in ("", "_lo", "_hi")], "episodes", "diverged_episodes",
-    "train_seconds", "eval_seconds", "train_generations", "train_seed", "eval_seed",
+    "train_seconds", "eval_seconds", "train_generations", "train_seed", "eval_seed", "train_sim_steps",
+    "core_seconds", "train_hit_wall_cap", "observation",
 )
 
 
@@ -40,10 +41,13 @@ class Evaluator(ABC):
         """Raise :class:`UserError` when this evaluator cannot run here (checked before anything is written)."""
 
     @abstractmethod
-    def evaluate(self, morphology: Morphology, tasks: Sequence[str], *, train_budget_s: float, train_seed: int,
-                 eval_episodes: int, eval_seed: int, warm_start: bool = True,
+    def evaluate(self, morphology: Morphology, tasks: Sequence[str], *, training: Mapping[str, Any], train_seed: int,
+                 eval_episodes: int, eval_seed: int,
                  task_overrides: Mapping[str, Any] | None = None) -> list[dict[str, Any]]:
-        """Train and evaluate ``morphology`` on each task; raise on failure (the trial becomes FAIL)."""
+        """Train and evaluate ``morphology`` on each task; raise on failure (the trial becomes FAIL).
+
+        ``training`` holds ``codesign.control.TrainConfig`` fields (the study's protocol).
+        """
 
     def describe(self) -> dict[str, Any]:
         """What to record about this evaluator with the results."""
@@ -64,17 +68,16 @@ class SimEvaluator(Evaluator):
         return {**super().describe(), "nthread": self.nthread}
 
     def check_available(self) -> None:
-        if importlib.util.find_spec("codesign.control") is None:
-            raise UserError("the simulation evaluator needs codesign.control.evaluate_morphology, which this "
-                            "installation does not have; use --fake for a dry run without simulation")
+        if importlib.util.find_spec("mujoco") is None:
+            raise UserError("the simulation evaluator needs MuJoCo (pip install mujoco); use --fake for a dry run "
+                            "without simulation")
 
-    def evaluate(self, morphology, tasks, *, train_budget_s, train_seed, eval_episodes, eval_seed, warm_start=True,
-                 task_overrides=None):
+    def evaluate(self, morphology, tasks, *, training, train_seed, eval_episodes, eval_seed, task_overrides=None):
         from codesign.control import evaluate_morphology
 
         return evaluate_morphology(
-            morphology, list(tasks), train_budget_s=train_budget_s, train_seed=train_seed,
-            eval_episodes=eval_episodes, eval_seed=eval_seed, warm_start=warm_start,
+            morphology, list(tasks), training=dict(training), train_seed=train_seed,
+            eval_episodes=eval_episodes, eval_seed=eval_seed,
             task_overrides=dict(task_overrides or {}), nthread=self.nthread,
         )
 
@@ -106,8 +109,7 @@ class FakeEvaluator(Evaluator):
     def describe(self) -> dict[str, Any]:
         return {**super().describe(), "delay_s": self.delay_s, "fail_n_legs": list(self.fail_n_legs)}
 
-    def evaluate(self, morphology, tasks, *, train_budget_s, train_seed, eval_episodes, eval_seed, warm_start=True,
-                 task_overrides=None):
+    def evaluate(self, morphology, tasks, *, training, train_seed, eval_episodes, eval_seed, task_overrides=None):
         from codesign.isotropy import dynamic_isotropy
 
         if morphology.n_legs in self.fail_n_legs:
@@ -136,7 +138,8 @@ class FakeEvaluator(Evaluator):
             seconds = time.perf_counter() - start
             result.update(episodes=int(eval_episodes), diverged_episodes=0, train_seconds=seconds / 2,
                           eval_seconds=seconds / 2, train_generations=0, train_seed=int(train_seed),
-                          eval_seed=int(eval_seed))
+                          eval_seed=int(eval_seed), train_sim_steps=0, core_seconds=seconds, train_hit_wall_cap=False,
+                          observation=str(training.get("observation", "proprio")))
             out.append(result)
         return out
 

@@ -47,7 +47,7 @@ from codesign.morphology import (
     squashed,
     thomson,
 )
-from codesign.study.config import NOTHING, Context, build, convert, option, read_yaml, to_plain
+from codesign.study.config import NOTHING, Context, build, check_seed, convert, option, read_yaml, to_plain
 
 __all__ = [
     "FOOT_RADIUS_M", "RETRACTED_FOOT_CENTRE_M", "FOOT_CONTACT_ANGLE_DEG", "BASES", "FAMILIES",
@@ -250,7 +250,7 @@ class FreeFamily(Family):
 class ThomsonFamily(Family):
     type: Literal["thomson"] = "thomson"
     name: str = "thomson"
-    seed: int = 0  # the Thomson generator's start seed; the layout does not depend on the trial
+    seed: int = option(0, check=check_seed)  # the Thomson generator's start seed; the layout does not depend on the trial
 
     def build(self, trial: Any, n_legs: int | None, seed: int) -> Morphology:
         return thomson(n_legs, seed=self.seed)

@@ -26,19 +26,21 @@ import yaml
 from codesign.errors import SpecError
 from codesign.isotropy import DEFAULT_DIRECTIONS, SURROGATE_METRICS
 from codesign.sim.tasks import TASK_NAMES  # imports without MuJoCo, so validating a spec stays light
-from codesign.study.config import Context, Raw, build, option, read_yaml, thaw, to_plain
+from codesign.study.config import SEED_MAX, Context, Raw, build, check_seed, option, read_yaml, thaw, to_plain
 from codesign.study.search_space import SearchSpace
 
 __all__ = [
     "TASK_NAMES", "EVALUATION_METRICS", "OBJECTIVE_METRICS", "SAMPLERS", "StudySpec", "SamplerSpec",
-    "ObjectiveSpec", "SurrogateSpec", "PruneSpec", "QuotaSpec", "TrainingSpec", "EvaluationSpec",
+    "ObjectiveSpec", "SurrogateSpec", "PruneSpec", "QuotaSpec", "TrainingSpec", "EvaluationSpec", "AuditSpec",
     "ExecutorSpec", "load_spec", "default_config", "apply_overrides", "make_sampler", "derive_seed",
-    "SEED_STREAMS",
+    "SEED_STREAMS", "SEED_MAX",
 ]
 
 
 #: Per-task metrics of ``evaluate_morphology`` usable as objectives (each also has _lo and _hi bounds).
 EVALUATION_METRICS = ("tracking_error_mps", "relative_distance_error", "success_rate", "cot", "stabilization_distance_m")
+#: Training fitnesses (``codesign.control.training.FITNESS``, restated here so a spec validates without MuJoCo).
+TRAIN_FITNESS = ("return", "return+success", "tracking_error", "relative_distance_error", "success", "stabilization_distance")
 #: Surrogate metrics usable as objectives (no simulation needed).
 SURROGATE_OBJECTIVES = (*SURROGATE_METRICS, "n_legs")
 OBJECTIVE_METRICS = (*EVALUATION_METRICS, *SURROGATE_OBJECTIVES)
@@ -57,7 +59,7 @@ _SINGLE_OBJECTIVE_SAMPLERS = ("cmaes",)
 SEED_STREAMS = {"sampler": 0, "morphology": 1, "train": 2, "eval": 3}
 
 # Keys that may change between runs of one study without changing its results.
-_RUN_ONLY_KEYS = ("n_trials", "executor", "storage", "output")
+_RUN_ONLY_KEYS = ("n_trials", "executor", "storage", "output", "audit")
 
 
 def derive_seed(root: int, stream: str, *keys: int) -> int:
@@ -155,15 +157,53 @@ class SurrogateSpec:
 
 @dataclass(frozen=True)
 class TrainingSpec:
-    budget_s: float = option(60.0, check=_positive)
+    """Per-body training, the same for every body of the study (``codesign.control.TrainConfig``).
+
+    ``sim_steps`` is the budget in physics steps (5 ms), so every body gets the same compute;
+    ``max_wall_s`` is only a safety cap, and a trial that hits it is marked.
+    """
+
+    sim_steps: int = option(500_000, check=_at_least(1))
+    max_wall_s: float = option(600.0, check=_positive)
+    population: int = option(8, check=_at_least(4))
+    episodes: int = option(4, check=_at_least(1))
+    episode_s: float = option(4.0, check=lambda v: None if v > 1 else "a number of seconds > 1")
+    train_commands: Literal["box", "eval"] = "eval"
+    sigma0: float = option(0.2, check=_positive)
+    adapt: Literal["full", "gains"] = "gains"
+    observation: Literal["proprio", "privileged"] = "proprio"
+    fitness: str | None = option(None, check=_one_of(TRAIN_FITNESS, "a fitness"))
+    val_episodes: int = option(12, check=_at_least(0))
+    val_every: int = option(3, check=_at_least(1))
+    val_metric: str | None = option(None, check=_one_of(TRAIN_FITNESS, "a validation metric"))
     warm_start: bool = True
-    seed: int | None = option(None, check=_at_least(0))
+    seed: int | None = option(None, check=check_seed)
+
+    def train_config(self, seed: int) -> dict:
+        """The ``TrainConfig`` fields of a trial (its train seed given)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["seed"] = int(seed)
+        return out
 
 
 @dataclass(frozen=True)
 class EvaluationSpec:
     episodes: int = option(32, check=_at_least(1))
-    seed: int | None = option(None, check=_at_least(0))
+    seed: int | None = option(None, check=check_seed)
+
+
+@dataclass(frozen=True)
+class AuditSpec:
+    """``codesign audit`` run at the end of the study (see ``codesign.analysis.audit``)."""
+
+    size: int = option(3, check=_at_least(1))
+    seed: int = option(0, check=check_seed)
+    budget_factor: float = option(10.0, check=lambda v: None if v >= 1 else "a number >= 1")
+    mpc_episodes: int = option(4, check=_at_least(0))
+    mpc_samples: int = option(16, check=_at_least(2))
+    mpc_horizon_s: float = option(0.6, check=_positive)
+    tasks: tuple[Literal[TASK_NAMES], ...] | None = None
+    leg_counts: tuple[int, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -182,7 +222,7 @@ class StudySpec:
     """A whole study. ``source`` (the file) and ``output_dir`` (resolved) are filled by the loader."""
 
     name: str = option(check=lambda v: None if _NAME.match(v) else "a name of letters, digits, '.', '_' or '-'")
-    seed: int = option(0, check=_at_least(0))
+    seed: int = option(0, check=check_seed)
     search_space: SearchSpace
     n_trials: int = option(100, check=_at_least(1))
     sampler: SamplerSpec = option(factory=SamplerSpec)
@@ -193,6 +233,7 @@ class StudySpec:
     evaluation: EvaluationSpec = option(factory=EvaluationSpec)
     task_overrides: Mapping[str, Any] = option(factory=dict)
     executor: ExecutorSpec = option(factory=ExecutorSpec)
+    audit: AuditSpec | None = None
     storage: str | None = option(None, check=lambda v: None if "://" in v else "an Optuna storage URL (e.g. sqlite:///study.db) or null")
     output: str | None = None
     source: str = option("(inline)", yaml_key=False)

@@ -58,6 +58,8 @@ def test_write_all_skips_with_reasons(results_dir, tmp_path):
         "fig5_isotropy_vs_metrics": "no evaluations (no COMPLETE trials)",
         "figS3_redundancy": "needs finite relative_distance_error at two or more leg counts",
         "learning_curves": f"no learning_curves.parquet in {root}",
+        "fig_leg_effects": "needs finite relative_distance_error at two or more leg counts",
+        "fig_predictors": "needs finite relative_distance_error at two or more leg counts",
     }
     for p in report.written:
         _check_file(p)
@@ -134,3 +136,101 @@ def test_figures_are_byte_reproducible(tmp_path):
     first = figures.isotropy_vs_legs(tmp_path / "a", table)
     second = figures.isotropy_vs_legs(tmp_path / "b", table)
     assert [p.read_bytes() for p in first] == [p.read_bytes() for p in second]
+
+
+# --- figures show only what they claim (issue 11) ------------------------------------------------
+
+@pytest.fixture
+def captured(monkeypatch):
+    """The Figure objects the figure functions save (drawn, so text extents are final)."""
+    figs = []
+    real = figures.save
+
+    def keep(fig, path, formats=None):
+        fig.canvas.draw()
+        figs.append(fig)
+        return real(fig, path, formats)
+
+    monkeypatch.setattr(figures, "save", keep)
+    return figs
+
+
+def _overlaps(boxes):
+    return [(i, j) for i in range(len(boxes)) for j in range(i + 1, len(boxes)) if boxes[i].overlaps(boxes[j])]
+
+
+def test_acceleration_clouds_pick_only_simulated_trials(results_dir):
+    trials, _ = load(results_dir)
+    assert (trials["state"] != "COMPLETE").any()
+    _, titles = figures._cloud_choice(trials)
+    complete = set(trials.loc[trials["state"] == "COMPLETE", "trial"])
+    picked = {int(t.split()[1].rstrip(":")) for t in titles}
+    assert picked and picked <= complete
+
+
+def test_redundancy_count_labels_are_readable_with_many_groups(captured, tmp_path):
+    # The symmetric study's case: many leg counts, 0-1 robots per box.
+    rng = np.random.default_rng(0)
+    legs = np.arange(6, 42, 2)
+    df = pd.DataFrame({"n_legs": np.repeat(legs, 2), "eta": rng.uniform(0.5, 0.95, 2 * legs.size),
+                       "relative_distance_error": rng.uniform(0, 1, 2 * legs.size)})
+    figures.redundancy_boxplots(df, tmp_path / "s3.png", bins=4)
+    (fig,) = captured
+    ax = fig.axes[0]
+    renderer = fig.canvas.get_renderer()
+    counts = [t for t in ax.texts if t.get_text().isdigit()]
+    assert counts and all(1 <= int(t.get_text()) <= df.shape[0] for t in counts)  # no empty boxes labelled
+    assert sum(int(t.get_text()) for t in counts) == len(df)
+    assert _overlaps([t.get_window_extent(renderer) for t in counts]) == []
+
+
+def test_symmetric_labels_do_not_overlap(captured, tmp_path):
+    legs = np.arange(6, 42, 2)
+    df = pd.DataFrame({"task": "flat", "n_legs": legs, "eta": 0.85 + 0.003 * np.arange(legs.size),
+                       "relative_distance_error": 0.2 + 0.002 * np.arange(legs.size), "symmetric": True})
+    figures.isotropy_vs_metrics(df, tmp_path / "f5.png", metrics=["relative_distance_error"])
+    (fig,) = captured
+    renderer = fig.canvas.get_renderer()
+    labels = [t for ax in fig.axes for t in ax.texts if t.get_text().startswith("Argus")]
+    assert labels and _overlaps([t.get_window_extent(renderer) for t in labels]) == []
+    omitted = [t.get_text() for ax in fig.axes for t in ax.texts if "left out" in t.get_text()]
+    assert len(labels) + sum(int(t.split()[0]) for t in omitted) == legs.size
+
+
+def test_learning_curves_say_what_the_fitness_is(captured, results_dir, tmp_path):
+    from codesign.analysis import load_learning_curves
+
+    trials, _ = load(results_dir)
+    curves = load_learning_curves(results_dir)
+    figures.learning_curves(curves, tmp_path / "old.png", trials=trials,
+                            fitness={"flat": "return", "leg_failure": "success"})
+    ylabels = [ax.get_ylabel() for ax in captured[0].axes]
+    assert "best training fitness:\nsuccess fraction (–)" in ylabels
+    assert "best training fitness:\nepisode return (Table S3 reward)" in ylabels
+    new = curves.assign(policy=curves["best"], val=-curves["best"].abs(), sim_steps=1000 * (curves["generation"] + 1))
+    figures.learning_curves(new, tmp_path / "new.png", trials=trials,
+                            val_metric={"flat": "relative_distance_error", "leg_failure": "relative_distance_error"})
+    top = captured[1].axes[0]
+    assert top.get_ylabel() == "validation score:\n−relative distance error (–)"
+    assert top.get_xlabel().startswith("physics steps")
+    # Only COMPLETE trials are drawn: a FAIL trial's curve is left out.
+    failed = int(trials.loc[trials["state"] == "FAIL", "trial"].iloc[0])
+    with_fail = pd.concat([curves, curves[curves["trial"] == curves["trial"].iloc[0]].assign(trial=failed)])
+    figures.learning_curves(with_fail, tmp_path / "f.png", trials=trials)
+    per_trial = len(captured[2].axes[0].lines) - curves.loc[curves["task"] == "flat", "trial"].nunique()
+    assert per_trial == len(figures.leg_colors(trials["n_legs"]))  # the medians, and no line for the FAIL trial
+
+
+@pytest.mark.slow
+def test_write_all_draws_from_complete_trials_only(results_dir, tmp_path, monkeypatch):
+    seen = {}
+    real = figures.ranked_configurations
+
+    def spy(trials, path, **kw):
+        seen["states"] = set(trials["state"])
+        return real(trials, path, **kw)
+
+    monkeypatch.setattr(figures, "ranked_configurations", spy)
+    report = figures.write_all(results_dir, tmp_path / "f", formats=("png",), n_directions=64)
+    assert seen["states"] == {"COMPLETE"}
+    assert {"fig_leg_effects", "fig_predictors"} <= {p.stem for p in report.written}

@@ -77,7 +77,8 @@ def test_redundancy_tests_match_scipy_per_bin():
     df = _frame(seed=1)
     out = redundancy_tests(df, "err", bins=4, range=(0.0, 1.0))
     assert list(out.columns) == ["bin", "bin_low", "bin_high", "group_a", "group_b", "n_a", "n_b", "U", "p", "p_adj",
-                                 "stars", "rank_biserial", "n_tests", "note"]
+                                 "stars", "rank_biserial", "n_tests", "note", "n_pairs", "min_p", "min_p_adj",
+                                 "attainable"]
     assert len(out) == 4 * 3
     edges = np.linspace(0, 1, 5)
     for _, r in out.iterrows():
@@ -91,7 +92,8 @@ def test_redundancy_tests_match_scipy_per_bin():
         assert r["U"] == pytest.approx(ref.statistic) and r["p"] == pytest.approx(ref.pvalue)
         assert r["p_adj"] == pytest.approx(min(1.0, 3 * ref.pvalue))
         assert r["rank_biserial"] == pytest.approx(2 * ref.statistic / (a.size * c.size) - 1)
-        assert r["stars"] == stars(r["p_adj"]) and r["n_tests"] == 3 and pd.isna(r["note"])
+        assert r["stars"] == stars(r["p_adj"]) and r["n_tests"] == 3
+        assert pd.isna(r["note"]) == bool(r["attainable"])
         assert (r["bin_low"], r["bin_high"]) == (pytest.approx(lo), pytest.approx(hi))
 
 
@@ -282,3 +284,65 @@ def test_thomson_layouts_plateau_where_the_paper_says():
     onset = plateau_onset(table["n_legs"], table["eta"])
     assert onset is not None and 16 <= onset <= 22  # paper, Fig. 3B: plateau from about 16-22 legs
     assert table.set_index("n_legs").loc[onset:, "eta"].min() > table.set_index("n_legs").loc[:onset - 1, "eta"].max() - 0.05
+
+
+# --- one binning: the study's quota bins are the analysis bins ------------------------------------
+
+def _spec(root, quotas="metric: eta\n      by: n_legs\n      bins: 8\n      range: [0.25, 0.93]\n      per_bin: 4"):
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "spec.yaml").write_text(f"name: x\nsurrogate:\n  prune:\n    quotas:\n      {quotas}\n")
+    return root
+
+
+def test_study_binning_reads_the_quota_section(tmp_path):
+    from codesign.analysis.stats import Binning, study_binning
+
+    assert study_binning(_spec(tmp_path / "a")) == Binning("eta", 8, (0.25, 0.93), "quotas")
+    (tmp_path / "b").mkdir()
+    assert study_binning(tmp_path / "b") is None  # no spec: no quotas
+    with pytest.raises(UserError, match=r"spec.yaml: surrogate.prune.quotas.bins: expected a positive integer"):
+        study_binning(_spec(tmp_path / "c", "bins: 0"))
+
+
+def test_quota_binning_is_the_pruners_binning():
+    from codesign.analysis.stats import Binning
+    from codesign.study.pruning import quota_bin
+    from codesign.study.spec import QuotaSpec
+
+    q = QuotaSpec(bins=8, range=(0.25, 0.93), per_bin=4)
+    b = Binning("eta", 8, (0.25, 0.93), "quotas")
+    edges = b.edges(np.array([0.5]))
+    x = np.concatenate([np.random.default_rng(0).uniform(0.2, 1.0, 500), edges, [np.nan]])
+    want = [-1 if quota_bin(float(v), q) is None else quota_bin(float(v), q) for v in x]
+    assert b.assign(x, edges).tolist() == want
+    np.testing.assert_allclose(edges, np.linspace(0.25, 0.93, 9))
+
+
+def test_binning_note_says_when_the_bins_differ():
+    from codesign.analysis.stats import Binning, binning_note
+
+    quotas = Binning("eta", 8, (0.25, 0.93), "quotas")
+    assert binning_note(quotas, quotas) is None and binning_note(Binning(), None) is None
+    note = binning_note(Binning("eta", 10, None), quotas)
+    assert note.startswith("analysis bins (10 bins of eta over the observed range) differ from the study's quota "
+                           "bins (8 bins of eta over [0.25, 0.93])")
+
+
+def test_smallest_attainable_p_and_unreachable_cells():
+    from codesign.analysis.stats import min_p_value
+
+    assert min_p_value(4, 4) == pytest.approx(2 / 70) and min_p_value(5, 5) == pytest.approx(2 / 252)
+    assert min_p_value(0, 5) == 1.0 and min_p_value(1, 1) == 1.0
+    # The exact test's most extreme outcome reaches this bound.
+    ref = scipy.stats.mannwhitneyu([1, 2, 3, 4], [5, 6, 7, 8], method="exact").pvalue
+    assert ref == pytest.approx(min_p_value(4, 4))
+    rng = np.random.default_rng(3)
+    rows = [pd.DataFrame({"n_legs": legs, "eta": np.full(n, 0.5), "err": rng.normal(size=n) + 10 * (legs == 32)})
+            for legs, n in ((12, 4), (20, 4), (32, 6))]
+    out = redundancy_tests(pd.concat(rows, ignore_index=True), "err", bins=1, range=(0, 1))
+    r = out.set_index(["group_a", "group_b"])
+    assert r.loc[(12, 20), "n_pairs"] == 3 and not r.loc[(12, 20), "attainable"]
+    assert r.loc[(12, 20), "min_p_adj"] == pytest.approx(3 * 2 / 70)
+    assert "cannot reach p_adj < 0.05" in r.loc[(12, 20), "note"]
+    assert r.loc[(12, 32), "attainable"] and pd.isna(r.loc[(12, 32), "note"])  # 4 vs 6: 3 * 2/210 < 0.05
+    assert r.loc[(12, 32), "p_adj"] < 0.05  # a 10-sd shift is found where the counts allow it

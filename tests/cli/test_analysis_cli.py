@@ -45,7 +45,8 @@ def test_analyze_prints_and_writes_tables(study, capsys):
         assert header in out
     assert out.splitlines()[0].startswith(f"{study}: ") and "COMPLETE" in out.splitlines()[0]
     written = sorted(p.name for p in (study / "analysis").iterdir())
-    assert written == ["bin_summary.parquet", "correlations.parquet", "pareto_front.parquet", "redundancy_tests.parquet"]
+    assert written == ["bin_summary.parquet", "correlations.parquet", "leg_effects.parquet", "pareto_front.parquet",
+                       "predictors.parquet", "redundancy_tests.parquet"]
     corr = pd.read_parquet(study / "analysis" / "correlations.parquet")
     assert set(corr["task"]) == {"flat", "leg_failure"} and set(corr["group"]) == {"12", "20", "32", "all"}
     tests = pd.read_parquet(study / "analysis" / "redundancy_tests.parquet")
@@ -58,9 +59,9 @@ def test_analyze_json_matches_written_tables(study, tmp_path, capsys):
     out_dir = tmp_path / "tables"
     assert main(["analyze", str(study), "--json", "--boot", "50", "--bins", "4", "--output", str(out_dir)]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert set(doc["tables"]) == {"correlations", "pareto_front", "redundancy_tests", "bin_summary"}
-    assert doc["written"] == [str(out_dir / f"{n}.parquet") for n in
-                              ("correlations", "pareto_front", "redundancy_tests", "bin_summary")]
+    names = ("correlations", "pareto_front", "redundancy_tests", "bin_summary", "leg_effects", "predictors")
+    assert set(doc["tables"]) == set(names)
+    assert doc["written"] == [str(out_dir / f"{n}.parquet") for n in names]
     red = pd.read_parquet(out_dir / "redundancy_tests.parquet")
     assert len(doc["tables"]["redundancy_tests"]) == len(red) == 2 * 4 * 3
     first = doc["tables"]["redundancy_tests"][0]
@@ -95,7 +96,7 @@ def test_figures_command_lists_what_it_wrote(study, tmp_path, capsys):
     lines = capsys.readouterr().out.splitlines()
     wrote = [line.split()[1] for line in lines if line.startswith("wrote ")]
     assert sorted(Path(p).name for p in wrote) == sorted(p.name for p in out_dir.iterdir())
-    assert len(wrote) == 7 and all(Path(p).suffix == ".png" for p in wrote)
+    assert len(wrote) == 9 and all(Path(p).suffix == ".png" for p in wrote)
     assert not [line for line in lines if line.startswith("skipped ")]
 
 

@@ -1,4 +1,4 @@
-"""``codesign train``, ``evaluate`` and ``render`` from the command line."""
+"""``codesign train`` and ``evaluate`` from the command line (``render``: test_render_cli.py)."""
 
 from __future__ import annotations
 
@@ -23,11 +23,14 @@ def policy_file(tmp_path_factory):
 def test_train_writes_a_policy_with_its_metadata(policy_file, capsys):
     saved = load_policy(policy_file)
     meta = saved.meta
-    assert meta["task"] == "flat" and meta["seed"] == 3 and meta["generations"] == 1 and meta["init"] == "random"
+    assert meta["task"] == "flat" and meta["seed"] == 3 and meta["train_generations"] == 1 and meta["train_init"] == "rule"
+    assert meta["observation"] == "proprio" and meta["training"]["sim_steps"] == 500_000
     assert meta["morphology"]["n_legs"] == 6 and meta["morphology"]["name"] == "octahedron"
-    assert meta["train_stream"] == {"split": "train", "seed": 3, "episodes": [0, 8]}
+    assert meta["train_stream"] == {"split": "train", "seed": 3, "episodes": [0, 4]}
+    assert meta["val_stream"] == {"split": "val", "seed": 3, "episodes": [0, 12]}
+    assert meta["train_sim_steps"] == (8 + 1) * 4 * 100 * 8 + 2 * 12 * 125 * 8  # one generation, two val checks
     assert meta["eval_stream"] == {"split": "eval", "seed": 3, "episodes": [0, 2]}
-    assert len(meta["curve"]) == 1 and set(meta["curve"][0]) >= {"generation", "best", "mean", "evaluations", "seconds"}
+    assert len(meta["curve"]) == 1 and set(meta["curve"][0]) >= {"generation", "best", "mean", "val", "sim_steps", "seconds"}
     assert np.isfinite(saved.params).all()
 
 
@@ -61,8 +64,6 @@ def test_evaluate_notes_a_different_morphology_and_task(policy_file, capsys):
      "codesign train: error: --set: expected KEY=VALUE, got 'duration'"),
     (["train", "octahedron", "--set", "durationx=3", "--output", "x.npz"],
      "codesign train: error: task flat: unknown key 'durationx' (did you mean 'duration_s'?)"),
-    (["render", "octahedron", "--output", "clip.gif"],
-     "codesign render: error: --output: expected a .mp4 or .png file, got clip.gif"),
 ])
 def test_user_errors_are_one_line_with_exit_status_2(argv, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -72,13 +73,27 @@ def test_user_errors_are_one_line_with_exit_status_2(argv, message, capsys, tmp_
     assert list(tmp_path.iterdir()) == []
 
 
-def test_render_png_strip(policy_file, tmp_path):
-    from codesign.control.render import opengl_available
+def test_train_with_no_budget_option_runs_the_study_protocol_and_reports_sim_steps(capsys):
+    """``codesign train`` and a study share TrainConfig's defaults (the study's training section restates them)."""
+    import dataclasses
 
-    if not opengl_available():
-        pytest.skip("no OpenGL backend for offscreen rendering here")
-    out = tmp_path / "strip.png"
-    assert main(["render", "octahedron", "--policy", str(policy_file), "--task", "flat", "--frames", "3",
-                 "--output", str(out)]) == 0
-    data = out.read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    from codesign.control.training import TrainConfig
+    from codesign.study.spec import TrainingSpec
+
+    spec, cfg = TrainingSpec(), TrainConfig()
+    for f in dataclasses.fields(TrainingSpec):
+        if f.name != "seed":  # a study derives one per trial
+            assert getattr(spec, f.name) == getattr(cfg, f.name), f.name
+
+
+def test_evaluate_the_prior_zero_shot_the_rule_and_the_mpc_reference(capsys):
+    for argv in (["--policy", "prior"], ["--controller", "rule"],
+                 ["--controller", "mpc", "--mpc", "samples=4", "--mpc", "horizon_s=0.2"]):
+        capsys.readouterr()
+        rc = main(["evaluate", "octahedron", *argv, "--task", "flat", "--episodes", "1", "--set", "duration_s=1.2",
+                   "--json"])
+        assert rc == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["episodes"] == 1 and out["sim_steps"] == 30 * 8 and np.isfinite(out["tracking_error_mps"])
+    assert main(["evaluate", "octahedron", "--controller", "mpc", "--mpc", "sample=4"]) == 2
+    assert "--mpc: " in capsys.readouterr().err

@@ -57,7 +57,7 @@ def test_bad_parameters_and_feature_shapes_are_refused_with_a_message():
     feats = np.zeros((2, 4, arch.n_inputs))
     with pytest.raises(UserError, match=f"policy expects {arch.n_params} parameters, got 3"):
         arch.act(np.zeros(3), feats)
-    with pytest.raises(UserError, match=r"features must have shape \(K, E, n, 58\) for K = 1 policies, got \(1, 2, 4, 5\)"):
+    with pytest.raises(UserError, match=r"features must have shape \(K, E, n, 59\) for K = 1 policies, got \(1, 2, 4, 5\)"):
         arch.act(np.zeros(arch.n_params), np.zeros((2, 4, 5)))
     with pytest.raises(UserError, match="hidden layer sizes must be positive integers, got \\(0,\\)"):
         SharedLegPolicy((0,))
@@ -108,7 +108,7 @@ def test_load_refuses_files_it_cannot_run(tmp_path):
     with pytest.raises(UserError, match="not a codesign policy \\(missing features, hidden, meta, params\\)"):
         load_policy(bad)
     old = tmp_path / "old.npz"
-    np.savez(old, params=np.zeros(59), hidden=np.zeros(0, dtype=np.int64), features=np.int64(FEATURE_VERSION - 1),
+    np.savez(old, params=np.zeros(60), hidden=np.zeros(0, dtype=np.int64), features=np.int64(FEATURE_VERSION - 1),
              meta=np.array(json.dumps({})))
     with pytest.raises(UserError, match=f"feature version {FEATURE_VERSION - 1} does not match this codesign "
                                         f"\\({FEATURE_VERSION}\\); retrain"):
@@ -116,7 +116,44 @@ def test_load_refuses_files_it_cannot_run(tmp_path):
     wrong = tmp_path / "wrong.npz"
     np.savez(wrong, params=np.zeros(7), hidden=np.zeros(0, dtype=np.int64), features=np.int64(FEATURE_VERSION),
              meta=np.array(json.dumps({})))
-    with pytest.raises(UserError, match=r"7 parameters do not fit hidden=\(\) \(59 expected\)"):
+    with pytest.raises(UserError, match=r"7 parameters do not fit hidden=\(\) \(60 expected\)"):
         load_policy(wrong)
     with pytest.raises(UserError, match="policy files must end in .npz"):
-        save_policy(tmp_path / "p.bin", np.zeros(59), (), {})
+        save_policy(tmp_path / "p.bin", np.zeros(60), (), {})
+
+
+def test_the_default_actor_does_not_see_linear_velocity_or_contact():
+    """Paper, "Observations": the actor reads proprioception only; linear velocity is a critic state."""
+    from codesign.control.policy import FeatureMap
+    from codesign.control.training import population_policy
+
+    rng = np.random.default_rng(7)
+    obs = _obs(4, 12, rng)
+    other = Observation(**{**obs.__dict__, "lin_vel": obs.lin_vel + rng.standard_normal((4, 3)) * 2.0,
+                           "contact": 1.0 - obs.contact})
+    np.testing.assert_array_equal(FeatureMap()(obs), FeatureMap()(other))
+    arch = SharedLegPolicy(())
+    params = arch.init_params(rng)
+    np.testing.assert_array_equal(population_policy(arch, params[None], 4)(obs),
+                                  population_policy(arch, params[None], 4)(other))
+    # The privileged mode does read them (and a study records which mode it used).
+    assert not np.allclose(FeatureMap("privileged")(obs), FeatureMap("privileged")(other))
+
+
+def test_the_proprioceptive_velocity_estimate_comes_from_a_three_frame_angular_velocity_history():
+    from codesign.control.policy import ROLL_RADIUS_M, FeatureMap
+
+    rng = np.random.default_rng(8)
+    fm = FeatureMap()
+    frames = []
+    for k in range(4):
+        o = _obs(2, 6, rng, command=[0.8, 0.0])
+        frames.append(Observation(**{**o.__dict__, "time_s": 0.04 * k}))
+        f = fm(frames[-1])
+    w = np.mean([fr.ang_vel for fr in frames[-3:]], axis=0)
+    # Command along x: e1 = x, e2 = y; rolling forward at v = r w_y.
+    speed_error = (ROLL_RADIUS_M * w[:, 1] - 0.8) / 0.8
+    np.testing.assert_allclose(f[:, 0, 2 * 9], speed_error)  # modulator 2 on the constant harmonic
+    # A new episode (time 0) starts a fresh history.
+    fresh = FeatureMap()(frames[0])
+    np.testing.assert_allclose(fm(frames[0]), fresh)

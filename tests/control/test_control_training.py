@@ -1,11 +1,20 @@
-"""CMA-ES training: improves on its start, deterministic per seed, held-out seeds disjoint."""
+"""CMA-ES training protocol: equal step budgets, three disjoint streams, val checkpoints, learning."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
 
-from codesign.control.training import TrainConfig, evaluate, train
+from codesign.control.training import (
+    TrainConfig,
+    evaluate,
+    planned_generations,
+    rule_params,
+    steps_per_generation,
+    train,
+)
 from codesign.errors import UserError
 from codesign.morphology import parse
 from codesign.sim.runner import EpisodeRunner
@@ -20,36 +29,37 @@ def runner():
 
 
 def _tiny(**kw) -> TrainConfig:
-    base = dict(budget_s=None, generations=4, population=8, episodes=4, sigma0=0.5, episode_s=None,
-                warm_start=False, seed=1)
+    base = dict(sim_steps=None, generations=2, population=4, episodes=2, sigma0=0.3, episode_s=None, warm_start=False,
+                seed=1, val_episodes=2, val_every=1, max_wall_s=None)
     return TrainConfig(**{**base, **kw})
 
 
-def test_a_tiny_run_improves_on_its_starting_point(runner):
-    cfg = _tiny(generations=10, population=12, fitness="tracking_error")
-    result = train(runner.morphology, TASK, cfg, runner=runner)
-    assert result.generations == 10 and result.init == "random"
-    x0 = result.policy.init_params(np.random.default_rng(cfg.seed), scale=0.5)
-    before = evaluate(runner.morphology, TASK, x0, episodes=8, seed=5, runner=runner)
-    after = evaluate(runner.morphology, TASK, result.params, episodes=8, seed=5, runner=runner)
-    # Held-out episodes: the trained policy tracks the command clearly better than its start.
-    assert np.nanmean(after.tracking_error_mps) < 0.8 * np.nanmean(before.tracking_error_mps)
-    curve = result.curve
-    assert [row["generation"] for row in curve] == list(range(10))
-    assert all(row["evaluations"] == (row["generation"] + 1) * 13 * 4 for row in curve)
-    assert all(np.isfinite(row["best"]) and row["best"] >= row["mean"] for row in curve)
+def test_budgets_in_steps_are_equal_across_leg_counts_and_layouts():
+    cfg = _tiny(sim_steps=40_000, generations=None)
+    per_gen = steps_per_generation(TASK, cfg)
+    assert per_gen == (4 + 1) * 2 * 50 * 8  # (population + mean) x episodes x control steps x substeps
+    assert planned_generations(TASK, cfg) == 40_000 // per_gen == 10
+    small = train(parse("octahedron"), TASK, cfg.replace(sim_steps=3 * per_gen, val_episodes=0))
+    big = train(parse("perturbed:thomson:32:0.2:3"), TASK, cfg.replace(sim_steps=3 * per_gen, val_episodes=0))
+    for r in (small, big):
+        assert r.generations == 3
+        assert r.planned_sim_steps == 3 * per_gen
+        # Nothing diverged, so the steps simulated are exactly the budget, for 6 and for 32 legs.
+        assert r.sim_steps == 3 * per_gen
+        assert r.core_seconds > 0 and not r.hit_wall_cap
 
 
-def test_training_is_deterministic_for_a_seed(runner):
-    a = train(runner.morphology, TASK, _tiny(generations=2), runner=runner)
-    b = train(runner.morphology, TASK, _tiny(generations=2), runner=runner)
-    c = train(runner.morphology, TASK, _tiny(generations=2, seed=2), runner=runner)
-    np.testing.assert_array_equal(a.params, b.params)
-    assert [r["best"] for r in a.curve] == [r["best"] for r in b.curve]
-    assert not np.array_equal(a.params, c.params)
+def test_the_three_streams_never_share_an_episode_and_val_is_drawn_like_eval():
+    draws = {split: sample_episodes(TASK, 12, 4, range(16), split) for split in ("train", "val", "eval")}
+    seeds = {split: set(b.noise_seeds.tolist()) for split, b in draws.items()}
+    assert not seeds["train"] & seeds["val"] and not seeds["train"] & seeds["eval"] and not seeds["val"] & seeds["eval"]
+    for a, b in (("train", "val"), ("val", "eval"), ("train", "eval")):
+        assert not np.allclose(draws[a].rotation, draws[b].rotation)
+    # Validation commands have the evaluation speed (choices made on val transfer to eval).
+    np.testing.assert_allclose(np.linalg.norm(draws["val"].command_mps, axis=1), TASK.eval_speed_mps)
 
 
-def test_training_and_evaluation_draw_from_disjoint_episode_streams(runner, monkeypatch):
+def test_training_validation_and_evaluation_use_their_own_streams(runner, monkeypatch):
     import codesign.control.training as training
 
     seen = []
@@ -60,29 +70,63 @@ def test_training_and_evaluation_draw_from_disjoint_episode_streams(runner, monk
         return real(task, n, seed, indices, split)
 
     monkeypatch.setattr(training, "sample_episodes", spy)
-    result = train(runner.morphology, TASK, _tiny(generations=2, seed=4), runner=runner)
+    result = train(runner.morphology, TASK, _tiny(seed=4), runner=runner)
     evaluate(runner.morphology, TASK, result.params, episodes=3, seed=4, runner=runner)
-    assert seen == [("train", 4, (0, 1, 2, 3)), ("train", 4, (4, 5, 6, 7)), ("eval", 4, (0, 1, 2))]
-    # Same seed and indices, different split: different episodes.
-    tr = real(TASK, 12, 4, range(4), "train")
-    ev = real(TASK, 12, 4, range(4), "eval")
-    assert not np.allclose(tr.rotation, ev.rotation)
-    assert len(set(tr.noise_seeds.tolist()) & set(ev.noise_seeds.tolist())) == 0
+    assert seen == [("val", 4, (0, 1)), ("train", 4, (0, 1)), ("train", 4, (2, 3)), ("eval", 4, (0, 1, 2))]
+
+
+def test_the_returned_policy_is_the_best_validation_checkpoint(runner):
+    result = train(runner.morphology, TASK, _tiny(generations=3), runner=runner)
+    vals = [row["val"] for row in result.curve]
+    assert all(math.isfinite(v) for v in vals)
+    assert result.val == max([result.init_val, *vals])
+    assert result.val >= result.init_val
+    if result.chosen_generation < 0:
+        np.testing.assert_array_equal(result.params, rule_params())
+    # Re-scoring the returned parameters on the same validation episodes gives the recorded score.
+    again = evaluate(runner.morphology, TASK, result.params, episodes=2, seed=1, split="val", runner=runner)
+    assert -float(np.nanmean(again.relative_distance_error)) == pytest.approx(result.val)
+
+
+def test_training_is_deterministic_for_a_seed(runner):
+    a = train(runner.morphology, TASK, _tiny(), runner=runner)
+    b = train(runner.morphology, TASK, _tiny(), runner=runner)
+    c = train(runner.morphology, TASK, _tiny(seed=2), runner=runner)
+    np.testing.assert_array_equal(a.params, b.params)
+    assert [r["best"] for r in a.curve] == [r["best"] for r in b.curve]
+    assert a.sim_steps == b.sim_steps
+    assert [r["best"] for r in a.curve] != [r["best"] for r in c.curve]
+
+
+def test_a_short_run_on_an_asymmetric_body_improves_its_validation_score():
+    """A perturbed 12-leg layout (eta 0.72): the rule overshoots on it; six generations do better on val."""
+    morph = parse("perturbed:thomson:12:0.3:1")
+    task = default_config("flat").replace(duration_s=3.0, metric_start_s=1.0)
+    cfg = TrainConfig(sim_steps=None, generations=6, population=6, episodes=3, episode_s=None, val_episodes=6,
+                      val_every=2, seed=0, warm_start=False, max_wall_s=None)
+    result = train(morph, task, cfg)
+    assert result.init == "rule"
+    assert result.chosen_generation >= 0
+    assert result.val > result.init_val + 0.02
 
 
 def test_train_config_validation_messages():
-    with pytest.raises(UserError, match="training needs a budget_s or a number of generations"):
-        TrainConfig(budget_s=None, generations=None)
-    with pytest.raises(UserError, match="budget_s must be a positive number of seconds, got -1"):
-        TrainConfig(budget_s=-1)
+    with pytest.raises(UserError, match="training needs a sim_steps budget or a number of generations"):
+        TrainConfig(sim_steps=None, generations=None)
+    with pytest.raises(UserError, match="sim_steps must be a positive integer, got -1"):
+        TrainConfig(sim_steps=-1)
     with pytest.raises(UserError, match="population must be an integer >= 4, got 2"):
         TrainConfig(population=2)
     with pytest.raises(UserError, match="unknown fitness .speed.; expected one of return, return\\+success, tracking_error"):
         TrainConfig(fitness="speed")
+    with pytest.raises(UserError, match="unknown observation 'lidar'; expected one of proprio, privileged"):
+        TrainConfig(observation="lidar")
+    with pytest.raises(UserError, match="unknown training key 'sim_step' \\(did you mean 'sim_steps'\\?\\)"):
+        TrainConfig().replace(sim_step=3)
 
 
 def test_given_initial_parameters_are_checked(runner):
-    with pytest.raises(UserError, match="init_params must have 59 values, got shape \\(3,\\)"):
+    with pytest.raises(UserError, match="init_params must have 60 values, got shape \\(3,\\)"):
         train(runner.morphology, TASK, _tiny(generations=1), init_params=np.zeros(3), runner=runner)
 
 

@@ -30,7 +30,10 @@ TRIALS_COLUMNS = [
 ]
 METRICS = ["tracking_error_mps", "relative_distance_error", "success_rate", "cot", "stabilization_distance_m"]
 EVALUATION_COLUMNS = (["trial", "task", "n_legs", "eta", "eta_exact"] + [f"{m}{s}" for m in METRICS for s in ("", "_lo", "_hi")]
-                      + ["episodes", "diverged_episodes", "train_seconds", "eval_seconds", "train_seed", "eval_seed"])
+                      + ["episodes", "diverged_episodes", "train_seconds", "eval_seconds", "train_seed", "eval_seed",
+                         "observation", "train_generations", "train_sim_steps", "eval_sim_steps", "core_seconds",
+                         "train_hit_wall_cap", "train_init", "train_val_metric", "train_init_val", "train_val",
+                         "train_chosen_generation"])
 PARAMS = {"n_legs": "int", "perturbed_scale_rad": "float", "family": "str"}
 OBJECTIVES = ["success_rate", "n_legs"]
 

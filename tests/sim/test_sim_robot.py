@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from codesign.errors import MorphologyError
 from codesign.morphology import ARGUS, Morphology, parse
 from codesign.sim.config import RobotConfig
 from codesign.sim.robot import build_model, geometry_report, standing_height_m, to_xml
@@ -423,3 +424,56 @@ def test_passive_drop_never_gains_energy_and_comes_to_rest(spec, lin, ang):
     assert energy[-1] < e0 - 10.0  # the 0.5 m drop (>= 45 J) was dissipated
     assert np.linalg.norm(d.qvel) < 1e-3
     assert d.ncon >= 3  # resting on feet, not balanced on one
+
+
+# -- per-leg force limits -----------------------------------------------------------------
+
+def test_each_leg_saturates_at_its_own_force_limit(dodeca):
+    limits = np.linspace(100.0, 750.0, dodeca.n_legs)
+    m, d = _in_the_air(dodeca.with_force_limits(limits), RobotConfig(action_delay_s=0.0, kp_n_per_m=1e6))
+    np.testing.assert_allclose(m.actuator_forcerange, np.column_stack([-limits, limits]), rtol=1e-12)
+    d.ctrl[:] = H
+    mujoco.mj_forward(m, d)
+    np.testing.assert_allclose(d.actuator_force, limits, rtol=1e-12)
+
+
+@pytest.mark.parametrize(("speed", "fraction"), [(0.5, 1.0), (1.0, 1.0), (1.5, 0.5), (2.0, 0.0)])
+def test_the_speed_envelope_scales_with_each_legs_limit(dodeca, speed, fraction):
+    # Full thrust to the rated 1 m/s, zero at the 2 m/s no-load speed, whatever the leg's limit.
+    limits = np.where(np.arange(dodeca.n_legs) % 2 == 0, 750.0, 150.0)
+    m, d = _in_the_air(dodeca.with_force_limits(limits), RobotConfig(action_delay_s=0.0, kp_n_per_m=1e6))
+    d.qvel[6:] = speed
+    d.ctrl[:] = H
+    mujoco.mj_forward(m, d)
+    np.testing.assert_allclose(d.actuator_force, fraction * limits, atol=1e-6)
+
+
+def test_the_episode_models_carry_the_morphologys_limits(dodeca):
+    from codesign.sim.runner import EpisodeRunner
+    from codesign.sim.tasks import default_config, sample_episodes
+
+    limits = np.linspace(200.0, 600.0, dodeca.n_legs)
+    episodes = sample_episodes(default_config("flat"), dodeca.n_legs, 0, range(3))
+    models = EpisodeRunner(dodeca.with_force_limits(limits), nthread=1).episode_models(episodes)
+    for e, m in enumerate(models):
+        strength = episodes.motor_strength[e]
+        np.testing.assert_allclose(m.actuator_forcerange[:, 1], limits * strength, rtol=1e-12)
+        np.testing.assert_allclose(m.actuator_gainprm[:, 0], 100.0 / (limits * strength), rtol=1e-12)  # R = K^2 v / f
+
+
+@pytest.mark.parametrize("limit", [1e30, 1e5, 10_000.5])
+def test_force_limits_the_simulator_cannot_step_are_refused(icosa, limit):
+    with pytest.raises(MorphologyError) as err:
+        build_model(icosa.with_force_limits(np.r_[375.0, np.full(11, limit)]))
+    assert str(err.value) == f"icosahedron: force_limits[1]: a force the simulator can step, in (0, 10000] N, got {limit:g}"
+
+
+def test_the_largest_accepted_force_limit_simulates(icosa):
+    m = build_model(icosa.with_force_limits(RobotConfig().max_force_limit_n))
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    for k in range(400):
+        if k % 8 == 0:
+            d.ctrl[:] = rng.uniform(-H, H, m.nu)
+        mujoco.mj_step(m, d)
+    assert np.isfinite(d.qvel).all() and np.abs(d.qvel[6:]).max() < 10.0  # m/s; it diverges from ~22 kN

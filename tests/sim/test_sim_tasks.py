@@ -40,7 +40,7 @@ def _assert_same_episodes(a: EpisodeBatch, b: EpisodeBatch) -> None:
 
 def test_task_names():
     assert TASK_NAMES == ("flat", "leg_failure", "payload", "terrain", "stabilization")
-    assert SPLITS == ("train", "eval")
+    assert SPLITS == ("train", "val", "eval")
     for name in TASK_NAMES:
         assert default_config(name).name == name
 
@@ -161,11 +161,11 @@ def test_replace_negative_friction_range_is_rejected():
 
 def test_sampling_errors():
     t = default_config("flat")
-    with _raises("unknown split 'test'; expected train or eval"):
+    with _raises("unknown split 'test'; expected one of train, val, eval"):
         sample_episodes(t, N, 0, [0], split="test")
     with _raises("indices must be a non-empty 1-D sequence of episode numbers"):
         sample_episodes(t, N, 0, [])
-    with _raises("unknown split 'dev'; expected train or eval"):
+    with _raises("unknown split 'dev'; expected one of train, val, eval"):
         episode_rng("flat", "dev", 0, 0)
 
 

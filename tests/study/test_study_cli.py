@@ -58,21 +58,21 @@ def test_missing_simulation_evaluator_is_a_user_error(tmp_path, capsys, monkeypa
     import importlib.util
 
     real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "codesign.control" else real(name, *a))
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "mujoco" else real(name, *a))
     write_spec(tmp_path, BODY, output=None)
     assert main(["run", "t.yaml"]) == 2
     assert capsys.readouterr().err == (
-        "codesign run: error: the simulation evaluator needs codesign.control.evaluate_morphology, which this "
-        "installation does not have; use --fake for a dry run without simulation\n")
+        "codesign run: error: the simulation evaluator needs MuJoCo (pip install mujoco); use --fake for a dry run "
+        "without simulation\n")
     assert not (tmp_path / "results").exists()
 
 
 def test_check_prints_the_resolved_spec_and_writes_nothing(tmp_path, capsys):
     write_spec(tmp_path, BODY, output=None)
-    assert main(["run", "t.yaml", "--check", "--set", "training.budget_s=7", "--address", "10.0.0.1:6379"]) == 0
+    assert main(["run", "t.yaml", "--check", "--set", "training.sim_steps=7", "--address", "10.0.0.1:6379"]) == 0
     out = capsys.readouterr().out
     resolved = yaml.safe_load(out)
-    assert resolved["training"]["budget_s"] == 7.0 and resolved["executor"]["address"] == "10.0.0.1:6379"
+    assert resolved["training"]["sim_steps"] == 7 and resolved["executor"]["address"] == "10.0.0.1:6379"
     assert resolved["search_space"]["families"][0]["type"] == "perturbed"
     assert out.rstrip().endswith("# output folder: results/t")
     assert not (tmp_path / "results").exists()

@@ -32,7 +32,7 @@ n_trials: 12
 tasks: [flat, leg_failure]
 objectives: [{metric: success_rate, direction: maximize}]
 surrogate: {prune: {eta_min: 0.75}}
-training: {budget_s: 3}
+training: {sim_steps: 3000}
 evaluation: {episodes: 8}
 """
 
@@ -108,7 +108,7 @@ def test_serial_runs_are_deterministic(tmp_path):
     b, _ = run(sub(tmp_path, "b"))
     (ta, ea), (tb, eb) = tables(a), tables(b)
     pd.testing.assert_frame_equal(ta.drop(columns=TIMING), tb.drop(columns=TIMING))
-    pd.testing.assert_frame_equal(ea.drop(columns=["train_seconds", "eval_seconds"]), eb.drop(columns=["train_seconds", "eval_seconds"]))
+    pd.testing.assert_frame_equal(ea.drop(columns=["train_seconds", "eval_seconds", "core_seconds"]), eb.drop(columns=["train_seconds", "eval_seconds", "core_seconds"]))
     c, _ = run(sub(tmp_path, "c"), overrides=["seed=6"])
     assert not tables(c)[0]["directions"].equals(ta["directions"])
 
@@ -178,7 +178,8 @@ def test_duplicates_are_pruned_and_the_grid_stops_when_exhausted(tmp_path):
     assert sorted(trials.loc[trials["state"] == "COMPLETE", "n_legs"]) == [6, 8, 10]
     dup = trials[trials["state"] == "PRUNED"]
     assert len(dup) == 5 and dup["prune_reason"].str.match(r"^duplicate of trial \d+$").all()
-    grid = load_spec(write_spec(tmp_path, "n_trials: 10\ntasks: []\nsampler: {type: grid}\n", space=space, name="g"))
+    grid = load_spec(write_spec(tmp_path, "n_trials: 10\ntasks: []\nsampler: {type: grid}\n", space=space, name="g",
+                                output="g"))  # its own folder: a folder holding study t's results is refused to g
     summary = run_study(grid, FakeEvaluator(), progress=False)
     assert summary.stopped == "grid exhausted" and sorted(tables(grid)[0]["n_legs"]) == [6, 8, 10]
 
@@ -199,9 +200,9 @@ def test_resume_continues_without_repeating_work(tmp_path):
 def test_resume_refuses_a_changed_design_or_evaluator(tmp_path):
     spec, _ = run(tmp_path, overrides=["n_trials=2"])
     with pytest.raises(UserError) as info:
-        run(tmp_path, overrides=["n_trials=4", "training.budget_s=9", "tasks=[flat]"])
+        run(tmp_path, overrides=["n_trials=4", "training.sim_steps=9", "tasks=[flat]"])
     assert str(info.value) == (f"{spec.output_dir}: the study was started with a different spec (changed: tasks, "
-                               "training.budget_s); only n_trials, executor, storage and output may change on resume; "
+                               "training.sim_steps); only n_trials, executor, storage, output and audit may change on resume; "
                                "use another name or output")
 
     class Other(FakeEvaluator):

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import ipaddress
+import json
 import os
+import subprocess
 import sys
+import textwrap
 
 import pandas as pd
 import pytest
@@ -14,6 +18,9 @@ from codesign.study.spec import load_spec
 
 from study_fixtures import write_spec
 
+# This module imports Ray before any executor does, so it sets what the executor sets for its own
+# first import: without it a local instance would listen on every interface and be refused.
+os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
 ray = pytest.importorskip("ray")
 
 BODY = """\
@@ -84,3 +91,93 @@ def test_two_node_cluster_runs_trials_on_both_nodes(tmp_path):
     finally:
         ray.shutdown()
         cluster.shutdown()
+
+
+# Listening TCP sockets of a process tree, from /proc (no psutil); run in a fresh interpreter so
+# that Ray is first imported by the executor, as in ``codesign run``.
+_LISTENERS = textwrap.dedent("""\
+    import json, os, time
+    from codesign.study.evaluators import FakeEvaluator
+    from codesign.study.executors.ray_executor import RayExecutor
+
+    def tree(root):
+        parents = {}
+        for p in filter(str.isdigit, os.listdir("/proc")):
+            try:
+                parents[int(p)] = int(open(f"/proc/{p}/stat").read().rsplit(")", 1)[1].split()[1])
+            except OSError:
+                pass
+        mine, grew = {root}, True
+        while grew:
+            new = {p for p, pp in parents.items() if pp in mine} - mine
+            mine |= new
+            grew = bool(new)
+        return mine
+
+    def listeners(pids):
+        inodes = {}
+        for pid in pids:
+            try:
+                for fd in os.listdir(f"/proc/{pid}/fd"):
+                    link = os.readlink(f"/proc/{pid}/fd/{fd}")
+                    if link.startswith("socket:["):
+                        inodes[link[8:-1]] = open(f"/proc/{pid}/comm").read().strip()
+            except OSError:
+                pass
+        out = []
+        for table in ("tcp", "tcp6"):
+            for line in open(f"/proc/net/{table}").read().splitlines()[1:]:
+                f = line.split()
+                if f[3] == "0A" and f[9] in inodes:  # 0A: LISTEN
+                    raw = bytes.fromhex(f[1].split(":")[0])
+                    words = b"".join(raw[i:i + 4][::-1] for i in range(0, len(raw), 4))
+                    out.append([inodes[f[9]], words.hex()])
+        return out
+
+    ex = RayExecutor(FakeEvaluator(), workers=1)
+    import ray
+    assert ray.get(ray.remote(lambda: 1).remote()) == 1  # a worker process is up and listening too
+    time.sleep(2.0)
+    print(json.dumps(listeners(tree(os.getpid()))))
+    ex.close()
+""")
+
+
+def _loopback(hex_address: str) -> bool:
+    ip = ipaddress.ip_address(bytes.fromhex(hex_address))
+    return (getattr(ip, "ipv4_mapped", None) or ip).is_loopback
+
+
+def test_a_local_ray_instance_listens_on_loopback_only():
+    env = {k: v for k, v in os.environ.items() if k not in ("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "RAY_ADDRESS")}
+    proc = subprocess.run([sys.executable, "-c", _LISTENERS], capture_output=True, text=True, timeout=180, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    found = json.loads(proc.stdout.strip().splitlines()[-1])
+    names = {name for name, _ in found}
+    assert {"gcs_server", "raylet"} <= names, found  # the check sees Ray's servers at all
+    exposed = [(name, str(ipaddress.ip_address(bytes.fromhex(a)))) for name, a in found if not _loopback(a)]
+    assert exposed == []
+
+
+def test_a_local_instance_that_cannot_be_confined_is_refused_before_it_starts():
+    env = {k: v for k, v in os.environ.items() if k not in ("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "RAY_ADDRESS")}
+    script = textwrap.dedent("""\
+        import ray  # imported first, with clusters enabled: Ray would listen on every interface
+        from codesign.errors import UserError
+        from codesign.study.evaluators import FakeEvaluator
+        from codesign.study.executors.ray_executor import RayExecutor
+        if ray.util.get_node_ip_address().startswith("127."):
+            print("SKIP: this machine has no other interface")
+        else:
+            try:
+                RayExecutor(FakeEvaluator())
+            except UserError as exc:
+                print(exc, ray.is_initialized())
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    if proc.stdout.startswith("SKIP"):
+        pytest.skip(proc.stdout.strip())
+    assert proc.stdout.startswith("executor.address: null starts a local Ray instance on 127.0.0.1 only, but Ray was "
+                                  "imported before codesign could confine it and would listen on ")
+    assert proc.stdout.strip().endswith("or start a cluster yourself and give its address False")

@@ -25,7 +25,7 @@ def test_every_shipped_study_loads():
 def test_shipped_study_designs():
     quick = load_spec(REPO / "studies/quick.yaml")
     assert quick.tasks == ("flat",) and quick.n_trials <= 16 and quick.evaluation.episodes == 16
-    assert quick.training.budget_s <= 30 and quick.surrogate.prune.eta_min is not None
+    assert quick.training.sim_steps <= 200_000 and quick.surrogate.prune.eta_min is not None
 
     for name, per_bin, tasks in (("redundancy", 64, ("flat", "leg_failure", "payload", "terrain")),
                                  ("redundancy-small", 4, ("flat", "leg_failure"))):
@@ -34,7 +34,7 @@ def test_shipped_study_designs():
         assert spec.search_space.leg_count_values() == (12, 20, 32) and spec.tasks == tasks
         assert (q.by, q.metric, q.range, q.bins * q.per_bin) == ("n_legs", "eta", (0.25, 0.93), 8 * per_bin)
         assert q.bins * q.per_bin == {"redundancy": 512, "redundancy-small": 32}[name]
-    assert load_spec(REPO / "studies/redundancy-small.yaml").name == "redundancy-small-v1"
+    assert load_spec(REPO / "studies/redundancy-small.yaml").name == "redundancy-small-v2"
 
     sym = load_spec(REPO / "studies/symmetric.yaml")
     assert sym.sampler.type == "grid" and sym.search_space.leg_count_values() == tuple(range(6, 41, 2))

@@ -24,7 +24,7 @@ from codesign.study.spec import (
 from study_fixtures import write_spec
 
 KEYS = ("name, seed, search_space, n_trials, sampler, objectives, surrogate, tasks, training, evaluation, "
-        "task_overrides, executor, storage, output")
+        "task_overrides, executor, audit, storage, output")
 TASKS = ", ".join(TASK_NAMES)
 METRICS = ("tracking_error_mps, relative_distance_error, success_rate, cot, stabilization_distance_m, eta, "
            "eta_exact, a_min, a_max, a_min_exact, a_max_exact, eta_ellipsoid, eta_mvee, thomson_energy, "
@@ -51,7 +51,8 @@ def test_defaults_fill_every_section(tmp_path):
     assert spec.surrogate.metrics == DEFAULT_SURROGATE_METRICS and "eta_mvee" not in spec.surrogate.metrics
     assert spec.surrogate.prune.quotas is None and spec.surrogate.prune.duplicates is True
     assert spec.tasks == ("flat",)
-    assert (spec.training.budget_s, spec.training.warm_start, spec.training.seed) == (60.0, True, None)
+    assert (spec.training.sim_steps, spec.training.warm_start, spec.training.seed) == (500_000, True, None)
+    assert (spec.training.observation, spec.training.adapt, spec.training.max_wall_s) == ("proprio", "gains", 600.0)
     assert (spec.evaluation.episodes, spec.evaluation.seed) == (32, None)
     assert (spec.executor.type, spec.executor.address, spec.executor.workers, spec.executor.cpus_per_trial) == ("serial", None, None, 1.0)
     assert spec.storage is None and spec.output_dir == Path("results") / "t"
@@ -77,11 +78,11 @@ def test_spec_is_frozen_deeply(tmp_path):
 
 def test_overrides_set_nested_and_indexed_keys_as_yaml(tmp_path):
     spec = load(tmp_path, "objectives: [{metric: eta}, {metric: n_legs, direction: minimize}]\n", [
-        "surrogate.prune.eta_min=0.7", "training.budget_s=1e-3", "tasks=[flat, payload]",
+        "surrogate.prune.eta_min=0.7", "training.max_wall_s=1e-3", "tasks=[flat, payload]",
         "objectives.1.direction=maximize", "executor.type=ray", "sampler.options.n_startup_trials=5", "sampler.type=tpe",
     ])
     assert spec.surrogate.prune.eta_min == 0.7
-    assert spec.training.budget_s == 0.001  # YAML reads 1e-3 as text; numbers in text are accepted
+    assert spec.training.max_wall_s == 0.001  # YAML reads 1e-3 as text; numbers in text are accepted
     assert spec.tasks == ("flat", "payload")
     assert [o.direction for o in spec.objectives] == ["maximize", "maximize"]
     assert spec.executor.type == "ray" and spec.sampler.options["n_startup_trials"] == 5
@@ -98,7 +99,7 @@ def test_apply_overrides_leaves_the_input_alone(tmp_path):
 def test_design_hash_ignores_run_only_keys(tmp_path):
     a = load(tmp_path, "")
     b = load(tmp_path, "", ["n_trials=5", "executor.type=ray", "output=elsewhere", "storage=sqlite:///x.db"])
-    c = load(tmp_path, "", ["training.budget_s=5"])
+    c = load(tmp_path, "", ["training.sim_steps=5"])
     assert a.design_hash() == b.design_hash() != c.design_hash()
 
 
@@ -136,14 +137,14 @@ ERRORS = [
      f"t.yaml: n_trail: one of the keys {KEYS} (did you mean 'n_trials'?), got unknown key 'n_trail'"),
     ("unknown_nested_key", "sampler: {tpye: tpe}\n",
      "t.yaml: sampler.tpye: one of the keys type, options (did you mean 'type'?), got unknown key 'tpye'"),
-    ("section_not_mapping", "training: 20\n", "t.yaml: training: a mapping with keys budget_s, warm_start, seed, got 20"),
+    ("section_not_mapping", "training: 20\n", "t.yaml: training: a mapping with keys sim_steps, max_wall_s, population, episodes, episode_s, train_commands, sigma0, adapt, observation, fitness, val_episodes, val_every, val_metric, warm_start, seed, got 20"),
     ("int_type", "n_trials: ten\n", "t.yaml: n_trials: an integer, got 'ten'"),
     ("int_float", "n_trials: 12.0\n", "t.yaml: n_trials: an integer, got 12.0"),
     ("int_bool", "n_trials: true\n", "t.yaml: n_trials: an integer, got true"),
     ("int_range", "n_trials: 0\n", "t.yaml: n_trials: an integer >= 1, got 0"),
-    ("seed_negative", "seed: -1\n", "t.yaml: seed: an integer >= 0, got -1"),
-    ("float_type", "training: {budget_s: fast}\n", "t.yaml: training.budget_s: a number, got 'fast'"),
-    ("float_range", "training: {budget_s: 0}\n", "t.yaml: training.budget_s: a number > 0, got 0"),
+    ("seed_negative", "seed: -1\n", "t.yaml: seed: a seed, an integer in [0, 4294967295], got -1"),
+    ("float_type", "training: {max_wall_s: fast}\n", "t.yaml: training.max_wall_s: a number, got 'fast'"),
+    ("float_range", "training: {max_wall_s: 0}\n", "t.yaml: training.max_wall_s: a number > 0, got 0"),
     ("bool_type", "training: {warm_start: 1}\n", "t.yaml: training.warm_start: true or false, got 1"),
     ("optional_float", "surrogate: {prune: {eta_min: high}}\n", "t.yaml: surrogate.prune.eta_min: a number or null, got 'high'"),
     ("unknown_task", "tasks: [flat, terain]\n", f"t.yaml: tasks[1]: one of {TASKS} (did you mean 'terrain'?), got 'terain'"),
@@ -263,7 +264,7 @@ OVERRIDE_ERRORS = [
     (["n_trials"], "--set: KEY.SUB=VALUE, got 'n_trials'"),
     (["=3"], "--set: KEY.SUB=VALUE, got '=3'"),
     (["a..b=3"], "--set: KEY.SUB=VALUE, got 'a..b=3'"),
-    (["training.budget_s=[1"], "--set training.budget_s: a YAML value, got '[1'"),
+    (["training.sim_steps=[1"], "--set training.sim_steps: a YAML value, got '[1'"),
     (["sampler.tpye=tpe"], "t.yaml: sampler.tpye: one of the keys type, options (did you mean 'type'?), got unknown key 'tpye'"),
     (["objectives.3.metric=eta"], "t.yaml: objectives: a list index below 1 (--set objectives.3.metric), got '3'"),
     (["search_space.leg_counts=[4]"],
@@ -278,3 +279,21 @@ def test_override_errors(tmp_path, overrides, message):
     with pytest.raises(SpecError) as info:
         load(tmp_path, "objectives: [{metric: eta}]\n", overrides)
     assert str(info.value) == message
+
+
+@pytest.mark.parametrize("key", ["seed", "training.seed", "evaluation.seed", "thomson"])
+@pytest.mark.parametrize("value", ["99999999999999999999999", "4294967296", "-1"])
+def test_seeds_outside_what_every_consumer_takes_are_refused_at_load(tmp_path, key, value):
+    # 2**32 - 1 is the most numpy's RandomState (Optuna's samplers) takes; the tables hold int64.
+    thomson = value if key == "thomson" else "0"
+    write_spec(tmp_path, "", output=None, space=f"leg_counts: [12]\nfamilies: [{{type: thomson, seed: {thomson}}}]\n")
+    with pytest.raises(SpecError) as err:
+        load_spec("t.yaml", [] if key == "thomson" else [f"{key}={value}"])
+    where = "space.yaml: families[0].seed" if key == "thomson" else f"t.yaml: {key}"
+    assert str(err.value) == f"{where}: a seed, an integer in [0, 4294967295], got {value}"
+
+
+def test_the_largest_seed_loads_and_seeds_a_sampler(tmp_path):
+    spec = load(tmp_path, "seed: 4294967295\ntraining: {seed: 4294967295}\nevaluation: {seed: 4294967295}\n")
+    assert spec.eval_seed == spec.train_seed == 4294967295
+    make_sampler(spec, spec.eval_seed)

@@ -26,11 +26,10 @@ class Job:
     number: int
     morphology: dict[str, Any]  # Morphology.to_dict()
     tasks: tuple[str, ...]
-    train_budget_s: float
+    training: dict[str, Any]  # TrainConfig fields: the study's training protocol
     train_seed: int
     eval_episodes: int
     eval_seed: int
-    warm_start: bool = True
     task_overrides: dict[str, Any] = field(default_factory=dict)
 
 
@@ -64,9 +63,9 @@ def run_job(evaluator: Evaluator, job: Job, worker: str | None) -> Outcome:
     start = time.perf_counter()
     try:
         results = evaluator.evaluate(
-            morphology_from_dict(job.morphology), job.tasks, train_budget_s=job.train_budget_s,
+            morphology_from_dict(job.morphology), job.tasks, training=job.training,
             train_seed=job.train_seed, eval_episodes=job.eval_episodes, eval_seed=job.eval_seed,
-            warm_start=job.warm_start, task_overrides=job.task_overrides,
+            task_overrides=job.task_overrides,
         )
         return Outcome(job.number, check_results(results, job.tasks), None, worker, time.perf_counter() - start)
     except Exception as exc:  # any failure of one trial is that trial's FAIL, not the study's

@@ -1,15 +1,21 @@
 """Ray executor: jobs as Ray tasks on a local or remote cluster (the only module importing ray).
 
-``address=None`` starts a local Ray instance (``ray.init()``); otherwise it connects to that
-cluster (``"auto"`` or ``"host:port"``). Each job asks for ``cpus_per_trial`` CPUs; at most
-``workers`` jobs are in flight (default: the cluster's CPUs / cpus_per_trial). The Ray node id
-that ran a job is its ``worker``.
+``address=None`` starts a new local Ray instance (``ray.init(address="local")``, whatever
+``RAY_ADDRESS`` says) whose processes all listen on 127.0.0.1 only: Ray has no authentication
+by default, so a port open on another interface would let anyone who reaches it run code as the
+user. Any other address connects to that cluster (``"auto"`` or ``"host:port"``), the user's
+explicit choice, with that cluster's own network settings. Each job asks for ``cpus_per_trial``
+CPUs; at most ``workers`` jobs are in flight (default: the cluster's CPUs / cpus_per_trial). The
+Ray node id that ran a job is its ``worker``.
 """
 
 from __future__ import annotations
 
+import ipaddress
 import logging
 import math
+import os
+import sys
 from typing import Any
 
 from codesign.errors import UserError
@@ -17,6 +23,46 @@ from codesign.study.evaluators import Evaluator
 from codesign.study.executors.base import Executor, Job, Outcome, error_message, run_job
 
 __all__ = ["RayExecutor"]
+
+
+# Ray decides when it is first imported whether this machine may join a multi-node cluster; if
+# so (Linux's default) its gRPC servers listen on every interface, if not on 127.0.0.1. Ray
+# reads this variable only at import and nowhere else, so setting it for the import alone
+# confines a local instance without touching the user's environment.
+_CLUSTER_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+
+
+def _import_ray(local: bool) -> Any:
+    if local and "ray" not in sys.modules:
+        before = os.environ.get(_CLUSTER_ENV)
+        os.environ[_CLUSTER_ENV] = "0"
+        try:
+            import ray
+        finally:
+            if before is None:
+                os.environ.pop(_CLUSTER_ENV, None)
+            else:
+                os.environ[_CLUSTER_ENV] = before
+    import ray
+
+    return ray
+
+
+def _is_loopback(host: str) -> bool:
+    try:
+        ip = ipaddress.ip_address(host.strip("[]"))
+    except ValueError:
+        return host == "localhost"
+    mapped = getattr(ip, "ipv4_mapped", None)
+    return (mapped or ip).is_loopback
+
+
+def _check_loopback(ray: Any) -> None:
+    host = ray.util.get_node_ip_address()  # before ray.init: the address a new instance would take
+    if not _is_loopback(host):
+        raise UserError(f"executor.address: null starts a local Ray instance on 127.0.0.1 only, but Ray was imported "
+                        f"before codesign could confine it and would listen on {host}; set {_CLUSTER_ENV}=0 before "
+                        "importing ray, or start a cluster yourself and give its address")
 
 
 def _run_on_node(evaluator: Evaluator, job: Job) -> Outcome:
@@ -44,16 +90,23 @@ class RayExecutor(Executor):
         if isinstance(cpus_per_trial, bool) or not isinstance(cpus_per_trial, (int, float)) or not (
                 math.isfinite(cpus_per_trial) and cpus_per_trial > 0):
             raise ValueError(f"cpus_per_trial must be a number > 0, got {cpus_per_trial!r}")
-        import ray
-
+        ray = _import_ray(local=address is None)
         self._ray = ray
         self._owns = not ray.is_initialized()
         if self._owns:
+            if address is None:
+                _check_loopback(ray)  # before ray.init: nothing has listened yet
             try:
-                ray.init(address=address, include_dashboard=False, logging_level=logging.WARNING,
-                         log_to_driver=False, configure_logging=True)
+                ray.init(address="local" if address is None else address, include_dashboard=False,
+                         logging_level=logging.WARNING, log_to_driver=False, configure_logging=True)
             except ConnectionError as exc:
                 raise UserError(f"executor.address: a reachable Ray cluster, got {address!r} ({exc})") from None
+            if address is None:
+                try:
+                    _check_loopback(ray)
+                except UserError:
+                    self.close()
+                    raise
         total = float(ray.cluster_resources().get("CPU", 0.0))
         if total < cpus_per_trial:
             self.close()

@@ -1,0 +1,269 @@
+"""Audit a study's scores: does the number a body got measure the body, or the controller's budget?
+
+:func:`run_audit` draws a panel of COMPLETE trials stratified by leg count and isotropy (``size``
+bodies per leg count, one per equal-width eta bin of that leg count's range, seeded), and for
+each body and audited task computes, on the study's own held-out ``eval`` episodes:
+
+- ``study_*``: the score the study recorded;
+- ``long_*``: a policy retrained with ``budget_factor`` times the study's simulation budget (same
+  protocol, seed and start);
+- ``mpc_*``: the predictive-sampling reference (:mod:`codesign.control.mpc`), on the first
+  ``mpc_episodes`` evaluation episodes, with ``studypol_*`` the study's stored policy on those same
+  episodes (so "beaten by the reference" compares like with like);
+- ``prior_*``: the packaged prior with no training (zero shot), on all the study's episodes;
+- ``rule_*``: the hand-written rolling rule (:func:`codesign.control.training.rule_params`), likewise.
+
+Rows are appended to ``audit.parquet`` body by body, so an interrupted audit resumes where it
+stopped. :func:`summarize_audit` gives, per task and leg count, the Spearman correlation
+between the study's score and each reference, the median gap and how often the reference beats
+the study's controller; :func:`audit_figure` draws it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+import pandas as pd
+
+from codesign.errors import UserError
+
+__all__ = ["AUDIT_FILE", "AuditConfig", "select_panel", "run_audit", "summarize_audit", "audit_figure"]
+
+AUDIT_FILE = "audit.parquet"
+#: Metrics the audit compares, and whether lower is better.
+AUDIT_METRICS = {"tracking_error_mps": True, "relative_distance_error": True, "success_rate": False}
+
+
+@dataclass(frozen=True)
+class AuditConfig:
+    """What to audit. ``tasks`` None: the study's locomotion tasks."""
+
+    size: int = 3
+    seed: int = 0
+    budget_factor: float = 10.0
+    mpc_episodes: int = 4
+    mpc_samples: int = 16
+    mpc_horizon_s: float = 0.6
+    tasks: tuple[str, ...] | None = None
+    leg_counts: tuple[int, ...] | None = None  # None: every leg count of the study
+
+    def __post_init__(self) -> None:
+        if isinstance(self.size, bool) or not isinstance(self.size, int) or self.size < 1:
+            raise UserError(f"audit size must be a positive integer, got {self.size!r}")
+        if not (isinstance(self.budget_factor, (int, float)) and math.isfinite(self.budget_factor)
+                and self.budget_factor >= 1):
+            raise UserError(f"audit budget_factor must be a number >= 1, got {self.budget_factor!r}")
+        if isinstance(self.mpc_episodes, bool) or not isinstance(self.mpc_episodes, int) or self.mpc_episodes < 0:
+            raise UserError(f"audit mpc_episodes must be an integer >= 0, got {self.mpc_episodes!r}")
+
+
+def select_panel(evaluations: pd.DataFrame, size: int, seed: int) -> pd.DataFrame:
+    """One trial per (leg count, eta bin): ``size`` equal-width bins over each leg count's eta range.
+
+    Args:
+      evaluations: one row per trial (and task) with ``trial``, ``n_legs``, ``eta``.
+
+    Returns the chosen rows' ``trial``, ``n_legs``, ``eta``, ``eta_bin``, sorted by leg count and eta.
+    """
+    per_trial = evaluations.drop_duplicates("trial")[["trial", "n_legs", "eta"]].dropna()
+    rng = np.random.default_rng([int(seed), 17])
+    rows = []
+    for n, group in per_trial.groupby("n_legs", sort=True):
+        lo, hi = float(group.eta.min()), float(group.eta.max())
+        edges = np.linspace(lo, hi, size + 1)
+        bins = np.clip(np.searchsorted(edges, group.eta.to_numpy(), side="right") - 1, 0, size - 1)
+        for b in range(size):
+            members = group[bins == b].sort_values("trial")
+            if len(members):
+                pick = members.iloc[int(rng.integers(len(members)))]
+                rows.append({"trial": int(pick.trial), "n_legs": int(n), "eta": float(pick.eta), "eta_bin": b})
+    return pd.DataFrame(rows, columns=["trial", "n_legs", "eta", "eta_bin"])
+
+
+def _metrics(summary: dict, prefix: str) -> dict:
+    return {f"{prefix}_{m}": float(summary.get(m, math.nan)) for m in AUDIT_METRICS}
+
+
+def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None, *,
+              progress: Callable[[str], None] | None = None) -> pd.DataFrame:
+    """Audit the study in ``results_dir`` (see the module docs); returns and writes ``audit.parquet``."""
+    from codesign.analysis.io import load, morphology_of
+    from codesign.control.io import load_policy
+    from codesign.control.mpc import MPCConfig, run_mpc
+    from codesign.control.pipeline import task_config
+    from codesign.control.prior import load_prior
+    from codesign.control.policy import SharedLegPolicy
+    from codesign.control.training import TrainConfig, evaluate, rule_params, train
+    from codesign.results.paths import policy_path
+    from codesign.results.store import write_table
+    from codesign.sim.runner import EpisodeRunner
+    from codesign.study.spec import load_spec
+
+    cfg = config or AuditConfig()
+    root = Path(results_dir)
+    spec_file = root / "spec.yaml"
+    if not spec_file.is_file():
+        raise UserError(f"{root}: not a results folder (no spec.yaml)")
+    spec = load_spec(spec_file)
+    trials, evaluations = load(root)
+    if evaluations.empty:
+        raise UserError(f"{root}: no completed trials to audit")
+    tasks = cfg.tasks or tuple(t for t in spec.tasks if t != "stabilization")
+    missing = [t for t in tasks if t not in set(evaluations.task.astype(str))]
+    if missing:
+        raise UserError(f"{root}: the study has no results for task {missing[0]!r}")
+    if cfg.leg_counts is not None:
+        evaluations = evaluations[evaluations.n_legs.isin(cfg.leg_counts)]
+        if evaluations.empty:
+            raise UserError(f"{root}: no completed trial has {', '.join(map(str, cfg.leg_counts))} legs")
+    panel = select_panel(evaluations, cfg.size, cfg.seed)
+    out_path = root / AUDIT_FILE
+    done = pd.read_parquet(out_path) if out_path.is_file() else pd.DataFrame()
+    key = _config_key(cfg)
+    if len(done) and "config" in done and (done.config != key).any():
+        done = done[done.config == key]
+    base = TrainConfig().replace(**{k: v for k, v in spec.training.train_config(0).items()})
+    long_steps = int(round(base.sim_steps * cfg.budget_factor))
+    rows = done.to_dict("records") if len(done) else []
+    have = {(int(r["trial"]), str(r["task"])) for r in rows}
+    todo = [(p, t) for p in panel.itertuples() for t in tasks if (int(p.trial), t) not in have]
+    arch = SharedLegPolicy(tuple(base.hidden))
+    prior = load_prior(arch, base.observation) if base.warm_start else None
+    t_start = time.perf_counter()
+    for k, (p, task) in enumerate(todo):
+        t0, c0 = time.perf_counter(), time.process_time()
+        trow = trials[trials.trial == p.trial].iloc[0]
+        morph = morphology_of(trow)
+        ev_row = evaluations[(evaluations.trial == p.trial) & (evaluations.task == task)].iloc[0]
+        tcfg = task_config(task, (spec.task_overrides or {}).get(task))
+        episodes, eval_seed = int(ev_row.episodes), int(ev_row.eval_seed)
+        runner = EpisodeRunner(morph)
+        row = {"trial": int(p.trial), "task": task, "n_legs": int(p.n_legs), "eta": float(p.eta),
+               "eta_bin": int(p.eta_bin), "config": key, "eval_seed": eval_seed, "eval_episodes": episodes,
+               "study_sim_steps": int(ev_row.get("train_sim_steps", -1)) if pd.notna(ev_row.get("train_sim_steps"))
+               else None}
+        row.update({f"study_{m}": float(ev_row[m]) for m in AUDIT_METRICS})
+        long_cfg = base.replace(sim_steps=long_steps, generations=None, seed=int(ev_row.train_seed), max_wall_s=None)
+        result = train(morph, tcfg, long_cfg, runner=runner)
+        long_ev = evaluate(morph, tcfg, result.params, episodes=episodes, seed=eval_seed, hidden=base.hidden,
+                           observation=base.observation, runner=runner).summary()
+        row.update(_metrics(long_ev, "long"), long_sim_steps=int(result.sim_steps), long_generations=result.generations)
+        if prior is not None:
+            row.update(_metrics(evaluate(morph, tcfg, prior, episodes=episodes, seed=eval_seed, hidden=base.hidden,
+                                         observation=base.observation, runner=runner).summary(), "prior"))
+        else:
+            row.update({f"prior_{m}": math.nan for m in AUDIT_METRICS})
+        row.update(_metrics(evaluate(morph, tcfg, rule_params(), episodes=episodes, seed=eval_seed,
+                                     runner=runner).summary(), "rule"))
+        if cfg.mpc_episodes:
+            mpc = run_mpc(morph, tcfg, episodes=cfg.mpc_episodes, seed=eval_seed, split="eval",
+                          config=MPCConfig(samples=cfg.mpc_samples, horizon_s=cfg.mpc_horizon_s, seed=cfg.seed))
+            row.update(_metrics(mpc.summary(), "mpc"))
+            pol_file = policy_path(root, int(p.trial), task)
+            if pol_file.is_file():
+                saved = load_policy(pol_file)
+                row.update(_metrics(evaluate(morph, tcfg, saved.params, episodes=cfg.mpc_episodes, seed=eval_seed,
+                                             hidden=saved.hidden, observation=saved.observation,
+                                             runner=runner).summary(), "studypol"))
+            else:
+                row.update({f"studypol_{m}": math.nan for m in AUDIT_METRICS})
+        row.update(core_seconds=time.process_time() - c0, wall_seconds=time.perf_counter() - t0)
+        rows.append(row)
+        write_table(_to_arrow(pd.DataFrame(rows)), out_path)
+        if progress is not None:
+            left = (time.perf_counter() - t_start) / (k + 1) * (len(todo) - k - 1)
+            progress(f"audit {k + 1}/{len(todo)}: trial {p.trial} ({p.n_legs} legs, eta {p.eta:.2f}) {task}: "
+                     f"tracking error study {row['study_tracking_error_mps']:.3f}, {cfg.budget_factor:g}x "
+                     f"{row['long_tracking_error_mps']:.3f}, mpc {row.get('mpc_tracking_error_mps', math.nan):.3f} m/s "
+                     f"({row['wall_seconds']:.0f} s; about {left / 60:.0f} min left)")
+    df = pd.DataFrame(rows)
+    if not todo and not len(df):
+        raise UserError(f"{root}: the audit panel is empty")
+    return df
+
+
+def _config_key(cfg: AuditConfig) -> str:
+    legs = "all" if cfg.leg_counts is None else "-".join(map(str, sorted(cfg.leg_counts)))
+    return (f"size={cfg.size},seed={cfg.seed},factor={cfg.budget_factor:g},mpc={cfg.mpc_episodes}x{cfg.mpc_samples}"
+            f"@{cfg.mpc_horizon_s:g},legs={legs}")
+
+
+def _to_arrow(df: pd.DataFrame):
+    import pyarrow as pa
+
+    return pa.Table.from_pandas(df, preserve_index=False)
+
+
+def _spearman(a: np.ndarray, b: np.ndarray) -> float:
+    from scipy.stats import spearmanr
+
+    ok = np.isfinite(a) & np.isfinite(b)
+    if ok.sum() < 3 or np.ptp(a[ok]) == 0 or np.ptp(b[ok]) == 0:
+        return math.nan
+    return float(spearmanr(a[ok], b[ok]).statistic)
+
+
+def summarize_audit(audit: pd.DataFrame) -> pd.DataFrame:
+    """Per task and leg count (and ``all``): Spearman between the study's score and each reference,
+    median gap (study minus reference; positive: the reference is better for errors) and how
+    often the reference beats the study's controller, for every audited metric."""
+    rows = []
+    groups = [(t, n, g) for (t, n), g in audit.groupby(["task", "n_legs"], sort=True)]
+    groups += [(t, "all", g) for t, g in audit.groupby("task", sort=True)]
+    for task, n, g in groups:
+        row = {"task": task, "n_legs": str(n), "bodies": int(g.trial.nunique())}
+        for m, lower in AUDIT_METRICS.items():
+            study = g[f"study_{m}"].to_numpy(float)
+            for ref, base in (("long", "study"), ("mpc", "studypol"), ("prior", "study"), ("rule", "study")):
+                col = f"{ref}_{m}"
+                if col not in g:
+                    continue
+                r = g[col].to_numpy(float)
+                s = g[f"{base}_{m}"].to_numpy(float) if f"{base}_{m}" in g else study
+                row[f"spearman_{ref}_{m}"] = _spearman(study, r)
+                gap = (s - r) if lower else (r - s)
+                ok = np.isfinite(gap)
+                row[f"median_gap_{ref}_{m}"] = float(np.median(gap[ok])) if ok.any() else math.nan
+                row[f"beaten_by_{ref}_{m}"] = float((gap[ok] > 0).mean()) if ok.any() else math.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def audit_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tracking_error_mps") -> Path:
+    """Study score against each reference, one panel per reference, coloured by leg count."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from codesign.fileio import atomic_path
+
+    refs = [(r, label) for r, label in (("long", "retrained, 10x budget"), ("mpc", "MPC reference"),
+                                         ("prior", "prior, zero shot")) if f"{r}_{metric}" in audit]
+    fig, axes = plt.subplots(1, len(refs), figsize=(3.4 * len(refs), 3.2), squeeze=False)
+    colors = {12: "tab:blue", 20: "tab:orange", 32: "tab:green"}
+    for ax, (ref, label) in zip(axes[0], refs):
+        x_col = "studypol" if ref == "mpc" and f"studypol_{metric}" in audit else "study"
+        for n, g in audit.groupby("n_legs"):
+            ax.scatter(g[f"{x_col}_{metric}"], g[f"{ref}_{metric}"], s=22, color=colors.get(int(n)), label=f"{n} legs")
+        vals = pd.concat([audit[f"{x_col}_{metric}"], audit[f"{ref}_{metric}"]]).dropna()
+        if len(vals):
+            lo, hi = float(vals.min()), float(vals.max())
+            ax.plot([lo, hi], [lo, hi], color="0.6", lw=0.8, ls="--")
+        ax.set_xlabel(f"study's controller: {metric}" + (" (MPC episodes)" if x_col == "studypol" else ""))
+        ax.set_ylabel(f"{label}: {metric}")
+        ax.set_title(label, fontsize=9)
+    axes[0][0].legend(fontsize=7, frameon=False)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=150, format=path.suffix.lstrip(".") or "png")
+    plt.close(fig)
+    return path

@@ -1,0 +1,146 @@
+"""Redundancy at equal eta by model: the leg-count effect on a task metric as a function of eta.
+
+Within an isotropy bin the leg counts do not have the same eta (in a bin the mean eta of 12-leg
+robots can sit well above that of 32-leg ones), and the error falls steeply with eta, so a
+within-bin test partly compares eta. A regression takes eta out: per task,
+
+    metric ~ s(eta) * C(n_legs)
+
+with ``s`` a natural cubic regression spline (patsy ``cr(eta, df, constraints="center")``) or a
+cubic polynomial in centred eta, each leg count with its own curve (the interaction), fitted by
+OLS with HC3 (heteroscedasticity-robust) standard errors. The effect of going from ``a`` to ``b``
+legs at eta ``e`` is the difference of the two fitted curves there, with a 95% interval from the
+robust covariance (t with the residual degrees of freedom). The rank variant fits the same model
+to the metric's ranks divided by the number of robots (Conover-Iman rank transform): its effect is
+a shift in rank fraction, insensitive to outliers and to the metric's scale. An effect at an eta
+outside the observed eta range of either leg count is an extrapolation and is flagged.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+from codesign.errors import UserError
+
+__all__ = ["ETA_AT", "SMOOTHS", "leg_effects"]
+
+#: Default eta values of the effect table (the paper's mid range and its ends).
+ETA_AT = (0.5, 0.6, 0.7, 0.75, 0.8, 0.85, 0.9)
+#: The smooth functions of eta on offer.
+SMOOTHS = ("cr", "poly3")
+#: Fewest robots per leg count for a model (its own curve needs that many points and some spare).
+MIN_PER_GROUP = 8
+
+_COLUMNS = ["task", "metric", "model", "smooth", "group_a", "group_b", "eta", "effect", "se", "lo", "hi", "p",
+            "extrapolated", "n", "n_a", "n_b", "interaction_p", "note"]
+
+
+def _formula(smooth: str, df: int) -> str:
+    if smooth == "cr":
+        return f"cr(x, df={int(df)}, constraints='center') * C(g)"
+    return "(x + I(x ** 2) + I(x ** 3)) * C(g)"
+
+
+def _fit(x: np.ndarray, y: np.ndarray, g: np.ndarray, smooth: str, df: int):
+    import patsy
+    import statsmodels.api as sm
+
+    data = pd.DataFrame({"x": x, "g": g})
+    design = patsy.dmatrix(_formula(smooth, df), data, return_type="dataframe")
+    res = sm.OLS(y, design.to_numpy()).fit(cov_type="HC3")
+    inter = [i for i, c in enumerate(design.columns) if ":" in c]
+    inter_p = np.nan
+    if inter:
+        r = np.zeros((len(inter), design.shape[1]))
+        r[np.arange(len(inter)), inter] = 1.0
+        inter_p = float(np.asarray(res.wald_test(r, scalar=True).pvalue))
+    return res, design.design_info, inter_p
+
+
+def leg_effects(evaluations: pd.DataFrame, metric: str = "relative_distance_error", *,
+                eta_at: Sequence[float] = ETA_AT, value: str = "eta", smooth: str = "cr", df: int = 4,
+                pairs: Sequence[tuple[int, int]] | None = None, rank: bool = True,
+                confidence: float = 0.95) -> pd.DataFrame:
+    """The leg-count effect on ``metric`` at each eta of ``eta_at``, per task (module docs).
+
+    One row per task, model (``"ols_hc3"``; ``"rank_hc3"`` too when ``rank``), pair ``(a, b)``
+    with ``a < b`` (default: every pair of leg counts) and eta: ``effect`` = fitted ``b`` minus
+    fitted ``a`` (for an error metric, negative means the extra legs help), ``se``, ``lo``/``hi``
+    (``confidence`` interval), ``p`` (two-sided, effect = 0), ``extrapolated`` (eta outside either
+    group's observed range), ``n``/``n_a``/``n_b`` robots, ``interaction_p`` (robust Wald test that
+    every leg count has the same eta curve up to a shift) and ``note`` when a task cannot be fitted.
+    """
+    import patsy
+    from scipy.stats import rankdata, t as student_t
+
+    if smooth not in SMOOTHS:
+        raise UserError(f"leg_effects: smooth must be one of {', '.join(SMOOTHS)}, got {smooth!r}")
+    if isinstance(df, bool) or not isinstance(df, (int, np.integer)) or not 3 <= df <= 8:
+        raise UserError(f"leg_effects: df must be an integer in [3, 8], got {df!r}")
+    if not (0.0 < float(confidence) < 1.0):
+        raise UserError(f"leg_effects: confidence must be in (0, 1), got {confidence!r}")
+    for col in (metric, value, "n_legs"):
+        if col not in evaluations.columns:
+            raise UserError(f"leg_effects: no column {col!r}; columns are {', '.join(map(str, evaluations.columns))}")
+    try:
+        at = np.asarray([float(e) for e in eta_at], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise UserError(f"leg_effects: eta values must be numbers, got {eta_at!r}") from None
+    if at.size == 0 or not np.all(np.isfinite(at)):
+        raise UserError(f"leg_effects: need finite eta values, got {eta_at!r}")
+    tasks = sorted(evaluations["task"].dropna().unique(), key=str) if "task" in evaluations.columns else [None]
+    rows = []
+    for task in tasks:
+        sub = evaluations if task is None else evaluations[(evaluations["task"] == task).fillna(False).to_numpy(dtype=bool)]
+        x = sub[value].to_numpy(dtype=np.float64, na_value=np.nan)
+        y = sub[metric].to_numpy(dtype=np.float64, na_value=np.nan)
+        g = sub["n_legs"].to_numpy()
+        ok = np.isfinite(x) & np.isfinite(y)
+        x, y, g = x[ok], y[ok], g[ok]
+        counts = {int(k): int((g == k).sum()) for k in np.unique(g)}
+        groups = sorted(k for k, n in counts.items() if n >= MIN_PER_GROUP)
+        base = {"task": None if task is None else str(task), "metric": metric, "smooth": smooth}
+        if len(groups) < 2:
+            rows.append({**base, "model": "ols_hc3", "n": int(ok.sum()),
+                         "note": f"needs two leg counts with at least {MIN_PER_GROUP} robots; counts {counts}"})
+            continue
+        keep = np.isin(g, groups)
+        x, y, g = x[keep], y[keep], g[keep].astype(np.int64)
+        want = pairs if pairs is not None else list(itertools.combinations(groups, 2))
+        models = [("ols_hc3", y)] + ([("rank_hc3", rankdata(y) / y.size)] if rank else [])
+        for model, target in models:
+            res, info, inter_p = _fit(x, target, g, smooth, df)
+            crit = float(student_t.ppf(0.5 + confidence / 2, res.df_resid))
+            cov = np.asarray(res.cov_params())
+            beta = np.asarray(res.params)
+            for a, b in want:
+                a, b = int(a), int(b)
+                if a not in groups or b not in groups:
+                    rows.append({**base, "model": model, "group_a": a, "group_b": b,
+                                 "note": f"leg count {a if a not in groups else b} has too few robots"})
+                    continue
+                da = np.asarray(patsy.build_design_matrices([info], pd.DataFrame({"x": at, "g": a}))[0])
+                db = np.asarray(patsy.build_design_matrices([info], pd.DataFrame({"x": at, "g": b}))[0])
+                contrast = db - da
+                est = contrast @ beta
+                se = np.sqrt(np.einsum("ij,jk,ik->i", contrast, cov, contrast))
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    p = 2 * student_t.sf(np.abs(est / se), res.df_resid)
+                ra, rb = x[g == a], x[g == b]
+                for k, e in enumerate(at):
+                    rows.append({**base, "model": model, "group_a": a, "group_b": b, "eta": float(e),
+                                 "effect": float(est[k]), "se": float(se[k]), "lo": float(est[k] - crit * se[k]),
+                                 "hi": float(est[k] + crit * se[k]), "p": float(p[k]),
+                                 "extrapolated": bool(e < max(ra.min(), rb.min()) or e > min(ra.max(), rb.max())),
+                                 "n": int(y.size), "n_a": int(ra.size), "n_b": int(rb.size),
+                                 "interaction_p": inter_p, "note": None})
+    out = pd.DataFrame(rows, columns=_COLUMNS)
+    out["extrapolated"] = [v is True or v is np.True_ for v in out["extrapolated"]]
+    return out.astype({"task": "string", "metric": "string", "model": "string", "smooth": "string",
+                       "group_a": "Int64", "group_b": "Int64", "n": "Int64", "n_a": "Int64", "n_b": "Int64",
+                       "note": "string", "eta": "float64", "effect": "float64", "se": "float64", "lo": "float64",
+                       "hi": "float64", "p": "float64", "interaction_p": "float64"})

@@ -1,0 +1,62 @@
+"""``codesign audit RESULTS_DIR``: retrain a stratified panel at 10x the budget and run the MPC reference."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("audit", help="check a study's scores against 10x-budget retraining and the MPC reference")
+    p.add_argument("results", metavar="RESULTS_DIR")
+    p.add_argument("--size", type=int, default=3, help="bodies per leg count, one per eta bin (default 3)")
+    p.add_argument("--seed", type=int, default=0, help="seeds the panel draw and the MPC (default 0)")
+    p.add_argument("--budget-factor", type=float, default=10.0, help="retraining budget / the study's (default 10)")
+    p.add_argument("--mpc-episodes", type=int, default=4, help="evaluation episodes for the MPC reference (0: none)")
+    p.add_argument("--mpc-samples", type=int, default=16)
+    p.add_argument("--mpc-horizon-s", type=float, default=0.6)
+    p.add_argument("--task", action="append", default=None, help="task to audit (repeatable; default: the "
+                   "study's locomotion tasks)")
+    p.add_argument("--legs", default=None, help="only these leg counts (comma list; default: all)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=run)
+
+
+def _legs(text: str | None) -> tuple[int, ...] | None:
+    from codesign.errors import UserError
+
+    if text is None:
+        return None
+    try:
+        return tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise UserError(f"--legs: expected a comma list of leg counts, got {text!r}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from codesign.analysis.audit import AUDIT_FILE, AuditConfig, audit_figure, run_audit, summarize_audit
+    from codesign.results.store import write_table
+
+    cfg = AuditConfig(size=args.size, seed=args.seed, budget_factor=args.budget_factor, mpc_episodes=args.mpc_episodes,
+                      mpc_samples=args.mpc_samples, mpc_horizon_s=args.mpc_horizon_s,
+                      tasks=tuple(args.task) if args.task else None, leg_counts=_legs(args.legs))
+    df = run_audit(args.results, cfg, progress=lambda m: print(m, file=sys.stderr, flush=True))
+    summary = summarize_audit(df)
+    root = Path(args.results)
+    import pyarrow as pa
+
+    write_table(pa.Table.from_pandas(summary, preserve_index=False), root / "audit_summary.parquet")
+    for task in sorted(set(df.task)):
+        audit_figure(df[df.task == task], root / "figures" / f"audit_{task}.png")
+    if args.json:
+        print(summary.to_json(orient="records"))
+    else:
+        cols = [c for c in ("task", "n_legs", "bodies", "spearman_long_tracking_error_mps",
+                            "median_gap_long_tracking_error_mps", "beaten_by_long_tracking_error_mps",
+                            "spearman_mpc_tracking_error_mps", "beaten_by_mpc_tracking_error_mps",
+                            "spearman_long_relative_distance_error") if c in summary]
+        print(summary[cols].to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+        print(f"wrote {root / AUDIT_FILE}, {root / 'audit_summary.parquet'} and figures/audit_<task>.png")
+    return 0

@@ -1,0 +1,101 @@
+"""The audit on a tiny real study: a stratified panel, 2x retraining, the MPC reference, resumable rows."""
+
+from __future__ import annotations
+
+import math
+import textwrap
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from codesign.analysis.audit import AUDIT_FILE, AuditConfig, run_audit, select_panel, summarize_audit
+from codesign.errors import UserError
+
+SPACE = """\
+leg_counts: [6, 12]
+families:
+  - type: perturbed
+    base: fibonacci
+    scale_rad: [0.0, 0.3]
+constraints: {min_leg_angle_deg: 8}
+"""
+
+SPEC = """\
+name: tiny
+search_space: space.yaml
+output: {output}
+seed: 1
+n_trials: 4
+tasks: [flat]
+task_overrides: {{flat: {{duration_s: 1.5, metric_start_s: 0.5}}}}
+objectives: [{{metric: tracking_error_mps, task: flat, direction: minimize}}]
+training: {{sim_steps: 2400, population: 4, episodes: 1, episode_s: 1.5, val_episodes: 1, val_every: 1}}
+evaluation: {{episodes: 2}}
+executor: {{type: serial}}
+"""
+
+
+@pytest.fixture(scope="module")
+def tiny_study(tmp_path_factory):
+    from codesign.study.driver import run_study
+    from codesign.study.evaluators import SimEvaluator
+    from codesign.study.spec import load_spec
+
+    d = tmp_path_factory.mktemp("audit")
+    (d / "space.yaml").write_text(SPACE)
+    (d / "tiny.yaml").write_text(textwrap.dedent(SPEC.format(output=d / "out")))
+    spec = load_spec(d / "tiny.yaml")
+    run_study(spec, SimEvaluator(nthread=2), progress=False)
+    return spec.output_dir
+
+
+def test_the_study_records_equal_budgets_and_keeps_each_trials_policy(tiny_study):
+    from codesign.analysis import load
+    from codesign.results.paths import policy_path
+
+    _, ev = load(tiny_study)
+    assert len(ev) >= 2 and set(ev.n_legs) == {6, 12}
+    assert ev.train_sim_steps.nunique() == 1  # same simulated steps for 6 and 12 legs
+    assert set(ev.observation) == {"proprio"} and not ev.train_hit_wall_cap.any()
+    for t in ev.trial:
+        assert policy_path(tiny_study, int(t), "flat").is_file()
+
+
+def test_audit_of_a_tiny_study(tiny_study, monkeypatch):
+    cfg = AuditConfig(size=1, seed=0, budget_factor=2, mpc_episodes=1, mpc_samples=4, mpc_horizon_s=0.2)
+    lines = []
+    df = run_audit(tiny_study, cfg, progress=lines.append)
+    assert sorted(df.n_legs) == [6, 12] and set(df.task) == {"flat"}
+    assert len(lines) == 2 and lines[0].startswith("audit 1/2: trial ")
+    assert (df.long_sim_steps >= 2 * df.study_sim_steps).all()
+    for prefix in ("study", "long", "mpc", "studypol", "prior", "rule"):
+        assert np.isfinite(df[f"{prefix}_tracking_error_mps"]).all()
+    stored = pd.read_parquet(tiny_study / AUDIT_FILE)
+    assert len(stored) == 2
+    # Resumes: a second run finds every body done and trains nothing.
+    import codesign.control.training as training
+
+    monkeypatch.setattr(training, "train", lambda *a, **k: pytest.fail("retrained a body already audited"))
+    again = run_audit(tiny_study, cfg)
+    pd.testing.assert_frame_equal(again.reset_index(drop=True), stored.reset_index(drop=True), check_dtype=False)
+    summary = summarize_audit(stored)
+    assert set(summary.n_legs) == {"6", "12", "all"}
+    assert summary.bodies.tolist() == [1, 1, 2]
+    assert {"spearman_long_tracking_error_mps", "median_gap_mpc_tracking_error_mps",
+            "beaten_by_long_success_rate"} <= set(summary.columns)
+
+
+def test_panel_is_stratified_by_leg_count_and_eta():
+    ev = pd.DataFrame({"trial": range(12), "n_legs": [12] * 6 + [20] * 6,
+                       "eta": [0.3, 0.35, 0.5, 0.55, 0.8, 0.82, 0.4, 0.45, 0.6, 0.62, 0.9, 0.91]})
+    panel = select_panel(ev, size=3, seed=1)
+    assert panel.groupby("n_legs").eta_bin.apply(sorted).tolist() == [[0, 1, 2], [0, 1, 2]]
+    assert panel.equals(select_panel(ev, size=3, seed=1))
+
+
+def test_audit_refuses_folders_it_cannot_read(tmp_path):
+    with pytest.raises(UserError, match="not a results folder \\(no spec.yaml\\)"):
+        run_audit(tmp_path)
+    with pytest.raises(UserError, match="audit size must be a positive integer, got 0"):
+        AuditConfig(size=0)

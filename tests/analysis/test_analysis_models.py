@@ -1,0 +1,46 @@
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from codesign.analysis.models import leg_effects
+from codesign.errors import UserError
+
+
+def _planted(seed=0, n=60, effect=-0.15):
+    """Error falls with eta; 32 legs sit ``effect`` below 20 legs at every eta, and the leg counts
+    cover different eta ranges (as in the real studies), so a naive mean difference is biased."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for legs, lo, hi in ((12, 0.25, 0.85), (20, 0.3, 0.92), (32, 0.35, 0.95)):
+        eta = rng.uniform(lo, hi, n)
+        err = 1.2 - eta ** 2 + (effect if legs == 32 else 0.0) + rng.normal(0, 0.03, n)
+        rows.append(pd.DataFrame({"task": "flat", "n_legs": legs, "eta": eta, "err": err}))
+    return pd.concat(rows, ignore_index=True)
+
+
+@pytest.mark.parametrize("smooth", ["cr", "poly3"])
+def test_regression_recovers_a_planted_leg_effect_and_its_sign(smooth):
+    out = leg_effects(_planted(), "err", eta_at=(0.5, 0.7, 0.85), smooth=smooth)
+    ols = out[out["model"] == "ols_hc3"]
+    big = ols[(ols["group_a"] == 20) & (ols["group_b"] == 32)]
+    assert len(big) == 3 and (big["effect"] < 0).all() and (big["p"] < 1e-3).all()
+    assert ((big["lo"] <= -0.15) & (big["hi"] >= -0.15)).all()  # the intervals cover the truth
+    assert big["effect"].to_numpy() == pytest.approx(-0.15, abs=0.03)
+    none = ols[(ols["group_a"] == 12) & (ols["group_b"] == 20)]
+    assert (none["effect"].abs() < 0.03).all()
+    rank = out[(out["model"] == "rank_hc3") & (out["group_a"] == 20) & (out["group_b"] == 32)]
+    assert (rank["effect"] < 0).all() and (rank["p"] < 0.01).all()
+
+
+def test_extrapolation_is_flagged_and_bad_options_are_one_line():
+    out = leg_effects(_planted(), "err", eta_at=(0.9,), rank=False)
+    flags = out.set_index(["group_a", "group_b"])["extrapolated"]
+    assert flags[(12, 20)] and flags[(12, 32)] and not flags[(20, 32)]  # no 12-leg robot above 0.85
+    with pytest.raises(UserError, match="smooth must be one of cr, poly3"):
+        leg_effects(_planted(), "err", smooth="loess")
+    with pytest.raises(UserError, match="no column 'nope'"):
+        leg_effects(_planted(), "nope")
+    few = leg_effects(_planted(n=5), "err")
+    assert few["note"].str.startswith("needs two leg counts").all()

@@ -1,0 +1,96 @@
+"""``codesign run``: ``-o DIR``, and the line SIGINT / SIGTERM print to continue the study."""
+
+from __future__ import annotations
+
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from codesign.cli.main import main
+from fake_study import write_study_spec
+
+
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+
+
+def test_output_is_the_same_as_set_output(tmp_path, capsys):
+    spec = write_study_spec(tmp_path, n_trials=4)
+    assert main(["run", str(spec), "--check", "-o", "elsewhere/x"]) == 0
+    by_o = capsys.readouterr().out
+    assert main(["run", str(spec), "--check", "--set", "output=elsewhere/x"]) == 0
+    assert capsys.readouterr().out == by_o
+    assert by_o.rstrip().endswith("# output folder: elsewhere/x")
+    # A folder name YAML would read as a number or a boolean stays a folder name.
+    assert main(["run", str(spec), "--check", "-o", "123"]) == 0
+    assert capsys.readouterr().out.rstrip().endswith("# output folder: 123")
+    assert main(["run", str(spec), "--fake", "--quiet", "-o", "out"]) == 0
+    assert capsys.readouterr().out.rstrip().endswith("results in out [FAKE evaluator: made-up numbers, no simulation]")
+    assert (tmp_path / "out" / "trials.parquet").is_file()
+    assert not (tmp_path / "results").exists()  # the spec's own output was overridden
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "codesign.cli.main", *args]
+
+
+def _run_then_signal(argv: list[str], cwd: Path, signum: int, timeout: float) -> tuple[int, str, str]:
+    """Start ``argv``, signal it once its journal has some trials, and return (status, stdout, stderr)."""
+    journal = cwd / "out" / "optuna.journal"
+    # Files, not pipes: a full pipe nobody reads would block the progress line, and the run with it.
+    with open(cwd / "stdout.txt", "w+") as out, open(cwd / "stderr.txt", "w+") as err:
+        proc = subprocess.Popen(argv, stdout=out, stderr=err, text=True, cwd=cwd)
+        deadline = time.monotonic() + timeout
+        while not (journal.is_file() and journal.stat().st_size > 20_000) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        os.kill(proc.pid, signum)
+        try:
+            status = proc.wait(timeout=timeout)
+        finally:
+            proc.kill()
+        out.seek(0)
+        err.seek(0)
+        return status, out.read(), err.read()
+
+
+@pytest.mark.parametrize("signum, name, status", [(signal.SIGINT, "SIGINT", 130), (signal.SIGTERM, "SIGTERM", 143)])
+def test_signal_prints_the_command_that_continues(tmp_path, signum, name, status):
+    spec = write_study_spec(tmp_path, n_trials=100_000)
+    code, out, err = _run_then_signal(_cli("run", spec.name, "--fake", "--set", "evaluation.episodes=4", "-o", "out"),
+                                      tmp_path, signum, 60)
+    assert code == status, err
+    last = err.strip().splitlines()[-1]
+    expected = f"codesign run: stopped by {name}; continue with: codesign run {spec.name} --set evaluation.episodes=4 --fake -o out"
+    assert last == expected
+    assert "Traceback" not in err and out == ""
+    # The printed command continues the study (with a smaller n_trials, which may change on resume).
+    argv = shlex.split(last.split("continue with: ", 1)[1])[1:]
+    import pandas as pd
+
+    table = pd.read_parquet(tmp_path / "out" / "trials.parquet")
+    done = len(table)
+    # The signal never lands inside Optuna's journal lock, where it would turn into an OSError that fails a trial.
+    assert done > 0 and not table["state"].eq("FAIL").any(), table["error"].dropna().tolist()
+    again = subprocess.run(_cli(*argv, "--quiet", "--set", f"n_trials={done + 3}"), capture_output=True, text=True,
+                           cwd=tmp_path, timeout=120)
+    assert again.returncode == 0, again.stderr
+    assert len(pd.read_parquet(tmp_path / "out" / "trials.parquet")) >= done + 3
+
+
+@pytest.mark.slow
+def test_sigterm_under_ray_has_no_stack_dump(tmp_path):
+    spec = write_study_spec(tmp_path, n_trials=100_000)
+    text = spec.read_text().replace("executor: {type: serial}", "executor: {type: ray, cpus_per_trial: 1}")
+    spec.write_text(text)
+    code, _, err = _run_then_signal(_cli("run", spec.name, "--fake", "-o", "out"), tmp_path, signal.SIGTERM, 120)
+    assert code == 143, err
+    assert "SIGTERM received" not in err and "PC: @" not in err and "Traceback" not in err
+    assert err.strip().splitlines()[-1] == f"codesign run: stopped by SIGTERM; continue with: codesign run {spec.name} --fake -o out"
+    assert Path(tmp_path / "out" / "trials.parquet").is_file()
