@@ -163,7 +163,7 @@ def power_table(evaluations: pd.DataFrame, metric: str = "relative_distance_erro
                                              n_sim=n_sim, seed=seed + key, max_n=max_n)
                 row["n_noether"], row["power_at_n"] = guess, at_n
                 if n is None:
-                    row["note"] = (f"no pilot effect (r = 0)" if r == 0 else
+                    row["note"] = ("no pilot effect (r = 0)" if r == 0 else
                                    f"needs more than {max_n} per group (power {at_n:.2f} at {max_n})")
                 else:
                     row["n_per_group"] = n

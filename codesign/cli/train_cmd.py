@@ -189,7 +189,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         who = "hand-written rule"
     else:
         from codesign.control.io import check_policy, load_policy
-        from codesign.control.prior import load_prior, prior_file
+        from codesign.control.prior import prior_file
         from codesign.control.training import evaluate
 
         if args.policy == "prior":
