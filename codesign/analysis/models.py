@@ -52,12 +52,16 @@ def _fit(x: np.ndarray, y: np.ndarray, g: np.ndarray, smooth: str, df: int):
     data = pd.DataFrame({"x": x, "g": g})
     design = patsy.dmatrix(_formula(smooth, df), data, return_type="dataframe")
     res = sm.OLS(y, design.to_numpy()).fit(cov_type="HC3")
-    inter = [i for i, c in enumerate(design.columns) if ":" in c]
     inter_p = np.nan
-    if inter:
-        r = np.zeros((len(inter), design.shape[1]))
-        r[np.arange(len(inter)), inter] = 1.0
-        inter_p = float(np.asarray(res.wald_test(r, scalar=True).pvalue))
+    if any(":" in c for c in design.columns):
+        # A nested-model F test (the curves differ only by a shift, against a curve per leg count).
+        # The HC3 Wald test of the same restrictions was numerically unreliable here: with a
+        # spline per group and a few robots near the ends of each eta range its covariance is
+        # close to singular and it reported p-values of 1e-77 and 0.
+        main = patsy.dmatrix(_formula(smooth, df).replace(" * ", " + "), data, return_type="dataframe")
+        full_plain = sm.OLS(y, design.to_numpy()).fit()
+        main_plain = sm.OLS(y, main.to_numpy()).fit()
+        inter_p = float(full_plain.compare_f_test(main_plain)[1])
     return res, design.design_info, inter_p
 
 
@@ -71,7 +75,7 @@ def leg_effects(evaluations: pd.DataFrame, metric: str = "relative_distance_erro
     with ``a < b`` (default: every pair of leg counts) and eta: ``effect`` = fitted ``b`` minus
     fitted ``a`` (for an error metric, negative means the extra legs help), ``se``, ``lo``/``hi``
     (``confidence`` interval), ``p`` (two-sided, effect = 0), ``extrapolated`` (eta outside either
-    group's observed range), ``n``/``n_a``/``n_b`` robots, ``interaction_p`` (robust Wald test that
+    group's observed range), ``n``/``n_a``/``n_b`` robots, ``interaction_p`` (nested-model F test that
     every leg count has the same eta curve up to a shift) and ``note`` when a task cannot be fitted.
     """
     import patsy

@@ -44,3 +44,14 @@ def test_extrapolation_is_flagged_and_bad_options_are_one_line():
         leg_effects(_planted(), "nope")
     few = leg_effects(_planted(n=5), "err")
     assert few["note"].str.startswith("needs two leg counts").all()
+
+
+def test_interaction_test_tells_a_shift_from_curves_that_differ():
+    """Planted shift only: the interaction is not significant; a steeper 32-leg curve: it is."""
+    p_shift = [leg_effects(_planted(seed=s), "err", rank=False)["interaction_p"].iloc[0] for s in range(5)]
+    assert min(p_shift) > 0.001 and np.median(p_shift) > 0.05
+    steep = _planted(seed=1)
+    is32 = steep["n_legs"] == 32
+    steep.loc[is32, "err"] -= 0.5 * (steep.loc[is32, "eta"] - 0.6)
+    p = leg_effects(steep, "err", rank=False)["interaction_p"].iloc[0]
+    assert 0 < p < 1e-6
