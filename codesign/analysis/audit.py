@@ -33,9 +33,11 @@ import pandas as pd
 
 from codesign.errors import UserError
 
-__all__ = ["AUDIT_FILE", "AuditConfig", "select_panel", "run_audit", "summarize_audit", "audit_figure"]
+__all__ = ["AUDIT_FILE", "SUMMARY_FILE", "AuditConfig", "select_panel", "run_audit", "summarize_audit", "audit_figure",
+           "write_audit"]
 
 AUDIT_FILE = "audit.parquet"
+SUMMARY_FILE = "audit_summary.parquet"
 #: Metrics the audit compares, and whether lower is better.
 AUDIT_METRICS = {"tracking_error_mps": True, "relative_distance_error": True, "success_rate": False}
 
@@ -128,7 +130,7 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
     key = _config_key(cfg)
     if len(done) and "config" in done and (done.config != key).any():
         done = done[done.config == key]
-    base = TrainConfig().replace(**{k: v for k, v in spec.training.train_config(0).items()})
+    base = TrainConfig().replace(**spec.training.train_config(0))
     long_steps = int(round(base.sim_steps * cfg.budget_factor))
     rows = done.to_dict("records") if len(done) else []
     have = {(int(r["trial"]), str(r["task"])) for r in rows}
@@ -186,6 +188,21 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
     if not todo and not len(df):
         raise UserError(f"{root}: the audit panel is empty")
     return df
+
+
+def write_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None, *,
+                progress: Callable[[str], None] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """:func:`run_audit`, then its summary (``audit_summary.parquet``) and one figure per task
+    (``figures/audit_<task>.png``); returns (audit, summary)."""
+    from codesign.results.store import write_table
+
+    root = Path(results_dir)
+    df = run_audit(root, config, progress=progress)
+    summary = summarize_audit(df)
+    write_table(_to_arrow(summary), root / SUMMARY_FILE)
+    for task in sorted(set(df.task)):
+        audit_figure(df[df.task == task], root / "figures" / f"audit_{task}.png")
+    return df, summary
 
 
 def _config_key(cfg: AuditConfig) -> str:

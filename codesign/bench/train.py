@@ -35,7 +35,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from codesign.control.pipeline import task_config
-    from codesign.control.training import TrainConfig, evaluate, rule_params, train
+    from codesign.control.policy import SharedLegPolicy
+    from codesign.control.training import TrainConfig, evaluate, rule_params, start_params, train
     from codesign.errors import UserError
     from codesign.morphology import parse
     from codesign.sim.runner import EpisodeRunner
@@ -56,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
             tc = tc.replace(sim_steps=args.sim_steps)
         result = train(morph, cfg, tc, runner=runner)
         eval_cfg = task_config(name, EVAL_OVERRIDES.get(name))
-        start = _start_params(tc)
+        start = start_params(SharedLegPolicy(tuple(tc.hidden)), tc)[0]
         for method, params in (("zero-shot", start), ("rule", rule_params())):
             ev = evaluate(morph, eval_cfg, params, episodes=args.episodes, seed=args.seed + 1000, runner=runner)
             rows.append({"task": name, "method": method, "init": "-", "generations": 0, "sim_steps": 0,
@@ -96,14 +97,6 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps({"spec": args.spec, "sim_steps": args.sim_steps, "episodes": args.episodes, "rows": rows},
                          default=float))
     return 0
-
-
-def _start_params(tc):
-    """What training starts from (the packaged prior, else the rule): the zero-shot baseline."""
-    from codesign.control.policy import SharedLegPolicy
-    from codesign.control.training import start_params
-
-    return start_params(SharedLegPolicy(tuple(tc.hidden)), tc, None)[0]
 
 
 def evaluate_ppo(runner, task, model, episodes: int, seed: int) -> dict:

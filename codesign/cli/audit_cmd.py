@@ -36,20 +36,13 @@ def _legs(text: str | None) -> tuple[int, ...] | None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from codesign.analysis.audit import AUDIT_FILE, AuditConfig, audit_figure, run_audit, summarize_audit
-    from codesign.results.store import write_table
+    from codesign.analysis.audit import AUDIT_FILE, SUMMARY_FILE, AuditConfig, write_audit
 
     cfg = AuditConfig(size=args.size, seed=args.seed, budget_factor=args.budget_factor, mpc_episodes=args.mpc_episodes,
                       mpc_samples=args.mpc_samples, mpc_horizon_s=args.mpc_horizon_s,
                       tasks=tuple(args.task) if args.task else None, leg_counts=_legs(args.legs))
-    df = run_audit(args.results, cfg, progress=lambda m: print(m, file=sys.stderr, flush=True))
-    summary = summarize_audit(df)
+    _, summary = write_audit(args.results, cfg, progress=lambda m: print(m, file=sys.stderr, flush=True))
     root = Path(args.results)
-    import pyarrow as pa
-
-    write_table(pa.Table.from_pandas(summary, preserve_index=False), root / "audit_summary.parquet")
-    for task in sorted(set(df.task)):
-        audit_figure(df[df.task == task], root / "figures" / f"audit_{task}.png")
     if args.json:
         print(summary.to_json(orient="records"))
     else:
@@ -58,5 +51,5 @@ def run(args: argparse.Namespace) -> int:
                             "spearman_mpc_tracking_error_mps", "beaten_by_mpc_tracking_error_mps",
                             "spearman_long_relative_distance_error") if c in summary]
         print(summary[cols].to_string(index=False, float_format=lambda v: f"{v:.3f}"))
-        print(f"wrote {root / AUDIT_FILE}, {root / 'audit_summary.parquet'} and figures/audit_<task>.png")
+        print(f"wrote {root / AUDIT_FILE}, {root / SUMMARY_FILE} and figures/audit_<task>.png")
     return 0

@@ -94,19 +94,10 @@ def _stopped(exc: BaseException, args: argparse.Namespace, output_dir: Path) -> 
 
 def _audit(spec) -> None:
     """The spec's ``audit:`` section, run once the study's trials are done (it resumes like the study)."""
-    import pyarrow as pa
+    from codesign.analysis.audit import AuditConfig, write_audit
 
-    from codesign.analysis.audit import AuditConfig, audit_figure, run_audit, summarize_audit
-    from codesign.results.store import write_table
-
-    a = spec.audit
-    cfg = AuditConfig(size=a.size, seed=a.seed, budget_factor=a.budget_factor, mpc_episodes=a.mpc_episodes,
-                      mpc_samples=a.mpc_samples, mpc_horizon_s=a.mpc_horizon_s, tasks=a.tasks,
-                      leg_counts=a.leg_counts)
-    df = run_audit(spec.output_dir, cfg, progress=lambda m: print(m, file=sys.stderr, flush=True))
-    write_table(pa.Table.from_pandas(summarize_audit(df), preserve_index=False), spec.output_dir / "audit_summary.parquet")
-    for task in sorted(set(df.task)):
-        audit_figure(df[df.task == task], spec.output_dir / "figures" / f"audit_{task}.png")
+    cfg = AuditConfig(**dataclasses.asdict(spec.audit))  # the spec section has AuditConfig's fields
+    df, _ = write_audit(spec.output_dir, cfg, progress=lambda m: print(m, file=sys.stderr, flush=True))
     print(f"{spec.name}: audit of {df.trial.nunique()} bodies written to {spec.output_dir / 'audit.parquet'}")
 
 

@@ -191,7 +191,9 @@ def _training_summary(directory: Path) -> dict[str, Any] | None:
 def _audit_summary(directory: Path) -> list[dict[str, Any]] | None:
     import pandas as pd
 
-    path = directory / "audit_summary.parquet"
+    from codesign.analysis.audit import SUMMARY_FILE
+
+    path = directory / SUMMARY_FILE
     if not path.is_file():
         return None
     keep = ("task", "n_legs", "bodies", "spearman_long_tracking_error_mps", "median_gap_long_tracking_error_mps",

@@ -94,10 +94,11 @@ def _summary_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def _train_config(args: argparse.Namespace, **fixed):
+def _train_config(args: argparse.Namespace, defaults: dict | None = None, **fixed):
+    """TrainConfig from ``defaults``, then the ``--train`` overrides, then ``fixed`` (the command's own options)."""
     from codesign.control.training import TrainConfig
 
-    changes = _overrides(args.train, "--train")
+    changes = {**(defaults or {}), **_overrides(args.train, "--train")}
     if "hidden" in changes:
         changes["hidden"] = tuple(changes["hidden"] or ())
     changes.update(fixed)
@@ -160,9 +161,8 @@ def run_train(args: argparse.Namespace) -> int:
 def run_evaluate(args: argparse.Namespace) -> int:
     from codesign.control.pipeline import task_config
     from codesign.errors import UserError
+    from codesign.control.training import evaluate
     from codesign.morphology import parse
-    from codesign.sim.runner import EpisodeRunner
-    from codesign.sim.tasks import sample_episodes
 
     morph = parse(args.spec)
     task = task_config(args.task, _overrides(args.set))
@@ -180,26 +180,18 @@ def run_evaluate(args: argparse.Namespace) -> int:
                      progress=None if args.json else _stderr)
         who = f"MPC reference ({mcfg.samples} samples, {mcfg.horizon_s:g} s horizon)"
     elif args.controller == "rule":
-        batch = sample_episodes(task, morph.n_legs, args.seed, range(episodes), args.split)
-        from codesign.control.training import population_policy, rule_params
-        from codesign.control.policy import SharedLegPolicy
+        from codesign.control.training import rule_params
 
-        ev = EpisodeRunner(morph).run(batch, population_policy(SharedLegPolicy(()), rule_params()[None], episodes),
-                                      reward=True)
+        ev = evaluate(morph, task, rule_params(), episodes=episodes, seed=args.seed, split=args.split)
         who = "hand-written rule"
     else:
         from codesign.control.io import check_policy, load_policy
-        from codesign.control.prior import prior_file
-        from codesign.control.training import evaluate
+        from codesign.control.prior import load_prior_policy
 
         if args.policy == "prior":
-            path = prior_file("proprio")
-            if not path.is_file():
+            saved = load_prior_policy("proprio")
+            if saved is None:
                 raise UserError("--policy prior: this installation ships no prior (run codesign train-prior)")
-            from importlib import resources
-
-            with resources.as_file(path) as p:
-                saved = load_policy(p)
             who = "packaged prior (zero-shot)"
         else:
             saved = load_policy(args.policy)
@@ -270,8 +262,8 @@ def run_train_prior(args: argparse.Namespace) -> int:
 
     train_bodies, val_bodies = _pool(args)
     # The prior's budget is its generation count; no wall-clock cap unless asked (--train max_wall_s=S).
-    cfg = _train_config(args, **{"max_wall_s": None, **_overrides(args.train, "--train"), "generations": args.generations,
-                                 "seed": args.seed, "sigma0": args.sigma0, "warm_start": False, "adapt": "full"})
+    cfg = _train_config(args, {"max_wall_s": None}, generations=args.generations, seed=args.seed, sigma0=args.sigma0,
+                        warm_start=False, adapt="full")
     result = train_prior(train_bodies, args.task, cfg, args.layouts_per_generation, val_morphologies=val_bodies,
                          progress=_stderr)
     if not result.curve:

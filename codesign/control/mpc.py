@@ -106,7 +106,10 @@ def run_mpc(morphology: Morphology, task: str | TaskConfig, *, episodes: int = 4
     v0 = 1 + nq  # FULLPHYSICS layout: time, qpos, qvel, ...
     rng = np.random.default_rng([cfg.seed, 5])
     nominal = np.zeros((batch.size, cfg.knots, n))
-    weights = [1.0 / (1 + j) for j in range(n_plan)]  # nearer steps count more: they are surer
+    weights = 1.0 / (1.0 + np.arange(n_plan))  # nearer steps count more: they are surer
+    # Where the knots of the next plan fall on this plan's control steps (one step later).
+    t_next = np.linspace(0.0, n_plan - 1, cfg.knots) + 1.0
+    steps = np.arange(n_plan)
     k_q = rc.action_scale_m
     while not session.done:
         k = session.k
@@ -130,12 +133,11 @@ def run_mpc(morphology: Morphology, task: str | TaskConfig, *, episodes: int = 4
             over = ((act - np.clip(act, -0.5, 0.5)) ** 2).sum(axis=2)
             reward = np.exp(-5.0 * err2) + 0.2 * np.exp(-0.2 * over)
             finite = np.isfinite(reward).all(axis=1)
-            total = np.where(finite, reward @ np.asarray(weights), -np.inf)
+            total = np.where(finite, reward @ weights, -np.inf)
             best = int(np.argmax(total))
             targets[e] = plan[best, 0]
             # Shift the winning plan by one control step for the next warm start.
-            t_next = np.linspace(0.0, n_plan - 1, cfg.knots) + 1.0
-            nominal[e] = np.stack([np.interp(t_next, np.arange(n_plan), plan[best, :, j], right=plan[best, -1, j])
+            nominal[e] = np.stack([np.interp(t_next, steps, plan[best, :, j], right=plan[best, -1, j])
                                    for j in range(n)], axis=1)
         # Invert the action filter so the actuators receive the planned target.
         alpha = session.alpha[:, k:k + 1]

@@ -6,7 +6,7 @@ from importlib import resources
 
 import numpy as np
 
-__all__ = ["PRIOR_FILES", "load_prior", "prior_file"]
+__all__ = ["PRIOR_FILES", "load_prior", "load_prior_policy", "prior_file"]
 
 #: Packaged prior per observation mode (see ``codesign train-prior``).
 PRIOR_FILES = {"proprio": "prior.npz", "privileged": "prior-privileged.npz"}
@@ -17,8 +17,8 @@ def prior_file(observation: str = "proprio"):
     return resources.files("codesign") / "data" / PRIOR_FILES.get(observation, "")
 
 
-def load_prior(arch, observation: str = "proprio") -> np.ndarray | None:
-    """Parameters of the packaged prior for ``arch`` and ``observation``, or None when none ships for it."""
+def load_prior_policy(observation: str = "proprio"):
+    """The packaged prior for ``observation`` as a :class:`~codesign.control.io.SavedPolicy`, or None."""
     from codesign.control.io import load_policy
 
     if observation not in PRIOR_FILES:
@@ -27,7 +27,12 @@ def load_prior(arch, observation: str = "proprio") -> np.ndarray | None:
     if not path.is_file():
         return None
     with resources.as_file(path) as p:
-        saved = load_policy(p)
-    if tuple(saved.hidden) != tuple(arch.hidden) or saved.observation != observation:
+        return load_policy(p)
+
+
+def load_prior(arch, observation: str = "proprio") -> np.ndarray | None:
+    """Parameters of the packaged prior for ``arch`` and ``observation``, or None when none ships for it."""
+    saved = load_prior_policy(observation)
+    if saved is None or tuple(saved.hidden) != tuple(arch.hidden) or saved.observation != observation:
         return None
     return saved.params

@@ -137,15 +137,12 @@ def _load(policy_path: str | Path):
     from codesign.control.io import load_policy
 
     if str(policy_path) == PRIOR and not Path(policy_path).exists():
-        from importlib import resources
+        from codesign.control.prior import load_prior_policy
 
-        from codesign.control.prior import prior_file
-
-        path = prior_file("proprio")
-        if not path.is_file():
+        saved = load_prior_policy("proprio")
+        if saved is None:
             raise UserError("--policy prior: this installation ships no prior (run codesign train-prior)")
-        with resources.as_file(path) as p:
-            return load_policy(p)
+        return saved
     return load_policy(policy_path)
 
 

@@ -481,11 +481,10 @@ def train_prior(morphologies: Sequence[Morphology], task: str | TaskConfig, conf
     rng = np.random.default_rng([cfg.seed, 7])
     runners: dict[int, object] = {}
 
-    def runner_for(j: int, pool) -> object:
-        key = id(pool[j])
-        if key not in runners:
-            runners[key] = EpisodeRunner(pool[j], nthread=cfg.nthread)
-        return runners[key]
+    def runner_for(morph: Morphology) -> object:
+        if id(morph) not in runners:
+            runners[id(morph)] = EpisodeRunner(morph, nthread=cfg.nthread)
+        return runners[id(morph)]
 
     result = TrainResult(params=x0.copy(), policy=arch, task=task_cfg, morphology=morphs[0], config=cfg,
                          train_seed=cfg.seed, init=init)
@@ -499,7 +498,7 @@ def train_prior(morphologies: Sequence[Morphology], task: str | TaskConfig, conf
         for j in picks:
             episodes = _train_episodes(train_task, morphs[j].n_legs, cfg.seed, range(gen * e, (gen + 1) * e),
                                        cfg.train_commands)
-            res = runner_for(j, morphs).run(episodes.subset(np.tile(np.arange(e), k)),
+            res = runner_for(morphs[j]).run(episodes.subset(np.tile(np.arange(e), k)),
                                             population_policy(arch, pop, e, cfg.observation),
                                             reward=fitness.startswith("return"))
             fit += _fitness(res, fitness, k, e) / len(picks)
@@ -508,10 +507,10 @@ def train_prior(morphologies: Sequence[Morphology], task: str | TaskConfig, conf
 
     def validate(z: np.ndarray) -> tuple[float, int]:
         total, used = 0.0, 0
-        for j, m in enumerate(vals):
+        for m in vals:
             batch = sample_episodes(task_cfg, m.n_legs, cfg.seed, range(cfg.val_episodes), "val")
-            res = runner_for(j, vals).run(batch, population_policy(arch, z[None], batch.size, cfg.observation),
-                                          reward=result.val_metric.startswith("return"))
+            res = runner_for(m).run(batch, population_policy(arch, z[None], batch.size, cfg.observation),
+                                    reward=result.val_metric.startswith("return"))
             total += float(score(res, result.val_metric).mean()) / len(vals)
             used += res.sim_steps
         return total, used
