@@ -20,6 +20,7 @@ from codesign.analysis.io import (
     load,
     load_learning_curves,
     morphology_of,
+    sampled,
     with_designs,
 )
 from codesign.analysis.pareto import pareto_front, pareto_mask
@@ -38,6 +39,6 @@ from codesign.analysis.tables import Analysis, analyze, write_analysis
 __all__ = [
     "EVALUATIONS_DTYPES", "LEARNING_CURVES_DTYPES", "SYMMETRIC_GENERATORS", "TRIALS_DTYPES", "Analysis", "analyze",
     "assign_bins", "bin_edges", "bin_summary", "correlations", "load", "load_learning_curves", "morphology_of",
-    "pareto_front", "pareto_mask", "plateau_onset", "redundancy_tests", "stars", "symmetric_isotropy",
-    "with_designs", "write_analysis",
+    "pareto_front", "pareto_mask", "plateau_onset", "redundancy_tests", "sampled", "stars",
+    "symmetric_isotropy", "with_designs", "write_analysis",
 ]

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from codesign.analysis.io import SYMMETRIC_GENERATORS, load, load_learning_curves, morphology_of, with_designs
+from codesign.analysis.io import SYMMETRIC_GENERATORS, load, load_learning_curves, morphology_of, sampled, with_designs
 from codesign.analysis.pareto import pareto_front
 from codesign.analysis.stats import (
     MIN_GROUP_SAMPLES, PLATEAU_SLOPE_PER_LEG, Binning, _binned, plateau_onset, redundancy_tests, study_binning,
@@ -743,7 +743,8 @@ def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None =
     bad tables raise :class:`~codesign.errors.UserError` from :func:`~codesign.analysis.io.load`.
 
     Every figure shows COMPLETE (simulated) trials only; the redundancy box plots use the study's
-    quota bins when its spec has them."""
+    quota bins when its spec has them, and they, the leg-effect and the predictor figures leave the
+    spec's reference designs out (fig5 labels them)."""
     trials, evaluations = load(results_dir)
     curves = load_learning_curves(results_dir)
     out = Path(output) if output is not None else Path(results_dir) / "figures"
@@ -799,7 +800,9 @@ def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None =
     else:
         skip("figS2_ranked_configurations", "no COMPLETE trials")
 
-    rde = ev[np.isfinite(ev["relative_distance_error"].to_numpy(dtype=float))] if len(ev) else ev
+    # The binned tests, models and predictors describe the sampled trials (reference designs left out).
+    rde = sampled(ev)
+    rde = rde[np.isfinite(rde["relative_distance_error"].to_numpy(dtype=float))] if len(rde) else rde
     if not (len(rde) and rde["n_legs"].nunique() >= 2):
         skip("figS3_redundancy", "needs finite relative_distance_error at two or more leg counts")
     elif not _comparable_cell(rde, binning):

@@ -21,6 +21,10 @@ dtype                  columns
                        x, y, z per leg) and ``force_limits`` (float64 arrays of ``n_legs``)
 =====================  ==========================================================================
 
+``reference`` (string, nullable) names the reference designs a spec's ``references:`` added (e.g.
+``thomson:12``; null: a sampled trial); folders written before it get the column, all null.
+:func:`with_designs` turns it into the boolean ``reference`` the statistics leave out.
+
 Other columns (``param_*`` and anything newer than the contract) are kept as pyarrow reads them.
 Rows come sorted by ``trial`` (and ``task``) with a fresh ``RangeIndex``.
 
@@ -47,7 +51,7 @@ from codesign.errors import UserError
 __all__ = [
     "STATES", "TRIALS_FILE", "EVALUATIONS_FILE", "LEARNING_CURVES_FILE", "TRIALS_DTYPES", "EVALUATIONS_DTYPES",
     "LEARNING_CURVES_DTYPES", "SYMMETRIC_GENERATORS", "load", "load_learning_curves", "morphology_of",
-    "with_designs", "write_table",
+    "with_designs", "sampled", "write_table",
 ]
 
 TRIALS_FILE = "trials.parquet"
@@ -230,6 +234,8 @@ def load(results_dir: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame]:
     _unique(trials, ["trial"], tpath)
     _unique(evaluations, ["trial", "task"], epath)
     _check_lengths(trials, tpath)
+    if "reference" not in trials.columns:
+        trials["reference"] = pd.Series(pd.NA, index=trials.index, dtype="string")
     trials = trials.sort_values("trial", kind="stable").reset_index(drop=True)
     evaluations = evaluations.sort_values(["trial", "task"], kind="stable").reset_index(drop=True)
     return trials, evaluations
@@ -264,12 +270,24 @@ def morphology_of(row) -> "object":
 
 
 def with_designs(trials: pd.DataFrame, evaluations: pd.DataFrame) -> pd.DataFrame:
-    """``evaluations`` with each trial's ``morphology``, ``generator``, ``thomson_energy`` and a boolean
-    ``symmetric`` (generator in ``SYMMETRIC_GENERATORS``) joined on ``trial``."""
-    design = trials[["trial", "morphology", "generator", "thomson_energy"]]
-    out = evaluations.merge(design, on="trial", how="left", validate="many_to_one")
+    """``evaluations`` with each trial's ``morphology``, ``generator``, ``thomson_energy``, a boolean
+    ``symmetric`` (generator in ``SYMMETRIC_GENERATORS``) and a boolean ``reference`` (a reference
+    design of the spec's ``references:``, not a sampled trial) joined on ``trial``."""
+    cols = ["trial", "morphology", "generator", "thomson_energy"] + (["reference"] if "reference" in trials else [])
+    out = evaluations.merge(trials[cols].rename(columns={"reference": "_reference"}), on="trial", how="left",
+                            validate="many_to_one")
     out["symmetric"] = out["generator"].isin(SYMMETRIC_GENERATORS).fillna(False).astype(bool)
+    out["reference"] = out.pop("_reference").notna().to_numpy(dtype=bool) if "_reference" in out else False
     return out
+
+
+def sampled(evaluations: pd.DataFrame) -> pd.DataFrame:
+    """The rows of sampled trials: ``evaluations`` (from :func:`with_designs`) without reference designs.
+
+    Quotas, binned tests, models and predictor tables describe the sampled population only."""
+    if "reference" not in evaluations.columns:
+        return evaluations
+    return evaluations[~evaluations["reference"].to_numpy(dtype=bool)]
 
 
 def write_table(df: pd.DataFrame, path: str | os.PathLike) -> Path:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from codesign.analysis.io import with_designs, write_table
+from codesign.analysis.io import sampled, with_designs, write_table
 from codesign.analysis.pareto import pareto_front
 from codesign.analysis.models import ETA_AT, leg_effects
 from codesign.analysis.predictors import PROXIES, predictor_table
@@ -122,6 +122,13 @@ def analyze(trials: pd.DataFrame, evaluations: pd.DataFrame, *, metrics: Sequenc
 
     if ev.empty:
         notes.append("no evaluations (no COMPLETE trials): correlations and redundancy tests are empty")
+    # The Pareto front above shows every design; the statistics describe the sampled population, so
+    # the spec's reference designs (references:) stay out of them.
+    refs = ev[ev["reference"].to_numpy(dtype=bool)]
+    if len(refs):
+        notes.append(f"{refs['trial'].nunique()} reference designs (references:) are on the Pareto front but left "
+                     "out of the correlations, redundancy tests, models and predictor tables")
+    ev = sampled(ev)
     if metrics and not ev.empty:
         corr = correlations(ev, metrics, n_boot=n_boot, seed=seed)
     else:

@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
 
     import pandas as pd
 
-    from codesign.analysis import load, with_designs
+    from codesign.analysis import load, sampled, with_designs
     from codesign.analysis.io import fake_notice
     from codesign.analysis.power import power_table, quota_section
     from codesign.analysis.stats import Binning, binning_note, study_binning
@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         binning = Binning(quotas.metric if quotas else "eta", args.bins or (quotas.bins if quotas else 10),
                           tuple(args.range) if args.range else (quotas.range if quotas else None))
-    ev = with_designs(trials, evaluations)
+    ev = sampled(with_designs(trials, evaluations))  # reference designs are not part of the quotas
     if binning.metric not in ev.columns:
         if binning.metric not in trials.columns:
             raise UserError(f"{args.results_dir}: quota metric {binning.metric!r} is in neither table")

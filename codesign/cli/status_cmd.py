@@ -146,6 +146,8 @@ def summarise(directory: Path) -> dict[str, Any]:
         q = QuotaSpec(metric=quotas["metric"], by=quotas["by"], bins=quotas["bins"], range=tuple(quotas["range"]),
                       per_bin=quotas["per_bin"])
         taken = df[df["state"].isin(["COMPLETE", "RUNNING"])]
+        if "reference" in taken.columns:
+            taken = taken[taken["reference"].isna()]  # reference designs are outside the quotas
         fill: dict[str, list[int]] = {}
         groups = sorted(df["n_legs"].dropna().unique()) if q.by == "n_legs" else [None]
         for g in groups:

@@ -19,7 +19,11 @@ Protocol (what a study's score rests on):
 
 The search runs either over all parameters (``adapt="full"``) or over a few gains of the
 starting policy (``adapt="gains"``: one scale per global modulator and per own-state input,
-plus the bias), which a small budget can fit on one body.
+plus the bias), which a small budget can fit on one body; ``adapt="gains+rule"`` (the default)
+adds one more direction, the weights of the hand-written rolling rule (:func:`rule_params`), so a
+body the prior cannot roll can add the rule's push to it. Chosen on the ``val`` stream (REPRODUCTION.md,
+"Controller protocol"): on nine bodies the prior fails on it lowered the held-out validation
+distance error on eight (median 0.750 -> 0.693).
 """
 
 from __future__ import annotations
@@ -54,7 +58,7 @@ TASK_FITNESS = {"flat": "relative_distance_error", "leg_failure": "relative_dist
 TASK_SCORE = {"flat": "relative_distance_error", "leg_failure": "relative_distance_error",
               "payload": "relative_distance_error", "terrain": "relative_distance_error",
               "stabilization": "stabilization_distance"}
-ADAPT = ("full", "gains")
+ADAPT = ("full", "gains", "gains+rule")
 TRAIN_COMMANDS = ("box", "eval")
 
 
@@ -73,13 +77,17 @@ class TrainConfig:
       train_commands: ``"box"`` (commands uniform in [-v, v]^2, the paper's training) or
         ``"eval"`` (the evaluation speed in a random heading).
       sigma0: initial CMA-ES step size.
-      adapt: ``"full"`` (every parameter) or ``"gains"`` (a few gains of the start policy).
+      adapt: ``"full"`` (every parameter), ``"gains"`` (a few gains of the start policy) or
+        ``"gains+rule"`` (those gains and a blend towards the rolling rule).
       hidden: hidden layer sizes of the shared-leg network.
       observation: ``"proprio"`` (the paper's actor) or ``"privileged"``.
       fitness: training fitness (``FITNESS``; None: ``TASK_FITNESS``).
       val_episodes: fixed validation episodes per check (0: no validation, return the mean).
       val_every: generations between validation checks (the last generation is always checked).
       val_metric: validation score (``FITNESS`` name; None: ``TASK_SCORE``).
+      confirm_episodes: a second, disjoint set of ``val`` episodes (indices after the checkpoint
+        set) on which the chosen checkpoint must beat the start, else the start is returned: the
+        best of several checkpoints on one small set is biased upwards (0: no confirmation).
       seed: seeds CMA-ES and the train and val streams.
       warm_start: start from the packaged prior policy when its architecture matches.
       nthread: simulation threads (None: all CPUs).
@@ -93,13 +101,14 @@ class TrainConfig:
     episode_s: float | None = 4.0
     train_commands: str = "eval"
     sigma0: float = 0.2
-    adapt: str = "gains"
+    adapt: str = "gains+rule"
     hidden: tuple[int, ...] = ()
     observation: str = "proprio"
     fitness: str | None = None
     val_episodes: int = 12
     val_every: int = 3
     val_metric: str | None = None
+    confirm_episodes: int = 0
     seed: int = 0
     warm_start: bool = True
     nthread: int | None = None
@@ -133,6 +142,8 @@ class TrainConfig:
             raise UserError(f"episode_s must exceed 1 s, got {self.episode_s!r}")
         if isinstance(self.val_episodes, bool) or not isinstance(self.val_episodes, int) or self.val_episodes < 0:
             raise UserError(f"val_episodes must be an integer >= 0, got {self.val_episodes!r}")
+        if isinstance(self.confirm_episodes, bool) or not isinstance(self.confirm_episodes, int) or self.confirm_episodes < 0:
+            raise UserError(f"confirm_episodes must be an integer >= 0, got {self.confirm_episodes!r}")
         if isinstance(self.val_every, bool) or not isinstance(self.val_every, int) or self.val_every < 1:
             raise UserError(f"val_every must be a positive integer, got {self.val_every!r}")
         if not isinstance(self.hidden, tuple):
@@ -186,7 +197,7 @@ class TrainResult:
         checked), sim_steps (cumulative, training and validation), seconds.
       init: ``"prior"``, ``"given"`` or ``"random"``; ``init_val``: validation score of the
         start; ``val``: of the returned policy; ``chosen_generation``: which checkpoint (-1:
-        the start).
+        the start); ``confirm``: (start, checkpoint) scores on the confirmation episodes, when run.
       sim_steps: physics steps simulated (training and validation); ``planned_sim_steps``
         what the budget allowed; ``core_seconds``: CPU time of this process (all threads).
     """
@@ -209,6 +220,7 @@ class TrainResult:
     val: float = math.nan
     chosen_generation: int = -1
     val_metric: str = ""
+    confirm: tuple[float, float] | None = None
 
     @property
     def generations(self) -> int:
@@ -284,10 +296,11 @@ def rule_params(arch: SharedLegPolicy | None = None) -> np.ndarray:
     return p
 
 
-def _gain_basis(arch: SharedLegPolicy, x0: np.ndarray) -> np.ndarray:
-    """(P, G) directions of the ``"gains"`` search: scale each modulator block and own input, shift the bias."""
+def _gain_basis(arch: SharedLegPolicy, x0: np.ndarray, rule: bool = False) -> np.ndarray:
+    """(P, G) directions of the ``"gains"`` search: scale each modulator block and own input, shift the
+    bias; with ``rule``, one more column: the weights of :func:`rule_params`, added on top of ``x0``."""
     if arch.hidden:
-        raise UserError('adapt="gains" needs a linear policy (hidden=())')
+        raise UserError('adapt="gains" and "gains+rule" need a linear policy (hidden=())')
     cols = []
     for m in range(N_MODULATORS):
         c = np.zeros(arch.n_params)
@@ -302,6 +315,8 @@ def _gain_basis(arch: SharedLegPolicy, x0: np.ndarray) -> np.ndarray:
     c = np.zeros(arch.n_params)
     c[-1] = 1.0
     cols.append(c)
+    if rule:
+        cols.append(rule_params(arch))
     return np.stack(cols, axis=1)
 
 
@@ -339,11 +354,14 @@ def train(morphology: Morphology, task: str | TaskConfig, config: TrainConfig | 
                          train_seed=cfg.seed, init=init)
     fitness = cfg.fitness or TASK_FITNESS[task_cfg.name]
     train_task = _train_task(task_cfg, cfg)
-    basis = _gain_basis(arch, x0) if cfg.adapt == "gains" else None
+    basis = _gain_basis(arch, x0, rule=cfg.adapt == "gains+rule") if cfg.adapt != "full" else None
     to_params = (lambda z: x0 + z @ basis.T) if basis is not None else (lambda z: z)
     z0 = np.zeros(basis.shape[1]) if basis is not None else x0
     val_batch = (sample_episodes(task_cfg, morphology.n_legs, cfg.seed, range(cfg.val_episodes), "val")
                  if cfg.val_episodes else None)
+    confirm_batch = (sample_episodes(task_cfg, morphology.n_legs, cfg.seed,
+                                     range(cfg.val_episodes, cfg.val_episodes + cfg.confirm_episodes), "val")
+                     if cfg.val_episodes and cfg.confirm_episodes else None)
 
     def run_population(pop_z: np.ndarray, gen: int) -> tuple[np.ndarray, int]:
         pop = np.array([to_params(z) for z in pop_z])
@@ -354,16 +372,22 @@ def train(morphology: Morphology, task: str | TaskConfig, config: TrainConfig | 
                          reward=fitness.startswith("return"))
         return _fitness(res, fitness, k, e), res.sim_steps
 
-    def validate(z: np.ndarray) -> tuple[float, int]:
-        res = runner.run(val_batch, population_policy(arch, to_params(z)[None], val_batch.size, cfg.observation),
+    def validate(z: np.ndarray, batch=None) -> tuple[float, int]:
+        batch = val_batch if batch is None else batch
+        res = runner.run(batch, population_policy(arch, to_params(z)[None], batch.size, cfg.observation),
                          reward=result.val_metric.startswith("return"))
         return float(score(res, result.val_metric).mean()), res.sim_steps
+
+    def confirm(z_start: np.ndarray, z_best: np.ndarray) -> tuple[float, float, int]:
+        a, used_a = validate(z_start, confirm_batch)
+        b, used_b = validate(z_best, confirm_batch)
+        return a, b, used_a + used_b
 
     result.val_metric = cfg.val_metric or TASK_SCORE[task_cfg.name]
     n_gen = planned_generations(task_cfg, cfg, runner.config)
     result.planned_sim_steps = n_gen * steps_per_generation(task_cfg, cfg, runner.config)
     return _cma_loop(result, n_gen, z0, to_params, run_population, validate if val_batch is not None else None,
-                     progress)
+                     progress, confirm if confirm_batch is not None else None)
 
 
 def _train_episodes(task: TaskConfig, n_legs: int, seed: int, indices, commands: str):
@@ -377,12 +401,13 @@ def _train_episodes(task: TaskConfig, n_legs: int, seed: int, indices, commands:
 
 
 def _cma_loop(result: TrainResult, n_gen: int, z0: np.ndarray, to_params, run_population, validate,
-              progress) -> TrainResult:
+              progress, confirm=None) -> TrainResult:
     """CMA-ES generations within the budget of ``result.config``, with validation checkpoints.
 
     ``run_population(pop, gen)`` evaluates the (K, D) search points of generation ``gen`` (the
     last row is the current mean) and returns their fitness (K,) and the physics steps used;
-    ``validate(z)`` scores one search point on the fixed validation episodes.
+    ``validate(z)`` scores one search point on the fixed validation episodes; ``confirm(start,
+    best)`` scores both on the confirmation episodes (start score, best score, steps).
     """
     from cmaes import CMA
 
@@ -421,6 +446,12 @@ def _cma_loop(result: TrainResult, n_gen: int, z0: np.ndarray, to_params, run_po
     if validate is None:
         best_z = np.array(cma.mean, dtype=float)
         chosen = len(result.curve) - 1
+    elif confirm is not None and chosen >= 0:
+        start_score, best_score, used = confirm(z0, best_z)
+        steps += used
+        result.confirm = (start_score, best_score)
+        if not best_score > start_score:
+            best_z, best_val, chosen = z0.copy(), result.init_val, -1
     result.params = np.asarray(to_params(best_z), dtype=float)
     result.val, result.chosen_generation = best_val, chosen
     result.train_episodes = len(result.curve) * cfg.episodes

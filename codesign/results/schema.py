@@ -15,6 +15,7 @@ force_limits                list<float64>              n peak leg forces, newton
 morphology                  string                     generator spec (or name) of the morphology
 generator                   string                     generator that made it
 seed                        int64 (null)               the seed that made this morphology (null: none)
+reference                   string (null)              a reference design's spec (``references:``; null: sampled)
 eta ... disturbance_bound_n float64 (null)             surrogate metrics (null when not computed)
 param_<name>                float64 / int64 / string   search-space parameters (null when not used)
 objective_<metric>          float64 (null)             objective values (COMPLETE only)
@@ -39,7 +40,7 @@ import pyarrow as pa
 __all__ = [
     "SURROGATE_COLUMNS", "EVALUATION_METRICS", "TRIAL_STATES", "PARAM_TYPES", "EVALUATIONS_SCHEMA", "LEARNING_CURVES_SCHEMA",
     "trials_schema", "param_column", "objective_column", "ATTR_SEEDS", "ATTR_MORPHOLOGY", "ATTR_SURROGATE",
-    "ATTR_PRUNE_REASON", "ATTR_ERROR", "ATTR_INTERRUPTED", "ATTR_REDO_OF", "ATTR_RUN", "ATTR_EVALUATIONS",
+    "ATTR_PRUNE_REASON", "ATTR_REFERENCE", "ATTR_ERROR", "ATTR_INTERRUPTED", "ATTR_REDO_OF", "ATTR_RUN", "ATTR_EVALUATIONS",
     "STUDY_ATTR", "INTERRUPTED_MESSAGE", "PROTOCOL_COLUMNS", "LEGACY_EVALUATIONS_SCHEMA",
     "LEGACY_LEARNING_CURVES_SCHEMA",
 ]
@@ -50,6 +51,7 @@ ATTR_SEEDS = "seeds"                # {"morphology", "train", "eval"}
 ATTR_MORPHOLOGY = "morphology"      # {"spec", "name", "generator", "n_legs", "seed", "key", "directions", "force_limits"}
 ATTR_SURROGATE = "surrogate"        # {metric: value, ..., "seconds": float}
 ATTR_PRUNE_REASON = "prune_reason"  # str
+ATTR_REFERENCE = "reference"        # generator spec of a reference design (the spec's references:), e.g. "thomson:12"
 ATTR_ERROR = "error"                # str
 ATTR_INTERRUPTED = "interrupted"    # true on trials a killed driver left RUNNING
 ATTR_REDO_OF = "redo_of"            # number of the interrupted trial this one redoes
@@ -84,6 +86,7 @@ _TRIALS_HEAD = [
     pa.field("morphology", pa.string()),
     pa.field("generator", pa.string()),
     pa.field("seed", pa.int64()),
+    pa.field("reference", pa.string()),
     *[pa.field(name, pa.float64()) for name in SURROGATE_COLUMNS],
 ]
 _TRIALS_TAIL = [

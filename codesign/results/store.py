@@ -27,6 +27,7 @@ from codesign.results.schema import (
     ATTR_ERROR,
     ATTR_MORPHOLOGY,
     ATTR_PRUNE_REASON,
+    ATTR_REFERENCE,
     ATTR_RUN,
     ATTR_SURROGATE,
     EVALUATION_METRICS,
@@ -121,6 +122,7 @@ def trials_table(trials: Sequence[Any], param_types: Mapping[str, str], objectiv
             "morphology": morph.get("spec"),
             "generator": morph.get("generator"),
             "seed": _int(morph.get("seed")),
+            "reference": ua.get(ATTR_REFERENCE),
         }
         for name in SURROGATE_COLUMNS:
             row[name] = _float(sur.get(name))

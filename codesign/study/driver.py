@@ -48,6 +48,7 @@ from codesign.results.schema import (
     ATTR_MORPHOLOGY,
     ATTR_PRUNE_REASON,
     ATTR_REDO_OF,
+    ATTR_REFERENCE,
     ATTR_RUN,
     ATTR_SEEDS,
     ATTR_SURROGATE,
@@ -253,6 +254,7 @@ class _Driver:
         self.running: dict[int, tuple[Any, int, dict[str, float]]] = {}
         self.cache: dict[str, dict[str, float]] = {}
         self.told = 0
+        self.pending_references = 0
         self.study: Any = None
         self.store: ResultStore | None = None
 
@@ -277,6 +279,7 @@ class _Driver:
                 self.store.write_spec(self.spec.to_dict())
                 self._write_meta(None)
                 self._recover()
+                self._enqueue_references()
                 n_existing = len(self.study.get_trials(deepcopy=False))
                 seed = derive_seed(self.spec.seed, "sampler") if self.spec.sampler.type == "qmc" else \
                     derive_seed(self.spec.seed, "sampler", n_existing)  # a resumed run must not replay the first draws
@@ -410,8 +413,9 @@ class _Driver:
                 continue
             if t.number not in redone:  # a driver killed between enqueue and tell already re-enqueued it
                 attrs = {ATTR_REDO_OF: t.number}
-                if ATTR_SEEDS in t.user_attrs:
-                    attrs[ATTR_SEEDS] = t.user_attrs[ATTR_SEEDS]
+                for key in (ATTR_SEEDS, ATTR_REFERENCE):
+                    if key in t.user_attrs:
+                        attrs[key] = t.user_attrs[key]
                 self.study.enqueue_trial(t.params, user_attrs=attrs)
             handle = optuna.trial.Trial(self.study, t._trial_id)
             handle.set_user_attr(ATTR_INTERRUPTED, True)
@@ -419,6 +423,8 @@ class _Driver:
             self.study.tell(t.number, state=TrialState.FAIL)
         for t in sorted(self.study.get_trials(deepcopy=False), key=lambda t: t.number):
             morph = t.user_attrs.get(ATTR_MORPHOLOGY)
+            if ATTR_REFERENCE in t.user_attrs:
+                morph = None  # reference designs stay out of the quotas and the duplicate check
             if t.state == TrialState.COMPLETE:
                 self.counts.complete += 1
                 if morph:
@@ -435,9 +441,21 @@ class _Driver:
                     if morph:
                         self.pruning.seen(t.number, morph["key"])
 
+    def _enqueue_references(self) -> None:
+        """Queue the spec's reference designs that the storage has no trial for (run first, once)."""
+        from optuna.trial import TrialState
+
+        trials = self.study.get_trials(deepcopy=False)
+        have = {t.user_attrs.get(ATTR_REFERENCE) for t in trials}
+        self.pending_references = sum(1 for t in trials if t.state == TrialState.WAITING and ATTR_REFERENCE in t.user_attrs)
+        for ref in self.spec.reference_specs():
+            if ref not in have:
+                self.study.enqueue_trial({}, user_attrs={ATTR_REFERENCE: ref})
+                self.pending_references += 1
+
     # -- the loop ------------------------------------------------------------------------
     def _stop_reason(self) -> str | None:
-        if self.pruning.full():
+        if self.pruning.full() and not self.pending_references:
             return "all quotas full"
         if self.spec.sampler.type == "grid" and self.study.sampler.is_exhausted(self.study):
             return "grid exhausted"
@@ -492,7 +510,14 @@ class _Driver:
             if seeds is None:
                 seeds = self._seeds(trial.number)
                 trial.set_user_attr(ATTR_SEEDS, seeds)
-            morph = self.space.sample(trial, seeds["morphology"])
+            reference = trial.user_attrs.get(ATTR_REFERENCE)
+            if reference is not None:
+                from codesign.morphology import parse
+
+                self.pending_references -= 1
+                morph = parse(reference)
+            else:
+                morph = self.space.sample(trial, seeds["morphology"])
             key = morphology_key(morph)
             trial.set_user_attr(ATTR_MORPHOLOGY, {
                 "spec": morph.spec, "name": morph.name, "generator": morph.generator, "n_legs": morph.n_legs,
@@ -506,7 +531,7 @@ class _Driver:
             self._fail(trial, f"preparing the trial: {error_message(exc)}")
             return
         angle = math.degrees(morph.min_leg_angle_rad())
-        reason = self.pruning.reason(key, morph.n_legs, angle, sur)
+        reason = None if reference is not None else self.pruning.reason(key, morph.n_legs, angle, sur)
         if reason is not None:
             trial.set_user_attr(ATTR_PRUNE_REASON, reason)
             self.pruning.seen(trial.number, key)
@@ -514,7 +539,8 @@ class _Driver:
             self.counts.pruned += 1
             self.told += 1
             return
-        self.pruning.admit(trial.number, key, morph.n_legs, sur)
+        if reference is None:
+            self.pruning.admit(trial.number, key, morph.n_legs, sur)
         if not self.spec.needs_simulation:
             self._complete(trial, morph.n_legs, sur, [])
             return

@@ -33,7 +33,7 @@ __all__ = [
     "TASK_NAMES", "EVALUATION_METRICS", "OBJECTIVE_METRICS", "SAMPLERS", "StudySpec", "SamplerSpec",
     "ObjectiveSpec", "SurrogateSpec", "PruneSpec", "QuotaSpec", "TrainingSpec", "EvaluationSpec", "AuditSpec",
     "ExecutorSpec", "load_spec", "default_config", "apply_overrides", "make_sampler", "derive_seed",
-    "SEED_STREAMS", "SEED_MAX",
+    "SEED_STREAMS", "SEED_MAX", "REFERENCE_DESIGNS",
 ]
 
 
@@ -170,12 +170,13 @@ class TrainingSpec:
     episode_s: float = option(4.0, check=lambda v: None if v > 1 else "a number of seconds > 1")
     train_commands: Literal["box", "eval"] = "eval"
     sigma0: float = option(0.2, check=_positive)
-    adapt: Literal["full", "gains"] = "gains"
+    adapt: Literal["full", "gains", "gains+rule"] = "gains+rule"
     observation: Literal["proprio", "privileged"] = "proprio"
     fitness: str | None = option(None, check=_one_of(TRAIN_FITNESS, "a fitness"))
     val_episodes: int = option(12, check=_at_least(0))
     val_every: int = option(3, check=_at_least(1))
     val_metric: str | None = option(None, check=_one_of(TRAIN_FITNESS, "a validation metric"))
+    confirm_episodes: int = option(0, check=_at_least(0))
     warm_start: bool = True
     seed: int | None = option(None, check=check_seed)
 
@@ -214,6 +215,12 @@ class ExecutorSpec:
     cpus_per_trial: float = option(1.0, check=_positive)
 
 
+#: Reference designs a study can add (``references:``): for each leg count of its search space, the
+#: Thomson layout, trained and evaluated like every trial but kept out of the quotas and the
+#: redundancy statistics (figures label them, as the paper labels its symmetric "Argus" designs).
+REFERENCE_DESIGNS = ("thomson",)
+
+
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 
 
@@ -229,6 +236,7 @@ class StudySpec:
     objectives: tuple[ObjectiveSpec, ...] = (ObjectiveSpec(metric="eta", direction="maximize"),)
     surrogate: SurrogateSpec = option(factory=SurrogateSpec)
     tasks: tuple[Literal[TASK_NAMES], ...] = ("flat",)
+    references: tuple[Literal[REFERENCE_DESIGNS], ...] = ()
     training: TrainingSpec = option(factory=TrainingSpec)
     evaluation: EvaluationSpec = option(factory=EvaluationSpec)
     task_overrides: Mapping[str, Any] = option(factory=dict)
@@ -238,6 +246,11 @@ class StudySpec:
     output: str | None = None
     source: str = option("(inline)", yaml_key=False)
     output_dir: Path = option(Path("."), yaml_key=False)
+
+    def reference_specs(self) -> tuple[str, ...]:
+        """Generator specs of the reference designs, e.g. ``("thomson:12", "thomson:20")``."""
+        counts = self.search_space.leg_count_values()
+        return tuple(f"{kind}:{n}" for kind in self.references for n in counts)
 
     @property
     def needs_simulation(self) -> bool:

@@ -84,6 +84,10 @@ def test_train_with_no_budget_option_runs_the_study_protocol_and_reports_sim_ste
     for f in dataclasses.fields(TrainingSpec):
         if f.name != "seed":  # a study derives one per trial
             assert getattr(spec, f.name) == getattr(cfg, f.name), f.name
+    # Every protocol field is settable from a study, except those that would break equal compute
+    # (generations), are per-machine (nthread) or need a policy the shipped prior is not (hidden).
+    missing = {f.name for f in dataclasses.fields(TrainConfig)} - {f.name for f in dataclasses.fields(TrainingSpec)}
+    assert missing == {"generations", "nthread", "hidden"}
 
 
 def test_evaluate_the_prior_zero_shot_the_rule_and_the_mpc_reference(capsys):

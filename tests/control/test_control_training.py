@@ -99,13 +99,15 @@ def test_training_is_deterministic_for_a_seed(runner):
 
 
 def test_a_short_run_on_an_asymmetric_body_improves_its_validation_score():
-    """A perturbed 12-leg layout (eta 0.72): the rule overshoots on it; six generations do better on val."""
+    """A perturbed 12-leg layout (eta 0.72) the prior does not roll: six generations of the default
+    search (the prior's gains plus the rule's direction) do better on val."""
     morph = parse("perturbed:thomson:12:0.3:1")
     task = default_config("flat").replace(duration_s=3.0, metric_start_s=1.0)
     cfg = TrainConfig(sim_steps=None, generations=6, population=6, episodes=3, episode_s=None, val_episodes=6,
-                      val_every=2, seed=0, warm_start=False, max_wall_s=None)
+                      val_every=2, seed=0, max_wall_s=None)
+    assert cfg.adapt == "gains+rule"
     result = train(morph, task, cfg)
-    assert result.init == "rule"
+    assert result.init == "prior"
     assert result.chosen_generation >= 0
     assert result.val > result.init_val + 0.02
 

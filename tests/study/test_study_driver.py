@@ -313,3 +313,41 @@ def test_fake_study_never_imports_mujoco_or_ray(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+def test_reference_designs_run_first_once_and_stay_out_of_the_quotas(tmp_path):
+    body = BODY.replace("n_trials: 12", "n_trials: 400").replace(
+        "surrogate: {prune: {eta_min: 0.75}}",
+        "surrogate: {prune: {quotas: {bins: 2, range: [0.6, 0.9], per_bin: 2}}}\nreferences: [thomson]")
+    spec, summary = run(tmp_path, body)
+    trials, evaluations = tables(spec)
+    assert summary.stopped == "all quotas full"
+    refs = trials[trials["reference"].notna()]
+    assert refs["reference"].tolist() == ["thomson:12", "thomson:20"] and refs["trial"].tolist() == [0, 1]
+    assert (refs["state"] == "COMPLETE").all() and (refs["generator"] == "thomson").all()
+    assert set(evaluations["trial"]) >= {0, 1}
+    # Both Thomson layouts have eta above 0.75, in the top bin; the quotas still hold 2 sampled bodies there.
+    done = trials[(trials["state"] == "COMPLETE") & trials["reference"].isna()]
+    bins = np.where(done["eta"] < 0.75, 0, 1)
+    assert pd.crosstab(done["n_legs"], bins).to_numpy().tolist() == [[2, 2], [2, 2]]
+    # A resumed study neither repeats them nor loses them from the tables.
+    _, again = run(tmp_path, body)
+    assert again.told == 0
+    assert tables(spec)[0]["reference"].notna().sum() == 2
+
+
+def test_analysis_leaves_reference_designs_out_of_the_statistics(tmp_path):
+    from codesign.analysis import analyze, load, sampled, with_designs
+
+    body = BODY.replace("n_trials: 12", "n_trials: 400").replace(
+        "surrogate: {prune: {eta_min: 0.75}}",
+        "surrogate: {prune: {quotas: {bins: 2, range: [0.6, 0.9], per_bin: 3}}}\nreferences: [thomson]")
+    spec, _ = run(tmp_path, body)
+    trials, evaluations = load(spec.output_dir)
+    ev = with_designs(trials, evaluations)
+    assert ev.loc[ev["reference"], "trial"].unique().tolist() == [0, 1]
+    assert not sampled(ev)["reference"].any() and len(sampled(ev)) == len(ev) - 4
+    a = analyze(trials, evaluations, redundancy_metric="success_rate", n_boot=50)
+    # Per task, the pooled correlation counts the 12 sampled bodies (2 leg counts x 2 bins x 3), not the references.
+    assert a.tables["correlations"].query("group == 'all'")["n"].max() == 12
+    assert any("reference designs" in n for n in a.notes)

@@ -17,7 +17,8 @@ STUDIES = sorted((REPO / "studies").glob("*.yaml"))
 
 
 def test_every_shipped_study_loads():
-    assert {p.stem for p in STUDIES} == {"quick", "redundancy", "redundancy-small", "symmetric", "codesign"}
+    assert {p.stem for p in STUDIES} == {"quick", "redundancy", "redundancy-small", "redundancy-powered", "symmetric",
+                                         "codesign"}
     for path in STUDIES:
         load_spec(path)
 
@@ -35,6 +36,13 @@ def test_shipped_study_designs():
         assert (q.by, q.metric, q.range, q.bins * q.per_bin) == ("n_legs", "eta", (0.25, 0.93), 8 * per_bin)
         assert q.bins * q.per_bin == {"redundancy": 512, "redundancy-small": 32}[name]
     assert load_spec(REPO / "studies/redundancy-small.yaml").name == "redundancy-small-v2"
+
+    # The powered study: the quota cells are the pilot's mid-range bins, with the Thomson references.
+    powered = load_spec(REPO / "studies/redundancy-powered.yaml")
+    q = powered.surrogate.prune.quotas
+    assert (q.bins, q.range, q.per_bin) == (4, (0.505, 0.845), 109) and powered.tasks == ("flat", "leg_failure")
+    assert powered.reference_specs() == ("thomson:12", "thomson:20", "thomson:32")
+    assert powered.seed != load_spec(REPO / "studies/redundancy-small.yaml").seed  # new bodies, not the pilot's
 
     sym = load_spec(REPO / "studies/symmetric.yaml")
     assert sym.sampler.type == "grid" and sym.search_space.leg_count_values() == tuple(range(6, 41, 2))

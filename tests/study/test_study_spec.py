@@ -23,7 +23,7 @@ from codesign.study.spec import (
 
 from study_fixtures import write_spec
 
-KEYS = ("name, seed, search_space, n_trials, sampler, objectives, surrogate, tasks, training, evaluation, "
+KEYS = ("name, seed, search_space, n_trials, sampler, objectives, surrogate, tasks, references, training, evaluation, "
         "task_overrides, executor, audit, storage, output")
 TASKS = ", ".join(TASK_NAMES)
 METRICS = ("tracking_error_mps, relative_distance_error, success_rate, cot, stabilization_distance_m, eta, "
@@ -52,7 +52,7 @@ def test_defaults_fill_every_section(tmp_path):
     assert spec.surrogate.prune.quotas is None and spec.surrogate.prune.duplicates is True
     assert spec.tasks == ("flat",)
     assert (spec.training.sim_steps, spec.training.warm_start, spec.training.seed) == (500_000, True, None)
-    assert (spec.training.observation, spec.training.adapt, spec.training.max_wall_s) == ("proprio", "gains", 600.0)
+    assert (spec.training.observation, spec.training.adapt, spec.training.max_wall_s) == ("proprio", "gains+rule", 600.0)
     assert (spec.evaluation.episodes, spec.evaluation.seed) == (32, None)
     assert (spec.executor.type, spec.executor.address, spec.executor.workers, spec.executor.cpus_per_trial) == ("serial", None, None, 1.0)
     assert spec.storage is None and spec.output_dir == Path("results") / "t"
