@@ -137,7 +137,7 @@ ERRORS = [
      f"t.yaml: n_trail: one of the keys {KEYS} (did you mean 'n_trials'?), got unknown key 'n_trail'"),
     ("unknown_nested_key", "sampler: {tpye: tpe}\n",
      "t.yaml: sampler.tpye: one of the keys type, options (did you mean 'type'?), got unknown key 'tpye'"),
-    ("section_not_mapping", "training: 20\n", "t.yaml: training: a mapping with keys sim_steps, max_wall_s, population, episodes, episode_s, train_commands, sigma0, adapt, observation, fitness, val_episodes, val_every, val_metric, warm_start, seed, got 20"),
+    ("section_not_mapping", "training: 20\n", "t.yaml: training: a mapping with keys sim_steps, max_wall_s, population, episodes, episode_s, train_commands, sigma0, adapt, observation, fitness, val_episodes, val_every, val_metric, confirm_episodes, warm_start, seed, got 20"),
     ("int_type", "n_trials: ten\n", "t.yaml: n_trials: an integer, got 'ten'"),
     ("int_float", "n_trials: 12.0\n", "t.yaml: n_trials: an integer, got 12.0"),
     ("int_bool", "n_trials: true\n", "t.yaml: n_trials: an integer, got true"),
