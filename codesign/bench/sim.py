@@ -28,7 +28,6 @@ def run(args: argparse.Namespace) -> int:
     import os
 
     import mujoco
-    import numpy as np
 
     from codesign.errors import UserError
     from codesign.morphology import parse

@@ -9,6 +9,7 @@ exit status 2.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import sys
@@ -18,8 +19,8 @@ import sys
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-from codesign import __version__
-from codesign.errors import UserError
+from codesign import __version__  # noqa: E402 (after the BLAS thread settings above)
+from codesign.errors import UserError  # noqa: E402
 
 # name -> module under codesign.cli; order is the order in --help.
 COMMANDS = {
@@ -43,17 +44,45 @@ COMMANDS = {
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="codesign", description="Co-design robot morphologies with their controllers.")
     parser.add_argument("--version", action="version", version=f"codesign {__version__}")
+    parser.add_argument("--log-level", default="warning", choices=LOG_LEVELS,
+                        help="what codesign's log shows on stderr (default warning; a study also keeps an INFO "
+                             "log, codesign.log, in its results folder)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name, module in COMMANDS.items():
+    for module in COMMANDS.values():
         importlib.import_module(f"codesign.cli.{module}").add_parser(sub)
     return parser
+
+
+LOG_LEVELS = ("debug", "info", "warning", "error")
+
+
+@contextlib.contextmanager
+def _stderr_log(level: str):
+    """codesign's log records at ``level`` and up on stderr, undone on return, so ``main`` can be
+    called in-process (tests, notebooks) without changing anyone's logging for good."""
+    import logging
+
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setLevel(getattr(logging, level.upper()))
+    handler.setFormatter(logging.Formatter("codesign: %(levelname)s: %(message)s"))
+    ours = logging.getLogger("codesign")
+    old = ours.level
+    ours.addHandler(handler)
+    if old == logging.NOTSET or old > handler.level:
+        ours.setLevel(handler.level)
+    try:
+        yield
+    finally:
+        ours.removeHandler(handler)
+        ours.setLevel(old)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        with _stderr_log(args.log_level):
+            return int(args.func(args) or 0)
     except UserError as exc:
         print(f"codesign {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -58,8 +58,14 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if spec.needs_simulation:
         evaluator.check_available()
+    import optuna
+
     from codesign.study.driver import run_study
     from codesign.study.executors import make_executor
+
+    # Optuna's own INFO line per trial repeats the progress line; quiet for this command only.
+    verbosity = optuna.logging.get_verbosity()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
 
     # The executor is made here, not in the driver, so that the signal handlers go in after
     # ray.init: Ray's C++ failure handler would otherwise catch SIGTERM and print a stack dump.
@@ -70,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
     except (KeyboardInterrupt, _Terminated) as exc:
         return _stopped(exc, args, spec.output_dir)
     finally:
+        optuna.logging.set_verbosity(verbosity)
         if executor is not None:
             executor.close()
     c = summary.counts

@@ -251,7 +251,7 @@ def _print(s: dict[str, Any]) -> None:
     if s.get("audit"):
         print("  audit (study score vs retrained at 10x budget / MPC reference, tracking error):")
         for r in s["audit"]:
-            def f(key):
+            def f(key, r=r):
                 v = r.get(key)
                 return "-" if v is None else f"{v:.2f}"
             print(f"    {r['task']:>11} {r['n_legs']:>4} legs ({r['bodies']} bodies): Spearman 10x "

@@ -8,7 +8,8 @@ column                      dtype                      meaning
 trial                       int64                      Optuna trial number
 state                       string                     COMPLETE, PRUNED, FAIL or RUNNING
 prune_reason                string (null)              why the surrogate pruned it (PRUNED only)
-error                       string (null)              the failure message (FAIL only)
+error                       string (null)              the failure message, one line (FAIL only)
+traceback                   string (null)              the failure's whole traceback (FAIL only, when there was one)
 n_legs                      int64                      leg count
 directions                  list<float64>              n*3 unit leg axes, row-major x, y, z per leg
 force_limits                list<float64>              n peak leg forces, newtons
@@ -40,7 +41,7 @@ import pyarrow as pa
 __all__ = [
     "SURROGATE_COLUMNS", "EVALUATION_METRICS", "TRIAL_STATES", "PARAM_TYPES", "EVALUATIONS_SCHEMA", "LEARNING_CURVES_SCHEMA",
     "trials_schema", "param_column", "objective_column", "ATTR_SEEDS", "ATTR_MORPHOLOGY", "ATTR_SURROGATE",
-    "ATTR_PRUNE_REASON", "ATTR_REFERENCE", "ATTR_ERROR", "ATTR_INTERRUPTED", "ATTR_REDO_OF", "ATTR_RUN", "ATTR_EVALUATIONS",
+    "ATTR_PRUNE_REASON", "ATTR_REFERENCE", "ATTR_ERROR", "ATTR_TRACEBACK", "ATTR_INTERRUPTED", "ATTR_REDO_OF", "ATTR_RUN", "ATTR_EVALUATIONS",
     "STUDY_ATTR", "INTERRUPTED_MESSAGE", "PROTOCOL_COLUMNS", "LEGACY_EVALUATIONS_SCHEMA",
     "LEGACY_LEARNING_CURVES_SCHEMA",
 ]
@@ -52,7 +53,8 @@ ATTR_MORPHOLOGY = "morphology"      # {"spec", "name", "generator", "n_legs", "s
 ATTR_SURROGATE = "surrogate"        # {metric: value, ..., "seconds": float}
 ATTR_PRUNE_REASON = "prune_reason"  # str
 ATTR_REFERENCE = "reference"        # generator spec of a reference design (the spec's references:), e.g. "thomson:12"
-ATTR_ERROR = "error"                # str
+ATTR_ERROR = "error"                # str: one line
+ATTR_TRACEBACK = "traceback"        # str: the whole traceback of a FAIL trial's error
 ATTR_INTERRUPTED = "interrupted"    # true on trials a killed driver left RUNNING
 ATTR_REDO_OF = "redo_of"            # number of the interrupted trial this one redoes
 ATTR_RUN = "run"                    # {"worker", "wall_seconds", "train_seconds", "eval_seconds"}
@@ -80,6 +82,7 @@ _TRIALS_HEAD = [
     pa.field("state", pa.string(), nullable=False),
     pa.field("prune_reason", pa.string()),
     pa.field("error", pa.string()),
+    pa.field("traceback", pa.string()),
     pa.field("n_legs", pa.int64()),
     pa.field("directions", pa.list_(pa.float64())),
     pa.field("force_limits", pa.list_(pa.float64())),

@@ -273,7 +273,6 @@ class EpisodeRunner:
     def episode_models(self, episodes: EpisodeBatch) -> list:
         """One model per episode with its physics draws, payload and disabled legs applied."""
         mujoco = self._mujoco
-        cfg = self.config
         n = self.n
         models = []
         core = 1  # body 0 is the world

@@ -20,6 +20,7 @@ lock left by a killed driver is removed and a torn last journal record is cut (s
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import hashlib
 import json
@@ -52,6 +53,7 @@ from codesign.results.schema import (
     ATTR_RUN,
     ATTR_SEEDS,
     ATTR_SURROGATE,
+    ATTR_TRACEBACK,
     EVALUATION_METRICS,
     INTERRUPTED_MESSAGE,
     STUDY_ATTR,
@@ -67,7 +69,7 @@ from codesign.results.store import (
 )
 from codesign.study.evaluators import Evaluator
 from codesign.study.executors import Executor, Job, make_executor
-from codesign.study.executors.base import error_message
+from codesign.study.executors.base import error_message, full_traceback
 from codesign.study.progress import Counts, Progress
 from codesign.study.pruning import Pruning
 from codesign.study.spec import StudySpec, derive_seed, make_sampler
@@ -77,6 +79,10 @@ __all__ = ["run_study", "StudySummary", "JOURNAL_FILE", "LOCK_FILE", "RESULT_FIL
 
 JOURNAL_FILE = "optuna.journal"
 LOCK_FILE = "driver.lock"
+#: The run's log (``codesign`` loggers, INFO and up) in the results folder, appended to on resume.
+LOG_FILE = "codesign.log"
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -256,24 +262,26 @@ class _Driver:
         self.told = 0
         self.pending_references = 0
         self.study: Any = None
+        self.storage: Any = None
         self.store: ResultStore | None = None
 
     # -- the run -------------------------------------------------------------------------
     def run(self) -> StudySummary:
-        import optuna
-
-        optuna.logging.set_verbosity(logging.WARNING)
         start = time.monotonic()
         started = datetime.now(timezone.utc).isoformat(timespec="seconds")
         if self.executor is None and self.spec.needs_simulation:
             self.executor = make_executor(self.spec.executor, self.evaluator)
         try:
             self.spec.output_dir.mkdir(parents=True, exist_ok=True)
-            with _DriverLock(self.spec.output_dir):
+            with _DriverLock(self.spec.output_dir), contextlib.ExitStack() as log:
                 if self.spec.storage is None:
                     _clear_stale_journal_lock(journal_path(self.spec), self._note)
                     _repair_journal_tail(journal_path(self.spec), self._note)
                 self.study = self._open_study()
+                # Only once the folder is known to be this study's: a refused run leaves it as it was.
+                log.enter_context(_log_to(self.spec.output_dir / LOG_FILE))
+                logger.info("study %s: run started (codesign %s, evaluator %s, output %s)", self.spec.name,
+                            __version__, self.evaluator.name, self.spec.output_dir)
                 self.store = ResultStore(self.spec.output_dir, self.space.param_types(),
                                          [o.metric for o in self.spec.objectives], self.write_interval_s)
                 self.store.write_spec(self.spec.to_dict())
@@ -291,6 +299,8 @@ class _Driver:
                     self.progress.close(self.counts, self.pruning.open_slots())
                 stopped = self._stop_reason() or "stopped"
                 wall = time.monotonic() - start
+                logger.info("study %s: %s after %.1f s; told %d (%s)", self.spec.name, stopped, wall, self.told,
+                            self.counts)
                 self._write_meta({"started": started, "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                                   "wall_seconds": round(wall, 3), "told": self.told, "stopped": stopped})
         finally:
@@ -308,7 +318,7 @@ class _Driver:
         journal = journal_path(self.spec)
         if results and self.spec.storage is None and (not journal.exists() or journal.stat().st_size == 0):
             raise UserError(self._unproven(results, ""))  # before opening it: that would create the journal
-        storage = open_storage(self.spec)
+        storage = self.storage = open_storage(self.spec)
         if self.spec.name in optuna.study.get_all_study_names(storage):
             study = optuna.load_study(storage=storage, study_name=self.spec.name)
         elif results:
@@ -403,9 +413,10 @@ class _Driver:
     # -- resume --------------------------------------------------------------------------
     def _recover(self) -> None:
         """Fail and re-enqueue trials a killed driver left RUNNING; rebuild the counts and pruning state."""
-        import optuna
         from optuna.trial import TrialState
 
+        storage = self.storage
+        study_id = storage.get_study_id_from_name(self.spec.name)
         trials = self.study.get_trials(deepcopy=False)
         redone = {t.user_attrs.get(ATTR_REDO_OF) for t in trials if ATTR_REDO_OF in t.user_attrs}
         for t in trials:
@@ -417,10 +428,12 @@ class _Driver:
                     if key in t.user_attrs:
                         attrs[key] = t.user_attrs[key]
                 self.study.enqueue_trial(t.params, user_attrs=attrs)
-            handle = optuna.trial.Trial(self.study, t._trial_id)
-            handle.set_user_attr(ATTR_INTERRUPTED, True)
-            handle.set_user_attr(ATTR_ERROR, INTERRUPTED_MESSAGE)
+            # Through the storage's public API: a RUNNING trial of another process has no Trial handle here.
+            trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, t.number)
+            storage.set_trial_user_attr(trial_id, ATTR_INTERRUPTED, True)
+            storage.set_trial_user_attr(trial_id, ATTR_ERROR, INTERRUPTED_MESSAGE)
             self.study.tell(t.number, state=TrialState.FAIL)
+            logger.warning("trial %d was left running by a stopped driver: FAIL, queued again", t.number)
         for t in sorted(self.study.get_trials(deepcopy=False), key=lambda t: t.number):
             morph = t.user_attrs.get(ATTR_MORPHOLOGY)
             if ATTR_REFERENCE in t.user_attrs:
@@ -527,13 +540,19 @@ class _Driver:
             sur = self._surrogate(morph, key)
             trial.set_user_attr(ATTR_SURROGATE, sur)
             _readable(trial, {"n_legs": morph.n_legs, **{f"surrogate.{m}": v for m, v in sur.items() if m != "seconds"}})
-        except Exception as exc:  # a broken trial fails alone; the study goes on
-            self._fail(trial, f"preparing the trial: {error_message(exc)}")
+        except (UserError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            # A body the search space cannot build, or a surrogate that fails numerically on it, fails
+            # alone and the study goes on; anything else is a bug here and stops the study (below).
+            self._fail(trial, f"preparing the trial: {error_message(exc)}", full_traceback(exc))
             return
+        except Exception as exc:
+            self._fail(trial, f"preparing the trial: {error_message(exc)}", full_traceback(exc))
+            raise  # a signal (KeyboardInterrupt) is not caught: the trial stays RUNNING and is redone on resume
         angle = math.degrees(morph.min_leg_angle_rad())
         reason = None if reference is not None else self.pruning.reason(key, morph.n_legs, angle, sur)
         if reason is not None:
             trial.set_user_attr(ATTR_PRUNE_REASON, reason)
+            logger.debug("trial %d pruned: %s", trial.number, reason)
             self.pruning.seen(trial.number, key)
             self.study.tell(trial, state=TrialState.PRUNED)
             self.counts.pruned += 1
@@ -562,7 +581,7 @@ class _Driver:
         })
         if outcome.error is not None:
             self.pruning.release(outcome.number)
-            self._fail(trial, outcome.error)
+            self._fail(trial, outcome.error, outcome.traceback)
             return
         self._save_policies(trial, results)
         self._complete(trial, n_legs, sur, results)
@@ -601,13 +620,17 @@ class _Driver:
             trial.set_user_attr(ATTR_EVALUATIONS, results)
             _readable(trial, {f"{r['task']}.{m}": r.get(m) for r in results for m in EVALUATION_METRICS})
         self.study.tell(trial, values)
+        logger.info("trial %d complete: %s", trial.number, ", ".join(f"{v:.4g}" for v in values))
         self.counts.complete += 1
         self.told += 1
 
-    def _fail(self, trial: Any, message: str) -> None:
+    def _fail(self, trial: Any, message: str, traceback_text: str | None = None) -> None:
         from optuna.trial import TrialState
 
         trial.set_user_attr(ATTR_ERROR, message)
+        if traceback_text:
+            trial.set_user_attr(ATTR_TRACEBACK, traceback_text)
+        logger.warning("trial %d failed: %s", trial.number, message)
         self.study.tell(trial, state=TrialState.FAIL)
         self.counts.failed += 1
         self.told += 1
@@ -628,6 +651,25 @@ class _Driver:
                 raise ValueError(f"objective {obj.label} is {value}")
             values.append(value)
         return values
+
+
+@contextlib.contextmanager
+def _log_to(path: Path):
+    """Copy the ``codesign`` loggers' INFO records into ``path`` for the length of a run."""
+    handler = logging.FileHandler(path, encoding="utf-8")
+    handler.setLevel(logging.INFO)
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    root = logging.getLogger("codesign")
+    old_level = root.level
+    if root.getEffectiveLevel() > logging.INFO:
+        root.setLevel(logging.INFO)
+    root.addHandler(handler)
+    try:
+        yield
+    finally:
+        root.removeHandler(handler)
+        root.setLevel(old_level)
+        handler.close()
 
 
 def _readable(trial: Any, attrs: dict[str, Any]) -> None:

@@ -34,7 +34,7 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from codesign.errors import MorphologyError, SpecError
+from codesign.errors import SpecError
 from codesign.morphology import (
     band,
     MIN_LEGS,

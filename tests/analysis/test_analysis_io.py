@@ -166,7 +166,9 @@ def test_write_table_leaves_the_old_file_when_writing_fails(tmp_path):
     good = pd.DataFrame({"a": [1]})
     path = write_table(good, tmp_path / "t.parquet")
     bad = pd.DataFrame({"a": [object()]})  # pyarrow cannot convert this
-    with pytest.raises(Exception):
+    import pyarrow as pa
+
+    with pytest.raises((pa.ArrowException, TypeError, ValueError)):
         write_table(bad, path)
     assert pd.read_parquet(path)["a"].tolist() == [1]
     assert [p.name for p in tmp_path.iterdir()] == ["t.parquet"]

@@ -44,7 +44,7 @@ def _pilot(seed=0, per_cell=6, shift=1.5):
     rng = np.random.default_rng(seed)
     rows = []
     for task in ("flat", "leg_failure"):
-        for b, centre in enumerate((0.3, 0.5, 0.7, 0.85)):
+        for centre in (0.3, 0.5, 0.7, 0.85):
             for legs in (12, 20):
                 eta = rng.uniform(centre - 0.02, centre + 0.02, per_cell)
                 err = rng.normal(size=per_cell) - shift * (legs == 20) * (centre > 0.4)

@@ -2,7 +2,6 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-import pytest
 
 from codesign.analysis.predictors import isotonic_cv, partial_rank, predictor_table
 

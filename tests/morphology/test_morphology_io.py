@@ -10,7 +10,6 @@ import pytest
 
 from codesign.errors import MorphologyError
 from codesign.morphology import Morphology, load, perturbed, polyhedron, random_directions, save, thomson
-from codesign.morphology import io as morph_io
 
 
 def _raises(message: str):

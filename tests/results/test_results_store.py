@@ -21,7 +21,7 @@ from codesign.results.store import ResultStore, evaluations_table, trials_table,
 
 # contracts.md, "Result tables", in order.
 TRIALS_COLUMNS = [
-    "trial", "state", "prune_reason", "error", "n_legs", "directions", "force_limits", "morphology", "generator", "seed",
+    "trial", "state", "prune_reason", "error", "traceback", "n_legs", "directions", "force_limits", "morphology", "generator", "seed",
     "reference",
     "eta", "eta_exact", "eta_ellipsoid", "eta_mvee", "thomson_energy", "min_leg_angle_deg", "a_min", "a_max",
     "a_min_exact", "a_max_exact", "disturbance_bound_n",
@@ -79,7 +79,7 @@ def test_schemas_are_the_contract():
     assert s.field("datetime_start").type == pa.timestamp("us", tz="UTC")
     assert (s.field("param_n_legs").type, s.field("param_perturbed_scale_rad").type, s.field("param_family").type) == (
         pa.int64(), pa.float64(), pa.string())
-    assert all(s.field(c).type == pa.float64() for c in TRIALS_COLUMNS[11:22])
+    assert all(s.field(c).type == pa.float64() for c in TRIALS_COLUMNS[12:23])
     with pytest.raises(ValueError, match=r"^parameter kinds must be one of float, int, str, got \{'x': 'bool'\}$"):
         trials_schema({"x": "bool"}, [])
 

@@ -363,7 +363,7 @@ def test_terrain_models_carry_the_episode_blocks(runner):
     episodes = sample_episodes(task, N, 0, range(2))
     models = runner.episode_models(episodes)
     for e, m in enumerate(models):
-        for k, (x, y, hx, hy, height, yaw) in enumerate(episodes.blocks[e]):
+        for k, (x, y, hx, hy, height, _yaw) in enumerate(episodes.blocks[e]):
             g = m.geom(f"block{k}")
             np.testing.assert_allclose(g.size, [hx, hy, height / 2], rtol=1e-12)
             np.testing.assert_allclose(g.pos, [x, y, height / 2], rtol=1e-12, atol=1e-12)

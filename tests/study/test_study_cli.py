@@ -87,7 +87,7 @@ def test_fake_run_then_status(tmp_path, capsys):
     assert line.startswith("t: ") and "(n_trials reached); 8 trials told in " in line
     assert line.endswith("results in results/t-fake [FAKE evaluator: made-up numbers, no simulation]")
     folder = Path("results/t-fake")
-    assert {p.name for p in folder.iterdir()} == {"trials.parquet", "evaluations.parquet", "learning_curves.parquet", "spec.yaml", "meta.json",
+    assert {p.name for p in folder.iterdir()} == {"trials.parquet", "evaluations.parquet", "learning_curves.parquet", "spec.yaml", "meta.json", "codesign.log",
                                                "optuna.journal"}
 
     assert main(["status", str(folder)]) == 0
@@ -115,3 +115,12 @@ def test_status_of_a_folder_without_a_spec(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     assert main(["status", "empty"]) == 2
     assert capsys.readouterr().err == "codesign status: error: empty: a results folder written by codesign run, got no spec.yaml\n"
+
+
+def test_log_level_info_shows_the_run_log_on_stderr(tmp_path, capsys):
+    write_spec(tmp_path, BODY, output=None)
+    assert main(["--log-level", "info", "run", "t.yaml", "--fake", "--quiet"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("codesign: INFO: study t: run started")
+    assert any(line.startswith("codesign: INFO: trial ") and " complete: " in line for line in err)
+    assert "[I " not in "\n".join(err)  # Optuna's own INFO lines stay quiet

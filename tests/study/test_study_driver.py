@@ -351,3 +351,30 @@ def test_analysis_leaves_reference_designs_out_of_the_statistics(tmp_path):
     # Per task, the pooled correlation counts the 12 sampled bodies (2 leg counts x 2 bins x 3), not the references.
     assert a.tables["correlations"].query("group == 'all'")["n"].max() == 12
     assert any("reference designs" in n for n in a.notes)
+
+
+def test_a_failed_trial_keeps_its_whole_traceback_and_the_run_keeps_a_log(tmp_path):
+    spec, _ = run(tmp_path, BODY.replace("eta_min: 0.75", "eta_min: 0.5"), evaluator=FakeEvaluator(fail_n_legs=(20,)))
+    failed = tables(spec)[0].query("state == 'FAIL'")
+    assert len(failed)
+    for text in failed["traceback"]:
+        assert text.startswith("Traceback (most recent call last):")
+        assert "run_job" in text and "RuntimeError: fake failure for 20 legs" in text  # outer frames too
+    log = (spec.output_dir / "codesign.log").read_text()
+    assert f"study {spec.name}: run started" in log and "failed: RuntimeError: fake failure for 20 legs" in log
+    assert "complete:" in log and "n_trials reached" in log
+
+
+def test_a_bug_in_the_driver_stops_the_study_instead_of_failing_trials(tmp_path, monkeypatch):
+    from codesign.study import driver
+
+    def broken(self, morph, key):
+        raise KeyError("a programming error")
+
+    monkeypatch.setattr(driver._Driver, "_surrogate", broken)
+    with pytest.raises(KeyError, match="a programming error"):
+        run(tmp_path)
+    spec = load_spec(write_spec(tmp_path, BODY))
+    trials = journal_trials(spec)
+    assert len(trials) == 1 and trials[0].state.name == "FAIL"
+    assert "KeyError" in trials[0].user_attrs["error"] and "broken" in trials[0].user_attrs["traceback"]

@@ -16,7 +16,7 @@ from typing import Any
 from codesign.morphology import Morphology
 from codesign.study.evaluators import Evaluator, check_results
 
-__all__ = ["Job", "Outcome", "Executor", "run_job", "error_message"]
+__all__ = ["Job", "Outcome", "Executor", "run_job", "error_message", "full_traceback"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,7 @@ class Outcome:
     error: str | None
     worker: str | None
     wall_seconds: float
+    traceback: str | None = None  # the whole formatted traceback of ``error``, when there was one
 
 
 def error_message(exc: BaseException) -> str:
@@ -51,6 +52,11 @@ def error_message(exc: BaseException) -> str:
     if frames:
         where = f" (at {frames[-1].filename}:{frames[-1].lineno})"
     return f"{type(exc).__name__}: {exc}{where}"
+
+
+def full_traceback(exc: BaseException) -> str:
+    """The whole formatted traceback (chained causes included), as a FAIL trial keeps it."""
+    return "".join(traceback.format_exception(exc))
 
 
 def morphology_from_dict(data: dict[str, Any]) -> Morphology:
@@ -68,8 +74,8 @@ def run_job(evaluator: Evaluator, job: Job, worker: str | None) -> Outcome:
             task_overrides=job.task_overrides,
         )
         return Outcome(job.number, check_results(results, job.tasks), None, worker, time.perf_counter() - start)
-    except Exception as exc:  # any failure of one trial is that trial's FAIL, not the study's
-        return Outcome(job.number, None, error_message(exc), worker, time.perf_counter() - start)
+    except Exception as exc:  # noqa: BLE001 (any failure of one trial is that trial's FAIL, not the study's)
+        return Outcome(job.number, None, error_message(exc), worker, time.perf_counter() - start, full_traceback(exc))
 
 
 class Executor(ABC):

@@ -20,7 +20,7 @@ from typing import Any
 
 from codesign.errors import UserError
 from codesign.study.evaluators import Evaluator
-from codesign.study.executors.base import Executor, Job, Outcome, error_message, run_job
+from codesign.study.executors.base import Executor, Job, Outcome, error_message, full_traceback, run_job
 
 __all__ = ["RayExecutor"]
 
@@ -138,8 +138,9 @@ class RayExecutor(Executor):
             job = self._pending.pop(ref)
             try:
                 out.append(self._ray.get(ref))
-            except Exception as exc:  # the worker process died (OOM, segfault): that trial FAILs
-                out.append(Outcome(job.number, None, f"worker lost: {error_message(exc).splitlines()[0]}", None, math.nan))
+            except Exception as exc:  # noqa: BLE001 (the worker process died, e.g. OOM or segfault: that trial FAILs)
+                out.append(Outcome(job.number, None, f"worker lost: {error_message(exc).splitlines()[0]}", None, math.nan,
+                                   full_traceback(exc)))
         return out
 
     def close(self) -> None:
