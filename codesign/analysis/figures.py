@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from codesign.sim.metrics import METRICS
 from codesign.analysis.io import SYMMETRIC_GENERATORS, load, load_learning_curves, morphology_of, sampled, with_designs
 from codesign.analysis.pareto import pareto_front
 from codesign.analysis.stats import (
@@ -83,8 +84,7 @@ def _metrics_in(df: pd.DataFrame, metrics: Sequence[str] | None) -> list[str]:
             if m not in df.columns:
                 raise UserError(f"no column {m!r} in the table; columns are {', '.join(map(str, df.columns))}")
         return metrics
-    found = [m for m in ("tracking_error_mps", "success_rate", "cot", "relative_distance_error",
-                         "stabilization_distance_m")
+    found = [m for m in METRICS
              if m in df.columns and np.isfinite(df[m].to_numpy(dtype=np.float64, na_value=np.nan)).any()]
     if not found:
         raise UserError("no task metric with finite values in the table")
@@ -709,9 +709,11 @@ def _training_names(results_dir: Path, evaluations: pd.DataFrame, curves: pd.Dat
     if legacy:
         defaults, scores = _LEGACY_FITNESS, {}
     else:
-        from codesign.control.training import TASK_FITNESS, TASK_SCORE
+        from codesign.sim.tasks import task_definition, task_names
 
-        defaults, scores = TASK_FITNESS, TASK_SCORE
+        known = [t for t in tasks if t in task_names()]
+        defaults = {t: task_definition(t).fitness for t in known}
+        scores = {t: task_definition(t).score for t in known}
     fitness = {t: training.get("fitness") or defaults.get(t, "return") for t in tasks}
     val = {t: training.get("val_metric") or scores.get(t) for t in tasks}
     if "train_val_metric" in evaluations.columns:

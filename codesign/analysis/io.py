@@ -47,6 +47,7 @@ import numpy as np
 import pandas as pd
 
 from codesign.errors import UserError
+from codesign.sim.metrics import METRICS
 
 __all__ = [
     "STATES", "TRIALS_FILE", "EVALUATIONS_FILE", "LEARNING_CURVES_FILE", "TRIALS_DTYPES", "EVALUATIONS_DTYPES",
@@ -65,7 +66,7 @@ SYMMETRIC_GENERATORS = ("thomson", "polyhedron")
 
 _SURROGATE = ("eta", "eta_exact", "eta_ellipsoid", "eta_mvee", "thomson_energy", "min_leg_angle_deg", "a_min",
               "a_max", "a_min_exact", "a_max_exact", "disturbance_bound_n")
-_TASK_METRICS = ("tracking_error_mps", "relative_distance_error", "success_rate", "cot", "stabilization_distance_m")
+_TASK_METRICS = METRICS
 
 #: Contract columns of ``trials.parquet`` and the dtype :func:`load` gives them.
 TRIALS_DTYPES: dict[str, object] = {

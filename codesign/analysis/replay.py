@@ -115,9 +115,9 @@ def _task_overrides(meta: dict, task: str) -> dict | None:
     # Study-wide overrides are keyed by task; a single training run's are the task's own.
     if isinstance(over.get(task), dict):
         return over[task]
-    from codesign.sim.tasks import TASK_NAMES
+    from codesign.sim.tasks import task_names
 
-    return None if any(k in TASK_NAMES for k in over) else over
+    return None if any(k in task_names() for k in over) else over
 
 
 def render_trial(results_dir: str | os.PathLike, trial: int, output: str | os.PathLike, *, task: str | None = None,

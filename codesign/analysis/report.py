@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from codesign.sim.metrics import METRICS
 from codesign.errors import UserError
 
 __all__ = ["build_report", "write_report"]
@@ -166,8 +167,7 @@ def _best_table(trials: pd.DataFrame, spec: dict) -> str:
 def _task_summary(evaluations: pd.DataFrame) -> str:
     if evaluations.empty:
         return '<p class="note">no evaluations (no completed trials)</p>'
-    metrics = [m for m in ("tracking_error_mps", "relative_distance_error", "success_rate", "cot",
-                           "stabilization_distance_m") if m in evaluations and evaluations[m].notna().any()]
+    metrics = [m for m in METRICS if m in evaluations and evaluations[m].notna().any()]
     agg = evaluations.groupby("task")[metrics].agg(["median", "min", "max"])
     agg.columns = [f"{m} {s}" for m, s in agg.columns]
     agg.insert(0, "trials", evaluations.groupby("task")["trial"].nunique())

@@ -12,6 +12,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
 from codesign.errors import UserError
+from codesign.sim.metrics import TASK_METRICS
 
 __all__ = ["STYLE", "FORMATS", "LABELS", "METRIC_GOALS", "style", "new_figure", "leg_colors", "label", "save",
            "output_paths"]
@@ -47,11 +48,7 @@ LABELS: dict[str, str] = {
     "eta": "dynamic isotropy η (–)",
     "eta_exact": "dynamic isotropy η, exact (–)",
     "n_legs": "number of legs (–)",
-    "tracking_error_mps": "tracking error (m/s)",
-    "relative_distance_error": "relative distance error (–)",
-    "success_rate": "success rate (–)",
-    "cot": "cost of transport (–)",
-    "stabilization_distance_m": "stabilisation distance (m)",
+    **{m.name: m.label for m in TASK_METRICS.values()},
     "thomson_energy": "Thomson energy (–)",
     "generation": "generation (–)",
     "seconds": "training time (s)",
@@ -60,13 +57,7 @@ LABELS: dict[str, str] = {
 }
 
 #: Which way is better for each task metric.
-METRIC_GOALS: dict[str, str] = {
-    "tracking_error_mps": "min",
-    "relative_distance_error": "min",
-    "success_rate": "max",
-    "cot": "min",
-    "stabilization_distance_m": "min",
-}
+METRIC_GOALS: dict[str, str] = {m.name: m.goal for m in TASK_METRICS.values()}
 
 _LEG_PALETTE = ("#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d", "#666666",
                 "#1f78b4", "#b2df8a")

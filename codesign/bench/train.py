@@ -41,13 +41,13 @@ def run(args: argparse.Namespace) -> int:
     from codesign.morphology import parse
     from codesign.sim.runner import EpisodeRunner
     from codesign.sim.scripted import passive
-    from codesign.sim.tasks import TASK_NAMES, sample_episodes
+    from codesign.sim.tasks import sample_episodes, task_names
 
     morph = parse(args.spec)
     tasks = [t.strip() for t in args.tasks.split(",") if t.strip()]
-    bad = [t for t in tasks if t not in TASK_NAMES]
+    bad = [t for t in tasks if t not in task_names()]
     if bad:
-        raise UserError(f"--tasks: unknown task {bad[0]!r}; expected some of {', '.join(TASK_NAMES)}")
+        raise UserError(f"--tasks: unknown task {bad[0]!r}; expected some of {', '.join(task_names())}")
     runner = EpisodeRunner(morph)
     rows = []
     for name in tasks:

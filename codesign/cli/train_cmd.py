@@ -85,7 +85,9 @@ def _stderr(msg: str) -> None:
 
 def _summary_table(summary: dict) -> str:
     lines = []
-    for key in ("tracking_error_mps", "relative_distance_error", "success_rate", "cot", "stabilization_distance_m"):
+    from codesign.sim.metrics import METRICS
+
+    for key in METRICS:
         v = summary.get(key, math.nan)
         if v is None or (isinstance(v, float) and math.isnan(v)):
             continue

@@ -7,15 +7,15 @@ import time
 from collections.abc import Mapping
 from typing import Any, Callable, Sequence
 
+from codesign.sim.metrics import METRICS  # per-task metrics every result carries (each with _lo, _hi)
 from codesign.control.training import TrainConfig, evaluate, train
 from codesign.errors import UserError
 from codesign.morphology import Morphology
-from codesign.sim.tasks import TASK_NAMES, default_config
+from codesign.sim.tasks import default_config, task_names
 
 __all__ = ["evaluate_morphology", "task_config", "METRICS"]
 
-#: Per-task metrics every result carries (each with _lo and _hi 95% bounds).
-METRICS = ("tracking_error_mps", "relative_distance_error", "success_rate", "cot", "stabilization_distance_m")
+
 
 
 def task_config(name: str, overrides: dict | None = None):
@@ -45,9 +45,9 @@ def evaluate_morphology(
     """
     from codesign.sim.runner import EpisodeRunner
 
-    unknown = [t for t in tasks if t not in TASK_NAMES]
+    unknown = [t for t in tasks if t not in task_names()]
     if unknown:
-        raise UserError(f"unknown task {unknown[0]!r}; expected one of {', '.join(TASK_NAMES)}")
+        raise UserError(f"unknown task {unknown[0]!r}; expected one of {', '.join(task_names())}")
     overrides = task_overrides or {}
     if training is None:
         base = TrainConfig()

@@ -40,24 +40,17 @@ from codesign.control.policy import N_HARMONICS, N_MODULATORS, N_OWN, OBSERVATIO
 from codesign.errors import UserError
 from codesign.morphology import Morphology
 from codesign.sim.config import RobotConfig
-from codesign.sim.tasks import TaskConfig, default_config, sample_episodes
+from codesign.sim.tasks import TaskConfig, default_config, sample_episodes, task_definition
 
 __all__ = ["TrainConfig", "TrainResult", "train", "train_prior", "evaluate", "population_policy", "FITNESS",
-           "TASK_FITNESS", "TASK_SCORE", "ADAPT", "score", "rule_params", "start_params", "steps_per_generation",
+           "ADAPT", "score", "rule_params", "start_params", "steps_per_generation",
            "planned_generations"]
 
 FITNESS = ("return", "return+success", "tracking_error", "relative_distance_error", "success", "stabilization_distance")
-#: Default training fitness per task. Locomotion trains on the relative distance error (the
-#: redundancy studies' objective): on the ``val`` stream it beat the Table S3 return, which
-#: rewards a timid robot that does not roll (REPRODUCTION.md, "Controller protocol").
-TASK_FITNESS = {"flat": "relative_distance_error", "leg_failure": "relative_distance_error",
-                "payload": "relative_distance_error", "terrain": "relative_distance_error",
-                "stabilization": "return"}
-#: Validation score per task (higher is better, in :func:`score`'s sense): what checkpoints are
-#: chosen by, read on the fixed ``val`` episodes.
-TASK_SCORE = {"flat": "relative_distance_error", "leg_failure": "relative_distance_error",
-              "payload": "relative_distance_error", "terrain": "relative_distance_error",
-              "stabilization": "stabilization_distance"}
+# A task's default training fitness and validation score are its registered TaskDefinition's
+# (codesign.sim.tasks). Locomotion trains on the relative distance error (the redundancy studies'
+# objective): on the ``val`` stream it beat the Table S3 return, which rewards a timid robot that
+# does not roll (REPRODUCTION.md, "Controller protocol").
 ADAPT = ("full", "gains", "gains+rule")
 TRAIN_COMMANDS = ("box", "eval")
 
@@ -81,10 +74,10 @@ class TrainConfig:
         ``"gains+rule"`` (those gains and a blend towards the rolling rule).
       hidden: hidden layer sizes of the shared-leg network.
       observation: ``"proprio"`` (the paper's actor) or ``"privileged"``.
-      fitness: training fitness (``FITNESS``; None: ``TASK_FITNESS``).
+      fitness: training fitness (``FITNESS``; None: the task's registered fitness).
       val_episodes: fixed validation episodes per check (0: no validation, return the mean).
       val_every: generations between validation checks (the last generation is always checked).
-      val_metric: validation score (``FITNESS`` name; None: ``TASK_SCORE``).
+      val_metric: validation score (``FITNESS`` name; None: the task's registered score).
       confirm_episodes: a second, disjoint set of ``val`` episodes (indices after the checkpoint
         set) on which the chosen checkpoint must beat the start, else the start is returned: the
         best of several checkpoints on one small set is biased upwards (0: no confirmation).
@@ -352,7 +345,7 @@ def train(morphology: Morphology, task: str | TaskConfig, config: TrainConfig | 
     runner = runner or EpisodeRunner(morphology, robot, nthread=cfg.nthread)
     result = TrainResult(params=x0.copy(), policy=arch, task=task_cfg, morphology=morphology, config=cfg,
                          train_seed=cfg.seed, init=init)
-    fitness = cfg.fitness or TASK_FITNESS[task_cfg.name]
+    fitness = cfg.fitness or task_definition(task_cfg.name).fitness
     train_task = _train_task(task_cfg, cfg)
     basis = _gain_basis(arch, x0, rule=cfg.adapt == "gains+rule") if cfg.adapt != "full" else None
     to_params = (lambda z: x0 + z @ basis.T) if basis is not None else (lambda z: z)
@@ -383,7 +376,7 @@ def train(morphology: Morphology, task: str | TaskConfig, config: TrainConfig | 
         b, used_b = validate(z_best, confirm_batch)
         return a, b, used_a + used_b
 
-    result.val_metric = cfg.val_metric or TASK_SCORE[task_cfg.name]
+    result.val_metric = cfg.val_metric or task_definition(task_cfg.name).score
     n_gen = planned_generations(task_cfg, cfg, runner.config)
     result.planned_sim_steps = n_gen * steps_per_generation(task_cfg, cfg, runner.config)
     return _cma_loop(result, n_gen, z0, to_params, run_population, validate if val_batch is not None else None,
@@ -507,7 +500,7 @@ def train_prior(morphologies: Sequence[Morphology], task: str | TaskConfig, conf
     else:
         x0, init = (rule_params(arch), "rule") if not arch.hidden else (
             arch.init_params(np.random.default_rng(cfg.seed), scale=0.5), "random")
-    fitness = cfg.fitness or TASK_FITNESS[task_cfg.name]
+    fitness = cfg.fitness or task_definition(task_cfg.name).fitness
     train_task = _train_task(task_cfg, cfg)
     rng = np.random.default_rng([cfg.seed, 7])
     runners: dict[int, object] = {}
@@ -519,7 +512,7 @@ def train_prior(morphologies: Sequence[Morphology], task: str | TaskConfig, conf
 
     result = TrainResult(params=x0.copy(), policy=arch, task=task_cfg, morphology=morphs[0], config=cfg,
                          train_seed=cfg.seed, init=init)
-    result.val_metric = cfg.val_metric or TASK_SCORE[task_cfg.name]
+    result.val_metric = cfg.val_metric or task_definition(task_cfg.name).score
     vals = list(val_morphologies)
 
     def run_population(pop: np.ndarray, gen: int) -> tuple[np.ndarray, int]:

@@ -38,6 +38,8 @@ from collections.abc import Mapping, Sequence
 
 import pyarrow as pa
 
+from codesign.sim.metrics import METRICS as _TASK_METRICS
+
 __all__ = [
     "SURROGATE_COLUMNS", "EVALUATION_METRICS", "TRIAL_STATES", "PARAM_TYPES", "EVALUATIONS_SCHEMA", "LEARNING_CURVES_SCHEMA",
     "trials_schema", "param_column", "objective_column", "ATTR_SEEDS", "ATTR_MORPHOLOGY", "ATTR_SURROGATE",
@@ -70,7 +72,7 @@ SURROGATE_COLUMNS = (
     "a_min", "a_max", "a_min_exact", "a_max_exact", "disturbance_bound_n",
 )
 #: Per-task metrics of evaluations.parquet; each also has ``_lo`` and ``_hi`` (95% interval).
-EVALUATION_METRICS = ("tracking_error_mps", "relative_distance_error", "success_rate", "cot", "stabilization_distance_m")
+EVALUATION_METRICS = _TASK_METRICS
 
 #: Search-space parameter kinds (codesign.study.search_space) -> column dtype.
 PARAM_TYPES = {"float": pa.float64(), "int": pa.int64(), "str": pa.string()}

@@ -16,6 +16,7 @@ Definitions (paper, "Policy training, tasks and evaluations"; Fig. 4, 5 and S3):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -30,9 +31,52 @@ __all__ = [
     "rate_interval",
     "summarize",
     "METRICS",
+    "TASK_METRICS",
+    "MetricInfo",
+    "metric_info",
 ]
 
-METRICS = ("tracking_error_mps", "relative_distance_error", "success_rate", "cot", "stabilization_distance_m")
+
+@dataclass(frozen=True)
+class MetricInfo:
+    """What a per-task metric is: the one definition that schema, analysis, figures and CLI read.
+
+    Attributes:
+      name: column name in ``evaluations.parquet`` (with ``_lo`` and ``_hi`` 95% bounds).
+      unit: SI unit, ``"1"`` for a dimensionless quantity.
+      goal: ``"min"`` or ``"max"``: which way is better.
+      label: axis label with the unit.
+      description: one line.
+    """
+
+    name: str
+    unit: str
+    goal: str
+    label: str
+    description: str
+
+
+#: The per-task metrics, in table order (module docs: their definitions).
+TASK_METRICS: dict[str, MetricInfo] = {m.name: m for m in (
+    MetricInfo("tracking_error_mps", "m/s", "min", "tracking error (m/s)",
+               "mean horizontal velocity error after metric_start_s"),
+    MetricInfo("relative_distance_error", "1", "min", "relative distance error (–)",
+               "|displacement - commanded displacement| / commanded distance"),
+    MetricInfo("success_rate", "1", "max", "success rate (–)",
+               "fraction of episodes covering success_fraction of the commanded distance (stabilisation: at rest)"),
+    MetricInfo("cot", "1", "min", "cost of transport (–)", "positive actuator work / (weight x distance travelled)"),
+    MetricInfo("stabilization_distance_m", "m", "min", "stabilisation distance (m)",
+               "distance from first contact to rest (stabilisation task)"),
+)}
+METRICS = tuple(TASK_METRICS)
+
+
+def metric_info(name: str) -> MetricInfo:
+    """The :class:`MetricInfo` of a task metric; unknown names say which exist."""
+    try:
+        return TASK_METRICS[name]
+    except KeyError:
+        raise KeyError(f"task metric {name!r} not found; available: {', '.join(TASK_METRICS)}") from None
 
 
 def tracking_error(vel_xy: np.ndarray, command_xy: np.ndarray, times_s: np.ndarray, start_s: float) -> float:

@@ -8,6 +8,12 @@ an :class:`EpisodeBatch`: episode ``i`` of ``(seed, split)`` is drawn from its o
 episodes whatever the batch size. The three streams (``split``) never share an episode: ``train``
 for optimisation, ``val`` (drawn like ``eval``) for every choice made during or about training,
 ``eval`` for reported numbers only.
+
+Tasks live in a registry (after MuJoCo Playground's ``registry.load(name, config, overrides)``):
+:class:`TaskDefinition` holds a task's default config, its training fitness and validation score,
+whether it is locomotion, and its seed-stream ``code``, which is explicit so that registering a
+task never changes another task's episodes. :func:`register_task` adds one from outside the
+package (``examples/custom_task_and_family.py``); :func:`load` builds a config by name.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import dataclasses
 import difflib
 import math
 from dataclasses import dataclass, field
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -25,6 +32,11 @@ from codesign.errors import UserError
 __all__ = [
     "TASK_NAMES",
     "SPLITS",
+    "TaskDefinition",
+    "register_task",
+    "task_definition",
+    "task_names",
+    "load",
     "DomainRandomization",
     "TaskConfig",
     "default_config",
@@ -33,9 +45,9 @@ __all__ = [
     "episode_rng",
 ]
 
+#: The built-in tasks (the paper's); :func:`task_names` lists registered ones too.
 TASK_NAMES = ("flat", "leg_failure", "payload", "terrain", "stabilization")
 SPLITS = ("train", "val", "eval")
-_TASK_CODE = {name: k + 1 for k, name in enumerate(TASK_NAMES)}
 _SPLIT_CODE = {"train": 101, "eval": 202, "val": 303}
 
 
@@ -131,8 +143,7 @@ class TaskConfig:
     randomization: DomainRandomization = field(default_factory=DomainRandomization)
 
     def __post_init__(self) -> None:
-        if self.name not in TASK_NAMES:
-            raise UserError(f"unknown task {self.name!r}; expected one of {', '.join(TASK_NAMES)}")
+        task_definition(self.name)
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             key = f"task {self.name}: {f.name}"
@@ -166,7 +177,7 @@ class TaskConfig:
 
     @property
     def is_locomotion(self) -> bool:
-        return self.name != "stabilization"
+        return task_definition(self.name).locomotion
 
     def replace(self, **overrides: Any) -> "TaskConfig":
         """A copy with fields changed; unknown keys raise with a close-match suggestion."""
@@ -195,27 +206,118 @@ def _suggest(key: str, names) -> str:
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
+@dataclass(frozen=True)
+class TaskDefinition:
+    """One registered task.
+
+    Attributes:
+      name: the task's name (``TaskConfig.name``, study ``tasks:`` entries, result rows).
+      code: its seed-stream code (episode ``i`` of a seed comes from ``SeedSequence([code, split,
+        seed, i])``): explicit and never reused, so adding a task changes no other task's episodes.
+      defaults: the default :class:`TaskConfig` fields other than ``name``.
+      fitness: training fitness name (``codesign.control.training.FITNESS``).
+      score: validation score name (the same names), read on the ``val`` stream.
+      locomotion: commanded locomotion (tracking metrics, distance success) rather than
+        stabilisation (come to rest).
+      description: one line.
+    """
+
+    name: str
+    code: int
+    defaults: Mapping[str, Any]
+    fitness: str = "relative_distance_error"
+    score: str = "relative_distance_error"
+    locomotion: bool = True
+    description: str = ""
+
+    def default_config(self) -> TaskConfig:
+        return TaskConfig(self.name, **dict(self.defaults))
+
+
+_REGISTRY: dict[str, TaskDefinition] = {}
+
+
+def register_task(definition: TaskDefinition, *, replace: bool = False) -> TaskDefinition:
+    """Add a task to the registry (``replace=True`` to redefine one; its code must stay the same).
+
+    Raises :class:`~codesign.errors.UserError` for a taken name or code, or defaults that do not
+    make a valid :class:`TaskConfig`."""
+    if not isinstance(definition, TaskDefinition):
+        raise UserError(f"register_task needs a TaskDefinition, got {type(definition).__name__}")
+    old = _REGISTRY.get(definition.name)
+    if old is not None and not replace:
+        raise UserError(f"task {definition.name!r} is already registered (replace=True to redefine it)")
+    if old is not None and old.code != definition.code:
+        raise UserError(f"task {definition.name!r}: code {old.code} cannot change (to {definition.code}): it "
+                        "names the task's episode streams")
+    taken = {d.code: d.name for d in _REGISTRY.values() if d.name != definition.name}
+    if isinstance(definition.code, bool) or not isinstance(definition.code, int) or definition.code < 1:
+        raise UserError(f"task {definition.name!r}: code must be a positive integer, got {definition.code!r}")
+    if definition.code in taken:
+        raise UserError(f"task {definition.name!r}: code {definition.code} is task {taken[definition.code]!r}'s")
+    _REGISTRY[definition.name] = definition
+    try:
+        definition.default_config()
+    except (UserError, TypeError) as exc:
+        if old is None:
+            del _REGISTRY[definition.name]
+        else:
+            _REGISTRY[definition.name] = old
+        raise UserError(f"task {definition.name!r}: defaults do not make a TaskConfig: {exc}") from None
+    return definition
+
+
+def task_definition(name: str) -> TaskDefinition:
+    """The registered :class:`TaskDefinition` called ``name``."""
+    try:
+        return _REGISTRY[name]
+    except (KeyError, TypeError):
+        raise UserError(f"task {name!r} not found; available: {', '.join(_REGISTRY)}{_suggest(str(name), _REGISTRY)}") \
+            from None
+
+
+def task_names() -> tuple[str, ...]:
+    """Every registered task, built-in ones first."""
+    return tuple(_REGISTRY)
+
+
+def load(name: str, config: TaskConfig | None = None, overrides: Mapping[str, Any] | None = None) -> TaskConfig:
+    """Task ``name``'s config: ``config`` (default: the registered defaults) with ``overrides`` applied."""
+    base = config if config is not None else task_definition(name).default_config()
+    if base.name != name:
+        raise UserError(f"load({name!r}): the config given is task {base.name!r}'s")
+    return base.replace(**overrides) if overrides else base
+
+
 def default_config(name: str) -> TaskConfig:
-    """The paper's defaults for task ``name`` (see the module docs)."""
-    if name not in TASK_NAMES:
-        raise UserError(f"unknown task {name!r}; expected one of {', '.join(TASK_NAMES)}")
-    if name == "flat":
-        return TaskConfig("flat", duration_s=5.0)
-    if name == "leg_failure":
-        return TaskConfig("leg_failure", duration_s=10.0, leg_failure_prob=0.1)
-    if name == "payload":
-        return TaskConfig("payload", duration_s=10.0, payload_kg=(0.0, 20.0))
-    if name == "terrain":
-        return TaskConfig("terrain", duration_s=10.0, terrain_blocks=30)
-    return TaskConfig("stabilization", duration_s=5.0, drop_height_m=0.5, drop_lin_vel_mps=2.0, drop_ang_vel_rps=2.0,
-                      eval_speed_mps=0.0, train_command_mps=0.0, metric_start_s=0.0)
+    """The registered defaults of task ``name`` (the paper's for the built-in tasks; module docs)."""
+    return task_definition(name).default_config()
+
+
+for _definition in (
+    TaskDefinition("flat", 1, {"duration_s": 5.0}, description="track 0.8 m/s on flat ground"),
+    TaskDefinition("leg_failure", 2, {"duration_s": 10.0, "leg_failure_prob": 0.1},
+                   description="flat ground, each leg disabled with probability 0.1"),
+    TaskDefinition("payload", 3, {"duration_s": 10.0, "payload_kg": (0.0, 20.0)},
+                   description="flat ground with 0-20 kg added to the core"),
+    TaskDefinition("terrain", 4, {"duration_s": 10.0, "terrain_blocks": 30},
+                   description="random blocks up to 0.10 m high along the command"),
+    TaskDefinition("stabilization", 5, {"duration_s": 5.0, "drop_height_m": 0.5, "drop_lin_vel_mps": 2.0,
+                                        "drop_ang_vel_rps": 2.0, "eval_speed_mps": 0.0, "train_command_mps": 0.0,
+                                        "metric_start_s": 0.0},
+                   fitness="return", score="stabilization_distance", locomotion=False,
+                   description="dropped with random velocities; come to rest quickly"),
+):
+    register_task(_definition)
+del _definition
 
 
 def episode_rng(task: str, split: str, seed: int, index: int) -> np.random.Generator:
     """The generator of one episode (initial conditions, then per-step noise)."""
     if split not in SPLITS:
         raise UserError(f"unknown split {split!r}; expected one of {', '.join(SPLITS)}")
-    return np.random.default_rng(np.random.SeedSequence([_TASK_CODE[task], _SPLIT_CODE[split], int(seed), int(index)]))
+    code = task_definition(task).code
+    return np.random.default_rng(np.random.SeedSequence([code, _SPLIT_CODE[split], int(seed), int(index)]))
 
 
 @dataclass(frozen=True, eq=False)

@@ -159,7 +159,7 @@ def expected(tp: Any) -> str:
     if origin is tuple:
         args = get_args(tp)
         if len(args) == 2 and args[1] is Ellipsis:
-            if get_origin(args[0]) is Literal:
+            if get_origin(args[0]) is Literal or hasattr(args[0], "yaml_expected"):
                 return f"a list, each {expected(args[0])}"
             return f"a list of {_plural(args[0])}"
         return f"a list of {len(args)} {_plural(args[0])}"
@@ -172,14 +172,14 @@ def expected(tp: Any) -> str:
     if tp is str:
         return "a string"
     if hasattr(tp, "yaml_expected"):
-        return tp.yaml_expected
+        return tp.yaml_expected() if callable(tp.yaml_expected) else tp.yaml_expected
     if dataclasses.is_dataclass(tp):
         return "a mapping with keys " + ", ".join(f.name for f in yaml_fields(tp))
     return "a mapping"
 
 
 def _plural(tp: Any) -> str:
-    if dataclasses.is_dataclass(tp) or hasattr(tp, "from_yaml"):
+    if dataclasses.is_dataclass(tp) or (hasattr(tp, "from_yaml") and not hasattr(tp, "yaml_expected")):
         return "mappings"
     return {int: "integers", float: "numbers", str: "strings", bool: "booleans"}.get(tp, "items")
 

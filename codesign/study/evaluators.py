@@ -17,12 +17,13 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from codesign.sim.metrics import METRICS as _METRICS
 from codesign.errors import UserError
 from codesign.morphology import Morphology
 
 __all__ = ["Evaluator", "SimEvaluator", "FakeEvaluator", "RESULT_KEYS", "check_results"]
 
-_METRICS = ("tracking_error_mps", "relative_distance_error", "success_rate", "cot", "stabilization_distance_m")
+
 #: Keys every per-task result dict must have (contracts.md).
 RESULT_KEYS = (
     "task", *[f"{m}{s}" for m in _METRICS for s in ("", "_lo", "_hi")], "episodes", "diverged_episodes",

@@ -34,7 +34,7 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from codesign.errors import SpecError
+from codesign.errors import SpecError, UserError
 from codesign.morphology import (
     band,
     MIN_LEGS,
@@ -51,7 +51,7 @@ from codesign.study.config import NOTHING, Context, build, check_seed, convert, 
 
 __all__ = [
     "FOOT_RADIUS_M", "RETRACTED_FOOT_CENTRE_M", "FOOT_CONTACT_ANGLE_DEG", "BASES", "FAMILIES",
-    "Range", "LegCounts", "Constraints", "Family", "SearchSpace", "band", "load_search_space",
+    "Range", "LegCounts", "Constraints", "Family", "SearchSpace", "band", "load_search_space", "register_family",
 ]
 
 #: Radius of the Argus foot ball (argus-facts: "Foot: ball of radius 0.06 m").
@@ -355,10 +355,32 @@ class BandFamily(_ReshapedFamily):
         return band(base, value)
 
 
+#: The search-space family registry: ``type:`` name -> class (:func:`register_family` adds one).
 FAMILIES: dict[str, type[Family]] = {
     "free": FreeFamily, "thomson": ThomsonFamily, "polyhedra": PolyhedraFamily,
     "perturbed": PerturbedFamily, "squashed": SquashedFamily, "band": BandFamily,
 }
+
+
+def register_family(cls: type[Family], *, replace: bool = False) -> type[Family]:
+    """Add a :class:`Family` subclass under its ``type`` (usable as a class decorator).
+
+    The class is a frozen keyword-only dataclass like the built-in ones, with ``type`` and ``name``
+    fields defaulting to its ``type:`` string, and implements :meth:`Family.build` (and
+    :meth:`Family.check` or :meth:`Family.param_types` when it needs them). Search spaces read after
+    registration accept it; a Ray worker on another process must import the module that registers
+    it too (the same holds for tasks).
+    """
+    if not (isinstance(cls, type) and issubclass(cls, Family) and dataclasses.is_dataclass(cls)):
+        raise UserError(f"register_family needs a dataclass subclass of Family, got {cls!r}")
+    kind = next((f.default for f in dataclasses.fields(cls) if f.name == "type"), None)
+    if not isinstance(kind, str) or not kind:
+        raise UserError(f"{cls.__name__}: a 'type' field with a string default names the family")
+    if kind in FAMILIES and FAMILIES[kind] is not cls and not replace:
+        raise UserError(f"family type {kind!r} is already registered ({FAMILIES[kind].__name__}); replace=True to "
+                        "redefine it")
+    FAMILIES[kind] = cls
+    return cls
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -24,7 +24,9 @@ import numpy as np
 import yaml
 
 from codesign.errors import SpecError
+from codesign.errors import UserError
 from codesign.isotropy import DEFAULT_DIRECTIONS, SURROGATE_METRICS
+from codesign.sim.metrics import METRICS
 from codesign.sim.tasks import TASK_NAMES  # imports without MuJoCo, so validating a spec stays light
 from codesign.study.config import SEED_MAX, Context, Raw, build, check_seed, option, read_yaml, thaw, to_plain
 from codesign.study.search_space import SearchSpace
@@ -38,7 +40,7 @@ __all__ = [
 
 
 #: Per-task metrics of ``evaluate_morphology`` usable as objectives (each also has _lo and _hi bounds).
-EVALUATION_METRICS = ("tracking_error_mps", "relative_distance_error", "success_rate", "cot", "stabilization_distance_m")
+EVALUATION_METRICS = METRICS
 #: Training fitnesses (``codesign.control.training.FITNESS``, restated here so a spec validates without MuJoCo).
 TRAIN_FITNESS = ("return", "return+success", "tracking_error", "relative_distance_error", "success", "stabilization_distance")
 #: Surrogate metrics usable as objectives (no simulation needed).
@@ -84,6 +86,28 @@ def _one_of(choices: Sequence[str], what: str):
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         return f"{what}, one of {', '.join(choices)}{hint}"
     return check
+
+
+class TaskName(str):
+    """A registered task's name, checked against the registry when the spec is read (so tasks that
+    users register with :func:`codesign.sim.tasks.register_task` are accepted)."""
+
+    @staticmethod
+    def yaml_expected() -> str:
+        from codesign.sim.tasks import task_names
+
+        return "one of " + ", ".join(task_names())
+
+    @classmethod
+    def from_yaml(cls, value: Any, path: str, ctx: Context) -> str:
+        from codesign.sim.tasks import task_names
+
+        names = task_names()
+        if isinstance(value, str) and value in names:
+            return value  # a plain str: specs are dumped as YAML and compared as plain data
+        close = difflib.get_close_matches(str(value), list(names), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ctx.error(path, f"{cls.yaml_expected()}{hint}", value)
 
 
 def _each_of(choices: Sequence[str], what: str):
@@ -203,7 +227,7 @@ class AuditSpec:
     mpc_episodes: int = option(4, check=_at_least(0))
     mpc_samples: int = option(16, check=_at_least(2))
     mpc_horizon_s: float = option(0.6, check=_positive)
-    tasks: tuple[Literal[TASK_NAMES], ...] | None = None
+    tasks: tuple[TaskName, ...] | None = None
     leg_counts: tuple[int, ...] | None = None
 
 
@@ -235,7 +259,7 @@ class StudySpec:
     sampler: SamplerSpec = option(factory=SamplerSpec)
     objectives: tuple[ObjectiveSpec, ...] = (ObjectiveSpec(metric="eta", direction="maximize"),)
     surrogate: SurrogateSpec = option(factory=SurrogateSpec)
-    tasks: tuple[Literal[TASK_NAMES], ...] = ("flat",)
+    tasks: tuple[TaskName, ...] = ("flat",)
     references: tuple[Literal[REFERENCE_DESIGNS], ...] = ()
     training: TrainingSpec = option(factory=TrainingSpec)
     evaluation: EvaluationSpec = option(factory=EvaluationSpec)
@@ -280,6 +304,31 @@ class StudySpec:
         """SHA-256 of everything that changes results (not n_trials, executor, storage, output)."""
         design = {k: v for k, v in self.to_dict().items() if k not in _RUN_ONLY_KEYS}
         return hashlib.sha256(json.dumps(design, sort_keys=True).encode()).hexdigest()
+
+
+def _check_task_overrides(task: str, overrides: Mapping[str, Any], ctx: Context) -> None:
+    """Refuse at load what would fail every trial in the worker: unknown or invalid task settings."""
+    from codesign.sim.tasks import DomainRandomization, TaskConfig, load
+
+    settings = [f.name for f in dataclasses.fields(TaskConfig) if f.name != "name"]
+    randomization = [f.name for f in dataclasses.fields(DomainRandomization)]
+    for key, value in overrides.items():
+        names, where = settings, f"task_overrides.{task}.{key}"
+        if key not in names:
+            close = difflib.get_close_matches(str(key), names, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ctx.error(where, f"one of the {task} settings {', '.join(names)}{hint}", Raw(f"unknown key {key!r}"))
+        if key == "randomization" and isinstance(value, Mapping):
+            for sub in value:
+                if sub not in randomization:
+                    close = difflib.get_close_matches(str(sub), randomization, n=1)
+                    hint = f" (did you mean {close[0]!r}?)" if close else ""
+                    raise ctx.error(f"{where}.{sub}", f"one of the randomization settings {', '.join(randomization)}"
+                                    f"{hint}", Raw(f"unknown key {sub!r}"))
+    try:
+        load(task, overrides=thaw(overrides))
+    except (UserError, TypeError, ValueError) as exc:
+        raise ctx.error(f"task_overrides.{task}", "valid task settings", Raw(str(exc))) from None
 
 
 def default_config() -> dict[str, Any]:
@@ -382,6 +431,7 @@ def _check(spec: StudySpec, ctx: Context, raw: Mapping[str, Any]) -> None:
             raise ctx.error(f"task_overrides.{task}", f"one of the study's tasks ({', '.join(spec.tasks)})", task)
         if not isinstance(overrides, Mapping):
             raise ctx.error(f"task_overrides.{task}", "a mapping of task settings", overrides)
+        _check_task_overrides(task, overrides, ctx)
     prune = spec.surrogate.prune
     for rule, metric in (("eta_min", "eta"), ("eta_exact_min", "eta_exact")):
         value = getattr(prune, rule)

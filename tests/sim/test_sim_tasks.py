@@ -110,9 +110,9 @@ def test_configs_are_frozen():
 # -- validation messages ------------------------------------------------------------------
 
 def test_unknown_task():
-    with _raises("unknown task 'walk'; expected one of flat, leg_failure, payload, terrain, stabilization"):
+    with _raises("task 'walk' not found; available: flat, leg_failure, payload, terrain, stabilization"):
         default_config("walk")
-    with _raises("unknown task 'walk'; expected one of flat, leg_failure, payload, terrain, stabilization"):
+    with _raises("task 'walk' not found; available: flat, leg_failure, payload, terrain, stabilization"):
         TaskConfig("walk")
 
 

@@ -68,12 +68,12 @@ def test_default_config_lists_every_key_with_its_default():
 
 
 def test_spec_is_frozen_deeply(tmp_path):
-    spec = load(tmp_path, "sampler: {type: tpe, options: {n_startup_trials: 3}}\ntask_overrides: {flat: {a: [1, 2]}}\n")
+    spec = load(tmp_path, "sampler: {type: tpe, options: {n_startup_trials: 3}}\ntask_overrides: {flat: {payload_kg: [1, 2]}}\n")
     with pytest.raises(dataclasses.FrozenInstanceError):
         spec.n_trials = 3  # type: ignore[misc]
     with pytest.raises(TypeError):
         spec.sampler.options["n_startup_trials"] = 4  # type: ignore[index]
-    assert spec.task_overrides["flat"]["a"] == (1, 2)
+    assert spec.task_overrides["flat"]["payload_kg"] == (1, 2)
 
 
 def test_overrides_set_nested_and_indexed_keys_as_yaml(tmp_path):
@@ -207,6 +207,11 @@ ERRORS = [
     ("task_overrides_task", "task_overrides: {payload: {mass_kg: [0, 20]}}\n",
      "t.yaml: task_overrides.payload: one of the study's tasks (flat), got 'payload'"),
     ("task_overrides_value", "task_overrides: {flat: 3}\n", "t.yaml: task_overrides.flat: a mapping of task settings, got 3"),
+    ("task_overrides_key", "task_overrides: {flat: {duraton_s: 3}}\n", "t.yaml: task_overrides.flat.duraton_s: one of the flat settings"),
+    ("task_overrides_nested_key", "task_overrides: {flat: {randomization: {frction: [0.5, 1]}}}\n",
+     "t.yaml: task_overrides.flat.randomization.frction: one of the randomization settings"),
+    ("task_overrides_bad_value", "task_overrides: {flat: {duration_s: -1}}\n",
+     "t.yaml: task_overrides.flat: valid task settings, got task flat: duration_s is out of range: -1"),
 ]
 
 
@@ -214,7 +219,7 @@ ERRORS = [
 def test_errors_name_file_key_expectation_and_value(tmp_path, body, message):
     with pytest.raises(SpecError) as info:
         load(tmp_path, body)
-    assert str(info.value) == message
+    assert str(info.value).startswith(message)  # the file, the key path, what was expected (and the value)
     assert "\n" not in str(info.value)
 
 
