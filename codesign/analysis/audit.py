@@ -95,7 +95,7 @@ def _metrics(summary: dict, prefix: str) -> dict:
 def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None, *,
               progress: Callable[[str], None] | None = None) -> pd.DataFrame:
     """Audit the study in ``results_dir`` (see the module docs); returns and writes ``audit.parquet``."""
-    from codesign.analysis.io import load, morphology_of
+    from codesign.analysis.io import load, morphology_of, sampled, with_designs
     from codesign.control.io import load_policy
     from codesign.control.mpc import MPCConfig, run_mpc
     from codesign.control.pipeline import task_config
@@ -114,6 +114,8 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
         raise UserError(f"{root}: not a results folder (no spec.yaml)")
     spec = load_spec(spec_file)
     trials, evaluations = load(root)
+    # The panel is drawn from the sampled bodies: reference designs (references:) are not the study's population.
+    evaluations = sampled(with_designs(trials, evaluations))[evaluations.columns]
     if evaluations.empty:
         raise UserError(f"{root}: no completed trials to audit")
     tasks = cfg.tasks or tuple(t for t in spec.tasks if t != "stabilization")

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -21,20 +20,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _driver_state(directory: Path) -> str:
-    from codesign.study.driver import LOCK_FILE
+    from codesign.study.driver import LOCK_FILE, driver_pid
 
-    path = directory / LOCK_FILE
-    if not path.is_file():
-        return "not running"
-    text = path.read_text(encoding="utf-8").strip()
-    try:
-        pid = int(text)
-        os.kill(pid, 0)
-    except (ValueError, ProcessLookupError):
-        return "not running (stale lock)"
-    except PermissionError:  # alive, owned by someone else
-        pass
-    return f"running (pid {text})"
+    pid = driver_pid(directory)
+    if pid is None:
+        return "not running (stale lock)" if (directory / LOCK_FILE).is_file() else "not running"
+    return f"running (pid {pid if pid >= 0 else '?'})"
 
 
 def _journal_counts(directory: Path, name: str) -> dict[str, int] | None:
@@ -49,7 +40,6 @@ def _journal_counts(directory: Path, name: str) -> dict[str, int] | None:
 
     from codesign.results.schema import ATTR_INTERRUPTED
 
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = optuna.storages.JournalStorage(JournalFileBackend(str(path)))
     try:
         study = optuna.load_study(study_name=name, storage=storage)
@@ -64,14 +54,9 @@ def _journal_counts(directory: Path, name: str) -> dict[str, int] | None:
 
 
 def _pareto_size(values) -> int:
-    import numpy as np
+    from codesign.analysis.pareto import pareto_mask
 
-    v = np.asarray(values, dtype=float)
-    keep = 0
-    for i in range(len(v)):
-        dominated = np.any(np.all(v <= v[i], axis=1) & np.any(v < v[i], axis=1))
-        keep += not dominated
-    return int(keep)
+    return int(pareto_mask(values).sum())
 
 
 def summarise(directory: Path) -> dict[str, Any]:

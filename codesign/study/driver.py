@@ -74,8 +74,8 @@ from codesign.study.progress import Counts, Progress
 from codesign.study.pruning import Pruning
 from codesign.study.spec import StudySpec, derive_seed, make_sampler
 
-__all__ = ["run_study", "StudySummary", "JOURNAL_FILE", "LOCK_FILE", "RESULT_FILES", "open_storage", "journal_path",
-           "morphology_key"]
+__all__ = ["run_study", "StudySummary", "JOURNAL_FILE", "LOCK_FILE", "LOG_FILE", "RESULT_FILES", "open_storage",
+           "journal_path", "morphology_key", "driver_pid"]
 
 JOURNAL_FILE = "optuna.journal"
 LOCK_FILE = "driver.lock"
@@ -189,6 +189,28 @@ def _masked(url: str | None) -> str:
     if "@" in tail:  # do not copy a password into meta.json
         tail = "***@" + tail.split("@", 1)[1]
     return head + sep + tail
+
+
+def driver_pid(directory: str | Path) -> int | None:
+    """The pid of the ``codesign run`` driving the study in ``directory``, or ``None`` when none is.
+
+    Asks the kernel, as the driver's own lock does: a lock file a killed driver left behind holds
+    no ``flock``, so it reads as not running whatever pid it names."""
+    import fcntl
+
+    path = Path(directory) / LOCK_FILE
+    try:
+        fh = open(path, encoding="utf-8")
+    except FileNotFoundError:
+        return None
+    with fh:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            text = fh.read().strip()
+            return int(text) if text.isdigit() else -1
+        fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+        return None
 
 
 class _DriverLock:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import os
 import subprocess
 import sys
 import textwrap
@@ -378,3 +379,15 @@ def test_a_bug_in_the_driver_stops_the_study_instead_of_failing_trials(tmp_path,
     trials = journal_trials(spec)
     assert len(trials) == 1 and trials[0].state.name == "FAIL"
     assert "KeyError" in trials[0].user_attrs["error"] and "broken" in trials[0].user_attrs["traceback"]
+
+
+def test_driver_pid_asks_the_kernel_not_the_lock_file(tmp_path):
+    from codesign.study.driver import driver_pid
+
+    assert driver_pid(tmp_path) is None
+    (tmp_path / LOCK_FILE).write_text("999999\n")  # left by a killed driver: no flock behind it
+    assert driver_pid(tmp_path) is None
+    (tmp_path / LOCK_FILE).unlink()
+    with _DriverLock(tmp_path):
+        assert driver_pid(tmp_path) == os.getpid()
+    assert driver_pid(tmp_path) is None
