@@ -21,9 +21,10 @@ The search runs either over all parameters (``adapt="full"``) or over a few gain
 starting policy (``adapt="gains"``: one scale per global modulator and per own-state input,
 plus the bias), which a small budget can fit on one body; ``adapt="gains+rule"`` (the default)
 adds one more direction, the weights of the hand-written rolling rule (:func:`rule_params`), so a
-body the prior cannot roll can add the rule's push to it. Chosen on the ``val`` stream (REPRODUCTION.md,
-"Controller protocol"): on nine bodies the prior fails on it lowered the held-out validation
-distance error on eight (median 0.750 -> 0.693).
+body the prior cannot roll can add the rule's push to it. Chosen on the ``val`` stream (``codesign bench protocol
+results/redundancy-small-v2``; REPRODUCTION.md, "Controller protocol"): on the nine bodies of that
+study the controller fails on, median validation distance error 0.770 -> 0.730 and success
+0.22 -> 0.31, better on 5 of 9 bodies; a small gain, within the noise on most bodies.
 """
 
 from __future__ import annotations
