@@ -47,6 +47,7 @@ import numpy as np
 import pandas as pd
 
 from codesign.errors import UserError
+from codesign.results.schema import SURROGATE_COLUMNS, TRIAL_STATES
 from codesign.sim.metrics import METRICS
 
 __all__ = [
@@ -60,12 +61,11 @@ EVALUATIONS_FILE = "evaluations.parquet"
 #: Optional: one row per training generation (written by the trainer when it keeps curves).
 LEARNING_CURVES_FILE = "learning_curves.parquet"
 
-STATES = ("COMPLETE", "PRUNED", "FAIL", "RUNNING")
+STATES = TRIAL_STATES
 #: Generators whose layouts count as the "symmetric" designs (labelled "Argus" in Fig. 5).
 SYMMETRIC_GENERATORS = ("thomson", "polyhedron")
 
-_SURROGATE = ("eta", "eta_exact", "eta_ellipsoid", "eta_mvee", "thomson_energy", "min_leg_angle_deg", "a_min",
-              "a_max", "a_min_exact", "a_max_exact", "disturbance_bound_n")
+_SURROGATE = SURROGATE_COLUMNS
 _TASK_METRICS = METRICS
 
 #: Contract columns of ``trials.parquet`` and the dtype :func:`load` gives them.

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from codesign.results.schema import TRIAL_STATES
 from codesign.sim.metrics import METRICS
 from codesign.errors import UserError
 
@@ -124,7 +125,7 @@ def _provenance(results_dir: Path, spec: dict, meta: dict, trials: pd.DataFrame,
 def _counts(trials: pd.DataFrame) -> str:
     from codesign.study.pruning import reason_kind
 
-    states = ["COMPLETE", "PRUNED", "FAIL", "RUNNING"]
+    states = list(TRIAL_STATES)
     per = pd.crosstab(trials["n_legs"], trials["state"].astype(str)).reindex(columns=states, fill_value=0)
     per.columns.name = None
     per = per.reset_index().rename(columns={"n_legs": "legs"})

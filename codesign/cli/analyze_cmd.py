@@ -87,7 +87,9 @@ def run(args: argparse.Namespace) -> int:
                           "bins": bins_line,
                           "fake_evaluator": fake is not None, "written": written}))
         return 0
-    states = trials["state"].value_counts().reindex(["COMPLETE", "PRUNED", "FAIL", "RUNNING"], fill_value=0)
+    from codesign.results.schema import TRIAL_STATES
+
+    states = trials["state"].value_counts().reindex(list(TRIAL_STATES), fill_value=0)
     print(f"{args.results_dir}: {len(trials)} trials ({', '.join(f'{int(v)} {k}' for k, v in states.items())}), "
           f"{len(evaluations)} evaluations; redundancy tests in {bins_line}")
     for name in TABLES:

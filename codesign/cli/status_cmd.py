@@ -64,7 +64,7 @@ def summarise(directory: Path) -> dict[str, Any]:
     import yaml
 
     from codesign.errors import UserError
-    from codesign.results.schema import INTERRUPTED_MESSAGE
+    from codesign.results.schema import INTERRUPTED_MESSAGE, TRIAL_STATES
     from codesign.results.store import SPEC_FILE, TRIALS_FILE, read_meta
 
     if not directory.is_dir():
@@ -88,13 +88,13 @@ def summarise(directory: Path) -> dict[str, Any]:
         out["states"] = live or {}
         return out
     interrupted = df["error"].eq(INTERRUPTED_MESSAGE).fillna(False)
-    table_counts = {s: int((df["state"] == s).sum()) for s in ("COMPLETE", "PRUNED", "FAIL", "RUNNING")}
+    table_counts = {s: int((df["state"] == s).sum()) for s in TRIAL_STATES}
     table_counts["interrupted"] = int(interrupted.sum())
     out["states"] = live or table_counts
     out["states_source"] = "journal" if live else "trials.parquet"
     real = df[~interrupted]
     per = real.groupby("n_legs")["state"].value_counts().unstack(fill_value=0)
-    out["per_leg_count"] = {int(n): {s: int(row.get(s, 0)) for s in ("COMPLETE", "PRUNED", "FAIL", "RUNNING")}
+    out["per_leg_count"] = {int(n): {s: int(row.get(s, 0)) for s in TRIAL_STATES}
                             for n, row in per.iterrows()}
     pruned = real[real["state"] == "PRUNED"]
     from codesign.study.pruning import reason_kind

@@ -66,7 +66,9 @@ INTERRUPTED_MESSAGE = "interrupted: driver stopped"
 
 TRIAL_STATES = ("COMPLETE", "PRUNED", "FAIL", "RUNNING")
 
-#: Surrogate metric columns, in table order.
+#: Surrogate metric columns in table order: the metrics of ``codesign.isotropy.SURROGATE_METRICS``
+#: (their definition), the isotropy ratios first. Restated rather than imported so that reading a
+#: table never loads the isotropy solvers; a test keeps the two the same set.
 SURROGATE_COLUMNS = (
     "eta", "eta_exact", "eta_ellipsoid", "eta_mvee", "thomson_energy", "min_leg_angle_deg",
     "a_min", "a_max", "a_min_exact", "a_max_exact", "disturbance_bound_n",

@@ -35,6 +35,7 @@ from codesign.results.schema import (
     EVALUATIONS_SCHEMA,
     LEARNING_CURVES_SCHEMA,
     SURROGATE_COLUMNS,
+    TRIAL_STATES,
     objective_column,
     param_column,
     trials_schema,
@@ -51,7 +52,7 @@ LEARNING_CURVES_FILE = "learning_curves.parquet"
 SPEC_FILE = "spec.yaml"
 META_FILE = "meta.json"
 
-_TABLE_STATES = ("COMPLETE", "PRUNED", "FAIL", "RUNNING")
+_TABLE_STATES = TRIAL_STATES
 
 
 def _atomic(path: Path, write: Callable[[Path], None]) -> None:

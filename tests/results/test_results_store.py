@@ -187,3 +187,10 @@ def test_a_kill_during_writes_never_leaves_a_torn_table(tmp_path):
         assert len(values) == 1 and table.num_rows in (3, 200_000)
         seen |= values
     assert seen & {1, 2}  # the writes did happen
+
+
+def test_surrogate_columns_are_the_surrogate_metrics():
+    from codesign.isotropy import SURROGATE_METRICS
+    from codesign.results.schema import SURROGATE_COLUMNS
+
+    assert sorted(SURROGATE_COLUMNS) == sorted(SURROGATE_METRICS) and len(set(SURROGATE_COLUMNS)) == len(SURROGATE_COLUMNS)
