@@ -30,7 +30,7 @@ def study_storage(directory: Path) -> tuple[object, str]:
 
     from codesign.errors import UserError
     from codesign.results.store import SPEC_FILE
-    from codesign.study.driver import JOURNAL_FILE
+    from codesign.study.storage import JOURNAL_FILE
 
     if not directory.is_dir():
         raise UserError(f"{directory}: a results folder, got no such folder")

@@ -20,7 +20,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _driver_state(directory: Path) -> str:
-    from codesign.study.driver import LOCK_FILE, driver_pid
+    from codesign.study.storage import LOCK_FILE, driver_pid
 
     pid = driver_pid(directory)
     if pid is None:
@@ -30,7 +30,7 @@ def _driver_state(directory: Path) -> str:
 
 def _journal_counts(directory: Path, name: str) -> dict[str, int] | None:
     """Live counts from the default journal (the tables may be a few seconds behind)."""
-    from codesign.study.driver import JOURNAL_FILE
+    from codesign.study.storage import JOURNAL_FILE
 
     path = directory / JOURNAL_FILE
     if not path.is_file():

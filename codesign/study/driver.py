@@ -21,12 +21,9 @@ lock left by a killed driver is removed and a torn last journal record is cut (s
 from __future__ import annotations
 
 import contextlib
-import glob
 import hashlib
-import json
 import logging
 import math
-import os
 import platform
 import sys
 import time
@@ -34,7 +31,7 @@ import warnings
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Callable, TextIO
+from typing import Any, TextIO
 
 import numpy as np
 
@@ -73,16 +70,28 @@ from codesign.study.executors.base import error_message, full_traceback
 from codesign.study.progress import Counts, Progress
 from codesign.study.pruning import Pruning
 from codesign.study.spec import StudySpec, derive_seed, make_sampler
+from codesign.study.storage import (
+    JOURNAL_FILE,
+    LOCK_FILE,
+    DriverLock,
+    clear_stale_journal_lock,
+    driver_pid,
+    journal_path,
+    masked_url,
+    open_storage,
+    repair_journal_tail,
+)
 
 __all__ = ["run_study", "StudySummary", "JOURNAL_FILE", "LOCK_FILE", "LOG_FILE", "RESULT_FILES", "open_storage",
            "journal_path", "morphology_key", "driver_pid"]
 
-JOURNAL_FILE = "optuna.journal"
-LOCK_FILE = "driver.lock"
 #: The run's log (``codesign`` loggers, INFO and up) in the results folder, appended to on resume.
 LOG_FILE = "codesign.log"
 
 logger = logging.getLogger(__name__)
+
+#: Files whose presence means a results folder holds a study's results.
+RESULT_FILES = (TRIALS_FILE, EVALUATIONS_FILE, LEARNING_CURVES_FILE, META_FILE, SPEC_FILE)
 
 
 @dataclass(frozen=True)
@@ -100,148 +109,6 @@ class StudySummary:
 def morphology_key(morphology: Morphology) -> str:
     """A short hex digest of :meth:`Morphology.key` (stored per trial for duplicate checks)."""
     return hashlib.sha1(morphology.key()).hexdigest()
-
-
-def journal_path(spec: StudySpec) -> Path:
-    """The study's journal file, as an absolute path.
-
-    Optuna's journal lock is a symlink whose target is this path: a relative target resolves
-    against the link's own folder, so a lock left by a killed driver would dangle, and Optuna's
-    wait for a dangling lock spins at full CPU without ever reaching its 30 s grace period.
-    """
-    return (spec.output_dir / JOURNAL_FILE).absolute()
-
-
-def open_storage(spec: StudySpec) -> Any:
-    """The Optuna storage of a study: the journal file in the output folder unless ``storage`` names a URL."""
-    import optuna
-
-    if spec.storage is None:
-        from optuna.storages.journal import JournalFileBackend
-
-        return optuna.storages.JournalStorage(JournalFileBackend(str(journal_path(spec))))
-    return optuna.storages.get_storage(spec.storage)
-
-
-#: Files whose presence means a results folder holds a study's results.
-RESULT_FILES = (TRIALS_FILE, EVALUATIONS_FILE, LEARNING_CURVES_FILE, META_FILE, SPEC_FILE)
-
-
-def _clear_stale_journal_lock(path: Path, note: Callable[[str], None]) -> None:
-    """Remove Optuna's journal lock (and its half-renamed copies) left by a driver that was killed.
-
-    Only called under the driver lock: no other codesign process can be appending to this
-    journal (workers never touch the storage), so any lock found here is stale.
-    """
-    lock = Path(str(path) + ".lock")
-    stale = [lock] if os.path.lexists(lock) else []
-    stale += sorted(path.parent.glob(glob.escape(lock.name) + "*.rename"))
-    for p in stale:
-        p.unlink(missing_ok=True)
-    if stale:
-        note(f"{lock}: removed the journal lock left by a stopped run")
-
-
-def _repair_journal_tail(path: Path, note: Callable[[str], None]) -> None:
-    """Cut a torn last record (a kill or power cut mid-append) so that the journal reads again.
-
-    Every record is one JSON line. A last line without its newline is torn: it is dropped (or,
-    if it parses, only its newline was lost and that is restored). A bad line with complete lines
-    after it is not a torn tail but damage this cannot undo, and is refused.
-    """
-    if not path.is_file():
-        return
-    data = path.read_bytes()
-    end = data.rfind(b"\n") + 1
-    lines = data[:end].split(b"\n")[:-1]
-    for i, line in enumerate(lines):
-        if not _is_record(line):
-            raise UserError(f"{path}: line {i + 1} of {len(lines)} is not a journal record (damaged, not just a torn "
-                            "end); restore the journal from a copy or use another output folder")
-    tail = data[end:]
-    if not tail:
-        return
-    with open(path, "r+b") as fh:
-        if _is_record(tail):
-            fh.seek(len(data))
-            fh.write(b"\n")
-            what = "restored the newline of its last record"
-        else:
-            fh.truncate(end)
-            shown = tail[:60].decode("utf-8", "replace") + ("..." if len(tail) > 60 else "")
-            what = f"dropped its torn last record ({len(tail)} bytes: {shown}); interrupted trials are redone"
-        fh.flush()
-        os.fsync(fh.fileno())
-    note(f"{path}: {what}")
-
-
-def _is_record(line: bytes) -> bool:
-    try:
-        return isinstance(json.loads(line), dict)
-    except ValueError:  # JSONDecodeError and UnicodeDecodeError
-        return False
-
-
-def _masked(url: str | None) -> str:
-    if url is None:
-        return JOURNAL_FILE
-    head, sep, tail = url.partition("://")
-    if "@" in tail:  # do not copy a password into meta.json
-        tail = "***@" + tail.split("@", 1)[1]
-    return head + sep + tail
-
-
-def driver_pid(directory: str | Path) -> int | None:
-    """The pid of the ``codesign run`` driving the study in ``directory``, or ``None`` when none is.
-
-    Asks the kernel, as the driver's own lock does: a lock file a killed driver left behind holds
-    no ``flock``, so it reads as not running whatever pid it names."""
-    import fcntl
-
-    path = Path(directory) / LOCK_FILE
-    try:
-        fh = open(path, encoding="utf-8")
-    except FileNotFoundError:
-        return None
-    with fh:
-        try:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
-        except BlockingIOError:
-            text = fh.read().strip()
-            return int(text) if text.isdigit() else -1
-        fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
-        return None
-
-
-class _DriverLock:
-    """An exclusive ``flock`` on ``driver.lock``; the kernel drops it when the process dies, even by SIGKILL."""
-
-    def __init__(self, directory: Path) -> None:
-        self.path = directory / LOCK_FILE
-        self._fh: Any = None
-
-    def __enter__(self) -> "_DriverLock":
-        import fcntl
-
-        fh = open(self.path, "a+", encoding="utf-8")
-        try:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            fh.seek(0)
-            pid = fh.read().strip() or "?"
-            fh.close()
-            raise UserError(f"{self.path.parent}: another codesign run (pid {pid}) is driving this study; "
-                            "wait for it to finish or stop it first") from None
-        fh.seek(0)
-        fh.truncate()
-        fh.write(f"{os.getpid()}\n")
-        fh.flush()
-        self._fh = fh
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self.path.unlink(missing_ok=True)
-        self._fh.close()
 
 
 def run_study(spec: StudySpec, evaluator: Evaluator, *, executor: Executor | None = None, progress: bool = True,
@@ -295,10 +162,10 @@ class _Driver:
             self.executor = make_executor(self.spec.executor, self.evaluator)
         try:
             self.spec.output_dir.mkdir(parents=True, exist_ok=True)
-            with _DriverLock(self.spec.output_dir), contextlib.ExitStack() as log:
+            with DriverLock(self.spec.output_dir), contextlib.ExitStack() as log:
                 if self.spec.storage is None:
-                    _clear_stale_journal_lock(journal_path(self.spec), self._note)
-                    _repair_journal_tail(journal_path(self.spec), self._note)
+                    clear_stale_journal_lock(journal_path(self.spec), self._note)
+                    repair_journal_tail(journal_path(self.spec), self._note)
                 self.study = self._open_study()
                 # Only once the folder is known to be this study's: a refused run leaves it as it was.
                 log.enter_context(_log_to(self.spec.output_dir / LOG_FILE))
@@ -351,7 +218,7 @@ class _Driver:
         mine = {"design_hash": self.spec.design_hash(), "evaluator": self.evaluator.name,
                 "codesign_version": __version__, "spec": self.spec.to_dict()}
         attrs = study.user_attrs.get(STUDY_ATTR)
-        where = self.spec.output_dir if self.spec.storage is None else _masked(self.spec.storage)
+        where = self.spec.output_dir if self.spec.storage is None else masked_url(self.spec.storage)
         if attrs is None:
             if study.trials:
                 raise UserError(f"{where}: study {self.spec.name!r} exists but was not made by codesign run; use another name")
@@ -374,7 +241,7 @@ class _Driver:
         return study
 
     def _storage_name(self) -> str:
-        return str(journal_path(self.spec)) if self.spec.storage is None else _masked(self.spec.storage)
+        return str(journal_path(self.spec)) if self.spec.storage is None else masked_url(self.spec.storage)
 
     def _unproven(self, results: list[str], why: str) -> str:
         """The refusal for a folder holding results that the storage cannot show to be this study's."""
@@ -385,7 +252,7 @@ class _Driver:
                 f"a journal with {why}"
             store = JOURNAL_FILE
         else:
-            why = f"storage {_masked(self.spec.storage)} with {why}"
+            why = f"storage {masked_url(self.spec.storage)} with {why}"
             store = "the storage"
         return (f"{out}: holds results ({', '.join(results)}) but {why} (study {self.spec.name!r}), so this run "
                 f"cannot continue them and would overwrite them; to continue, put back the {store} that made "
@@ -426,7 +293,7 @@ class _Driver:
         meta.update({
             "updated": now, "study_name": self.spec.name, "spec_hash": self.spec.design_hash(),
             "codesign_version": __version__, "optuna_version": optuna.__version__, "python": platform.python_version(),
-            "evaluator": self.evaluator.describe(), "storage": _masked(self.spec.storage),
+            "evaluator": self.evaluator.describe(), "storage": masked_url(self.spec.storage),
         })
         if run is not None:
             meta.setdefault("runs", []).append(run)

@@ -20,7 +20,8 @@ import yaml
 from codesign.errors import UserError
 from codesign.isotropy import dynamic_isotropy_batch
 from codesign.results.schema import ATTR_INTERRUPTED, ATTR_MORPHOLOGY, ATTR_REDO_OF, ATTR_SEEDS, INTERRUPTED_MESSAGE
-from codesign.study.driver import LOCK_FILE, _DriverLock, open_storage, run_study
+from codesign.study.driver import run_study
+from codesign.study.storage import LOCK_FILE, DriverLock, open_storage
 from codesign.study.evaluators import Evaluator, FakeEvaluator
 from codesign.study.spec import derive_seed, load_spec
 
@@ -217,7 +218,7 @@ def test_resume_refuses_a_changed_design_or_evaluator(tmp_path):
 def test_a_second_driver_is_refused(tmp_path):
     spec = load_spec(write_spec(tmp_path, BODY))
     spec.output_dir.mkdir(parents=True)
-    with _DriverLock(spec.output_dir):
+    with DriverLock(spec.output_dir):
         with pytest.raises(UserError, match=r"another codesign run \(pid \d+\) is driving this study"):
             run_study(spec, FakeEvaluator(), progress=False)
 
@@ -382,12 +383,12 @@ def test_a_bug_in_the_driver_stops_the_study_instead_of_failing_trials(tmp_path,
 
 
 def test_driver_pid_asks_the_kernel_not_the_lock_file(tmp_path):
-    from codesign.study.driver import driver_pid
+    from codesign.study.storage import driver_pid
 
     assert driver_pid(tmp_path) is None
     (tmp_path / LOCK_FILE).write_text("999999\n")  # left by a killed driver: no flock behind it
     assert driver_pid(tmp_path) is None
     (tmp_path / LOCK_FILE).unlink()
-    with _DriverLock(tmp_path):
+    with DriverLock(tmp_path):
         assert driver_pid(tmp_path) == os.getpid()
     assert driver_pid(tmp_path) is None

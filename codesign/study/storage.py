@@ -1,0 +1,161 @@
+"""Where a study lives on disk: its Optuna storage (the journal file by default), the journal's
+repair after a crash, and the driver lock that keeps one ``codesign run`` per results folder.
+
+The lock is an exclusive ``flock`` on ``driver.lock``: the kernel drops it when the driver dies,
+even by SIGKILL, so :func:`driver_pid` asks the kernel rather than trusting the file's pid.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+from pathlib import Path
+from typing import Any, Callable
+
+from codesign.errors import UserError
+from codesign.study.spec import StudySpec
+
+__all__ = ["JOURNAL_FILE", "LOCK_FILE", "journal_path", "open_storage", "driver_pid", "DriverLock",
+           "clear_stale_journal_lock", "repair_journal_tail", "masked_url"]
+
+JOURNAL_FILE = "optuna.journal"
+LOCK_FILE = "driver.lock"
+
+
+def journal_path(spec: StudySpec) -> Path:
+    """The study's journal file, as an absolute path.
+
+    Optuna's journal lock is a symlink whose target is this path: a relative target resolves
+    against the link's own folder, so a lock left by a killed driver would dangle, and Optuna's
+    wait for a dangling lock spins at full CPU without ever reaching its 30 s grace period.
+    """
+    return (spec.output_dir / JOURNAL_FILE).absolute()
+
+
+def open_storage(spec: StudySpec) -> Any:
+    """The Optuna storage of a study: the journal file in the output folder unless ``storage`` names a URL."""
+    import optuna
+
+    if spec.storage is None:
+        from optuna.storages.journal import JournalFileBackend
+
+        return optuna.storages.JournalStorage(JournalFileBackend(str(journal_path(spec))))
+    return optuna.storages.get_storage(spec.storage)
+
+
+def clear_stale_journal_lock(path: Path, note: Callable[[str], None]) -> None:
+    """Remove Optuna's journal lock (and its half-renamed copies) left by a driver that was killed.
+
+    Only called under the driver lock: no other codesign process can be appending to this
+    journal (workers never touch the storage), so any lock found here is stale.
+    """
+    lock = Path(str(path) + ".lock")
+    stale = [lock] if os.path.lexists(lock) else []
+    stale += sorted(path.parent.glob(glob.escape(lock.name) + "*.rename"))
+    for p in stale:
+        p.unlink(missing_ok=True)
+    if stale:
+        note(f"{lock}: removed the journal lock left by a stopped run")
+
+
+def repair_journal_tail(path: Path, note: Callable[[str], None]) -> None:
+    """Cut a torn last record (a kill or power cut mid-append) so that the journal reads again.
+
+    Every record is one JSON line. A last line without its newline is torn: it is dropped (or,
+    if it parses, only its newline was lost and that is restored). A bad line with complete lines
+    after it is not a torn tail but damage this cannot undo, and is refused.
+    """
+    if not path.is_file():
+        return
+    data = path.read_bytes()
+    end = data.rfind(b"\n") + 1
+    lines = data[:end].split(b"\n")[:-1]
+    for i, line in enumerate(lines):
+        if not _is_record(line):
+            raise UserError(f"{path}: line {i + 1} of {len(lines)} is not a journal record (damaged, not just a torn "
+                            "end); restore the journal from a copy or use another output folder")
+    tail = data[end:]
+    if not tail:
+        return
+    with open(path, "r+b") as fh:
+        if _is_record(tail):
+            fh.seek(len(data))
+            fh.write(b"\n")
+            what = "restored the newline of its last record"
+        else:
+            fh.truncate(end)
+            shown = tail[:60].decode("utf-8", "replace") + ("..." if len(tail) > 60 else "")
+            what = f"dropped its torn last record ({len(tail)} bytes: {shown}); interrupted trials are redone"
+        fh.flush()
+        os.fsync(fh.fileno())
+    note(f"{path}: {what}")
+
+
+def _is_record(line: bytes) -> bool:
+    try:
+        return isinstance(json.loads(line), dict)
+    except ValueError:  # JSONDecodeError and UnicodeDecodeError
+        return False
+
+
+def masked_url(url: str | None) -> str:
+    if url is None:
+        return JOURNAL_FILE
+    head, sep, tail = url.partition("://")
+    if "@" in tail:  # do not copy a password into meta.json
+        tail = "***@" + tail.split("@", 1)[1]
+    return head + sep + tail
+
+
+def driver_pid(directory: str | Path) -> int | None:
+    """The pid of the ``codesign run`` driving the study in ``directory``, or ``None`` when none is.
+
+    Asks the kernel, as the driver's own lock does: a lock file a killed driver left behind holds
+    no ``flock``, so it reads as not running whatever pid it names."""
+    import fcntl
+
+    path = Path(directory) / LOCK_FILE
+    try:
+        fh = open(path, encoding="utf-8")
+    except FileNotFoundError:
+        return None
+    with fh:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            text = fh.read().strip()
+            return int(text) if text.isdigit() else -1
+        fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+        return None
+
+
+class DriverLock:
+    """An exclusive ``flock`` on ``driver.lock``; the kernel drops it when the process dies, even by SIGKILL."""
+
+    def __init__(self, directory: Path) -> None:
+        self.path = directory / LOCK_FILE
+        self._fh: Any = None
+
+    def __enter__(self) -> "DriverLock":
+        import fcntl
+
+        fh = open(self.path, "a+", encoding="utf-8")
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            pid = fh.read().strip() or "?"
+            fh.close()
+            raise UserError(f"{self.path.parent}: another codesign run (pid {pid}) is driving this study; "
+                            "wait for it to finish or stop it first") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"{os.getpid()}\n")
+        fh.flush()
+        self._fh = fh
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.path.unlink(missing_ok=True)
+        self._fh.close()
