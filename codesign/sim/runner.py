@@ -199,7 +199,8 @@ class _LoopBackend:
         return np.array([[w.number for w in d.warning] for d in self.datas])
 
     def rollout(self, nstep: int, alive: np.ndarray, out: dict) -> np.ndarray:
-        failed = []
+        # mj_step never raises; trouble shows as a MuJoCo warning, which the session checks after
+        # the period for both backends. So this backend has no failures of its own to return.
         for pos, k in enumerate(alive):
             m, d = self.models[k], self.datas[k]
             d.ctrl[:] = self.ctrl[k]
@@ -215,7 +216,7 @@ class _LoopBackend:
                     out[key][pos, s] = getattr(d, key)
             self.qpos[k] = d.qpos
             self.qvel[k] = d.qvel
-        return np.array(failed, dtype=int)
+        return np.zeros(0, dtype=int)
 
 
 _BACKENDS = {"batch": _BatchBackend, "loop": _LoopBackend}
@@ -446,12 +447,29 @@ class Session:
         )
 
     def step(self, action: np.ndarray) -> np.ndarray | None:
-        """Apply actions (B, n) in [-1, 1] for one control period."""
+        """Apply actions (B, n) in [-1, 1] for one control period.
+
+        Stages: filter the action into joint targets, simulate the live episodes for one period,
+        retire the ones that diverged, record metrics (and the reward) of the rest, then hold the
+        retired ones at their last good state.
+        """
         if self.done:
             raise UserError("the episodes are over; start a new session")
-        cfg, backend, sub, n, k = self.cfg, self.backend, self.sub, self.n, self.k
-        h = cfg.half_stroke_m
-        dt = cfg.timestep_s
+        action = self._apply_action(action)
+        step_reward = np.zeros(self.size) if self.rewards is not None else None
+        ids = np.flatnonzero(self.alive)
+        if ids.size:
+            rec, failed = self._simulate(ids)
+            ok = self._retire_diverged(ids, rec, failed)
+            self._record(ids[ok], {key: value[ok] for key, value in rec.items()}, action, step_reward)
+        self.a_prev = action
+        self._hold_retired()
+        self.k += 1
+        return step_reward
+
+    def _apply_action(self, action: np.ndarray) -> np.ndarray:
+        """Check and clip the actions, run the paper's action filter and set the joint targets."""
+        cfg, n, k = self.cfg, self.n, self.k
         action = np.asarray(action, dtype=float)
         if action.shape != (self.size, n):
             raise UserError(f"policy returned actions of shape {action.shape}, expected {(self.size, n)}")
@@ -460,68 +478,78 @@ class Session:
         action = np.clip(action, -1.0, 1.0)
         al = self.alpha[:, k:k + 1]
         self.a_filt = al * action + (1.0 - al) * self.a_filt
+        h = cfg.half_stroke_m
         target = np.clip(cfg.action_scale_m * self.a_filt - self.offsets, -h, h)
-        backend.ctrl[:] = target
+        self.backend.ctrl[:] = target
         if self.traj is not None:
             self.traj["action"][:, k] = action
             self.traj["ctrl"][:, k] = target
+        return action
 
-        alive = self.alive
-        step_reward = np.zeros(self.size) if self.rewards is not None else None
-        ids = np.flatnonzero(alive)
-        if ids.size:
-            view = {key: arr[: ids.size] for key, arr in self.out.items()}
-            failed = backend.rollout(sub, ids, view)
-            self.sim_steps += ids.size * sub
-            rec = view
-            for hist, key in ((self.hist_q, "qpos"), (self.hist_v, "qvel"), (self.hist_s, "sensordata")):
-                hist[ids, 0] = hist[ids, sub]
-                hist[ids, 1:] = rec[key]
-            warn = backend.warnings()
-            bad = np.zeros(ids.size, dtype=bool)
-            bad[failed] = True
-            rose = (warn[ids] > self.last_warn[ids]).any(axis=1)
-            self.last_warn = warn
-            qp, qv = rec["qpos"], rec["qvel"]
-            finite = np.isfinite(qp).all(axis=(1, 2)) & np.isfinite(qv).all(axis=(1, 2))
-            runaway = ~finite | (np.abs(np.nan_to_num(qv, nan=np.inf)) > _MAX_SPEED).any(axis=(1, 2))
-            runaway |= (np.nan_to_num(qp[:, -1, 2], nan=-np.inf) < -0.5)
-            t_s = k * cfg.control_dt_s
-            for pos in np.flatnonzero(bad | rose | runaway):
-                e = ids[pos]
-                if bad[pos]:
-                    self.reasons[e] = f"MuJoCo error at t={t_s:.2f} s"
-                elif rose[pos]:
-                    self.reasons[e] = f"MuJoCo warning {_warning_names(np.flatnonzero(warn[e] > 0))} at t={t_s:.2f} s"
-                else:
-                    self.reasons[e] = f"state blow-up (non-finite or > {_MAX_SPEED:g} m/s) at t={t_s:.2f} s"
-                alive[e] = False
-                self.end_step[e] = k
-            ok = ~(bad | rose | runaway)
-            good = ids[ok]
-            if good.size:
-                rq, rv = qp[ok], qv[ok]
-                self.positions[good, k + 1] = rq[:, -1, :2]
-                self.vel_xy[good, k] = rv[:, :, :2].mean(axis=1)
-                self.speed[good, k] = np.linalg.norm(rv[:, -1, :3], axis=1)
-                self.touching[good, k] = (rec["sensordata"][ok][:, -1, :n] > _CONTACT_N).any(axis=1)
-                power = rec["actuator_force"][ok] * rec["actuator_velocity"][ok]
-                self.work[good] += np.maximum(power, 0.0).sum(axis=(1, 2)) * dt
-                if step_reward is not None:
-                    step_reward[good] = _reward(rv, rec["actuator_force"][ok], rec["sensordata"][ok], rq, n,
-                                                self.episodes.command_mps[good], action[good], self.a_prev[good],
-                                                cfg, self.total_mass[good])
-                    self.rewards[good, k] = step_reward[good]
-                if self.traj is not None:
-                    self.traj["qpos"][good, k + 1] = rq[:, -1]
-        self.a_prev = action
-        for e in np.flatnonzero(~alive):
-            # Frozen episodes keep their last good state so displacements stay defined.
+    def _simulate(self, ids: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """One control period of physics substeps for the episodes ``ids``; their substep records
+        (each (len(ids), substeps, dim)) and the positions in ``ids`` whose step failed."""
+        sub = self.sub
+        rec = {key: arr[: ids.size] for key, arr in self.out.items()}
+        failed = self.backend.rollout(sub, ids, rec)
+        self.sim_steps += ids.size * sub
+        for hist, key in ((self.hist_q, "qpos"), (self.hist_v, "qvel"), (self.hist_s, "sensordata")):
+            hist[ids, 0] = hist[ids, sub]
+            hist[ids, 1:] = rec[key]
+        return rec, failed
+
+    def _retire_diverged(self, ids: np.ndarray, rec: dict[str, np.ndarray], failed: np.ndarray) -> np.ndarray:
+        """Retire episodes with a MuJoCo error or warning or a state blow-up; (len(ids),) mask of the rest."""
+        warn = self.backend.warnings()
+        bad = np.zeros(ids.size, dtype=bool)
+        bad[failed] = True
+        rose = (warn[ids] > self.last_warn[ids]).any(axis=1)
+        self.last_warn = warn
+        qp, qv = rec["qpos"], rec["qvel"]
+        finite = np.isfinite(qp).all(axis=(1, 2)) & np.isfinite(qv).all(axis=(1, 2))
+        runaway = ~finite | (np.abs(np.nan_to_num(qv, nan=np.inf)) > _MAX_SPEED).any(axis=(1, 2))
+        runaway |= (np.nan_to_num(qp[:, -1, 2], nan=-np.inf) < -0.5)
+        t_s = self.k * self.cfg.control_dt_s
+        for pos in np.flatnonzero(bad | rose | runaway):
+            e = ids[pos]
+            if bad[pos]:
+                self.reasons[e] = f"MuJoCo error at t={t_s:.2f} s"
+            elif rose[pos]:
+                self.reasons[e] = f"MuJoCo warning {_warning_names(np.flatnonzero(warn[e] > 0))} at t={t_s:.2f} s"
+            else:
+                self.reasons[e] = f"state blow-up (non-finite or > {_MAX_SPEED:g} m/s) at t={t_s:.2f} s"
+            self.alive[e] = False
+            self.end_step[e] = self.k
+        return ~(bad | rose | runaway)
+
+    def _record(self, good: np.ndarray, rec: dict[str, np.ndarray], action: np.ndarray,
+                step_reward: np.ndarray | None) -> None:
+        """Metric records of the good episodes for this period (and their Table S3 reward)."""
+        if not good.size:
+            return
+        cfg, n, k = self.cfg, self.n, self.k
+        rq, rv = rec["qpos"], rec["qvel"]
+        self.positions[good, k + 1] = rq[:, -1, :2]
+        self.vel_xy[good, k] = rv[:, :, :2].mean(axis=1)
+        self.speed[good, k] = np.linalg.norm(rv[:, -1, :3], axis=1)
+        self.touching[good, k] = (rec["sensordata"][:, -1, :n] > _CONTACT_N).any(axis=1)
+        power = rec["actuator_force"] * rec["actuator_velocity"]
+        self.work[good] += np.maximum(power, 0.0).sum(axis=(1, 2)) * cfg.timestep_s
+        if step_reward is not None:
+            step_reward[good] = _reward(rv, rec["actuator_force"], rec["sensordata"], rq, n,
+                                        self.episodes.command_mps[good], action[good], self.a_prev[good],
+                                        cfg, self.total_mass[good])
+            self.rewards[good, k] = step_reward[good]
+        if self.traj is not None:
+            self.traj["qpos"][good, k + 1] = rq[:, -1]
+
+    def _hold_retired(self) -> None:
+        """Retired episodes keep their last good state, so displacements stay defined."""
+        k = self.k
+        for e in np.flatnonzero(~self.alive):
             self.positions[e, k + 1] = self.positions[e, min(k, self.end_step[e])]
             if self.traj is not None:
                 self.traj["qpos"][e, k + 1] = self.traj["qpos"][e, min(k, self.end_step[e])]
-        self.k += 1
-        return step_reward
 
     def results(self) -> EpisodeResults:
         """Metrics of the episodes so far (call when ``done``)."""
