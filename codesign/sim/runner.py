@@ -29,16 +29,12 @@ from codesign.morphology import Morphology
 from codesign.sim import metrics as M
 from codesign.sim.config import RobotConfig
 from codesign.sim.robot import Block, build_spec, standing_height_m
-from codesign.sim.tasks import EpisodeBatch
+from codesign.sim.reward import CONTACT_N, REWARD_WEIGHTS, TERMS, combine, reward_terms
+from codesign.sim.tasks import EpisodeBatch, task_definition
 
 __all__ = ["Observation", "EpisodeResults", "EpisodeRunner", "Session", "Policy", "REWARD_WEIGHTS"]
 
-# Paper, Table S3: weights of the reward terms (phi terms are exp(sum w psi^2)).
-REWARD_WEIGHTS = {
-    "lin_vel": 1.0, "joint_vel": 0.1, "joint_torque": 0.4, "joint_limit": -1.0, "action_rate": 0.2,
-    "action": 0.2, "foot_impact": -0.01, "foot_slip": -0.01,
-}
-_CONTACT_N = 1.0  # touch sensor reading above which a foot counts as in contact
+_CONTACT_N = CONTACT_N  # touch sensor reading above which a foot counts as in contact
 _MAX_SPEED = 100.0  # m/s or rad/s: anything faster is a blow-up, not locomotion
 _RECORD = ("qpos", "qvel", "actuator_force", "actuator_velocity", "sensordata")
 
@@ -101,6 +97,9 @@ class EpisodeResults:
     steps: int
     sim_steps: int
     trajectories: dict | None = field(default=None, repr=False)
+    #: With ``reward=True``: each Table S3 term's per-episode mean over the control periods,
+    #: unweighted (codesign.sim.reward.TERMS); ``returns`` is their weighted sum.
+    reward_terms: dict | None = field(default=None, repr=False)
 
     def per_episode(self) -> dict[str, np.ndarray]:
         return {
@@ -405,6 +404,8 @@ class Session:
         self.touching = np.zeros((bsz, n_ctrl), dtype=bool)
         self.work = np.zeros(bsz)
         self.rewards = np.zeros((bsz, n_ctrl)) if reward else None
+        self.reward_weights = task_definition(task.name).reward_weights
+        self.reward_terms = {name: np.zeros((bsz, n_ctrl)) for name in TERMS} if reward else None
         self.end_step = np.full(bsz, n_ctrl)
         self.a_prev = np.zeros((bsz, n))
         self.a_filt = np.zeros((bsz, n))
@@ -536,10 +537,12 @@ class Session:
         power = rec["actuator_force"] * rec["actuator_velocity"]
         self.work[good] += np.maximum(power, 0.0).sum(axis=(1, 2)) * cfg.timestep_s
         if step_reward is not None:
-            step_reward[good] = _reward(rv, rec["actuator_force"], rec["sensordata"], rq, n,
-                                        self.episodes.command_mps[good], action[good], self.a_prev[good],
-                                        cfg, self.total_mass[good])
+            terms = reward_terms(rv, rec["actuator_force"], rec["sensordata"], rq, n, self.episodes.command_mps[good],
+                                 action[good], self.a_prev[good], cfg, self.total_mass[good])
+            step_reward[good] = combine(terms, self.reward_weights)
             self.rewards[good, k] = step_reward[good]
+            for name, value in terms.items():
+                self.reward_terms[name][good, k] = value
         if self.traj is not None:
             self.traj["qpos"][good, k + 1] = rq[:, -1]
 
@@ -578,6 +581,8 @@ class Session:
                 stab[e], succ[e] = M.stabilization_distance(positions[e, 1:], self.touching[e], self.speed[e],
                                                             cfg.control_dt_s, task.rest_speed_mps, task.rest_hold_s)
         returns = self.rewards.mean(axis=1) if self.rewards is not None else np.full(bsz, np.nan)
+        terms = ({name: v.mean(axis=1) for name, v in self.reward_terms.items()} if self.reward_terms is not None
+                 else None)
         traj = self.traj
         return EpisodeResults(
             task=task.name, split=episodes.split, seed=episodes.seed, indices=episodes.indices.copy(),
@@ -585,6 +590,7 @@ class Session:
             distance_m=dist, displacement_m=disp, positive_work_j=self.work.copy(), returns=returns,
             diverged=~alive.copy(), reasons=list(self.reasons), steps=n_ctrl, sim_steps=self.sim_steps,
             trajectories=None if traj is None else {**traj, "positions": positions, "vel_xy": self.vel_xy},
+            reward_terms=terms,
         )
 
 
@@ -604,32 +610,3 @@ def _warning_names(idx) -> str:
             names.append(str(int(i)))
     return "/".join(names) or "?"
 
-
-def _phi(sq_sum: np.ndarray, w: float) -> np.ndarray:
-    return np.exp(w * sq_sum)
-
-
-def _reward(qvel, force, sensors, qpos, n, command, action, a_prev, cfg: RobotConfig, mass) -> np.ndarray:
-    """Paper's Table S3 reward for one control period, per episode (weights in REWARD_WEIGHTS)."""
-    v = qvel[:, :, :3].mean(axis=1)
-    err = np.column_stack([v[:, 0] - command[:, 0], v[:, 1] - command[:, 1], v[:, 2]])
-    lin = _phi(err[:, 0] ** 2 + err[:, 1] ** 2 + 0.1 * err[:, 2] ** 2, -5.0)
-    qd = qvel[:, -1, 6:6 + n]
-    joint_vel = _phi((qd**2).sum(axis=1), -0.2)
-    x = force[:, -1] / cfg.force_limit_n
-    joint_torque = _phi(((x - np.clip(x, -0.3, 0.3)) ** 2).sum(axis=1), -0.1)
-    q = qpos[:, -1, 7:7 + n]
-    h = cfg.half_stroke_m
-    joint_limit = ((q - np.clip(q, -h, h)) ** 2).sum(axis=1)
-    rate = (action - a_prev) / cfg.control_dt_s
-    action_rate = _phi((rate**2).sum(axis=1), -2e-4)
-    act = _phi(((action - np.clip(action, -0.5, 0.5)) ** 2).sum(axis=1), -0.2)
-    weight = mass * cfg.gravity_mps2
-    touch = sensors[:, -1, :n]
-    impact = (np.clip(touch / weight[:, None] - 1.0, 0.0, 2.0) ** 2).sum(axis=1)
-    foot_v = sensors[:, -1, n:4 * n].reshape(-1, n, 3)
-    slip = ((np.linalg.norm(foot_v, axis=2) * (touch > _CONTACT_N)) ** 2).sum(axis=1)
-    w = REWARD_WEIGHTS
-    return (w["lin_vel"] * lin + w["joint_vel"] * joint_vel + w["joint_torque"] * joint_torque
-            + w["joint_limit"] * joint_limit + w["action_rate"] * action_rate + w["action"] * act
-            + w["foot_impact"] * impact + w["foot_slip"] * slip)

@@ -28,6 +28,8 @@ from typing import Any
 import numpy as np
 
 from codesign.errors import UserError
+from codesign.sim.reward import REWARD_WEIGHTS
+from codesign.sim.reward import TERMS as REWARD_TERMS
 
 __all__ = [
     "TASK_NAMES",
@@ -219,6 +221,8 @@ class TaskDefinition:
       score: validation score name (the same names), read on the ``val`` stream.
       locomotion: commanded locomotion (tracking metrics, distance success) rather than
         stabilisation (come to rest).
+      reward_weights: weight of each reward term (:mod:`codesign.sim.reward`; the paper's Table
+        S3 by default); a term left out counts zero.
       description: one line.
     """
 
@@ -229,6 +233,7 @@ class TaskDefinition:
     score: str = "relative_distance_error"
     locomotion: bool = True
     description: str = ""
+    reward_weights: Mapping[str, float] = field(default_factory=lambda: dict(REWARD_WEIGHTS))
 
     def default_config(self) -> TaskConfig:
         return TaskConfig(self.name, **dict(self.defaults))
@@ -255,6 +260,11 @@ def register_task(definition: TaskDefinition, *, replace: bool = False) -> TaskD
         raise UserError(f"task {definition.name!r}: code must be a positive integer, got {definition.code!r}")
     if definition.code in taken:
         raise UserError(f"task {definition.name!r}: code {definition.code} is task {taken[definition.code]!r}'s")
+    bad = [k for k, w in dict(definition.reward_weights).items()
+           if k not in REWARD_TERMS or isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w)]
+    if bad:
+        raise UserError(f"task {definition.name!r}: reward_weights: finite weights of {', '.join(REWARD_TERMS)}, "
+                        f"got {bad[0]!r}: {dict(definition.reward_weights)[bad[0]]!r}")
     _REGISTRY[definition.name] = definition
     try:
         definition.default_config()
