@@ -6,7 +6,17 @@ without a traceback; everything else is a bug and keeps its traceback.
 
 from __future__ import annotations
 
-__all__ = ["UserError", "MorphologyError", "SpecError"]
+__all__ = ["UserError", "MorphologyError", "SpecError", "did_you_mean"]
+
+
+def did_you_mean(value: object, choices) -> str:
+    """``" (did you mean 'x'?)"`` for the choice closest to ``value``, or ``""`` when none is close."""
+    import difflib
+
+    if not isinstance(value, str):
+        return ""
+    close = difflib.get_close_matches(value, [str(c) for c in choices], n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 class UserError(ValueError):

@@ -38,7 +38,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from codesign.control.policy import N_HARMONICS, N_MODULATORS, N_OWN, OBSERVATIONS, FeatureMap, SharedLegPolicy
-from codesign.errors import UserError
+from codesign.errors import UserError, did_you_mean
 from codesign.morphology import Morphology
 from codesign.sim.config import RobotConfig
 from codesign.sim.tasks import TaskConfig, default_config, sample_episodes, task_definition
@@ -147,10 +147,7 @@ class TrainConfig:
         names = {f.name for f in fields(self)}
         bad = sorted(set(changes) - names)
         if bad:
-            import difflib
-
-            close = difflib.get_close_matches(bad[0], sorted(names), n=1)
-            raise UserError(f"unknown training key {bad[0]!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+            raise UserError(f"unknown training key {bad[0]!r}{did_you_mean(bad[0], sorted(names))}")
         return replace(self, **changes)
 
     def to_dict(self) -> dict:

@@ -19,7 +19,6 @@ package (``examples/custom_task_and_family.py``); :func:`load` builds a config b
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 from dataclasses import dataclass, field
 from collections.abc import Mapping
@@ -27,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from codesign.errors import UserError
+from codesign.errors import UserError, did_you_mean
 from codesign.sim.reward import REWARD_WEIGHTS
 from codesign.sim.reward import TERMS as REWARD_TERMS
 
@@ -204,8 +203,7 @@ def _coerce(value: Any) -> Any:
 
 
 def _suggest(key: str, names) -> str:
-    close = difflib.get_close_matches(key, sorted(names), n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""
+    return did_you_mean(key, sorted(names))
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,6 @@ dataclasses, and any class with a ``from_yaml(value, path, ctx)`` classmethod.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import types
 from collections.abc import Callable, Mapping
@@ -23,7 +22,7 @@ from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
 import yaml
 
-from codesign.errors import SpecError
+from codesign.errors import SpecError, did_you_mean
 
 __all__ = ["Context", "NOTHING", "Raw", "SEED_MAX", "build", "check_seed", "convert", "option", "read_yaml", "show",
            "thaw", "to_plain"]
@@ -126,8 +125,7 @@ def build(cls: type, data: Any, path: str, ctx: Context, **extra: Any) -> Any:
         raise ctx.error(path, f"a mapping with keys {', '.join(names)}", data)
     for key in data:
         if key not in names:
-            close = difflib.get_close_matches(str(key), names, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(str(key), names)
             raise ctx.error(_join(path, str(key)), f"one of the keys {', '.join(names)}{hint}", Raw(f"unknown key {key!r}"))
     hints = get_type_hints(cls)
     kwargs: dict[str, Any] = dict(extra)
@@ -206,8 +204,7 @@ def convert(tp: Any, value: Any, path: str, ctx: Context) -> Any:
         choices = get_args(tp)
         if isinstance(value, str) and value in choices:
             return value
-        close = difflib.get_close_matches(str(value), [str(c) for c in choices], n=1) if isinstance(value, str) else []
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        hint = did_you_mean(str(value), [str(c) for c in choices])
         raise ctx.error(path, expected(tp) + hint, value)
     if tp is bool:
         if isinstance(value, bool):

@@ -24,7 +24,6 @@ legs; the default, :data:`FOOT_CONTACT_ANGLE_DEG`, is where the feet of a retrac
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
@@ -34,7 +33,7 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from codesign.errors import SpecError, UserError
+from codesign.errors import SpecError, UserError, did_you_mean
 from codesign.morphology import (
     band,
     MIN_LEGS,
@@ -168,8 +167,7 @@ class Family(ABC):
             raise ctx.error(path, f"a mapping with a type ({', '.join(FAMILIES)})", value)
         kind = value.get("type", NOTHING)
         if not isinstance(kind, str) or kind not in FAMILIES:
-            close = difflib.get_close_matches(kind, list(FAMILIES), n=1) if isinstance(kind, str) else []
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(kind, list(FAMILIES))
             raise ctx.error(f"{path}.type", f"one of {', '.join(FAMILIES)}{hint}", kind)
         family = build(FAMILIES[kind], value, path, ctx)
         family.check(path, ctx, value)
@@ -216,8 +214,7 @@ def _base_layout(name: str, n_legs: int | None, seed: int) -> Morphology:
 
 def _check_base(base: str, path: str, ctx: Context) -> None:
     if base not in BASES:
-        close = difflib.get_close_matches(base, list(BASES), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        hint = did_you_mean(base, list(BASES))
         raise ctx.error(f"{path}.base", f"one of {', '.join(BASES)}{hint}", base)
 
 
@@ -267,8 +264,7 @@ class PolyhedraFamily(Family):
             raise ctx.error(f"{path}.names", "a non-empty list of polyhedra", raw.get("names"))
         for i, n in enumerate(self.names):
             if n not in POLYHEDRA:
-                close = difflib.get_close_matches(n, list(POLYHEDRA), n=1)
-                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                hint = did_you_mean(n, list(POLYHEDRA))
                 raise ctx.error(f"{path}.names[{i}]", f"one of {', '.join(POLYHEDRA)}{hint}", n)
 
     def fixed_leg_counts(self) -> tuple[int, ...] | None:

@@ -9,7 +9,6 @@ one line ``<file>: <key.path>: <expected>, got <value>`` otherwise. See docs/stu
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import hashlib
 import inspect
 import json
@@ -23,8 +22,7 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 
-from codesign.errors import SpecError
-from codesign.errors import UserError
+from codesign.errors import SpecError, UserError, did_you_mean
 from codesign.isotropy import DEFAULT_DIRECTIONS, SURROGATE_METRICS
 from codesign.sim.metrics import METRICS
 from codesign.sim.tasks import TASK_NAMES  # imports without MuJoCo, so validating a spec stays light
@@ -82,8 +80,7 @@ def _one_of(choices: Sequence[str], what: str):
     def check(v: str) -> str | None:
         if v in choices:
             return None
-        close = difflib.get_close_matches(v, list(choices), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        hint = did_you_mean(v, list(choices))
         return f"{what}, one of {', '.join(choices)}{hint}"
     return check
 
@@ -105,8 +102,7 @@ class TaskName(str):
         names = task_names()
         if isinstance(value, str) and value in names:
             return value  # a plain str: specs are dumped as YAML and compared as plain data
-        close = difflib.get_close_matches(str(value), list(names), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        hint = did_you_mean(str(value), list(names))
         raise ctx.error(path, f"{cls.yaml_expected()}{hint}", value)
 
 
@@ -114,8 +110,7 @@ def _each_of(choices: Sequence[str], what: str):
     def check(values: tuple[str, ...]) -> str | None:
         for v in values:
             if v not in choices:
-                close = difflib.get_close_matches(v, list(choices), n=1)
-                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                hint = did_you_mean(v, list(choices))
                 return f"{what}, each one of {', '.join(choices)}{hint}"
         if len(set(values)) != len(values):
             return f"{what} without repeats"
@@ -315,14 +310,12 @@ def _check_task_overrides(task: str, overrides: Mapping[str, Any], ctx: Context)
     for key, value in overrides.items():
         names, where = settings, f"task_overrides.{task}.{key}"
         if key not in names:
-            close = difflib.get_close_matches(str(key), names, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(str(key), names)
             raise ctx.error(where, f"one of the {task} settings {', '.join(names)}{hint}", Raw(f"unknown key {key!r}"))
         if key == "randomization" and isinstance(value, Mapping):
             for sub in value:
                 if sub not in randomization:
-                    close = difflib.get_close_matches(str(sub), randomization, n=1)
-                    hint = f" (did you mean {close[0]!r}?)" if close else ""
+                    hint = did_you_mean(str(sub), randomization)
                     raise ctx.error(f"{where}.{sub}", f"one of the randomization settings {', '.join(randomization)}"
                                     f"{hint}", Raw(f"unknown key {sub!r}"))
     try:
@@ -463,8 +456,7 @@ def make_sampler(spec: StudySpec, seed: int, ctx: Context | None = None) -> Any:
         if key in reserved:
             raise ctx.error(f"sampler.options.{key}", "an option other than seed and search_space (the study sets them)", options[key])
         if key not in accepted:
-            close = difflib.get_close_matches(key, accepted, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(key, accepted)
             raise ctx.error(f"sampler.options.{key}", f"an option of optuna's {cls.__name__}{hint}", Raw(f"unknown option {key!r}"))
     kwargs: dict[str, Any] = dict(options, seed=seed)
     if spec.sampler.type == "grid":
