@@ -38,3 +38,20 @@ def test_committed_tables_have_the_schema(folder):
                                                             else LEARNING_CURVES_SCHEMA)
     for name in ("spec.yaml", "meta.json"):
         assert (folder / name).is_file(), name
+
+
+POWERED = RESULTS / "redundancy-powered"
+
+
+@pytest.mark.skipif(not (POWERED / "meta.json").is_file(), reason="the powered study is not in this checkout")
+def test_the_powered_study_in_parts_still_resumes_with_this_code():
+    """It runs over several sessions: a change to the spec schema or its defaults would make the
+    next part refuse the folder ("started with a different spec")."""
+    import json
+
+    from codesign.study.spec import load_spec
+
+    meta = json.loads((POWERED / "meta.json").read_text())
+    spec = load_spec(RESULTS.parent / "studies" / "redundancy-powered.yaml")
+    assert spec.design_hash() == meta["spec_hash"]
+    assert spec.name == meta["study_name"]
