@@ -38,19 +38,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _variant(text: str) -> tuple[str, dict]:
-    import yaml
-
-    from codesign.errors import UserError
+    from codesign.study.config import parse_assignments
 
     if text in ("study", "current"):
         return text, {}
-    out = {}
-    for part in text.split(","):
-        key, sep, value = part.partition("=")
-        if not sep or not key.strip():
-            raise UserError(f"--variant: KEY=VALUE[,KEY=VALUE], 'study' or 'current', got {text!r}")
-        out[key.strip()] = yaml.safe_load(value)
-    return text, out
+    return text, parse_assignments(text.split(","), "--variant")
 
 
 def select_panel(trials, evaluations, task: str, size: int, eta: tuple[float, float], fails_above: float) -> list[int]:

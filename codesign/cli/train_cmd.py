@@ -63,20 +63,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _overrides(items: list[str], flag: str = "--set") -> dict:
-    import yaml
+    from codesign.study.config import parse_assignments
 
-    from codesign.errors import UserError
-
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise UserError(f"{flag}: expected KEY=VALUE, got {item!r}")
-        try:
-            out[key.strip()] = yaml.safe_load(value)
-        except yaml.YAMLError:
-            raise UserError(f"{flag} {key}: cannot parse value {value!r}") from None
-    return out
+    return parse_assignments(items, flag)
 
 
 def _stderr(msg: str) -> None:

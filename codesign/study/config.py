@@ -284,3 +284,21 @@ def to_plain(obj: Any) -> Any:
     if isinstance(obj, (list, tuple)):
         return [to_plain(v) for v in obj]
     return obj
+
+
+def parse_assignments(items, flag: str = "--set") -> dict[str, Any]:
+    """``KEY=VALUE`` strings (VALUE read as YAML) as a dict; a malformed one raises a one-line
+    :class:`~codesign.errors.UserError` naming ``flag``. The one parser behind every command-line
+    ``KEY=VALUE`` option (dotted spec keys go through :func:`codesign.study.spec.apply_overrides`)."""
+    from codesign.errors import UserError
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = str(item).partition("=")
+        if not sep or not key.strip():
+            raise UserError(f"{flag}: expected KEY=VALUE, got {item!r}")
+        try:
+            out[key.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise UserError(f"{flag} {key}: cannot parse value {value!r}") from None
+    return out
