@@ -37,7 +37,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import yaml
 
-    from codesign.study.evaluators import FakeEvaluator, SimEvaluator
+    from codesign.study.evaluators import make_evaluator
     from codesign.study.progress import format_duration
     from codesign.study.spec import load_spec
 
@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         spec = dataclasses.replace(spec, executor=dataclasses.replace(spec.executor, address=args.address))
     # Each Ray trial gets its CPU share for MuJoCo's threads; a serial run uses every core.
     share = max(1, int(spec.executor.cpus_per_trial)) if spec.executor.type == "ray" else None
-    evaluator = FakeEvaluator() if args.fake else SimEvaluator(nthread=share)
+    evaluator = make_evaluator("fake") if args.fake else make_evaluator("sim", nthread=share)
     if args.fake and spec.output is None:
         spec = dataclasses.replace(spec, output_dir=Path("results") / f"{spec.name}-fake")
     if args.check:

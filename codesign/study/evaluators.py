@@ -21,7 +21,8 @@ from codesign.sim.metrics import METRICS as _METRICS
 from codesign.errors import UserError
 from codesign.morphology import Morphology
 
-__all__ = ["Evaluator", "SimEvaluator", "FakeEvaluator", "RESULT_KEYS", "check_results"]
+__all__ = ["Evaluator", "SimEvaluator", "FakeEvaluator", "RESULT_KEYS", "check_results", "register_evaluator",
+           "make_evaluator", "evaluator_names"]
 
 
 #: Keys every per-task result dict must have (contracts.md).
@@ -176,3 +177,32 @@ def _jsonable(value: Any, where: str) -> Any:
     if isinstance(value, (list, tuple)):
         return [_jsonable(v, where) for v in value]
     raise ValueError(f"evaluator result {where} is a {type(value).__name__}, which cannot be stored")
+
+
+_EVALUATORS: dict[str, type[Evaluator]] = {"sim": SimEvaluator, "fake": FakeEvaluator}
+
+
+def register_evaluator(cls: type[Evaluator], *, replace: bool = False) -> type[Evaluator]:
+    """Add an :class:`Evaluator` subclass under its ``name`` (usable as a class decorator)."""
+    if not (isinstance(cls, type) and issubclass(cls, Evaluator)) or not isinstance(getattr(cls, "name", None), str):
+        raise UserError(f"register_evaluator needs an Evaluator subclass with a name, got {cls!r}")
+    if cls.name in _EVALUATORS and _EVALUATORS[cls.name] is not cls and not replace:
+        raise UserError(f"evaluator {cls.name!r} is already registered (replace=True to redefine it)")
+    _EVALUATORS[cls.name] = cls
+    return cls
+
+
+def evaluator_names() -> tuple[str, ...]:
+    return tuple(_EVALUATORS)
+
+
+def make_evaluator(name: str, **options: Any) -> Evaluator:
+    """The registered evaluator ``name`` built with ``options``."""
+    from codesign.errors import did_you_mean
+
+    try:
+        cls = _EVALUATORS[name]
+    except KeyError:
+        raise UserError(f"evaluator {name!r} not found; available: {', '.join(_EVALUATORS)}"
+                        f"{did_you_mean(name, _EVALUATORS)}") from None
+    return cls(**options)

@@ -85,6 +85,12 @@ def _one_of(choices: Sequence[str], what: str):
     return check
 
 
+def _executor_types() -> tuple[str, ...]:
+    from codesign.study.executors import executor_types
+
+    return executor_types()
+
+
 class TaskName(str):
     """A registered task's name, checked against the registry when the spec is read (so tasks that
     users register with :func:`codesign.sim.tasks.register_task` are accepted)."""
@@ -228,7 +234,8 @@ class AuditSpec:
 
 @dataclass(frozen=True)
 class ExecutorSpec:
-    type: Literal["serial", "ray"] = "ray"
+    type: str = option("ray", check=lambda v: None if v in _executor_types() else
+                       f"one of {', '.join(_executor_types())}{did_you_mean(v, _executor_types())}")
     address: str | None = None
     workers: int | None = option(None, check=_at_least(1))
     cpus_per_trial: float = option(1.0, check=_positive)

@@ -94,3 +94,17 @@ def test_storage_contract(tmp_path, storage):
 @parametrize_sampler
 def test_sampler_contract(tmp_path, sampler):
     _check_contract(*_study(tmp_path, sampler=sampler))
+
+
+def test_executors_and_evaluators_are_registries_that_name_what_exists():
+    from codesign.errors import UserError
+    from codesign.study.evaluators import evaluator_names, make_evaluator
+    from codesign.study.executors import executor_types, make_executor
+    from codesign.study.spec import ExecutorSpec
+
+    assert set(executor_types()) >= {"serial", "ray"} and set(evaluator_names()) >= {"sim", "fake"}
+    assert make_evaluator("fake").fake and make_executor(ExecutorSpec(type="serial"), FakeEvaluator()).capacity == 1
+    with pytest.raises(UserError, match=r"evaluator 'sym' not found; available: sim, fake.*did you mean 'sim'"):
+        make_evaluator("sym")
+    with pytest.raises(UserError, match=r"executor 'serail' not found; available: serial, ray.*did you mean 'serial'"):
+        make_executor(type("Spec", (), {"type": "serail"})(), FakeEvaluator())  # what a spec refuses at load
