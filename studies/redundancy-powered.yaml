@@ -32,5 +32,5 @@ executor:
   type: ray
   workers: 2
 audit:
-  size: 2          # bodies per leg count, one per eta bin
+  size: 3          # bodies per leg count, one per eta bin
   tasks: [flat]
