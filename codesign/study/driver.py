@@ -181,17 +181,20 @@ class _Driver:
                 seed = derive_seed(self.spec.seed, "sampler") if self.spec.sampler.type == "qmc" else \
                     derive_seed(self.spec.seed, "sampler", n_existing)  # a resumed run must not replay the first draws
                 self.study.sampler = make_sampler(self.spec, seed)
+                stopped = "interrupted"  # unless the loop returns: a signal or an error ends this part
                 try:
                     self._loop()
+                    stopped = self._stop_reason() or "stopped"
                 finally:
                     self.store.write(self.study.get_trials(deepcopy=False))
                     self.progress.close(self.counts, self.pruning.open_slots())
-                stopped = self._stop_reason() or "stopped"
-                wall = time.monotonic() - start
-                logger.info("study %s: %s after %.1f s; told %d (%s)", self.spec.name, stopped, wall, self.told,
-                            self.counts)
-                self._write_meta({"started": started, "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-                                  "wall_seconds": round(wall, 3), "told": self.told, "stopped": stopped})
+                    # Every part of a study run in parts is recorded, an interrupted one too.
+                    wall = time.monotonic() - start
+                    logger.info("study %s: %s after %.1f s; told %d (%s)", self.spec.name, stopped, wall, self.told,
+                                self.counts)
+                    self._write_meta({"started": started,
+                                      "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                                      "wall_seconds": round(wall, 3), "told": self.told, "stopped": stopped})
         finally:
             if self.owns_executor and self.executor is not None:
                 self.executor.close()

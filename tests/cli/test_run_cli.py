@@ -78,6 +78,11 @@ def test_signal_prints_the_command_that_continues(tmp_path, signum, name, status
     done = len(table)
     # The signal never lands inside Optuna's journal lock, where it would turn into an OSError that fails a trial.
     assert done > 0 and not table["state"].eq("FAIL").any(), table["error"].dropna().tolist()
+    # The stopped part is recorded in meta.json like a finished one.
+    import json
+
+    run = json.loads((tmp_path / "out" / "meta.json").read_text())["runs"][-1]
+    assert run["stopped"] == "interrupted" and run["wall_seconds"] > 0
     again = subprocess.run(_cli(*argv, "--quiet", "--set", f"n_trials={done + 3}"), capture_output=True, text=True,
                            cwd=tmp_path, timeout=120)
     assert again.returncode == 0, again.stderr
