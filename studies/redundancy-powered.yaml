@@ -5,7 +5,7 @@
 # 80% power at alpha 0.05 with Bonferroni over the three pairs; the other three (20 vs 32 legs on
 # flat ground) have pilot effects near zero and would need more than 400. The quotas cover those
 # four bins only: the low-eta bins need no power and no 12-leg layout reaches much above 0.85.
-# 3 x 4 x 109 = 1,308 bodies x 2 tasks: about 8 hours on a 2-core machine, so it runs in parts
+# 3 x 4 x 109 = 1,308 bodies x 2 tasks: about 10 hours on a 2-core machine, so it runs in parts
 # (`codesign run studies/redundancy-powered.yaml` again continues it; commit the results folder
 # with its journal between parts). A new seed: the bodies are not the pilot's.
 name: redundancy-powered
