@@ -25,6 +25,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from codesign.errors import MorphologyError
 from codesign.morphology import Morphology
 from codesign.sim.tasks import TaskDefinition, register_task, task_names
 from codesign.study.search_space import Family, Range, register_family
@@ -51,7 +52,8 @@ class RingsFamily(Family):
         tilt = self.tilt_rad.suggest(trial, f"{self.name}_tilt_rad")
         per_ring = (n_legs - 2) // 2
         if n_legs < 4 or n_legs % 2:
-            raise ValueError(f"rings needs an even leg count >= 4, got {n_legs}")
+            # A MorphologyError fails this trial alone; any other exception here would stop the study as a bug.
+            raise MorphologyError(f"rings needs an even leg count >= 4, got {n_legs}")
         rows = [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]
         for sign, offset in ((1.0, 0.0), (-1.0, math.pi / per_ring)):
             for k in range(per_ring):
