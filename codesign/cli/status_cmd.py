@@ -202,6 +202,8 @@ def _print(s: dict[str, Any]) -> None:
           f"PRUNED {st.get('PRUNED', 0)}, FAIL {st.get('FAIL', 0) - st.get('interrupted', 0)} "
           f"(+{st.get('interrupted', 0)} interrupted and redone), RUNNING {st.get('RUNNING', 0)}"
           + (f", WAITING {st['WAITING']}" if st.get("WAITING") else ""))
+    if st.get("RUNNING") and str(s.get("driver", "")).startswith("not running"):
+        print(f"  {st['RUNNING']} trials were in flight when the last run stopped: the next run redoes them")
     if "per_leg_count" not in s:
         print("  no trials table yet")
         return
