@@ -16,6 +16,7 @@ task_overrides:
   terrain: {duration_s: 5.0}
 training:
   sim_steps: 500000   # physics steps per body and task: the same compute for every body
+  adapt: gains        # the protocol its committed results were made with (the default is now gains+rule)
 evaluation:
   episodes: 64
 executor:

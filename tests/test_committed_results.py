@@ -55,3 +55,22 @@ def test_the_powered_study_in_parts_still_resumes_with_this_code():
     spec = load_spec(RESULTS.parent / "studies" / "redundancy-powered.yaml")
     assert spec.design_hash() == meta["spec_hash"]
     assert spec.name == meta["study_name"]
+
+
+@pytest.mark.parametrize("study, folder", [("redundancy-small", "redundancy-small-v2"), ("symmetric", "symmetric")])
+def test_shipped_specs_still_describe_their_committed_results(study, folder):
+    """Running the shipped spec into a new folder repeats the committed study's training protocol
+    (a later default must not silently change what ``codesign run studies/X.yaml`` reproduces)."""
+    import yaml
+
+    from codesign.study.spec import load_spec
+
+    if not (RESULTS / folder / "spec.yaml").is_file():
+        pytest.skip(f"{folder} is not in this checkout")
+    stored = yaml.safe_load((RESULTS / folder / "spec.yaml").read_text())
+    spec = load_spec(RESULTS.parent / "studies" / f"{study}.yaml").to_dict()
+    for key in ("seed", "tasks", "task_overrides", "evaluation", "objectives"):
+        assert spec[key] == stored[key], key
+    for key, value in stored["training"].items():
+        assert spec["training"][key] == value, f"training.{key}"
+    assert spec["surrogate"]["prune"] == stored["surrogate"]["prune"]
