@@ -24,9 +24,10 @@ SPEC = """\
 name: tiny
 search_space: space.yaml
 output: {output}
-seed: 1
-n_trials: 4
+seed: 3
+n_trials: 8
 tasks: [flat]
+references: [thomson]
 task_overrides: {{flat: {{duration_s: 1.5, metric_start_s: 0.5}}}}
 objectives: [{{metric: tracking_error_mps, task: flat, direction: minimize}}]
 training: {{sim_steps: 2400, population: 4, episodes: 1, episode_s: 1.5, val_episodes: 1, val_every: 1}}
@@ -66,6 +67,9 @@ def test_audit_of_a_tiny_study(tiny_study, monkeypatch):
     lines = []
     df = run_audit(tiny_study, cfg, progress=lines.append)
     assert sorted(df.n_legs) == [6, 12] and set(df.task) == {"flat"}
+    trials = pd.read_parquet(tiny_study / "trials.parquet")
+    references = set(trials.loc[trials.reference.notna(), "trial"])
+    assert references == {0, 1} and not references & set(df.trial)  # the panel is drawn from sampled bodies
     assert len(lines) == 2 and lines[0].startswith("audit 1/2: trial ")
     assert (df.long_sim_steps >= 2 * df.study_sim_steps).all()
     for prefix in ("study", "long", "mpc", "studypol", "prior", "rule"):
