@@ -261,12 +261,14 @@ def audit_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tr
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from codesign.analysis.style import label as axis_label
+    from codesign.analysis.style import leg_colors
     from codesign.fileio import atomic_path
 
     refs = [(r, label) for r, label in (("long", "retrained, 10x budget"), ("mpc", "MPC reference"),
                                          ("prior", "prior, zero shot")) if f"{r}_{metric}" in audit]
     fig, axes = plt.subplots(1, len(refs), figsize=(3.4 * len(refs), 3.2), squeeze=False)
-    colors = {12: "tab:blue", 20: "tab:orange", 32: "tab:green"}
+    colors = leg_colors(sorted(int(n) for n in audit["n_legs"].unique()))
     for ax, (ref, label) in zip(axes[0], refs):
         x_col = "studypol" if ref == "mpc" and f"studypol_{metric}" in audit else "study"
         for n, g in audit.groupby("n_legs"):
@@ -275,8 +277,8 @@ def audit_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tr
         if len(vals):
             lo, hi = float(vals.min()), float(vals.max())
             ax.plot([lo, hi], [lo, hi], color="0.6", lw=0.8, ls="--")
-        ax.set_xlabel(f"study's controller: {metric}" + (" (MPC episodes)" if x_col == "studypol" else ""))
-        ax.set_ylabel(f"{label}: {metric}")
+        ax.set_xlabel(f"study's controller, {axis_label(metric)}" + ("\n(on the MPC's episodes)" if x_col == "studypol" else ""))
+        ax.set_ylabel(axis_label(metric))
         ax.set_title(label, fontsize=9)
     axes[0][0].legend(fontsize=7, frameon=False)
     fig.tight_layout()
