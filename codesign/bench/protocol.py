@@ -92,12 +92,12 @@ def run(args: argparse.Namespace) -> int:
         base, current = base.replace(sim_steps=args.sim_steps), current.replace(sim_steps=args.sim_steps)
     task = task_config(args.task, (spec.task_overrides or {}).get(args.task))
     by_trial = trials.set_index("trial")
+    prior = start_params(SharedLegPolicy(()), base)[0]  # the same zero-shot start for every body
     rows = []
     for number in picks:
         row = by_trial.loc[number]
         morph = morphology_of(row.to_dict() | {"trial": number})
         runner = EpisodeRunner(morph)
-        prior = start_params(SharedLegPolicy(()), base)[0]
         zero = evaluate(morph, task, prior, episodes=args.episodes, seed=args.seed, runner=runner, split=args.split)
         zs = zero.summary()
         for name, changes in variants:

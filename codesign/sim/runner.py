@@ -34,7 +34,6 @@ from codesign.sim.tasks import EpisodeBatch, task_definition
 
 __all__ = ["Observation", "EpisodeResults", "EpisodeRunner", "Session", "Policy", "REWARD_WEIGHTS"]
 
-_CONTACT_N = CONTACT_N  # touch sensor reading above which a foot counts as in contact
 _MAX_SPEED = 100.0  # m/s or rad/s: anything faster is a blow-up, not locomotion
 _RECORD = ("qpos", "qvel", "actuator_force", "actuator_velocity", "sensordata")
 
@@ -441,7 +440,7 @@ class Session:
             leg_axis=np.einsum("bij,nj->bni", rot, self.dirs),
             leg_pos=q_obs[:, 7:7 + n] + self.offsets + self.noise_q[:, kk],
             leg_vel=v_obs[:, 6:6 + n] + self.noise_qd[:, kk],
-            contact=(s_obs[:, :n] > _CONTACT_N).astype(float),
+            contact=(s_obs[:, :n] > CONTACT_N).astype(float),
             command=self.episodes.command_mps,
             prev_action=self.a_prev,
             leg_dirs=self.dirs,
@@ -533,7 +532,7 @@ class Session:
         self.positions[good, k + 1] = rq[:, -1, :2]
         self.vel_xy[good, k] = rv[:, :, :2].mean(axis=1)
         self.speed[good, k] = np.linalg.norm(rv[:, -1, :3], axis=1)
-        self.touching[good, k] = (rec["sensordata"][:, -1, :n] > _CONTACT_N).any(axis=1)
+        self.touching[good, k] = (rec["sensordata"][:, -1, :n] > CONTACT_N).any(axis=1)
         power = rec["actuator_force"] * rec["actuator_velocity"]
         self.work[good] += np.maximum(power, 0.0).sum(axis=(1, 2)) * cfg.timestep_s
         if step_reward is not None:

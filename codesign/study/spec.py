@@ -312,19 +312,18 @@ def _check_task_overrides(task: str, overrides: Mapping[str, Any], ctx: Context)
     """Refuse at load what would fail every trial in the worker: unknown or invalid task settings."""
     from codesign.sim.tasks import DomainRandomization, TaskConfig, load
 
-    settings = [f.name for f in dataclasses.fields(TaskConfig) if f.name != "name"]
-    randomization = [f.name for f in dataclasses.fields(DomainRandomization)]
-    for key, value in overrides.items():
-        names, where = settings, f"task_overrides.{task}.{key}"
-        if key not in names:
-            hint = did_you_mean(str(key), names)
-            raise ctx.error(where, f"one of the {task} settings {', '.join(names)}{hint}", Raw(f"unknown key {key!r}"))
-        if key == "randomization" and isinstance(value, Mapping):
-            for sub in value:
-                if sub not in randomization:
-                    hint = did_you_mean(str(sub), randomization)
-                    raise ctx.error(f"{where}.{sub}", f"one of the randomization settings {', '.join(randomization)}"
-                                    f"{hint}", Raw(f"unknown key {sub!r}"))
+    def refuse_unknown(keys, allowed: list[str], where: str, what: str) -> None:
+        for key in keys:
+            if key not in allowed:
+                raise ctx.error(f"{where}.{key}", f"one of the {what} {', '.join(allowed)}{did_you_mean(str(key), allowed)}",
+                                Raw(f"unknown key {key!r}"))
+
+    where = f"task_overrides.{task}"
+    refuse_unknown(overrides, [f.name for f in dataclasses.fields(TaskConfig) if f.name != "name"], where,
+                   f"{task} settings")
+    if isinstance(overrides.get("randomization"), Mapping):
+        refuse_unknown(overrides["randomization"], [f.name for f in dataclasses.fields(DomainRandomization)],
+                       f"{where}.randomization", "randomization settings")
     try:
         load(task, overrides=thaw(overrides))
     except (UserError, TypeError, ValueError) as exc:
