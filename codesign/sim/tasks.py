@@ -56,6 +56,9 @@ _SPLIT_CODE = {"train": 101, "eval": 202, "val": 303}
 class DomainRandomization:
     """Per-episode randomisation ranges (paper, Table S2). ``enabled=False`` gives nominal physics."""
 
+    # How a study spec's task_overrides are validated (pydantic reads it; plain data, so this
+    # module does not import pydantic): strict types, no unknown keys.
+    __pydantic_config__ = {"extra": "forbid", "strict": True}
     enabled: bool = True
     friction: tuple[float, float] = (0.1, 0.8)
     core_com_m: float = 0.05  # additive, per axis
@@ -121,6 +124,8 @@ class TaskConfig:
         ``rest_hold_s``.
       randomization: domain randomisation ranges.
     """
+
+    __pydantic_config__ = {"extra": "forbid", "strict": True}  # as DomainRandomization's
 
     name: str
     duration_s: float = 5.0

@@ -1,31 +1,39 @@
-"""Frozen dataclass configs read from YAML, with one-line :class:`SpecError` messages.
+"""Frozen dataclass configs read from YAML and validated by pydantic, with one-line :class:`SpecError` messages.
 
 Every config section is a frozen dataclass whose fields carry their defaults (as in MuJoCo
 Playground's ``default_config``), so a YAML file only names what it changes. :func:`build`
-walks a mapping against a dataclass: unknown keys (with a close-match suggestion), wrong types
-and failed per-field checks raise ``SpecError("<file>: <key.path>: <expected>, got <value>")``.
+validates a mapping against a section with pydantic (strict types, ``extra="forbid"``): field
+types, nested sections, unknown keys and the per-field :class:`Check` s. Its first error becomes
+``SpecError("<file>: <key.path>: <expected>, got <value>")``, with a close-match suggestion for a
+misspelt key or choice.
 
 Field types understood: ``bool``, ``int``, ``float``, ``str``, ``X | None``, ``Literal[...]``,
-``tuple[X, ...]``, ``tuple[X, Y]``, ``Mapping[str, Any]`` (frozen on read), nested
-dataclasses, and any class with a ``from_yaml(value, path, ctx)`` classmethod.
+``tuple[X, ...]``, ``tuple[X, Y]``, ``Mapping[str, Any]`` (frozen on read), nested sections,
+``Annotated[X, Check(...)]``, and any class with its own ``__get_pydantic_core_schema__`` (a
+shorthand such as :class:`~codesign.study.search_space.Range`, or a registry dispatch such as
+:class:`~codesign.study.search_space.Family`); such a class describes itself in messages with
+``yaml_expected`` and may name the type its keys are read as with ``config_type(raw)``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
+import functools
+import json
+import re
 import types
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
+from typing import Annotated, Any, Literal, Union, get_args, get_origin, get_type_hints
 
 import yaml
 
 from codesign.errors import SpecError, did_you_mean
 
-__all__ = ["Context", "NOTHING", "Raw", "SEED_MAX", "build", "check_seed", "convert", "option", "read_yaml", "show",
-           "thaw", "to_plain"]
+__all__ = ["Check", "Context", "LOADER_ONLY", "NOTHING", "Raw", "RelativeContext", "SEED_MAX", "SECTION_CONFIG", "build", "check_seed",
+           "expected", "invalid", "load_yaml_text", "read_yaml", "section", "show", "thaw", "to_plain", "validate", "python_input",
+           "yaml_fields"]
 
 #: Seeds are kept to what every consumer takes: numpy's legacy RandomState (inside Optuna's
 #: samplers) and uint32 seed arrays stop at 2**32 - 1, and the tables store seeds as int64;
@@ -79,16 +87,79 @@ class Context:
         return SpecError(f"{self.file}: {path or '(top level)'}: {expected}, got {show(value)}")
 
 
-def option(default: Any = dataclasses.MISSING, *, check: Callable[[Any], str | None] | None = None,
-           factory: Callable[[], Any] | None = None, yaml_key: bool = True) -> Any:
-    """A dataclass field with a validity ``check`` (returns what was expected, or ``None`` when fine).
+@dataclasses.dataclass(frozen=True)
+class RelativeContext(Context):
+    """The context a cross-field check sees inside validation: its errors are relative to the value
+    being validated (pydantic adds where that value is)."""
 
-    ``yaml_key=False`` marks fields filled by the loader, not read from YAML.
+    file: str = ""
+    base_dir: Path = Path(".")
+
+    def error(self, path: str, expected: str, value: Any = NOTHING) -> Exception:
+        return invalid(expected, path.lstrip("."), value)
+
+
+#: pydantic settings of every config section: no type coercion (``1`` is not ``true``, ``"3"`` is not
+#: ``3``), no unknown keys.
+SECTION_CONFIG = {"extra": "forbid", "strict": True}
+#: Field metadata of keys filled by the loader (``source``), which YAML may not set.
+LOADER_ONLY = MappingProxyType({"yaml": False})
+
+
+def section(cls: type) -> type:
+    """Mark a frozen dataclass as a config section (pydantic validates it with :data:`SECTION_CONFIG`)."""
+    cls.__pydantic_config__ = SECTION_CONFIG
+    return cls
+
+
+def invalid(expected: str, key: str = "", value: Any = NOTHING) -> Exception:
+    """The error a validator raises: what was ``expected`` at ``key`` below the value being validated
+    (``""``: the value itself), and the ``value`` to show (default: the input there)."""
+    from pydantic_core import PydanticCustomError
+
+    return PydanticCustomError("codesign", "{expected}", {"expected": expected, "key": key, "value": value})
+
+
+@dataclasses.dataclass(frozen=True)
+class Check:
+    """``Annotated`` metadata: ``test(value)`` returns what was expected, or ``None`` when the value is fine.
+
+    ``describe()``, when given, is how the type is named in messages (e.g. the registered task names).
     """
-    meta = {"check": check, "yaml": yaml_key}
-    if factory is not None:
-        return dataclasses.field(default_factory=factory, metadata=meta)
-    return dataclasses.field(default=default, metadata=meta)
+
+    test: Callable[[Any], str | None]
+    describe: Callable[[], str] | None = None
+
+    def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> Any:
+        from pydantic_core import core_schema
+
+        def run(value: Any) -> Any:
+            if value is not None:
+                want = self.test(value)
+                if want:
+                    raise invalid(want)
+            return value
+
+        return core_schema.no_info_after_validator_function(run, handler(source))
+
+
+def _float_resolver(loader: type) -> type:
+    # YAML 1.1 needs a dot in a float, so PyYAML reads 1e-3 as a string; a config means the number.
+    loader.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+        list("-+0123456789"))
+    return loader
+
+
+@_float_resolver
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, reading ``1e-3`` as a number."""
+
+
+def load_yaml_text(text: str) -> Any:
+    """YAML text as data (the safe loader; ``1e-3`` is a number)."""
+    return yaml.load(text, Loader=_Loader)
 
 
 def read_yaml(path: Path, ctx: Context) -> Any:
@@ -98,7 +169,7 @@ def read_yaml(path: Path, ctx: Context) -> Any:
     except OSError as exc:
         raise SpecError(f"{ctx.file}: a readable YAML file, got {exc.strerror or exc}") from None
     try:
-        return yaml.safe_load(text)
+        return load_yaml_text(text)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f"line {mark.line + 1}" if mark is not None else "(top level)"
@@ -110,6 +181,10 @@ def read_yaml(path: Path, ctx: Context) -> Any:
 def _join(path: str, key: str | int) -> str:
     if isinstance(key, int):
         return f"{path}[{key}]"
+    if not key:
+        return path
+    if key.startswith("["):
+        return f"{path}{key}"
     return f"{path}.{key}" if path else key
 
 
@@ -117,38 +192,155 @@ def yaml_fields(cls: type) -> list[dataclasses.Field]:
     return [f for f in dataclasses.fields(cls) if f.metadata.get("yaml", True)]
 
 
+@functools.lru_cache(maxsize=None)
+def _adapter(tp: Any) -> Any:
+    from pydantic import TypeAdapter
+
+    return TypeAdapter(tp)
+
+
+def _json(data: Any) -> str:
+    # Validation runs on JSON, where pydantic's strict mode reads objects as sections and arrays as
+    # tuples; YAML values JSON lacks (dates) are shown as text.
+    return json.dumps(data, default=str, allow_nan=True)
+
+
+def validate(tp: Any, data: Any, ctx: Context | None = None) -> Any:
+    """``data`` validated as ``tp`` by pydantic; a ``pydantic.ValidationError`` when it is not
+    (validators inside other validators raise it; :func:`build` turns it into a SpecError)."""
+    return _adapter(tp).validate_json(_json(data), context={"ctx": ctx} if ctx is not None else None)
+
+
+def python_input(value: Any) -> Any:
+    """YAML data as pydantic's strict Python mode takes it: lists become tuples (inside a validator,
+    which runs in Python mode even when the validation started from JSON)."""
+    if isinstance(value, Mapping):
+        return {k: python_input(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return tuple(python_input(v) for v in value)
+    return value
+
+
 def build(cls: type, data: Any, path: str, ctx: Context, **extra: Any) -> Any:
-    """An instance of dataclass ``cls`` from the mapping ``data`` (``extra``: loader-filled fields)."""
-    fields = yaml_fields(cls)
-    names = [f.name for f in fields]
-    if not isinstance(data, Mapping):
-        raise ctx.error(path, f"a mapping with keys {', '.join(names)}", data)
-    for key in data:
-        if key not in names:
-            hint = did_you_mean(str(key), names)
-            raise ctx.error(_join(path, str(key)), f"one of the keys {', '.join(names)}{hint}", Raw(f"unknown key {key!r}"))
-    hints = get_type_hints(cls)
-    kwargs: dict[str, Any] = dict(extra)
-    for f in fields:
-        sub = _join(path, f.name)
-        if f.name not in data:
-            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                raise ctx.error(sub, expected(hints[f.name]))
-            continue
-        raw = data[f.name]
-        value = convert(hints[f.name], raw, sub, ctx)
-        check = f.metadata.get("check")
-        if check is not None and value is not None:
-            want = check(value)
-            if want:
-                raise ctx.error(sub, want, raw)
-        kwargs[f.name] = value
-    return cls(**kwargs)
+    """An instance of section ``cls`` from the mapping ``data`` (``extra``: loader-filled fields),
+    frozen; a one-line SpecError naming ``path`` and the key when ``data`` does not validate."""
+    from pydantic import ValidationError
+
+    if isinstance(data, Mapping):
+        names = [f.name for f in yaml_fields(cls)]
+        for key in data:
+            if key not in names:  # loader-only fields too, which pydantic would take
+                raise ctx.error(_join(path, str(key)), f"one of the keys {', '.join(names)}{did_you_mean(str(key), names)}",
+                                Raw(f"unknown key {key!r}"))
+        data = {**data, **extra}
+    try:
+        obj = validate(cls, data, ctx)
+    except ValidationError as exc:
+        raise spec_error(exc, cls, data, path, ctx) from None
+    return _freeze_fields(obj)
+
+
+def _freeze_fields(obj: Any) -> Any:
+    """Mappings read-only and lists tuples inside a validated section, recursively (in place: the
+    section was just made)."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        for f in dataclasses.fields(obj):
+            object.__setattr__(obj, f.name, _freeze_fields(getattr(obj, f.name)))
+        return obj
+    if isinstance(obj, tuple):
+        return tuple(_freeze_fields(v) for v in obj)
+    return freeze(obj) if isinstance(obj, (Mapping, list)) else obj
+
+
+_UNKNOWN_KEY = ("unexpected_keyword_argument", "extra_forbidden")
+
+
+def spec_error(exc: Any, root: Any, data: Any, path: str, ctx: Context) -> SpecError:
+    """pydantic's first error (an unknown key first, as a reader expects) as one SpecError line."""
+    errors = exc.errors(include_url=False)
+    err = next((e for e in errors if e["type"] in _UNKNOWN_KEY), errors[0])
+    loc = tuple(err["loc"])
+    where = path
+    for key in loc:
+        where = _join(where, key)
+    info = err.get("ctx") or {}
+    kind = err["type"]
+    if kind == "value_error" and isinstance(info.get("error"), SpecError):
+        return info["error"]  # from another file (a search space), already located
+    if kind == "codesign":
+        value = info.get("value", NOTHING)
+        if value is NOTHING:
+            value = _raw_at(err.get("input", NOTHING), info.get("key", ""))
+        return ctx.error(_join(where, info.get("key", "")), info["expected"], value)
+    if kind in _UNKNOWN_KEY:
+        parent = _type_at(root, data, loc[:-1])
+        names = [f.name for f in yaml_fields(parent)] if dataclasses.is_dataclass(parent) else []
+        key = str(loc[-1])
+        return ctx.error(where, f"one of the keys {', '.join(names)}{did_you_mean(key, names)}", Raw(f"unknown key {key!r}"))
+    tp = _type_at(root, data, loc)
+    if kind.startswith("missing"):
+        return ctx.error(where, expected(tp))
+    value = err.get("input", NOTHING)
+    if kind == "value_error":  # a section's own __post_init__ check
+        return ctx.error(where, "valid settings", Raw(str(info.get("error"))))
+    if kind == "literal_error":
+        choices = [str(c) for c in get_args(_strip(tp))]
+        return ctx.error(where, expected(tp) + did_you_mean(value, choices), value)
+    return ctx.error(where, expected(tp), value)
+
+
+def _raw_at(value: Any, key: str) -> Any:
+    if key and isinstance(value, Mapping) and "." not in key and "[" not in key:
+        return value.get(key, NOTHING)
+    return value if not key else NOTHING
+
+
+def _strip(tp: Any) -> Any:
+    """``tp`` without ``Annotated`` metadata and without ``| None``."""
+    while True:
+        origin = get_origin(tp)
+        if origin is Annotated:
+            tp = get_args(tp)[0]
+        elif origin in (Union, types.UnionType):
+            inner = [a for a in get_args(tp) if a is not type(None)]
+            if len(inner) != 1:
+                return tp
+            tp = inner[0]
+        else:
+            return tp
+
+
+def _type_at(tp: Any, data: Any, loc: tuple) -> Any:
+    """The declared type at ``loc`` below ``tp`` (``data``: the raw value there, to resolve registry types)."""
+    for key in loc:
+        tp = _strip(tp)
+        resolve = getattr(tp, "config_type", None)
+        if callable(resolve):
+            tp = _strip(resolve(data))
+        if dataclasses.is_dataclass(tp) and isinstance(key, str):
+            tp = get_type_hints(tp, include_extras=True).get(key, Any)
+        elif get_origin(tp) is tuple and isinstance(key, int):
+            args = get_args(tp)
+            tp = args[0] if len(args) == 2 and args[1] is Ellipsis else (args[key] if key < len(args) else Any)
+        else:
+            return Any
+        if isinstance(data, Mapping):
+            data = data.get(key)
+        elif isinstance(data, (list, tuple)) and isinstance(key, int) and key < len(data):
+            data = data[key]
+        else:
+            data = None
+    return tp
 
 
 def expected(tp: Any) -> str:
     """How a type is described in messages."""
     origin = get_origin(tp)
+    if origin is Annotated:
+        for meta in get_args(tp)[1:]:
+            if isinstance(meta, Check) and meta.describe is not None:
+                return meta.describe()
+        return expected(get_args(tp)[0])
     if origin in (Union, types.UnionType):
         inner = [a for a in get_args(tp) if a is not type(None)]
         return " or ".join(expected(a) for a in inner) + " or null"
@@ -157,9 +349,10 @@ def expected(tp: Any) -> str:
     if origin is tuple:
         args = get_args(tp)
         if len(args) == 2 and args[1] is Ellipsis:
-            if get_origin(args[0]) is Literal or hasattr(args[0], "yaml_expected"):
+            item = _strip(args[0]) if get_origin(args[0]) is not Annotated else args[0]
+            if get_origin(item) is Literal or get_origin(item) is Annotated or hasattr(item, "yaml_expected"):
                 return f"a list, each {expected(args[0])}"
-            return f"a list of {_plural(args[0])}"
+            return f"a list of {_plural(item)}"
         return f"a list of {len(args)} {_plural(args[0])}"
     if tp is bool:
         return "true or false"
@@ -177,80 +370,9 @@ def expected(tp: Any) -> str:
 
 
 def _plural(tp: Any) -> str:
-    if dataclasses.is_dataclass(tp) or (hasattr(tp, "from_yaml") and not hasattr(tp, "yaml_expected")):
+    if dataclasses.is_dataclass(tp) or hasattr(tp, "__get_pydantic_core_schema__"):
         return "mappings"
     return {int: "integers", float: "numbers", str: "strings", bool: "booleans"}.get(tp, "items")
-
-
-def convert(tp: Any, value: Any, path: str, ctx: Context) -> Any:
-    """``value`` read from YAML as type ``tp`` (frozen), or a SpecError naming ``path``."""
-    origin = get_origin(tp)
-    if tp is Any:
-        return freeze(value)
-    if origin in (Union, types.UnionType):
-        args = get_args(tp)
-        if value is None and type(None) in args:
-            return None
-        inner = [a for a in args if a is not type(None)]
-        if len(inner) != 1:
-            raise TypeError(f"unsupported union {tp}")
-        try:
-            return convert(inner[0], value, path, ctx)
-        except SpecError:
-            if type(None) in args and not dataclasses.is_dataclass(inner[0]) and not hasattr(inner[0], "from_yaml"):
-                raise ctx.error(path, expected(tp), value) from None
-            raise
-    if origin is Literal:
-        choices = get_args(tp)
-        if isinstance(value, str) and value in choices:
-            return value
-        hint = did_you_mean(str(value), [str(c) for c in choices])
-        raise ctx.error(path, expected(tp) + hint, value)
-    if tp is bool:
-        if isinstance(value, bool):
-            return value
-        raise ctx.error(path, "true or false", value)
-    if tp is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return int(value)
-        raise ctx.error(path, "an integer", value)
-    if tp is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return float(value)
-        # PyYAML reads 1e-3 (no dot) as a string; accept what Python reads as a finite number.
-        if isinstance(value, str):
-            try:
-                number = float(value)
-            except ValueError:
-                number = math.nan
-            if math.isfinite(number):
-                return number
-        raise ctx.error(path, "a number", value)
-    if tp is str:
-        if isinstance(value, str):
-            return value
-        raise ctx.error(path, "a string", value)
-    if origin is tuple:
-        args = get_args(tp)
-        if not isinstance(value, (list, tuple)):
-            raise ctx.error(path, expected(tp), value)
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(convert(args[0], v, _join(path, i), ctx) for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise ctx.error(path, expected(tp), value)
-        return tuple(convert(a, v, _join(path, i), ctx) for i, (a, v) in enumerate(zip(args, value)))
-    if hasattr(tp, "from_yaml"):
-        return tp.from_yaml(value, path, ctx)
-    if dataclasses.is_dataclass(tp):
-        return build(tp, value, path, ctx)
-    if origin is Mapping or tp is Mapping:
-        if not isinstance(value, Mapping):
-            raise ctx.error(path, "a mapping", value)
-        for key in value:
-            if not isinstance(key, str):
-                raise ctx.error(_join(path, str(key)), "string keys", key)
-        return freeze(value)
-    raise TypeError(f"unsupported config type {tp!r} at {path}")
 
 
 def freeze(value: Any) -> Any:
@@ -298,7 +420,7 @@ def parse_assignments(items, flag: str = "--set") -> dict[str, Any]:
         if not sep or not key.strip():
             raise UserError(f"{flag}: expected KEY=VALUE, got {item!r}")
         try:
-            out[key.strip()] = yaml.safe_load(value)
+            out[key.strip()] = load_yaml_text(value)
         except yaml.YAMLError:
             raise UserError(f"{flag} {key}: cannot parse value {value!r}") from None
     return out

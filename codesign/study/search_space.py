@@ -27,9 +27,9 @@ import dataclasses
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 
@@ -46,7 +46,10 @@ from codesign.morphology import (
     squashed,
     thomson,
 )
-from codesign.study.config import NOTHING, Context, build, check_seed, convert, option, read_yaml, to_plain
+from codesign.study.config import (
+    LOADER_ONLY, NOTHING, SECTION_CONFIG, Check, Context, RelativeContext, Raw, build, check_seed, invalid, python_input, read_yaml,
+    section, to_plain, validate, yaml_fields,
+)
 
 __all__ = [
     "FOOT_RADIUS_M", "RETRACTED_FOOT_CENTRE_M", "FOOT_CONTACT_ANGLE_DEG", "BASES", "FAMILIES",
@@ -64,6 +67,7 @@ FOOT_CONTACT_ANGLE_DEG = 2.0 * math.degrees(math.asin(FOOT_RADIUS_M / RETRACTED_
 BASES = ("thomson", "fibonacci", "random", *POLYHEDRA)
 
 
+@section
 @dataclass(frozen=True)
 class Range:
     """A continuous parameter: fixed when ``low == high``, else an Optuna float parameter."""
@@ -75,20 +79,30 @@ class Range:
     yaml_expected: ClassVar[str] = "a number, [low, high] or {low: .., high: .., log: ..}"
 
     @classmethod
-    def from_yaml(cls, value: Any, path: str, ctx: Context) -> "Range":
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            out = cls(float(value), float(value))
-        elif isinstance(value, (list, tuple)) and len(value) == 2:
-            out = cls(*convert(tuple[float, float], value, path, ctx))
-        elif isinstance(value, Mapping):
-            out = build(cls, value, path, ctx)
-        else:
-            raise ctx.error(path, cls.yaml_expected, value)
-        if not (math.isfinite(out.low) and math.isfinite(out.high) and out.low <= out.high):
-            raise ctx.error(path, "finite bounds with low <= high", value)
-        if out.log and out.low <= 0:
-            raise ctx.error(path, "low > 0 for a log range", value)
-        return out
+    def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
+        from pydantic_core import core_schema
+
+        # A plain validator over a separate bounds section: pydantic reuses a class's schema by
+        # reference, which would skip a wrapper around this class's own schema the second time.
+        def shorthand(value: Any) -> "Range":
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                value = {"low": value, "high": value}
+            elif isinstance(value, (list, tuple)) and len(value) == 2:
+                value = {"low": value[0], "high": value[1]}
+            elif not isinstance(value, Mapping):
+                raise invalid(cls.yaml_expected)
+            b = validate(_Bounds, dict(value))
+            if not (math.isfinite(b.low) and math.isfinite(b.high) and b.low <= b.high):
+                raise invalid("finite bounds with low <= high")
+            if b.log and b.low <= 0:
+                raise invalid("low > 0 for a log range")
+            return cls(b.low, b.high, b.log)
+
+        return core_schema.no_info_plain_validator_function(shorthand)
+
+    @staticmethod
+    def config_type(raw: Any) -> Any:
+        return _Bounds
 
     @property
     def fixed(self) -> bool:
@@ -107,6 +121,15 @@ class Range:
         return {"low": self.low, "high": self.high, "log": True} if self.log else [self.low, self.high]
 
 
+@section
+@dataclass(frozen=True)
+class _Bounds:
+    low: float
+    high: float
+    log: bool = False
+
+
+@section
 @dataclass(frozen=True)
 class LegCounts:
     """Leg counts: a list of choices (categorical ``n_legs``) or ``{low, high, step}`` (integer ``n_legs``)."""
@@ -117,18 +140,28 @@ class LegCounts:
     yaml_expected: ClassVar[str] = f"a list of leg counts >= {MIN_LEGS} or {{low: .., high: .., step: ..}}"
 
     @classmethod
-    def from_yaml(cls, value: Any, path: str, ctx: Context) -> "LegCounts":
-        if isinstance(value, (list, tuple)):
-            counts = convert(tuple[int, ...], value, path, ctx)
-            if not counts or min(counts) < MIN_LEGS or len(set(counts)) != len(counts):
-                raise ctx.error(path, f"a non-empty list of distinct leg counts >= {MIN_LEGS}", value)
-            return cls(counts)
-        if isinstance(value, Mapping):
-            r = build(_IntRange, value, path, ctx)
-            if r.low < MIN_LEGS or r.high < r.low or r.step < 1:
-                raise ctx.error(path, f"{MIN_LEGS} <= low <= high and step >= 1", value)
-            return cls(tuple(range(r.low, r.high + 1, r.step)), r.step)
-        raise ctx.error(path, cls.yaml_expected, value)
+    def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
+        from pydantic_core import core_schema
+
+        def read(value: Any) -> "LegCounts":
+            if isinstance(value, (list, tuple)):
+                counts = validate(tuple[int, ...], list(value))
+                if not counts or min(counts) < MIN_LEGS or len(set(counts)) != len(counts):
+                    raise invalid(f"a non-empty list of distinct leg counts >= {MIN_LEGS}")
+                return cls(counts)
+            if isinstance(value, Mapping):
+                r = validate(_IntRange, dict(value))
+                if r.low < MIN_LEGS or r.high < r.low or r.step < 1:
+                    raise invalid(f"{MIN_LEGS} <= low <= high and step >= 1")
+                return cls(tuple(range(r.low, r.high + 1, r.step)), r.step)
+            raise invalid(cls.yaml_expected)
+
+        return core_schema.no_info_plain_validator_function(read)
+
+    @staticmethod
+    def config_type(raw: Any) -> Any:
+        """The type the YAML value is read as (for messages)."""
+        return tuple[int, ...] if isinstance(raw, (list, tuple)) else _IntRange
 
     def suggest(self, trial: Any) -> int:
         if self.step is None:
@@ -141,6 +174,7 @@ class LegCounts:
         return {"low": self.values[0], "high": self.values[-1], "step": self.step}
 
 
+@section
 @dataclass(frozen=True)
 class _IntRange:
     low: int
@@ -148,33 +182,49 @@ class _IntRange:
     step: int = 1
 
 
+@section
 @dataclass(frozen=True)
 class Constraints:
     """Physical limits every morphology of the space must meet (else the trial is PRUNED)."""
 
-    min_leg_angle_deg: float = option(FOOT_CONTACT_ANGLE_DEG, check=lambda v: None if 0 <= v < 180 else "a number in [0, 180)")
+    min_leg_angle_deg: Annotated[float, Check(lambda v: None if 0 <= v < 180 else "a number in [0, 180)")] = FOOT_CONTACT_ANGLE_DEG
 
 
 class Family(ABC):
     """One way of turning Optuna parameters and a seed into leg directions."""
 
+    # Registered families from outside the package are validated like the built-in ones.
+    __pydantic_config__ = SECTION_CONFIG
     type: ClassVar[str]
     name: str
 
     @classmethod
-    def from_yaml(cls, value: Any, path: str, ctx: Context) -> "Family":
-        if not isinstance(value, Mapping):
-            raise ctx.error(path, f"a mapping with a type ({', '.join(FAMILIES)})", value)
-        kind = value.get("type", NOTHING)
-        if not isinstance(kind, str) or kind not in FAMILIES:
-            hint = did_you_mean(kind, list(FAMILIES))
-            raise ctx.error(f"{path}.type", f"one of {', '.join(FAMILIES)}{hint}", kind)
-        family = build(FAMILIES[kind], value, path, ctx)
-        family.check(path, ctx, value)
-        return family
+    def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
+        from pydantic_core import core_schema
+
+        if source is not Family:
+            return handler(source)  # a registered family: its own fields
+
+        def dispatch(value: Any) -> "Family":
+            if not isinstance(value, Mapping):
+                raise invalid(f"a mapping with a type ({', '.join(FAMILIES)})")
+            kind = value.get("type", NOTHING)
+            if not isinstance(kind, str) or kind not in FAMILIES:
+                raise invalid(f"one of {', '.join(FAMILIES)}{did_you_mean(kind, list(FAMILIES))}", "type", kind)
+            family = validate(FAMILIES[kind], dict(value))
+            family.check("", RelativeContext(), value)
+            return family
+
+        return core_schema.no_info_plain_validator_function(dispatch)
+
+    @staticmethod
+    def config_type(raw: Any) -> Any:
+        """The registered family a YAML mapping names (for messages)."""
+        return FAMILIES.get(raw.get("type")) if isinstance(raw, Mapping) else None
 
     def check(self, path: str, ctx: Context, raw: Mapping) -> None:
-        """Cross-field checks (the generic loader checks types)."""
+        """Cross-field checks, after pydantic has checked each field: ``raise ctx.error(f"{path}.key",
+        expected, value)``."""
 
     def fixed_leg_counts(self) -> tuple[int, ...] | None:
         """The leg counts this family makes by itself, or ``None`` when it takes the ``n_legs`` parameter."""
@@ -223,6 +273,7 @@ def _noisy(base: Morphology, scale: Range, trial: Any, name: str, seed: int) -> 
     return perturbed(base, s, seed) if s > 0 else base
 
 
+@section
 @dataclass(frozen=True, kw_only=True)
 class FreeFamily(Family):
     type: Literal["free"] = "free"
@@ -243,16 +294,18 @@ class FreeFamily(Family):
         return Morphology(d, name=f"free-{n_legs}", generator="free", params={"spec": f"free:{n_legs}"})
 
 
+@section
 @dataclass(frozen=True, kw_only=True)
 class ThomsonFamily(Family):
     type: Literal["thomson"] = "thomson"
     name: str = "thomson"
-    seed: int = option(0, check=check_seed)  # the Thomson generator's start seed; the layout does not depend on the trial
+    seed: Annotated[int, Check(check_seed)] = 0  # the Thomson generator's start seed; the layout does not depend on the trial
 
     def build(self, trial: Any, n_legs: int | None, seed: int) -> Morphology:
         return thomson(n_legs, seed=self.seed)
 
 
+@section
 @dataclass(frozen=True, kw_only=True)
 class PolyhedraFamily(Family):
     type: Literal["polyhedra"] = "polyhedra"
@@ -280,6 +333,7 @@ class PolyhedraFamily(Family):
         return polyhedron(trial.suggest_categorical(f"{self.name}_polyhedron", list(self.names)))
 
 
+@section
 @dataclass(frozen=True, kw_only=True)
 class PerturbedFamily(Family):
     type: Literal["perturbed"] = "perturbed"
@@ -323,6 +377,7 @@ class _ReshapedFamily(Family):
         return self._reshape(base, getattr(self, self._param).suggest(trial, f"{self.name}_{self._param}"))
 
 
+@section
 @dataclass(frozen=True, kw_only=True)
 class SquashedFamily(_ReshapedFamily):
     type: Literal["squashed"] = "squashed"
@@ -337,6 +392,7 @@ class SquashedFamily(_ReshapedFamily):
         return squashed(base, value)
 
 
+@section
 @dataclass(frozen=True, kw_only=True)
 class BandFamily(_ReshapedFamily):
     type: Literal["band"] = "band"
@@ -379,6 +435,7 @@ def register_family(cls: type[Family], *, replace: bool = False) -> type[Family]
     return cls
 
 
+@section
 @dataclass(frozen=True, kw_only=True)
 class SearchSpace:
     """Leg counts, direction families and constraints; :meth:`sample` makes one trial's morphology."""
@@ -386,8 +443,8 @@ class SearchSpace:
     description: str = ""
     leg_counts: LegCounts | None = None
     families: tuple[Family, ...]
-    constraints: Constraints = option(factory=Constraints)
-    source: str = option("(inline)", yaml_key=False)
+    constraints: Constraints = field(default_factory=Constraints)
+    source: str = field(default="(inline)", metadata=LOADER_ONLY)
 
     def check(self, ctx: Context, path: str = "") -> None:
         prefix = f"{path}." if path else ""
@@ -459,15 +516,28 @@ class SearchSpace:
         return out
 
     @classmethod
-    def from_yaml(cls, value: Any, path: str, ctx: Context) -> "SearchSpace":
-        """A path (relative to the spec's folder) to a search-space file, or an inline mapping."""
-        if isinstance(value, str):
-            return load_search_space(ctx.base_dir / value, display=_display(ctx.base_dir / value), spec_ctx=(ctx, path))
-        if isinstance(value, Mapping):
-            space = build(cls, value, path, ctx, source=f"{ctx.file} ({path})")
-            space.check(ctx, path)
-            return space
-        raise ctx.error(path, "a search-space file (relative to the spec) or a mapping", value)
+    def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
+        from pydantic_core import core_schema
+
+        def read(value: Any, inner: Any, info: Any) -> "SearchSpace":
+            ctx = (info.context or {}).get("ctx")
+            if isinstance(value, str) and ctx is not None:
+                target = ctx.base_dir / value
+                if not target.is_file():
+                    raise invalid("an existing search-space file (relative to the spec)", value=_display(target))
+                return load_search_space(target, display=_display(target))
+            if not isinstance(value, Mapping):
+                raise invalid(cls.yaml_expected)
+            names = [f.name for f in yaml_fields(cls)]
+            for key in value:
+                if key not in names:
+                    raise invalid(f"one of the keys {', '.join(names)}{did_you_mean(str(key), names)}", str(key),
+                                  Raw(f"unknown key {key!r}"))
+            space = inner(python_input(value))
+            space.check(RelativeContext())
+            return space if ctx is None else dataclasses.replace(space, source=f"{ctx.file} (search_space)")
+
+        return core_schema.with_info_wrap_validator_function(read, handler(source))
 
     yaml_expected: ClassVar[str] = "a search-space file (relative to the spec) or a mapping"
 
@@ -478,17 +548,14 @@ def _display(path: Path) -> str:
     return os.path.normpath(str(path))
 
 
-def load_search_space(path: str | Path, display: str | None = None, spec_ctx: tuple[Context, str] | None = None) -> SearchSpace:
+def load_search_space(path: str | Path, display: str | None = None) -> SearchSpace:
     """Read and validate one search-space YAML file."""
     path = Path(path)
     shown = display or str(path)
     if not path.is_file():
-        if spec_ctx is not None:
-            ctx, key = spec_ctx
-            raise ctx.error(key, "an existing search-space file (relative to the spec)", shown)
         raise SpecError(f"{shown}: an existing search-space file, got no such file")
     ctx = Context(shown, path.parent)
     data = read_yaml(path, ctx)
-    space = build(SearchSpace, data, "", ctx, source=shown)
-    space.check(ctx)
-    return space
+    if not isinstance(data, Mapping):
+        raise ctx.error("", "a mapping with keys " + ", ".join(f.name for f in yaml_fields(SearchSpace)), data)
+    return dataclasses.replace(build(SearchSpace, data, "", ctx), source=shown)

@@ -15,18 +15,20 @@ import json
 import re
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
 
-from codesign.errors import SpecError, UserError, did_you_mean
+from codesign.errors import SpecError, did_you_mean
 from codesign.isotropy import DEFAULT_DIRECTIONS, SURROGATE_METRICS
 from codesign.sim.metrics import METRICS
 from codesign.sim.tasks import TASK_NAMES  # imports without MuJoCo, so validating a spec stays light
-from codesign.study.config import SEED_MAX, Context, Raw, build, check_seed, option, read_yaml, thaw, to_plain
+from codesign.study.config import (
+    LOADER_ONLY, SEED_MAX, Check, Context, Raw, build, check_seed, load_yaml_text, read_yaml, section, thaw, to_plain,
+)
 from codesign.study.search_space import SearchSpace
 
 __all__ = [
@@ -91,25 +93,22 @@ def _executor_types() -> tuple[str, ...]:
     return executor_types()
 
 
-class TaskName(str):
-    """A registered task's name, checked against the registry when the spec is read (so tasks that
-    users register with :func:`codesign.sim.tasks.register_task` are accepted)."""
+def _task_names_expected() -> str:
+    from codesign.sim.tasks import task_names
 
-    @staticmethod
-    def yaml_expected() -> str:
-        from codesign.sim.tasks import task_names
+    return "one of " + ", ".join(task_names())
 
-        return "one of " + ", ".join(task_names())
 
-    @classmethod
-    def from_yaml(cls, value: Any, path: str, ctx: Context) -> str:
-        from codesign.sim.tasks import task_names
+def _registered_task(value: str) -> str | None:
+    from codesign.sim.tasks import task_names
 
-        names = task_names()
-        if isinstance(value, str) and value in names:
-            return value  # a plain str: specs are dumped as YAML and compared as plain data
-        hint = did_you_mean(str(value), list(names))
-        raise ctx.error(path, f"{cls.yaml_expected()}{hint}", value)
+    names = task_names()
+    return None if value in names else f"{_task_names_expected()}{did_you_mean(value, list(names))}"
+
+
+#: A registered task's name, checked against the registry when the spec is read (so tasks that
+#: users register with :func:`codesign.sim.tasks.register_task` are accepted).
+TaskName = Annotated[str, Check(_registered_task, describe=_task_names_expected)]
 
 
 def _each_of(choices: Sequence[str], what: str):
@@ -124,19 +123,21 @@ def _each_of(choices: Sequence[str], what: str):
     return check
 
 
+@section
 @dataclass(frozen=True)
 class SamplerSpec:
     """The Optuna sampler; ``options`` are passed to its constructor (the seed comes from the study)."""
 
     type: Literal[SAMPLERS] = "random"
-    options: Mapping[str, Any] = option(factory=dict)
+    options: Mapping[str, Any] = field(default_factory=dict)
 
 
+@section
 @dataclass(frozen=True, kw_only=True)
 class ObjectiveSpec:
     """One objective: a metric, the task it is read from (null: mean over the tasks, or a surrogate metric)."""
 
-    metric: str = option(check=_one_of(OBJECTIVE_METRICS, "a metric"))
+    metric: Annotated[str, Check(_one_of(OBJECTIVE_METRICS, "a metric"))]
     task: str | None = None
     direction: Literal["maximize", "minimize"] = "maximize"
 
@@ -149,37 +150,41 @@ class ObjectiveSpec:
         return self.metric in SURROGATE_OBJECTIVES
 
 
+@section
 @dataclass(frozen=True)
 class QuotaSpec:
     """At most ``per_bin`` trials (COMPLETE or running) per bin of ``metric`` and group ``by``."""
 
-    metric: str = option("eta", check=_one_of(SURROGATE_METRICS, "a surrogate metric"))
+    metric: Annotated[str, Check(_one_of(SURROGATE_METRICS, "a surrogate metric"))] = "eta"
     by: Literal["n_legs"] | None = "n_legs"
-    bins: int = option(8, check=_at_least(1))
+    bins: Annotated[int, Check(_at_least(1))] = 8
     range: tuple[float, float] = (0.25, 0.93)
-    per_bin: int = option(64, check=_at_least(1))
+    per_bin: Annotated[int, Check(_at_least(1))] = 64
 
 
+@section
 @dataclass(frozen=True)
 class PruneSpec:
     """Rules that stop a trial before simulation (told PRUNED with the reason)."""
 
     eta_min: float | None = None
     eta_exact_min: float | None = None
-    min_leg_angle_deg: float | None = option(None, check=lambda v: None if 0 <= v < 180 else "a number in [0, 180) or null")
+    min_leg_angle_deg: Annotated[float | None, Check(lambda v: None if 0 <= v < 180 else "a number in [0, 180) or null")] = None
     duplicates: bool = True
     quotas: QuotaSpec | None = None
 
 
+@section
 @dataclass(frozen=True)
 class SurrogateSpec:
     """Which isotropy metrics to record for every trial and how to prune on them."""
 
-    metrics: tuple[str, ...] = option(DEFAULT_SURROGATE_METRICS, check=_each_of(SURROGATE_METRICS, "surrogate metrics"))
-    n_directions: int = option(DEFAULT_DIRECTIONS, check=_at_least(2))
-    prune: PruneSpec = option(factory=PruneSpec)
+    metrics: Annotated[tuple[str, ...], Check(_each_of(SURROGATE_METRICS, "surrogate metrics"))] = DEFAULT_SURROGATE_METRICS
+    n_directions: Annotated[int, Check(_at_least(2))] = DEFAULT_DIRECTIONS
+    prune: PruneSpec = field(default_factory=PruneSpec)
 
 
+@section
 @dataclass(frozen=True)
 class TrainingSpec:
     """Per-body training, the same for every body of the study (``codesign.control.TrainConfig``).
@@ -188,22 +193,22 @@ class TrainingSpec:
     ``max_wall_s`` is only a safety cap, and a trial that hits it is marked.
     """
 
-    sim_steps: int = option(500_000, check=_at_least(1))
-    max_wall_s: float = option(600.0, check=_positive)
-    population: int = option(8, check=_at_least(4))
-    episodes: int = option(4, check=_at_least(1))
-    episode_s: float = option(4.0, check=lambda v: None if v > 1 else "a number of seconds > 1")
+    sim_steps: Annotated[int, Check(_at_least(1))] = 500_000
+    max_wall_s: Annotated[float, Check(_positive)] = 600.0
+    population: Annotated[int, Check(_at_least(4))] = 8
+    episodes: Annotated[int, Check(_at_least(1))] = 4
+    episode_s: Annotated[float, Check(lambda v: None if v > 1 else "a number of seconds > 1")] = 4.0
     train_commands: Literal["box", "eval"] = "eval"
-    sigma0: float = option(0.2, check=_positive)
+    sigma0: Annotated[float, Check(_positive)] = 0.2
     adapt: Literal["full", "gains", "gains+rule"] = "gains+rule"
     observation: Literal["proprio", "privileged"] = "proprio"
-    fitness: str | None = option(None, check=_one_of(TRAIN_FITNESS, "a fitness"))
-    val_episodes: int = option(12, check=_at_least(0))
-    val_every: int = option(3, check=_at_least(1))
-    val_metric: str | None = option(None, check=_one_of(TRAIN_FITNESS, "a validation metric"))
-    confirm_episodes: int = option(0, check=_at_least(0))
+    fitness: Annotated[str | None, Check(_one_of(TRAIN_FITNESS, "a fitness"))] = None
+    val_episodes: Annotated[int, Check(_at_least(0))] = 12
+    val_every: Annotated[int, Check(_at_least(1))] = 3
+    val_metric: Annotated[str | None, Check(_one_of(TRAIN_FITNESS, "a validation metric"))] = None
+    confirm_episodes: Annotated[int, Check(_at_least(0))] = 0
     warm_start: bool = True
-    seed: int | None = option(None, check=check_seed)
+    seed: Annotated[int | None, Check(check_seed)] = None
 
     def train_config(self, seed: int) -> dict:
         """The ``TrainConfig`` fields of a trial (its train seed given)."""
@@ -212,33 +217,36 @@ class TrainingSpec:
         return out
 
 
+@section
 @dataclass(frozen=True)
 class EvaluationSpec:
-    episodes: int = option(32, check=_at_least(1))
-    seed: int | None = option(None, check=check_seed)
+    episodes: Annotated[int, Check(_at_least(1))] = 32
+    seed: Annotated[int | None, Check(check_seed)] = None
 
 
+@section
 @dataclass(frozen=True)
 class AuditSpec:
     """``codesign audit`` run at the end of the study (see ``codesign.analysis.audit``)."""
 
-    size: int = option(3, check=_at_least(1))
-    seed: int = option(0, check=check_seed)
-    budget_factor: float = option(10.0, check=lambda v: None if v >= 1 else "a number >= 1")
-    mpc_episodes: int = option(4, check=_at_least(0))
-    mpc_samples: int = option(16, check=_at_least(2))
-    mpc_horizon_s: float = option(0.6, check=_positive)
+    size: Annotated[int, Check(_at_least(1))] = 3
+    seed: Annotated[int, Check(check_seed)] = 0
+    budget_factor: Annotated[float, Check(lambda v: None if v >= 1 else "a number >= 1")] = 10.0
+    mpc_episodes: Annotated[int, Check(_at_least(0))] = 4
+    mpc_samples: Annotated[int, Check(_at_least(2))] = 16
+    mpc_horizon_s: Annotated[float, Check(_positive)] = 0.6
     tasks: tuple[TaskName, ...] | None = None
     leg_counts: tuple[int, ...] | None = None
 
 
+@section
 @dataclass(frozen=True)
 class ExecutorSpec:
-    type: str = option("ray", check=lambda v: None if v in _executor_types() else
-                       f"one of {', '.join(_executor_types())}{did_you_mean(v, _executor_types())}")
+    type: Annotated[str, Check(lambda v: None if v in _executor_types() else
+                               f"one of {', '.join(_executor_types())}{did_you_mean(v, _executor_types())}")] = "ray"
     address: str | None = None
-    workers: int | None = option(None, check=_at_least(1))
-    cpus_per_trial: float = option(1.0, check=_positive)
+    workers: Annotated[int | None, Check(_at_least(1))] = None
+    cpus_per_trial: Annotated[float, Check(_positive)] = 1.0
 
 
 #: Reference designs a study can add (``references:``): for each leg count of its search space, the
@@ -250,28 +258,29 @@ REFERENCE_DESIGNS = ("thomson",)
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 
 
+@section
 @dataclass(frozen=True, kw_only=True)
 class StudySpec:
     """A whole study. ``source`` (the file) and ``output_dir`` (resolved) are filled by the loader."""
 
-    name: str = option(check=lambda v: None if _NAME.match(v) else "a name of letters, digits, '.', '_' or '-'")
-    seed: int = option(0, check=check_seed)
+    name: Annotated[str, Check(lambda v: None if _NAME.match(v) else "a name of letters, digits, '.', '_' or '-'")]
+    seed: Annotated[int, Check(check_seed)] = 0
     search_space: SearchSpace
-    n_trials: int = option(100, check=_at_least(1))
-    sampler: SamplerSpec = option(factory=SamplerSpec)
+    n_trials: Annotated[int, Check(_at_least(1))] = 100
+    sampler: SamplerSpec = field(default_factory=SamplerSpec)
     objectives: tuple[ObjectiveSpec, ...] = (ObjectiveSpec(metric="eta", direction="maximize"),)
-    surrogate: SurrogateSpec = option(factory=SurrogateSpec)
+    surrogate: SurrogateSpec = field(default_factory=SurrogateSpec)
     tasks: tuple[TaskName, ...] = ("flat",)
     references: tuple[Literal[REFERENCE_DESIGNS], ...] = ()
-    training: TrainingSpec = option(factory=TrainingSpec)
-    evaluation: EvaluationSpec = option(factory=EvaluationSpec)
-    task_overrides: Mapping[str, Any] = option(factory=dict)
-    executor: ExecutorSpec = option(factory=ExecutorSpec)
+    training: TrainingSpec = field(default_factory=TrainingSpec)
+    evaluation: EvaluationSpec = field(default_factory=EvaluationSpec)
+    task_overrides: Mapping[str, Any] = field(default_factory=dict)
+    executor: ExecutorSpec = field(default_factory=ExecutorSpec)
     audit: AuditSpec | None = None
-    storage: str | None = option(None, check=lambda v: None if "://" in v else "an Optuna storage URL (e.g. sqlite:///study.db) or null")
+    storage: Annotated[str | None, Check(lambda v: None if "://" in v else "an Optuna storage URL (e.g. sqlite:///study.db) or null")] = None
     output: str | None = None
-    source: str = option("(inline)", yaml_key=False)
-    output_dir: Path = option(Path("."), yaml_key=False)
+    source: str = field(default="(inline)", metadata=LOADER_ONLY)
+    output_dir: Path = field(default=Path("."), metadata=LOADER_ONLY)
 
     def reference_specs(self) -> tuple[str, ...]:
         """Generator specs of the reference designs, e.g. ``("thomson:12", "thomson:20")``."""
@@ -309,25 +318,19 @@ class StudySpec:
 
 
 def _check_task_overrides(task: str, overrides: Mapping[str, Any], ctx: Context) -> None:
-    """Refuse at load what would fail every trial in the worker: unknown or invalid task settings."""
-    from codesign.sim.tasks import DomainRandomization, TaskConfig, load
-
-    def refuse_unknown(keys, allowed: list[str], where: str, what: str) -> None:
-        for key in keys:
-            if key not in allowed:
-                raise ctx.error(f"{where}.{key}", f"one of the {what} {', '.join(allowed)}{did_you_mean(str(key), allowed)}",
-                                Raw(f"unknown key {key!r}"))
+    """Refuse at load what would fail every trial in the worker: the task's config with the overrides
+    applied is validated like a section (unknown keys, types, then the task's own range checks)."""
+    from codesign.sim.tasks import TaskConfig, default_config
 
     where = f"task_overrides.{task}"
-    refuse_unknown(overrides, [f.name for f in dataclasses.fields(TaskConfig) if f.name != "name"], where,
-                   f"{task} settings")
-    if isinstance(overrides.get("randomization"), Mapping):
-        refuse_unknown(overrides["randomization"], [f.name for f in dataclasses.fields(DomainRandomization)],
-                       f"{where}.randomization", "randomization settings")
-    try:
-        load(task, overrides=thaw(overrides))
-    except (UserError, TypeError, ValueError) as exc:
-        raise ctx.error(f"task_overrides.{task}", "valid task settings", Raw(str(exc))) from None
+    if "name" in overrides:
+        raise ctx.error(f"{where}.name", "settings other than the task's name", overrides["name"])
+    data = to_plain(default_config(task))
+    for key, value in thaw(overrides).items():
+        if key == "randomization" and isinstance(value, Mapping) and isinstance(data.get(key), Mapping):
+            value = {**data[key], **value}
+        data[key] = value
+    build(TaskConfig, data, where, ctx)
 
 
 def default_config() -> dict[str, Any]:
@@ -353,7 +356,7 @@ def apply_overrides(data: Mapping[str, Any], overrides: Sequence[str], ctx: Cont
         if not sep or not key or any(not part for part in key.split(".")):
             raise SpecError(f"--set: KEY.SUB=VALUE, got {item!r}")
         try:
-            value = yaml.safe_load(text)
+            value = load_yaml_text(text)
         except yaml.YAMLError:
             raise SpecError(f"--set {key}: a YAML value, got {text!r}") from None
         parts = key.split(".")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import textwrap
 from pathlib import Path
 
@@ -32,3 +33,22 @@ def write_spec(directory: Path, body: str = "", *, name: str = "t", space: str =
 @pytest.fixture
 def spec_file(tmp_path: Path):
     return lambda body="", **kw: write_spec(tmp_path, body, **kw)
+
+
+def _parts(message: str) -> tuple[str, str, str, str]:
+    """(file, key path, what was expected, the value after 'got') of a ``<file>: <key>: <expected>, got <value>`` line."""
+    file, key, rest = message.split(": ", 2)
+    expected, _, got = rest.rpartition(", got ")
+    return file, key, expected, got
+
+
+def assert_names_key_and_value(actual: str, want: str) -> None:
+    """The message names the same file, key path and bad value as ``want``, on one line; a close-match
+    hint in ``want`` is in it too. The wording of what was expected is free."""
+    assert "\n" not in actual
+    file, key, expected, got = _parts(actual)
+    want_file, want_key, want_expected, want_got = _parts(want)
+    assert (file, key, got) == (want_file, want_key, want_got), actual
+    assert expected, actual
+    hint = re.search(r"\(did you mean '[^']*'\?\)", want_expected)
+    assert hint is None or hint.group(0) in expected, actual

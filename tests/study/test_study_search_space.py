@@ -14,6 +14,8 @@ from codesign.isotropy import dynamic_isotropy, dynamic_isotropy_batch
 from codesign.morphology import fibonacci, perturbed, polyhedron, squashed, thomson
 from codesign.study.search_space import FOOT_CONTACT_ANGLE_DEG, band, load_search_space
 
+from study_fixtures import assert_names_key_and_value
+
 REPO = Path(__file__).resolve().parents[2]
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -186,7 +188,7 @@ def test_search_space_errors(tmp_path, monkeypatch, text, message):
     Path("s.yaml").write_text(text)
     with pytest.raises(SpecError) as info:
         load_search_space("s.yaml")
-    assert str(info.value) == message
+    assert_names_key_and_value(str(info.value), message)
 
 
 def test_missing_search_space_file(tmp_path, monkeypatch):

@@ -1,13 +1,15 @@
-"""Study specs: defaults, overrides, frozen values and every validation error, word for word."""
+"""Study specs: defaults, overrides, frozen values and every validation error (its file, key and value)."""
 
 from __future__ import annotations
 
 import dataclasses
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 from codesign.errors import SpecError
 from codesign.study.search_space import FOOT_CONTACT_ANGLE_DEG
@@ -21,7 +23,7 @@ from codesign.study.spec import (
     make_sampler,
 )
 
-from study_fixtures import write_spec
+from study_fixtures import assert_names_key_and_value, write_spec
 
 KEYS = ("name, seed, search_space, n_trials, sampler, objectives, surrogate, tasks, references, training, evaluation, "
         "task_overrides, executor, audit, storage, output")
@@ -207,11 +209,15 @@ ERRORS = [
     ("task_overrides_task", "task_overrides: {payload: {mass_kg: [0, 20]}}\n",
      "t.yaml: task_overrides.payload: one of the study's tasks (flat), got 'payload'"),
     ("task_overrides_value", "task_overrides: {flat: 3}\n", "t.yaml: task_overrides.flat: a mapping of task settings, got 3"),
-    ("task_overrides_key", "task_overrides: {flat: {duraton_s: 3}}\n", "t.yaml: task_overrides.flat.duraton_s: one of the flat settings"),
+    ("task_overrides_key", "task_overrides: {flat: {duraton_s: 3}}\n",
+     "t.yaml: task_overrides.flat.duraton_s: one of the keys (did you mean 'duration_s'?), got unknown key 'duraton_s'"),
     ("task_overrides_nested_key", "task_overrides: {flat: {randomization: {frction: [0.5, 1]}}}\n",
-     "t.yaml: task_overrides.flat.randomization.frction: one of the randomization settings"),
+     "t.yaml: task_overrides.flat.randomization.frction: one of the keys (did you mean 'friction'?), "
+     "got unknown key 'frction'"),
+    ("task_overrides_type", "task_overrides: {flat: {terrain_blocks: 2.5}}\n",
+     "t.yaml: task_overrides.flat.terrain_blocks: an integer, got 2.5"),
     ("task_overrides_bad_value", "task_overrides: {flat: {duration_s: -1}}\n",
-     "t.yaml: task_overrides.flat: valid task settings, got task flat: duration_s is out of range: -1"),
+     "t.yaml: task_overrides.flat: valid settings, got task flat: duration_s is out of range: -1.0"),
 ]
 
 
@@ -219,8 +225,9 @@ ERRORS = [
 def test_errors_name_file_key_expectation_and_value(tmp_path, body, message):
     with pytest.raises(SpecError) as info:
         load(tmp_path, body)
-    assert str(info.value).startswith(message)  # the file, the key path, what was expected (and the value)
-    assert "\n" not in str(info.value)
+    assert_names_key_and_value(str(info.value), message)
+
+
 
 
 def test_missing_required_keys(tmp_path):
@@ -302,3 +309,54 @@ def test_the_largest_seed_loads_and_seeds_a_sampler(tmp_path):
     spec = load(tmp_path, "seed: 4294967295\ntraining: {seed: 4294967295}\nevaluation: {seed: 4294967295}\n")
     assert spec.eval_seed == spec.train_seed == 4294967295
     make_sampler(spec, spec.eval_seed)
+
+
+def _mapping_paths(data, path=""):
+    """Every mapping inside ``data`` with its key path (``a.b``, ``a[0]``)."""
+    if isinstance(data, dict):
+        yield path, data
+        for key, value in data.items():
+            yield from _mapping_paths(value, f"{path}.{key}" if path else key)
+    elif isinstance(data, list):
+        for i, value in enumerate(data):
+            yield from _mapping_paths(value, f"{path}[{i}]")
+
+
+def _full_spec() -> dict:
+    """A spec that sets every section, so every nested mapping is present."""
+    data = default_config()
+    data.update(name="every", tasks=["flat", "payload"], objectives=[{"metric": "eta"}, {"metric": "cot", "task": "flat"}],
+                search_space={"leg_counts": {"low": 12, "high": 20, "step": 8},
+                              "families": [{"type": "perturbed", "base": "fibonacci", "scale_rad": {"low": 0.0, "high": 0.2}},
+                                           {"type": "band", "height": [0.3, 0.9]}],
+                              "constraints": {"min_leg_angle_deg": 10.0}},
+                task_overrides={"flat": {"duration_s": 4.0, "randomization": {"friction": [0.5, 0.8]}}, "payload": {}},
+                audit={"size": 2, "tasks": ["flat"]})
+    data["sampler"] = {"type": "tpe", "options": {"n_startup_trials": 3}}
+    data["surrogate"]["prune"]["quotas"] = {"metric": "eta", "bins": 2, "range": [0.3, 0.9], "per_bin": 4}
+    return data
+
+
+def test_full_spec_loads(tmp_path):
+    (tmp_path / "t.yaml").write_text(yaml.safe_dump(_full_spec()))
+    spec = load_spec(tmp_path / "t.yaml")
+    assert spec.search_space.families[0].scale_rad.high == 0.2 and spec.task_overrides["flat"]["duration_s"] == 4.0
+
+
+def test_a_misspelt_key_anywhere_is_refused_at_load_with_its_path(tmp_path):
+    """Add a key no section has to every mapping of a full spec in turn: each is refused when the spec
+    is read (not in a worker), naming the file and the key's whole path."""
+    paths = [p for p, _ in _mapping_paths(_full_spec())]
+    assert len(paths) >= 15  # the walk reached the nested sections
+    for path in paths:
+        data = _full_spec()
+        node = data
+        for part in re.findall(r"[^.\[\]]+|\[\d+\]", path):
+            node = node[int(part[1:-1])] if part.startswith("[") else node[part]
+        node["durationn_s"] = 1
+        (tmp_path / "t.yaml").write_text(yaml.safe_dump(data))
+        with pytest.raises(SpecError) as info:
+            load_spec(tmp_path / "t.yaml")
+        key = f"{path}.durationn_s" if path else "durationn_s"
+        assert str(info.value).startswith(f"{tmp_path / 't.yaml'}: {key}: "), str(info.value)
+        assert "durationn_s" in str(info.value).rpartition(", got ")[2]
