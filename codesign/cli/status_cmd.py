@@ -59,6 +59,29 @@ def _pareto_size(values) -> int:
     return int(pareto_mask(values).sum())
 
 
+def _quota_fill(df, quotas: Any, ctx) -> dict[str, Any]:
+    """Quota slots taken per leg count and bin, counted by the driver's own rules (:class:`Pruning`)
+    over the COMPLETE and RUNNING trials, the reference designs left out as the driver leaves them."""
+    from codesign.study.config import build
+    from codesign.study.pruning import Pruning
+    from codesign.study.spec import PruneSpec
+
+    rules = build(PruneSpec, {"quotas": quotas}, "surrogate.prune", ctx)
+    q = rules.quotas
+    taken = df[df["state"].isin(["COMPLETE", "RUNNING"])]
+    if "reference" in taken.columns:
+        taken = taken[taken["reference"].isna()]
+    groups = [int(g) for g in sorted(df["n_legs"].dropna().unique())]
+    pruning = Pruning(rules, 0.0, groups or [0])
+    for number, n_legs, value in zip(taken["trial"], taken["n_legs"], taken[q.metric]):
+        if value == value:  # NaN: no surrogate, no slot
+            pruning.admit(int(number), f"trial {int(number)}", int(n_legs), {q.metric: float(value)})
+    counts = pruning.counts()
+    cells = groups if q.by == "n_legs" else [None]
+    fill = {("all" if g is None else str(g)): [counts.get((g, b), 0) for b in range(q.bins)] for g in cells}
+    return {"per_bin": q.per_bin, "range": list(q.range), "metric": q.metric, "bins": fill}
+
+
 def summarise(directory: Path) -> dict[str, Any]:
     import pandas as pd
     import yaml
@@ -66,6 +89,7 @@ def summarise(directory: Path) -> dict[str, Any]:
     from codesign.errors import UserError
     from codesign.results.schema import INTERRUPTED_MESSAGE, TRIAL_STATES
     from codesign.results.store import SPEC_FILE, TRIALS_FILE, read_meta
+    from codesign.study.config import Context
 
     if not directory.is_dir():
         raise UserError(f"{directory}: a results folder, got no such folder")
@@ -125,25 +149,7 @@ def summarise(directory: Path) -> dict[str, Any]:
         out["pareto_front_size"] = _pareto_size(complete[cols].to_numpy() * signs)
     quotas = ((spec.get("surrogate") or {}).get("prune") or {}).get("quotas")
     if quotas:
-        from codesign.study.pruning import quota_bin
-        from codesign.study.spec import QuotaSpec
-
-        q = QuotaSpec(metric=quotas["metric"], by=quotas["by"], bins=quotas["bins"], range=tuple(quotas["range"]),
-                      per_bin=quotas["per_bin"])
-        taken = df[df["state"].isin(["COMPLETE", "RUNNING"])]
-        if "reference" in taken.columns:
-            taken = taken[taken["reference"].isna()]  # reference designs are outside the quotas
-        fill: dict[str, list[int]] = {}
-        groups = sorted(df["n_legs"].dropna().unique()) if q.by == "n_legs" else [None]
-        for g in groups:
-            rows = taken if g is None else taken[taken["n_legs"] == g]
-            bins = [0] * q.bins
-            for v in rows[q.metric].dropna():
-                b = quota_bin(float(v), q)
-                if b is not None:
-                    bins[b] += 1
-            fill["all" if g is None else str(int(g))] = bins
-        out["quota_fill"] = {"per_bin": q.per_bin, "range": list(q.range), "metric": q.metric, "bins": fill}
+        out["quota_fill"] = _quota_fill(df, quotas, Context(str(spec_path), directory))
     last = df["datetime_complete"].dropna()
     out["last_trial_told"] = last.max().isoformat() if len(last) else None
     out["training"] = _training_summary(directory)

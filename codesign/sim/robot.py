@@ -205,3 +205,27 @@ def geometry_report(morphology: Morphology, config: RobotConfig | None = None) -
         feet_touch_angle_deg=math.degrees(touch),
         feet_clear=bool(angle >= touch),
     )
+
+
+def quat_to_mat(q: np.ndarray) -> np.ndarray:
+    """(B, 4) MuJoCo (w, x, y, z) unit quaternions to (B, 3, 3) rotation matrices."""
+    w, x, y, z = (q[..., k] for k in range(4))
+    out = np.empty(q.shape[:-1] + (3, 3))
+    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    out[..., 0, 1] = 2 * (x * y - z * w)
+    out[..., 0, 2] = 2 * (x * z + y * w)
+    out[..., 1, 0] = 2 * (x * y + z * w)
+    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    out[..., 1, 2] = 2 * (y * z - x * w)
+    out[..., 2, 0] = 2 * (x * z - y * w)
+    out[..., 2, 1] = 2 * (y * z + x * w)
+    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def mat_to_quat(r: np.ndarray) -> np.ndarray:
+    import mujoco
+
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(r).ravel())
+    return q

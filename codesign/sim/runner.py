@@ -8,8 +8,10 @@ actuators after MuJoCo's 20 ms actuator delay. Physics runs in ``mujoco.batch.Ba
 thread pool (the GIL is released while MuJoCo steps), eight 5 ms substeps per control step,
 recording every substep for the work integral and for delayed observations.
 
-Two backends produce identical records: ``"batch"`` (fast) and ``"loop"`` (one ``MjData``
-per episode stepped with ``mj_step`` in Python, the slow reference).
+Two backends produce identical records (:mod:`codesign.sim.backends`): ``"batch"`` (fast) and
+``"loop"`` (one ``MjData`` per episode stepped with ``mj_step`` in Python, the slow reference).
+Each episode's physics draws and per-step noise are applied by :mod:`codesign.sim.randomization`,
+its reward terms computed by :mod:`codesign.sim.reward`.
 
 A diverging episode (MuJoCo warning, non-finite or runaway state) stops there, is marked
 failed with its reason and never raises.
@@ -28,14 +30,15 @@ from codesign.errors import UserError
 from codesign.morphology import Morphology
 from codesign.sim import metrics as M
 from codesign.sim.config import RobotConfig
-from codesign.sim.robot import Block, build_spec, standing_height_m
+from codesign.sim.backends import BACKENDS
+from codesign.sim.randomization import apply_physics_draws, draw_step_noise
+from codesign.sim.robot import Block, build_spec, mat_to_quat, quat_to_mat, standing_height_m
 from codesign.sim.reward import CONTACT_N, REWARD_WEIGHTS, TERMS, combine, reward_terms
 from codesign.sim.tasks import EpisodeBatch, task_definition
 
 __all__ = ["Observation", "EpisodeResults", "EpisodeRunner", "Session", "Policy", "REWARD_WEIGHTS"]
 
 _MAX_SPEED = 100.0  # m/s or rad/s: anything faster is a blow-up, not locomotion
-_RECORD = ("qpos", "qvel", "actuator_force", "actuator_velocity", "sensordata")
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,109 +119,6 @@ class EpisodeResults:
         return out
 
 
-def _quat_to_mat(q: np.ndarray) -> np.ndarray:
-    """(B, 4) MuJoCo (w, x, y, z) unit quaternions to (B, 3, 3) rotation matrices."""
-    w, x, y, z = (q[..., k] for k in range(4))
-    out = np.empty(q.shape[:-1] + (3, 3))
-    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    out[..., 0, 1] = 2 * (x * y - z * w)
-    out[..., 0, 2] = 2 * (x * z + y * w)
-    out[..., 1, 0] = 2 * (x * y + z * w)
-    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    out[..., 1, 2] = 2 * (y * z - x * w)
-    out[..., 2, 0] = 2 * (x * z - y * w)
-    out[..., 2, 1] = 2 * (y * z + x * w)
-    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return out
-
-
-def _mat_to_quat(r: np.ndarray) -> np.ndarray:
-    import mujoco
-
-    q = np.empty(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(r).ravel())
-    return q
-
-
-class _BatchBackend:
-    """All episodes in one ``mujoco.batch.Batch`` on ``nthread`` threads."""
-
-    def __init__(self, models, nthread: int):
-        from mujoco import batch as mjb
-
-        self._mjb = mjb
-        self.batch = mjb.Batch(models[0], nsim=len(models), nthread=nthread)
-        self.batch.set_models(models)
-        self.batch.reset()
-        self.qpos = self.batch.bind("qpos")
-        self.qvel = self.batch.bind("qvel")
-        self.ctrl = self.batch.bind("ctrl")
-
-    def forward(self) -> None:
-        self.batch.forward()
-
-    def warnings(self) -> np.ndarray:
-        return self.batch.warning[:, :, 0].copy()
-
-    def rollout(self, nstep: int, alive: np.ndarray, out: dict) -> np.ndarray:
-        """Step the alive episodes; return the positions (in ``alive``) that MuJoCo failed."""
-        try:
-            self.batch.rollout(nstep, record=_RECORD, ids=alive, out=out)
-        except self._mjb.SimulationError as exc:
-            return np.searchsorted(alive, exc.ids)
-        return np.zeros(0, dtype=int)
-
-
-class _LoopBackend:
-    """Reference: one ``MjData`` per episode, ``mj_step`` called from Python."""
-
-    def __init__(self, models, nthread: int):
-        import mujoco
-
-        self._mujoco = mujoco
-        self.models = models
-        self.datas = [mujoco.MjData(m) for m in models]
-        self.qpos = np.zeros((len(models), models[0].nq))
-        self.qvel = np.zeros((len(models), models[0].nv))
-        self.ctrl = np.zeros((len(models), models[0].nu))
-        for k, (m, d) in enumerate(zip(models, self.datas)):
-            mujoco.mj_resetData(m, d)
-            self.qpos[k] = d.qpos
-            self.qvel[k] = d.qvel
-
-    def forward(self) -> None:
-        for k, (m, d) in enumerate(zip(self.models, self.datas)):
-            d.qpos[:] = self.qpos[k]
-            d.qvel[:] = self.qvel[k]
-            d.ctrl[:] = self.ctrl[k]
-            self._mujoco.mj_forward(m, d)
-
-    def warnings(self) -> np.ndarray:
-        return np.array([[w.number for w in d.warning] for d in self.datas])
-
-    def rollout(self, nstep: int, alive: np.ndarray, out: dict) -> np.ndarray:
-        # mj_step never raises; trouble shows as a MuJoCo warning, which the session checks after
-        # the period for both backends. So this backend has no failures of its own to return.
-        for pos, k in enumerate(alive):
-            m, d = self.models[k], self.datas[k]
-            d.ctrl[:] = self.ctrl[k]
-            before = sum(w.number for w in d.warning)
-            for s in range(nstep):
-                self._mujoco.mj_step(m, d)
-                if sum(w.number for w in d.warning) > before:
-                    # As the batch does: stop stepping, repeat the last records.
-                    for key in _RECORD:
-                        out[key][pos, s:] = out[key][pos, s - 1] if s else getattr(d, key)
-                    break
-                for key in _RECORD:
-                    out[key][pos, s] = getattr(d, key)
-            self.qpos[k] = d.qpos
-            self.qvel[k] = d.qvel
-        return np.zeros(0, dtype=int)
-
-
-_BACKENDS = {"batch": _BatchBackend, "loop": _LoopBackend}
-
 
 class EpisodeRunner:
     """Runs episodes of one morphology on any task.
@@ -232,7 +132,7 @@ class EpisodeRunner:
 
     def __init__(self, morphology: Morphology, config: RobotConfig | None = None, nthread: int | None = None,
                  backend: str = "batch"):
-        if backend not in _BACKENDS:
+        if backend not in BACKENDS:
             raise UserError(f"unknown backend {backend!r}; expected batch or loop")
         if nthread is not None and (not isinstance(nthread, int) or nthread < 1):
             raise UserError(f"nthread must be a positive integer, got {nthread!r}")
@@ -272,44 +172,13 @@ class EpisodeRunner:
     def episode_models(self, episodes: EpisodeBatch) -> list:
         """One model per episode with its physics draws, payload and disabled legs applied."""
         mujoco = self._mujoco
-        n = self.n
         models = []
-        core = 1  # body 0 is the world
         for e in range(episodes.size):
             if episodes.blocks[e]:
                 m = self._terrain_model(episodes.blocks[e])
             else:
                 m = copy.copy(self.base_model(0))
-            mu = episodes.friction[e]
-            if math.isfinite(mu):
-                m.geom_friction[:, 0] = mu
-            scale = episodes.link_mass_scale[e]
-            core_mass = (m.body_mass[core] + episodes.core_mass_delta_kg[e]) * scale[0]
-            inertia = np.diag(m.body_inertia[core] * scale[0])
-            com = episodes.core_com_m[e].copy()
-            pay = float(episodes.payload_kg[e])
-            if pay > 0:
-                p_off = episodes.payload_offset_m[e]
-                total = core_mass + pay
-                new_com = (core_mass * com + pay * p_off) / total
-                inertia = inertia + _point_inertia(core_mass, com - new_com) + _point_inertia(pay, p_off - new_com)
-                com, core_mass = new_com, total
-            evals, evecs = np.linalg.eigh(inertia)
-            if np.linalg.det(evecs) < 0:
-                evecs[:, 0] = -evecs[:, 0]
-            m.body_mass[core] = core_mass
-            m.body_ipos[core] = com
-            m.body_inertia[core] = evals
-            m.body_iquat[core] = _mat_to_quat(evecs)
-            m.body_mass[2:2 + n] *= scale[1:]
-            m.body_inertia[2:2 + n] *= scale[1:, None]
-            pd = episodes.pd_scale[e]
-            m.actuator_gainprm[:, 4] *= pd  # kp of the dcmotor's on-board controller
-            m.actuator_gainprm[:, 6] *= pd  # kd
-            strength = episodes.motor_strength[e]
-            m.actuator_forcerange[:] *= strength[:, None]
-            m.actuator_gainprm[:, 0] /= strength  # R: keeps the speed envelope proportional
-            m.actuator_forcerange[episodes.disabled[e]] = 0.0
+            apply_physics_draws(m, episodes, e)
             # Masses changed: refresh the derived constants (inverse weights, mean inertia).
             nb = len(episodes.blocks[e])
             if nb not in self._scratch:
@@ -347,12 +216,11 @@ class Session:
         self.runner, self.episodes, self.cfg, self.task = runner, episodes, cfg, task
         self.n, self.size = n, bsz
         models = runner.episode_models(episodes)
-        backend = _BACKENDS[runner.backend](models, runner.nthread)
+        backend = BACKENDS[runner.backend](models, runner.nthread)
         self.backend = backend
         self.total_mass = np.array([float(m.body_mass.sum()) for m in models])
         self.n_ctrl = n_ctrl = int(round(task.duration_s / cfg.control_dt_s))
         sub = self.sub = cfg.substeps
-        dt = cfg.timestep_s
         self.dirs = runner.morphology.directions
 
         # Initial state: legs at home, lowest foot ``lift`` above the ground (plus 5 mm).
@@ -360,7 +228,7 @@ class Session:
             r = episodes.rotation[e]
             z = standing_height_m(runner.morphology, cfg, r, 0.0, 0.005 + float(episodes.lift_m[e]))
             backend.qpos[e, :3] = (0.0, 0.0, z)
-            backend.qpos[e, 3:7] = _mat_to_quat(r)
+            backend.qpos[e, 3:7] = mat_to_quat(r)
             backend.qpos[e, 7:7 + n] = 0.0
             backend.qvel[e, :] = 0.0
             backend.qvel[e, :3] = episodes.lin_vel_mps[e]
@@ -369,20 +237,10 @@ class Session:
         backend.forward()
 
         # Per-step random draws, from each episode's own stream, made up front.
-        dr = task.randomization
-        self.alpha = np.empty((bsz, n_ctrl))
-        self.noise_w = np.zeros((bsz, n_ctrl, 3))
-        self.noise_q = np.zeros((bsz, n_ctrl, n))
-        self.noise_qd = np.zeros((bsz, n_ctrl, n))
-        lo_a, hi_a = cfg.filter_alpha
-        for e, noise_seed in enumerate(episodes.noise_seeds):
-            rng = np.random.default_rng(int(noise_seed))
-            self.alpha[e] = rng.uniform(lo_a, hi_a, n_ctrl)
-            if dr.enabled:
-                self.noise_w[e] = rng.uniform(-dr.ang_vel_noise_rps, dr.ang_vel_noise_rps, (n_ctrl, 3))
-                self.noise_q[e] = rng.uniform(-dr.joint_pos_noise_m, dr.joint_pos_noise_m, (n_ctrl, n))
-                self.noise_qd[e] = rng.uniform(-dr.joint_vel_noise_mps, dr.joint_vel_noise_mps, (n_ctrl, n))
-        self.delay_steps = np.clip(np.rint(episodes.obs_delay_s / dt).astype(int), 0, sub)
+        draws = draw_step_noise(episodes, cfg, n_ctrl, n)
+        self.alpha, self.noise_w, self.noise_q = draws.alpha, draws.ang_vel, draws.joint_pos
+        self.noise_qd = draws.joint_vel
+        self.delay_steps = draws.delay_substeps
         self.offsets = episodes.joint_offset_m
 
         nq, nv, ns = models[0].nq, models[0].nv, models[0].nsensordata
@@ -429,7 +287,7 @@ class Session:
         q_obs = self.hist_q[self.rows, pick]
         v_obs = self.hist_v[self.rows, pick]
         s_obs = self.hist_s[self.rows, pick]
-        rot = _quat_to_mat(q_obs[:, 3:7])
+        rot = quat_to_mat(q_obs[:, 3:7])
         kk = min(k, self.n_ctrl - 1)
         return Observation(
             time_s=k * self.cfg.control_dt_s,
@@ -591,11 +449,6 @@ class Session:
             trajectories=None if traj is None else {**traj, "positions": positions, "vel_xy": self.vel_xy},
             reward_terms=terms,
         )
-
-
-def _point_inertia(mass: float, r: np.ndarray) -> np.ndarray:
-    r = np.asarray(r, dtype=float)
-    return mass * (np.dot(r, r) * np.eye(3) - np.outer(r, r))
 
 
 def _warning_names(idx) -> str:

@@ -104,7 +104,7 @@ executor:
   workers: 2
   cpus_per_trial: 1.0
 audit:
-  size: 2
+  size: 3
   seed: 0
   budget_factor: 10.0
   mpc_episodes: 4
