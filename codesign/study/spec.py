@@ -23,8 +23,6 @@ import numpy as np
 import yaml
 
 from codesign.errors import SpecError, did_you_mean
-from codesign.control.policy import OBSERVATIONS
-from codesign.control.training import ADAPT, FITNESS, TRAIN_COMMANDS, TrainConfig
 from codesign.isotropy import DEFAULT_DIRECTIONS, SURROGATE_METRICS
 from codesign.sim.metrics import METRICS
 from codesign.sim.tasks import TASK_NAMES  # imports without MuJoCo, so validating a spec stays light
@@ -43,8 +41,8 @@ __all__ = [
 
 #: Per-task metrics of ``evaluate_morphology`` usable as objectives (each also has _lo and _hi bounds).
 EVALUATION_METRICS = METRICS
-#: Training fitnesses: the controller's own list (that module imports no MuJoCo, so a spec still validates light).
-TRAIN_FITNESS = FITNESS
+#: Training fitnesses (``codesign.control.training.FITNESS``, restated here so a spec validates without MuJoCo).
+TRAIN_FITNESS = ("return", "return+success", "tracking_error", "relative_distance_error", "success", "stabilization_distance")
 #: Surrogate metrics usable as objectives (no simulation needed).
 SURROGATE_OBJECTIVES = (*SURROGATE_METRICS, "n_legs")
 OBJECTIVE_METRICS = (*EVALUATION_METRICS, *SURROGATE_OBJECTIVES)
@@ -186,35 +184,30 @@ class SurrogateSpec:
     prune: PruneSpec = field(default_factory=PruneSpec)
 
 
-#: The controller's defaults, the one place they are set (``codesign train`` uses them too).
-_TRAIN = TrainConfig()
-
-
 @section
 @dataclass(frozen=True)
 class TrainingSpec:
-    """Per-body training, the same for every body of the study (``codesign.control.TrainConfig``, whose
-    defaults these are).
+    """Per-body training, the same for every body of the study (``codesign.control.TrainConfig``).
 
     ``sim_steps`` is the budget in physics steps (5 ms), so every body gets the same compute;
     ``max_wall_s`` is only a safety cap, and a trial that hits it is marked.
     """
 
-    sim_steps: Annotated[int, Check(_at_least(1))] = _TRAIN.sim_steps
-    max_wall_s: Annotated[float, Check(_positive)] = _TRAIN.max_wall_s
-    population: Annotated[int, Check(_at_least(4))] = _TRAIN.population
-    episodes: Annotated[int, Check(_at_least(1))] = _TRAIN.episodes
-    episode_s: Annotated[float, Check(lambda v: None if v > 1 else "a number of seconds > 1")] = _TRAIN.episode_s
-    train_commands: Literal[TRAIN_COMMANDS] = _TRAIN.train_commands
-    sigma0: Annotated[float, Check(_positive)] = _TRAIN.sigma0
-    adapt: Literal[ADAPT] = _TRAIN.adapt
-    observation: Literal[OBSERVATIONS] = _TRAIN.observation
-    fitness: Annotated[str | None, Check(_one_of(TRAIN_FITNESS, "a fitness"))] = _TRAIN.fitness
-    val_episodes: Annotated[int, Check(_at_least(0))] = _TRAIN.val_episodes
-    val_every: Annotated[int, Check(_at_least(1))] = _TRAIN.val_every
-    val_metric: Annotated[str | None, Check(_one_of(TRAIN_FITNESS, "a validation metric"))] = _TRAIN.val_metric
-    confirm_episodes: Annotated[int, Check(_at_least(0))] = _TRAIN.confirm_episodes
-    warm_start: bool = _TRAIN.warm_start
+    sim_steps: Annotated[int, Check(_at_least(1))] = 500_000
+    max_wall_s: Annotated[float, Check(_positive)] = 600.0
+    population: Annotated[int, Check(_at_least(4))] = 8
+    episodes: Annotated[int, Check(_at_least(1))] = 4
+    episode_s: Annotated[float, Check(lambda v: None if v > 1 else "a number of seconds > 1")] = 4.0
+    train_commands: Literal["box", "eval"] = "eval"
+    sigma0: Annotated[float, Check(_positive)] = 0.2
+    adapt: Literal["full", "gains", "gains+rule"] = "gains+rule"
+    observation: Literal["proprio", "privileged"] = "proprio"
+    fitness: Annotated[str | None, Check(_one_of(TRAIN_FITNESS, "a fitness"))] = None
+    val_episodes: Annotated[int, Check(_at_least(0))] = 12
+    val_every: Annotated[int, Check(_at_least(1))] = 3
+    val_metric: Annotated[str | None, Check(_one_of(TRAIN_FITNESS, "a validation metric"))] = None
+    confirm_episodes: Annotated[int, Check(_at_least(0))] = 0
+    warm_start: bool = True
     seed: Annotated[int | None, Check(check_seed)] = None
 
     def train_config(self, seed: int) -> dict:

@@ -74,7 +74,7 @@ def test_user_errors_are_one_line_with_exit_status_2(argv, message, capsys, tmp_
 
 
 def test_train_with_no_budget_option_runs_the_study_protocol_and_reports_sim_steps(capsys):
-    """``codesign train`` and a study share TrainConfig's defaults (the study's training section takes them from it)."""
+    """``codesign train`` and a study share TrainConfig's defaults (the study's training section restates them)."""
     import dataclasses
 
     from codesign.control.training import TrainConfig
