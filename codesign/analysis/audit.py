@@ -16,7 +16,11 @@ each body and audited task computes, on the study's own held-out ``eval`` episod
 Rows are appended to ``audit.parquet`` body by body, so an interrupted audit resumes where it
 stopped. :func:`summarize_audit` gives, per task and leg count, the Spearman correlation
 between the study's score and each reference, the median gap and how often the reference beats
-the study's controller; :func:`audit_figure` draws it.
+the study's controller; :func:`audit_figure` draws it. It also asks whether the study's relation
+between isotropy and performance is the body's or the controller's: the Spearman correlation of
+eta with each score (``eta_spearman_<source>_<metric>``) and its Theil-Sen slope per unit eta
+(``eta_slope_<source>_<metric>``), for the study and for every reference; :func:`eta_figure`
+draws the study's scores and the MPC reference's against eta.
 """
 
 from __future__ import annotations
@@ -34,7 +38,7 @@ import pandas as pd
 from codesign.errors import UserError
 
 __all__ = ["AUDIT_FILE", "SUMMARY_FILE", "AuditConfig", "select_panel", "run_audit", "summarize_audit", "audit_figure",
-           "write_audit"]
+           "eta_figure", "write_audit"]
 
 AUDIT_FILE = "audit.parquet"
 SUMMARY_FILE = "audit_summary.parquet"
@@ -204,6 +208,7 @@ def write_audit(results_dir: str | os.PathLike, config: AuditConfig | None = Non
     write_table(_to_arrow(summary), root / SUMMARY_FILE)
     for task in sorted(set(df.task)):
         audit_figure(df[df.task == task], root / "figures" / f"audit_{task}.png")
+        eta_figure(df[df.task == task], root / "figures" / f"audit_{task}_eta.png")
     return df, summary
 
 
@@ -238,6 +243,8 @@ def summarize_audit(audit: pd.DataFrame) -> pd.DataFrame:
     for task, n, g in groups:
         row = {"task": task, "n_legs": str(n), "bodies": int(g.trial.nunique())}
         for m, lower in AUDIT_METRICS.items():
+            if f"study_{m}" not in g:
+                continue
             study = g[f"study_{m}"].to_numpy(float)
             for ref, base in (("long", "study"), ("mpc", "studypol"), ("prior", "study"), ("rule", "study")):
                 col = f"{ref}_{m}"
@@ -250,8 +257,55 @@ def summarize_audit(audit: pd.DataFrame) -> pd.DataFrame:
                 ok = np.isfinite(gap)
                 row[f"median_gap_{ref}_{m}"] = float(np.median(gap[ok])) if ok.any() else math.nan
                 row[f"beaten_by_{ref}_{m}"] = float((gap[ok] > 0).mean()) if ok.any() else math.nan
+            eta = g["eta"].to_numpy(float)
+            for src in ("study", "long", "mpc", "prior", "rule"):
+                if f"{src}_{m}" in g:
+                    v = g[f"{src}_{m}"].to_numpy(float)
+                    row[f"eta_spearman_{src}_{m}"] = _spearman(eta, v)
+                    row[f"eta_slope_{src}_{m}"] = _theil_sen(eta, v)
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _theil_sen(x: np.ndarray, y: np.ndarray) -> float:
+    """Median slope of ``y`` on ``x`` (robust to one odd body); NaN with fewer than 3 finite pairs."""
+    from scipy.stats import theilslopes
+
+    ok = np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 3 or np.ptp(x[ok]) == 0:
+        return math.nan
+    return float(theilslopes(y[ok], x[ok]).slope)
+
+
+def eta_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tracking_error_mps") -> Path:
+    """The audited bodies' scores against eta: the study's controller (filled) and the MPC reference
+    (open), coloured by leg count; if the MPC shows the same trend, the trend is the bodies'."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from codesign.analysis.style import label as axis_label
+    from codesign.analysis.style import leg_colors
+    from codesign.fileio import atomic_path
+
+    fig, ax = plt.subplots(figsize=(4.2, 3.2))
+    colors = leg_colors(sorted(int(n) for n in audit["n_legs"].unique()))
+    for n, g in audit.sort_values("eta").groupby("n_legs"):
+        c = colors.get(int(n))
+        ax.plot(g["eta"], g[f"study_{metric}"], "o-", color=c, ms=4, lw=1, label=f"{n} legs, study")
+        if f"mpc_{metric}" in g:
+            ax.plot(g["eta"], g[f"mpc_{metric}"], "o--", color=c, ms=4, lw=1, mfc="white", label=f"{n} legs, MPC")
+    ax.set_xlabel("dynamic isotropy eta (–)")
+    ax.set_ylabel(axis_label(metric))
+    ax.legend(fontsize=6, frameon=False, ncol=2)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=150, format=path.suffix.lstrip(".") or "png")
+    plt.close(fig)
+    return path
 
 
 def audit_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tracking_error_mps") -> Path:

@@ -102,3 +102,22 @@ def test_audit_refuses_folders_it_cannot_read(tmp_path):
         run_audit(tmp_path)
     with pytest.raises(UserError, match="audit size must be a positive integer, got 0"):
         AuditConfig(size=0)
+
+
+def test_summary_asks_whether_the_eta_trend_is_the_bodies_or_the_controllers(tmp_path):
+    """A reference that improves with eta as the study does gets the same sign of correlation; a
+    flat reference does not: the summary tells the two apart, and the eta figure is drawn."""
+    import numpy as np
+    import pandas as pd
+
+    from codesign.analysis.audit import eta_figure
+
+    eta = np.linspace(0.3, 0.9, 6)
+    rows = pd.DataFrame({"trial": range(6), "task": "flat", "n_legs": 12, "eta": eta,
+                         "study_tracking_error_mps": 0.9 - 0.8 * eta, "mpc_tracking_error_mps": 0.7 - 0.8 * eta,
+                         "studypol_tracking_error_mps": 0.9 - 0.8 * eta, "long_tracking_error_mps": np.full(6, 0.5)})
+    row = summarize_audit(rows).iloc[0]
+    assert row["eta_spearman_study_tracking_error_mps"] == -1.0 and row["eta_spearman_mpc_tracking_error_mps"] == -1.0
+    assert abs(row["eta_slope_mpc_tracking_error_mps"] - (-0.8)) < 1e-9
+    assert np.isnan(row["eta_spearman_long_tracking_error_mps"])  # constant: no rank correlation
+    assert eta_figure(rows, tmp_path / "eta.png").stat().st_size > 1000
