@@ -46,8 +46,6 @@ __all__ = [
     "episode_rng",
 ]
 
-#: The built-in tasks (the paper's); :func:`task_names` lists registered ones too.
-TASK_NAMES = ("flat", "leg_failure", "payload", "terrain", "stabilization")
 SPLITS = ("train", "val", "eval")
 _SPLIT_CODE = {"train": 101, "eval": 202, "val": 303}
 
@@ -105,7 +103,7 @@ class TaskConfig:
     """One task's episode definition. Times in s, speeds in m/s, masses in kg, lengths in m.
 
     Attributes:
-      name: one of ``TASK_NAMES``.
+      name: a registered task (:func:`task_names`).
       duration_s: episode length.
       eval_speed_mps: evaluation command speed, in a uniformly random horizontal heading.
       train_command_mps: training commands are uniform in ``[-v, v]^2``.
@@ -323,6 +321,8 @@ for _definition in (
 ):
     register_task(_definition)
 del _definition
+#: The built-in tasks (the paper's), as registered above; :func:`task_names` lists users' tasks too.
+TASK_NAMES = task_names()
 
 
 def episode_rng(task: str, split: str, seed: int, index: int) -> np.random.Generator:
