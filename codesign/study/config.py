@@ -201,8 +201,22 @@ def _adapter(tp: Any) -> Any:
 
 def _json(data: Any) -> str:
     # Validation runs on JSON, where pydantic's strict mode reads objects as sections and arrays as
-    # tuples; YAML values JSON lacks (dates) are shown as text.
-    return json.dumps(data, default=str, allow_nan=True)
+    # tuples (YAML values JSON lacks were refused by _plain_data first).
+    return json.dumps(data, allow_nan=True)
+
+
+def _plain_data(value: Any, path: str, ctx: Context) -> None:
+    """Refuse YAML values JSON has no type for (a date, a set, a binary), naming their key."""
+    if isinstance(value, Mapping):
+        for key, item in value.items():
+            if not isinstance(key, (str, int, float, bool)) and key is not None:
+                raise ctx.error(_join(path, str(key)), "a plain key (text or a number)", Raw(type(key).__name__))
+            _plain_data(item, _join(path, str(key)), ctx)
+    elif isinstance(value, (list, tuple)):
+        for i, item in enumerate(value):
+            _plain_data(item, _join(path, i), ctx)
+    elif value is not None and not isinstance(value, (str, int, float, bool)):
+        raise ctx.error(path, "a number, text, true/false, a list or a mapping", value)
 
 
 def validate(tp: Any, data: Any, ctx: Context | None = None) -> Any:
@@ -233,6 +247,7 @@ def build(cls: type, data: Any, path: str, ctx: Context, **extra: Any) -> Any:
                 raise ctx.error(_join(path, str(key)), f"one of the keys {', '.join(names)}{did_you_mean(str(key), names)}",
                                 Raw(f"unknown key {key!r}"))
         data = {**data, **extra}
+    _plain_data(data, path, ctx)
     try:
         obj = validate(cls, data, ctx)
     except ValidationError as exc:

@@ -360,3 +360,14 @@ def test_a_misspelt_key_anywhere_is_refused_at_load_with_its_path(tmp_path):
         key = f"{path}.durationn_s" if path else "durationn_s"
         assert str(info.value).startswith(f"{tmp_path / 't.yaml'}: {key}: "), str(info.value)
         assert "durationn_s" in str(info.value).rpartition(", got ")[2]
+
+
+def test_a_yaml_date_is_not_taken_for_text(tmp_path):
+    with pytest.raises(SpecError) as info:
+        load(tmp_path, "name: 2026-12-15\n")
+    assert str(info.value).startswith("t.yaml: name: ") and "2026" in str(info.value)
+
+
+def test_scientific_notation_is_a_number(tmp_path):
+    spec = load(tmp_path, "training: {sigma0: 2e-1}\n")
+    assert spec.training.sigma0 == 0.2
