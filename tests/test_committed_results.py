@@ -74,3 +74,19 @@ def test_shipped_specs_still_describe_their_committed_results(study, folder):
     for key, value in stored["training"].items():
         assert spec["training"][key] == value, f"training.{key}"
     assert spec["surrogate"]["prune"] == stored["surrogate"]["prune"]
+
+
+@pytest.mark.skipif(not (RESULTS / "redundancy-small-v2" / "audit_summary.parquet").is_file(), reason="no v2 audit")
+def test_status_of_v2_counts_full_quotas_and_shows_the_audits_eta_check():
+    """v2 filled every quota bin (4 per bin): status counts them with the driver's rules; its audit
+    reports how the study's and the reference's scores follow eta (the reference's trend is what makes
+    the study's trend the bodies')."""
+    from codesign.cli.status_cmd import summarise
+
+    s = summarise(RESULTS / "redundancy-small-v2")
+    fill = s["quota_fill"]
+    assert fill["per_bin"] == 4 and all(b == [4] * 8 for b in fill["bins"].values())
+    audit = {r["n_legs"]: r for r in s["audit"] if r["task"] == "flat"}
+    for n in ("12", "20", "32"):
+        assert audit[n]["eta_spearman_study_tracking_error_mps"] < -0.5
+        assert audit[n]["eta_spearman_mpc_tracking_error_mps"] < -0.5
