@@ -70,11 +70,12 @@ def run(args: argparse.Namespace) -> int:
     # The executor is made here, not in the driver, so that the signal handlers go in after
     # ray.init: Ray's C++ failure handler would otherwise catch SIGTERM and print a stack dump.
     executor = make_executor(spec.executor, evaluator) if spec.needs_simulation else None
+    stopper = _stop_on_signal()
     try:
-        with _stop_on_signal():
+        with stopper:
             summary = run_study(spec, evaluator, executor=executor, progress=not args.quiet)
-    except (KeyboardInterrupt, _Terminated) as exc:
-        return _stopped(exc, args, spec.output_dir)
+    except KeyboardInterrupt:
+        return _stopped(stopper.signum, args, spec.output_dir)
     finally:
         optuna.logging.set_verbosity(verbosity)
         if executor is not None:
@@ -84,16 +85,17 @@ def run(args: argparse.Namespace) -> int:
     print(f"{spec.name}: {c.complete} complete, {c.pruned} pruned, {c.failed} failed ({summary.stopped}); "
           f"{summary.told} trials told in {format_duration(summary.wall_seconds)}; results in {summary.output_dir}{fake}")
     if spec.audit is not None and not evaluator.fake and c.complete:
+        stopper = _stop_on_signal()
         try:
-            with _stop_on_signal():
+            with stopper:
                 _audit(spec)
-        except (KeyboardInterrupt, _Terminated) as exc:
-            return _stopped(exc, args, spec.output_dir)
+        except KeyboardInterrupt:
+            return _stopped(stopper.signum, args, spec.output_dir)
     return 0
 
 
-def _stopped(exc: BaseException, args: argparse.Namespace, output_dir: Path) -> int:
-    name, status = ("SIGTERM", 143) if isinstance(exc, _Terminated) else ("SIGINT", 130)
+def _stopped(signum: int | None, args: argparse.Namespace, output_dir: Path) -> int:
+    name, status = ("SIGTERM", 143) if signum == signal.SIGTERM else ("SIGINT", 130)
     print(f"codesign run: stopped by {name}; continue with: {continue_command(args, output_dir)}",
           file=sys.stderr, flush=True)
     return status
@@ -108,8 +110,11 @@ def _audit(spec) -> None:
     print(f"{spec.name}: audit of {df.trial.nunique()} bodies written to {spec.output_dir / 'audit.parquet'}")
 
 
-class _Terminated(BaseException):
-    """SIGTERM, raised in the main thread; a BaseException so that no ``except Exception`` swallows it."""
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread. A KeyboardInterrupt, so that no ``except Exception`` swallows it
+    and so that Ray, when the signal lands inside ``ray.wait``, turns it into an interrupt (any other
+    exception there comes out as a SystemError and a traceback); Ray re-raises it as a plain
+    KeyboardInterrupt, so which signal it was is kept by :class:`_stop_on_signal` (``signum``)."""
 
 
 _RAISED = -1
@@ -133,6 +138,7 @@ class _stop_on_signal:
 
     def __enter__(self) -> _stop_on_signal:
         self._pending: int | None = None
+        self.signum: int | None = None  # the first signal received (None: Ctrl-C from the terminal's own handler)
         self._active = threading.current_thread() is threading.main_thread()  # only it may set handlers
         if self._active:
             self._previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -141,7 +147,7 @@ class _stop_on_signal:
 
     def _on_signal(self, signum, frame) -> None:
         if self._pending is None:
-            self._pending = signum
+            self._pending = self.signum = signum
             self._raise_when_safe(frame)
 
     def _retry(self, signum, frame) -> None:

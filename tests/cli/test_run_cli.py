@@ -99,3 +99,29 @@ def test_sigterm_under_ray_has_no_stack_dump(tmp_path):
     assert "SIGTERM received" not in err and "PC: @" not in err and "Traceback" not in err
     assert err.strip().splitlines()[-1] == f"codesign run: stopped by SIGTERM; continue with: codesign run {spec.name} --fake -o out"
     assert Path(tmp_path / "out" / "trials.parquet").is_file()
+
+
+def test_sigterm_inside_ray_wait_stops_like_ctrl_c(tmp_path):
+    """The driver spends its time in ``ray.wait``. A SIGTERM landing there must unwind as a stop (exit 143
+    and the continue line), not as Ray's SystemError and a traceback: run in a child process so the
+    signal and Ray stay out of the test runner."""
+    script = tmp_path / "sigterm_in_ray.py"
+    script.write_text(
+        "import os, signal, threading, time\n"
+        "import ray\n"
+        "from codesign.cli.run_cmd import _stop_on_signal\n"
+        "ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)\n"
+        "ref = ray.remote(lambda: time.sleep(60)).remote()\n"
+        "stopper = _stop_on_signal()\n"
+        "try:\n"
+        "    with stopper:\n"
+        "        threading.Timer(2.0, lambda: os.kill(os.getpid(), signal.SIGTERM)).start()\n"
+        "        while True:\n"
+        "            ray.wait([ref], timeout=1.0)\n"
+        "except KeyboardInterrupt:\n"
+        "    print('stopped', stopper.signum == signal.SIGTERM)\n"
+        "ray.shutdown()\n")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "stopped True", proc.stdout + proc.stderr
+    assert "SystemError" not in proc.stderr
