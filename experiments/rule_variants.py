@@ -8,10 +8,10 @@ rolling with it (success 0.03-0.53). Prior + rule has a lower tracking error tha
 bodies (by 0.01-0.06 m/s), a higher one on 3 (by up to 0.10), ties on 2: the direction that
 gains+rule searches, which per-body training can take or leave.
 """
-import sys, numpy as np, time
+import numpy as np
 from codesign.analysis.io import load, morphology_of
 from codesign.control.policy import SharedLegPolicy, N_HARMONICS
-from codesign.control.training import TrainConfig, evaluate, start_params, rule_params
+from codesign.control.training import TrainConfig, evaluate, start_params
 from codesign.sim.runner import EpisodeRunner
 R = "results/redundancy-small-v2"
 trials, ev = load(R)

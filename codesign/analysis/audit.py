@@ -277,6 +277,21 @@ def _theil_sen(x: np.ndarray, y: np.ndarray) -> float:
     return float(theilslopes(y[ok], x[ok]).slope)
 
 
+def _save(fig, path: str | os.PathLike) -> Path:
+    """Write ``fig`` atomically (the format from the suffix) and close it."""
+    import matplotlib.pyplot as plt
+
+    from codesign.fileio import atomic_path
+
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=150, format=path.suffix.lstrip(".") or "png")
+    plt.close(fig)
+    return path
+
+
 def eta_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tracking_error_mps") -> Path:
     """The audited bodies' scores against eta: the study's controller (filled) and the MPC reference
     (open), coloured by leg count; if the MPC shows the same trend, the trend is the bodies'."""
@@ -287,7 +302,6 @@ def eta_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "trac
 
     from codesign.analysis.style import label as axis_label
     from codesign.analysis.style import leg_colors
-    from codesign.fileio import atomic_path
 
     fig, ax = plt.subplots(figsize=(4.2, 3.2))
     colors = leg_colors(sorted(int(n) for n in audit["n_legs"].unique()))
@@ -299,13 +313,7 @@ def eta_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "trac
     ax.set_xlabel("dynamic isotropy eta (–)")
     ax.set_ylabel(axis_label(metric))
     ax.legend(fontsize=6, frameon=False, ncol=2)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=150, format=path.suffix.lstrip(".") or "png")
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def audit_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tracking_error_mps") -> Path:
@@ -317,7 +325,6 @@ def audit_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tr
 
     from codesign.analysis.style import label as axis_label
     from codesign.analysis.style import leg_colors
-    from codesign.fileio import atomic_path
 
     refs = [(r, label) for r, label in (("long", "retrained, 10x budget"), ("mpc", "MPC reference"),
                                          ("prior", "prior, zero shot")) if f"{r}_{metric}" in audit]
@@ -335,10 +342,4 @@ def audit_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tr
         ax.set_ylabel(axis_label(metric))
         ax.set_title(label, fontsize=9)
     axes[0][0].legend(fontsize=7, frameon=False)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=150, format=path.suffix.lstrip(".") or "png")
-    plt.close(fig)
-    return path
+    return _save(fig, path)

@@ -28,7 +28,7 @@ from codesign.morphology import Morphology
 from codesign.sim.config import RobotConfig
 from codesign.sim.tasks import TaskConfig, default_config, sample_episodes
 
-__all__ = ["MPCConfig", "run_mpc"]
+__all__ = ["MPCConfig", "Planner", "run_mpc"]
 
 
 @dataclass(frozen=True)
@@ -73,6 +73,77 @@ def _interp_matrix(n_ctrl: int, knots: int) -> np.ndarray:
     return w
 
 
+class Planner:
+    """Predictive sampling on a running :class:`~codesign.sim.runner.Session` (loop backend).
+
+    Each :meth:`plan` rolls the candidate splines out from every live episode's current MuJoCo
+    state and returns the winning targets (B, n) in metres; :meth:`action` inverts the action
+    filter so that the actuators receive them.
+    """
+
+    def __init__(self, session, runner, cfg: MPCConfig) -> None:
+        import mujoco
+
+        self._mujoco = mujoco
+        self.session, self.cfg = session, cfg
+        backend = session.backend
+        rc = runner.config
+        self.n, self.sub, self.h, self.k_q = runner.n, rc.substeps, rc.half_stroke_m, rc.action_scale_m
+        self.n_plan = max(2, int(round(cfg.horizon_s / rc.control_dt_s)))
+        self.interp = _interp_matrix(self.n_plan, cfg.knots)
+        self.scratch = [mujoco.MjData(backend.models[0]) for _ in range(runner.nthread)]
+        self.spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        self.nstate = mujoco.mj_stateSize(backend.models[0], self.spec)
+        self.v0 = 1 + backend.models[0].nq  # FULLPHYSICS layout: time, qpos, qvel, ...
+        self.rng = np.random.default_rng([cfg.seed, 5])
+        self.nominal = np.zeros((session.size, cfg.knots, self.n))
+        self.weights = 1.0 / (1.0 + np.arange(self.n_plan))  # nearer steps count more: they are surer
+        # Where the knots of the next plan fall on this plan's control steps (one step later).
+        self.t_next = np.linspace(0.0, self.n_plan - 1, cfg.knots) + 1.0
+        self.steps = np.arange(self.n_plan)
+
+    def plan(self) -> np.ndarray:
+        """(B, n) target extensions (m) for this control step; zero for retired episodes."""
+        from mujoco import rollout
+
+        mujoco, cfg, session = self._mujoco, self.cfg, self.session
+        backend, n, h = session.backend, self.n, self.h
+        targets = np.zeros((session.size, n))
+        for e in range(session.size):
+            if not session.alive[e]:
+                continue
+            m, d = backend.models[e], backend.datas[e]
+            state = np.empty(self.nstate)
+            mujoco.mj_getState(m, d, state, self.spec)
+            knots = self.nominal[e][None] + cfg.noise * h * self.rng.standard_normal((cfg.samples, cfg.knots, n))
+            knots[0] = self.nominal[e]
+            knots = np.clip(knots, -h, h)
+            plan = np.einsum("tk,skn->stn", self.interp, knots)  # (S, n_plan, n) targets per control step
+            ctrl = np.repeat(plan, self.sub, axis=1)
+            states, _ = rollout.rollout([m] * cfg.samples, self.scratch, state[None], ctrl)
+            v = states[:, :, self.v0:self.v0 + 3].reshape(cfg.samples, self.n_plan, self.sub, 3).mean(axis=2)
+            cmd = session.episodes.command_mps[e]
+            err2 = (v[..., 0] - cmd[0]) ** 2 + (v[..., 1] - cmd[1]) ** 2 + 0.1 * v[..., 2] ** 2
+            act = plan / h
+            over = ((act - np.clip(act, -0.5, 0.5)) ** 2).sum(axis=2)
+            reward = np.exp(-5.0 * err2) + 0.2 * np.exp(-0.2 * over)
+            finite = np.isfinite(reward).all(axis=1)
+            total = np.where(finite, reward @ self.weights, -np.inf)
+            best = int(np.argmax(total))
+            targets[e] = plan[best, 0]
+            # Shift the winning plan by one control step for the next warm start.
+            self.nominal[e] = np.stack([np.interp(self.t_next, self.steps, plan[best, :, j], right=plan[best, -1, j])
+                                        for j in range(n)], axis=1)
+        return targets
+
+    def action(self, targets: np.ndarray) -> np.ndarray:
+        """(B, n) actions in [-1, 1] that make the filtered command reach ``targets`` this step."""
+        session = self.session
+        alpha = session.alpha[:, session.k:session.k + 1]
+        a_filt = (targets + session.offsets) / self.k_q
+        return np.clip((a_filt - (1.0 - alpha) * session.a_filt) / alpha, -1.0, 1.0)
+
+
 def run_mpc(morphology: Morphology, task: str | TaskConfig, *, episodes: int = 4, seed: int = 0, split: str = "eval",
             config: MPCConfig | None = None, robot: RobotConfig | None = None,
             progress: Callable[[str], None] | None = None):
@@ -81,9 +152,6 @@ def run_mpc(morphology: Morphology, task: str | TaskConfig, *, episodes: int = 4
     Returns :class:`~codesign.sim.runner.EpisodeResults`, comparable with a policy's on the same
     episodes.
     """
-    import mujoco
-    from mujoco import rollout
-
     from codesign.sim.runner import EpisodeRunner
 
     cfg = config or MPCConfig()
@@ -91,59 +159,12 @@ def run_mpc(morphology: Morphology, task: str | TaskConfig, *, episodes: int = 4
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise UserError(f"episodes must be a positive integer, got {episodes!r}")
     runner = EpisodeRunner(morphology, robot, nthread=cfg.nthread, backend="loop")
-    rc = runner.config
     batch = sample_episodes(task_cfg, morphology.n_legs, seed, range(episodes), split)
     session = runner.start(batch, reward=True)
-    backend = session.backend
-    n, sub, h = runner.n, rc.substeps, rc.half_stroke_m
-    n_plan = max(2, int(round(cfg.horizon_s / rc.control_dt_s)))
-    interp = _interp_matrix(n_plan, cfg.knots)
-    nthread = runner.nthread
-    scratch = [mujoco.MjData(backend.models[0]) for _ in range(nthread)]
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    nstate = mujoco.mj_stateSize(backend.models[0], spec)
-    nq = backend.models[0].nq
-    v0 = 1 + nq  # FULLPHYSICS layout: time, qpos, qvel, ...
-    rng = np.random.default_rng([cfg.seed, 5])
-    nominal = np.zeros((batch.size, cfg.knots, n))
-    weights = 1.0 / (1.0 + np.arange(n_plan))  # nearer steps count more: they are surer
-    # Where the knots of the next plan fall on this plan's control steps (one step later).
-    t_next = np.linspace(0.0, n_plan - 1, cfg.knots) + 1.0
-    steps = np.arange(n_plan)
-    k_q = rc.action_scale_m
+    planner = Planner(session, runner, cfg)
     while not session.done:
         k = session.k
-        targets = np.zeros((batch.size, n))
-        for e in range(batch.size):
-            if not session.alive[e]:
-                continue
-            m, d = backend.models[e], backend.datas[e]
-            state = np.empty(nstate)
-            mujoco.mj_getState(m, d, state, spec)
-            knots = nominal[e][None] + cfg.noise * h * rng.standard_normal((cfg.samples, cfg.knots, n))
-            knots[0] = nominal[e]
-            knots = np.clip(knots, -h, h)
-            plan = np.einsum("tk,skn->stn", interp, knots)  # (S, n_plan, n) targets per control step
-            ctrl = np.repeat(plan, sub, axis=1)
-            states, _ = rollout.rollout([m] * cfg.samples, scratch, state[None], ctrl)
-            v = states[:, :, v0:v0 + 3].reshape(cfg.samples, n_plan, sub, 3).mean(axis=2)
-            cmd = batch.command_mps[e]
-            err2 = (v[..., 0] - cmd[0]) ** 2 + (v[..., 1] - cmd[1]) ** 2 + 0.1 * v[..., 2] ** 2
-            act = plan / h
-            over = ((act - np.clip(act, -0.5, 0.5)) ** 2).sum(axis=2)
-            reward = np.exp(-5.0 * err2) + 0.2 * np.exp(-0.2 * over)
-            finite = np.isfinite(reward).all(axis=1)
-            total = np.where(finite, reward @ weights, -np.inf)
-            best = int(np.argmax(total))
-            targets[e] = plan[best, 0]
-            # Shift the winning plan by one control step for the next warm start.
-            nominal[e] = np.stack([np.interp(t_next, steps, plan[best, :, j], right=plan[best, -1, j])
-                                   for j in range(n)], axis=1)
-        # Invert the action filter so the actuators receive the planned target.
-        alpha = session.alpha[:, k:k + 1]
-        a_filt = (targets + session.offsets) / k_q
-        action = np.clip((a_filt - (1.0 - alpha) * session.a_filt) / alpha, -1.0, 1.0)
-        session.step(action)
+        session.step(planner.action(planner.plan()))
         if progress is not None and (k + 1) % 25 == 0:
-            progress(f"mpc: {(k + 1) * rc.control_dt_s:.1f} / {task_cfg.duration_s:g} s simulated")
+            progress(f"mpc: {(k + 1) * runner.config.control_dt_s:.1f} / {task_cfg.duration_s:g} s simulated")
     return session.results()
