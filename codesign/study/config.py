@@ -32,7 +32,8 @@ import yaml
 from codesign.errors import SpecError, did_you_mean
 
 __all__ = ["Check", "Context", "LOADER_ONLY", "NOTHING", "Raw", "RelativeContext", "SEED_MAX", "SECTION_CONFIG", "build", "check_seed",
-           "expected", "invalid", "load_yaml_text", "read_yaml", "section", "show", "thaw", "to_plain", "validate", "python_input",
+           "expected", "invalid", "load_yaml_text", "read_yaml", "section", "show", "thaw", "to_plain", "unknown_key",
+           "validate", "python_input",
            "yaml_fields"]
 
 #: Seeds are kept to what every consumer takes: numpy's legacy RandomState (inside Optuna's
@@ -235,6 +236,11 @@ def python_input(value: Any) -> Any:
     return value
 
 
+def unknown_key(key: Any, names: list[str]) -> tuple[str, Raw]:
+    """(what was expected, what was got) for a key that is not one of ``names``, with a close match."""
+    return f"one of the keys {', '.join(names)}{did_you_mean(str(key), names)}", Raw(f"unknown key {str(key)!r}")
+
+
 def build(cls: type, data: Any, path: str, ctx: Context, **extra: Any) -> Any:
     """An instance of section ``cls`` from the mapping ``data`` (``extra``: loader-filled fields),
     frozen; a one-line SpecError naming ``path`` and the key when ``data`` does not validate."""
@@ -244,8 +250,7 @@ def build(cls: type, data: Any, path: str, ctx: Context, **extra: Any) -> Any:
         names = [f.name for f in yaml_fields(cls)]
         for key in data:
             if key not in names:  # loader-only fields too, which pydantic would take
-                raise ctx.error(_join(path, str(key)), f"one of the keys {', '.join(names)}{did_you_mean(str(key), names)}",
-                                Raw(f"unknown key {key!r}"))
+                raise ctx.error(_join(path, str(key)), *unknown_key(key, names))
         data = {**data, **extra}
     _plain_data(data, path, ctx)
     try:
@@ -290,8 +295,7 @@ def spec_error(exc: Any, root: Any, data: Any, path: str, ctx: Context) -> SpecE
     if kind in _UNKNOWN_KEY:
         parent = _type_at(root, data, loc[:-1])
         names = [f.name for f in yaml_fields(parent)] if dataclasses.is_dataclass(parent) else []
-        key = str(loc[-1])
-        return ctx.error(where, f"one of the keys {', '.join(names)}{did_you_mean(key, names)}", Raw(f"unknown key {key!r}"))
+        return ctx.error(where, *unknown_key(loc[-1], names))
     tp = _type_at(root, data, loc)
     if kind.startswith("missing"):
         return ctx.error(where, expected(tp))

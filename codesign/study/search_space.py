@@ -47,8 +47,8 @@ from codesign.morphology import (
     thomson,
 )
 from codesign.study.config import (
-    LOADER_ONLY, NOTHING, SECTION_CONFIG, Check, Context, RelativeContext, Raw, build, check_seed, invalid, python_input, read_yaml,
-    section, to_plain, validate, yaml_fields,
+    LOADER_ONLY, NOTHING, SECTION_CONFIG, Check, Context, RelativeContext, build, check_seed, invalid, python_input, read_yaml,
+    section, to_plain, unknown_key, validate, yaml_fields,
 )
 
 __all__ = [
@@ -531,8 +531,8 @@ class SearchSpace:
             names = [f.name for f in yaml_fields(cls)]
             for key in value:
                 if key not in names:
-                    raise invalid(f"one of the keys {', '.join(names)}{did_you_mean(str(key), names)}", str(key),
-                                  Raw(f"unknown key {key!r}"))
+                    expected, got = unknown_key(key, names)
+                    raise invalid(expected, str(key), got)
             space = inner(python_input(value))
             space.check(RelativeContext())
             return space if ctx is None else dataclasses.replace(space, source=f"{ctx.file} (search_space)")
