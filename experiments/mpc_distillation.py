@@ -21,18 +21,19 @@ from codesign.control.training import TrainConfig, evaluate, start_params
 from codesign.sim.runner import EpisodeRunner
 from codesign.sim.tasks import default_config, sample_episodes
 
-def collect(morph, task, seed, indices, split, student=None, beta=1.0, cfg=None, rng_seed=0, labels="action"):
+def collect(morph, task, seed, indices, split, student=None, beta=1.0, cfg=None, rng_seed=0, labels="action",
+            arch=None, nthread=None):
     """(leg features, MPC label) pairs from episodes driven by the MPC, or by the student with
     probability 1 - beta per episode and step (DAgger). ``labels``: ``"action"`` (the filter-inverted
     action the MPC applies) or ``"target"`` (its planned target, in action units; the MPC then drives
     with it too)."""
-    runner = EpisodeRunner(morph, None, backend="loop")
+    runner = EpisodeRunner(morph, None, backend="loop", nthread=nthread)
     batch = sample_episodes(task, morph.n_legs, seed, indices, split)
     session = runner.start(batch, reward=False)
-    planner = Planner(session, runner, dataclasses.replace(cfg or MPCConfig(), seed=rng_seed))
+    planner = Planner(session, runner, dataclasses.replace(cfg or MPCConfig(), seed=rng_seed, nthread=nthread))
     mix = np.random.default_rng([rng_seed, 6])
     fmap = FeatureMap("proprio")
-    arch = SharedLegPolicy(())
+    arch = arch or SharedLegPolicy(())
     X, Y = [], []
     while not session.done:
         f = fmap(session.observe())

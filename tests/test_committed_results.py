@@ -55,6 +55,10 @@ def test_the_powered_study_in_parts_still_resumes_with_this_code():
     spec = load_spec(RESULTS.parent / "studies" / "redundancy-powered.yaml")
     assert spec.design_hash() == meta["spec_hash"]
     assert spec.name == meta["study_name"]
+    # Nor may the packaged prior or the feature map change under it (the driver would refuse).
+    from codesign.study.evaluators import controller_fingerprint
+
+    assert meta["evaluator"]["controller"] == controller_fingerprint()
 
 
 @pytest.mark.parametrize("study, folder", [("redundancy-small", "redundancy-small-v2"), ("symmetric", "symmetric")])

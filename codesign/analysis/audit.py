@@ -6,7 +6,12 @@ each body and audited task computes, on the study's own held-out ``eval`` episod
 
 - ``study_*``: the score the study recorded;
 - ``long_*``: a policy retrained with ``budget_factor`` times the study's simulation budget (same
-  protocol, seed and start);
+  protocol, seed and start), validated ``budget_factor`` times less often (``long_val_every``), so
+  it chooses among as many checkpoints as the study's run did: the best of many checks on a few
+  validation episodes is worse on fresh ones than the best of a few, which would pass for a
+  budget effect;
+- ``reseed_*``: a policy retrained with the study's own budget and protocol but another training
+  seed (``reseed_train_seed``): how much of a body's score is the luck of one training run;
 - ``mpc_*``: the predictive-sampling reference (:mod:`codesign.control.mpc`), on the first
   ``mpc_episodes`` evaluation episodes, with ``studypol_*`` the study's stored policy on those same
   episodes (so "beaten by the reference" compares like with like);
@@ -14,7 +19,9 @@ each body and audited task computes, on the study's own held-out ``eval`` episod
 - ``rule_*``: the hand-written rolling rule (:func:`codesign.control.training.rule_params`), likewise.
 
 Rows are appended to ``audit.parquet`` body by body, so an interrupted audit resumes where it
-stopped. :func:`summarize_audit` gives, per task and leg count, the Spearman correlation
+stopped; rows written before a reference existed get that reference's columns filled in on the
+next run (the other references are not recomputed), and so do rows whose ``long_*`` reference was
+made with other validation spacing. :func:`summarize_audit` gives, per task and leg count, the Spearman correlation
 between the study's score and each reference, the median gap and how often the reference beats
 the study's controller; :func:`audit_figure` draws it. It also asks whether the study's relation
 between isotropy and performance is the body's or the controller's: the Spearman correlation of
@@ -96,6 +103,16 @@ def _metrics(summary: dict, prefix: str) -> dict:
     return {f"{prefix}_{m}": float(summary.get(m, math.nan)) for m in AUDIT_METRICS}
 
 
+def long_val_every(val_every: int, budget_factor: float) -> int:
+    """Generations between the long retrain's validation checks: the study's spacing times the factor."""
+    return max(1, int(round(val_every * budget_factor)))
+
+
+def reseed(train_seed: int) -> int:
+    """The training seed of the ``reseed`` reference: the next 31-bit seed after the study's."""
+    return (int(train_seed) + 1) % 2**31
+
+
 def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None, *,
               progress: Callable[[str], None] | None = None) -> pd.DataFrame:
     """Audit the study in ``results_dir`` (see the module docs); returns and writes ``audit.parquet``."""
@@ -117,6 +134,7 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
     if not spec_file.is_file():
         raise UserError(f"{root}: not a results folder (no spec.yaml)")
     spec = load_spec(spec_file)
+    _check_controller(root)
     trials, evaluations = load(root)
     # The panel is drawn from the sampled bodies: reference designs (references:) are not the study's population.
     evaluations = sampled(with_designs(trials, evaluations))[evaluations.columns]
@@ -141,15 +159,63 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
     rows = done.to_dict("records") if len(done) else []
     have = {(int(r["trial"]), str(r["task"])) for r in rows}
     todo = [(p, t) for p in panel.itertuples() for t in tasks if (int(p.trial), t) not in have]
+    # The zero-shot row is the packaged prior as it ships (a branch would start silent anyway).
     arch = SharedLegPolicy(tuple(base.hidden))
     prior = load_prior(arch, base.observation) if base.warm_start else None
     t_start = time.perf_counter()
+    def setting(trial: int, task: str):
+        """The body, the task's config and the study's row for (trial, task)."""
+        morph = morphology_of(trials[trials.trial == trial].iloc[0])
+        ev_row = evaluations[(evaluations.trial == trial) & (evaluations.task == task)].iloc[0]
+        return morph, task_config(task, (spec.task_overrides or {}).get(task)), ev_row
+
+    def reseeded(morph, tcfg, ev_row, runner) -> dict:
+        seed = reseed(int(ev_row.train_seed))
+        result = train(morph, tcfg, base.replace(seed=seed), runner=runner)
+        summary = evaluate(morph, tcfg, result.params, episodes=int(ev_row.episodes), seed=int(ev_row.eval_seed),
+                           hidden=base.hidden, branch=base.branch, observation=base.observation,
+                           runner=runner).summary()
+        return {**_metrics(summary, "reseed"), "reseed_train_seed": seed, "reseed_sim_steps": int(result.sim_steps)}
+
+    every = long_val_every(base.val_every, cfg.budget_factor)
+
+    def retrained(morph, tcfg, ev_row, runner) -> dict:
+        long_cfg = base.replace(sim_steps=long_steps, generations=None, seed=int(ev_row.train_seed), max_wall_s=None,
+                                val_every=every)
+        result = train(morph, tcfg, long_cfg, runner=runner)
+        summary = evaluate(morph, tcfg, result.params, episodes=int(ev_row.episodes), seed=int(ev_row.eval_seed),
+                           hidden=base.hidden, branch=base.branch, observation=base.observation,
+                           runner=runner).summary()
+        return {**_metrics(summary, "long"), "long_sim_steps": int(result.sim_steps),
+                "long_generations": result.generations, "long_val_every": every}
+
+    # Rows from an earlier audit: fill in references they lack or made otherwise; keep the rest.
+    on_panel = {(int(p.trial), t) for p in panel.itertuples() for t in tasks}
+    stale = []
+    for r in rows:
+        if (int(r["trial"]), str(r["task"])) not in on_panel:
+            continue
+        todo_refs = [name for name, stale_ref in (
+            ("long", r.get("long_val_every") is None or not np.isfinite(float(r.get("long_val_every")))
+             or int(r["long_val_every"]) != every),
+            ("reseed", not np.isfinite(float(r.get("reseed_tracking_error_mps", math.nan))))) if stale_ref]
+        if todo_refs:
+            stale.append((r, todo_refs))
+    for k, (r, refs) in enumerate(stale):
+        t0 = time.perf_counter()
+        morph, tcfg, ev_row = setting(int(r["trial"]), str(r["task"]))
+        runner = EpisodeRunner(morph)
+        for name in refs:
+            r.update((retrained if name == "long" else reseeded)(morph, tcfg, ev_row, runner))
+        write_table(_to_arrow(pd.DataFrame(rows)), out_path)
+        if progress is not None:
+            progress(f"audit: {' and '.join(refs)} reference for an earlier row {k + 1}/{len(stale)}: trial "
+                     f"{r['trial']} {r['task']}: tracking error study {r['study_tracking_error_mps']:.3f}, "
+                     + ", ".join(f"{name} {r[f'{name}_tracking_error_mps']:.3f}" for name in refs)
+                     + f" m/s ({time.perf_counter() - t0:.0f} s)")
     for k, (p, task) in enumerate(todo):
         t0, c0 = time.perf_counter(), time.process_time()
-        trow = trials[trials.trial == p.trial].iloc[0]
-        morph = morphology_of(trow)
-        ev_row = evaluations[(evaluations.trial == p.trial) & (evaluations.task == task)].iloc[0]
-        tcfg = task_config(task, (spec.task_overrides or {}).get(task))
+        morph, tcfg, ev_row = setting(int(p.trial), task)
         episodes, eval_seed = int(ev_row.episodes), int(ev_row.eval_seed)
         runner = EpisodeRunner(morph)
         row = {"trial": int(p.trial), "task": task, "n_legs": int(p.n_legs), "eta": float(p.eta),
@@ -157,11 +223,8 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
                "study_sim_steps": int(ev_row.get("train_sim_steps", -1)) if pd.notna(ev_row.get("train_sim_steps"))
                else None}
         row.update({f"study_{m}": float(ev_row[m]) for m in AUDIT_METRICS})
-        long_cfg = base.replace(sim_steps=long_steps, generations=None, seed=int(ev_row.train_seed), max_wall_s=None)
-        result = train(morph, tcfg, long_cfg, runner=runner)
-        long_ev = evaluate(morph, tcfg, result.params, episodes=episodes, seed=eval_seed, hidden=base.hidden,
-                           observation=base.observation, runner=runner).summary()
-        row.update(_metrics(long_ev, "long"), long_sim_steps=int(result.sim_steps), long_generations=result.generations)
+        row.update(retrained(morph, tcfg, ev_row, runner))
+        row.update(reseeded(morph, tcfg, ev_row, runner))
         if prior is not None:
             row.update(_metrics(evaluate(morph, tcfg, prior, episodes=episodes, seed=eval_seed, hidden=base.hidden,
                                          observation=base.observation, runner=runner).summary(), "prior"))
@@ -177,8 +240,8 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
             if pol_file.is_file():
                 saved = load_policy(pol_file)
                 row.update(_metrics(evaluate(morph, tcfg, saved.params, episodes=cfg.mpc_episodes, seed=eval_seed,
-                                             hidden=saved.hidden, observation=saved.observation,
-                                             runner=runner).summary(), "studypol"))
+                                             hidden=saved.hidden, branch=saved.branch,
+                                             observation=saved.observation, runner=runner).summary(), "studypol"))
             else:
                 row.update({f"studypol_{m}": math.nan for m in AUDIT_METRICS})
         row.update(core_seconds=time.process_time() - c0, wall_seconds=time.perf_counter() - t0)
@@ -210,6 +273,22 @@ def write_audit(results_dir: str | os.PathLike, config: AuditConfig | None = Non
         audit_figure(df[df.task == task], root / "figures" / f"audit_{task}.png")
         eta_figure(df[df.task == task], root / "figures" / f"audit_{task}_eta.png")
     return df, summary
+
+
+def _check_controller(root: Path) -> None:
+    """The audit retrains and re-runs the prior with this installation's controller; it must be the
+    one that scored the study (folders from before the record are taken as they are)."""
+    import json
+
+    from codesign.results.store import read_meta
+    from codesign.study.evaluators import controller_fingerprint
+
+    recorded = (read_meta(root).get("evaluator") or {}).get("controller")
+    current = controller_fingerprint()
+    if recorded is not None and recorded != current:
+        raise UserError(f"{root / 'meta.json'}: evaluator.controller: {json.dumps(current, sort_keys=True)} (this "
+                        f"installation), got {json.dumps(recorded, sort_keys=True)}: the study was scored with another "
+                        "packaged prior or feature map, so its audit would compare two controllers")
 
 
 def _config_key(cfg: AuditConfig) -> str:
@@ -246,7 +325,8 @@ def summarize_audit(audit: pd.DataFrame) -> pd.DataFrame:
             if f"study_{m}" not in g:
                 continue
             study = g[f"study_{m}"].to_numpy(float)
-            for ref, base in (("long", "study"), ("mpc", "studypol"), ("prior", "study"), ("rule", "study")):
+            for ref, base in (("long", "study"), ("reseed", "study"), ("mpc", "studypol"), ("prior", "study"),
+                              ("rule", "study")):
                 col = f"{ref}_{m}"
                 if col not in g:
                     continue
@@ -258,7 +338,7 @@ def summarize_audit(audit: pd.DataFrame) -> pd.DataFrame:
                 row[f"median_gap_{ref}_{m}"] = float(np.median(gap[ok])) if ok.any() else math.nan
                 row[f"beaten_by_{ref}_{m}"] = float((gap[ok] > 0).mean()) if ok.any() else math.nan
             eta = g["eta"].to_numpy(float)
-            for src in ("study", "long", "mpc", "prior", "rule"):
+            for src in ("study", "long", "reseed", "mpc", "prior", "rule"):
                 if f"{src}_{m}" in g:
                     v = g[f"{src}_{m}"].to_numpy(float)
                     row[f"eta_spearman_{src}_{m}"] = _spearman(eta, v)
@@ -326,8 +406,9 @@ def audit_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tr
     from codesign.analysis.style import label as axis_label
     from codesign.analysis.style import leg_colors
 
-    refs = [(r, label) for r, label in (("long", "retrained, 10x budget"), ("mpc", "MPC reference"),
-                                         ("prior", "prior, zero shot")) if f"{r}_{metric}" in audit]
+    refs = [(r, label) for r, label in (("long", "retrained, 10x budget"), ("reseed", "retrained, another seed"),
+                                         ("mpc", "MPC reference"), ("prior", "prior, zero shot"))
+            if f"{r}_{metric}" in audit and audit[f"{r}_{metric}"].notna().any()]
     fig, axes = plt.subplots(1, len(refs), figsize=(3.4 * len(refs), 3.2), squeeze=False)
     colors = leg_colors(sorted(int(n) for n in audit["n_legs"].unique()))
     for ax, (ref, label) in zip(axes[0], refs):

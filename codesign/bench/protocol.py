@@ -104,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
             cfg = (current if name == "current" else base).replace(seed=seeds[number], **changes)
             result = train(morph, task, cfg, runner=runner)
             ev = evaluate(morph, task, result.params, episodes=args.episodes, seed=args.seed, runner=runner,
-                          split=args.split, hidden=cfg.hidden, observation=cfg.observation).summary()
+                          split=args.split, hidden=cfg.hidden, branch=cfg.branch,
+                          observation=cfg.observation).summary()
             rows.append({"trial": number, "n_legs": int(row["n_legs"]), "eta": float(row["eta"]), "variant": name,
                          "zero_shot_tracking_error_mps": zs["tracking_error_mps"],
                          "zero_shot_relative_distance_error": zs["relative_distance_error"],

@@ -190,8 +190,8 @@ def _audit_summary(directory: Path) -> list[dict[str, Any]] | None:
     if not path.is_file():
         return None
     keep = ("task", "n_legs", "bodies", "spearman_long_tracking_error_mps", "median_gap_long_tracking_error_mps",
-            "beaten_by_long_tracking_error_mps", "spearman_mpc_tracking_error_mps", "beaten_by_mpc_tracking_error_mps",
-            "eta_spearman_study_tracking_error_mps", "eta_spearman_mpc_tracking_error_mps")
+            "beaten_by_long_tracking_error_mps", "spearman_reseed_tracking_error_mps", "spearman_mpc_tracking_error_mps",
+            "beaten_by_mpc_tracking_error_mps", "eta_spearman_study_tracking_error_mps", "eta_spearman_mpc_tracking_error_mps")
     df = pd.read_parquet(path)
     return [{k: (None if pd.isna(r[k]) else r[k]) for k in keep if k in r} for r in df.to_dict("records")]
 
@@ -251,6 +251,7 @@ def _print(s: dict[str, Any]) -> None:
             print(f"    {r['task']:>11} {r['n_legs']:>4} legs ({r['bodies']} bodies): Spearman 10x "
                   f"{f('spearman_long_tracking_error_mps')}, median gap {f('median_gap_long_tracking_error_mps')} m/s, "
                   f"beaten by 10x {f('beaten_by_long_tracking_error_mps')}, by MPC {f('beaten_by_mpc_tracking_error_mps')}; "
+                  f"Spearman with another training seed {f('spearman_reseed_tracking_error_mps')}; "
                   f"Spearman with eta: study {f('eta_spearman_study_tracking_error_mps')}, "
                   f"MPC {f('eta_spearman_mpc_tracking_error_mps')}")
     q = s.get("quota_fill")

@@ -115,7 +115,7 @@ def run_train(args: argparse.Namespace) -> int:
     result = train(morph, task, cfg, progress=None if args.json else _stderr)
     eval_seed = args.seed if args.eval_seed is None else args.eval_seed
     ev = evaluate(morph, task, result.params, episodes=args.eval_episodes, seed=eval_seed, hidden=cfg.hidden,
-                  observation=cfg.observation)
+                  branch=cfg.branch, observation=cfg.observation)
     summary = ev.summary()
     meta = {
         "morphology": {"name": morph.name, "spec": morph.spec, "n_legs": morph.n_legs,
@@ -128,7 +128,7 @@ def run_train(args: argparse.Namespace) -> int:
         "eval_stream": {"split": "eval", "seed": eval_seed, "episodes": [0, args.eval_episodes]},
         "curve": result.curve, "eval": summary,
     }
-    save_policy(args.output, result.params, cfg.hidden, meta)
+    save_policy(args.output, result.params, cfg.hidden, meta, branch=cfg.branch)
     report = {"output": args.output, "task": args.task, "generations": result.generations,
               "sim_steps": result.sim_steps, "core_seconds": result.core_seconds, "train_seconds": result.seconds,
               "init": result.init, "init_val": result.init_val, "val": result.val,
@@ -190,7 +190,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
                 _stderr(f"codesign evaluate: note: {args.policy}: {note}")
             who = args.policy
         ev = evaluate(morph, task, saved.params, episodes=episodes, seed=args.seed, hidden=saved.hidden,
-                      observation=saved.observation, split=args.split)
+                      branch=saved.branch, observation=saved.observation, split=args.split)
     summary = ev.summary()
     seeds = {"split": args.split, "seed": args.seed, "episodes": [0, episodes]}
     if args.json:
@@ -267,7 +267,7 @@ def run_train_prior(args: argparse.Namespace) -> int:
                            "val_bodies": [m.spec for m in val_bodies]},
             "task": args.task, "seed": args.seed, "observation": cfg.observation, "training": cfg.to_dict(),
             **result.record(), "train_seconds": result.seconds, "command": command, "curve": result.curve}
-    save_policy(args.output, result.params, cfg.hidden, meta)
+    save_policy(args.output, result.params, cfg.hidden, meta, branch=cfg.branch)
     if args.curve:
         import pyarrow as pa
 

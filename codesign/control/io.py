@@ -1,7 +1,7 @@
 """Saved policies: ``.npz`` with the parameters, the architecture and where they came from.
 
-Keys: ``params`` (P,), ``hidden`` (layer sizes), ``features`` (feature-map version) and
-``meta`` (a JSON string: morphology name/spec/leg count/fingerprint, task, seed, budget,
+Keys: ``params`` (P,), ``hidden`` (layer sizes), ``branch`` (units of the nonlinear branch; files
+without it have none), ``features`` (feature-map version) and ``meta`` (a JSON string: morphology name/spec/leg count/fingerprint, task, seed, budget,
 generations, package version, training seeds, learning curve). :func:`load_policy` refuses a
 file whose architecture cannot run here; :func:`check_policy` lists what differs from the
 morphology and task it is about to be used with.
@@ -38,10 +38,11 @@ class SavedPolicy:
     params: np.ndarray
     hidden: tuple[int, ...]
     meta: dict[str, Any] = field(default_factory=dict)
+    branch: int = 0
 
     @property
     def architecture(self) -> SharedLegPolicy:
-        return SharedLegPolicy(self.hidden)
+        return SharedLegPolicy(self.hidden, self.branch)
 
     @property
     def observation(self) -> str:
@@ -49,22 +50,28 @@ class SavedPolicy:
         return str(self.meta.get("observation", "proprio"))
 
 
-def save_policy(path: str | Path, params: np.ndarray, hidden: tuple[int, ...], meta: dict[str, Any]) -> Path:
+def save_policy(path: str | Path, params: np.ndarray, hidden: tuple[int, ...], meta: dict[str, Any],
+                branch: int = 0) -> Path:
     """Write atomically (temp file, then rename)."""
     from codesign import __version__
 
     path = Path(path)
     if path.suffix != ".npz":
         raise UserError(f"{path}: policy files must end in .npz")
-    arch = SharedLegPolicy(tuple(hidden))
+    arch = SharedLegPolicy(tuple(hidden), int(branch))
     params = np.asarray(params, dtype=np.float64)
     if params.shape != (arch.n_params,):
-        raise UserError(f"{path}: {arch.n_params} parameters expected for hidden={tuple(hidden)}, got {params.shape}")
+        raise UserError(f"{path}: {arch.n_params} parameters expected for {_describe(arch)}, got {params.shape}")
     full_meta = {"package_version": __version__, **meta}
     buf = io.BytesIO()
+    extra = {"branch": np.int64(branch)} if branch else {}  # branchless files stay as they were
     np.savez(buf, params=params, hidden=np.asarray(hidden, dtype=np.int64), features=np.int64(FEATURE_VERSION),
-             meta=np.array(json.dumps(full_meta, default=_json_default)))
+             meta=np.array(json.dumps(full_meta, default=_json_default)), **extra)
     return atomic_write_bytes(path, buf.getvalue())
+
+
+def _describe(arch: SharedLegPolicy) -> str:
+    return f"hidden={arch.hidden}" + (f", branch={arch.branch}" if arch.branch else "")
 
 
 def _json_default(o):
@@ -87,16 +94,17 @@ def load_policy(path: str | Path) -> SavedPolicy:
                 raise UserError(f"{path}: not a codesign policy (missing {', '.join(sorted(missing))})")
             params = np.array(z["params"], dtype=np.float64)
             hidden = tuple(int(h) for h in z["hidden"])
+            branch = int(z["branch"]) if "branch" in z.files else 0
             features = int(z["features"])
             meta = json.loads(str(z["meta"]))
     except (OSError, ValueError) as exc:
         raise UserError(f"{path}: cannot read policy: {exc}") from None
     if features != FEATURE_VERSION:
         raise UserError(f"{path}: feature version {features} does not match this codesign ({FEATURE_VERSION}); retrain")
-    arch = SharedLegPolicy(hidden)
+    arch = SharedLegPolicy(hidden, branch)
     if params.shape != (arch.n_params,):
-        raise UserError(f"{path}: {params.size} parameters do not fit hidden={hidden} ({arch.n_params} expected)")
-    return SavedPolicy(params, hidden, meta)
+        raise UserError(f"{path}: {params.size} parameters do not fit {_describe(arch)} ({arch.n_params} expected)")
+    return SavedPolicy(params, hidden, meta, branch)
 
 
 def check_policy(saved: SavedPolicy, morphology: Morphology | None = None, task: str | None = None) -> list[str]:

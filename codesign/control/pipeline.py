@@ -66,7 +66,7 @@ def evaluate_morphology(
         train_s = time.perf_counter() - t0
         t1, c1 = time.perf_counter(), time.process_time()
         ev = evaluate(morphology, cfg, result.params, episodes=int(eval_episodes), seed=int(eval_seed),
-                      hidden=base.hidden, observation=base.observation, runner=runner)
+                      hidden=base.hidden, branch=base.branch, observation=base.observation, runner=runner)
         eval_s = time.perf_counter() - t1
         summary = ev.summary()
         row: dict[str, Any] = {"task": name}
@@ -79,7 +79,7 @@ def evaluate_morphology(
                    eval_sim_steps=int(ev.sim_steps), core_seconds=float(time.process_time() - c0),
                    eval_core_seconds=float(time.process_time() - c1), **result.record(),
                    curve=list(result.curve),
-                   policy={"params": result.params.tolist(), "hidden": list(base.hidden),
+                   policy={"params": result.params.tolist(), "hidden": list(base.hidden), "branch": base.branch,
                            "observation": base.observation})
         out.append(row)
     return out

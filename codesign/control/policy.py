@@ -26,8 +26,14 @@ What the network may read is the *observation mode*:
   estimates (the paper's critic states); results name the mode and a study never mixes them.
 
 The network (``hidden`` tanh layers; the default is linear) outputs ``tanh(.)``, the leg's
-action in [-1, 1] (target extension = 0.105 m x filtered action). Parameters are a flat float
-vector; many parameter vectors (a CMA-ES population) evaluate together on one batch.
+action in [-1, 1] (target extension = 0.105 m x filtered action). An optional nonlinear
+*branch* (``branch`` tanh units) reads 13 raw inputs (:data:`BRANCH_INPUTS`: the leg axis in the
+command frame, the five non-constant modulators, the five own-state inputs) and adds
+``v . tanh(U x + c)`` to the network's output before its tanh, so that a leg's push can depend on
+products of its geometry, its load and the body's motion that the harmonic features do not
+span. With ``v = 0`` the branch is silent: a linear prior extended by a branch acts exactly as the
+prior. Parameters are a flat float vector (the network's, then the branch's ``U``, ``c``, ``v``);
+many parameter vectors (a CMA-ES population) evaluate together on one batch.
 """
 
 from __future__ import annotations
@@ -39,7 +45,7 @@ import numpy as np
 
 from codesign.errors import UserError
 
-__all__ = ["SharedLegPolicy", "FeatureMap", "leg_features", "leg_isolation", "OBSERVATIONS", "N_HARMONICS",
+__all__ = ["SharedLegPolicy", "FeatureMap", "leg_features", "leg_isolation", "OBSERVATIONS", "N_HARMONICS", "BRANCH_INPUTS",
            "N_MODULATORS", "N_OWN", "HISTORY_FRAMES", "ROLL_RADIUS_M"]
 
 _SPEED_SCALE = 0.8
@@ -76,6 +82,10 @@ def _harmonics(a1: np.ndarray, a2: np.ndarray, a3: np.ndarray) -> list[np.ndarra
 N_HARMONICS = 9
 N_MODULATORS = 6
 N_OWN = 5
+#: Feature columns the branch reads: the harmonics a1, a2, a3 on the constant modulator, the
+#: constant harmonic on the five other modulators, and the own-state inputs.
+BRANCH_INPUTS = (1, 2, 3, *(m * N_HARMONICS for m in range(1, N_MODULATORS)),
+                 *range(N_MODULATORS * N_HARMONICS, N_MODULATORS * N_HARMONICS + N_OWN))
 
 
 def leg_isolation(directions: np.ndarray) -> np.ndarray:
@@ -163,13 +173,22 @@ class SharedLegPolicy:
 
     Args:
       hidden: sizes of the tanh hidden layers; ``()`` is a linear policy.
+      branch: tanh units of the nonlinear branch (module docs); 0: none.
     """
 
     hidden: tuple[int, ...] = ()
+    branch: int = 0
 
     def __post_init__(self) -> None:
-        if not all(isinstance(h, int) and h > 0 for h in self.hidden):
+        if not all(isinstance(h, int) and not isinstance(h, bool) and h > 0 for h in self.hidden):
             raise UserError(f"hidden layer sizes must be positive integers, got {self.hidden!r}")
+        if isinstance(self.branch, bool) or not isinstance(self.branch, int) or self.branch < 0:
+            raise UserError(f"branch must be an integer >= 0 (tanh units), got {self.branch!r}")
+
+    @property
+    def n_network_params(self) -> int:
+        """Parameters of the network without the branch (they come first)."""
+        return sum(a * b + b for a, b in self.shapes())
 
     @property
     def n_inputs(self) -> int:
@@ -181,15 +200,30 @@ class SharedLegPolicy:
 
     @property
     def n_params(self) -> int:
-        return sum(a * b + b for a, b in self.shapes())
+        return self.n_network_params + self.branch * (len(BRANCH_INPUTS) + 2)
 
     def init_params(self, rng: np.random.Generator, scale: float = 1.0) -> np.ndarray:
-        """Glorot-like random parameters with zero biases."""
+        """Glorot-like random parameters with zero biases (and a silent branch, see :meth:`init_branch`)."""
         parts = []
         for a, b in self.shapes():
             parts.append(rng.standard_normal(a * b) * scale / math.sqrt(a))
             parts.append(np.zeros(b))
-        return np.concatenate(parts)
+        return np.concatenate([*parts, self.init_branch(rng)])
+
+    def init_branch(self, rng: np.random.Generator) -> np.ndarray:
+        """Branch parameters ``U, c, v``: random input weights (unit-variance inputs give hidden
+        units in their nonlinear range), zero biases and ``v = 0``, so the branch starts silent."""
+        r, h = len(BRANCH_INPUTS), self.branch
+        return np.concatenate([rng.standard_normal(r * h) * 1.5 / math.sqrt(r), np.zeros(h), np.zeros(h)])
+
+    def with_branch(self, network_params: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """(P,) this architecture's parameters from the network's alone (a branchless policy, such as
+        the packaged prior): the same actions, plus a silent branch for training to use."""
+        network_params = np.asarray(network_params, dtype=float)
+        if network_params.shape != (self.n_network_params,):
+            raise UserError(f"a network of hidden={self.hidden} has {self.n_network_params} parameters, "
+                            f"got shape {network_params.shape}")
+        return np.concatenate([network_params, self.init_branch(rng)])
 
     def _unpack(self, params: np.ndarray):
         """(K, P) -> list of (W (K, a, b), bias (K, b))."""
@@ -229,5 +263,13 @@ class SharedLegPolicy:
             x = np.einsum("kenf,kfh->kenh", x, w) + b[:, None, None, :]
             if depth < len(layers) - 1:
                 x = np.tanh(x)
-        out = np.tanh(x[..., 0])
+        pre = x[..., 0]
+        if self.branch:
+            r, h, off = len(BRANCH_INPUTS), self.branch, self.n_network_params
+            u = params[:, off:off + r * h].reshape(-1, r, h)
+            c = params[:, off + r * h:off + r * h + h]
+            v = params[:, off + r * h + h:]
+            hid = np.tanh(np.einsum("kenr,krh->kenh", features[..., BRANCH_INPUTS], u) + c[:, None, None, :])
+            pre = pre + np.einsum("kenh,kh->ken", hid, v)
+        out = np.tanh(pre)
         return out[0] if single else out

@@ -74,6 +74,8 @@ class TrainConfig:
       adapt: ``"full"`` (every parameter), ``"gains"`` (a few gains of the start policy) or
         ``"gains+rule"`` (those gains and a blend towards the rolling rule).
       hidden: hidden layer sizes of the shared-leg network.
+      branch: tanh units of the policy's nonlinear branch (:mod:`codesign.control.policy`; 0:
+        none); it needs ``adapt="full"``, and from a branchless prior it starts silent.
       observation: ``"proprio"`` (the paper's actor) or ``"privileged"``.
       fitness: training fitness (``FITNESS``; None: the task's registered fitness).
       val_episodes: fixed validation episodes per check (0: no validation, return the mean).
@@ -97,6 +99,7 @@ class TrainConfig:
     sigma0: float = 0.2
     adapt: str = "gains+rule"
     hidden: tuple[int, ...] = ()
+    branch: int = 0
     observation: str = "proprio"
     fitness: str | None = None
     val_episodes: int = 12
@@ -142,6 +145,16 @@ class TrainConfig:
             raise UserError(f"val_every must be a positive integer, got {self.val_every!r}")
         if not isinstance(self.hidden, tuple):
             object.__setattr__(self, "hidden", tuple(self.hidden))
+        if isinstance(self.branch, bool) or not isinstance(self.branch, int) or self.branch < 0:
+            raise UserError(f"branch must be an integer >= 0 (tanh units), got {self.branch!r}")
+        if self.branch and self.adapt != "full":
+            raise UserError(f'branch={self.branch} needs adapt="full" (the gains searches adapt a linear policy), '
+                            f"got adapt={self.adapt!r}")
+
+    @property
+    def architecture(self) -> SharedLegPolicy:
+        """The shared-leg network these settings train."""
+        return SharedLegPolicy(tuple(self.hidden), self.branch)
 
     def replace(self, **changes) -> "TrainConfig":
         names = {f.name for f in fields(self)}
@@ -280,8 +293,8 @@ def rule_params(arch: SharedLegPolicy | None = None) -> np.ndarray:
     and 3 on ``a1 a3`` (constant modulator). The random-init fallback when no prior ships.
     """
     arch = arch or SharedLegPolicy(())
-    if arch.hidden:
-        raise UserError("the rule is a linear policy (hidden=())")
+    if arch.hidden or arch.branch:
+        raise UserError("the rule is a linear policy (hidden=(), no branch)")
     p = np.zeros(arch.n_params)
     p[1], p[5] = -2.0, 3.0
     return p
@@ -319,14 +332,16 @@ def start_params(arch: SharedLegPolicy, cfg: TrainConfig, init_params=None) -> t
         if x0.shape != (arch.n_params,):
             raise UserError(f"init_params must have {arch.n_params} values, got shape {x0.shape}")
         return x0.copy(), "given"
+    # A branch starts silent, with input weights drawn from the training seed.
+    branch_rng = np.random.default_rng(cfg.seed)
     if cfg.warm_start:
         from codesign.control.prior import load_prior
 
-        prior = load_prior(arch, cfg.observation)
+        prior = load_prior(arch, cfg.observation, rng=branch_rng)
         if prior is not None:
             return prior, "prior"
     if not arch.hidden:
-        return rule_params(arch), "rule"
+        return arch.with_branch(rule_params(SharedLegPolicy(())), branch_rng), "rule"
     return arch.init_params(np.random.default_rng(cfg.seed), scale=0.5), "random"
 
 
@@ -338,7 +353,7 @@ def train(morphology: Morphology, task: str | TaskConfig, config: TrainConfig | 
 
     cfg = config or TrainConfig()
     task_cfg = _resolve_task(task)
-    arch = SharedLegPolicy(tuple(cfg.hidden))
+    arch = cfg.architecture
     x0, init = start_params(arch, cfg, init_params)
     runner = runner or EpisodeRunner(morphology, robot, nthread=cfg.nthread)
     result = TrainResult(params=x0.copy(), policy=arch, task=task_cfg, morphology=morphology, config=cfg,
@@ -454,7 +469,7 @@ def _cma_loop(result: TrainResult, n_gen: int, z0: np.ndarray, to_params, run_po
 
 def evaluate(morphology: Morphology, task: str | TaskConfig, params: np.ndarray, *, episodes: int = 32, seed: int = 0,
              hidden: tuple[int, ...] = (), observation: str = "proprio", robot: RobotConfig | None = None,
-             nthread: int | None = None, runner=None, split: str = "eval"):
+             nthread: int | None = None, runner=None, split: str = "eval", branch: int = 0):
     """Evaluation on episodes ``0..episodes-1`` of the ``split`` stream of ``seed`` (``"eval"``: held out).
 
     Returns the :class:`~codesign.sim.runner.EpisodeResults`; ``.summary()`` gives means and
@@ -465,7 +480,7 @@ def evaluate(morphology: Morphology, task: str | TaskConfig, params: np.ndarray,
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise UserError(f"episodes must be a positive integer, got {episodes!r}")
     task_cfg = _resolve_task(task)
-    arch = SharedLegPolicy(tuple(hidden))
+    arch = SharedLegPolicy(tuple(hidden), branch)
     runner = runner or EpisodeRunner(morphology, robot, nthread=nthread)
     batch = sample_episodes(task_cfg, morphology.n_legs, seed, range(episodes), split)
     return runner.run(batch, population_policy(arch, np.asarray(params, dtype=float)[None], episodes, observation),
@@ -492,12 +507,11 @@ def train_prior(morphologies: Sequence[Morphology], task: str | TaskConfig, conf
         raise UserError(f"layouts_per_generation must be in 1..{len(morphs)}, got {layouts_per_generation}")
     cfg = config.replace(adapt="full")
     task_cfg = _resolve_task(task)
-    arch = SharedLegPolicy(tuple(cfg.hidden))
+    arch = cfg.architecture
     if init_params is not None:
         x0, init = start_params(arch, cfg, init_params)
     else:
-        x0, init = (rule_params(arch), "rule") if not arch.hidden else (
-            arch.init_params(np.random.default_rng(cfg.seed), scale=0.5), "random")
+        x0, init = start_params(arch, cfg.replace(warm_start=False))
     fitness = cfg.fitness or task_definition(task_cfg.name).fitness
     train_task = _train_task(task_cfg, cfg)
     rng = np.random.default_rng([cfg.seed, 7])

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 import logging
 import math
 import platform
@@ -275,6 +276,13 @@ class _Driver:
             if meta and meta.get(key) != mine:
                 raise UserError(f"{out / META_FILE}: {key}: {mine!r} (the study in {self._storage_name()}), got "
                                 f"{meta.get(key)!r}: these results are another study's; set another output")
+        recorded = (meta.get("evaluator") or {}).get("controller") if meta else None
+        current = self.evaluator.describe().get("controller")
+        if recorded is not None and current is not None and recorded != current:
+            raise UserError(f"{out / META_FILE}: evaluator.controller: {json.dumps(current, sort_keys=True)} (this "
+                            f"installation), got {json.dumps(recorded, sort_keys=True)}: these results were scored with "
+                            "another packaged prior or feature map, and a study never mixes controllers; set another "
+                            "output, or install the codesign that made them")
         trials = out / TRIALS_FILE
         if trials.exists():
             try:
@@ -499,7 +507,7 @@ class _Driver:
             save_policy(path, pol["params"], tuple(pol["hidden"]), {
                 "observation": pol["observation"], "task": r["task"], "trial": trial.number, "study": self.spec.name,
                 "seed": r.get("train_seed"), "morphology": morph_meta, "curve": r.get("curve", []),
-            })
+            }, branch=int(pol.get("branch", 0)))
 
     def _complete(self, trial: Any, n_legs: int, sur: dict[str, float], results: list[dict[str, Any]]) -> None:
         try:

@@ -67,7 +67,7 @@ class SimEvaluator(Evaluator):
         self.nthread = nthread
 
     def describe(self) -> dict[str, Any]:
-        return {**super().describe(), "nthread": self.nthread}
+        return {**super().describe(), "nthread": self.nthread, "controller": controller_fingerprint()}
 
     def check_available(self) -> None:
         if importlib.util.find_spec("mujoco") is None:
@@ -82,6 +82,15 @@ class SimEvaluator(Evaluator):
             eval_episodes=eval_episodes, eval_seed=eval_seed,
             task_overrides=dict(task_overrides or {}), nthread=self.nthread,
         )
+
+
+def controller_fingerprint() -> dict[str, Any]:
+    """What fixes the controller a study's scores come from beyond its spec: the feature map's
+    version and the packaged priors (see :func:`codesign.control.prior.prior_fingerprint`)."""
+    from codesign.control.io import FEATURE_VERSION
+    from codesign.control.prior import PRIOR_FILES, prior_fingerprint
+
+    return {"feature_version": FEATURE_VERSION, "priors": {mode: prior_fingerprint(mode) for mode in sorted(PRIOR_FILES)}}
 
 
 _DIFFICULTY = {"flat": 0.0, "leg_failure": 0.15, "payload": 0.2, "terrain": 0.3, "stabilization": 0.1}

@@ -62,6 +62,9 @@ SEED_STREAMS = {"sampler": 0, "morphology": 1, "train": 2, "eval": 3}
 
 # Keys that may change between runs of one study without changing its results.
 _RUN_ONLY_KEYS = ("n_trials", "executor", "storage", "output", "audit")
+# Settings added after studies were committed, with the value that reproduces those studies: left
+# out of the design hash at that value, so the studies' recorded hashes still match their specs.
+_LATER_KEYS = {"training": {"branch": 0}}
 
 
 def derive_seed(root: int, stream: str, *keys: int) -> int:
@@ -201,6 +204,7 @@ class TrainingSpec:
     train_commands: Literal["box", "eval"] = "eval"
     sigma0: Annotated[float, Check(_positive)] = 0.2
     adapt: Literal["full", "gains", "gains+rule"] = "gains+rule"
+    branch: Annotated[int, Check(_at_least(0))] = 0
     observation: Literal["proprio", "privileged"] = "proprio"
     fitness: Annotated[str | None, Check(_one_of(TRAIN_FITNESS, "a fitness"))] = None
     val_episodes: Annotated[int, Check(_at_least(0))] = 12
@@ -314,6 +318,8 @@ class StudySpec:
     def design_hash(self) -> str:
         """SHA-256 of everything that changes results (not n_trials, executor, storage, output)."""
         design = {k: v for k, v in self.to_dict().items() if k not in _RUN_ONLY_KEYS}
+        for part, keys in _LATER_KEYS.items():
+            design[part] = {k: v for k, v in design[part].items() if not (k in keys and v == keys[k])}
         return hashlib.sha256(json.dumps(design, sort_keys=True).encode()).hexdigest()
 
 
@@ -428,6 +434,9 @@ def _check(spec: StudySpec, ctx: Context, raw: Mapping[str, Any]) -> None:
         seen.add(obj.metric)
     if len(spec.tasks) != len(set(spec.tasks)):
         raise ctx.error("tasks", "a list of tasks without repeats", list(spec.tasks))
+    if spec.training.branch and spec.training.adapt != "full":
+        raise ctx.error("training.adapt", f"full (training.branch is {spec.training.branch}: the gains searches "
+                                          "adapt a linear policy)", spec.training.adapt)
     for task, overrides in spec.task_overrides.items():
         if task not in spec.tasks:
             raise ctx.error(f"task_overrides.{task}", f"one of the study's tasks ({', '.join(spec.tasks)})", task)

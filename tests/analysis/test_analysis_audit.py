@@ -72,8 +72,14 @@ def test_audit_of_a_tiny_study(tiny_study, monkeypatch):
     assert references == {0, 1} and not references & set(df.trial)  # the panel is drawn from sampled bodies
     assert len(lines) == 2 and lines[0].startswith("audit 1/2: trial ")
     assert (df.long_sim_steps >= 2 * df.study_sim_steps).all()
-    for prefix in ("study", "long", "mpc", "studypol", "prior", "rule"):
+    for prefix in ("study", "long", "reseed", "mpc", "studypol", "prior", "rule"):
         assert np.isfinite(df[f"{prefix}_tracking_error_mps"]).all()
+    # Another training seed, the study's own budget: the run-to-run spread of a score.
+    ev = pd.read_parquet(tiny_study / "evaluations.parquet").set_index("trial")
+    assert (df.reseed_train_seed.to_numpy() == ev.loc[df.trial, "train_seed"].to_numpy() + 1).all()
+    assert (df.reseed_sim_steps == df.study_sim_steps).all()
+    # The long retrain validates twice as rarely (factor 2): as many checkpoints as the study's run.
+    assert (df.long_val_every == 2).all()
     stored = pd.read_parquet(tiny_study / AUDIT_FILE)
     assert len(stored) == 2
     # Resumes: a second run finds every body done and trains nothing.
@@ -89,12 +95,70 @@ def test_audit_of_a_tiny_study(tiny_study, monkeypatch):
             "beaten_by_long_success_rate"} <= set(summary.columns)
 
 
+def test_rows_from_an_older_audit_get_only_their_missing_or_stale_references_redone(tiny_study, tmp_path,
+                                                                                    monkeypatch):
+    """Rows written before the reseed reference existed, and with the long retrain validated at the
+    study's spacing (as audits did before long_val_every), keep their MPC, prior and rule columns."""
+    import shutil
+
+    import codesign.control.training as training
+
+    cfg = AuditConfig(size=1, seed=0, budget_factor=2, mpc_episodes=1, mpc_samples=4, mpc_horizon_s=0.2)
+    copy = tmp_path / "old"
+    shutil.copytree(tiny_study, copy)
+    full = run_audit(copy, cfg)
+    old = full.drop(columns=[c for c in full if c.startswith("reseed_")] + ["long_val_every"])
+    old["long_tracking_error_mps"] = 9.0  # made otherwise: must be replaced
+    old.to_parquet(copy / AUDIT_FILE, index=False)
+    seeds = []
+    real = training.train
+
+    def spy(morph, task, config, **kw):
+        seeds.append(config.seed)
+        return real(morph, task, config, **kw)
+
+    monkeypatch.setattr(training, "train", spy)
+    lines = []
+    filled = run_audit(copy, cfg, progress=lines.append)
+    # Only the two retrained references ran: the long one on the study's seed, the other on the next.
+    ev = pd.read_parquet(copy / "evaluations.parquet").set_index("trial")
+    assert sorted(seeds) == sorted(ev.loc[full.trial, "train_seed"].tolist() + full.reseed_train_seed.tolist())
+    assert all("long and reseed reference for an earlier row" in line for line in lines) and len(lines) == 2
+    keep = [c for c in full if c not in ("core_seconds", "wall_seconds")]
+    pd.testing.assert_frame_equal(filled[keep], full[keep], check_dtype=False)
+    # A third run finds nothing to redo.
+    monkeypatch.setattr(training, "train", lambda *a, **k: pytest.fail("retrained a reference already made"))
+    run_audit(copy, cfg)
+
+
 def test_panel_is_stratified_by_leg_count_and_eta():
     ev = pd.DataFrame({"trial": range(12), "n_legs": [12] * 6 + [20] * 6,
                        "eta": [0.3, 0.35, 0.5, 0.55, 0.8, 0.82, 0.4, 0.45, 0.6, 0.62, 0.9, 0.91]})
     panel = select_panel(ev, size=3, seed=1)
     assert panel.groupby("n_legs").eta_bin.apply(sorted).tolist() == [[0, 1, 2], [0, 1, 2]]
     assert panel.equals(select_panel(ev, size=3, seed=1))
+
+
+def test_the_study_records_its_controller_and_the_audit_refuses_another(tiny_study, tmp_path):
+    """The audit retrains with this installation's prior: on a study scored by another prior it would
+    compare two controllers, so it refuses (and leaves the folder alone)."""
+    import json
+    import shutil
+
+    from codesign.study.evaluators import controller_fingerprint
+
+    meta = json.loads((tiny_study / "meta.json").read_text())
+    assert meta["evaluator"]["controller"] == controller_fingerprint()
+    assert meta["evaluator"]["controller"]["priors"]["proprio"] is not None
+    copy = tmp_path / "copy"
+    shutil.copytree(tiny_study, copy)
+    meta["evaluator"]["controller"]["priors"]["proprio"] = "0123456789abcdef"
+    (copy / "meta.json").write_text(json.dumps(meta))
+    before = {f.name: f.read_bytes() for f in copy.iterdir() if f.is_file()}
+    with pytest.raises(UserError, match=r"meta.json: evaluator.controller: .* \(this installation\), got "
+                                        r".*0123456789abcdef.*: the study was scored with another packaged prior"):
+        run_audit(copy, AuditConfig(size=1))
+    assert {f.name: f.read_bytes() for f in copy.iterdir() if f.is_file()} == before
 
 
 def test_audit_refuses_folders_it_cannot_read(tmp_path):

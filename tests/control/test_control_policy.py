@@ -157,3 +157,69 @@ def test_the_proprioceptive_velocity_estimate_comes_from_a_three_frame_angular_v
     # A new episode (time 0) starts a fresh history.
     fresh = FeatureMap()(frames[0])
     np.testing.assert_allclose(fm(frames[0]), fresh)
+
+
+# -- the nonlinear branch ---------------------------------------------------------------------
+
+def test_a_silent_branch_acts_exactly_as_the_network_without_it():
+    from codesign.control.policy import BRANCH_INPUTS
+
+    rng = np.random.default_rng(11)
+    feats = leg_features(_obs(3, 20, rng))
+    lin, res = SharedLegPolicy(()), SharedLegPolicy((), branch=16)
+    base = lin.init_params(rng)
+    params = res.with_branch(base, rng)
+    assert params.shape == (res.n_params,) == (lin.n_params + 16 * (len(BRANCH_INPUTS) + 2),)
+    np.testing.assert_array_equal(res.act(params, feats), lin.act(base, feats))
+    with pytest.raises(UserError, match=r"a network of hidden=\(\) has 60 parameters, got shape \(3,\)"):
+        res.with_branch(np.zeros(3), rng)
+
+
+@pytest.mark.parametrize("hidden", [(), (4,)])
+def test_branch_output_matches_a_per_leg_reference(hidden):
+    """Fast path (batched einsum over a population) against a loop over policies, episodes and legs."""
+    from codesign.control.policy import BRANCH_INPUTS
+
+    rng = np.random.default_rng(12)
+    arch = SharedLegPolicy(hidden, branch=5)
+    pop = np.stack([arch.init_params(rng) + 0.3 * rng.standard_normal(arch.n_params) for _ in range(3)])
+    feats = np.stack([leg_features(_obs(2, 7, rng)) for _ in range(3)])
+    fast = arch.act(pop, feats)
+    net = SharedLegPolicy(hidden)
+    r, h, off = len(BRANCH_INPUTS), 5, net.n_network_params
+    for k in range(3):
+        u = pop[k, off:off + r * h].reshape(r, h)
+        c, v = pop[k, off + r * h:off + r * h + h], pop[k, off + r * h + h:]
+        for e in range(2):
+            for leg in range(7):
+                x = feats[k, e, leg]
+                pre = np.arctanh(net.act(pop[k, :off], x[None, None])[0, 0])
+                slow = np.tanh(pre + v @ np.tanh(x[list(BRANCH_INPUTS)] @ u + c))
+                assert fast[k, e, leg] == pytest.approx(slow, abs=1e-9)
+
+
+def test_branch_inputs_are_the_raw_geometry_modulators_and_own_state():
+    """The branch reads a1, a2, a3 (constant modulator), each other modulator (constant harmonic)
+    and the five own inputs: a change of any one of those 13 columns changes a live branch."""
+    from codesign.control.policy import BRANCH_INPUTS
+
+    assert len(BRANCH_INPUTS) == 13 == len(set(BRANCH_INPUTS))
+    assert BRANCH_INPUTS[:3] == (1, 2, 3) and BRANCH_INPUTS[-N_OWN:] == tuple(range(54, 59))
+    assert all(i % N_HARMONICS == 0 for i in BRANCH_INPUTS[3:8])
+
+
+def test_policy_files_keep_the_branch_and_old_files_have_none(tmp_path):
+    arch = SharedLegPolicy((), branch=4)
+    params = arch.init_params(np.random.default_rng(0)) + 0.1
+    save_policy(tmp_path / "b.npz", params, (), {"task": "flat"}, branch=4)
+    saved = load_policy(tmp_path / "b.npz")
+    assert saved.branch == 4 and saved.architecture == arch
+    np.testing.assert_array_equal(saved.params, params)
+    save_policy(tmp_path / "a.npz", np.zeros(60), (), {})
+    with np.load(tmp_path / "a.npz") as z:
+        assert "branch" not in z.files  # branchless files are written as before this option existed
+    assert load_policy(tmp_path / "a.npz").branch == 0
+    with pytest.raises(UserError, match=r"b.npz: 120 parameters expected for hidden=\(\), branch=4, got \(60,\)"):
+        save_policy(tmp_path / "b.npz", np.zeros(60), (), {}, branch=4)
+    with pytest.raises(UserError, match="branch must be an integer >= 0"):
+        SharedLegPolicy((), branch=-1)

@@ -112,6 +112,42 @@ def test_a_short_run_on_an_asymmetric_body_improves_its_validation_score():
     assert result.val > result.init_val + 0.02
 
 
+def test_a_branch_starts_silent_on_the_prior_and_needs_the_full_search():
+    from codesign.control.policy import FeatureMap, SharedLegPolicy
+    from codesign.control.prior import load_prior
+    from codesign.control.training import start_params
+
+    cfg = TrainConfig(adapt="full", branch=16, seed=3)
+    x0, init = start_params(cfg.architecture, cfg)
+    assert init == "prior" and x0.shape == (cfg.architecture.n_params,)
+    prior = load_prior(SharedLegPolicy(()))
+    np.testing.assert_array_equal(x0[:prior.size], prior)
+    rng = np.random.default_rng(0)
+    from test_control_policy import _obs  # the policy tests' random observations
+
+    feats = FeatureMap()(_obs(2, 12, rng))
+    np.testing.assert_array_equal(cfg.architecture.act(x0, feats), SharedLegPolicy(()).act(prior, feats))
+    # The branch's input weights come from the training seed.
+    assert not np.array_equal(start_params(cfg.architecture, cfg.replace(seed=4))[0], x0)
+    with pytest.raises(UserError, match='branch=16 needs adapt="full" \\(the gains searches adapt a linear policy\\), '
+                                        "got adapt='gains\\+rule'"):
+        TrainConfig(branch=16)
+
+
+def test_a_short_branch_run_on_an_asymmetric_body_improves_its_validation_score():
+    """The same body as above, with the nonlinear branch and every weight searched (the study default)."""
+    morph = parse("perturbed:thomson:12:0.3:1")
+    task = default_config("flat").replace(duration_s=3.0, metric_start_s=1.0)
+    cfg = TrainConfig(sim_steps=None, generations=8, population=16, episodes=3, episode_s=None, val_episodes=6,
+                      val_every=2, seed=0, max_wall_s=None, adapt="full", branch=16)
+    result = train(morph, task, cfg)
+    assert result.init == "prior" and result.params.shape == (cfg.architecture.n_params,)
+    assert result.chosen_generation >= 0
+    assert result.val > result.init_val + 0.02
+    again = evaluate(morph, task, result.params, episodes=6, seed=0, split="val", branch=16)
+    assert -float(np.nanmean(again.relative_distance_error)) == pytest.approx(result.val)
+
+
 def test_train_config_validation_messages():
     with pytest.raises(UserError, match="training needs a sim_steps budget or a number of generations"):
         TrainConfig(sim_steps=None, generations=None)

@@ -105,6 +105,21 @@ def test_design_hash_ignores_run_only_keys(tmp_path):
     assert a.design_hash() == b.design_hash() != c.design_hash()
 
 
+def test_a_setting_added_later_keeps_old_hashes_at_its_old_value(tmp_path):
+    """training.branch arrived after studies were committed: at 0 (what those studies ran) it leaves
+    the design hash as it was, so they still resume; any other value is a new design."""
+    import hashlib
+    import json
+
+    plain = load(tmp_path, "")
+    design = {k: v for k, v in plain.to_dict().items() if k not in ("n_trials", "executor", "storage", "output", "audit")}
+    del design["training"]["branch"]
+    assert plain.design_hash() == hashlib.sha256(json.dumps(design, sort_keys=True).encode()).hexdigest()
+    assert load(tmp_path, "", ["training.branch=0"]).design_hash() == plain.design_hash()
+    wide = load(tmp_path, "", ["training.branch=16", "training.adapt=full"])
+    assert wide.design_hash() != plain.design_hash() and wide.training.train_config(0)["branch"] == 16
+
+
 def test_derived_seeds_are_stable_and_distinct():
     assert derive_seed(0, "morphology", 3) == derive_seed(0, "morphology", 3)
     seeds = {derive_seed(s, k, n) for s in (0, 1) for k in ("sampler", "morphology", "train", "eval") for n in range(5)}
@@ -216,6 +231,8 @@ ERRORS = [
      "got unknown key 'frction'"),
     ("task_overrides_type", "task_overrides: {flat: {terrain_blocks: 2.5}}\n",
      "t.yaml: task_overrides.flat.terrain_blocks: an integer, got 2.5"),
+    ("branch_needs_full_search", "training: {branch: 16}\n",
+     "t.yaml: training.adapt: full (training.branch is 16), got 'gains+rule'"),
     ("task_overrides_bad_value", "task_overrides: {flat: {duration_s: -1}}\n",
      "t.yaml: task_overrides.flat: valid settings, got task flat: duration_s is out of range: -1.0"),
 ]

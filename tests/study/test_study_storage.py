@@ -97,6 +97,33 @@ def test_tables_of_another_spec_beside_this_journal_are_refused(tmp_path):
         run(tmp_path)
 
 
+class _ScoredBy(FakeEvaluator):
+    """A fake evaluator that reports a controller, as the simulation evaluator does."""
+
+    def __init__(self, prior: str) -> None:
+        super().__init__()
+        self.prior = prior
+
+    def describe(self):
+        return {**super().describe(), "controller": {"feature_version": 4, "priors": {"proprio": self.prior}}}
+
+
+def test_results_scored_by_another_prior_are_not_continued(tmp_path):
+    """Replacing the packaged prior (codesign train-prior -o codesign/data/prior.npz) changes every score
+    without changing the spec: a resumed study must not mix the two controllers."""
+    spec = load_spec(write_spec(tmp_path, BODY, output="out"), ["n_trials=3"])
+    run_study(spec, _ScoredBy("aaaa"), progress=False, stream=io.StringIO())
+    again = load_spec(write_spec(tmp_path, BODY, output="out"))
+    before = snapshot(spec.output_dir)
+    with pytest.raises(UserError, match=r"meta.json: evaluator.controller: .*\"proprio\": \"bbbb\".* \(this installation\), "
+                                        r"got .*\"proprio\": \"aaaa\".*: these results were scored with another "
+                                        r"packaged prior or feature map"):
+        run_study(again, _ScoredBy("bbbb"), progress=False, stream=io.StringIO())
+    assert snapshot(spec.output_dir) == before
+    summary = run_study(again, _ScoredBy("aaaa"), progress=False, stream=io.StringIO())
+    assert summary.told == 3
+
+
 def test_the_same_study_still_resumes(tmp_path):
     spec, first, _ = run(tmp_path, overrides=["n_trials=3"])
     _, second, notes = run(tmp_path)
