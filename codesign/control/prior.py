@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from importlib import resources
-
 import hashlib
+from importlib import resources
 
 import numpy as np
 
