@@ -84,6 +84,7 @@ training:
   train_commands: eval
   sigma0: 0.2
   adapt: gains+rule
+  branch: 0
   observation: proprio
   fitness: null
   val_episodes: 12
