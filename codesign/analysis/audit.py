@@ -158,55 +158,57 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
     long_steps = int(round(base.sim_steps * cfg.budget_factor))
     rows = done.to_dict("records") if len(done) else []
     have = {(int(r["trial"]), str(r["task"])) for r in rows}
-    todo = [(p, t) for p in panel.itertuples() for t in tasks if (int(p.trial), t) not in have]
+    on_panel = [(p, t) for p in panel.itertuples() for t in tasks]
+    todo = [(p, t) for p, t in on_panel if (int(p.trial), t) not in have]
     # The zero-shot row is the packaged prior as it ships (a branch would start silent anyway).
     arch = SharedLegPolicy(tuple(base.hidden))
     prior = load_prior(arch, base.observation) if base.warm_start else None
     t_start = time.perf_counter()
+
     def setting(trial: int, task: str):
         """The body, the task's config and the study's row for (trial, task)."""
         morph = morphology_of(trials[trials.trial == trial].iloc[0])
         ev_row = evaluations[(evaluations.trial == trial) & (evaluations.task == task)].iloc[0]
         return morph, task_config(task, (spec.task_overrides or {}).get(task)), ev_row
 
-    def reseeded(morph, tcfg, ev_row, runner) -> dict:
-        seed = reseed(int(ev_row.train_seed))
-        result = train(morph, tcfg, base.replace(seed=seed), runner=runner)
-        summary = evaluate(morph, tcfg, result.params, episodes=int(ev_row.episodes), seed=int(ev_row.eval_seed),
-                           hidden=base.hidden, branch=base.branch, observation=base.observation,
-                           runner=runner).summary()
-        return {**_metrics(summary, "reseed"), "reseed_train_seed": seed, "reseed_sim_steps": int(result.sim_steps)}
-
     every = long_val_every(base.val_every, cfg.budget_factor)
 
-    def retrained(morph, tcfg, ev_row, runner) -> dict:
-        long_cfg = base.replace(sim_steps=long_steps, generations=None, seed=int(ev_row.train_seed), max_wall_s=None,
-                                val_every=every)
-        result = train(morph, tcfg, long_cfg, runner=runner)
+    def retrain(name: str, morph, tcfg, ev_row, runner) -> dict:
+        """The ``long`` (10x budget, study seed) or ``reseed`` (study budget, next seed) reference."""
+        if name == "long":
+            run_cfg = base.replace(sim_steps=long_steps, generations=None, seed=int(ev_row.train_seed),
+                                   max_wall_s=None, val_every=every)
+        else:
+            run_cfg = base.replace(seed=reseed(int(ev_row.train_seed)))
+        result = train(morph, tcfg, run_cfg, runner=runner)
         summary = evaluate(morph, tcfg, result.params, episodes=int(ev_row.episodes), seed=int(ev_row.eval_seed),
                            hidden=base.hidden, branch=base.branch, observation=base.observation,
                            runner=runner).summary()
-        return {**_metrics(summary, "long"), "long_sim_steps": int(result.sim_steps),
-                "long_generations": result.generations, "long_val_every": every}
+        out = {**_metrics(summary, name), f"{name}_sim_steps": int(result.sim_steps)}
+        if name == "long":
+            return {**out, "long_generations": result.generations, "long_val_every": every}
+        return {**out, "reseed_train_seed": run_cfg.seed}
+
+    def stale_references(r: dict) -> list[str]:
+        """References an earlier audit's row lacks, or made with other settings."""
+        refs = []
+        spacing = r.get("long_val_every")
+        if spacing is None or not np.isfinite(float(spacing)) or int(spacing) != every:
+            refs.append("long")
+        if not np.isfinite(float(r.get("reseed_tracking_error_mps", math.nan))):
+            refs.append("reseed")
+        return refs
 
     # Rows from an earlier audit: fill in references they lack or made otherwise; keep the rest.
-    on_panel = {(int(p.trial), t) for p in panel.itertuples() for t in tasks}
-    stale = []
-    for r in rows:
-        if (int(r["trial"]), str(r["task"])) not in on_panel:
-            continue
-        todo_refs = [name for name, stale_ref in (
-            ("long", r.get("long_val_every") is None or not np.isfinite(float(r.get("long_val_every")))
-             or int(r["long_val_every"]) != every),
-            ("reseed", not np.isfinite(float(r.get("reseed_tracking_error_mps", math.nan))))) if stale_ref]
-        if todo_refs:
-            stale.append((r, todo_refs))
+    panel_keys = {(int(p.trial), t) for p, t in on_panel}
+    stale = [(r, refs) for r in rows if (int(r["trial"]), str(r["task"])) in panel_keys
+             for refs in [stale_references(r)] if refs]
     for k, (r, refs) in enumerate(stale):
         t0 = time.perf_counter()
         morph, tcfg, ev_row = setting(int(r["trial"]), str(r["task"]))
         runner = EpisodeRunner(morph)
         for name in refs:
-            r.update((retrained if name == "long" else reseeded)(morph, tcfg, ev_row, runner))
+            r.update(retrain(name, morph, tcfg, ev_row, runner))
         write_table(_to_arrow(pd.DataFrame(rows)), out_path)
         if progress is not None:
             progress(f"audit: {' and '.join(refs)} reference for an earlier row {k + 1}/{len(stale)}: trial "
@@ -223,8 +225,8 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
                "study_sim_steps": int(ev_row.get("train_sim_steps", -1)) if pd.notna(ev_row.get("train_sim_steps"))
                else None}
         row.update({f"study_{m}": float(ev_row[m]) for m in AUDIT_METRICS})
-        row.update(retrained(morph, tcfg, ev_row, runner))
-        row.update(reseeded(morph, tcfg, ev_row, runner))
+        row.update(retrain("long", morph, tcfg, ev_row, runner))
+        row.update(retrain("reseed", morph, tcfg, ev_row, runner))
         if prior is not None:
             row.update(_metrics(evaluate(morph, tcfg, prior, episodes=episodes, seed=eval_seed, hidden=base.hidden,
                                          observation=base.observation, runner=runner).summary(), "prior"))
