@@ -14,14 +14,15 @@ each body and audited task computes, on the study's own held-out ``eval`` episod
   seed (``reseed_train_seed``): how much of a body's score is the luck of one training run;
 - ``mpc_*``: the predictive-sampling reference (:mod:`codesign.control.mpc`), on the first
   ``mpc_episodes`` evaluation episodes, with ``studypol_*`` the study's stored policy on those same
-  episodes (so "beaten by the reference" compares like with like);
+  episodes (so "beaten by the reference" compares like with like); each row records the planner
+  it used (``mpc_samples``, ``mpc_horizon_s``, ``mpc_knots``; defaults: ``MPCConfig``'s);
 - ``prior_*``: the packaged prior with no training (zero shot), on all the study's episodes;
 - ``rule_*``: the hand-written rolling rule (:func:`codesign.control.training.rule_params`), likewise.
 
 Rows are appended to ``audit.parquet`` body by body, so an interrupted audit resumes where it
 stopped; rows written before a reference existed get that reference's columns filled in on the
 next run (the other references are not recomputed), and so do rows whose ``long_*`` reference was
-made with other validation spacing. :func:`summarize_audit` gives, per task and leg count, the Spearman correlation
+made with other validation spacing or whose ``mpc_*`` reference was made with another planner. :func:`summarize_audit` gives, per task and leg count, the Spearman correlation
 between the study's score and each reference, the median gap and how often the reference beats
 the study's controller; :func:`audit_figure` draws it. It also asks whether the study's relation
 between isotropy and performance is the body's or the controller's: the Spearman correlation of
@@ -34,6 +35,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,6 +44,7 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
+from codesign.control.mpc import MPCConfig
 from codesign.errors import UserError
 
 __all__ = ["AUDIT_FILE", "SUMMARY_FILE", "AuditConfig", "select_panel", "run_audit", "summarize_audit", "audit_figure",
@@ -49,6 +52,8 @@ __all__ = ["AUDIT_FILE", "SUMMARY_FILE", "AuditConfig", "select_panel", "run_aud
 
 AUDIT_FILE = "audit.parquet"
 SUMMARY_FILE = "audit_summary.parquet"
+#: The planner of rows written before rows recorded theirs (their config key said ``mpc=Ex16@0.6``).
+_LEGACY_MPC = {"mpc_samples": 16, "mpc_horizon_s": 0.6, "mpc_knots": 4}
 #: Metrics the audit compares, and whether lower is better.
 AUDIT_METRICS = {"tracking_error_mps": True, "relative_distance_error": True, "success_rate": False}
 
@@ -61,8 +66,9 @@ class AuditConfig:
     seed: int = 0
     budget_factor: float = 10.0
     mpc_episodes: int = 4
-    mpc_samples: int = 16
-    mpc_horizon_s: float = 0.6
+    mpc_samples: int = MPCConfig.samples
+    mpc_horizon_s: float = MPCConfig.horizon_s
+    mpc_knots: int = MPCConfig.knots
     tasks: tuple[str, ...] | None = None
     leg_counts: tuple[int, ...] | None = None  # None: every leg count of the study
 
@@ -74,6 +80,26 @@ class AuditConfig:
             raise UserError(f"audit budget_factor must be a number >= 1, got {self.budget_factor!r}")
         if isinstance(self.mpc_episodes, bool) or not isinstance(self.mpc_episodes, int) or self.mpc_episodes < 0:
             raise UserError(f"audit mpc_episodes must be an integer >= 0, got {self.mpc_episodes!r}")
+        if self.mpc_episodes:
+            self.planner()  # MPCConfig checks samples, horizon and knots
+
+    @classmethod
+    def from_spec(cls, section) -> "AuditConfig":
+        """From a study spec's ``audit:`` section (:class:`~codesign.study.spec.AuditSpec`, the same
+        fields); a planner setting it leaves out (None) is the planner's default."""
+        import dataclasses
+
+        planner = ("mpc_samples", "mpc_horizon_s", "mpc_knots")
+        return cls(**{k: v for k, v in dataclasses.asdict(section).items() if not (k in planner and v is None)})
+
+    def planner(self) -> MPCConfig:
+        """The reference's :class:`~codesign.control.mpc.MPCConfig`."""
+        return MPCConfig(samples=self.mpc_samples, horizon_s=self.mpc_horizon_s, knots=self.mpc_knots, seed=self.seed)
+
+    def planner_columns(self) -> dict:
+        """What a row records of the planner that made its ``mpc_*`` columns."""
+        return {"mpc_samples": int(self.mpc_samples), "mpc_horizon_s": float(self.mpc_horizon_s),
+                "mpc_knots": int(self.mpc_knots)}
 
 
 def select_panel(evaluations: pd.DataFrame, size: int, seed: int) -> pd.DataFrame:
@@ -118,7 +144,7 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
     """Audit the study in ``results_dir`` (see the module docs); returns and writes ``audit.parquet``."""
     from codesign.analysis.io import load, morphology_of, sampled, with_designs
     from codesign.control.io import load_policy
-    from codesign.control.mpc import MPCConfig, run_mpc
+    from codesign.control.mpc import run_mpc
     from codesign.control.pipeline import task_config
     from codesign.control.prior import load_prior
     from codesign.control.policy import SharedLegPolicy
@@ -152,7 +178,8 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
     out_path = root / AUDIT_FILE
     done = pd.read_parquet(out_path) if out_path.is_file() else pd.DataFrame()
     key = _config_key(cfg)
-    if len(done) and "config" in done and (done.config != key).any():
+    if len(done) and "config" in done:
+        done = _upgrade_rows(done)
         done = done[done.config == key]
     base = TrainConfig().replace(**spec.training.train_config(0))
     long_steps = int(round(base.sim_steps * cfg.budget_factor))
@@ -189,6 +216,20 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
             return {**out, "long_generations": result.generations, "long_val_every": every}
         return {**out, "reseed_train_seed": run_cfg.seed}
 
+    def mpc_reference(trial: int, task: str, morph, tcfg, eval_seed: int, runner) -> dict:
+        """The planner's scores and the study's stored policy's on the same first ``mpc_episodes`` episodes."""
+        mpc = run_mpc(morph, tcfg, episodes=cfg.mpc_episodes, seed=eval_seed, split="eval", config=cfg.planner())
+        out = {**_metrics(mpc.summary(), "mpc"), **cfg.planner_columns()}
+        pol_file = policy_path(root, trial, task)
+        if pol_file.is_file():
+            saved = load_policy(pol_file)
+            out.update(_metrics(evaluate(morph, tcfg, saved.params, episodes=cfg.mpc_episodes, seed=eval_seed,
+                                         hidden=saved.hidden, branch=saved.branch, observation=saved.observation,
+                                         runner=runner).summary(), "studypol"))
+        else:
+            out.update({f"studypol_{m}": math.nan for m in AUDIT_METRICS})
+        return out
+
     def stale_references(r: dict) -> list[str]:
         """References an earlier audit's row lacks, or made with other settings."""
         refs = []
@@ -197,6 +238,8 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
             refs.append("long")
         if not np.isfinite(float(r.get("reseed_tracking_error_mps", math.nan))):
             refs.append("reseed")
+        if cfg.mpc_episodes and any(_differs(r.get(k), v) for k, v in cfg.planner_columns().items()):
+            refs.append("mpc")
         return refs
 
     # Rows from an earlier audit: fill in references they lack or made otherwise; keep the rest.
@@ -208,7 +251,8 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
         morph, tcfg, ev_row = setting(int(r["trial"]), str(r["task"]))
         runner = EpisodeRunner(morph)
         for name in refs:
-            r.update(retrain(name, morph, tcfg, ev_row, runner))
+            r.update(mpc_reference(int(r["trial"]), str(r["task"]), morph, tcfg, int(r["eval_seed"]), runner)
+                     if name == "mpc" else retrain(name, morph, tcfg, ev_row, runner))
         write_table(_to_arrow(pd.DataFrame(rows)), out_path)
         if progress is not None:
             progress(f"audit: {' and '.join(refs)} reference for an earlier row {k + 1}/{len(stale)}: trial "
@@ -235,17 +279,7 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
         row.update(_metrics(evaluate(morph, tcfg, rule_params(), episodes=episodes, seed=eval_seed,
                                      runner=runner).summary(), "rule"))
         if cfg.mpc_episodes:
-            mpc = run_mpc(morph, tcfg, episodes=cfg.mpc_episodes, seed=eval_seed, split="eval",
-                          config=MPCConfig(samples=cfg.mpc_samples, horizon_s=cfg.mpc_horizon_s, seed=cfg.seed))
-            row.update(_metrics(mpc.summary(), "mpc"))
-            pol_file = policy_path(root, int(p.trial), task)
-            if pol_file.is_file():
-                saved = load_policy(pol_file)
-                row.update(_metrics(evaluate(morph, tcfg, saved.params, episodes=cfg.mpc_episodes, seed=eval_seed,
-                                             hidden=saved.hidden, branch=saved.branch,
-                                             observation=saved.observation, runner=runner).summary(), "studypol"))
-            else:
-                row.update({f"studypol_{m}": math.nan for m in AUDIT_METRICS})
+            row.update(mpc_reference(int(p.trial), task, morph, tcfg, eval_seed, runner))
         row.update(core_seconds=time.process_time() - c0, wall_seconds=time.perf_counter() - t0)
         rows.append(row)
         write_table(_to_arrow(pd.DataFrame(rows)), out_path)
@@ -294,9 +328,38 @@ def _check_controller(root: Path) -> None:
 
 
 def _config_key(cfg: AuditConfig) -> str:
+    """What makes a row's panel and retraining: rows of another key are dropped. The planner is not in
+    it: a row made with another planner keeps its retrains and gets only its ``mpc_*`` redone."""
     legs = "all" if cfg.leg_counts is None else "-".join(map(str, sorted(cfg.leg_counts)))
-    return (f"size={cfg.size},seed={cfg.seed},factor={cfg.budget_factor:g},mpc={cfg.mpc_episodes}x{cfg.mpc_samples}"
-            f"@{cfg.mpc_horizon_s:g},legs={legs}")
+    return f"size={cfg.size},seed={cfg.seed},factor={cfg.budget_factor:g},mpc={cfg.mpc_episodes},legs={legs}"
+
+
+_OLD_MPC_KEY = re.compile(r",mpc=(\d+)x(\d+)@([0-9.eE+-]+),")
+
+
+def _upgrade_rows(done: pd.DataFrame) -> pd.DataFrame:
+    """Rows written when the key held the planner (``mpc=4x16@0.6``): the key as now, and the planner
+    (the only knots then, 4) in the row's own columns."""
+    done = done.copy()
+    old = done.config.astype(str).map(lambda c: _OLD_MPC_KEY.search(c) is not None).astype(bool)
+    if not old.any():
+        return done
+    for col in _LEGACY_MPC:
+        if col not in done:
+            done[col] = np.nan
+    parts = done.loc[old, "config"].astype(str).str.extract(_OLD_MPC_KEY)
+    done.loc[old, "mpc_samples"] = parts[1].astype(float).to_numpy()
+    done.loc[old, "mpc_horizon_s"] = parts[2].astype(float).to_numpy()
+    done.loc[old, "mpc_knots"] = float(_LEGACY_MPC["mpc_knots"])
+    done.loc[old, "config"] = [_OLD_MPC_KEY.sub(f",mpc={e},", c) for c, e in zip(done.loc[old, "config"], parts[0])]
+    return done
+
+
+def _differs(recorded, wanted) -> bool:
+    try:
+        return not math.isclose(float(recorded), float(wanted))
+    except (TypeError, ValueError):
+        return True
 
 
 def _to_arrow(df: pd.DataFrame):
@@ -374,6 +437,15 @@ def _save(fig, path: str | os.PathLike) -> Path:
     return path
 
 
+def _mpc_label(audit: pd.DataFrame) -> str:
+    """``MPC`` with its planner (``64 plans, 1.2 s``) when every row used the same one."""
+    cols = ["mpc_samples", "mpc_horizon_s"]
+    if not set(cols) <= set(audit) or len(audit[cols].drop_duplicates()) != 1:
+        return "MPC"
+    samples, horizon = audit[cols].iloc[0]
+    return f"MPC ({int(samples)} plans, {float(horizon):g} s)" if np.isfinite(samples) else "MPC"
+
+
 def eta_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tracking_error_mps") -> Path:
     """The audited bodies' scores against eta: the study's controller (filled) and the MPC reference
     (open), coloured by leg count; if the MPC shows the same trend, the trend is the bodies'."""
@@ -391,7 +463,8 @@ def eta_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "trac
         c = colors.get(int(n))
         ax.plot(g["eta"], g[f"study_{metric}"], "o-", color=c, ms=4, lw=1, label=f"{n} legs, study")
         if f"mpc_{metric}" in g:
-            ax.plot(g["eta"], g[f"mpc_{metric}"], "o--", color=c, ms=4, lw=1, mfc="white", label=f"{n} legs, MPC")
+            ax.plot(g["eta"], g[f"mpc_{metric}"], "o--", color=c, ms=4, lw=1, mfc="white",
+                    label=f"{n} legs, {_mpc_label(audit)}")
     ax.set_xlabel("dynamic isotropy eta (–)")
     ax.set_ylabel(axis_label(metric))
     ax.legend(fontsize=6, frameon=False, ncol=2)
@@ -409,7 +482,7 @@ def audit_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tr
     from codesign.analysis.style import leg_colors
 
     refs = [(r, label) for r, label in (("long", "retrained, 10x budget"), ("reseed", "retrained, another seed"),
-                                         ("mpc", "MPC reference"), ("prior", "prior, zero shot"))
+                                         ("mpc", f"{_mpc_label(audit)} reference"), ("prior", "prior, zero shot"))
             if f"{r}_{metric}" in audit and audit[f"{r}_{metric}"].notna().any()]
     fig, axes = plt.subplots(1, len(refs), figsize=(3.4 * len(refs), 3.2), squeeze=False)
     colors = leg_colors(sorted(int(n) for n in audit["n_legs"].unique()))

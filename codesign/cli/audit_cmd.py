@@ -12,9 +12,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--size", type=int, default=3, help="bodies per leg count, one per eta bin (default 3)")
     p.add_argument("--seed", type=int, default=0, help="seeds the panel draw and the MPC (default 0)")
     p.add_argument("--budget-factor", type=float, default=10.0, help="retraining budget / the study's (default 10)")
-    p.add_argument("--mpc-episodes", type=int, default=4, help="evaluation episodes for the MPC reference (0: none)")
-    p.add_argument("--mpc-samples", type=int, default=16)
-    p.add_argument("--mpc-horizon-s", type=float, default=0.6)
+    p.add_argument("--mpc-episodes", type=int, default=None, help="evaluation episodes for the MPC reference "
+                   "(0: none; default 4)")
+    p.add_argument("--mpc-samples", type=int, default=None, help="candidate plans per control step (default 64)")
+    p.add_argument("--mpc-horizon-s", type=float, default=None, help="planning horizon, s (default 1.2)")
+    p.add_argument("--mpc-knots", type=int, default=None, help="spline knots over the horizon (default 6)")
     p.add_argument("--task", action="append", default=None, help="task to audit (repeatable; default: the "
                    "study's locomotion tasks)")
     p.add_argument("--legs", default=None, help="only these leg counts (comma list; default: all)")
@@ -38,8 +40,9 @@ def run(args: argparse.Namespace) -> int:
 
     from codesign.analysis.audit import AUDIT_FILE, SUMMARY_FILE, AuditConfig, write_audit
 
-    cfg = AuditConfig(size=args.size, seed=args.seed, budget_factor=args.budget_factor, mpc_episodes=args.mpc_episodes,
-                      mpc_samples=args.mpc_samples, mpc_horizon_s=args.mpc_horizon_s,
+    planner = {k: v for k, v in (("mpc_episodes", args.mpc_episodes), ("mpc_samples", args.mpc_samples),
+                                 ("mpc_horizon_s", args.mpc_horizon_s), ("mpc_knots", args.mpc_knots)) if v is not None}
+    cfg = AuditConfig(size=args.size, seed=args.seed, budget_factor=args.budget_factor, **planner,
                       tasks=tuple(args.task) if args.task else None, leg_counts=_legs(args.legs))
     _, summary = write_audit(args.results, cfg, progress=lambda m: print(m, file=sys.stderr, flush=True))
     root = Path(args.results)

@@ -105,7 +105,7 @@ def _audit(spec) -> None:
     """The spec's ``audit:`` section, run once the study's trials are done (it resumes like the study)."""
     from codesign.analysis.audit import AuditConfig, write_audit
 
-    cfg = AuditConfig(**dataclasses.asdict(spec.audit))  # the spec section has AuditConfig's fields
+    cfg = AuditConfig.from_spec(spec.audit)
     df, _ = write_audit(spec.output_dir, cfg, progress=lambda m: print(m, file=sys.stderr, flush=True))
     print(f"{spec.name}: audit of {df.trial.nunique()} bodies written to {spec.output_dir / 'audit.parquet'}")
 

@@ -35,6 +35,12 @@ __all__ = ["MPCConfig", "Planner", "run_mpc"]
 class MPCConfig:
     """Predictive sampling settings.
 
+    The defaults are the audit's yardstick. The planner has to look far enough ahead to see a push
+    tip the body over an edge: on five bodies the prior cannot roll, 64 plans over 1.2 s tracked
+    0.11-0.23 m/s better than 16 plans over 0.6 s (the defaults before), for about 9 times the
+    physics; 128 plans added nothing and a 2 s horizon 0.03 m/s on the one body tried
+    (``experiments/mpc_strength.py``). It is a lower bound on what a body can do, not a ceiling.
+
     Attributes:
       samples: candidate plans per control step (the nominal plan is one of them).
       horizon_s: planning horizon, seconds.
@@ -44,9 +50,9 @@ class MPCConfig:
       nthread: rollout threads (None: all CPUs).
     """
 
-    samples: int = 16
-    horizon_s: float = 0.6
-    knots: int = 4
+    samples: int = 64
+    horizon_s: float = 1.2
+    knots: int = 6
     noise: float = 0.5
     seed: int = 0
     nthread: int | None = None

@@ -237,8 +237,11 @@ class AuditSpec:
     seed: Annotated[int, Check(check_seed)] = 0
     budget_factor: Annotated[float, Check(lambda v: None if v >= 1 else "a number >= 1")] = 10.0
     mpc_episodes: Annotated[int, Check(_at_least(0))] = 4
-    mpc_samples: Annotated[int, Check(_at_least(2))] = 16
-    mpc_horizon_s: Annotated[float, Check(_positive)] = 0.6
+    # None: the planner's own default (codesign.control.mpc.MPCConfig, not imported here: loading a
+    # spec stays light).
+    mpc_samples: Annotated[int | None, Check(_at_least(2))] = None
+    mpc_horizon_s: Annotated[float | None, Check(_positive)] = None
+    mpc_knots: Annotated[int | None, Check(_at_least(2))] = None
     tasks: tuple[TaskName, ...] | None = None
     leg_counts: tuple[int, ...] | None = None
 

@@ -80,6 +80,8 @@ def test_audit_of_a_tiny_study(tiny_study, monkeypatch):
     assert (df.reseed_sim_steps == df.study_sim_steps).all()
     # The long retrain validates twice as rarely (factor 2): as many checkpoints as the study's run.
     assert (df.long_val_every == 2).all()
+    # Each row names the planner of its mpc_* columns.
+    assert (df.mpc_samples == 4).all() and (df.mpc_horizon_s == 0.2).all() and (df.mpc_knots == 6).all()
     stored = pd.read_parquet(tiny_study / AUDIT_FILE)
     assert len(stored) == 2
     # Resumes: a second run finds every body done and trains nothing.
@@ -129,6 +131,60 @@ def test_rows_from_an_older_audit_get_only_their_missing_or_stale_references_red
     # A third run finds nothing to redo.
     monkeypatch.setattr(training, "train", lambda *a, **k: pytest.fail("retrained a reference already made"))
     run_audit(copy, cfg)
+
+
+def test_rows_made_with_another_planner_get_only_the_planner_redone(tiny_study, tmp_path, monkeypatch):
+    """A stronger planner is a new yardstick, not a new audit: the retrains, the prior and the rule are
+    kept. Rows from before rows recorded their planner (the config key held it) are read as such."""
+    import shutil
+
+    import codesign.control.mpc as mpc
+    import codesign.control.training as training
+
+    old_cfg = AuditConfig(size=1, seed=0, budget_factor=2, mpc_episodes=1, mpc_samples=4, mpc_horizon_s=0.2,
+                          mpc_knots=4)
+    copy = tmp_path / "planner"
+    shutil.copytree(tiny_study, copy)
+    first = run_audit(copy, old_cfg)
+    legacy = first.drop(columns=["mpc_samples", "mpc_horizon_s", "mpc_knots"])
+    legacy["config"] = "size=1,seed=0,factor=2,mpc=1x4@0.2,legs=all"  # the key as audits wrote it before
+    legacy.to_parquet(copy / AUDIT_FILE, index=False)
+    monkeypatch.setattr(training, "train", lambda *a, **k: pytest.fail("retrained a reference already made"))
+    # The same planner: nothing to redo.
+    same = run_audit(copy, old_cfg)
+    assert (same.mpc_knots == 4).all() and (same.mpc_samples == 4).all()
+    # Another planner: only the planner runs, once per row.
+    plans = []
+    real = mpc.run_mpc
+
+    def spy(*a, config, **k):
+        plans.append((config.samples, config.horizon_s, config.knots))
+        return real(*a, config=config, **k)
+
+    monkeypatch.setattr(mpc, "run_mpc", spy)
+    new_cfg = AuditConfig(size=1, seed=0, budget_factor=2, mpc_episodes=1, mpc_samples=6, mpc_horizon_s=0.24,
+                          mpc_knots=3)
+    lines = []
+    redone = run_audit(copy, new_cfg, progress=lines.append)
+    assert plans == [(6, 0.24, 3)] * len(first) and len(lines) == len(first)
+    assert all("mpc reference for an earlier row" in line for line in lines)
+    assert (redone.mpc_samples == 6).all() and (redone.mpc_knots == 3).all()
+    kept = [c for c in first if not c.startswith(("mpc_", "studypol_")) and c not in ("config", "core_seconds",
+                                                                                   "wall_seconds")]
+    pd.testing.assert_frame_equal(redone[kept], first[kept], check_dtype=False)
+    assert redone.config.eq("size=1,seed=0,factor=2,mpc=1,legs=all").all()
+
+
+def test_a_specs_audit_section_leaves_the_planner_to_its_defaults_unless_it_sets_it():
+    from codesign.control.mpc import MPCConfig
+    from codesign.study.spec import AuditSpec
+
+    cfg = AuditConfig.from_spec(AuditSpec(size=2, tasks=("flat",)))
+    assert (cfg.size, cfg.tasks) == (2, ("flat",))
+    assert cfg.planner() == MPCConfig(seed=cfg.seed)
+    assert AuditConfig.from_spec(AuditSpec(mpc_knots=5, mpc_samples=8)).planner() == MPCConfig(samples=8, knots=5)
+    with pytest.raises(UserError, match="mpc knots must be an integer >= 2"):
+        AuditConfig(mpc_knots=1)
 
 
 def test_panel_is_stratified_by_leg_count_and_eta():
