@@ -7,7 +7,12 @@ yardstick missed; if not, the 0.15 m/s training-gain goal asks for more than the
 Everything is on `val` episodes (seed 99) of the flat task: prior zero shot, the audit's planner,
 and two stronger planners, on the same episodes.
 
-Usage: python experiments/mpc_strength.py EPISODES TRIAL [TRIAL ...]
+Usage: python experiments/mpc_strength.py [--converge | --nominal] EPISODES TRIAL [TRIAL ...]
+
+``--converge``: 64 plans over 1.2 s against 128 plans over 1.2 s and 64 plans over 2 s (8 knots).
+``--nominal``: 64 plans over 1.2 s planning on the episode's own model (its friction, masses,
+motor and PD draws, as the audit does) against planning on the nominal model: how much of the
+planner's lead comes from knowing each episode's physics, which no policy can.
 
 Measured (`python experiments/mpc_strength.py 6 172 94 23 213 49 120`, stopped before trial 120;
 flat tracking error, m/s, 6 val episodes; seconds per planner for 6 episodes on one busy core):
@@ -22,7 +27,14 @@ flat tracking error, m/s, 6 val episodes; seconds per planner for 6 episodes on 
 
 Median gain over the prior: 0.127 (the audit's planner then), 0.219, 0.292 m/s; the 1.2 s planner
 costs 8-9 times the 0.6 s one with 16 plans (224-360 s against 27-46 s). On trial 172, 4 of those
-episodes: 64 plans over 1.2 s 0.508, 128 plans 0.502, 64 plans over 2 s (8 knots) 0.474.
+episodes (`python experiments/mpc_strength.py --converge 4 172`): 64 plans over 1.2 s 0.508, 128
+plans 0.502, 64 plans over 2 s (8 knots) 0.474.
+
+How much of the lead is knowing each episode's physics (`python experiments/mpc_strength.py
+--nominal 4 23 172 218`, 4 val episodes, 64 plans over 1.2 s): planning on the episode's own model
+0.350 / 0.508 / 0.309 m/s, on the nominal model 0.540 / 0.736 / 0.510, the prior 0.752 / 0.754 /
+0.721. Without the episode's friction (drawn in [0.1, 0.8]), masses and gains the planner keeps
+about half of its lead on two bodies (0.21 m/s over the prior) and almost none on trial 172 (0.02).
 """
 import json
 import sys
@@ -38,15 +50,44 @@ from codesign.control.training import evaluate
 from codesign.study.spec import load_spec
 
 R = "results/redundancy-small-v2"
-episodes = int(sys.argv[1])
-wanted = [int(t) for t in sys.argv[2:]]
+mode = sys.argv[1] if sys.argv[1].startswith("--") else ""
+args = sys.argv[2:] if mode else sys.argv[1:]
+episodes = int(args[0])
+wanted = [int(t) for t in args[1:]]
 spec = load_spec(f"{R}/spec.yaml")
 trials, _ = load(R)
 tcfg = task_config("flat", (spec.task_overrides or {}).get("flat"))
 prior = load_prior(SharedLegPolicy(()))
-planners = {"mpc16": MPCConfig(nthread=1),
-            "mpc64": MPCConfig(samples=64, nthread=1),
+planners = {"mpc16": MPCConfig(samples=16, horizon_s=0.6, knots=4, nthread=1),
+            "mpc64": MPCConfig(samples=64, horizon_s=0.6, knots=4, nthread=1),
             "mpc64_long": MPCConfig(samples=64, horizon_s=1.2, knots=6, nthread=1)}
+if mode == "--converge":
+    planners = {"mpc64_long": planners["mpc64_long"],
+                "mpc128_long": MPCConfig(samples=128, horizon_s=1.2, knots=6, nthread=1),
+                "mpc64_2s": MPCConfig(samples=64, horizon_s=2.0, knots=8, nthread=1)}
+elif mode == "--nominal":
+    planners = {"mpc64_long": MPCConfig(samples=64, horizon_s=1.2, knots=6), "mpc64_long_nominal": None}
+
+
+def run_nominal(morph, episodes):
+    """The planner rolling its candidates out on the nominal model instead of the episode's."""
+    from codesign.control.mpc import Planner
+    from codesign.sim.runner import EpisodeRunner
+    from codesign.sim.tasks import sample_episodes
+
+    runner = EpisodeRunner(morph, backend="loop")
+    session = runner.start(sample_episodes(tcfg, morph.n_legs, 99, range(episodes), "val"), reward=True)
+    planner = Planner(session, runner, MPCConfig(samples=64, horizon_s=1.2, knots=6))
+    nominal = runner.base_model(0)
+    while not session.done:
+        own = session.backend.models
+        session.backend.models = [nominal] * len(own)  # only while planning: the episode steps its own
+        try:
+            targets = planner.plan()
+        finally:
+            session.backend.models = own
+        session.step(planner.action(targets))
+    return session.results()
 for trial in wanted:
     row = trials[trials.trial == trial].iloc[0]
     morph = morphology_of(row)
@@ -56,7 +97,8 @@ for trial in wanted:
     out["prior_success"] = s["success_rate"]
     for name, cfg in planners.items():
         t0 = time.perf_counter()
-        s = run_mpc(morph, tcfg, episodes=episodes, seed=99, split="val", config=cfg).summary()
+        s = (run_nominal(morph, episodes) if cfg is None else
+             run_mpc(morph, tcfg, episodes=episodes, seed=99, split="val", config=cfg)).summary()
         out[name] = s["tracking_error_mps"]
         out[name + "_success"] = s["success_rate"]
         out[name + "_s"] = round(time.perf_counter() - t0, 1)

@@ -40,6 +40,10 @@ class MPCConfig:
     0.11-0.23 m/s better than 16 plans over 0.6 s (the defaults before), for about 9 times the
     physics; 128 plans added nothing and a 2 s horizon 0.03 m/s on the one body tried
     (``experiments/mpc_strength.py``). It is a lower bound on what a body can do, not a ceiling.
+    It also plans on the episode's own model (its friction, masses and gains), which no policy
+    observes: planning on the nominal model keeps only about half of its lead over the prior on
+    such bodies (``mpc_strength.py --nominal``), so its lead over a policy overstates what a
+    better policy could gain.
 
     Attributes:
       samples: candidate plans per control step (the nominal plan is one of them).
