@@ -22,8 +22,9 @@ each body and audited task computes, on the study's own held-out ``eval`` episod
 Rows are appended to ``audit.parquet`` body by body, so an interrupted audit resumes where it
 stopped; rows written before a reference existed get that reference's columns filled in on the
 next run (the other references are not recomputed), and so do rows whose ``long_*`` reference was
-made with other validation spacing or whose ``mpc_*`` reference was made with another planner. :func:`summarize_audit` gives, per task and leg count, the Spearman correlation
-between the study's score and each reference, the median gap and how often the reference beats
+made with other validation spacing or whose ``mpc_*`` reference was made with another planner.
+:func:`summarize_audit` gives, per task and leg count, the Spearman correlation between the
+study's score and each reference, the median gap and how often the reference beats
 the study's controller; :func:`audit_figure` draws it. It also asks whether the study's relation
 between isotropy and performance is the body's or the controller's: the Spearman correlation of
 eta with each score (``eta_spearman_<source>_<metric>``) and its Theil-Sen slope per unit eta
