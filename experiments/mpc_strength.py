@@ -31,10 +31,20 @@ episodes (`python experiments/mpc_strength.py --converge 4 172`): 64 plans over 
 plans 0.502, 64 plans over 2 s (8 knots) 0.474.
 
 How much of the lead is knowing each episode's physics (`python experiments/mpc_strength.py
---nominal 4 23 172 218`, 4 val episodes, 64 plans over 1.2 s): planning on the episode's own model
-0.350 / 0.508 / 0.309 m/s, on the nominal model 0.540 / 0.736 / 0.510, the prior 0.752 / 0.754 /
-0.721. Without the episode's friction (drawn in [0.1, 0.8]), masses and gains the planner keeps
-about half of its lead on two bodies (0.21 m/s over the prior) and almost none on trial 172 (0.02).
+--nominal 4 23 172 218`, then `... --nominal 4 94 382`; 4 val episodes, 64 plans over 1.2 s),
+flat tracking error in m/s:
+
+| trial | legs | episode's model | nominal model | prior |
+|---|---|---|---|---|
+| 23 | 12 | 0.350 | 0.540 | 0.752 |
+| 172 | 12 | 0.508 | 0.736 | 0.754 |
+| 94 | 12 | 0.507 | 0.845 | 0.727 |
+| 218 | 20 | 0.309 | 0.510 | 0.721 |
+| 382 | 32 | 0.394 | 0.305 | 0.676 |
+
+Median gain over the prior: 0.28 on the episode's model, 0.21 on the nominal one (-0.12 to
++0.37). Without the episode's friction (drawn in [0.1, 0.8]), masses and gains the planner loses
+0.19-0.34 m/s on four bodies and gains 0.09 on the fifth (4 episodes of a random planner).
 """
 import json
 import sys

@@ -41,9 +41,9 @@ class MPCConfig:
     physics; 128 plans added nothing and a 2 s horizon 0.03 m/s on the one body tried
     (``experiments/mpc_strength.py``). It is a lower bound on what a body can do, not a ceiling.
     It also plans on the episode's own model (its friction, masses and gains), which no policy
-    observes: planning on the nominal model keeps only about half of its lead over the prior on
-    such bodies (``mpc_strength.py --nominal``), so its lead over a policy overstates what a
-    better policy could gain.
+    observes: planning on the nominal model, its median gain over the prior on five such bodies
+    fell from 0.28 to 0.21 m/s, and on one body below zero (``mpc_strength.py --nominal``), so
+    its lead over a policy overstates what a better policy could gain.
 
     Attributes:
       samples: candidate plans per control step (the nominal plan is one of them).
