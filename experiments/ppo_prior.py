@@ -137,7 +137,7 @@ def collect(m, it):
     T, B = R.shape
     return dict(F=F.reshape(T * B, *F.shape[2:])[keep], G=G.reshape(T * B, -1)[keep], A=A.reshape(T * B, -1)[keep],
                 LP=LP.reshape(-1)[keep], ADV=adv.reshape(-1)[keep], RET=ret.reshape(-1)[keep],
-                mean_return=float(R.sum(0).mean()), steps=int(s.sim_steps if hasattr(s, "sim_steps") else 0))
+                mean_return=float(R.sum(0).mean()))
 
 
 def update(batches, actor_on=True):

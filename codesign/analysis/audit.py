@@ -53,8 +53,10 @@ __all__ = ["AUDIT_FILE", "SUMMARY_FILE", "AuditConfig", "select_panel", "run_aud
 
 AUDIT_FILE = "audit.parquet"
 SUMMARY_FILE = "audit_summary.parquet"
-#: The planner of rows written before rows recorded theirs (their config key said ``mpc=Ex16@0.6``).
-_LEGACY_MPC = {"mpc_samples": 16, "mpc_horizon_s": 0.6, "mpc_knots": 4}
+#: What a row records of its planner (its ``mpc_*`` columns' settings).
+PLANNER_FIELDS = ("mpc_samples", "mpc_horizon_s", "mpc_knots")
+#: Knots of rows written before rows recorded their planner (their key gave plans and horizon only).
+_LEGACY_KNOTS = 4
 #: Metrics the audit compares, and whether lower is better.
 AUDIT_METRICS = {"tracking_error_mps": True, "relative_distance_error": True, "success_rate": False}
 
@@ -85,13 +87,18 @@ class AuditConfig:
             self.planner()  # MPCConfig checks samples, horizon and knots
 
     @classmethod
+    def given(cls, **fields) -> "AuditConfig":
+        """From settings where None means "not given": an unset planner setting (or ``mpc_episodes``)
+        is the default (the planner's own, see ``MPCConfig``)."""
+        unset = {k for k in (*PLANNER_FIELDS, "mpc_episodes") if fields.get(k) is None}
+        return cls(**{k: v for k, v in fields.items() if k not in unset})
+
+    @classmethod
     def from_spec(cls, section) -> "AuditConfig":
-        """From a study spec's ``audit:`` section (:class:`~codesign.study.spec.AuditSpec`, the same
-        fields); a planner setting it leaves out (None) is the planner's default."""
+        """From a study spec's ``audit:`` section (:class:`~codesign.study.spec.AuditSpec`, the same fields)."""
         import dataclasses
 
-        planner = ("mpc_samples", "mpc_horizon_s", "mpc_knots")
-        return cls(**{k: v for k, v in dataclasses.asdict(section).items() if not (k in planner and v is None)})
+        return cls.given(**dataclasses.asdict(section))
 
     def planner(self) -> MPCConfig:
         """The reference's :class:`~codesign.control.mpc.MPCConfig`."""
@@ -99,8 +106,7 @@ class AuditConfig:
 
     def planner_columns(self) -> dict:
         """What a row records of the planner that made its ``mpc_*`` columns."""
-        return {"mpc_samples": int(self.mpc_samples), "mpc_horizon_s": float(self.mpc_horizon_s),
-                "mpc_knots": int(self.mpc_knots)}
+        return dict(zip(PLANNER_FIELDS, (int(self.mpc_samples), float(self.mpc_horizon_s), int(self.mpc_knots))))
 
 
 def select_panel(evaluations: pd.DataFrame, size: int, seed: int) -> pd.DataFrame:
@@ -345,13 +351,13 @@ def _upgrade_rows(done: pd.DataFrame) -> pd.DataFrame:
     old = done.config.astype(str).map(lambda c: _OLD_MPC_KEY.search(c) is not None).astype(bool)
     if not old.any():
         return done
-    for col in _LEGACY_MPC:
+    for col in PLANNER_FIELDS:
         if col not in done:
             done[col] = np.nan
     parts = done.loc[old, "config"].astype(str).str.extract(_OLD_MPC_KEY)
     done.loc[old, "mpc_samples"] = parts[1].astype(float).to_numpy()
     done.loc[old, "mpc_horizon_s"] = parts[2].astype(float).to_numpy()
-    done.loc[old, "mpc_knots"] = float(_LEGACY_MPC["mpc_knots"])
+    done.loc[old, "mpc_knots"] = float(_LEGACY_KNOTS)
     done.loc[old, "config"] = [_OLD_MPC_KEY.sub(f",mpc={e},", c) for c, e in zip(done.loc[old, "config"], parts[0])]
     return done
 

@@ -40,10 +40,10 @@ def run(args: argparse.Namespace) -> int:
 
     from codesign.analysis.audit import AUDIT_FILE, SUMMARY_FILE, AuditConfig, write_audit
 
-    planner = {k: v for k, v in (("mpc_episodes", args.mpc_episodes), ("mpc_samples", args.mpc_samples),
-                                 ("mpc_horizon_s", args.mpc_horizon_s), ("mpc_knots", args.mpc_knots)) if v is not None}
-    cfg = AuditConfig(size=args.size, seed=args.seed, budget_factor=args.budget_factor, **planner,
-                      tasks=tuple(args.task) if args.task else None, leg_counts=_legs(args.legs))
+    cfg = AuditConfig.given(size=args.size, seed=args.seed, budget_factor=args.budget_factor,
+                            mpc_episodes=args.mpc_episodes, mpc_samples=args.mpc_samples,
+                            mpc_horizon_s=args.mpc_horizon_s, mpc_knots=args.mpc_knots,
+                            tasks=tuple(args.task) if args.task else None, leg_counts=_legs(args.legs))
     _, summary = write_audit(args.results, cfg, progress=lambda m: print(m, file=sys.stderr, flush=True))
     root = Path(args.results)
     if args.json:
