@@ -52,7 +52,10 @@ _SPEED_SCALE = 0.8
 _ANG_SCALE = 3.0
 _EXT_SCALE = 0.105
 #: Distance from the core centre to the ground contact when rolling on a foot at mid-stroke:
-#: foot centre 0.52 m plus foot radius 0.06 m (``RobotConfig``).
+#: foot centre 0.52 m plus foot radius 0.06 m (``RobotConfig``). A rolling body rests on several
+#: tilted feet, so its core rides lower and this estimate reads about 30% fast (true / estimated
+#: speed 0.73-0.77 under the prior on three symmetric bodies, ``experiments/speed_estimate.py``).
+#: It stays: the prior's weights were fitted with it.
 ROLL_RADIUS_M = 0.58
 #: Observation frames the proprioceptive actor sees (the paper stacks three).
 HISTORY_FRAMES = 3
