@@ -19,13 +19,15 @@ see ``experiments/README.md`` (negative: no gain per body at the study budget, n
 """
 from __future__ import annotations
 
+import contextlib
 import sys
 
 import numpy as np
 
 import codesign.control.training as training
 from codesign.analysis.io import load, morphology_of
-from codesign.control.policy import N_HARMONICS, N_MODULATORS, N_OWN, FeatureMap, SharedLegPolicy, _command_frame
+from codesign.control.policy import (N_HARMONICS, N_MODULATORS, N_OWN, ROLL_RADIUS_M, FeatureMap, SharedLegPolicy,
+                                     _command_frame, _harmonics)
 from codesign.sim.runner import EpisodeRunner
 from codesign.sim.tasks import default_config, sample_episodes
 
@@ -33,16 +35,12 @@ THETAS_DEG = (15.0, 30.0, -15.0)
 SIDE_DEG = 15.0
 FOOT_CENTRE_M, FOOT_RADIUS_M = 0.52, 0.06
 H_SCALE_M = 0.05
-N_ROLL = len(THETAS_DEG) + 2  # forward/back profile, sideways (|left + right| / 2), 1 - H(0)
+N_ROLL = len(THETAS_DEG) + 2  # forward/back profile, sideways (left - right), 1 - H(0)
 
 
-def roll_modulators(obs, e1: np.ndarray, e2: np.ndarray) -> list[np.ndarray]:
-    """(B,) roll-profile modulators of one observation (module docs)."""
-    axis = obs.leg_axis
-    a1 = np.einsum("bni,bi->bn", axis, e1)
-    a2 = np.einsum("bni,bi->bn", axis, e2)
-    a3 = axis[..., 2]
-    reach = FOOT_CENTRE_M + obs.leg_pos
+def roll_modulators(leg_pos: np.ndarray, a1: np.ndarray, a2: np.ndarray, a3: np.ndarray) -> list[np.ndarray]:
+    """(B,) roll-profile modulators from the (B, n) leg extensions and leg axes in the command frame."""
+    reach = FOOT_CENTRE_M + leg_pos
 
     def height(c: float, s: float, lateral: bool = False) -> np.ndarray:
         tilt = a2 if lateral else a1
@@ -67,16 +65,12 @@ class RollFeatureMap(FeatureMap):
     def __call__(self, obs) -> np.ndarray:
         base = super().__call__(obs)
         w_mean = np.mean(self._ang_vel, axis=0)
-        from codesign.control.policy import ROLL_RADIUS_M
-
         vel = ROLL_RADIUS_M * np.stack([w_mean[:, 1], -w_mean[:, 0], np.zeros(len(w_mean))], axis=1)
         e1, e2 = _command_frame(obs.command, vel)
-        axis = obs.leg_axis
-        a1 = np.einsum("bni,bi->bn", axis, e1)
-        a2 = np.einsum("bni,bi->bn", axis, e2)
-        a3 = axis[..., 2]
-        harm = [np.ones_like(a1), a1, a2, a3, a1 * a2, a1 * a3, a2 * a3, a1 * a1 - a2 * a2, 3.0 * a3 * a3 - 1.0]
-        extra = [h * m[:, None] for m in roll_modulators(obs, e1, e2) for h in harm]
+        a1 = np.einsum("bni,bi->bn", obs.leg_axis, e1)
+        a2 = np.einsum("bni,bi->bn", obs.leg_axis, e2)
+        a3 = obs.leg_axis[..., 2]
+        extra = [h * m[:, None] for m in roll_modulators(obs.leg_pos, a1, a2, a3) for h in _harmonics(a1, a2, a3)]
         return np.concatenate([base, np.stack(extra, axis=-1)], axis=-1)
 
 
@@ -91,38 +85,48 @@ class RollPolicy(SharedLegPolicy):
         return np.concatenate([p[:base], np.zeros(N_HARMONICS * N_ROLL), p[base:]])
 
 
+@contextlib.contextmanager
 def _patched(fmap_cls, arch):
     """Run training with another feature map and architecture (experiment only)."""
-    class Patch:
-        def __enter__(self):
-            self.saved = training.FeatureMap, training.SharedLegPolicy
-            training.FeatureMap = fmap_cls
-            training.SharedLegPolicy = lambda hidden=(), branch=0: arch
-            return self
+    saved = training.FeatureMap, training.SharedLegPolicy
+    training.FeatureMap = fmap_cls
+    training.SharedLegPolicy = lambda hidden=(), branch=0: arch
+    try:
+        yield
+    finally:
+        training.FeatureMap, training.SharedLegPolicy = saved
 
-        def __exit__(self, *exc):
-            training.FeatureMap, training.SharedLegPolicy = self.saved
-            return False
 
-    return Patch()
+def _body(name: str):
+    """(label, morphology, study training seed, eta) of a `redundancy-small-v2` trial number or a named body."""
+    from codesign.morphology import parse
+
+    if not str(name).isdigit():
+        return name, parse(name), 0, float("nan")
+    trials, evaluations = load("results/redundancy-small-v2")
+    by = trials.set_index("trial")
+    seeds = {int(r.trial): int(r.train_seed) for r in evaluations[evaluations["task"] == "flat"].itertuples()}
+    t = int(name)
+    return f"trial {t}", morphology_of(by.loc[t].to_dict() | {"trial": t}), seeds[t], float(by.loc[t].eta)
+
+
+def _val_setting(m):
+    """A one-thread runner for ``m`` and its 32 flat val episodes of seed 99."""
+    return EpisodeRunner(m, nthread=1), sample_episodes(default_config("flat"), m.n_legs, 99, range(32), "val")
 
 
 def headroom(t: int, steps: int, which: str = "roll") -> None:
-    trials, _ = load("results/redundancy-small-v2")
-    by = trials.set_index("trial")
-    m = morphology_of(by.loc[t].to_dict() | {"trial": t})
+    _, m, _, eta = _body(str(t))
     task = default_config("flat")
-    runner = EpisodeRunner(m, nthread=1)
-    batch = sample_episodes(task, m.n_legs, 99, range(32), "val")
+    runner, batch = _val_setting(m)
 
     def score(arch, fmap_cls, p):
-        fm = fmap_cls()
-        s = runner.run(batch, lambda obs: arch.act(p, fm(obs)), reward=True).summary()
+        s = _run(runner, batch, arch, fmap_cls, p)
         return f"te {s['tracking_error_mps']:.3f} rde {s['relative_distance_error']:.3f} succ {s['success_rate']:.2f}"
 
     lin = SharedLegPolicy(())
     prior = training.start_params(lin, training.TrainConfig())[0]
-    print(t, m.n_legs, f"eta {by.loc[t].eta:.2f}", "prior", score(lin, FeatureMap, prior), flush=True)
+    print(t, m.n_legs, f"eta {eta:.2f}", "prior", score(lin, FeatureMap, prior), flush=True)
     cfg = training.TrainConfig(sim_steps=steps, max_wall_s=None, population=16, adapt="full", nthread=1, seed=0)
     if which == "linear":
         res = training.train(m, task, cfg, init_params=prior, runner=runner)
@@ -138,10 +142,6 @@ def headroom(t: int, steps: int, which: str = "roll") -> None:
     print("roll full", res.generations, "gens", score(roll, RollFeatureMap, res.params),
           f"val {res.init_val:.3f}->{res.val:.3f} chosen {res.chosen_generation}", f"{res.core_seconds:.0f} core-s",
           flush=True)
-    np.save(f"/tmp/roll_{t}_{steps}.npy", res.params)
-
-
-
 
 
 def prior(which: str, generations: int, out: str, sigma0: float = 0.1) -> None:
@@ -184,24 +184,12 @@ def panel(bodies: str = "") -> None:
     """Per-body training at the study budget from the shipped prior: the default protocol (``gains+rule``),
     all linear weights (``full``, population 16) and all weights with the roll features (same search;
     the roll weights start at zero). 32 val episodes of seed 99, flat: tracking error / RDE / success."""
-    from codesign.morphology import parse
-
-    trials, evaluations = load("results/redundancy-small-v2")
-    by = trials.set_index("trial")
-    seeds = {int(r.trial): int(r.train_seed) for r in evaluations[evaluations["task"] == "flat"].itertuples()}
     task = default_config("flat")
     lin, roll = SharedLegPolicy(()), RollPolicy(())
     p_lin = training.start_params(lin, training.TrainConfig())[0]
     for name in [b for b in bodies.split(",") if b] or [*PANEL, *NAMED]:
-        if str(name).isdigit():
-            t = int(name)
-            m = morphology_of(by.loc[t].to_dict() | {"trial": t})
-            label, seed, eta = f"trial {t}", seeds[t], float(by.loc[t].eta)
-        else:
-            m = parse(name)
-            label, seed, eta = name, 0, float("nan")
-        runner = EpisodeRunner(m, nthread=1)
-        batch = sample_episodes(task, m.n_legs, 99, range(32), "val")
+        label, m, seed, eta = _body(str(name))
+        runner, batch = _val_setting(m)
 
         def fmt(s: dict) -> str:
             return f"{s['tracking_error_mps']:.3f}/{s['relative_distance_error']:.3f}/{s['success_rate']:.2f}"
