@@ -46,14 +46,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from codesign.errors import UserError
-from codesign.results.schema import SURROGATE_COLUMNS, TRIAL_STATES
+from codesign.errors import UserError, did_you_mean
+from codesign.results.schema import LEGACY_CONTROLLER, SURROGATE_COLUMNS, TRIAL_STATES
 from codesign.sim.metrics import METRICS
 
 __all__ = [
     "STATES", "TRIALS_FILE", "EVALUATIONS_FILE", "LEARNING_CURVES_FILE", "TRIALS_DTYPES", "EVALUATIONS_DTYPES",
     "LEARNING_CURVES_DTYPES", "SYMMETRIC_GENERATORS", "load", "load_learning_curves", "morphology_of",
-    "with_designs", "sampled", "write_table",
+    "with_designs", "sampled", "write_table", "default_controller", "controllers", "ALL",
 ]
 
 TRIALS_FILE = "trials.parquet"
@@ -222,23 +222,64 @@ def _unique(df: pd.DataFrame, keys: list[str], path: Path) -> None:
         raise UserError(f"{path}: duplicate rows for {', '.join(keys)} = {', '.join(map(str, first))}")
 
 
-def load(results_dir: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame]:
+def default_controller(results_dir: str | os.PathLike) -> str:
+    """The controller whose rows a study's objectives read by default: the first of its spec's
+    ``controllers:`` (a spec without them, or a folder without a spec: ``cmaes``)."""
+    import yaml
+
+    path = Path(results_dir) / "spec.yaml"
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8")) if path.is_file() else None
+    except (OSError, yaml.YAMLError):
+        data = None
+    entries = data.get("controllers") if isinstance(data, dict) else None
+    if isinstance(entries, list) and entries and isinstance(entries[0], dict):
+        return str(entries[0].get("name", entries[0].get("type", LEGACY_CONTROLLER)))
+    return LEGACY_CONTROLLER
+
+
+def controllers(evaluations: pd.DataFrame) -> list[str]:
+    """The controllers with rows in ``evaluations`` (from ``load(..., controller=ALL)``), in first-seen order."""
+    return list(dict.fromkeys(evaluations["controller"].astype(str)))
+
+
+#: ``load(controller=ALL)``: the rows of every controller.
+ALL = "all"
+
+
+def load(results_dir: str | os.PathLike, controller: str | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """``(trials, evaluations)`` of one results folder, with the dtypes of the module docs.
 
+    ``evaluations`` holds one row per trial and task of ``controller`` (None: the study's default,
+    :func:`default_controller`; :data:`ALL`: every controller, one row per trial, task and
+    controller). Tables written before controllers were named are the ``cmaes`` controller's.
+
     Raises :class:`~codesign.errors.UserError` naming the file (and column) when the folder or a
-    table is missing, unreadable, lacks a contract column or holds values of the wrong kind.
+    table is missing, unreadable, lacks a contract column or holds values of the wrong kind, or
+    when the folder has no rows of ``controller``.
     """
     root = _results_dir(results_dir)
     tpath, epath = root / TRIALS_FILE, root / EVALUATIONS_FILE
     trials = _convert(_read(tpath), TRIALS_DTYPES, tpath)
     evaluations = _convert(_read(epath), EVALUATIONS_DTYPES, epath)
+    if "controller" not in evaluations.columns:
+        evaluations["controller"] = pd.Series(LEGACY_CONTROLLER, index=evaluations.index, dtype="string")
+    else:
+        evaluations["controller"] = evaluations["controller"].astype("string").fillna(LEGACY_CONTROLLER)
     _unique(trials, ["trial"], tpath)
-    _unique(evaluations, ["trial", "task"], epath)
+    _unique(evaluations, ["trial", "task", "controller"], epath)
+    if controller != ALL:
+        want = controller or default_controller(root)
+        have = controllers(evaluations)
+        if want not in have and len(evaluations):
+            raise UserError(f"{epath}: no rows of controller {want!r}{did_you_mean(want, have)}; it has "
+                            f"{', '.join(have)}")
+        evaluations = evaluations[evaluations["controller"] == want]
     _check_lengths(trials, tpath)
     if "reference" not in trials.columns:
         trials["reference"] = pd.Series(pd.NA, index=trials.index, dtype="string")
     trials = trials.sort_values("trial", kind="stable").reset_index(drop=True)
-    evaluations = evaluations.sort_values(["trial", "task"], kind="stable").reset_index(drop=True)
+    evaluations = evaluations.sort_values(["trial", "task", "controller"], kind="stable").reset_index(drop=True)
     return trials, evaluations
 
 

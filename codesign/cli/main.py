@@ -38,6 +38,9 @@ COMMANDS = {
     "figures": "figures_cmd",
     "plot": "plot_cmd",
     "report": "report_cmd",
+    "rescore": "rescore_cmd",
+    "calibrate": "calibrate_cmd",
+    "plugins": "plugins_cmd",
 }
 
 
@@ -82,6 +85,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         with _stderr_log(args.log_level):
+            # Plug-ins register their controllers, tasks and families before any command reads a spec.
+            from codesign.plugins import load_plugins
+
+            load_plugins()
             return int(args.func(args) or 0)
     except UserError as exc:
         print(f"codesign {args.command}: error: {exc}", file=sys.stderr)

@@ -28,18 +28,21 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run_train)
 
-    e = sub.add_parser("evaluate", help="evaluate a saved policy, the packaged prior or the MPC reference")
+    e = sub.add_parser("evaluate", help="evaluate a saved policy, the packaged prior or any registered controller")
     e.add_argument("spec", metavar="SPEC")
     who = e.add_mutually_exclusive_group(required=True)
     who.add_argument("--policy", metavar="P.npz", help="a saved policy, or 'prior' (the packaged prior, zero-shot)")
-    who.add_argument("--controller", choices=["mpc", "rule"],
-                     help="mpc: the predictive-sampling reference (slow); rule: the hand-written rolling rule")
+    who.add_argument("--controller", metavar="NAME",
+                     help="a registered controller (codesign plugins lists them: cmaes, prior, rule, planner, "
+                     "planner-full, ...); a learning one learns first (seed --seed); mpc: planner-full")
     e.add_argument("--task", default="flat", help=_TASK_HELP)
-    e.add_argument("--episodes", type=int, default=None, help="episodes (default 32; 4 for mpc)")
+    e.add_argument("--episodes", type=int, default=None,
+                   help="episodes (default: the controller's own, e.g. 8 for planner, 4 for planner-full; else 32)")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--split", default="eval", choices=["eval", "val"], help="episode stream (default eval)")
-    e.add_argument("--mpc", action="append", default=[], metavar="KEY=VALUE",
-                   help="MPC setting, e.g. samples=32 or horizon_s=0.8")
+    e.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE",
+                   help="controller setting, e.g. samples=32 or horizon_s=0.8 (repeatable)")
+    e.add_argument("--mpc", action="append", default=[], metavar="KEY=VALUE", help="same as --setting (older name)")
     e.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="task override")
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=run_evaluate)
@@ -157,25 +160,32 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
     morph = parse(args.spec)
     task = task_config(args.task, _overrides(args.set))
-    episodes = args.episodes if args.episodes is not None else (4 if args.controller == "mpc" else 32)
-    if isinstance(episodes, bool) or episodes < 1:
-        raise UserError(f"--episodes: expected a positive integer, got {episodes}")
-    if args.controller == "mpc":
-        from codesign.control.mpc import MPCConfig, run_mpc
+    extra: dict = {}
+    if args.controller is not None:
+        import time
 
-        try:
-            mcfg = MPCConfig(**_overrides(args.mpc, "--mpc"))
-        except TypeError as exc:
-            raise UserError(f"--mpc: {exc}") from None
-        ev = run_mpc(morph, task, episodes=episodes, seed=args.seed, split=args.split, config=mcfg,
-                     progress=None if args.json else _stderr)
-        who = f"MPC reference ({mcfg.samples} samples, {mcfg.horizon_s:g} s horizon)"
-    elif args.controller == "rule":
-        from codesign.control.training import rule_params
+        from codesign.control.base import evaluate_agent, make_controller
 
-        ev = evaluate(morph, task, rule_params(), episodes=episodes, seed=args.seed, split=args.split)
-        who = "hand-written rule"
+        name = "planner-full" if args.controller == "mpc" else args.controller
+        settings = {**_overrides(args.mpc, "--mpc"), **_overrides(args.setting, "--setting")}
+        controller = make_controller(name, **settings)
+        episodes = args.episodes if args.episodes is not None else controller.eval_episodes(32)
+        if isinstance(episodes, bool) or episodes < 1:
+            raise UserError(f"--episodes: expected a positive integer, got {episodes}")
+        c0 = time.process_time()
+        learned = controller.learn(morph, task, seed=args.seed, progress=None if args.json else _stderr)
+        ev = evaluate_agent(learned.agent, morph, task, episodes=episodes, seed=args.seed, split=args.split)
+        core = time.process_time() - c0
+        who = name
+        extra = {"controller_settings": controller.settings_dict(controller.settings),
+                 "learn_sim_steps": int(learned.sim_steps), "planning_sim_steps": int(ev.planning_sim_steps),
+                 "eval_sim_steps": int(ev.sim_steps), "core_seconds": core,
+                 "record": {**learned.record, **learned.agent.describe()}}
+        sim_steps = int(learned.sim_steps + ev.sim_steps)
     else:
+        episodes = args.episodes if args.episodes is not None else 32
+        if isinstance(episodes, bool) or episodes < 1:
+            raise UserError(f"--episodes: expected a positive integer, got {episodes}")
         from codesign.control.io import check_policy, load_policy
         from codesign.control.prior import load_prior_policy
 
@@ -191,14 +201,18 @@ def run_evaluate(args: argparse.Namespace) -> int:
             who = args.policy
         ev = evaluate(morph, task, saved.params, episodes=episodes, seed=args.seed, hidden=saved.hidden,
                       branch=saved.branch, observation=saved.observation, split=args.split)
+        sim_steps = int(ev.sim_steps)
     summary = ev.summary()
     seeds = {"split": args.split, "seed": args.seed, "episodes": [0, episodes]}
     if args.json:
-        print(json.dumps({"task": args.task, "controller": who, "eval_seeds": seeds, "sim_steps": int(ev.sim_steps),
-                          **summary}))
+        print(json.dumps({"task": args.task, "controller": who, "eval_seeds": seeds, "sim_steps": sim_steps,
+                          **extra, **summary}))
     else:
         print(f"{morph.name} on {args.task}, {who} (split {args.split}, seed {args.seed}, episodes 0-{episodes - 1}):")
         print(_summary_table(summary))
+        if extra:
+            print(f"{sim_steps} physics steps ({extra['learn_sim_steps']} learning, {extra['planning_sim_steps']} "
+                  f"planning), {extra['core_seconds']:.1f} core-seconds")
     return 0
 
 

@@ -8,14 +8,12 @@ from collections.abc import Mapping
 from typing import Any, Callable, Sequence
 
 from codesign.sim.metrics import METRICS  # per-task metrics every result carries (each with _lo, _hi)
-from codesign.control.training import TrainConfig, evaluate, train
+from codesign.control.training import TrainConfig
 from codesign.errors import UserError
 from codesign.morphology import Morphology
 from codesign.sim.tasks import default_config, task_names
 
 __all__ = ["evaluate_morphology", "task_config", "METRICS"]
-
-
 
 
 def task_config(name: str, overrides: dict | None = None):
@@ -34,52 +32,69 @@ def evaluate_morphology(
     task_overrides: dict | None = None,
     progress: Callable[[str], None] | None = None,
     nthread: int | None = None,
+    controllers: Sequence[Mapping[str, Any]] | None = None,
 ) -> list[dict]:
-    """Train a policy per task (the ``training`` protocol, same budget for every body) and evaluate it.
+    """Score ``morphology`` on each task under each controller (the same budget for every body).
 
-    Returns one dict per task with the metrics, their 95% intervals, episode counts, timings,
-    the simulation budget actually used (``train_sim_steps``, ``core_seconds``), whether the
-    wall-clock cap was hit, the seeds, the training ``curve`` and the returned ``policy``
-    (parameters, architecture, observation mode). ``nthread`` caps the simulation threads (a
-    study worker passes its CPU share).
+    ``controllers``: ``{"type", "name", "settings"}`` entries (a study's ``controllers:``); None:
+    one ``cmaes`` controller with the ``training`` settings. Returns one dict per task and
+    controller, task-major: the metrics and their 95% intervals, episode counts, ``controller``
+    (its name), ``controller_type``, ``sim_steps`` (every physics step the controller simulated
+    for this body and task: learning, held-out episodes and planning rollouts), ``core_seconds``,
+    ``settings`` and the controller's own ``record``; CMA-ES rows also carry their ``train_*``
+    record, learning ``curve`` and the returned ``policy``. ``nthread`` caps the simulation
+    threads (a study worker passes its CPU share).
     """
-    from codesign.sim.runner import EpisodeRunner
+    from codesign.control.base import evaluate_agent, make_controller
 
     unknown = [t for t in tasks if t not in task_names()]
     if unknown:
         raise UserError(f"unknown task {unknown[0]!r}; expected one of {', '.join(task_names())}")
     overrides = task_overrides or {}
-    if training is None:
-        base = TrainConfig()
-    elif isinstance(training, TrainConfig):
-        base = training
-    else:
-        base = TrainConfig().replace(**{k: (tuple(v) if k == "hidden" else v) for k, v in training.items()})
-    base = base.replace(seed=int(train_seed), **({"nthread": int(nthread)} if nthread is not None else {}))
-    runner = EpisodeRunner(morphology, nthread=base.nthread)
+    if controllers is None:
+        controllers = [{"type": "cmaes", "name": "cmaes", "settings": _train_settings(training)}]
+    made = []
+    for entry in controllers:
+        settings = dict(entry.get("settings") or {})
+        if entry["type"] == "cmaes":
+            settings = _train_settings(settings).to_dict()
+            settings.pop("seed", None)
+            settings.pop("nthread", None)
+        made.append((str(entry.get("name", entry["type"])), make_controller(entry["type"], settings)))
     out = []
     for name in tasks:
         cfg = task_config(name, overrides.get(name))
-        t0, c0 = time.perf_counter(), time.process_time()
-        result = train(morphology, cfg, base, runner=runner,
-                       progress=(lambda msg, n=name: progress(f"{n}: {msg}")) if progress else None)
-        train_s = time.perf_counter() - t0
-        t1, c1 = time.perf_counter(), time.process_time()
-        ev = evaluate(morphology, cfg, result.params, episodes=int(eval_episodes), seed=int(eval_seed),
-                      hidden=base.hidden, branch=base.branch, observation=base.observation, runner=runner)
-        eval_s = time.perf_counter() - t1
-        summary = ev.summary()
-        row: dict[str, Any] = {"task": name}
-        for key in METRICS:
-            for suffix in ("", "_lo", "_hi"):
-                value = summary.get(key + suffix, math.nan)
-                row[key + suffix] = float(value) if value is not None else math.nan
-        row.update(episodes=int(summary["episodes"]), diverged_episodes=int(summary["diverged_episodes"]),
-                   train_seconds=train_s, eval_seconds=eval_s, train_seed=int(train_seed), eval_seed=int(eval_seed),
-                   eval_sim_steps=int(ev.sim_steps), core_seconds=float(time.process_time() - c0),
-                   eval_core_seconds=float(time.process_time() - c1), **result.record(),
-                   curve=list(result.curve),
-                   policy={"params": result.params.tolist(), "hidden": list(base.hidden), "branch": base.branch,
-                           "observation": base.observation})
-        out.append(row)
+        for label, controller in made:
+            say = (lambda msg, n=name, c=label: progress(f"{n} [{c}]: {msg}")) if progress else None
+            t0, c0 = time.perf_counter(), time.process_time()
+            kwargs = {"seed": int(train_seed), "nthread": nthread, "progress": say}
+            learned = controller.learn(morphology, cfg, **kwargs)
+            learn_s = time.perf_counter() - t0
+            t1, c1 = time.perf_counter(), time.process_time()
+            episodes = controller.eval_episodes(int(eval_episodes))
+            ev = evaluate_agent(learned.agent, morphology, cfg, episodes=episodes, seed=int(eval_seed), nthread=nthread)
+            eval_s = time.perf_counter() - t1
+            summary = ev.summary()
+            row: dict[str, Any] = {"task": name, "controller": label, "controller_type": controller.name}
+            for key in METRICS:
+                for suffix in ("", "_lo", "_hi"):
+                    value = summary.get(key + suffix, math.nan)
+                    row[key + suffix] = float(value) if value is not None else math.nan
+            row.update(episodes=int(summary["episodes"]), diverged_episodes=int(summary["diverged_episodes"]),
+                       train_seconds=learn_s, eval_seconds=eval_s, train_seed=int(train_seed), eval_seed=int(eval_seed),
+                       eval_sim_steps=int(ev.sim_steps), sim_steps=int(learned.sim_steps + ev.sim_steps),
+                       core_seconds=float(time.process_time() - c0), eval_core_seconds=float(time.process_time() - c1),
+                       settings=controller.settings_dict(controller.settings),
+                       record={**learned.record, **learned.agent.describe()})
+            if controller.name == "cmaes":
+                row.update(**learned.record, curve=list(learned.curve), policy=learned.agent.payload())
+            out.append(row)
     return out
+
+
+def _train_settings(training: TrainConfig | Mapping[str, Any] | None) -> TrainConfig:
+    if training is None:
+        return TrainConfig()
+    if isinstance(training, TrainConfig):
+        return training
+    return TrainConfig().replace(**{k: (tuple(v) if k == "hidden" else v) for k, v in training.items()})

@@ -15,6 +15,8 @@ __all__ = ["POLICIES_DIR", "policy_path"]
 POLICIES_DIR = "policies"
 
 
-def policy_path(results_dir: str | os.PathLike, trial: int, task: str) -> Path:
-    """``results_dir/policies/trial-00042-flat.npz``: trial ``trial``'s policy trained for ``task``."""
-    return Path(results_dir) / POLICIES_DIR / f"trial-{int(trial):05d}-{task}.npz"
+def policy_path(results_dir: str | os.PathLike, trial: int, task: str, controller: str | None = None) -> Path:
+    """``results_dir/policies/trial-00042-flat.npz``: trial ``trial``'s policy trained for ``task`` by the
+    study's first controller; ``trial-00042-flat-NAME.npz`` by its controller ``NAME``."""
+    tail = "" if controller is None else f"-{controller}"
+    return Path(results_dir) / POLICIES_DIR / f"trial-{int(trial):05d}-{task}{tail}.npz"

@@ -29,7 +29,11 @@ datetime_complete           timestamp[us, UTC] (null)  when the driver told its 
 worker                      string (null)              host (serial) or Ray node id that evaluated it
 ==========================  =========================  ===============================================
 
-``evaluations.parquet``: one row per COMPLETE trial and task (:data:`EVALUATIONS_SCHEMA`).
+``evaluations.parquet``: one row per COMPLETE trial, task and controller (:data:`EVALUATIONS_SCHEMA`).
+Rows that ``codesign rescore`` added to a finished study (a controller run on its bodies after the
+fact) live in ``rescored.parquet`` beside it, with the same schema, and are merged in whenever
+the table is rebuilt. Tables written before controllers were named have no ``controller``
+column: their rows are the ``cmaes`` controller's.
 """
 
 from __future__ import annotations
@@ -44,7 +48,8 @@ __all__ = [
     "SURROGATE_COLUMNS", "EVALUATION_METRICS", "TRIAL_STATES", "PARAM_TYPES", "EVALUATIONS_SCHEMA", "LEARNING_CURVES_SCHEMA",
     "trials_schema", "param_column", "objective_column", "ATTR_SEEDS", "ATTR_MORPHOLOGY", "ATTR_SURROGATE",
     "ATTR_PRUNE_REASON", "ATTR_REFERENCE", "ATTR_ERROR", "ATTR_TRACEBACK", "ATTR_INTERRUPTED", "ATTR_REDO_OF", "ATTR_RUN", "ATTR_EVALUATIONS",
-    "STUDY_ATTR", "INTERRUPTED_MESSAGE", "PROTOCOL_COLUMNS", "LEGACY_EVALUATIONS_SCHEMA",
+    "STUDY_ATTR", "INTERRUPTED_MESSAGE", "PROTOCOL_COLUMNS", "LEGACY_EVALUATIONS_SCHEMA", "CONTROLLER_COLUMNS",
+    "LEGACY_CONTROLLER",
     "LEGACY_LEARNING_CURVES_SCHEMA",
 ]
 
@@ -137,11 +142,14 @@ LEARNING_CURVES_SCHEMA = pa.schema([
     pa.field("sim_steps", pa.int64()),     # physics steps so far (training and validation)
     pa.field("evaluations", pa.int64()),
     pa.field("seconds", pa.float64()),
+    pa.field("controller", pa.string()),   # the controller that learned (tables without it: cmaes)
 ])
 
 EVALUATIONS_SCHEMA = pa.schema([
     pa.field("trial", pa.int64(), nullable=False),
     pa.field("task", pa.string(), nullable=False),
+    # The controller's name in the study (its type unless the spec named it; codesign.control.base).
+    pa.field("controller", pa.string()),
     pa.field("n_legs", pa.int64()),
     pa.field("eta", pa.float64()),
     pa.field("eta_exact", pa.float64()),
@@ -164,13 +172,23 @@ EVALUATIONS_SCHEMA = pa.schema([
     pa.field("train_init_val", pa.float64()),
     pa.field("train_val", pa.float64()),
     pa.field("train_chosen_generation", pa.int64()),
+    pa.field("controller_type", pa.string()),
+    # Every physics step the controller simulated for this body and task: learning, the held-out
+    # episodes and planning rollouts.
+    pa.field("sim_steps", pa.int64()),
+    pa.field("controller_settings", pa.string()),  # JSON: the controller's settings as run
+    pa.field("controller_record", pa.string()),    # JSON: the controller's own record of the run
 ])
+#: Columns that tables written before controllers were plug-ins lack (their rows are cmaes's).
+CONTROLLER_COLUMNS = ("controller", "controller_type", "sim_steps", "controller_settings", "controller_record")
+#: The controller of rows that name none.
+LEGACY_CONTROLLER = "cmaes"
 #: Columns of EVALUATIONS_SCHEMA that tables written before the step-budget protocol lack.
 PROTOCOL_COLUMNS = ("observation", "train_generations", "train_sim_steps", "eval_sim_steps", "core_seconds",
                     "train_hit_wall_cap", "train_init", "train_val_metric", "train_init_val", "train_val",
                     "train_chosen_generation")
 #: The schemas of results folders written with wall-clock training budgets (codesign 0.1.0 before the
 #: step-budget protocol, e.g. ``results/redundancy-small-v1``): readable, kept for comparison.
-LEGACY_EVALUATIONS_SCHEMA = pa.schema([f for f in EVALUATIONS_SCHEMA if f.name not in PROTOCOL_COLUMNS])
+LEGACY_EVALUATIONS_SCHEMA = pa.schema([f for f in EVALUATIONS_SCHEMA if f.name not in PROTOCOL_COLUMNS + CONTROLLER_COLUMNS])
 LEGACY_LEARNING_CURVES_SCHEMA = pa.schema([f for f in LEARNING_CURVES_SCHEMA
-                                           if f.name not in ("policy", "val", "sim_steps")])
+                                           if f.name not in ("policy", "val", "sim_steps", "controller")])

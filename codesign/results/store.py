@@ -34,6 +34,7 @@ from codesign.results.schema import (
     EVALUATION_METRICS,
     EVALUATIONS_SCHEMA,
     LEARNING_CURVES_SCHEMA,
+    LEGACY_CONTROLLER,
     SURROGATE_COLUMNS,
     TRIAL_STATES,
     objective_column,
@@ -44,6 +45,7 @@ from codesign.results.schema import (
 __all__ = [
     "TRIALS_FILE", "EVALUATIONS_FILE", "SPEC_FILE", "META_FILE", "ResultStore", "trials_table",
     "evaluations_table", "learning_curves_table", "LEARNING_CURVES_FILE", "write_table", "write_text", "read_meta",
+    "RESCORED_FILE", "evaluation_rows", "conform", "merge_rescored",
 ]
 
 TRIALS_FILE = "trials.parquet"
@@ -51,6 +53,8 @@ EVALUATIONS_FILE = "evaluations.parquet"
 LEARNING_CURVES_FILE = "learning_curves.parquet"
 SPEC_FILE = "spec.yaml"
 META_FILE = "meta.json"
+#: Rows ``codesign rescore`` added to a finished study (merged into evaluations.parquet).
+RESCORED_FILE = "rescored.parquet"
 
 _TABLE_STATES = TRIAL_STATES
 
@@ -180,8 +184,67 @@ def evaluations_table(trials: Sequence[Any]) -> pa.Table:
             "train_init_val": _float(r.get("train_init_val")), "train_val": _float(r.get("train_val")),
             "train_chosen_generation": _int(r.get("train_chosen_generation")),
         })
+        row.update(_controller_columns(r))
         rows.append(row)
     return pa.Table.from_pylist(rows, schema=EVALUATIONS_SCHEMA)
+
+
+def _controller_columns(r: Mapping[str, Any]) -> dict[str, Any]:
+    """The controller columns of one result dict (one written before controllers were named is cmaes's)."""
+    settings, record = r.get("settings"), r.get("record")
+    return {
+        "controller": r.get("controller", LEGACY_CONTROLLER),
+        "controller_type": r.get("controller_type", LEGACY_CONTROLLER if "controller" not in r else None),
+        "sim_steps": _int(r.get("sim_steps")),
+        "controller_settings": None if settings is None else json.dumps(settings, sort_keys=True),
+        "controller_record": None if record is None else json.dumps(record, sort_keys=True, default=str),
+    }
+
+
+def evaluation_rows(trial: int, n_legs: int | None, eta: float | None, eta_exact: float | None,
+                    results: Sequence[Mapping[str, Any]]) -> pa.Table:
+    """Rows of :data:`EVALUATIONS_SCHEMA` for result dicts of one body (``codesign rescore``)."""
+    rows = []
+    for r in results:
+        row: dict[str, Any] = {"trial": int(trial), "task": r["task"], "n_legs": _int(n_legs), "eta": _float(eta),
+                               "eta_exact": _float(eta_exact)}
+        for m in EVALUATION_METRICS:
+            for suffix in ("", "_lo", "_hi"):
+                row[f"{m}{suffix}"] = _float(r.get(f"{m}{suffix}"))
+        row.update({k: r.get(k) for k in ("episodes", "diverged_episodes", "train_seed", "eval_seed",
+                                          "eval_sim_steps")})
+        row.update({k: _float(r.get(k)) for k in ("train_seconds", "eval_seconds", "core_seconds")})
+        row.update(_controller_columns(r))
+        rows.append(row)
+    return pa.Table.from_pylist(rows, schema=EVALUATIONS_SCHEMA)
+
+
+def conform(table: pa.Table) -> pa.Table:
+    """``table`` (an evaluations table of any codesign version) with :data:`EVALUATIONS_SCHEMA`: missing
+    columns null, rows without a controller the legacy controller's."""
+    n = table.num_rows
+    cols = []
+    for f in EVALUATIONS_SCHEMA:
+        if f.name in table.column_names:
+            cols.append(table.column(f.name).cast(f.type))
+        elif f.name in ("controller", "controller_type"):
+            cols.append(pa.array([LEGACY_CONTROLLER] * n, f.type))
+        else:
+            cols.append(pa.nulls(n, f.type))
+    return pa.Table.from_arrays(cols, schema=EVALUATIONS_SCHEMA)
+
+
+def merge_rescored(study_rows: pa.Table, directory: str | Path) -> pa.Table:
+    """The study's own rows with those of ``rescored.parquet`` (if any) added; a rescored row replaces
+    none of the study's (rescoring only adds controllers the study did not run)."""
+    path = Path(directory) / RESCORED_FILE
+    if not path.is_file():
+        return study_rows
+    extra = conform(pq.read_table(path))
+    have = {(t, k, c) for t, k, c in zip(*(study_rows.column(x).to_pylist() for x in ("trial", "task", "controller")))}
+    keep = [i for i, key in enumerate(zip(*(extra.column(x).to_pylist() for x in ("trial", "task", "controller"))))
+            if key not in have]
+    return pa.concat_tables([study_rows, extra.take(pa.array(keep, pa.int64()))])
 
 
 def learning_curves_table(trials: Sequence[Any]) -> pa.Table:
@@ -189,7 +252,8 @@ def learning_curves_table(trials: Sequence[Any]) -> pa.Table:
     rows = [{"trial": t.number, "task": r["task"], "generation": _int(g.get("generation")),
              "best": _float(g.get("best")), "mean": _float(g.get("mean")), "policy": _float(g.get("policy")),
              "val": _float(g.get("val")), "sim_steps": _int(g.get("sim_steps")),
-             "evaluations": _int(g.get("evaluations")), "seconds": _float(g.get("seconds"))}
+             "evaluations": _int(g.get("evaluations")), "seconds": _float(g.get("seconds")),
+             "controller": r.get("controller", LEGACY_CONTROLLER)}
             for t, r in _task_results(trials) for g in r.get("curve") or ()]
     return pa.Table.from_pylist(rows, schema=LEARNING_CURVES_SCHEMA)
 
@@ -222,7 +286,7 @@ class ResultStore:
         """Rebuild and write both tables from these Optuna trials."""
         start = time.perf_counter()
         write_table(trials_table(trials, self.param_types, self.objective_metrics), self.directory / TRIALS_FILE)
-        write_table(evaluations_table(trials), self.directory / EVALUATIONS_FILE)
+        write_table(merge_rescored(evaluations_table(trials), self.directory), self.directory / EVALUATIONS_FILE)
         write_table(learning_curves_table(trials), self.directory / LEARNING_CURVES_FILE)
         self._last_cost = time.perf_counter() - start
         self._last_write = time.monotonic()

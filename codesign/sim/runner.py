@@ -102,6 +102,8 @@ class EpisodeResults:
     #: With ``reward=True``: each Table S3 term's per-episode mean over the control periods,
     #: unweighted (codesign.sim.reward.TERMS); ``returns`` is their weighted sum.
     reward_terms: dict | None = field(default=None, repr=False)
+    #: Of ``sim_steps``, those a controller simulated itself while acting (planning rollouts).
+    planning_sim_steps: int = 0
 
     def per_episode(self) -> dict[str, np.ndarray]:
         return {
@@ -168,6 +170,12 @@ class EpisodeRunner:
             g.pos = [x, y, height / 2.0]
             g.quat = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
         return spec.compile()
+
+    def world_model(self, episodes: EpisodeBatch, e: int):
+        """Episode ``e``'s world (ground and terrain blocks) with the nominal physics: none of its
+        draws (friction, masses, gains, payload, motor strength) and every leg working."""
+        blocks = episodes.blocks[e]
+        return self._terrain_model(blocks) if blocks else self.base_model(0)
 
     def episode_models(self, episodes: EpisodeBatch) -> list:
         """One model per episode with its physics draws, payload and disabled legs applied."""

@@ -70,6 +70,7 @@ from codesign.study.executors import Executor, Job, make_executor
 from codesign.study.executors.base import error_message, full_traceback
 from codesign.study.progress import Counts, Progress
 from codesign.study.pruning import Pruning
+from codesign.study.config import to_plain
 from codesign.study.spec import StudySpec, derive_seed, make_sampler
 from codesign.study.storage import (
     JOURNAL_FILE,
@@ -154,6 +155,7 @@ class _Driver:
         self.study: Any = None
         self.storage: Any = None
         self.store: ResultStore | None = None
+        self.resources = _resources(spec) if spec.needs_simulation else {}
 
     # -- the run -------------------------------------------------------------------------
     def run(self) -> StudySummary:
@@ -468,6 +470,8 @@ class _Driver:
             training=self.spec.training.train_config(int(seeds["train"])),
             train_seed=int(seeds["train"]), eval_episodes=self.spec.evaluation.episodes, eval_seed=int(seeds["eval"]),
             task_overrides=_plain(self.spec.task_overrides),
+            controllers=() if self.spec.legacy_controllers else tuple(c.plain() for c in self.spec.controllers),
+            resources=self.resources,
         ))
         self.running[trial.number] = (trial, morph.n_legs, sur)
 
@@ -487,10 +491,12 @@ class _Driver:
         self._complete(trial, n_legs, sur, results)
 
     def _save_policies(self, trial: Any, results: list[dict[str, Any]]) -> None:
-        """Each task's trained policy as ``policies/trial-NNNNN-TASK.npz`` (written before the trial is told)."""
+        """Each controller's learned artefact for each task, written by that controller's own agent
+        (``policies/trial-NNNNN-TASK[-CONTROLLER].npz``) before the trial is told."""
         if not any(r.get("policy") for r in results):
-            return  # the fake evaluator trains nothing; keep codesign.control (and MuJoCo) unimported
-        from codesign.control.io import morphology_fingerprint, save_policy
+            return  # nothing learned (planners, the fake evaluator): keep codesign.control (and MuJoCo) unimported
+        from codesign.control.base import get_controller
+        from codesign.control.io import morphology_fingerprint
         from codesign.results.paths import policy_path
 
         m = trial.user_attrs.get(ATTR_MORPHOLOGY) or {}
@@ -498,16 +504,18 @@ class _Driver:
         if m.get("directions") is not None:
             morph = Morphology(np.reshape(m["directions"], (-1, 3)), m.get("force_limits"), m.get("name"))
             morph_meta.update(directions=morph.directions.tolist(), fingerprint=morphology_fingerprint(morph))
+        default = self.spec.controller().name
         for r in results:
-            pol = r.get("policy")
-            if not pol:
+            controller = get_controller(str(r.get("controller_type", "cmaes")))
+            if not controller.learned:
                 continue
-            path = policy_path(self.spec.output_dir, trial.number, r["task"])
+            agent = controller.agent_from_result(r, {
+                "task": r["task"], "trial": trial.number, "study": self.spec.name, "seed": r.get("train_seed"),
+                "morphology": morph_meta, "curve": r.get("curve", []), "controller": r.get("controller", "cmaes")})
+            name = r.get("controller", default)
+            path = policy_path(self.spec.output_dir, trial.number, r["task"], None if name == default else name)
             path.parent.mkdir(parents=True, exist_ok=True)
-            save_policy(path, pol["params"], tuple(pol["hidden"]), {
-                "observation": pol["observation"], "task": r["task"], "trial": trial.number, "study": self.spec.name,
-                "seed": r.get("train_seed"), "morphology": morph_meta, "curve": r.get("curve", []),
-            }, branch=int(pol.get("branch", 0)))
+            agent.save(path)
 
     def _complete(self, trial: Any, n_legs: int, sur: dict[str, float], results: list[dict[str, Any]]) -> None:
         try:
@@ -536,9 +544,12 @@ class _Driver:
         self.told += 1
 
     def _values(self, n_legs: int, sur: dict[str, float], results: list[dict[str, Any]]) -> list[float]:
-        by_task = {r["task"]: r for r in results}
+        default = self.spec.controller().name
         values = []
         for obj in self.spec.objectives:
+            controller = obj.controller or default
+            mine = [r for r in results if r.get("controller", default) == controller]
+            by_task = {r["task"]: r for r in mine}
             if obj.metric == "n_legs":
                 value = float(n_legs)
             elif obj.surrogate:
@@ -546,11 +557,25 @@ class _Driver:
             elif obj.task is not None:
                 value = float(by_task[obj.task][obj.metric])
             else:
-                value = float(sum(float(r[obj.metric]) for r in results) / len(results))
+                value = float(sum(float(r[obj.metric]) for r in mine) / len(mine))
             if not math.isfinite(value):
                 raise ValueError(f"objective {obj.label} is {value}")
             values.append(value)
         return values
+
+
+def _resources(spec: StudySpec) -> dict[str, float]:
+    """What one trial needs: the most any of the study's controllers declares (they run one after another)."""
+    from codesign.control.base import make_controller
+
+    cpus, gpus = 0.0, 0.0
+    for c in spec.controllers:
+        settings = c.settings.train_config(0) if c.type == "cmaes" else _plain(to_plain(c.settings))
+        if c.type == "cmaes":
+            settings.pop("seed", None)
+        res = make_controller(c.type, settings).resources()
+        cpus, gpus = max(cpus, res.cpus), max(gpus, res.gpus)
+    return {"cpus": cpus, "gpus": gpus}
 
 
 @contextlib.contextmanager

@@ -25,11 +25,11 @@ __all__ = ["Evaluator", "SimEvaluator", "FakeEvaluator", "RESULT_KEYS", "check_r
            "make_evaluator", "evaluator_names"]
 
 
-#: Keys every per-task result dict must have (contracts.md).
+#: Keys every result dict (one per task and controller) must have; a controller's own record
+#: (CMA-ES's ``train_*`` keys, say) comes on top.
 RESULT_KEYS = (
     "task", *[f"{m}{s}" for m in _METRICS for s in ("", "_lo", "_hi")], "episodes", "diverged_episodes",
-    "train_seconds", "eval_seconds", "train_generations", "train_seed", "eval_seed", "train_sim_steps",
-    "core_seconds", "train_hit_wall_cap", "observation",
+    "train_seconds", "eval_seconds", "train_seed", "eval_seed", "core_seconds",
 )
 
 
@@ -44,11 +44,13 @@ class Evaluator(ABC):
 
     @abstractmethod
     def evaluate(self, morphology: Morphology, tasks: Sequence[str], *, training: Mapping[str, Any], train_seed: int,
-                 eval_episodes: int, eval_seed: int,
-                 task_overrides: Mapping[str, Any] | None = None) -> list[dict[str, Any]]:
-        """Train and evaluate ``morphology`` on each task; raise on failure (the trial becomes FAIL).
+                 eval_episodes: int, eval_seed: int, task_overrides: Mapping[str, Any] | None = None,
+                 controllers: Sequence[Mapping[str, Any]] | None = None) -> list[dict[str, Any]]:
+        """Score ``morphology`` on each task under each controller; raise on failure (the trial FAILs).
 
-        ``training`` holds ``codesign.control.TrainConfig`` fields (the study's protocol).
+        ``controllers``: the study's ``{"type", "name", "settings"}`` entries (None: one ``cmaes``
+        with ``training``, which holds ``codesign.control.TrainConfig`` fields). Returns one dict
+        per task and controller, task-major, each naming its ``controller``.
         """
 
     def describe(self) -> dict[str, Any]:
@@ -74,13 +76,15 @@ class SimEvaluator(Evaluator):
             raise UserError("the simulation evaluator needs MuJoCo (pip install mujoco); use --fake for a dry run "
                             "without simulation")
 
-    def evaluate(self, morphology, tasks, *, training, train_seed, eval_episodes, eval_seed, task_overrides=None):
+    def evaluate(self, morphology, tasks, *, training, train_seed, eval_episodes, eval_seed, task_overrides=None,
+                 controllers=None):
         from codesign.control import evaluate_morphology
 
         return evaluate_morphology(
             morphology, list(tasks), training=dict(training), train_seed=train_seed,
             eval_episodes=eval_episodes, eval_seed=eval_seed,
             task_overrides=dict(task_overrides or {}), nthread=self.nthread,
+            controllers=None if controllers is None else [dict(c) for c in controllers],
         )
 
 
@@ -120,48 +124,67 @@ class FakeEvaluator(Evaluator):
     def describe(self) -> dict[str, Any]:
         return {**super().describe(), "delay_s": self.delay_s, "fail_n_legs": list(self.fail_n_legs)}
 
-    def evaluate(self, morphology, tasks, *, training, train_seed, eval_episodes, eval_seed, task_overrides=None):
+    def evaluate(self, morphology, tasks, *, training, train_seed, eval_episodes, eval_seed, task_overrides=None,
+                 controllers=None):
         from codesign.isotropy import dynamic_isotropy
 
         if morphology.n_legs in self.fail_n_legs:
             raise RuntimeError(f"fake failure for {morphology.n_legs} legs")
         eta = dynamic_isotropy(morphology, n_directions=self.n_directions)
+        entries = list(controllers) if controllers is not None else [{"type": "cmaes", "name": "cmaes"}]
         out = []
         for k, task in enumerate(tasks):
-            start = time.perf_counter()
-            if self.delay_s:
-                time.sleep(self.delay_s)
-            rng = np.random.default_rng([train_seed, eval_seed, morphology.n_legs, k])
-            quality = float(np.clip(eta * (1.0 - _DIFFICULTY.get(task, 0.0)) + 0.02 * rng.standard_normal(), 0.0, 1.0))
-            successes = int(round(quality**2 * eval_episodes))
-            values = {
-                "tracking_error_mps": 0.8 * (1.0 - quality),
-                "relative_distance_error": 1.0 - quality,
-                "success_rate": successes / eval_episodes,
-                "cot": 0.5 + 0.02 * morphology.n_legs / max(quality, 0.05),
-                "stabilization_distance_m": 1.5 + 2.0 * (1.0 - quality) if task == "stabilization" else math.nan,
-            }
-            result: dict[str, Any] = {"task": task}
-            for name, value in values.items():
-                result[name] = value
-                result[f"{name}_lo"] = value - 0.05 if math.isfinite(value) else math.nan
-                result[f"{name}_hi"] = value + 0.05 if math.isfinite(value) else math.nan
-            seconds = time.perf_counter() - start
-            result.update(episodes=int(eval_episodes), diverged_episodes=0, train_seconds=seconds / 2,
-                          eval_seconds=seconds / 2, train_generations=0, train_seed=int(train_seed),
-                          eval_seed=int(eval_seed), train_sim_steps=0, core_seconds=seconds, train_hit_wall_cap=False,
-                          observation=str(training.get("observation", "proprio")))
-            out.append(result)
+            for c, entry in enumerate(entries):
+                out.append(self._fake(morphology, task, k, c, entry, eta, training, train_seed, eval_episodes,
+                                      eval_seed))
         return out
 
+    def _fake(self, morphology, task, k, c, entry, eta, training, train_seed, eval_episodes, eval_seed) -> dict:
+        """Made-up scores of one task (index ``k``) and controller (index ``c``); the first controller's
+        are what they were before controllers existed, later ones track eta more steeply."""
+        start = time.perf_counter()
+        if self.delay_s:
+            time.sleep(self.delay_s)
+        key = [train_seed, eval_seed, morphology.n_legs, k] + ([c] if c else [])
+        rng = np.random.default_rng(key)
+        slope = 1.0 + 0.3 * c
+        quality = float(np.clip(min(1.0, slope * eta) * (1.0 - _DIFFICULTY.get(task, 0.0))
+                                + 0.02 * rng.standard_normal(), 0.0, 1.0))
+        successes = int(round(quality**2 * eval_episodes))
+        values = {
+            "tracking_error_mps": 0.8 * (1.0 - quality),
+            "relative_distance_error": 1.0 - quality,
+            "success_rate": successes / eval_episodes,
+            "cot": 0.5 + 0.02 * morphology.n_legs / max(quality, 0.05),
+            "stabilization_distance_m": 1.5 + 2.0 * (1.0 - quality) if task == "stabilization" else math.nan,
+        }
+        result: dict[str, Any] = {"task": task, "controller": str(entry.get("name", entry["type"])),
+                                  "controller_type": str(entry["type"])}
+        for name, value in values.items():
+            result[name] = value
+            result[f"{name}_lo"] = value - 0.05 if math.isfinite(value) else math.nan
+            result[f"{name}_hi"] = value + 0.05 if math.isfinite(value) else math.nan
+        seconds = time.perf_counter() - start
+        result.update(episodes=int(eval_episodes), diverged_episodes=0, train_seconds=seconds / 2,
+                      eval_seconds=seconds / 2, train_generations=0, train_seed=int(train_seed),
+                      eval_seed=int(eval_seed), train_sim_steps=0, sim_steps=0, core_seconds=seconds,
+                      train_hit_wall_cap=False, observation=str(training.get("observation", "proprio")))
+        return result
 
-def check_results(results: Any, tasks: Sequence[str]) -> list[dict[str, Any]]:
-    """The evaluator's results as plain JSON-ready dicts, or ValueError saying what is wrong."""
-    if not isinstance(results, (list, tuple)) or len(results) != len(tasks):
+
+def check_results(results: Any, tasks: Sequence[str], controllers: Sequence[str] = ("cmaes",)) -> list[dict[str, Any]]:
+    """The evaluator's results as plain JSON-ready dicts, or ValueError saying what is wrong.
+
+    One dict per task and controller (``controllers``: their names), task-major; a result that
+    names no controller is the only controller's (evaluators written before controllers existed).
+    """
+    expected = [(t, c) for t in tasks for c in controllers]
+    if not isinstance(results, (list, tuple)) or len(results) != len(expected):
         raise ValueError(f"evaluator returned {type(results).__name__} of length "
-                         f"{len(results) if hasattr(results, '__len__') else '?'}, expected one dict per task ({len(tasks)})")
+                         f"{len(results) if hasattr(results, '__len__') else '?'}, expected one dict per task and "
+                         f"controller ({len(tasks)} x {len(controllers)})")
     out = []
-    for task, r in zip(tasks, results):
+    for (task, controller), r in zip(expected, results):
         if not isinstance(r, Mapping):
             raise ValueError(f"evaluator result for {task} is a {type(r).__name__}, expected a dict")
         missing = [k for k in RESULT_KEYS if k not in r]
@@ -169,7 +192,14 @@ def check_results(results: Any, tasks: Sequence[str]) -> list[dict[str, Any]]:
             raise ValueError(f"evaluator result for {task} lacks {', '.join(missing)}")
         if r["task"] != task:
             raise ValueError(f"evaluator results out of order: expected {task}, got {r['task']!r}")
-        out.append({str(k): _jsonable(v, f"{task}.{k}") for k, v in r.items()})
+        if "controller" not in r and len(controllers) > 1:
+            raise ValueError(f"evaluator result for {task} names no controller (the study has {', '.join(controllers)})")
+        if r.get("controller", controller) != controller:
+            raise ValueError(f"evaluator results out of order: expected {task} under {controller}, got "
+                             f"{r.get('controller')!r}")
+        row = {str(k): _jsonable(v, f"{task}.{k}") for k, v in r.items()}
+        row.setdefault("controller", controller)
+        out.append(row)
     return out
 
 

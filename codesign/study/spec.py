@@ -22,27 +22,27 @@ from typing import Annotated, Any, Literal
 import numpy as np
 import yaml
 
-from codesign.errors import SpecError, did_you_mean
+from codesign.control.training import FITNESS as TRAIN_FITNESS, TrainConfig
+from codesign.errors import SpecError, UserError, did_you_mean
 from codesign.isotropy import DEFAULT_DIRECTIONS, SURROGATE_METRICS
 from codesign.sim.metrics import METRICS
 from codesign.sim.tasks import TASK_NAMES  # imports without MuJoCo, so validating a spec stays light
 from codesign.study.config import (
-    LOADER_ONLY, SEED_MAX, Check, Context, Raw, build, check_seed, load_yaml_text, read_yaml, section, thaw, to_plain,
+    LOADER_ONLY, NOTHING, SEED_MAX, Check, Context, Raw, build, check_seed, invalid, load_yaml_text,
+    read_yaml, section, thaw, to_plain, validate,
 )
 from codesign.study.search_space import SearchSpace
 
 __all__ = [
     "TASK_NAMES", "EVALUATION_METRICS", "OBJECTIVE_METRICS", "SAMPLERS", "StudySpec", "SamplerSpec",
     "ObjectiveSpec", "SurrogateSpec", "PruneSpec", "QuotaSpec", "TrainingSpec", "EvaluationSpec", "AuditSpec",
-    "ExecutorSpec", "load_spec", "default_config", "apply_overrides", "make_sampler", "derive_seed",
+    "ExecutorSpec", "ControllerSpec", "LEGACY_CONTROLLER", "load_spec", "default_config", "apply_overrides", "make_sampler", "derive_seed",
     "SEED_STREAMS", "SEED_MAX", "REFERENCE_DESIGNS",
 ]
 
 
 #: Per-task metrics of ``evaluate_morphology`` usable as objectives (each also has _lo and _hi bounds).
 EVALUATION_METRICS = METRICS
-#: Training fitnesses (``codesign.control.training.FITNESS``, restated here so a spec validates without MuJoCo).
-TRAIN_FITNESS = ("return", "return+success", "tracking_error", "relative_distance_error", "success", "stabilization_distance")
 #: Surrogate metrics usable as objectives (no simulation needed).
 SURROGATE_OBJECTIVES = (*SURROGATE_METRICS, "n_legs")
 OBJECTIVE_METRICS = (*EVALUATION_METRICS, *SURROGATE_OBJECTIVES)
@@ -143,10 +143,26 @@ class ObjectiveSpec:
     metric: Annotated[str, Check(_one_of(OBJECTIVE_METRICS, "a metric"))]
     task: str | None = None
     direction: Literal["maximize", "minimize"] = "maximize"
+    #: The controller whose score this is (a name in ``controllers``; null: the first one).
+    controller: str | None = None
 
     @property
     def label(self) -> str:
-        return self.metric if self.task is None else f"{self.task}.{self.metric}"
+        base = self.metric if self.task is None else f"{self.task}.{self.metric}"
+        return base if self.controller is None else f"{self.controller}:{base}"
+
+    @property
+    def key(self) -> str:
+        """What names the objective's column (``objective_<key>``): the metric, with its controller when named."""
+        return self.metric if self.controller is None else f"{self.controller}.{self.metric}"
+
+    def to_yaml(self) -> dict[str, Any]:
+        # An objective without a controller reads as it did before controllers were named, so the
+        # committed studies keep their spec files and design hashes.
+        out = {"metric": self.metric, "task": self.task, "direction": self.direction}
+        if self.controller is not None:
+            out["controller"] = self.controller
+        return out
 
     @property
     def surrogate(self) -> bool:
@@ -187,31 +203,37 @@ class SurrogateSpec:
     prune: PruneSpec = field(default_factory=PruneSpec)
 
 
+#: The one home of the training defaults: ``TrainingSpec`` reads them from ``TrainConfig``.
+_TRAIN = TrainConfig()
+
+
 @section
 @dataclass(frozen=True)
 class TrainingSpec:
-    """Per-body training, the same for every body of the study (``codesign.control.TrainConfig``).
+    """Settings of the ``cmaes`` controller: per-body training, the same for every body of the study
+    (the spec-side schema of ``codesign.control.training.TrainConfig``, whose defaults these are).
 
     ``sim_steps`` is the budget in physics steps (5 ms), so every body gets the same compute;
-    ``max_wall_s`` is only a safety cap, and a trial that hits it is marked.
+    ``max_wall_s`` is only a safety cap, and a trial that hits it is marked. ``seed`` null: one
+    training seed per trial, derived from the study's.
     """
 
-    sim_steps: Annotated[int, Check(_at_least(1))] = 500_000
-    max_wall_s: Annotated[float, Check(_positive)] = 600.0
-    population: Annotated[int, Check(_at_least(4))] = 8
-    episodes: Annotated[int, Check(_at_least(1))] = 4
-    episode_s: Annotated[float, Check(lambda v: None if v > 1 else "a number of seconds > 1")] = 4.0
-    train_commands: Literal["box", "eval"] = "eval"
-    sigma0: Annotated[float, Check(_positive)] = 0.2
-    adapt: Literal["full", "gains", "gains+rule"] = "gains+rule"
-    branch: Annotated[int, Check(_at_least(0))] = 0
-    observation: Literal["proprio", "privileged"] = "proprio"
-    fitness: Annotated[str | None, Check(_one_of(TRAIN_FITNESS, "a fitness"))] = None
-    val_episodes: Annotated[int, Check(_at_least(0))] = 12
-    val_every: Annotated[int, Check(_at_least(1))] = 3
-    val_metric: Annotated[str | None, Check(_one_of(TRAIN_FITNESS, "a validation metric"))] = None
-    confirm_episodes: Annotated[int, Check(_at_least(0))] = 0
-    warm_start: bool = True
+    sim_steps: Annotated[int, Check(_at_least(1))] = _TRAIN.sim_steps
+    max_wall_s: Annotated[float, Check(_positive)] = _TRAIN.max_wall_s
+    population: Annotated[int, Check(_at_least(4))] = _TRAIN.population
+    episodes: Annotated[int, Check(_at_least(1))] = _TRAIN.episodes
+    episode_s: Annotated[float, Check(lambda v: None if v > 1 else "a number of seconds > 1")] = _TRAIN.episode_s
+    train_commands: Literal["box", "eval"] = _TRAIN.train_commands
+    sigma0: Annotated[float, Check(_positive)] = _TRAIN.sigma0
+    adapt: Literal["full", "gains", "gains+rule"] = _TRAIN.adapt
+    branch: Annotated[int, Check(_at_least(0))] = _TRAIN.branch
+    observation: Literal["proprio", "privileged"] = _TRAIN.observation
+    fitness: Annotated[str | None, Check(_one_of(TRAIN_FITNESS, "a fitness"))] = _TRAIN.fitness
+    val_episodes: Annotated[int, Check(_at_least(0))] = _TRAIN.val_episodes
+    val_every: Annotated[int, Check(_at_least(1))] = _TRAIN.val_every
+    val_metric: Annotated[str | None, Check(_one_of(TRAIN_FITNESS, "a validation metric"))] = _TRAIN.val_metric
+    confirm_episodes: Annotated[int, Check(_at_least(0))] = _TRAIN.confirm_episodes
+    warm_start: bool = _TRAIN.warm_start
     seed: Annotated[int | None, Check(check_seed)] = None
 
     def train_config(self, seed: int) -> dict:
@@ -219,6 +241,77 @@ class TrainingSpec:
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         out["seed"] = int(seed)
         return out
+
+
+#: The controller of a spec without ``controllers:``: CMA-ES with the ``training:`` settings.
+LEGACY_CONTROLLER = "cmaes"
+
+
+def _controller_types() -> tuple[str, ...]:
+    from codesign.control.base import controller_types
+
+    return controller_types()
+
+
+def _settings_type(kind: str) -> type:
+    """The dataclass a controller's settings are validated as (``cmaes``: :class:`TrainingSpec`)."""
+    from codesign.control.base import get_controller
+
+    return TrainingSpec if kind == LEGACY_CONTROLLER else get_controller(kind).Settings
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """One entry of ``controllers:``: a registered controller ``type``, an optional ``name`` (default:
+    the type; objectives and result rows use it) and the type's settings, validated by its own
+    settings dataclass (``cmaes``: the keys of ``training:``)."""
+
+    type: str
+    name: str
+    settings: Any
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
+        from pydantic_core import core_schema
+
+        def dispatch(value: Any) -> "ControllerSpec":
+            if isinstance(value, ControllerSpec):
+                return value
+            types = _controller_types()
+            if not isinstance(value, Mapping):
+                raise invalid(f"a mapping with a controller type ({', '.join(types)})")
+            kind = value.get("type", NOTHING)
+            if not isinstance(kind, str) or kind not in types:
+                raise invalid(f"a registered controller type, one of {', '.join(types)}"
+                              f"{did_you_mean(kind if isinstance(kind, str) else '', list(types))}", "type", kind)
+            name = value.get("name", kind)
+            if not isinstance(name, str) or not _NAME.match(name):
+                raise invalid("a name of letters, digits, '.', '_' or '-'", "name", name)
+            rest = {k: v for k, v in value.items() if k not in ("type", "name")}
+            try:
+                settings = validate(_settings_type(kind), rest)
+            except UserError as exc:
+                raise invalid(f"valid {kind} settings ({exc})", "", Raw(str(rest))) from None
+            return cls(kind, name, settings)
+
+        return core_schema.no_info_plain_validator_function(dispatch)
+
+    @staticmethod
+    def config_type(raw: Any) -> Any:
+        """The settings dataclass a YAML mapping's type names (for messages)."""
+        if isinstance(raw, Mapping) and isinstance(raw.get("type"), str) and raw["type"] in _controller_types():
+            return _settings_type(raw["type"])
+        return None
+
+    yaml_expected = "a mapping with a registered controller type and its settings"
+
+    def to_yaml(self) -> dict[str, Any]:
+        head = {"type": self.type, **({"name": self.name} if self.name != self.type else {})}
+        return {**head, **to_plain(self.settings)}
+
+    def plain(self) -> dict[str, Any]:
+        """What a worker gets: ``{"type", "name", "settings"}`` as plain data."""
+        return {"type": self.type, "name": self.name, "settings": thaw(to_plain(self.settings))}
 
 
 @section
@@ -280,6 +373,8 @@ class StudySpec:
     tasks: tuple[TaskName, ...] = ("flat",)
     references: tuple[Literal[REFERENCE_DESIGNS], ...] = ()
     training: TrainingSpec = field(default_factory=TrainingSpec)
+    #: How every body is controlled and scored; empty: one ``cmaes`` controller with ``training``.
+    controllers: tuple[ControllerSpec, ...] = ()
     evaluation: EvaluationSpec = field(default_factory=EvaluationSpec)
     task_overrides: Mapping[str, Any] = field(default_factory=dict)
     executor: ExecutorSpec = field(default_factory=ExecutorSpec)
@@ -314,15 +409,39 @@ class StudySpec:
         """Every trial is evaluated on the same held-out episodes, so morphologies compare fairly."""
         return self.evaluation.seed if self.evaluation.seed is not None else derive_seed(self.seed, "eval")
 
+    @property
+    def legacy_controllers(self) -> bool:
+        """Whether the controllers are those of a spec written before ``controllers:``: one ``cmaes``
+        with the ``training:`` settings (such a spec is written, and hashed, as it was)."""
+        return (len(self.controllers) <= 1 and all(c.type == LEGACY_CONTROLLER and c.name == LEGACY_CONTROLLER
+                                                   and c.settings == self.training for c in self.controllers))
+
+    def controller(self, name: str | None = None) -> ControllerSpec:
+        """The controller called ``name`` (None: the first, whose scores objectives read by default)."""
+        if name is None:
+            return self.controllers[0]
+        for c in self.controllers:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
     def to_dict(self) -> dict[str, Any]:
         """The resolved spec as plain data (the search space inlined), as written to spec.yaml."""
-        return to_plain(self)
+        out = to_plain(self)
+        # One home for the CMA-ES settings: ``training:`` for a spec of one cmaes controller (as
+        # written before controllers existed), else its entry of ``controllers:``.
+        if self.legacy_controllers:
+            out.pop("controllers", None)
+        else:
+            out.pop("training", None)
+        return out
 
     def design_hash(self) -> str:
         """SHA-256 of everything that changes results (not n_trials, executor, storage, output)."""
         design = {k: v for k, v in self.to_dict().items() if k not in _RUN_ONLY_KEYS}
         for part, keys in _LATER_KEYS.items():
-            design[part] = {k: v for k, v in design[part].items() if not (k in keys and v == keys[k])}
+            if part in design:
+                design[part] = {k: v for k, v in design[part].items() if not (k in keys and v == keys[k])}
         return hashlib.sha256(json.dumps(design, sort_keys=True).encode()).hexdigest()
 
 
@@ -408,8 +527,32 @@ def load_spec(path: str | Path, overrides: Sequence[str] = ()) -> StudySpec:
     spec = build(StudySpec, data, "", ctx, source=shown)
     output = Path(spec.output) if spec.output is not None else Path("results") / spec.name
     spec = dataclasses.replace(spec, output_dir=output)
+    spec = _resolve_controllers(spec, ctx, data)
     _check(spec, ctx, data)
     return spec
+
+
+def _resolve_controllers(spec: StudySpec, ctx: Context, raw: Mapping[str, Any]) -> StudySpec:
+    """``controllers`` filled in (a spec without it has one ``cmaes`` with ``training:``), and
+    ``training`` set to the cmaes entry's settings, so that either spelling reads the same."""
+    if not spec.controllers:
+        return dataclasses.replace(spec, controllers=(ControllerSpec(LEGACY_CONTROLLER, LEGACY_CONTROLLER,
+                                                                     spec.training),))
+    names = [c.name for c in spec.controllers]
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            raise ctx.error(f"controllers[{i}].name", "a name no other controller has (give two controllers of one "
+                            "type a name each)", name)
+    cmaes = [c for c in spec.controllers if c.type == LEGACY_CONTROLLER]
+    if "training" in raw:
+        if not cmaes:
+            raise ctx.error("training", f"no training: section (it holds the {LEGACY_CONTROLLER} controller's settings; "
+                            f"with controllers:, add {{type: {LEGACY_CONTROLLER}, ...}} there)", raw["training"])
+        raise ctx.error("training", f"no training: section when controllers: has a {LEGACY_CONTROLLER} entry (its "
+                        "settings go in that entry)", raw["training"])
+    if len(cmaes) > 1:
+        return spec  # two CMA-ES protocols side by side: ``training`` keeps the defaults; each entry has its own
+    return dataclasses.replace(spec, training=cmaes[0].settings) if cmaes else spec
 
 
 def _check(spec: StudySpec, ctx: Context, raw: Mapping[str, Any]) -> None:
@@ -432,9 +575,17 @@ def _check(spec: StudySpec, ctx: Context, raw: Mapping[str, Any]) -> None:
                 raise ctx.error(f"{key}.task", f"one of the study's tasks ({', '.join(spec.tasks)}) or null", obj.task)
             if obj.metric == "stabilization_distance_m" and (obj.task or spec.tasks) not in ("stabilization", ("stabilization",)):
                 raise ctx.error(f"{key}.task", "stabilization (stabilization_distance_m is NaN for other tasks)", obj.task)
-        if obj.metric in seen:
-            raise ctx.error(f"{key}.metric", "a metric no other objective uses (columns are objective_<metric>)", obj.metric)
-        seen.add(obj.metric)
+        if obj.controller is not None:
+            names = [c.name for c in spec.controllers]
+            if obj.surrogate:
+                raise ctx.error(f"{key}.controller", f"null for the surrogate metric {obj.metric}", obj.controller)
+            if obj.controller not in names:
+                raise ctx.error(f"{key}.controller", f"one of the study's controllers ({', '.join(names)})"
+                                f"{did_you_mean(obj.controller, names)}", obj.controller)
+        if obj.key in seen:
+            raise ctx.error(f"{key}.metric", "a metric no other objective of this controller uses (columns are "
+                            "objective_<metric> or objective_<controller>.<metric>)", obj.metric)
+        seen.add(obj.key)
     if len(spec.tasks) != len(set(spec.tasks)):
         raise ctx.error("tasks", "a list of tasks without repeats", list(spec.tasks))
     if spec.training.branch and spec.training.adapt != "full":

@@ -30,11 +30,12 @@ TRIALS_COLUMNS = [
     "surrogate_seconds", "train_seconds", "eval_seconds", "wall_seconds", "datetime_start", "datetime_complete", "worker",
 ]
 METRICS = ["tracking_error_mps", "relative_distance_error", "success_rate", "cot", "stabilization_distance_m"]
-EVALUATION_COLUMNS = (["trial", "task", "n_legs", "eta", "eta_exact"] + [f"{m}{s}" for m in METRICS for s in ("", "_lo", "_hi")]
+EVALUATION_COLUMNS = (["trial", "task", "controller", "n_legs", "eta", "eta_exact"] + [f"{m}{s}" for m in METRICS for s in ("", "_lo", "_hi")]
                       + ["episodes", "diverged_episodes", "train_seconds", "eval_seconds", "train_seed", "eval_seed",
                          "observation", "train_generations", "train_sim_steps", "eval_sim_steps", "core_seconds",
                          "train_hit_wall_cap", "train_init", "train_val_metric", "train_init_val", "train_val",
-                         "train_chosen_generation"])
+                         "train_chosen_generation", "controller_type", "sim_steps", "controller_settings",
+                         "controller_record"])
 PARAMS = {"n_legs": "int", "perturbed_scale_rad": "float", "family": "str"}
 OBJECTIVES = ["success_rate", "n_legs"]
 

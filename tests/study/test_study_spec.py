@@ -142,8 +142,10 @@ def test_every_sampler_type_is_built(tmp_path):
 
 def test_loading_a_spec_does_not_import_heavy_modules(tmp_path):
     write_spec(tmp_path, "tasks: [flat, payload]\n", output=None)
+    # The controller registry (codesign.control.base) is light and validates controllers: sections;
+    # the simulation is not.
     code = ("import sys; from codesign.study.spec import load_spec; load_spec('t.yaml'); "
-            "print(sorted(m for m in ('mujoco', 'ray', 'pyarrow', 'codesign.control') if m in sys.modules))")
+            "print(sorted(m for m in ('mujoco', 'ray', 'pyarrow', 'codesign.sim.runner', 'cmaes') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
 

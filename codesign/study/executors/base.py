@@ -31,6 +31,10 @@ class Job:
     eval_episodes: int
     eval_seed: int
     task_overrides: dict[str, Any] = field(default_factory=dict)
+    #: The study's controllers as ``{"type", "name", "settings"}`` (empty: one cmaes with ``training``).
+    controllers: tuple[dict[str, Any], ...] = ()
+    #: What the job's controllers declared they need (``codesign.control.base.Resources``): cpus, gpus.
+    resources: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -68,12 +72,14 @@ def run_job(evaluator: Evaluator, job: Job, worker: str | None) -> Outcome:
     """Evaluate one job; exceptions become the outcome's error."""
     start = time.perf_counter()
     try:
+        kwargs = {"controllers": list(job.controllers)} if job.controllers else {}
         results = evaluator.evaluate(
             morphology_from_dict(job.morphology), job.tasks, training=job.training,
             train_seed=job.train_seed, eval_episodes=job.eval_episodes, eval_seed=job.eval_seed,
-            task_overrides=job.task_overrides,
+            task_overrides=job.task_overrides, **kwargs,
         )
-        return Outcome(job.number, check_results(results, job.tasks), None, worker, time.perf_counter() - start)
+        names = tuple(c["name"] for c in job.controllers) or ("cmaes",)
+        return Outcome(job.number, check_results(results, job.tasks, names), None, worker, time.perf_counter() - start)
     except Exception as exc:  # noqa: BLE001 (any failure of one trial is that trial's FAIL, not the study's)
         return Outcome(job.number, None, error_message(exc), worker, time.perf_counter() - start, full_traceback(exc))
 

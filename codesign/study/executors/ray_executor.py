@@ -68,6 +68,13 @@ def _check_loopback(ray: Any) -> None:
 def _run_on_node(evaluator: Evaluator, job: Job) -> Outcome:
     import ray
 
+    from codesign.plugins import load_plugins
+
+    try:
+        load_plugins()  # a worker process registers the same plug-ins as the driver that made the job
+    except Exception as exc:  # noqa: BLE001 (a plug-in that fails on this node fails the trial, named)
+        return Outcome(job.number, None, error_message(exc), ray.get_runtime_context().get_node_id(), 0.0,
+                       full_traceback(exc))
     return run_job(evaluator, job, ray.get_runtime_context().get_node_id())
 
 
@@ -112,6 +119,7 @@ class RayExecutor(Executor):
             self.close()
             raise UserError(f"executor.cpus_per_trial: at most the cluster's {total:g} CPUs, got {cpus_per_trial:g}")
         self._capacity = workers if workers is not None else max(1, int(total // cpus_per_trial))
+        self._cpus_per_trial = float(cpus_per_trial)
         self._remote = ray.remote(num_cpus=cpus_per_trial, max_retries=0)(_run_on_node)
         self._evaluator = ray.put(evaluator)
         self._pending: dict[Any, Job] = {}
@@ -123,7 +131,12 @@ class RayExecutor(Executor):
     def submit(self, job: Job) -> None:
         if len(self._pending) >= self._capacity:
             raise RuntimeError(f"RayExecutor has {len(self._pending)} jobs in flight, its capacity")
-        self._pending[self._remote.remote(self._evaluator, job)] = job
+        # What the job's controllers declared (a GPU for a PPO plug-in, say) on top of the trial's CPU share.
+        cpus = max(self._cpus_per_trial, float(job.resources.get("cpus", 0.0)))
+        gpus = float(job.resources.get("gpus", 0.0))
+        remote = self._remote if (cpus, gpus) == (self._cpus_per_trial, 0.0) else \
+            self._remote.options(num_cpus=cpus, num_gpus=gpus)
+        self._pending[remote.remote(self._evaluator, job)] = job
 
     def wait(self, timeout_s: float | None = None) -> list[Outcome]:
         if not self._pending:

@@ -1,0 +1,200 @@
+"""Calibrate a controller against the audit's yardstick, and compare any two controllers' scores.
+
+:func:`calibrate` runs a registered controller on the audit panel of a results folder
+(``audit.parquet``: its ``mpc_*`` columns are ``planner-full``, the predictive-sampling reference
+that plans on each episode's own model), on the same held-out episodes (the study's ``eval``
+seed, the first ``mpc_episodes``), and the packaged prior on those episodes too. Rows are written
+body by body to ``calibration_<name>_bodies.parquet`` (a rerun does only what is missing), and
+per task and leg count :func:`calibration_table` gives the Spearman correlation with the
+yardstick, the median gap (controller minus yardstick, m/s of tracking error), the Theil-Sen
+slope of tracking error per unit eta under each, and how the controller does against the prior.
+
+:func:`compare_controllers` does the same comparison between two controllers' rows of a
+study's ``evaluations.parquet`` (no simulation).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pandas as pd
+
+from codesign.errors import UserError
+
+__all__ = ["calibrate", "calibration_table", "calibration_figure", "compare_controllers", "CALIBRATION_COLUMNS"]
+
+#: Columns of ``calibration_<name>.parquet``, one row per task and leg count.
+CALIBRATION_COLUMNS = ("task", "n_legs", "bodies", "spearman", "median_gap_mps", "slope", "slope_full",
+                       "median_gain_over_prior_mps", "not_worse_than_prior", "median_core_seconds")
+_EPISODES = re.compile(r"(?:^|,)mpc=(\d+)(?:,|$)")
+
+
+def _spearman(a, b) -> float:
+    from scipy.stats import spearmanr
+
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    ok = np.isfinite(a) & np.isfinite(b)
+    if ok.sum() < 3 or np.ptp(a[ok]) == 0 or np.ptp(b[ok]) == 0:
+        return math.nan
+    return float(spearmanr(a[ok], b[ok]).statistic)
+
+
+def _theil_sen(x, y) -> float:
+    from scipy.stats import theilslopes
+
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 3 or np.ptp(x[ok]) == 0:
+        return math.nan
+    return float(theilslopes(y[ok], x[ok]).slope)
+
+
+def _audit_episodes(config: str) -> int:
+    match = _EPISODES.search(str(config))
+    if match is None:
+        raise UserError(f"audit row config {config!r} does not say how many episodes the planner ran (mpc=N)")
+    return int(match.group(1))
+
+
+def calibrate(results_dir: str | os.PathLike, controller: str = "planner", *, name: str | None = None,
+              settings: dict[str, Any] | None = None, progress: Callable[[str], None] | None = None) -> pd.DataFrame:
+    """Run ``controller`` on the audit panel of ``results_dir`` (module docs); returns the per-body rows."""
+    from codesign.analysis.io import load, morphology_of
+    from codesign.control.base import evaluate_agent, make_controller
+    from codesign.control.pipeline import task_config
+    from codesign.results.store import write_table
+    from codesign.study.spec import load_spec
+
+    import pyarrow as pa
+
+    root = Path(results_dir)
+    name = name or controller
+    audit_file = root / "audit.parquet"
+    if not audit_file.is_file():
+        raise UserError(f"{root}: no audit.parquet (run codesign audit {root} first)")
+    audit = pd.read_parquet(audit_file)
+    if "mpc_tracking_error_mps" not in audit or not np.isfinite(audit.mpc_tracking_error_mps.astype(float)).any():
+        raise UserError(f"{audit_file}: no planner-full (mpc_*) scores to calibrate against")
+    spec = load_spec(root / "spec.yaml")
+    trials, _ = load(root)
+    ctrl = make_controller(controller, settings or {})
+    prior = make_controller("prior")
+    out_path = root / f"calibration_{name}_bodies.parquet"
+    done = pd.read_parquet(out_path) if out_path.is_file() else pd.DataFrame()
+    now = json.dumps(ctrl.settings_dict(ctrl.settings), sort_keys=True)
+    if len(done) and set(done.settings) != {now}:
+        raise UserError(f"{out_path}: made with other {controller} settings; move it away or give another --name")
+    rows = done.to_dict("records") if len(done) else []
+    have = {(int(r["trial"]), str(r["task"])) for r in rows}
+    todo = [r for r in audit.itertuples() if (int(r.trial), str(r.task)) not in have
+            and math.isfinite(float(r.mpc_tracking_error_mps))]
+    t0 = time.perf_counter()
+    for k, r in enumerate(todo):
+        morph = morphology_of(trials[trials.trial == r.trial].iloc[0])
+        tcfg = task_config(str(r.task), (spec.task_overrides or {}).get(str(r.task)))
+        episodes = _audit_episodes(r.config)
+        seed = int(r.eval_seed)
+        c0 = time.process_time()
+        learned = ctrl.learn(morph, tcfg, seed=seed)
+        res = evaluate_agent(learned.agent, morph, tcfg, episodes=episodes, seed=seed)
+        core = time.process_time() - c0
+        base = evaluate_agent(prior.learn(morph, tcfg, seed=seed).agent, morph, tcfg, episodes=episodes, seed=seed)
+        summary, prior_summary = res.summary(), base.summary()
+        rows.append({"trial": int(r.trial), "task": str(r.task), "n_legs": int(r.n_legs), "eta": float(r.eta),
+                     "episodes": episodes, "eval_seed": seed, "controller": name, "settings": now,
+                     "tracking_error_mps": float(summary["tracking_error_mps"]),
+                     "relative_distance_error": float(summary["relative_distance_error"]),
+                     "success_rate": float(summary["success_rate"]),
+                     "full_tracking_error_mps": float(r.mpc_tracking_error_mps),
+                     "prior_tracking_error_mps": float(prior_summary["tracking_error_mps"]),
+                     "sim_steps": int(learned.sim_steps + res.sim_steps), "core_seconds": core,
+                     "full_samples": int(r.mpc_samples) if hasattr(r, "mpc_samples") else None})
+        write_table(pa.Table.from_pandas(pd.DataFrame(rows), preserve_index=False), out_path)
+        if progress is not None:
+            last = rows[-1]
+            left = (time.perf_counter() - t0) / (k + 1) * (len(todo) - k - 1)
+            progress(f"calibrate {name} {k + 1}/{len(todo)}: trial {r.trial} ({r.n_legs} legs, eta {r.eta:.2f}) "
+                     f"{r.task}: {last['tracking_error_mps']:.3f} m/s, planner-full {last['full_tracking_error_mps']:.3f}, "
+                     f"prior {last['prior_tracking_error_mps']:.3f} ({core:.0f} core-s; about {left / 60:.0f} min left)")
+    if not rows:
+        raise UserError(f"{audit_file}: the audit panel is empty")
+    return pd.DataFrame(rows)
+
+
+def calibration_table(bodies: pd.DataFrame) -> pd.DataFrame:
+    """Per task and leg count (and all leg counts, ``n_legs`` 0): the columns of :data:`CALIBRATION_COLUMNS`."""
+    out = []
+    groups = [((task, int(n)), g) for (task, n), g in bodies.groupby(["task", "n_legs"], sort=True)]
+    groups += [((task, 0), g) for task, g in bodies.groupby("task", sort=True)]
+    for (task, n), g in groups:
+        te, full, prior = (g[c].to_numpy(float) for c in ("tracking_error_mps", "full_tracking_error_mps",
+                                                          "prior_tracking_error_mps"))
+        out.append({"task": task, "n_legs": n, "bodies": len(g), "spearman": _spearman(te, full),
+                    "median_gap_mps": float(np.nanmedian(te - full)), "slope": _theil_sen(g.eta, te),
+                    "slope_full": _theil_sen(g.eta, full), "median_gain_over_prior_mps": float(np.nanmedian(prior - te)),
+                    "not_worse_than_prior": float(np.mean(te <= prior + 1e-12)),
+                    "median_core_seconds": float(np.nanmedian(g.core_seconds))})
+    return pd.DataFrame(out, columns=list(CALIBRATION_COLUMNS))
+
+
+def calibration_figure(bodies: pd.DataFrame, path: str | os.PathLike, name: str = "planner") -> Path:
+    """Tracking error against eta per leg count: the controller, planner-full and the prior, per body
+    (markers, not lines: each point is another body), on the same episodes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from codesign.fileio import atomic_path
+
+    legs = sorted(set(bodies.n_legs.astype(int)))
+    fig, axes = plt.subplots(1, len(legs), figsize=(3.6 * len(legs), 3.4), sharey=True, squeeze=False)
+    episodes = sorted(set(bodies.episodes.astype(int)))
+    for ax, n in zip(axes[0], legs):
+        g = bodies[bodies.n_legs == n].sort_values("eta")
+        ax.plot(g.eta, g.full_tracking_error_mps, "s", color="0.35", label="planner-full (episode's model)")
+        ax.plot(g.eta, g.tracking_error_mps, "o", color="tab:blue", label=f"{name} (nominal model)")
+        ax.plot(g.eta, g.prior_tracking_error_mps, "^", color="tab:orange", mfc="none", label="prior, zero shot")
+        ax.set_title(f"{n} legs ({len(g)} bodies)")
+        ax.set_xlabel("dynamic isotropy eta")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("tracking error, m/s (lower is better)")
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, frameon=False)
+    fig.suptitle(f"{name} against planner-full on the audit panel ({'/'.join(map(str, episodes))} held-out episodes "
+                 "per body)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.1, 1, 0.95))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=130, format="png")
+    plt.close(fig)
+    return path
+
+
+def compare_controllers(evaluations: pd.DataFrame, a: str, b: str, metric: str = "tracking_error_mps") -> pd.DataFrame:
+    """Per task and leg count: how controller ``b``'s scores of the same bodies relate to ``a``'s
+    (``evaluations`` with both controllers' rows): bodies, Spearman, median of b - a, how often b
+    is better (lower, or higher for success), and each one's Theil-Sen slope per unit eta."""
+    higher = metric == "success_rate"
+    want = evaluations[evaluations.controller.isin([a, b])]
+    wide = want.pivot_table(index=["trial", "task", "n_legs", "eta"], columns="controller", values=metric).reset_index()
+    missing = [c for c in (a, b) if c not in wide]
+    if missing:
+        raise UserError(f"no rows of controller {missing[0]!r} (have {', '.join(sorted(set(evaluations.controller)))})")
+    wide = wide.dropna(subset=[a, b])
+    out = []
+    for (task, n), g in wide.groupby(["task", "n_legs"], sort=True):
+        diff = g[b].to_numpy(float) - g[a].to_numpy(float)
+        out.append({"task": task, "n_legs": int(n), "bodies": len(g), f"spearman_{metric}": _spearman(g[a], g[b]),
+                    f"median_diff_{metric}": float(np.median(diff)),
+                    "b_better": float(np.mean(diff > 0 if higher else diff < 0)),
+                    f"slope_{a}": _theil_sen(g.eta, g[a]), f"slope_{b}": _theil_sen(g.eta, g[b]), "a": a, "b": b})
+    return pd.DataFrame(out)

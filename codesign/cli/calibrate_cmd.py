@@ -1,0 +1,42 @@
+"""``codesign calibrate RESULTS_DIR --controller NAME``: a controller against planner-full on the audit panel."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("calibrate", help="run a controller on a study's audit panel against planner-full (resumable)")
+    p.add_argument("results", metavar="RESULTS_DIR")
+    p.add_argument("--controller", default="planner", metavar="TYPE", help="a registered controller (default planner)")
+    p.add_argument("--name", default=None, help="what its files are called (default: the type)")
+    p.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE", help="controller setting (repeatable)")
+    p.add_argument("--json", action="store_true", help="print the table as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from codesign.analysis.calibration import calibrate, calibration_figure, calibration_table
+    from codesign.results.store import write_table
+    from codesign.study.config import parse_assignments
+
+    import pyarrow as pa
+
+    name = args.name or args.controller
+    root = Path(args.results)
+    bodies = calibrate(root, args.controller, name=name, settings=parse_assignments(args.setting, "--setting"),
+                       progress=lambda m: print(m, file=sys.stderr, flush=True))
+    table = calibration_table(bodies)
+    out = root / f"calibration_{name}.parquet"
+    write_table(pa.Table.from_pandas(table, preserve_index=False), out)
+    fig = calibration_figure(bodies, root / "figures" / f"calibration_{name}.png", name)
+    if args.json:
+        print(table.to_json(orient="records"))
+    else:
+        print(table.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+        print(f"n_legs 0: all leg counts together. wrote {out}, {out.with_name(f'calibration_{name}_bodies.parquet')} "
+              f"and {fig}")
+    return 0

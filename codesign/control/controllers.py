@@ -1,0 +1,292 @@
+"""The built-in controllers (:mod:`codesign.control.base`), registered on import.
+
+- ``cmaes``: per-body CMA-ES training of the shared-leg policy from the packaged prior, the
+  study protocol of :mod:`codesign.control.training` (its settings are :class:`TrainConfig`).
+- ``prior``: the packaged prior, zero shot (no simulation spent learning).
+- ``rule``: the hand-written rolling rule (:func:`~codesign.control.training.rule_params`).
+- ``planner``: predictive sampling at study scale (:mod:`codesign.control.planner`) on the
+  nominal model, with the prior's and the rule's own plans among its candidates.
+- ``planner-full``: the audit's yardstick, planning on each episode's own model.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from codesign.control.base import (
+    Agent, Controller, ControllerSettings, Learned, read_settings, register_controller, write_settings,
+)
+from codesign.control.planner import Planner, PlannerConfig
+from codesign.control.policy import OBSERVATIONS, FeatureMap, SharedLegPolicy
+from codesign.control.training import TrainConfig, rule_params
+from codesign.errors import UserError
+
+__all__ = ["PolicyAgent", "PlannerAgent", "PlannerSettings", "FullPlannerSettings", "PriorSettings",
+           "CMAESController", "PriorController", "RuleController", "PlannerController", "FullPlannerController"]
+
+
+class PolicyAgent(Agent):
+    """A shared-leg policy: parameters, architecture and observation mode (a ``.npz`` artefact)."""
+
+    def __init__(self, params: np.ndarray, architecture: SharedLegPolicy, observation: str = "proprio",
+                 meta: dict[str, Any] | None = None) -> None:
+        self.params = np.asarray(params, dtype=float)
+        self.architecture = architecture
+        self.observation = observation
+        self.meta = dict(meta or {})
+        if self.params.shape != (architecture.n_params,):
+            raise UserError(f"policy parameters of shape {self.params.shape} do not fit {architecture}")
+        self._features: FeatureMap | None = None
+
+    def begin(self, session, runner) -> None:
+        self._features = FeatureMap(self.observation)
+
+    def act(self, session) -> np.ndarray:
+        return self.architecture.act(self.params, self._features(session.observe()))
+
+    def save(self, path: str | Path) -> Path:
+        from codesign.control.io import save_policy
+
+        return save_policy(path, self.params, self.architecture.hidden, {"observation": self.observation, **self.meta},
+                           branch=self.architecture.branch)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "PolicyAgent":
+        from codesign.control.io import load_policy
+
+        saved = load_policy(path)
+        return cls(saved.params, saved.architecture, saved.observation, saved.meta)
+
+    def describe(self) -> dict[str, Any]:
+        return {"hidden": list(self.architecture.hidden), "branch": self.architecture.branch,
+                "observation": self.observation}
+
+    def payload(self) -> dict[str, Any]:
+        """The policy as plain data (what a study worker hands back to the driver)."""
+        return {"params": self.params.tolist(), "hidden": list(self.architecture.hidden),
+                "branch": self.architecture.branch, "observation": self.observation}
+
+
+def _prior_policy(observation: str = "proprio") -> tuple[SharedLegPolicy, np.ndarray]:
+    from codesign.control.prior import load_prior_policy
+
+    saved = load_prior_policy(observation)
+    if saved is None:
+        raise UserError(f"this installation ships no {observation} prior (run codesign train-prior)")
+    return saved.architecture, saved.params
+
+
+@register_controller
+class CMAESController(Controller):
+    """Per-body CMA-ES from the packaged prior within ``sim_steps`` (the study protocol)."""
+
+    name = "cmaes"
+    Settings = TrainConfig
+    learned = True
+    description = "per-body CMA-ES training of the shared-leg policy (the study protocol)"
+
+    def learn(self, morphology, task, *, seed, sim_steps=None, nthread=None, progress=None, runner=None) -> Learned:
+        from codesign.control.training import train
+
+        cfg = self.settings.replace(seed=int(seed), **({"nthread": int(nthread)} if nthread is not None else {}))
+        if sim_steps is not None:
+            cfg = cfg.replace(sim_steps=int(sim_steps), generations=None)
+        c0 = time.process_time()
+        result = train(morphology, task, cfg, runner=runner, progress=progress)
+        agent = PolicyAgent(result.params, cfg.architecture, cfg.observation)
+        return Learned(agent, int(result.sim_steps), time.process_time() - c0, result.record(), list(result.curve))
+
+    def load(self, path) -> PolicyAgent:
+        return PolicyAgent.load(path)
+
+    @classmethod
+    def agent_from_result(cls, result, meta) -> PolicyAgent:
+        pol = result["policy"]
+        arch = SharedLegPolicy(tuple(pol["hidden"]), int(pol.get("branch", 0)))
+        return PolicyAgent(np.asarray(pol["params"], dtype=float), arch, pol["observation"], meta)
+
+
+@dataclass(frozen=True)
+class PriorSettings(ControllerSettings):
+    """Which packaged prior: the observation mode it was trained on."""
+
+    observation: str = "proprio"
+
+    def __post_init__(self) -> None:
+        if self.observation not in OBSERVATIONS:
+            raise UserError(f"prior observation must be one of {', '.join(OBSERVATIONS)}, got {self.observation!r}")
+
+
+@register_controller
+class PriorController(Controller):
+    """The packaged prior, zero shot."""
+
+    name = "prior"
+    Settings = PriorSettings
+    description = "the packaged prior, zero shot"
+
+    def learn(self, morphology, task, *, seed, sim_steps=None, nthread=None, progress=None) -> Learned:
+        arch, params = _prior_policy(self.settings.observation)
+        return Learned(PolicyAgent(params, arch, self.settings.observation, {"controller": self.name}))
+
+    def load(self, path) -> PolicyAgent:
+        return PolicyAgent.load(path)
+
+
+@dataclass(frozen=True)
+class RuleSettings(ControllerSettings):
+    """The rolling rule has no settings."""
+
+
+@register_controller
+class RuleController(Controller):
+    """The hand-written rolling rule: push with the legs that point down and back."""
+
+    name = "rule"
+    Settings = RuleSettings
+    description = "the hand-written rolling rule"
+
+    def learn(self, morphology, task, *, seed, sim_steps=None, nthread=None, progress=None) -> Learned:
+        return Learned(PolicyAgent(rule_params(), SharedLegPolicy(()), "proprio", {"controller": self.name}))
+
+    def load(self, path) -> PolicyAgent:
+        return PolicyAgent.load(path)
+
+
+@dataclass(frozen=True)
+class PlannerSettings(ControllerSettings):
+    """The study-scale planner (:class:`~codesign.control.planner.PlannerConfig`'s fields, and
+    ``episodes``: held-out episodes a body is scored on, None for the study's). ``seed`` None:
+    the trial's training seed seeds the perturbations."""
+
+    samples: int = 24
+    horizon_s: float = 1.2
+    knots: int = 6
+    noise: float = 0.5
+    replan_every: int = 2
+    rounds: int = 1
+    shrink: float = 0.5
+    model: str = "nominal"
+    candidates: tuple[str, ...] = ("prior", "rule")
+    timestep_s: float | None = 0.01
+    episodes: int | None = 4
+    seed: int | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.candidates, tuple):
+            object.__setattr__(self, "candidates", tuple(self.candidates))
+        if self.episodes is not None and (isinstance(self.episodes, bool) or not isinstance(self.episodes, int)
+                                          or self.episodes < 1):
+            raise UserError(f"planner episodes must be a positive integer or null, got {self.episodes!r}")
+        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0):
+            raise UserError(f"planner seed must be an integer >= 0 or null, got {self.seed!r}")
+        self.config(0)  # PlannerConfig checks the rest
+
+    def config(self, seed: int, nthread: int | None = None) -> PlannerConfig:
+        keep = {f.name for f in fields(PlannerConfig)} - {"seed", "nthread"}
+        return PlannerConfig(**{k: getattr(self, k) for k in keep}, seed=int(self.seed if self.seed is not None else seed),
+                             nthread=nthread)
+
+
+@dataclass(frozen=True)
+class FullPlannerSettings(PlannerSettings):
+    """The audit's yardstick: 64 plans over 1.2 s every control step, on the episode's own model,
+    on the audit's 4 episodes, seeded like the audit (0)."""
+
+    samples: int = 64
+    horizon_s: float = 1.2
+    knots: int = 6
+    replan_every: int = 1
+    model: str = "episode"
+    candidates: tuple[str, ...] = ()
+    timestep_s: float | None = None
+    episodes: int | None = 4
+    seed: int | None = 0
+
+
+class PlannerAgent(Agent):
+    """Predictive sampling on each session it acts in; its artefact is its settings (JSON)."""
+
+    backend = "loop"
+
+    def __init__(self, controller: str, settings: PlannerSettings, seed: int, nthread: int | None = None) -> None:
+        self.controller, self.settings, self.seed, self.nthread = controller, settings, int(seed), nthread
+        self.planner: Planner | None = None
+        self._steps_before = 0  # physics steps of earlier sessions' planners
+        self._picks: dict[str, int] = {}
+
+    @property
+    def sim_steps(self) -> int:
+        return self._steps_before + (self.planner.sim_steps if self.planner is not None else 0)
+
+    @property
+    def picks(self) -> dict[str, int]:
+        """How many plans came from sampling and from each policy candidate, all sessions together."""
+        out = dict(self._picks)
+        for k, v in (self.planner.picks if self.planner is not None else {}).items():
+            out[k] = out.get(k, 0) + v
+        return out
+
+    def _policies(self) -> dict:
+        out = {}
+        for name in self.settings.candidates:
+            if name == "prior":
+                arch, params = _prior_policy("proprio")
+                out[name] = (arch, params, "proprio")
+            else:
+                out[name] = (SharedLegPolicy(()), rule_params(), "proprio")
+        return out
+
+    def begin(self, session, runner) -> None:
+        if self.planner is not None:
+            self._picks, self._steps_before = self.picks, self.sim_steps
+        self.planner = Planner(session, runner, self.settings.config(self.seed, self.nthread), self._policies())
+
+    def act(self, session) -> np.ndarray:
+        return self.planner.act()
+
+    def save(self, path) -> Path:
+        return write_settings(path, self.controller, self.settings, {"seed": self.seed})
+
+    def describe(self) -> dict[str, Any]:
+        return {"seed": self.seed, "plans_from": self.picks}
+
+
+@register_controller
+class PlannerController(Controller):
+    """Predictive sampling on the nominal model, cheap enough to score every body of a study."""
+
+    name = "planner"
+    Settings = PlannerSettings
+    description = "predictive sampling on the nominal model (the prior's and the rule's plans among its candidates)"
+
+    def eval_episodes(self, study_episodes: int) -> int:
+        return int(self.settings.episodes) if self.settings.episodes is not None else int(study_episodes)
+
+    def learn(self, morphology, task, *, seed, sim_steps=None, nthread=None, progress=None) -> Learned:
+        return Learned(PlannerAgent(self.name, self.settings, seed, nthread))
+
+    def load(self, path) -> PlannerAgent:
+        settings, data = read_settings(path, type(self))
+        return PlannerAgent(self.name, settings, int(data.get("seed", 0)))
+
+
+@register_controller
+class FullPlannerController(PlannerController):
+    """The audit's yardstick: it plans on each episode's own model (its physics and failed legs)."""
+
+    name = "planner-full"
+    Settings = FullPlannerSettings
+    description = "predictive sampling on each episode's own model (the audit's yardstick; slow)"
+
+    def __init__(self, settings: Any = None, **overrides: Any) -> None:
+        super().__init__(settings, **overrides)
+        if self.settings.model != "episode":
+            raise UserError(f"planner-full plans on the episode's model (model: episode), got {self.settings.model!r}; "
+                            "use the planner controller for another model")
+

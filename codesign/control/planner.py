@@ -1,0 +1,317 @@
+"""Predictive sampling on a running :class:`~codesign.sim.runner.Session`: one planner, two uses.
+
+In the style of MuJoCo MPC's predictive sampling. Every ``replan_every`` control steps (25 Hz),
+from each live episode's true current MuJoCo state, candidate target-extension splines over
+``horizon_s`` are rolled out open loop with ``mujoco.rollout``: the nominal plan (the previous
+best, shifted), Gaussian perturbations of its knots and, optionally, the plans a policy would
+follow (:attr:`PlannerConfig.candidates`: the packaged prior and the rolling rule, each run
+closed loop on the planning model from the current state). Each candidate is scored with the
+task's velocity-tracking reward (Table S3's linear-velocity term, plus its action term); the
+best is followed until the next plan. With ``rounds > 1`` the samples are split into rounds of
+shrinking noise around the round's best so far (as MuJoCo MPC's cross-entropy planner refines
+its elite).
+
+What the planner knows is :attr:`PlannerConfig.model`:
+
+- ``"episode"`` (the audit's yardstick, ``planner-full``): the episode's own model, with its
+  friction, masses, gains, payload and disabled legs;
+- ``"nominal"`` (``planner``): the episode's world (ground, terrain blocks) with the nominal
+  physics and every leg working. It never learns an episode's physics draws or which legs failed.
+
+Both see the true state (no sensor noise or delay) and set the actuator targets they plan (the
+action filter is inverted with the step's coefficient), so their metrics are computed exactly
+as a policy's are. Every physics step they roll out is counted in :attr:`Planner.sim_steps`.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from codesign.errors import UserError
+
+__all__ = ["PlannerConfig", "Planner", "PLANNER_MODELS", "POLICY_CANDIDATES"]
+
+PLANNER_MODELS = ("nominal", "episode")
+#: Policies whose own closed-loop plan can join the candidates.
+POLICY_CANDIDATES = ("prior", "rule")
+
+
+def _positive_int(value, what: str, low: int = 1) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise UserError(f"planner {what} must be an integer >= {low}, got {value!r}")
+
+
+def _positive(value, what: str) -> None:
+    if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise UserError(f"planner {what} must be a positive number, got {value!r}")
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Predictive-sampling settings.
+
+    Attributes:
+      samples: sampled plans per replan, over all rounds (the nominal plan is one of them).
+      horizon_s: planning horizon, seconds.
+      knots: spline knots over the horizon (linear interpolation between them).
+      noise: standard deviation of the knot perturbations, in units of the half stroke.
+      replan_every: control steps between plans; in between the last plan is followed.
+      rounds: annealing rounds (1: plain predictive sampling).
+      shrink: noise factor from one round to the next.
+      model: ``"nominal"`` or ``"episode"`` (module docs).
+      candidates: policies whose closed-loop plans join the candidates (``POLICY_CANDIDATES``).
+      timestep_s: the planning model's physics step (None: the robot's, 5 ms); a divisor of the
+        control period. Planning rollouts at 10 ms cost half as many steps as at 5 ms.
+      seed: seeds the perturbations.
+      nthread: rollout threads (None: all CPUs).
+    """
+
+    samples: int = 64
+    horizon_s: float = 1.2
+    knots: int = 6
+    noise: float = 0.5
+    replan_every: int = 1
+    rounds: int = 1
+    shrink: float = 0.5
+    model: str = "episode"
+    candidates: tuple[str, ...] = ()
+    timestep_s: float | None = None
+    seed: int = 0
+    nthread: int | None = None
+
+    def __post_init__(self) -> None:
+        _positive_int(self.samples, "samples", 2)
+        _positive_int(self.knots, "knots", 2)
+        _positive_int(self.replan_every, "replan_every")
+        _positive_int(self.rounds, "rounds")
+        _positive(self.horizon_s, "horizon_s")
+        _positive(self.noise, "noise")
+        _positive(self.shrink, "shrink")
+        if self.samples < 2 * self.rounds:
+            raise UserError(f"planner samples must be at least 2 per round ({self.rounds} rounds), got {self.samples}")
+        if self.model not in PLANNER_MODELS:
+            raise UserError(f"planner model must be one of {', '.join(PLANNER_MODELS)}, got {self.model!r}")
+        if not isinstance(self.candidates, tuple):
+            object.__setattr__(self, "candidates", tuple(self.candidates))
+        for c in self.candidates:
+            if c not in POLICY_CANDIDATES:
+                raise UserError(f"planner candidates must be among {', '.join(POLICY_CANDIDATES)}, got {c!r}")
+        if self.nthread is not None:
+            _positive_int(self.nthread, "nthread")
+        if self.timestep_s is not None:
+            _positive(self.timestep_s, "timestep_s")
+
+    def substeps(self, control_dt_s: float, timestep_s: float) -> int:
+        """Planning-model physics steps per control period."""
+        dt = self.timestep_s or timestep_s
+        sub = int(round(control_dt_s / dt))
+        if sub < 1 or not math.isclose(sub * dt, control_dt_s, rel_tol=1e-9):
+            raise UserError(f"planner timestep_s must divide the control period {control_dt_s:g} s, got {dt!r}")
+        return sub
+
+    def physics_steps_per_plan(self, control_dt_s: float, timestep_s: float) -> int:
+        """Physics steps one replan simulates for one episode: every sampled plan, and each policy
+        candidate twice (run closed loop, then scored with the others)."""
+        n_plan = max(2, int(round(self.horizon_s / control_dt_s)))
+        return (self.samples + 2 * len(self.candidates)) * n_plan * self.substeps(control_dt_s, timestep_s)
+
+
+def _interp_matrix(n_ctrl: int, knots: int) -> np.ndarray:
+    """(n_ctrl, knots) linear interpolation from knot values to control steps."""
+    t = np.linspace(0.0, knots - 1, n_ctrl)
+    lo = np.clip(np.floor(t).astype(int), 0, knots - 2)
+    frac = t - lo
+    w = np.zeros((n_ctrl, knots))
+    w[np.arange(n_ctrl), lo] = 1.0 - frac
+    w[np.arange(n_ctrl), lo + 1] = frac
+    return w
+
+
+class Planner:
+    """Predictive sampling on a running session (loop backend: it reads each episode's ``MjData``).
+
+    Call :meth:`act` once per control step: it returns the actions (B, n) in [-1, 1] that make
+    the actuators receive the planned targets. ``policies`` maps a candidate name to
+    ``(architecture, params, observation mode)``.
+    """
+
+    def __init__(self, session, runner, cfg: PlannerConfig, policies: dict | None = None) -> None:
+        import mujoco
+
+        if not hasattr(session.backend, "datas"):
+            raise UserError("the planner needs a session on the loop backend (EpisodeRunner(backend='loop'))")
+        self._mujoco = mujoco
+        self.session, self.cfg = session, cfg
+        backend = session.backend
+        rc = runner.config
+        self.n, self.h, self.k_q = runner.n, rc.half_stroke_m, rc.action_scale_m
+        self.sub = cfg.substeps(rc.control_dt_s, rc.timestep_s)  # planning-model steps per control period
+        self.dt = rc.control_dt_s
+        self.alpha_nominal = 0.5 * (rc.filter_alpha[0] + rc.filter_alpha[1])
+        self.n_plan = max(2, int(round(cfg.horizon_s / rc.control_dt_s)))
+        self.interp = _interp_matrix(self.n_plan, cfg.knots)
+        self.nthread = cfg.nthread or runner.nthread
+        if cfg.model == "episode":
+            self.models = list(backend.models)
+        else:
+            # Nominal physics in the episode's own world: one compiled model per distinct world.
+            self.models = [runner.world_model(session.episodes, e) for e in range(session.size)]
+        if cfg.timestep_s is not None and not math.isclose(cfg.timestep_s, rc.timestep_s):
+            coarse: dict[int, object] = {}
+            for m in self.models:
+                if id(m) not in coarse:
+                    c = copy.copy(m)  # the episode's (or the runner's) model stays as it is
+                    c.opt.timestep = cfg.timestep_s
+                    coarse[id(m)] = c
+            self.models = [coarse[id(m)] for m in self.models]
+        self.scratch = [mujoco.MjData(self.models[0]) for _ in range(self.nthread)]
+        self.spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        self.nstate = mujoco.mj_stateSize(backend.models[0], self.spec)
+        self.v0 = 1 + backend.models[0].nq  # FULLPHYSICS layout: time, qpos, qvel, ...
+        self.rng = np.random.default_rng([cfg.seed, 5])
+        self.nominal = np.zeros((session.size, cfg.knots, self.n))
+        self.weights = 1.0 / (1.0 + np.arange(self.n_plan))  # nearer steps count more: they are surer
+        self.steps = np.arange(self.n_plan)
+        self.plan = np.zeros((session.size, self.n_plan, self.n))  # the plan being followed
+        self.since = np.full(session.size, cfg.replan_every)  # control steps since that plan was made
+        self.policies = dict(policies or {})
+        missing = [c for c in cfg.candidates if c not in self.policies]
+        if missing:
+            raise UserError(f"planner candidate {missing[0]!r} has no policy to run")
+        if cfg.candidates:
+            archs = {(self.policies[c][0], self.policies[c][2]) for c in cfg.candidates}
+            if len(archs) != 1:
+                raise UserError("planner candidates must share one policy architecture and observation mode")
+        self.shadow = {id(m): [mujoco.MjData(m) for _ in cfg.candidates] for m in self.models}
+        self.sim_steps = 0
+        self.plans = 0
+        self.made = np.zeros(session.size, dtype=int)  # plans made per episode
+        self.picks = {"sampled": 0, **{c: 0 for c in cfg.candidates}}
+
+    # -- candidates ------------------------------------------------------------------------
+    def _policy_plans(self, e: int, state: np.ndarray) -> list[np.ndarray]:
+        """The (n_plan, n) targets each candidate policy sets, run closed loop on the planning model
+        from ``state`` (noise-free observations, the nominal action-filter coefficient). The
+        candidates step together, one ``MjData`` each, so the policy is evaluated once per step."""
+        from codesign.control.policy import FeatureMap
+        from codesign.sim.reward import CONTACT_N
+        from codesign.sim.robot import quat_to_mat
+        from codesign.sim.runner import Observation
+
+        mujoco, session = self._mujoco, self.session
+        names = self.cfg.candidates
+        c, n = len(names), self.n
+        arch, _, observation = self.policies[names[0]]
+        params = np.stack([self.policies[k][1] for k in names])
+        m = self.models[e]
+        datas = self.shadow[id(m)]
+        for d in datas:
+            mujoco.mj_setState(m, d, state, self.spec)
+            mujoco.mj_forward(m, d)
+        features = FeatureMap(observation)
+        a_prev = np.repeat(session.a_prev[e:e + 1], c, axis=0)
+        a_filt = np.repeat(session.a_filt[e:e + 1], c, axis=0)
+        command = np.repeat(session.episodes.command_mps[e:e + 1], c, axis=0)
+        dirs = session.dirs
+        out = np.zeros((c, self.n_plan, n))
+        for j in range(self.n_plan):
+            qpos = np.stack([d.qpos for d in datas])
+            qvel = np.stack([d.qvel for d in datas])
+            touch = np.stack([d.sensordata[:n] for d in datas])
+            rot = quat_to_mat(qpos[:, 3:7])
+            obs = Observation(time_s=(session.k + j) * self.dt if j else 0.0, rotation=rot, gravity_body=-rot[:, 2, :],
+                              lin_vel=qvel[:, :3], ang_vel=np.einsum("bij,bj->bi", rot, qvel[:, 3:6]),
+                              leg_axis=np.einsum("bij,nj->bni", rot, dirs), leg_pos=qpos[:, 7:7 + n],
+                              leg_vel=qvel[:, 6:6 + n], contact=(touch > CONTACT_N).astype(float), command=command,
+                              prev_action=a_prev, leg_dirs=dirs)
+            action = arch.act(params, features(obs)[:, None])[:, 0]  # (C, n): candidate k on its own episode
+            a_filt = self.alpha_nominal * action + (1.0 - self.alpha_nominal) * a_filt
+            out[:, j] = np.clip(self.k_q * a_filt, -self.h, self.h)
+            for k, d in enumerate(datas):
+                d.ctrl[:] = out[k, j]
+                mujoco.mj_step(m, d, self.sub)
+            a_prev = action
+        self.sim_steps += c * self.n_plan * self.sub
+        return list(out)
+
+    def _score(self, e: int, plans: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """(S,) predicted reward of plans (S, n_plan, n) from ``state`` (-inf where the rollout blew up)."""
+        from mujoco import rollout
+
+        s = plans.shape[0]
+        ctrl = np.repeat(plans, self.sub, axis=1)
+        states, _ = rollout.rollout([self.models[e]] * s, self.scratch, state[None], ctrl)
+        self.sim_steps += s * self.n_plan * self.sub
+        v = states[:, :, self.v0:self.v0 + 3].reshape(s, self.n_plan, self.sub, 3).mean(axis=2)
+        cmd = self.session.episodes.command_mps[e]
+        err2 = (v[..., 0] - cmd[0]) ** 2 + (v[..., 1] - cmd[1]) ** 2 + 0.1 * v[..., 2] ** 2
+        act = plans / self.h
+        over = ((act - np.clip(act, -0.5, 0.5)) ** 2).sum(axis=2)
+        reward = np.exp(-5.0 * err2) + 0.2 * np.exp(-0.2 * over)
+        finite = np.isfinite(reward).all(axis=1)
+        return np.where(finite, reward @ self.weights, -np.inf)
+
+    def _knots_of(self, plan: np.ndarray, shift: int) -> np.ndarray:
+        """(knots, n) the knots of ``plan`` (n_plan, n) shifted ``shift`` control steps later (held at the end)."""
+        t = np.linspace(0.0, self.n_plan - 1, self.cfg.knots) + shift
+        return np.stack([np.interp(t, self.steps, plan[:, j], right=plan[-1, j]) for j in range(self.n)], axis=1)
+
+    def _replan(self, e: int) -> None:
+        mujoco, cfg, h, n = self._mujoco, self.cfg, self.h, self.n
+        backend = self.session.backend
+        state = np.empty(self.nstate)
+        mujoco.mj_getState(backend.models[e], backend.datas[e], state, self.spec)
+        extra = self._policy_plans(e, state) if cfg.candidates else []
+        if self.made[e] == 0 and extra:
+            self.nominal[e] = self._knots_of(extra[0], 0)  # warm start: the first policy's plan
+        per_round = cfg.samples // cfg.rounds
+        centre, noise = self.nominal[e], cfg.noise
+        best_plan, best_score, best_from = None, -np.inf, "sampled"
+        for r in range(cfg.rounds):
+            count = per_round if r < cfg.rounds - 1 else cfg.samples - per_round * (cfg.rounds - 1)
+            knots = centre[None] + noise * h * self.rng.standard_normal((count, cfg.knots, n))
+            knots[0] = centre
+            knots = np.clip(knots, -h, h)
+            plans = np.einsum("tk,skn->stn", self.interp, knots)  # (S, n_plan, n) targets per control step
+            if r == 0 and extra:
+                plans = np.concatenate([plans, np.stack(extra)], axis=0)
+            scores = self._score(e, plans, state)
+            k = int(np.argmax(scores))
+            if scores[k] > best_score or best_plan is None:
+                best_plan, best_score = plans[k], float(scores[k])
+                best_from = cfg.candidates[k - count] if (r == 0 and k >= count) else "sampled"
+            centre, noise = self._knots_of(best_plan, 0), noise * cfg.shrink
+        self.picks[best_from] += 1
+        self.plans += 1
+        self.plan[e] = best_plan
+        self.since[e] = 0
+        # The winner, shifted to where the next plan starts, warm-starts it.
+        self.nominal[e] = self._knots_of(best_plan, cfg.replan_every)
+
+    def targets(self) -> np.ndarray:
+        """(B, n) target extensions (m) for this control step; zero for retired episodes."""
+        session = self.session
+        out = np.zeros((session.size, self.n))
+        for e in range(session.size):
+            if not session.alive[e]:
+                continue
+            if self.since[e] >= self.cfg.replan_every:
+                self._replan(e)
+                self.made[e] += 1
+            out[e] = self.plan[e, min(self.since[e], self.n_plan - 1)]
+            self.since[e] += 1
+        return out
+
+    def action(self, targets: np.ndarray) -> np.ndarray:
+        """(B, n) actions in [-1, 1] that make the filtered command reach ``targets`` this step."""
+        session = self.session
+        alpha = session.alpha[:, session.k:session.k + 1]
+        a_filt = (targets + session.offsets) / self.k_q
+        return np.clip((a_filt - (1.0 - alpha) * session.a_filt) / alpha, -1.0, 1.0)
+
+    def act(self) -> np.ndarray:
+        return self.action(self.targets())

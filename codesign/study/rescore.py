@@ -1,0 +1,179 @@
+"""Re-score a finished study's bodies with another controller, without rerunning anything else.
+
+:func:`rescore` runs a registered controller on every COMPLETE trial of a results folder (the
+sampled bodies and the reference designs), on each task, on the study's own held-out episodes
+(its ``eval`` seed; the first ``controller.eval_episodes(...)`` of them) with the trial's own
+training seed, and adds one row per body and task to ``rescored.parquet``, merged into
+``evaluations.parquet`` under the controller's name. The work goes through the study executors
+(:class:`~codesign.study.executors.base.Job`, so a Ray cluster can do it), rows are written after
+every body, and a rerun does only what is missing: it resumes after a kill and can run in parts
+(``limit``). The study's own rows, its journal and its other tables are never touched.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from codesign.errors import UserError, did_you_mean
+
+__all__ = ["RescoreSummary", "rescore", "rescore_plan"]
+
+
+@dataclass(frozen=True)
+class RescoreSummary:
+    """How a rescoring run ended."""
+
+    controller: str
+    bodies_done: int
+    bodies_left: int
+    rows_written: int
+    core_seconds: float
+    wall_seconds: float
+
+
+def _entry(name: str, kind: str, settings: dict[str, Any]) -> dict[str, Any]:
+    from codesign.control.base import make_controller
+
+    controller = make_controller(kind, settings)
+    return {"type": kind, "name": name, "settings": controller.settings_dict(controller.settings)}
+
+
+def rescore_plan(results_dir: str | Path, controller: str, *, name: str | None = None,
+                 settings: dict[str, Any] | None = None, tasks: tuple[str, ...] | None = None,
+                 trials: tuple[int, ...] | None = None):
+    """What :func:`rescore` would do: (spec, entry, per-trial list of (trial row, study rows to
+    score)), the trials in order and only the (trial, task) pairs without a row of ``name``."""
+    import pandas as pd
+
+    from codesign.analysis.io import ALL, load
+    from codesign.results.store import RESCORED_FILE
+    from codesign.study.spec import load_spec
+
+    root = Path(results_dir)
+    spec_file = root / "spec.yaml"
+    if not spec_file.is_file():
+        raise UserError(f"{root}: not a results folder (no spec.yaml)")
+    spec = load_spec(spec_file)
+    name = name or controller
+    entry = _entry(name, controller, dict(settings or {}))
+    if name in [c.name for c in spec.controllers]:
+        raise UserError(f"{root}: the study runs a controller named {name!r} itself; give the rescoring another "
+                        "name (--name)")
+    trials_df, evals = load(root, ALL)
+    study = evals[evals.controller == spec.controller().name]
+    if study.empty:
+        raise UserError(f"{root}: no completed trials to rescore")
+    want_tasks = tasks or tuple(spec.tasks)
+    bad = [t for t in want_tasks if t not in spec.tasks]
+    if bad:
+        raise UserError(f"{root}: the study has no task {bad[0]!r}{did_you_mean(bad[0], list(spec.tasks))}; its tasks "
+                        f"are {', '.join(spec.tasks)}")
+    done = evals[evals.controller == name]
+    rescored = root / RESCORED_FILE
+    if rescored.is_file():
+        extra = pd.read_parquet(rescored)
+        mine = extra[extra.controller == name]
+        if len(mine):
+            recorded = {json.dumps(json.loads(s), sort_keys=True) for s in mine.controller_settings.dropna()}
+            now = json.dumps(entry["settings"], sort_keys=True)
+            if recorded and recorded != {now}:
+                raise UserError(f"{rescored}: controller {name!r} was run with other settings ({sorted(recorded)[0]}); "
+                                "a study never mixes settings under one name: give these another --name")
+        done = pd.concat([done, mine[["trial", "task", "controller"]]], ignore_index=True)
+    have = set(zip(done.trial.astype(int), done.task.astype(str)))
+    plan = []
+    for trial, rows in study.groupby("trial", sort=True):
+        if trials is not None and int(trial) not in trials:
+            continue
+        rows = rows[rows.task.isin(want_tasks) & ~rows.task.map(lambda t, k=int(trial): (k, str(t)) in have)]
+        if len(rows):
+            plan.append((trials_df[trials_df.trial == trial].iloc[0], rows))
+    return spec, entry, plan
+
+
+def rescore(results_dir: str | Path, controller: str, *, name: str | None = None,
+            settings: dict[str, Any] | None = None, tasks: tuple[str, ...] | None = None,
+            trials: tuple[int, ...] | None = None, limit: int | None = None, executor=None,
+            progress: Callable[[str], None] | None = None) -> RescoreSummary:
+    """Add ``controller``'s rows (under ``name``, default its type) for every body of the study in
+    ``results_dir`` that lacks them (module docs). ``limit``: at most this many bodies this run.
+    ``executor``: where the bodies run (default: one at a time in this process)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from codesign.analysis.io import morphology_of
+    from codesign.results.store import (
+        EVALUATIONS_FILE, RESCORED_FILE, conform, evaluation_rows, merge_rescored, write_table,
+    )
+    from codesign.study.evaluators import SimEvaluator
+    from codesign.study.executors import Job, SerialExecutor
+
+    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 1):
+        raise UserError(f"limit must be a positive integer, got {limit!r}")
+    root = Path(results_dir)
+    spec, entry, plan = rescore_plan(root, controller, name=name, settings=settings, tasks=tasks, trials=trials)
+    name = entry["name"]
+    todo = plan if limit is None else plan[:limit]
+    owns = executor is None
+    executor = executor or SerialExecutor(SimEvaluator(nthread=1))
+    rescored_path = root / RESCORED_FILE
+    table = conform(pq.read_table(rescored_path)) if rescored_path.is_file() else None
+    jobs = {}
+    for trial_row, rows in todo:
+        morph = morphology_of(trial_row)
+        first = rows.iloc[0]
+        jobs[int(trial_row.trial)] = (trial_row, Job(
+            number=int(trial_row.trial), morphology=morph.to_dict(), tasks=tuple(rows.task.astype(str)),
+            training={}, train_seed=int(first.train_seed), eval_episodes=int(first.episodes),
+            eval_seed=int(first.eval_seed), task_overrides={k: dict(v) for k, v in spec.task_overrides.items()},
+            controllers=(entry,), resources={}))
+    pending = list(jobs)
+    t0, done, written, core = time.perf_counter(), 0, 0, 0.0
+    running: set[int] = set()
+    try:
+        while pending or running:
+            while pending and len(running) < executor.capacity:
+                number = pending.pop(0)
+                executor.submit(jobs[number][1])
+                running.add(number)
+            for outcome in executor.wait(timeout_s=1.0):
+                running.discard(outcome.number)
+                trial_row, job = jobs[outcome.number]
+                if outcome.error is not None:
+                    raise RuntimeError(f"rescoring trial {outcome.number} with {name} failed: {outcome.error}\n"
+                                       f"{outcome.traceback or ''}")
+                new = evaluation_rows(int(trial_row.trial), int(trial_row.n_legs), _num(trial_row.eta),
+                                      _num(trial_row.get("eta_exact")), outcome.results)
+                table = new if table is None else pa.concat_tables([table, new])
+                write_table(table, rescored_path)
+                study_rows = conform(pq.read_table(root / EVALUATIONS_FILE))
+                keep = [i for i, c in enumerate(study_rows.column("controller").to_pylist())
+                        if c not in set(table.column("controller").to_pylist())]
+                write_table(merge_rescored(study_rows.take(pa.array(keep, pa.int64())), root), root / EVALUATIONS_FILE)
+                done += 1
+                written += new.num_rows
+                core += sum(float(r["core_seconds"]) for r in outcome.results)
+                if progress is not None:
+                    left = (time.perf_counter() - t0) / done * (len(todo) - done)
+                    scores = ", ".join(f"{r['task']} {r['tracking_error_mps']:.3f} m/s" for r in outcome.results)
+                    progress(f"rescore {name}: {done}/{len(todo)} bodies (trial {outcome.number}, "
+                             f"{int(trial_row.n_legs)} legs): {scores}; "
+                             f"{sum(float(r['core_seconds']) for r in outcome.results):.0f} core-s; "
+                             f"about {left / 60:.0f} min left")
+    finally:
+        if owns:
+            executor.close()
+    return RescoreSummary(name, done, len(plan) - done, written, core, time.perf_counter() - t0)
+
+
+def _num(value: Any) -> float | None:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None

@@ -1,0 +1,160 @@
+"""One contract for every registered controller (after Optuna's ``parametrize_sampler``): the budget
+is counted and reported, the artefact reloads to identical actions, a seed fixes the result."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from codesign.control.base import (
+    Agent, Controller, ControllerSettings, Learned, controller_types, evaluate_agent, get_controller, make_controller,
+    register_controller,
+)
+from codesign.control.planner import PlannerConfig
+from codesign.errors import UserError
+from codesign.morphology import parse
+from codesign.sim.tasks import default_config
+
+TASK = default_config("flat").replace(duration_s=1.2, metric_start_s=0.4)
+MORPH = parse("octahedron")
+BUILTIN = ("cmaes", "prior", "rule", "planner", "planner-full")
+# Each controller made small enough for a test: a tiny CMA-ES budget, a planner of few short plans.
+SMALL = {
+    "cmaes": {"sim_steps": 4_000, "population": 4, "episodes": 1, "episode_s": None, "val_episodes": 1, "val_every": 1,
+              "max_wall_s": None},
+    "planner": {"samples": 4, "horizon_s": 0.2, "replan_every": 3, "episodes": 2},
+    "planner-full": {"samples": 4, "horizon_s": 0.2, "episodes": 2},
+}
+
+
+def small(name: str) -> Controller:
+    return make_controller(name, SMALL.get(name, {}))
+
+
+def controllers():
+    return pytest.mark.parametrize("name", BUILTIN)
+
+
+def test_the_built_ins_are_registered_first():
+    assert controller_types()[:5] == BUILTIN
+
+
+@controllers()
+def test_settings_have_defaults_and_refuse_unknown_keys(name):
+    cls = get_controller(name)
+    assert isinstance(cls.default_config(), cls.Settings)
+    assert dataclasses.is_dataclass(cls.Settings)
+    field = dataclasses.fields(cls.Settings)[0].name if dataclasses.fields(cls.Settings) else "x"
+    with pytest.raises(UserError, match=rf"controller '{name}': unknown setting '{field}z' \(did you mean '{field}'\?\)"
+                       if dataclasses.fields(cls.Settings) else rf"controller '{name}': unknown setting 'xz'"):
+        make_controller(name, {f"{field}z": 1})
+
+
+@controllers()
+def test_the_budget_is_counted_and_reported(name):
+    controller = small(name)
+    learned = controller.learn(MORPH, TASK, seed=3)
+    assert isinstance(learned, Learned) and isinstance(learned.agent, Agent)
+    if name == "cmaes":
+        # Every physics step of training and validation, within the budget.
+        assert 0 < learned.sim_steps <= 4_000 + 2 * 50 * 8 * 2  # + the start's and the last check's val episodes
+    else:
+        assert learned.sim_steps == 0
+    res = evaluate_agent(learned.agent, MORPH, TASK, episodes=2, seed=5)
+    episode_steps = 2 * 30 * 8  # episodes x control steps x substeps
+    assert res.sim_steps == episode_steps + res.planning_sim_steps
+    if name.startswith("planner"):
+        s = controller.settings
+        cfg = PlannerConfig(samples=s.samples, horizon_s=s.horizon_s, replan_every=s.replan_every,
+                            candidates=s.candidates, timestep_s=s.timestep_s)
+        plans = 2 * -(-30 // s.replan_every)  # episodes x replans (no episode diverged)
+        assert not res.diverged.any()
+        assert res.planning_sim_steps == plans * cfg.physics_steps_per_plan(0.04, 0.005)
+    else:
+        assert res.planning_sim_steps == 0
+
+
+@controllers()
+def test_the_artefact_reloads_to_identical_actions(name, tmp_path):
+    controller = small(name)
+    agent = controller.learn(MORPH, TASK, seed=3).agent
+    path = agent.save(tmp_path / ("agent.json" if name.startswith("planner") else "agent.npz"))
+    again = controller.load(path)
+    a = evaluate_agent(agent, MORPH, TASK, episodes=2, seed=7)
+    b = evaluate_agent(again, MORPH, TASK, episodes=2, seed=7)
+    np.testing.assert_array_equal(a.tracking_error_mps, b.tracking_error_mps)
+    np.testing.assert_array_equal(a.displacement_m, b.displacement_m)
+
+
+@controllers()
+def test_a_seed_fixes_the_result(name):
+    runs = [evaluate_agent(small(name).learn(MORPH, TASK, seed=11).agent, MORPH, TASK, episodes=2, seed=2)
+            for _ in range(2)]
+    np.testing.assert_array_equal(runs[0].tracking_error_mps, runs[1].tracking_error_mps)
+
+
+def test_a_misspelt_controller_gets_a_close_match_and_the_list():
+    with pytest.raises(UserError, match=r"unknown controller 'planer' \(did you mean 'planner'\?\); registered: "
+                                        r"cmaes, prior, rule, planner, planner-full"):
+        get_controller("planer")
+
+
+def test_a_controller_from_outside_the_package_registers_like_the_built_ins():
+    @dataclasses.dataclass(frozen=True)
+    class Zero(ControllerSettings):
+        gain: float = 0.0
+
+    class ZeroAgent(Agent):
+        def act(self, session):
+            return np.zeros((session.size, session.n))
+
+        def save(self, path):
+            return path
+
+    class ZeroController(Controller):
+        name = "test-zero"
+        Settings = Zero
+
+        def learn(self, morphology, task, *, seed, sim_steps=None, nthread=None, progress=None):
+            return Learned(ZeroAgent())
+
+        def load(self, path):
+            return ZeroAgent()
+
+    register_controller(ZeroController, origin="tests")
+    try:
+        res = evaluate_agent(make_controller("test-zero").learn(MORPH, TASK, seed=0).agent, MORPH, TASK, episodes=1,
+                             seed=0)
+        assert res.planning_sim_steps == 0 and res.sim_steps == 30 * 8
+        with pytest.raises(UserError, match="already registered"):
+            register_controller(type("ZeroController", (ZeroController,), {}))
+    finally:
+        from codesign.control import base
+
+        base._CONTROLLERS.pop("test-zero", None)
+
+
+def test_planner_full_is_the_audit_planner():
+    # The yardstick's defaults are the audit's (64 plans over 1.2 s, 6 knots, every step, the
+    # episode's own model, seed 0), so calibration compares against the stored audit rows.
+    from codesign.control.mpc import MPCConfig
+
+    s = get_controller("planner-full").default_config()
+    m = MPCConfig()
+    assert (s.samples, s.horizon_s, s.knots, s.noise, s.replan_every, s.model, s.candidates, s.seed) == (
+        m.samples, m.horizon_s, m.knots, m.noise, 1, "episode", (), 0)
+    with pytest.raises(UserError, match="planner-full plans on the episode's model"):
+        make_controller("planner-full", {"model": "nominal"})
+
+
+def test_the_planner_beats_the_prior_on_a_body_the_prior_fails_on():
+    # The packaged prior barely rolls the 8-leg cube; planning from the true state moves it.
+    cube = parse("cube")
+    task = default_config("flat").replace(duration_s=3.0, metric_start_s=1.0)
+    prior = evaluate_agent(make_controller("prior").learn(cube, task, seed=0).agent, cube, task, episodes=2, seed=1)
+    planner = make_controller("planner", {"samples": 8, "horizon_s": 0.6, "replan_every": 2})
+    res = evaluate_agent(planner.learn(cube, task, seed=0).agent, cube, task, episodes=2, seed=1)
+    assert np.mean(prior.tracking_error_mps) > 0.7
+    assert np.mean(res.tracking_error_mps) < np.mean(prior.tracking_error_mps) - 0.05
