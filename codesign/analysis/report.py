@@ -27,6 +27,7 @@ import pandas as pd
 from codesign.results.schema import TRIAL_STATES
 from codesign.sim.metrics import METRICS
 from codesign.errors import UserError
+from codesign.results.schema import objective_column, objective_key
 
 __all__ = ["build_report", "write_report"]
 
@@ -145,7 +146,7 @@ def _ranked(trials: pd.DataFrame, spec: dict) -> tuple[pd.DataFrame, dict | None
     complete = trials[trials["state"] == "COMPLETE"]
     objectives = _objectives(spec)
     for obj in objectives:
-        col = f"objective_{obj['metric']}"
+        col = objective_column(objective_key(obj))
         if col in complete and complete[col].notna().any():
             asc = obj.get("direction") != "maximize"
             return complete.sort_values(col, ascending=asc, kind="stable", na_position="last"), obj
@@ -250,7 +251,7 @@ def _videos(results_dir: Path, trials: pd.DataFrame, spec: dict, tmp: Path, fps:
     out = ""
     for tag, row in picks:
         trial = int(row["trial"])
-        value = row[f"objective_{obj['metric']}"]
+        value = row[objective_column(objective_key(obj))]
         title = f"{tag}: trial {trial}, {int(row['n_legs'])} legs, {obj['metric']} {value:.4g}, on {task}"
         policy = policy_path(results_dir, trial, task)
         if not policy.is_file():

@@ -20,6 +20,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--task", action="append", default=None, help="task to audit (repeatable; default: the "
                    "study's locomotion tasks)")
     p.add_argument("--legs", default=None, help="only these leg counts (comma list; default: all)")
+    p.add_argument("--compare", default=None, metavar="A,B",
+                   help="no simulation: compare two controllers' rows of the study (e.g. cmaes,planner) per task and "
+                   "leg count: Spearman, median difference B - A, how often B is better, each one's slope in eta")
+    p.add_argument("--metric", default="tracking_error_mps", help="metric for --compare (default tracking_error_mps)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=run)
 
@@ -35,8 +39,31 @@ def _legs(text: str | None) -> tuple[int, ...] | None:
         raise UserError(f"--legs: expected a comma list of leg counts, got {text!r}") from None
 
 
+def _compare(args: argparse.Namespace) -> int:
+    from codesign.analysis.calibration import compare_controllers
+    from codesign.analysis.io import ALL, load
+    from codesign.errors import UserError
+    from codesign.sim.metrics import METRICS
+
+    names = [n.strip() for n in args.compare.split(",")]
+    if len(names) != 2 or not all(names) or names[0] == names[1]:
+        raise UserError(f"--compare: two different controller names A,B, got {args.compare!r}")
+    if args.metric not in METRICS:
+        raise UserError(f"--metric: one of {', '.join(METRICS)}, got {args.metric!r}")
+    _, evaluations = load(args.results, ALL)
+    table = compare_controllers(evaluations, names[0], names[1], args.metric)
+    if args.json:
+        print(table.to_json(orient="records"))
+    else:
+        print(table.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
+
+    if args.compare is not None:
+        return _compare(args)
 
     from codesign.analysis.audit import AUDIT_FILE, SUMMARY_FILE, AuditConfig, write_audit
 

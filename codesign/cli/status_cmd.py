@@ -9,6 +9,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from codesign.results.schema import objective_column, objective_key
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("status", help="summarise a study's results folder",
@@ -135,7 +137,7 @@ def summarise(directory: Path) -> dict[str, Any]:
     objectives = spec.get("objectives") or []
     best = []
     for obj in objectives:
-        col = f"objective_{obj['metric']}"
+        col = objective_column(objective_key(obj))
         if col not in complete or complete[col].isna().all():
             continue
         i = complete[col].idxmax() if obj["direction"] == "maximize" else complete[col].idxmin()
@@ -144,7 +146,7 @@ def summarise(directory: Path) -> dict[str, Any]:
                      "n_legs": int(complete.at[i, "n_legs"])})
     out["best"] = best
     if len(objectives) > 1 and len(complete):
-        cols = [f"objective_{o['metric']}" for o in objectives]
+        cols = [objective_column(objective_key(o)) for o in objectives]
         signs = [-1.0 if o["direction"] == "maximize" else 1.0 for o in objectives]
         out["pareto_front_size"] = _pareto_size(complete[cols].to_numpy() * signs)
     quotas = ((spec.get("surrogate") or {}).get("prune") or {}).get("quotas")

@@ -46,7 +46,7 @@ from codesign.sim.metrics import METRICS as _TASK_METRICS
 
 __all__ = [
     "SURROGATE_COLUMNS", "EVALUATION_METRICS", "TRIAL_STATES", "PARAM_TYPES", "EVALUATIONS_SCHEMA", "LEARNING_CURVES_SCHEMA",
-    "trials_schema", "param_column", "objective_column", "ATTR_SEEDS", "ATTR_MORPHOLOGY", "ATTR_SURROGATE",
+    "trials_schema", "param_column", "objective_column", "objective_key", "ATTR_SEEDS", "ATTR_MORPHOLOGY", "ATTR_SURROGATE",
     "ATTR_PRUNE_REASON", "ATTR_REFERENCE", "ATTR_ERROR", "ATTR_TRACEBACK", "ATTR_INTERRUPTED", "ATTR_REDO_OF", "ATTR_RUN", "ATTR_EVALUATIONS",
     "STUDY_ATTR", "INTERRUPTED_MESSAGE", "PROTOCOL_COLUMNS", "LEGACY_EVALUATIONS_SCHEMA", "CONTROLLER_COLUMNS",
     "LEGACY_CONTROLLER",
@@ -118,6 +118,13 @@ def param_column(name: str) -> str:
 
 def objective_column(metric: str) -> str:
     return f"objective_{metric}"
+
+
+def objective_key(objective: Mapping) -> str:
+    """What names a spec objective's column (``objective_<key>``): its metric, or ``<controller>.<metric>``
+    when it names a controller (``ObjectiveSpec.key``; this reads the plain spec.yaml form)."""
+    controller = objective.get("controller")
+    return objective["metric"] if controller is None else f"{controller}.{objective['metric']}"
 
 
 def trials_schema(param_types: Mapping[str, str], objective_metrics: Sequence[str]) -> pa.Schema:

@@ -175,7 +175,7 @@ class _Driver:
                 logger.info("study %s: run started (codesign %s, evaluator %s, output %s)", self.spec.name,
                             __version__, self.evaluator.name, self.spec.output_dir)
                 self.store = ResultStore(self.spec.output_dir, self.space.param_types(),
-                                         [o.metric for o in self.spec.objectives], self.write_interval_s)
+                                         [o.key for o in self.spec.objectives], self.write_interval_s)
                 self.store.write_spec(self.spec.to_dict())
                 self._write_meta(None)
                 self._recover()

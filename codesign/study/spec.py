@@ -29,7 +29,7 @@ from codesign.sim.metrics import METRICS
 from codesign.sim.tasks import TASK_NAMES  # imports without MuJoCo, so validating a spec stays light
 from codesign.study.config import (
     LOADER_ONLY, NOTHING, SEED_MAX, Check, Context, Raw, build, check_seed, invalid, load_yaml_text,
-    read_yaml, section, thaw, to_plain, validate,
+    read_yaml, section, thaw, to_plain, unknown_key, validate,
 )
 from codesign.study.search_space import SearchSpace
 
@@ -288,6 +288,11 @@ class ControllerSpec:
             if not isinstance(name, str) or not _NAME.match(name):
                 raise invalid("a name of letters, digits, '.', '_' or '-'", "name", name)
             rest = {k: v for k, v in value.items() if k not in ("type", "name")}
+            names = ["type", "name", *(f.name for f in dataclasses.fields(_settings_type(kind)))]
+            for key in rest:
+                if key not in names:
+                    want, got = unknown_key(key, names)
+                    raise invalid(f"a {kind} setting, {want}", str(key), got)
             try:
                 settings = validate(_settings_type(kind), rest)
             except UserError as exc:
