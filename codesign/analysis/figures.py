@@ -739,16 +739,19 @@ def _comparable_cell(ev: pd.DataFrame, binning: Binning | None) -> bool:
 
 
 def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None = None, *,
-              formats: Sequence[str] = FORMATS, n_directions: int = 2048) -> FiguresReport:
+              formats: Sequence[str] = FORMATS, n_directions: int = 2048, controller: str | None = None) -> FiguresReport:
     """Draw every figure in :data:`FIGURES` that the folder's tables support into ``output``
     (default ``results_dir/figures``). A figure the data cannot support is skipped with its reason;
     bad tables raise :class:`~codesign.errors.UserError` from :func:`~codesign.analysis.io.load`.
 
     Every figure shows COMPLETE (simulated) trials only; the redundancy box plots use the study's
     quota bins when its spec has them, and they, the leg-effect and the predictor figures leave the
-    spec's reference designs out (fig5 labels them)."""
-    trials, evaluations = load(results_dir)
+    spec's reference designs out (fig5 labels them). ``controller``: whose scores (None: the
+    study's first controller; ``codesign.analysis.io.load``)."""
+    trials, evaluations = load(results_dir, controller)
     curves = load_learning_curves(results_dir)
+    if curves is not None and "controller" in curves and len(evaluations):
+        curves = curves[curves["controller"].fillna("cmaes") == str(evaluations["controller"].iloc[0])]
     out = Path(output) if output is not None else Path(results_dir) / "figures"
     report = FiguresReport()
     done = _complete(trials)

@@ -33,6 +33,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--minimize", action="append", default=[], metavar="COL",
                    help="trials column to minimise for the Pareto front (repeatable)")
     p.add_argument("--output", metavar="OUT", default=None, help="folder for the Parquet tables (default DIR/analysis)")
+    p.add_argument("--controller", default="all", metavar="NAME",
+                   help="whose scores: a controller of the study, or all (default; each table gets a controller "
+                        "column and one block of rows per controller)")
     p.add_argument("--no-write", action="store_true", help="print only, write nothing")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
@@ -65,15 +68,37 @@ def run(args: argparse.Namespace) -> int:
     from codesign.analysis.stats import study_binning
     from codesign.analysis.tables import ANALYSIS_DIR, TABLES
 
-    trials, evaluations = load(args.results_dir)
+    import pandas as pd
+
+    from codesign.analysis.io import ALL, controllers
+
+    trials, evaluations = load(args.results_dir, ALL)
+    from codesign.analysis.io import default_controller
+
+    names = (controllers(evaluations) or [default_controller(args.results_dir)]) if args.controller == ALL \
+        else [args.controller]
     quotas = study_binning(args.results_dir)
     fake = fake_notice(args.results_dir)
     if fake:
         print(f"codesign analyze: warning: {fake}", file=sys.stderr)
-    analysis = analyze(trials, evaluations, metrics=args.metrics, redundancy_metric=args.redundancy_metric,
-                       bins=args.bins, range=tuple(args.range) if args.range else None, quotas=quotas,
-                       n_boot=args.boot, seed=args.seed, maximize=args.maximize, minimize=args.minimize,
-                       eta_at=tuple(args.eta_at) if args.eta_at else ETA_AT)
+    per = {}
+    for name in names:
+        mine = evaluations[evaluations["controller"] == name]
+        if mine.empty and len(evaluations):
+            from codesign.errors import UserError
+
+            raise UserError(f"{args.results_dir}: no rows of controller {name!r}; it has {', '.join(controllers(evaluations))}")
+        per[name] = analyze(trials, mine.reset_index(drop=True), metrics=args.metrics,
+                            redundancy_metric=args.redundancy_metric, bins=args.bins,
+                            range=tuple(args.range) if args.range else None, quotas=quotas, n_boot=args.boot,
+                            seed=args.seed, maximize=args.maximize, minimize=args.minimize,
+                            eta_at=tuple(args.eta_at) if args.eta_at else ETA_AT)
+    analysis = per[names[0]]
+    # One table per kind with a controller column, each controller's block in order.
+    for table in TABLES:
+        analysis.tables[table] = pd.concat([per[n].tables[table].assign(controller=n) for n in names],
+                                           ignore_index=True)
+    analysis.notes = [f"[{n}] {note}" if len(names) > 1 else note for n in names for note in per[n].notes]
     binning = analysis.binning
     bins_line = binning.describe() + (" (the study's quota bins)" if binning.source == "quotas" else "")
     written = []

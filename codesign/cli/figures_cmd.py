@@ -17,6 +17,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="file format (repeatable; default png and pdf)")
     p.add_argument("--directions", type=int, default=2048, metavar="K",
                    help="directions of the acceleration clouds and eta (default 2048)")
+    p.add_argument("--controller", default="all", metavar="NAME",
+                   help="whose scores: a controller of the study, or all (default): the study's first controller's "
+                        "figures in OUT, each other controller's in OUT/NAME/")
     p.set_defaults(func=run)
 
 
@@ -33,10 +36,18 @@ def run(args: argparse.Namespace) -> int:
     fake = fake_notice(args.results_dir)
     if fake:
         print(f"codesign figures: warning: {fake}", file=sys.stderr)
-    report = write_all(args.results_dir, args.output, formats=tuple(args.formats or FORMATS),
-                       n_directions=args.directions)
-    for path in report.written:
-        print(f"wrote {path}  ({FIGURES.get(path.stem, path.stem)})")
-    for name, reason in report.skipped:
-        print(f"skipped {name}: {reason}")
+    from pathlib import Path
+
+    from codesign.analysis.io import ALL, controllers, default_controller, load
+
+    first = default_controller(args.results_dir)
+    names = controllers(load(args.results_dir, ALL)[1]) if args.controller == ALL else [args.controller]
+    out = Path(args.output) if args.output else Path(args.results_dir) / "figures"
+    for name in names:
+        report = write_all(args.results_dir, out if name == first else out / name, formats=tuple(args.formats or FORMATS),
+                           n_directions=args.directions, controller=name)
+        for path in report.written:
+            print(f"wrote {path}  ({FIGURES.get(path.stem, path.stem)}; controller {name})")
+        for fig, reason in report.skipped:
+            print(f"skipped {fig} ({name}): {reason}")
     return 0
