@@ -1,4 +1,5 @@
-"""``codesign isotropy SPEC``: the surrogate metrics of one morphology."""
+"""``codesign isotropy SPEC|MODEL``: the surrogate metrics of one morphology, or the dynamic isotropy
+of any MuJoCo model (.xml, .mjb or a shipped name) at a configuration or along a trajectory."""
 
 from __future__ import annotations
 
@@ -7,16 +8,37 @@ import json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("isotropy", help="dynamic isotropy and ellipsoid metrics of a morphology",
-                       description="Dynamic isotropy and ellipsoid metrics of a morphology. SPEC is a generator "
-                                   "name (dodecahedron, thomson:20, random:12:7, perturbed:thomson:20:0.3:1, ...) or a "
-                                   ".json/.npy/.csv file.")
-    p.add_argument("spec", metavar="SPEC")
+    p = sub.add_parser("isotropy", help="dynamic isotropy of a morphology or of any MuJoCo model",
+                       description="Dynamic isotropy and ellipsoid metrics of a morphology, or the quasi-static "
+                                   "dynamic isotropy A(q) = J_c M^-1 of a MuJoCo model. SPEC is a generator name "
+                                   "(dodecahedron, thomson:20, random:12:7, perturbed:thomson:20:0.3:1, ...) or a "
+                                   ".json/.npy/.csv file; MODEL is an MJCF .xml, a compiled .mjb, a shipped name ("
+                                   + ", ".join(_shipped()) + ") or robot_descriptions:NAME.")
+    p.add_argument("spec", metavar="SPEC|MODEL")
     p.add_argument("--directions", type=int, default=2048, metavar="K", help="sampled directions (default 2048)")
-    p.add_argument("--kind", choices=("bilateral", "cable", "rotor"), default="bilateral", help="actuator model")
+    p.add_argument("--kind", choices=("bilateral", "cable", "rotor"), default=None,
+                   help="actuator model of a morphology (default bilateral; a MuJoCo model's come from its actuators)")
     p.add_argument("--no-mvee", action="store_true", help="skip the Loewner-John ellipsoid (cvxpy)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    m = p.add_argument_group("MuJoCo models")
+    m.add_argument("--keyframe", metavar="NAME", help="configuration from this keyframe (default qpos0)")
+    m.add_argument("--qpos", metavar="FILE.npy", help="configuration from an (nq,) array")
+    m.add_argument("--base", metavar="JOINT", action="append", default=None,
+                   help="joint held fixed as the base (repeatable; default every free joint; 'none' holds nothing)")
+    m.add_argument("--trajectory", metavar="QPOS.npy", help="eta along a (T, nq) trajectory, written as Parquet")
+    m.add_argument("--timestep", type=float, default=None, metavar="S",
+                   help="seconds between trajectory rows (default: the model's timestep)")
+    m.add_argument("--output", "-o", metavar="OUT.parquet", help="trajectory table (default QPOS.isotropy.parquet)")
+    m.add_argument("--figure", metavar="FIG.png", help="trajectory figure: clouds at a few instants and eta over time")
+    m.add_argument("--instants", type=int, default=4, metavar="N", help="clouds in the trajectory figure (default 4)")
     p.set_defaults(func=run)
+
+
+def _shipped() -> list[str]:
+    # The names only: importing codesign.sim.model_isotropy stays cheap (MuJoCo loads on use).
+    from codesign.sim.model_isotropy import SHIPPED_MODELS
+
+    return list(SHIPPED_MODELS)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -24,9 +46,22 @@ def run(args: argparse.Namespace) -> int:
     from codesign.isotropy import surrogate_report
     from codesign.morphology import parse
 
+    from codesign.sim.model_isotropy import is_model_source
+
     if args.directions < 2:
         raise UserError(f"--directions must be >= 2, got {args.directions}")
-    report = surrogate_report(parse(args.spec), n_directions=args.directions, mvee=not args.no_mvee, kind=args.kind)
+    model_only = [flag for flag, v in (("--keyframe", args.keyframe), ("--qpos", args.qpos), ("--base", args.base),
+                                       ("--trajectory", args.trajectory), ("--output", args.output),
+                                       ("--figure", args.figure), ("--timestep", args.timestep)) if v is not None]
+    if is_model_source(args.spec):
+        if args.kind is not None:
+            raise UserError("--kind applies to morphology specs; a MuJoCo model's actuators say what they are")
+        return _run_model(args)
+    if model_only:
+        raise UserError(f"{model_only[0]} applies to MuJoCo models (.xml, .mjb or a shipped name), not to {args.spec!r}")
+    kind = args.kind or "bilateral"
+    args.kind = kind
+    report = surrogate_report(parse(args.spec), n_directions=args.directions, mvee=not args.no_mvee, kind=kind)
     if args.json:
         print(json.dumps(report))
         return 0
@@ -45,4 +80,111 @@ def run(args: argparse.Namespace) -> int:
         f"  Thomson energy {r['thomson_energy']:.6f}",
     ]
     print("\n".join(lines))
+    return 0
+
+
+def _vec(v) -> str:
+    return "(" + ", ".join(f"{x:+.3f}" for x in v) + ")"
+
+
+def _load_npy(path: str, flag: str):
+    import numpy as np
+
+    from codesign.errors import UserError
+
+    try:
+        return np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise UserError(f"{flag} {path}: cannot read a .npy array ({exc})") from None
+
+
+def _run_model(args: argparse.Namespace) -> int:
+    from codesign.errors import UserError
+    from codesign.sim.model_isotropy import ModelIsotropy
+
+    base = None if args.base is None else ([] if args.base == ["none"] else args.base)
+    mi = ModelIsotropy(args.spec, base=base, label=args.spec)
+    if args.trajectory is not None:
+        if args.keyframe is not None or args.qpos is not None:
+            raise UserError("--trajectory gives every configuration; drop --keyframe and --qpos")
+        return _run_trajectory(args, mi)
+    for flag, v in (("--output", args.output), ("--figure", args.figure), ("--timestep", args.timestep)):
+        if v is not None:
+            raise UserError(f"{flag} needs --trajectory")
+    qpos = None if args.qpos is None else _load_npy(args.qpos, "--qpos")
+    if qpos is not None and qpos.ndim != 1:
+        raise UserError(f"--qpos {args.qpos}: expected one configuration of shape ({mi.model.nq},), got {qpos.shape}"
+                        " (use --trajectory for several)")
+    r = mi.report(mi.configuration(args.keyframe, qpos), args.directions)
+    doc = {"model": args.spec, "keyframe": args.keyframe, **r.to_dict()}
+    if args.json:
+        print(json.dumps(doc))
+        return 0
+    where = f"keyframe {args.keyframe}" if args.keyframe else (f"qpos {args.qpos}" if args.qpos else "qpos0")
+    held = ", ".join(r.base_joints) if r.base_joints else "none"
+    print("\n".join([
+        f"{args.spec} at {where}: {doc['n_actuators']} actuators ({doc['n_unilateral']} unilateral, "
+        f"{doc['n_external']} external forces), {r.mass_kg:.3f} kg, base held: {held}",
+        f"  dynamic isotropy   eta = {r.eta:.4f} (K = {r.n_directions} directions), exact {r.eta_exact:.6f}",
+        f"  a_max(u)           min {r.a_min_exact:.4g} m/s^2 along {_vec(r.u_min_exact)}, "
+        f"max {r.a_max_exact:.4g} m/s^2 along {_vec(r.u_max_exact)} over the sphere",
+        f"  sampled            min {r.a_min:.4g} m/s^2 along {_vec(r.u_min)}, max {r.a_max:.4g} m/s^2 along {_vec(r.u_max)}",
+    ]))
+    return 0
+
+
+def _run_trajectory(args: argparse.Namespace, mi) -> int:
+    import time
+    from pathlib import Path
+
+    import numpy as np
+    import pyarrow as pa
+
+    from codesign.errors import UserError
+    from codesign.isotropy import direction_lattice
+    from codesign.results.store import write_table
+
+    if args.instants < 1:
+        raise UserError(f"--instants must be >= 1, got {args.instants}")
+    dt = float(mi.model.opt.timestep) if args.timestep is None else args.timestep
+    if not (np.isfinite(dt) and dt > 0):
+        raise UserError(f"--timestep must be a positive number of seconds, got {args.timestep}")
+    out = Path(args.output) if args.output else Path(args.trajectory).with_suffix(".isotropy.parquet")
+    if out.suffix.lower() != ".parquet":
+        raise UserError(f"--output: expected a .parquet file, got {out}")
+    if args.figure is not None:
+        from codesign.analysis.style import output_paths
+
+        output_paths(args.figure, None)  # a bad suffix fails before any work
+    q = mi.check_qpos(_load_npy(args.trajectory, "--trajectory"))
+    t0 = time.perf_counter()
+    res = mi.trajectory(q, args.directions)
+    seconds = time.perf_counter() - t0
+    columns = {"step": np.arange(len(q)), "time_s": np.arange(len(q)) * dt, "eta": res["eta"],
+               "a_min_mps2": res["a_min"], "a_max_mps2": res["a_max"], "eta_exact": res["eta_exact"],
+               "a_min_exact_mps2": res["a_min_exact"], "a_max_exact_mps2": res["a_max_exact"]}
+    table = pa.table(columns).replace_schema_metadata({"model": str(args.spec), "n_directions": str(args.directions),
+                                                      "base_joints": ",".join(mi.base_joints)})
+    write_table(table, out)
+    written = [out]
+    if args.figure is not None:
+        import pandas as pd
+
+        from codesign.analysis.figures import isotropy_over_time
+
+        u = direction_lattice(args.directions)
+        picks = np.unique(np.linspace(0, len(q) - 1, min(args.instants, len(q))).round().astype(int))
+        clouds = [(float(columns["time_s"][k]), mi.actuation(q[k]).support(u)) for k in picks]
+        written += isotropy_over_time(args.figure, pd.DataFrame(columns), clouds, u, title=str(args.spec))
+    summary = {"model": args.spec, "configurations": len(q), "seconds": seconds,
+               "configurations_per_s": len(q) / seconds if seconds > 0 else None,
+               "eta_mean": float(res["eta"].mean()), "eta_min": float(res["eta"].min()), "eta_max": float(res["eta"].max()),
+               "eta_exact_mean": float(res["eta_exact"].mean()), "written": [str(w) for w in written]}
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    print(f"{args.spec}: {len(q)} configurations in {seconds:.3f} s; eta {summary['eta_min']:.4f}..{summary['eta_max']:.4f} "
+          f"(mean {summary['eta_mean']:.4f}, exact mean {summary['eta_exact_mean']:.4f})")
+    for w in written:
+        print(f"wrote {w}")
     return 0

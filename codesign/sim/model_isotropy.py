@@ -42,7 +42,7 @@ from codesign.isotropy.metrics import DEFAULT_DIRECTIONS, direction_lattice
 from codesign.isotropy.zonotope import exact_extrema, sampled_extrema
 
 __all__ = [
-    "SHIPPED_MODELS", "ModelIsotropy", "ModelReport", "load_model", "model_isotropy", "resolve_model",
+    "SHIPPED_MODELS", "ModelIsotropy", "ModelReport", "is_model_source", "load_model", "model_isotropy", "resolve_model",
     "forward_dynamics_columns",
 ]
 
@@ -67,6 +67,16 @@ def _mj():
     import mujoco
 
     return mujoco
+
+
+def is_model_source(source) -> bool:
+    """Whether ``source`` names a MuJoCo model (an MjModel, a .xml/.mjb path or a shipped name)
+    rather than a morphology spec."""
+    if not isinstance(source, (str, os.PathLike)):
+        return type(source).__name__ == "MjModel"
+    text = str(source)
+    return (text in SHIPPED_MODELS or text.startswith(ROBOT_DESCRIPTIONS_PREFIX)
+            or Path(text).suffix.lower() in (".xml", ".mjb"))
 
 
 def resolve_model(source: str | os.PathLike) -> Path:
@@ -160,15 +170,16 @@ class ModelReport:
     def to_dict(self) -> dict:
         a = self.actuation
         return {
-            "eta": self.eta, "eta_exact": self.eta_exact, "a_min": self.a_min, "a_max": self.a_max,
-            "a_min_exact": self.a_min_exact, "a_max_exact": self.a_max_exact,
+            "eta": self.eta, "eta_exact": self.eta_exact, "a_min_mps2": self.a_min, "a_max_mps2": self.a_max,
+            "a_min_exact_mps2": self.a_min_exact, "a_max_exact_mps2": self.a_max_exact,
             "u_min": self.u_min.tolist(), "u_max": self.u_max.tolist(),
             "u_min_exact": self.u_min_exact.tolist(), "u_max_exact": self.u_max_exact.tolist(),
             "n_directions": self.n_directions, "n_actuators": a.n, "actuators": list(self.actuators),
             "external": [bool(v) for v in self.external], "unilateral": [bool(v) for v in self.unilateral],
             "n_unilateral": int(self.unilateral.sum()), "n_external": int(self.external.sum()),
             "mass_kg": self.mass_kg, "base_joints": list(self.base_joints),
-            "A": a.A.tolist(), "lower": a.lower.tolist(), "upper": a.upper.tolist(), "qpos": self.qpos.tolist(),
+            "A_mps2_per_effort": a.A.tolist(), "effort_lower": a.lower.tolist(), "effort_upper": a.upper.tolist(),
+            "qpos": self.qpos.tolist(),
         }
 
 
