@@ -196,17 +196,17 @@ def isotropy_gallery(entries: Sequence[GalleryEntry | str], path: str | os.PathL
             mi = ModelIsotropy(e.source, label=e.source)
             act = mi.actuation(mi.configuration(e.keyframe))
             name = Path(e.source).stem if Path(e.source).suffix else e.source
-            head = f"{name}{f' @ {e.keyframe}' if e.keyframe else ''}\n{act.n} actuators"
+            head, count = f"{name}{f' @ {e.keyframe}' if e.keyframe else ''}", f"{act.n} actuators"
         else:
             if e.keyframe is not None:
                 raise UserError(f"{e.source}: a morphology spec has no keyframes")
             m = _as_morphology(e.source)
             act = ActuationModel.from_morphology(m, mass_kg=ARGUS.total_kg(m.n_legs))
-            head = f"{m.name}\n{m.n_legs} legs"
+            head, count = m.name, f"{m.n_legs} legs"
         a = a_max(act, u)
         exact = isotropy(act, "exact").eta
         eta = float(a.min() / a.max()) if a.max() > 0 else 0.0
-        panels.append((f"{head}, η = {eta:.3f} (exact {exact:.3f})\nmax {float(a.max()):.3g} m/s²", a))
+        panels.append((f"{head}\nη = {eta:.3f}, exact {exact:.3f}\n{count}, max {float(a.max()):.3g} m/s²", a))
     with style():
         return _cloud_figure(u, panels, path, columns, formats)
 
