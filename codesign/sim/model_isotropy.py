@@ -98,8 +98,13 @@ def resolve_model(source: str | os.PathLike) -> Path:
             raise UserError(f"{text}: needs the robots extra (pip install 'codesign[robots]')")
         try:
             module = importlib.import_module(f"robot_descriptions.{name}")
-        except ModuleNotFoundError:
-            raise UserError(f"{text}: robot_descriptions has no description {name!r}") from None
+        except ModuleNotFoundError as exc:
+            if exc.name and exc.name.startswith("robot_descriptions"):
+                raise UserError(f"{text}: robot_descriptions has no description {name!r}") from None
+            raise
+        except Exception as exc:  # noqa: BLE001 (its import clones Menagerie: git and network errors of any kind)
+            raise UserError(f"{text}: robot_descriptions could not fetch it ({type(exc).__name__}: "
+                            f"{str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ''})") from None
         path = getattr(module, "MJCF_PATH", None)
         if path is None:
             raise UserError(f"{text}: robot_descriptions.{name} has no MJCF model")

@@ -20,6 +20,7 @@ Feet collide with the ground and blocks but not with each other or the core.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -153,10 +154,44 @@ def build_model(morphology: Morphology, config: RobotConfig | None = None, block
 
 
 def to_xml(morphology: Morphology, config: RobotConfig | None = None) -> str:
-    """A self-contained MJCF string (loads with ``mujoco.MjModel.from_xml_string``)."""
+    """A self-contained MJCF string (loads with ``mujoco.MjModel.from_xml_string``).
+
+    Body frames and inertials are written at full double precision: MuJoCo's writer keeps six
+    significant digits, which tilts each leg axis by up to ~1e-6 rad and moves the exported
+    model's eta by up to 1.0e-6 from the analytic one (REPRODUCTION.md, "isotropy of MuJoCo models").
+    """
     spec = build_spec(morphology, config)
     spec.compile()
-    return spec.to_xml()
+    return _full_precision(spec.to_xml(), spec)
+
+
+_XML_TAG = re.compile(r"<(body|inertial)\b([^>]*?)(/?)>")
+_XML_ATTR = re.compile(r'\b(pos|quat|mass|diaginertia)="[^"]*"')
+
+
+def _full_precision(xml: str, spec) -> str:
+    """``xml`` with each body's pos/quat and its inertial's pos/mass/diaginertia from ``spec``, in ``repr``."""
+    current = [None]
+
+    def values(tag: str, attrs: str) -> dict[str, list[float]]:
+        if tag == "body":
+            name = re.search(r'name="([^"]*)"', attrs)
+            current[0] = spec.body(name.group(1)) if name else None
+            b = current[0]
+            return {} if b is None else {"pos": list(b.pos), "quat": list(b.quat)}
+        b = current[0]
+        if b is None:
+            return {}
+        return {"pos": list(b.ipos), "mass": [b.mass], "diaginertia": list(b.inertia)}
+
+    def tag_sub(match: re.Match) -> str:
+        tag, attrs, close = match.groups()
+        vals = values(tag, attrs)
+        attrs = _XML_ATTR.sub(lambda a: f'{a.group(1)}="{" ".join(repr(float(v)) for v in vals[a.group(1)])}"'
+                              if a.group(1) in vals else a.group(0), attrs)
+        return f"<{tag}{attrs}{close}>"
+
+    return _XML_TAG.sub(tag_sub, xml)
 
 
 def standing_height_m(morphology: Morphology, config: RobotConfig, rotation: np.ndarray | None = None,
