@@ -224,7 +224,9 @@ class ModelIsotropy:
         self.keep = np.flatnonzero(~held)
         # The robot is the tree of the first base joint (a second free body, a ball say, is not it).
         self.root = int(m.body_rootid[m.jnt_bodyid[base_ids[0]]]) if base_ids else 0
-        self.mass_kg = float(m.body_subtreemass[self.root])
+        # From body_mass rather than body_subtreemass, which is fixed at compile time.
+        self.bodies = np.flatnonzero(m.body_rootid == self.root) if self.root else np.arange(m.nbody)
+        self.mass_kg = float(m.body_mass[self.bodies].sum())
         if not self.mass_kg > 0:
             raise UserError(f"{self.label}: the robot has no mass")
         free_base = [j for j in base_ids if m.jnt_type[j] == free and int(m.body_rootid[m.jnt_bodyid[j]]) == self.root]
@@ -462,7 +464,7 @@ def forward_dynamics_columns(model, qpos, base=None) -> np.ndarray:
     q = probe.check_qpos(qpos)[0]
     src = probe.model
     out = np.zeros((3, src.nu))
-    bodies = [b for b in range(src.nbody) if int(src.body_rootid[b]) == probe.root or probe.root == 0]
+    bodies = [int(b) for b in probe.bodies]
     held = np.setdiff1d(np.arange(src.nv), probe.keep)
     for floating in (False, True):
         m = _copy_model(src)
