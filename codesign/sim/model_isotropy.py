@@ -233,6 +233,7 @@ class ModelIsotropy:
         self.trans = np.arange(3) + int(m.jnt_dofadr[free_base[0]]) if free_base else None
         self.actuators = tuple(_name(mujoco, m, mujoco.mjtObj.mjOBJ_ACTUATOR, i, "actuator") for i in range(m.nu))
         self._rules = [self._bound_rule(i) for i in range(m.nu)]
+        self._joint_clip = [self._joint_force_clip(i) for i in range(m.nu)]
 
     # --- configurations ------------------------------------------------------------------------
 
@@ -295,6 +296,21 @@ class ModelIsotropy:
                 return ("affine", rng)
         return ("forcerange", None)
 
+    def _joint_force_clip(self, i: int):
+        """(lo, hi) effort limits from the joint's ``actuatorfrcrange`` (it clips the gear-scaled
+        force at the joint), or None. With several actuators on one such joint each is clipped on
+        its own, an outer bound of the jointly clipped set."""
+        mujoco = _mj()
+        m = self.model
+        if m.actuator_trntype[i] not in (mujoco.mjtTrn.mjTRN_JOINT, mujoco.mjtTrn.mjTRN_JOINTINPARENT):
+            return None
+        j = int(m.actuator_trnid[i, 0])
+        gear = float(m.actuator_gear[i, 0])
+        if not m.jnt_actfrclimited[j] or gear == 0:
+            return None
+        ends = sorted(float(v) / gear for v in m.jnt_actfrcrange[j])
+        return ends[0], ends[1]
+
     def _bounds(self, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Effort bounds (T, nu) at actuator lengths (T, nu) and zero velocity."""
         mujoco = _mj()
@@ -326,6 +342,9 @@ class ModelIsotropy:
                 flo, fhi = m.actuator_forcerange[i]
                 lo[:, i] = np.clip(lo[:, i], flo, fhi)
                 hi[:, i] = np.clip(hi[:, i], flo, fhi)
+            if self._joint_clip[i] is not None:
+                lo[:, i] = np.clip(lo[:, i], *self._joint_clip[i])
+                hi[:, i] = np.clip(hi[:, i], *self._joint_clip[i])
         bad = ~(np.isfinite(lo) & np.isfinite(hi)).all(axis=0)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
@@ -478,6 +497,7 @@ def forward_dynamics_columns(model, qpos, base=None) -> np.ndarray:
         m.actuator_gainprm[:, 0] = 1.0
         m.actuator_forcelimited[:] = 0
         m.actuator_ctrllimited[:] = 0
+        m.jnt_actfrclimited[:] = 0
         m.actuator_delay[:] = 0.0
         if not floating:
             m.dof_armature[held] += 1e30

@@ -240,6 +240,13 @@ def test_forcerange_clips_and_a_one_sided_joint_actuator_is_unilateral():
                                 '<motor name="shoulder" joint="shoulder" gear="2" ctrlrange="-3 3" forcerange="0 2"/>')
     act = ModelIsotropy(mujoco.MjModel.from_xml_string(xml)).actuation(mujoco.MjModel.from_xml_string(xml).qpos0)
     assert (act.lower[0], act.upper[0]) == (0.0, 2.0)
+    # A joint's actuatorfrcrange clips the gear-scaled force at the joint: +-4 N m over gear 2.
+    xml = TRANSMISSIONS.replace('<joint name="shoulder" type="hinge" axis="0 1 0"/>',
+                                '<joint name="shoulder" type="hinge" axis="0 1 0" actuatorfrcrange="-4 4"/>')
+    model = mujoco.MjModel.from_xml_string(xml)
+    act = ModelIsotropy(model).actuation(model.qpos0)
+    assert (act.lower[0], act.upper[0]) == (-2.0, 2.0)
+    _fd_check(model, model.qpos0)
 
 
 def test_trajectory_agrees_with_one_configuration_at_a_time():
