@@ -112,7 +112,7 @@ def random_configurations(mi, n: int, seed: int, keyframe: str | None = None):
     rng = np.random.default_rng(seed)
     held = set(mi.base_joints)
     for j in range(m.njnt):
-        if m.jnt_type[j] not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+        if int(m.jnt_type[j]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
             continue
         if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint{j}") in held:
             continue

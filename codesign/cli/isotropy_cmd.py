@@ -25,6 +25,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     m.add_argument("--qpos", metavar="FILE.npy", help="configuration from an (nq,) array")
     m.add_argument("--base", metavar="JOINT", action="append", default=None,
                    help="joint held fixed as the base (repeatable; default every free joint; 'none' holds nothing)")
+    m.add_argument("--check", action="store_true",
+                   help="also compare every column of A with a forward-dynamics reference (mj_forward, unit effort)")
     m.add_argument("--trajectory", metavar="QPOS.npy", help="eta along a (T, nq) trajectory, written as Parquet")
     m.add_argument("--timestep", type=float, default=None, metavar="S",
                    help="seconds between trajectory rows (default: the model's timestep)")
@@ -52,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--directions must be >= 2, got {args.directions}")
     model_only = [flag for flag, v in (("--keyframe", args.keyframe), ("--qpos", args.qpos), ("--base", args.base),
                                        ("--trajectory", args.trajectory), ("--output", args.output),
-                                       ("--figure", args.figure), ("--timestep", args.timestep)) if v is not None]
+                                       ("--figure", args.figure), ("--timestep", args.timestep),
+                                       ("--check", args.check or None)) if v is not None]
     if is_model_source(args.spec):
         if args.kind is not None:
             raise UserError("--kind applies to morphology specs; a MuJoCo model's actuators say what they are")
@@ -115,8 +118,21 @@ def _run_model(args: argparse.Namespace) -> int:
     if qpos is not None and qpos.ndim != 1:
         raise UserError(f"--qpos {args.qpos}: expected one configuration of shape ({mi.model.nq},), got {qpos.shape}"
                         " (use --trajectory for several)")
-    r = mi.report(mi.configuration(args.keyframe, qpos), args.directions)
+    q = mi.configuration(args.keyframe, qpos)
+    r = mi.report(q, args.directions)
     doc = {"model": args.spec, "keyframe": args.keyframe, **r.to_dict()}
+    if args.check:
+        import numpy as np
+
+        from codesign.sim.model_isotropy import forward_dynamics_columns
+
+        ref = forward_dynamics_columns(mi.model, q, base=base)
+        norms = np.linalg.norm(ref, axis=0)
+        diff = np.linalg.norm(r.actuation.A - ref, axis=0)
+        # Columns the reference finds (nearly) zero, with no lever arm here, count in absolute terms.
+        live = norms > 1e-10 * norms.max() if norms.max() > 0 else np.zeros_like(norms, dtype=bool)
+        doc["forward_dynamics_max_rel_error"] = float((diff[live] / norms[live]).max()) if live.any() else 0.0
+        doc["forward_dynamics_max_abs_error_mps2"] = float(diff.max())
     if args.json:
         print(json.dumps(doc))
         return 0
@@ -130,6 +146,9 @@ def _run_model(args: argparse.Namespace) -> int:
         f"max {r.a_max_exact:.4g} m/s^2 along {_vec(r.u_max_exact)} over the sphere",
         f"  sampled            min {r.a_min:.4g} m/s^2 along {_vec(r.u_min)}, max {r.a_max:.4g} m/s^2 along {_vec(r.u_max)}",
     ]))
+    if args.check:
+        print(f"  forward dynamics   max relative column error {doc['forward_dynamics_max_rel_error']:.1e}, absolute "
+              f"{doc['forward_dynamics_max_abs_error_mps2']:.1e} m/s^2 (mj_forward, unit effort, q-dot = 0, gravity off)")
     return 0
 
 

@@ -59,6 +59,8 @@ ROBOT_DESCRIPTIONS_PREFIX = "robot_descriptions:"
 # A column counts as external when its net force on the free base exceeds this share of its
 # moment row: internal transmissions cancel there only up to rounding (spatial tendons).
 _EXTERNAL_TOL = 1e-9
+# |column| below this share of |J_c| |M^-1 tau| is rounding left by a cancellation.
+_CANCEL_TOL = 1e-12
 # Pivot of the held-base mass matrix's Cholesky factor below this share of its diagonal: singular.
 _SINGULAR_TOL = 1e-12
 
@@ -302,7 +304,7 @@ class ModelIsotropy:
         its own, an outer bound of the jointly clipped set."""
         mujoco = _mj()
         m = self.model
-        if m.actuator_trntype[i] not in (mujoco.mjtTrn.mjTRN_JOINT, mujoco.mjtTrn.mjTRN_JOINTINPARENT):
+        if int(m.actuator_trntype[i]) not in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT)):
             return None
         j = int(m.actuator_trnid[i, 0])
         gear = float(m.actuator_gear[i, 0])
@@ -322,8 +324,8 @@ class ModelIsotropy:
             ln = lengths[:, i]
             if kind == "affine":
                 gp, bp = m.actuator_gainprm[i], m.actuator_biasprm[i]
-                gainv = gp[0] + (gp[1] * ln if m.actuator_gaintype[i] == mujoco.mjtGain.mjGAIN_AFFINE else 0.0)
-                biasv = bp[0] + bp[1] * ln if m.actuator_biastype[i] == mujoco.mjtBias.mjBIAS_AFFINE else np.zeros(t)
+                gainv = gp[0] + (gp[1] * ln if int(m.actuator_gaintype[i]) == int(mujoco.mjtGain.mjGAIN_AFFINE) else 0.0)
+                biasv = bp[0] + bp[1] * ln if int(m.actuator_biastype[i]) == int(mujoco.mjtBias.mjBIAS_AFFINE) else np.zeros(t)
                 gainv = np.broadcast_to(gainv, (t,))
                 with np.errstate(invalid="ignore"):
                     ends = np.stack([np.where(gainv == 0, 0.0, gainv * rng[0]), np.where(gainv == 0, 0.0, gainv * rng[1])]) + biasv
@@ -391,7 +393,12 @@ class ModelIsotropy:
             chol = self._cholesky(m_rr)
             rhs = moment[:, :, keep].transpose(0, 2, 1)  # (T, r, nu)
             x = np.linalg.solve(chol.transpose(0, 2, 1), np.linalg.solve(chol, rhs))
-            a = jac[:, :, keep] @ x
+            jk = jac[:, :, keep]
+            a = jk @ x
+            # A column far below |J_c| |M^-1 tau| is cancellation: an internal force on a robot
+            # with nothing held, whose CoM it cannot move. Keep it exactly zero, not rounding noise.
+            bound = np.linalg.norm(jk, axis=(1, 2))[:, None] * np.linalg.norm(x, axis=1)
+            a = np.where((np.linalg.norm(a, axis=1) <= _CANCEL_TOL * bound)[:, None, :], 0.0, a)
         if self.trans is not None:
             force = moment[:, :, self.trans]  # (T, nu, 3): net world force on the free base
             scale = np.abs(moment).max(axis=2)

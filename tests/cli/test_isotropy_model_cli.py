@@ -39,6 +39,14 @@ def test_json_on_the_quadrotor(capsys):
     assert np.shape(doc["A_mps2_per_effort"]) == (3, 4)
 
 
+def test_check_against_forward_dynamics(capsys):
+    assert main(["isotropy", OCTOROTOR, "--keyframe", "hover", "--check", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["forward_dynamics_max_rel_error"] <= 1e-8
+    assert main(["isotropy", OCTOROTOR, "--keyframe", "hover", "--check"]) == 0
+    assert "forward dynamics   max relative column error" in capsys.readouterr().out
+
+
 def test_text_on_the_octorotor_matches_the_rotor_spec(capsys):
     assert main(["isotropy", OCTOROTOR, "--keyframe", "hover"]) == 0
     model_out = capsys.readouterr().out

@@ -246,7 +246,9 @@ def test_forcerange_clips_and_a_one_sided_joint_actuator_is_unilateral():
     model = mujoco.MjModel.from_xml_string(xml)
     act = ModelIsotropy(model).actuation(model.qpos0)
     assert (act.lower[0], act.upper[0]) == (-2.0, 2.0)
-    _fd_check(model, model.qpos0)
+    q = model.qpos0.copy()
+    q[7:10] = [0.4, -0.7, 0.3]  # bent, so that the cable has a lever arm
+    _fd_check(model, q)
 
 
 def test_trajectory_agrees_with_one_configuration_at_a_time():
