@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+from pathlib import Path
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -33,6 +35,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     m.add_argument("--output", "-o", metavar="OUT.parquet", help="trajectory table (default QPOS.isotropy.parquet)")
     m.add_argument("--figure", metavar="FIG.png", help="trajectory figure: clouds at a few instants and eta over time")
     m.add_argument("--instants", type=int, default=4, metavar="N", help="clouds in the trajectory figure (default 4)")
+    e = p.add_argument_group("an episode of our own robot (SPEC) under a controller, as the trajectory")
+    e.add_argument("--episode", type=int, default=None, metavar="N", help="episode N of the eval stream")
+    e.add_argument("--policy", metavar="P.npz", default=None,
+                   help="policy file or 'prior' (the packaged prior; default: the passive robot)")
+    e.add_argument("--task", default="flat", help="flat, leg_failure, payload, terrain or stabilization (default flat)")
+    e.add_argument("--seed", type=int, default=0, help="eval-stream seed (default 0)")
     p.set_defaults(func=run)
 
 
@@ -57,9 +65,15 @@ def run(args: argparse.Namespace) -> int:
                                        ("--figure", args.figure), ("--timestep", args.timestep),
                                        ("--check", args.check or None)) if v is not None]
     if is_model_source(args.spec):
+        if args.episode is not None or args.policy is not None:
+            raise UserError("--episode and --policy run our own robot: give a morphology SPEC, not a MuJoCo model")
         if args.kind is not None:
             raise UserError("--kind applies to morphology specs; a MuJoCo model's actuators say what they are")
         return _run_model(args)
+    if args.episode is not None:
+        return _run_episode(args, model_only)
+    if args.policy is not None:
+        raise UserError("--policy needs --episode")
     if model_only:
         raise UserError(f"{model_only[0]} applies to MuJoCo models (.xml, .mjb or a shipped name), not to {args.spec!r}")
     kind = args.kind or "bilateral"
@@ -110,7 +124,10 @@ def _run_model(args: argparse.Namespace) -> int:
     if args.trajectory is not None:
         if args.keyframe is not None or args.qpos is not None:
             raise UserError("--trajectory gives every configuration; drop --keyframe and --qpos")
-        return _run_trajectory(args, mi)
+        q = mi.check_qpos(_load_npy(args.trajectory, "--trajectory"))
+        dt = float(mi.model.opt.timestep) if args.timestep is None else args.timestep
+        return _run_trajectory(args, mi, q, dt, Path(args.output) if args.output else
+                               Path(args.trajectory).with_suffix(".isotropy.parquet"))
     for flag, v in (("--output", args.output), ("--figure", args.figure), ("--timestep", args.timestep)):
         if v is not None:
             raise UserError(f"{flag} needs --trajectory")
@@ -152,37 +169,61 @@ def _run_model(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_trajectory(args: argparse.Namespace, mi) -> int:
-    import time
-    from pathlib import Path
-
-    import numpy as np
-    import pyarrow as pa
-
+def _check_outputs(args: argparse.Namespace, out: Path) -> None:
     from codesign.errors import UserError
-    from codesign.isotropy import direction_lattice
-    from codesign.results.store import write_table
 
     if args.instants < 1:
         raise UserError(f"--instants must be >= 1, got {args.instants}")
-    dt = float(mi.model.opt.timestep) if args.timestep is None else args.timestep
-    if not (np.isfinite(dt) and dt > 0):
+    if args.timestep is not None and not (math.isfinite(args.timestep) and args.timestep > 0):
         raise UserError(f"--timestep must be a positive number of seconds, got {args.timestep}")
-    out = Path(args.output) if args.output else Path(args.trajectory).with_suffix(".isotropy.parquet")
     if out.suffix.lower() != ".parquet":
         raise UserError(f"--output: expected a .parquet file, got {out}")
     if args.figure is not None:
         from codesign.analysis.style import output_paths
 
         output_paths(args.figure, None)  # a bad suffix fails before any work
-    q = mi.check_qpos(_load_npy(args.trajectory, "--trajectory"))
+
+
+def _run_episode(args: argparse.Namespace, model_only: list[str]) -> int:
+    import sys
+
+    from codesign.control.render import record_episode
+    from codesign.errors import UserError
+    from codesign.sim.model_isotropy import ModelIsotropy
+
+    stray = [f for f in model_only if f not in ("--output", "--figure", "--timestep")]
+    if stray:
+        raise UserError(f"{stray[0]} applies to MuJoCo models; --episode records its own trajectory")
+    if args.timestep is not None:
+        raise UserError("--timestep: an episode's rows are its control steps")
+    if args.output is None:
+        raise UserError("--episode needs -o OUT.parquet")
+    out = Path(args.output)
+    _check_outputs(args, out)
+    rec = record_episode(args.spec, policy_path=args.policy, task=args.task, seed=args.seed, episode=args.episode,
+                         warn=lambda msg: print(f"codesign isotropy: note: {msg}", file=sys.stderr, flush=True))
+    label = f"{args.spec} ({args.task} episode {args.episode}, seed {args.seed}, {args.policy or 'passive'})"
+    return _run_trajectory(args, ModelIsotropy(rec.model, label=label), rec.qpos, rec.dt_s, out)
+
+
+def _run_trajectory(args: argparse.Namespace, mi, q, dt: float, out: Path) -> int:
+    """eta along configurations q (T, nq) taken every dt seconds: Parquet at ``out``, optional figure."""
+    import time
+
+    import numpy as np
+    import pyarrow as pa
+
+    from codesign.isotropy import direction_lattice
+    from codesign.results.store import write_table
+
+    _check_outputs(args, out)
     t0 = time.perf_counter()
     res = mi.trajectory(q, args.directions)
     seconds = time.perf_counter() - t0
     columns = {"step": np.arange(len(q)), "time_s": np.arange(len(q)) * dt, "eta": res["eta"],
                "a_min_mps2": res["a_min"], "a_max_mps2": res["a_max"], "eta_exact": res["eta_exact"],
                "a_min_exact_mps2": res["a_min_exact"], "a_max_exact_mps2": res["a_max_exact"]}
-    table = pa.table(columns).replace_schema_metadata({"model": str(args.spec), "n_directions": str(args.directions),
+    table = pa.table(columns).replace_schema_metadata({"model": mi.label, "n_directions": str(args.directions),
                                                       "base_joints": ",".join(mi.base_joints)})
     write_table(table, out)
     written = [out]
@@ -194,15 +235,15 @@ def _run_trajectory(args: argparse.Namespace, mi) -> int:
         u = direction_lattice(args.directions)
         picks = np.unique(np.linspace(0, len(q) - 1, min(args.instants, len(q))).round().astype(int))
         clouds = [(float(columns["time_s"][k]), mi.actuation(q[k]).support(u)) for k in picks]
-        written += isotropy_over_time(args.figure, pd.DataFrame(columns), clouds, u, title=str(args.spec))
-    summary = {"model": args.spec, "configurations": len(q), "seconds": seconds,
+        written += isotropy_over_time(args.figure, pd.DataFrame(columns), clouds, u, title=mi.label)
+    summary = {"model": mi.label, "configurations": len(q), "seconds": seconds,
                "configurations_per_s": len(q) / seconds if seconds > 0 else None,
                "eta_mean": float(res["eta"].mean()), "eta_min": float(res["eta"].min()), "eta_max": float(res["eta"].max()),
                "eta_exact_mean": float(res["eta_exact"].mean()), "written": [str(w) for w in written]}
     if args.json:
         print(json.dumps(summary))
         return 0
-    print(f"{args.spec}: {len(q)} configurations in {seconds:.3f} s; eta {summary['eta_min']:.4f}..{summary['eta_max']:.4f} "
+    print(f"{mi.label}: {len(q)} configurations in {seconds:.3f} s; eta {summary['eta_min']:.4f}..{summary['eta_max']:.4f} "
           f"(mean {summary['eta_mean']:.4f}, exact mean {summary['eta_exact_mean']:.4f})")
     for w in written:
         print(f"wrote {w}")

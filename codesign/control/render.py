@@ -13,6 +13,7 @@ import copy
 import os
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,7 @@ import numpy as np
 from codesign.errors import UserError
 from codesign.fileio import atomic_path
 
-__all__ = ["SUFFIXES", "PRIOR", "render_episode", "render_frames", "opengl_available", "check_output"]
+__all__ = ["SUFFIXES", "PRIOR", "RecordedEpisode", "record_episode", "render_episode", "render_frames", "opengl_available", "check_output"]
 
 #: Output kinds, by file suffix.
 SUFFIXES = (".mp4", ".gif", ".png")
@@ -146,6 +147,45 @@ def _load(policy_path: str | Path):
     return load_policy(policy_path)
 
 
+@dataclass(frozen=True, eq=False)
+class RecordedEpisode:
+    """One episode of a robot under a controller: the episode's MuJoCo model (terrain included),
+    ``qpos`` (T, nq) per control step of ``dt_s`` seconds, the CoM velocity (T, 2) in m/s and the
+    commanded velocity (2,) in m/s."""
+
+    model: object
+    qpos: np.ndarray
+    vel_xy_mps: np.ndarray
+    command_mps: np.ndarray
+    dt_s: float
+
+
+def record_episode(spec, *, policy_path: str | Path | None = None, task: str = "flat", seed: int = 0,
+                   episode: int = 0, task_overrides: dict | None = None,
+                   warn: Callable[[str], None] | None = None) -> RecordedEpisode:
+    """Run episode ``episode`` of the eval stream of ``seed`` under a policy (see :func:`render_episode`)."""
+    from codesign.control.io import check_policy
+    from codesign.control.pipeline import task_config
+    from codesign.control.training import population_policy
+    from codesign.morphology import Morphology, parse
+    from codesign.sim.runner import EpisodeRunner
+    from codesign.sim.scripted import passive
+    from codesign.sim.tasks import sample_episodes
+
+    morph = spec if isinstance(spec, Morphology) else parse(spec)
+    config = task_config(task, task_overrides)
+    saved = _load(policy_path) if policy_path else None
+    if saved is not None and warn is not None and str(policy_path) != PRIOR:  # the prior spans many bodies
+        for note in check_policy(saved, morph, task):
+            warn(f"{policy_path}: {note}")
+    runner = EpisodeRunner(morph, nthread=1)
+    batch = sample_episodes(config, morph.n_legs, seed, [episode], "eval")
+    policy = population_policy(saved.architecture, saved.params[None], 1, saved.observation) if saved is not None else passive
+    res = runner.run(batch, policy, record=True)
+    return RecordedEpisode(runner.episode_models(batch)[0], res.trajectories["qpos"][0], res.trajectories["vel_xy"][0],
+                           np.asarray(batch.command_mps[0], dtype=float), float(runner.config.control_dt_s))
+
+
 def render_episode(spec, output: str | Path, *, policy_path: str | Path | None = None, task: str = "flat",
                    seed: int = 0, episode: int = 0, frames: int = 8, fps: int = 25, size: tuple[int, int] = (480, 360),
                    task_overrides: dict | None = None, warn: Callable[[str], None] | None = None) -> Path:
@@ -160,13 +200,8 @@ def render_episode(spec, output: str | Path, *, policy_path: str | Path | None =
       warn: called with each note of :func:`~codesign.control.io.check_policy`.
     """
     _setup_gl()  # before anything imports mujoco
-    from codesign.control.io import check_policy
-    from codesign.control.pipeline import task_config
-    from codesign.control.training import population_policy
     from codesign.morphology import Morphology, parse
     from codesign.sim.runner import EpisodeRunner
-    from codesign.sim.scripted import passive
-    from codesign.sim.tasks import sample_episodes
 
     out = Path(output)
     suffix = check_output(out)
@@ -176,23 +211,13 @@ def render_episode(spec, output: str | Path, *, policy_path: str | Path | None =
     if not (32 <= width <= 1920 and 32 <= height <= 1080 and width % 2 == 0 and height % 2 == 0):
         raise UserError(f"--size: expected even WIDTHxHEIGHT between 32x32 and 1920x1080, got {width}x{height}")
     morph = spec if isinstance(spec, Morphology) else parse(spec)
-    config = task_config(task, task_overrides)
     rate = 1.0 / EpisodeRunner(morph, nthread=1).config.control_dt_s
     if not 1 <= fps <= rate:
         raise UserError(f"--fps: expected an integer from 1 to {rate:g} (the policy rate), got {fps}")
     writer = _mp4_writer() if suffix == ".mp4" else None  # a missing ffmpeg should fail before the slow part
-    saved = _load(policy_path) if policy_path else None
-    if saved is not None and warn is not None and str(policy_path) != PRIOR:  # the prior spans many bodies
-        for note in check_policy(saved, morph, task):
-            warn(f"{policy_path}: {note}")
-    runner = EpisodeRunner(morph, nthread=1)
-    batch = sample_episodes(config, morph.n_legs, seed, [episode], "eval")
-    policy = population_policy(saved.architecture, saved.params[None], 1, saved.observation) if saved is not None else passive
-    res = runner.run(batch, policy, record=True)
-    model = runner.episode_models(batch)[0]
-    qpos = res.trajectories["qpos"][0]
-    vel = res.trajectories["vel_xy"][0]
-    command = np.asarray(batch.command_mps[0], dtype=float)
+    rec = record_episode(morph, policy_path=policy_path, task=task, seed=seed, episode=episode,
+                         task_overrides=task_overrides, warn=warn)
+    model, qpos, vel, command = rec.model, rec.qpos, rec.vel_xy_mps, rec.command_mps
     dt = 1.0 / rate
     if suffix == ".png":
         pick = np.linspace(0, len(qpos) - 1, frames).round().astype(int)

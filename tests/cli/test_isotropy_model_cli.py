@@ -161,3 +161,19 @@ def test_bench_model_rate_on_a_12_actuator_quadruped(capsys):
     assert main(["bench", "isotropy", "--model", "dm_control:quadruped", "--batch", "2000", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["actuators"] == 12 and doc["batched_per_s"] >= 1000
+
+
+def test_episode_of_our_robot_under_a_controller(tmp_path, capsys):
+    out = tmp_path / "episode.parquet"
+    assert main(["isotropy", "octahedron", "--episode", "0", "-o", str(out), "--directions", "256", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    table = pq.read_table(out).to_pandas()
+    assert doc["configurations"] == len(table) > 10
+    np.testing.assert_allclose(np.diff(table["time_s"]), table["time_s"].iloc[1], rtol=1e-12)
+    # Legs' masses cancel and a rotation moves nothing over the whole sphere: the exact eta of the
+    # episode's (randomised) force limits holds along the whole rollout.
+    assert table["eta_exact"].max() - table["eta_exact"].min() < 1e-9
+    assert 0.5 < table["eta_exact"].iloc[0] <= 1.0
+    assert "--episode needs -o" in _one_line_error(capsys, ["isotropy", "octahedron", "--episode", "0"])
+    assert "give a morphology SPEC" in _one_line_error(capsys, ["isotropy", QUADROTOR, "--episode", "0", "-o", str(out)])
+    assert "--policy needs --episode" in _one_line_error(capsys, ["isotropy", "octahedron", "--policy", "prior"])
