@@ -26,7 +26,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     m.add_argument("--keyframe", metavar="NAME", help="configuration from this keyframe (default qpos0)")
     m.add_argument("--qpos", metavar="FILE.npy", help="configuration from an (nq,) array")
     m.add_argument("--base", metavar="JOINT", action="append", default=None,
-                   help="joint held fixed as the base (repeatable; default every free joint; 'none' holds nothing)")
+                   help="joint held fixed as the base (repeatable; default every free joint; 'none' holds nothing; "
+                        "a planar robot names its root joints, e.g. --base rootx --base rootz --base rooty)")
     m.add_argument("--check", action="store_true",
                    help="also compare every column of A with a forward-dynamics reference (mj_forward, unit effort)")
     m.add_argument("--trajectory", metavar="QPOS.npy", help="eta along a (T, nq) trajectory, written as Parquet")

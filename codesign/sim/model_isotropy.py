@@ -476,7 +476,8 @@ def model_isotropy(model, keyframe: str | None = None, qpos=None, base=None,
 
 
 def forward_dynamics_columns(model, qpos, base=None) -> np.ndarray:
-    """Reference columns (3, nu) of A from ``mj_forward``, sharing no code with :class:`ModelIsotropy`.
+    """Reference columns (3, nu) of A from ``mj_forward``; of :class:`ModelIsotropy` it takes only which
+    DoFs are the base, the root body and the mass, none of the dynamics.
 
     For each actuator in turn: every actuator made a plain unit-gain force actuator (no dynamics,
     bias, clamping or delay), ``ctrl = e_i`` (a unit effort), ``q-dot = 0``, gravity, contacts,
