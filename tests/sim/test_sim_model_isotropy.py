@@ -312,6 +312,18 @@ def test_model_sources(tmp_path):
         ModelIsotropy(bad)
 
 
+def test_robot_descriptions_names(monkeypatch):
+    pytest.importorskip("robot_descriptions")
+    with pytest.raises(UserError, match="robot_descriptions has no description 'no_such_robot'"):
+        resolve_model("robot_descriptions:no_such_robot")
+    import codesign.sim.model_isotropy as mod
+
+    monkeypatch.setattr(mod.importlib.util, "find_spec", lambda name: None)
+    with pytest.raises(UserError, match=r"needs the robots extra \(pip install 'codesign\[robots\]'\)"):
+        resolve_model("robot_descriptions:go2_mj_description")
+
+
+@pytest.mark.slow  # the first use clones all of Menagerie
 def test_robot_descriptions_menagerie_go2():
     """With the robots extra and network access, Go2 from Menagerie loads; skips cleanly otherwise."""
     pytest.importorskip("robot_descriptions")
