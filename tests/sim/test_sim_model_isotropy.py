@@ -295,6 +295,19 @@ def test_bad_models_raise_user_errors(tmp_path):
     unbounded = TRANSMISSIONS.replace('gear="2" ctrlrange="-3 3"', 'gear="2" ctrllimited="false"')
     with pytest.raises(UserError, match="'shoulder' has an unbounded effort"):
         ModelIsotropy(mujoco.MjModel.from_xml_string(unbounded)).actuation(mujoco.MjModel.from_xml_string(unbounded).qpos0)
+    # A dcmotor's effort bound is its saturation, compiled into forcerange; without one there is none.
+    spec = mujoco.MjSpec()
+    body = spec.worldbody.add_body(name="b")
+    body.add_freejoint(name="root")
+    body.add_geom(size=[0.1, 0, 0], mass=1)
+    leg = body.add_body(name="leg", pos=[0.2, 0, 0])
+    leg.add_joint(name="slide", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
+    leg.add_geom(size=[0.05, 0, 0], mass=0.2)
+    spec.add_actuator(name="motor", target="slide", trntype=mujoco.mjtTrn.mjTRN_JOINT).set_to_dcmotor(
+        motorconst=[0.1, 0.1], resistance=1.0)
+    dc = spec.compile()
+    with pytest.raises(UserError, match="'motor' has an unbounded effort.*without a forcerange"):
+        ModelIsotropy(dc).actuation(dc.qpos0)
     with pytest.raises(UserError, match=r"qpos must have shape \(11,\)"):
         ModelIsotropy(mujoco.MjModel.from_xml_string(TRANSMISSIONS)).actuation(np.zeros(3))
 
