@@ -40,6 +40,7 @@ COMMANDS = {
     "report": "report_cmd",
     "rescore": "rescore_cmd",
     "calibrate": "calibrate_cmd",
+    "conclusions": "conclusions_cmd",
     "plugins": "plugins_cmd",
 }
 

@@ -1,0 +1,166 @@
+"""The paper's claims we test, each under every controller that scored the bodies, with a verdict.
+
+:func:`conclusions` reads results folders and, for each claim and controller, gives an estimate,
+its 95% interval, the bodies it rests on and whether the interval supports the paper's direction:
+
+- **eta against tracking error, success and cost of transport, per leg count** (a redundancy
+  study): Spearman's rho with a bootstrap interval (:func:`~codesign.analysis.stats.correlations`);
+  the paper's direction is negative for errors and cost, positive for success.
+- **12 -> 20 and 20 -> 32 legs at equal eta, flat ground and leg failure**: the difference of
+  the fitted curves ``metric ~ cubic(eta) x C(n_legs)`` (OLS, HC3; :func:`~codesign.analysis.models.leg_effects`)
+  at :data:`ETA_FIXED`, the centre of the powered study's quota range, fixed in its spec before
+  any planner score existed. The paper's direction: more legs, less error.
+- **the symmetric trend** (a study of symmetric layouts): Spearman's rho between leg count and
+  flat tracking error; the paper's direction is negative.
+
+A verdict is ``supports`` when the interval excludes zero on the paper's side, ``contradicts``
+on the other side, else ``inconclusive``; :func:`verdicts` combines controllers: holds under both,
+only under one, or neither. Nothing here is tuned on these numbers: the claims, the eta point and
+the intervals are fixed in code.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from codesign.errors import UserError
+
+__all__ = ["ETA_FIXED", "PAIRS", "conclusions", "verdicts", "markdown"]
+
+#: Where the leg-count effects are read: the centre of the powered study's quota range [0.505, 0.845].
+ETA_FIXED = 0.675
+PAIRS = ((12, 20), (20, 32))
+#: The paper's sign for each metric's association with eta (or with leg count).
+_SIGN = {"tracking_error_mps": -1, "relative_distance_error": -1, "cot": -1, "success_rate": +1}
+_COLUMNS = ["claim", "study", "task", "metric", "controller", "estimate", "lo", "hi", "n", "verdict", "command"]
+
+
+def _verdict(lo: float, hi: float, sign: int) -> str:
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return "no data"
+    if sign * lo > 0 and sign * hi > 0:
+        return "supports"
+    if sign * lo < 0 and sign * hi < 0:
+        return "contradicts"
+    return "inconclusive"
+
+
+def _study_rows(root: Path, kind: str, n_boot: int, seed: int) -> list[dict]:
+    from codesign.analysis.io import ALL, controllers, load, sampled, with_designs
+    from codesign.analysis.models import leg_effects
+    from codesign.analysis.stats import correlations
+
+    trials, evals = load(root, ALL)
+    study = root.name
+    rows: list[dict] = []
+    for controller in controllers(evals):
+        mine = with_designs(trials, evals[evals.controller == controller])
+        if kind == "symmetric":
+            flat = mine[mine.task == "flat"]
+            corr = correlations(flat.assign(legs=flat.n_legs.astype(float), one="all"), "tracking_error_mps",
+                                value="legs", by="one", split=None, n_boot=n_boot, seed=seed)
+            r = corr[corr.group == "all"].iloc[0]
+            rows.append({"claim": "more legs, lower flat tracking error (symmetric layouts)", "study": study,
+                         "task": "flat", "metric": "tracking_error_mps", "controller": controller,
+                         "estimate": r.spearman_rho, "lo": r.spearman_lo, "hi": r.spearman_hi, "n": int(r.n),
+                         "verdict": _verdict(r.spearman_lo, r.spearman_hi, -1),
+                         "command": f"codesign analyze {root} --controller {controller}"})
+            continue
+        pop = sampled(mine)
+        flat = pop[pop.task == "flat"]
+        for metric in ("tracking_error_mps", "success_rate", "cot"):
+            corr = correlations(flat, metric, n_boot=n_boot, seed=seed, split=None)
+            for r in corr[corr.group != "all"].itertuples():
+                rows.append({"claim": f"higher eta, {'higher' if _SIGN[metric] > 0 else 'lower'} {metric} "
+                                      f"({r.group} legs)", "study": study, "task": "flat", "metric": metric,
+                             "controller": controller, "estimate": r.spearman_rho, "lo": r.spearman_lo,
+                             "hi": r.spearman_hi, "n": int(r.n), "verdict": _verdict(r.spearman_lo, r.spearman_hi,
+                                                                                   _SIGN[metric]),
+                             "command": f"codesign analyze {root} --controller {controller}"})
+        for task in ("flat", "leg_failure"):
+            sub = pop[pop.task == task]
+            if sub.empty:
+                continue
+            eff = leg_effects(sub, "tracking_error_mps", eta_at=(ETA_FIXED,), smooth="poly3", pairs=PAIRS, rank=False)
+            for a, b in PAIRS:
+                hit = eff[(eff.group_a == a) & (eff.group_b == b) & eff.eta.notna()]
+                if hit.empty:
+                    r = {"effect": math.nan, "lo": math.nan, "hi": math.nan, "n": 0}
+                else:
+                    h = hit.iloc[0]
+                    r = {"effect": h.effect, "lo": h.lo, "hi": h.hi, "n": int(h.n_a + h.n_b)}
+                rows.append({"claim": f"{a} -> {b} legs at equal eta ({ETA_FIXED:g}), {task.replace('_', ' ')}",
+                             "study": study, "task": task, "metric": "tracking_error_mps", "controller": controller,
+                             "estimate": r["effect"], "lo": r["lo"], "hi": r["hi"], "n": r["n"],
+                             "verdict": _verdict(r["lo"], r["hi"], -1),
+                             "command": f"codesign analyze {root} --controller {controller} --eta-at {ETA_FIXED:g}"})
+    return rows
+
+
+def conclusions(redundancy=None, symmetric: str | os.PathLike | None = None, *,
+                n_boot: int = 2000, seed: int = 0) -> pd.DataFrame:
+    """One row per claim, study and controller (module docs); columns ``_COLUMNS``. ``redundancy``:
+    one results folder or several."""
+    rows: list[dict] = []
+    if isinstance(redundancy, (str, os.PathLike)):
+        redundancy = [redundancy]
+    redundancy = list(redundancy or [])
+    if not redundancy and symmetric is None:
+        raise UserError("conclusions need a redundancy study, a symmetric study or both")
+    for path in redundancy:
+        rows += _study_rows(Path(path), "redundancy", n_boot, seed)
+    if symmetric is not None:
+        rows += _study_rows(Path(symmetric), "symmetric", n_boot, seed)
+    return pd.DataFrame(rows, columns=_COLUMNS)
+
+
+def verdicts(table: pd.DataFrame, controllers: tuple[str, str] = ("cmaes", "planner")) -> pd.DataFrame:
+    """One row per claim and study: each controller's estimate, interval and verdict side by side,
+    and whether the claim holds under both, only one, or neither."""
+    a, b = controllers
+    out = []
+    for (claim, study), g in table.groupby(["claim", "study"], sort=False):
+        row = {"claim": claim, "study": study}
+        for c in controllers:
+            hit = g[g.controller == c]
+            if hit.empty:
+                row.update({f"{c}_estimate": math.nan, f"{c}_lo": math.nan, f"{c}_hi": math.nan, f"{c}_n": 0,
+                            f"{c}_verdict": "not scored"})
+            else:
+                h = hit.iloc[0]
+                row.update({f"{c}_estimate": h.estimate, f"{c}_lo": h.lo, f"{c}_hi": h.hi, f"{c}_n": int(h.n),
+                            f"{c}_verdict": h.verdict})
+        va, vb = row[f"{a}_verdict"], row[f"{b}_verdict"]
+        if "not scored" in (va, vb) or "no data" in (va, vb):
+            row["holds"] = f"only {a} scored" if vb in ("not scored", "no data") else f"only {b} scored"
+        elif va == vb == "supports":
+            row["holds"] = "under both"
+        elif va == "supports":
+            row["holds"] = f"only under {a}"
+        elif vb == "supports":
+            row["holds"] = f"only under {b}"
+        else:
+            row["holds"] = "under neither"
+        row["command"] = g.command.iloc[0]
+        out.append(row)
+    return pd.DataFrame(out)
+
+
+def markdown(table: pd.DataFrame, controllers: tuple[str, str] = ("cmaes", "planner")) -> str:
+    """:func:`verdicts` as a Markdown table (estimate [interval], n, verdict per controller)."""
+    v = verdicts(table, controllers)
+
+    def cell(r, c: str) -> str:
+        est, lo, hi, n = r[f"{c}_estimate"], r[f"{c}_lo"], r[f"{c}_hi"], r[f"{c}_n"]
+        if not np.isfinite(est):
+            return f"{r[f'{c}_verdict']}"
+        return f"{est:+.3f} [{lo:+.3f}, {hi:+.3f}], n {n}: {r[f'{c}_verdict']}"
+
+    head = f"| claim | study | {controllers[0]} | {controllers[1]} | holds |\n|---|---|---|---|---|\n"
+    return head + "".join(f"| {r['claim']} | {r['study']} | {cell(r, controllers[0])} | {cell(r, controllers[1])} | "
+                          f"{r['holds']} |\n" for _, r in v.iterrows())

@@ -1,0 +1,89 @@
+"""Analysis per controller and the conclusion table, on a tiny generated two-controller study."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pandas as pd
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "study"))
+from study_fixtures import write_spec  # noqa: E402
+
+from codesign.analysis.conclusions import ETA_FIXED, conclusions, markdown, verdicts  # noqa: E402
+from codesign.cli.main import main  # noqa: E402
+from codesign.study.driver import run_study  # noqa: E402
+from codesign.study.evaluators import FakeEvaluator  # noqa: E402
+from codesign.study.spec import load_spec  # noqa: E402
+
+optuna.logging.set_verbosity(optuna.logging.WARNING)
+
+SPACE = """\
+leg_counts: [12, 20]
+families:
+  - type: perturbed
+    base: fibonacci
+    scale_rad: [0.0, 0.9]
+"""
+BODY = """\
+seed: 3
+n_trials: 40
+tasks: [flat, leg_failure]
+objectives: [{metric: tracking_error_mps, task: flat, direction: minimize}]
+controllers:
+  - {type: cmaes, sim_steps: 3000}
+  - {type: planner}
+surrogate: {prune: {duplicates: false}}
+evaluation: {episodes: 8}
+"""
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("two")
+    spec = load_spec(write_spec(tmp, BODY, space=SPACE))
+    run_study(spec, FakeEvaluator(n_directions=256), progress=False)
+    return spec.output_dir
+
+
+def test_analyze_runs_per_controller_with_a_controller_column(study, capsys):
+    assert main(["analyze", str(study), "--json", "--no-write", "--boot", "50"]) == 0
+    tables = json.loads(capsys.readouterr().out)["tables"]
+    corr = pd.DataFrame(tables["correlations"])
+    assert set(corr.controller) == {"cmaes", "planner"}
+    # The fake planner tracks eta more steeply than the fake cmaes: its correlations are its own.
+    a = corr[(corr.controller == "cmaes") & (corr.metric == "tracking_error_mps")].spearman_rho.to_numpy()
+    b = corr[(corr.controller == "planner") & (corr.metric == "tracking_error_mps")].spearman_rho.to_numpy()
+    assert len(a) == len(b) > 0 and not np.allclose(a, b)
+    assert main(["analyze", str(study), "--json", "--no-write", "--boot", "50", "--controller", "planner"]) == 0
+    only = pd.DataFrame(json.loads(capsys.readouterr().out)["tables"]["correlations"])
+    assert set(only.controller) == {"planner"}
+    assert main(["analyze", str(study), "--controller", "planer", "--no-write"]) == 2
+    assert "no rows of controller 'planer'" in capsys.readouterr().err
+
+
+def test_the_conclusion_table_has_both_controllers_and_a_verdict_per_claim(study):
+    table = conclusions(redundancy=study, n_boot=200)
+    assert set(table.controller) == {"cmaes", "planner"}
+    claims = set(table.claim)
+    assert f"12 -> 20 legs at equal eta ({ETA_FIXED:g}), flat" in claims
+    assert "higher eta, lower tracking_error_mps (12 legs)" in claims
+    ok = table.dropna(subset=["lo", "hi"])
+    assert len(ok) and (ok.lo <= ok.hi).all() and ok.verdict.isin(["supports", "contradicts", "inconclusive"]).all()
+    # Fake scores fall with eta under both controllers: the eta claim holds under both.
+    v = verdicts(table)
+    row = v[v.claim == "higher eta, lower tracking_error_mps (12 legs)"].iloc[0]
+    assert row.holds == "under both" and row.cmaes_verdict == row.planner_verdict == "supports"
+    text = markdown(table)
+    assert text.startswith("| claim | study | cmaes | planner | holds |") and "under both" in text
+
+
+def test_the_conclusions_command_regenerates_the_table(study, tmp_path, capsys):
+    out = tmp_path / "table.md"
+    assert main(["conclusions", "--redundancy", str(study), "--boot", "200", "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert out.read_text() == printed == markdown(conclusions(redundancy=study, n_boot=200))
