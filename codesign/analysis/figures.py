@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import textwrap
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +32,7 @@ from codesign.errors import UserError
 __all__ = [
     "FIGURES", "FiguresReport", "acceleration_clouds", "isotropy_vs_legs", "metrics_vs_legs", "isotropy_vs_metrics",
     "redundancy_boxplots", "ranked_configurations", "learning_curves", "leg_effect_curves", "predictor_comparison",
-    "fitness_label", "write_all",
+    "fitness_label", "edge_labels", "write_all",
 ]
 
 #: File stem of each figure :func:`write_all` can draw, with the paper figure it follows.
@@ -133,7 +134,9 @@ def acceleration_clouds(morphologies: Iterable, path: str | os.PathLike, *, n_di
     import mpl_toolkits.mplot3d  # noqa: F401  (registers the 3-D projection)
 
     with style():
-        fig = new_figure(2.1 * ncol + 0.8, 2.2 * nrow)
+        # A two-line title sits above each 3-D panel; below 2.6 in per row it runs into the x and y
+        # labels of the row above.
+        fig = new_figure(2.1 * ncol + 0.8, 2.2 * nrow if nrow == 1 else 2.6 * nrow)
         axes, scatter = [], None
         for i, (m, (r, peak)) in enumerate(zip(morphs, clouds)):
             ax = fig.add_subplot(nrow, ncol, i + 1, projection="3d")
@@ -253,82 +256,92 @@ def isotropy_vs_metrics(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
     """eta against each task metric (columns) for each task (rows), points coloured by leg count.
 
     The black line joins the Pareto front of (maximise eta, best direction of the metric) over
-    all leg counts of the panel; rows with ``symmetric`` true (see
-    :func:`~codesign.analysis.io.with_designs`) are ringed and labelled "Argus N".
+    all leg counts of the panel. Rows with ``symmetric`` true (see
+    :func:`~codesign.analysis.io.with_designs`) are the Argus designs: with up to
+    ``len(_SYMMETRIC_MARKERS)`` of them each gets its own black-edged marker, named ("Argus N") in
+    the legend; with more (a study of symmetric designs only) they are ringed, and the colour says
+    the leg count. No text is placed inside the panels, so nothing overlaps or is left out.
     """
     for col in ("eta", "n_legs"):
         if col not in evaluations.columns:
             raise UserError(f"isotropy_vs_metrics: no column {col!r}")
     if evaluations.empty:
         raise UserError("isotropy_vs_metrics: no evaluations")
+    from matplotlib.lines import Line2D
+
     metrics = _metrics_in(evaluations, metrics)
     tasks = _tasks(evaluations)
     colors = leg_colors(evaluations["n_legs"].dropna())
-    sym = evaluations["symmetric"].to_numpy(dtype=bool) if "symmetric" in evaluations.columns else None
-    labelled = []
+    sym = evaluations["symmetric"].to_numpy(dtype=bool) if "symmetric" in evaluations.columns else (
+        np.zeros(len(evaluations), dtype=bool))
+    designs = _symmetric_designs(evaluations[sym])
+    own_markers = 0 < len(designs) <= len(_SYMMETRIC_MARKERS)
     with style():
         fig = new_figure(2.5 * len(metrics) + 0.4, 2.3 * len(tasks) + 0.3)
         for i, task in enumerate(tasks):
             sub_mask = np.ones(len(evaluations), dtype=bool) if task is None else (
                 (evaluations["task"] == task).fillna(False).to_numpy(dtype=bool))
             sub = evaluations[sub_mask]
-            sub_sym = sym[sub_mask] if sym is not None else np.zeros(len(sub), dtype=bool)
+            sub_sym = sym[sub_mask]
             for j, metric in enumerate(metrics):
                 ax = fig.add_subplot(len(tasks), len(metrics), i * len(metrics) + j + 1)
                 for n_legs, color in colors.items():
-                    g = sub[(sub["n_legs"] == n_legs).to_numpy(dtype=bool)]
-                    ax.scatter(g["eta"], g[metric], s=8, color=color, alpha=0.7, linewidths=0, label=f"{n_legs} legs")
+                    g = sub[(sub["n_legs"] == n_legs).to_numpy(dtype=bool) & ~(sub_sym & own_markers)]
+                    ax.scatter(g["eta"], g[metric], s=8, color=color, alpha=0.7, linewidths=0)
                 goal = METRIC_GOALS.get(metric, "min")
                 front = pareto_front(sub, maximize=["eta"] + ([metric] if goal == "max" else []),
                                      minimize=[metric] if goal == "min" else [])
                 if len(front):
                     f = front.sort_values("eta")
-                    ax.plot(f["eta"], f[metric], "-", color="k", lw=0.8, marker="D", ms=2.5, label="Pareto front")
+                    ax.plot(f["eta"], f[metric], "-", color="k", lw=0.8, marker="D", ms=2.5)
                 else:
                     ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center", color="0.5")
-                if sub_sym.any():
-                    s = sub[sub_sym]
+                s = sub[sub_sym]
+                if own_markers:
+                    for key, (_, marker) in designs.items():
+                        d = s[_design_key(s) == key]
+                        ax.scatter(d["eta"], d[metric], s=34, marker=marker, color=colors[key[0]], edgecolors="k",
+                                   linewidths=0.8, zorder=3)
+                elif len(s):
                     ax.scatter(s["eta"], s[metric], s=30, facecolors="none", edgecolors="k", linewidths=0.8)
-                    labelled.append((ax, [(x, y, f"Argus {n}") for x, y, n in zip(s["eta"], s[metric], s["n_legs"])
-                                          if np.isfinite(x) and np.isfinite(y)]))
                 ax.set_xlabel(label("eta"))
                 ax.set_ylabel(label(metric))
                 if task is not None:
                     ax.set_title(str(task))
-        handles, labels_ = fig.axes[0].get_legend_handles_labels()
-        fig.legend(handles, labels_, loc="outside lower center", ncol=min(len(labels_), 6))
-        if labelled:
-            _place_labels(fig, labelled)
+        handles = [Line2D([], [], ls="", marker="o", ms=4, color=c, alpha=0.7) for c in colors.values()]
+        names = [f"{n} legs" for n in colors]
+        handles.append(Line2D([], [], color="k", lw=0.8, marker="D", ms=2.5))
+        names.append("Pareto front")
+        if own_markers:
+            for key, (name, marker) in designs.items():
+                handles.append(Line2D([], [], ls="", marker=marker, ms=6, color=colors[key[0]], markeredgecolor="k"))
+                names.append(name)
+        elif designs:
+            handles.append(Line2D([], [], ls="", marker="o", ms=6, markerfacecolor="none", markeredgecolor="k"))
+            names.append(f"symmetric (Argus) design, ringed ({len(designs)})")
+        fig.legend(handles, names, loc="outside lower center", ncol=min(len(names), 8))
         return save(fig, path, formats)
 
 
-_LABEL_OFFSETS = ((3, 3), (3, -9), (-30, 3), (-30, -9), (3, 10), (-30, 10), (3, -16), (-30, -16), (12, 0), (-40, 0))
+_SYMMETRIC_MARKERS = ("s", "^", "v", "P", "X", "*")
 
 
-def _place_labels(fig, labelled) -> None:
-    """Annotate points so that no two labels (and no label and axis edge) overlap: each label takes
-    the first offset that is free; one that finds none is left out and counted in the panel."""
-    fig.canvas.draw()  # final layout first, so display extents are those of the saved figure
-    # Freeze it: a relayout at save time would move the axes under the placed labels.
-    fig.set_layout_engine("none")
-    renderer = fig.canvas.get_renderer()
-    for ax, items in labelled:
-        placed, skipped = [], 0
-        box = ax.get_window_extent(renderer)
-        for x, y, text in sorted(items, key=lambda t: (-t[1], t[0])):
-            for dx, dy in _LABEL_OFFSETS:
-                a = ax.annotate(text, (x, y), textcoords="offset points", xytext=(dx, dy), fontsize=6)
-                bb = a.get_window_extent(renderer)
-                inside = bb.x0 >= box.x0 and bb.x1 <= box.x1 and bb.y0 >= box.y0 and bb.y1 <= box.y1
-                if inside and not any(bb.overlaps(o) for o in placed):
-                    placed.append(bb)
-                    break
-                a.remove()
-            else:
-                skipped += 1
-        if skipped:
-            ax.text(0.99, 0.01, f"{skipped} label(s) left out (no room)", transform=ax.transAxes, ha="right",
-                    va="bottom", fontsize=5, color="0.4")
+def _design_key(rows: pd.DataFrame) -> pd.Series:
+    """(leg count, morphology) of each row: what tells one symmetric design from another."""
+    names = rows["morphology"].astype(str) if "morphology" in rows.columns else pd.Series("", index=rows.index)
+    return pd.Series(list(zip(rows["n_legs"].astype(int), names)), index=rows.index)
+
+
+def _symmetric_designs(rows: pd.DataFrame) -> dict[tuple[int, str], tuple[str, str]]:
+    """Each symmetric design's legend name ("Argus 20", with the morphology where two share a leg
+    count) and marker, in leg-count order."""
+    keys = sorted(set(_design_key(rows))) if len(rows) else []
+    per_count = pd.Series([k[0] for k in keys]).value_counts() if keys else pd.Series(dtype=int)
+    out = {}
+    for i, (n, morph) in enumerate(keys):
+        name = f"Argus {n}" if per_count[n] == 1 or not morph else f"Argus {n} ({morph})"
+        out[(n, morph)] = (name, _SYMMETRIC_MARKERS[i % len(_SYMMETRIC_MARKERS)])
+    return out
 
 
 # --- redundancy box plots (Fig. S3) --------------------------------------------------------------------
@@ -342,8 +355,9 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
     (boxes with no robots get neither). Brackets join pairs of leg counts whose Bonferroni-adjusted
     Mann-Whitney U test (:func:`~codesign.analysis.stats.redundancy_tests`) gives p_adj < 0.05, with
     its stars; unmarked pairs were not significant or had too few samples. Grey bins are cells in
-    which no pair can reach p_adj < 0.05 at its counts. ``binning`` (e.g. the study's quota bins)
-    replaces ``bins`` and ``range``.
+    which no pair can reach p_adj < 0.05 at its counts (the caption mentions them only when one is
+    drawn). Bin labels give the edges with as many decimals as they need (0.505, not 0.51).
+    ``binning`` (e.g. the study's quota bins) replaces ``bins`` and ``range``.
     """
     panels = []
     for task in _tasks(evaluations):
@@ -357,6 +371,7 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
     from matplotlib.patches import Patch
 
     n_bins = binning.bins if binning is not None else bins
+    grey_drawn = False
     with style():
         fig = new_figure(max(6.0, 0.75 * n_bins + 0.25 * n_bins * max(len(all_groups) - 3, 0) + 1.0),
                          2.6 * len(panels) + 0.4)
@@ -368,6 +383,7 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
             for b, rows in tests.groupby("bin"):
                 if not rows["attainable"].any():
                     ax.axvspan(b - 0.5, b + 0.5, color="0.92", zorder=0, lw=0)
+                    grey_drawn = True
             width = 0.8 / max(len(all_groups), 1)
             pos_of = {}
             finite_y = y[(idx >= 0) & np.isfinite(y)]
@@ -404,18 +420,34 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
                     ax.text((x0 + x1) / 2, level + 0.02 * span, str(r["stars"]), ha="center", va="bottom", fontsize=6)
                     level += 0.08 * span
             centres = np.arange(edges.size - 1)
-            ax.set_xticks(centres, [f"{edges[b]:.2f}–{edges[b + 1]:.2f}" for b in centres], rotation=30, ha="right")
+            text = edge_labels(edges)
+            ax.set_xticks(centres, [f"{text[b]}–{text[b + 1]}" for b in centres], rotation=30, ha="right")
             ax.set_xlim(-0.6, edges.size - 1.4)
             lo_y = float(finite_y.min()) if finite_y.size else 0.0
             ax.set_ylim(lo_y - 0.12 * span, None)
             ax.set_xlabel("dynamic isotropy η bin (–)")
             ax.set_ylabel(label(metric))
-            title = f"{task}: " if task is not None else ""
-            ax.set_title(f"{title}numbers: robots per box; brackets: Bonferroni-adjusted Mann–Whitney U "
-                         f"(* p<0.05, ** p<0.01, *** p<0.001); grey: no pair can reach p<0.05 at its counts")
+            if task is not None:
+                ax.set_title(str(task))
+        caption = ("Numbers: robots per box. Brackets: Bonferroni-adjusted Mann–Whitney U between leg counts "
+                   "(* p<0.05, ** p<0.01, *** p<0.001).")
+        if grey_drawn:
+            caption += " Grey: no pair can reach p<0.05 at its counts."
+        # A figure-wide caption, wrapped to the figure: one panel title this long runs off the page.
+        fig.suptitle(textwrap.fill(caption, width=max(40, int(fig.get_figwidth() * 15))), fontsize=8)
         fig.legend([Patch(facecolor=colors[n]) for n in all_groups], [f"{n} legs" for n in all_groups],
                    loc="outside lower center", ncol=len(all_groups))
         return save(fig, path, formats)
+
+
+def edge_labels(edges: Sequence[float], decimals: int = 2, most: int = 4) -> list[str]:
+    """Bin edges as text, all with the fewest decimals (at least ``decimals``, at most ``most``)
+    that show every edge exactly: ``[0.505, 0.59]`` gives ``["0.505", "0.590"]``."""
+    values = np.asarray(edges, dtype=float)
+    for d in range(decimals, most + 1):
+        if np.allclose(np.round(values, d), values, rtol=0.0, atol=1e-9):
+            break
+    return [f"{v:.{d}f}" for v in values]
 
 
 # --- configurations ranked by eta and Thomson energy (Fig. S2) -------------------------------------------
@@ -495,7 +527,7 @@ def fitness_label(name: str | None, kind: str = "best training fitness") -> str:
 
 
 def learning_curves(curves: pd.DataFrame, path: str | os.PathLike, *, trials: pd.DataFrame | None = None,
-                    fitness: dict | None = None, val_metric: dict | None = None,
+                    fitness: dict | None = None, val_metric: dict | None = None, start: pd.DataFrame | None = None,
                     formats: Sequence[str] | None = None) -> list[Path]:
     """Training curves, one column per task; thin lines are trials (coloured by leg count when
     ``trials`` is given), thick lines the median over the trials of a leg count.
@@ -505,7 +537,9 @@ def learning_curves(curves: pd.DataFrame, path: str | os.PathLike, *, trials: pd
     steps (``sim_steps``) and the bottom row the best training fitness per generation; otherwise
     (older tables) the best training fitness per generation and against training time. ``fitness``
     and ``val_metric`` map task to the name of what was measured (``FITNESS_LABELS``), for the
-    y labels. With ``trials``, only COMPLETE trials are drawn.
+    y labels. With ``trials``, only COMPLETE trials are drawn. ``start`` (columns ``trial``, ``task``,
+    ``train_init_val``: the evaluations table) puts each run's validation score before training at
+    0 physics steps, so a curve shows where it began and whether the returned checkpoint beat it.
     """
     for col in ("trial", "task", "generation", "best", "seconds"):
         if col not in curves.columns:
@@ -518,6 +552,12 @@ def learning_curves(curves: pd.DataFrame, path: str | os.PathLike, *, trials: pd
     if curves.empty:
         raise UserError("learning_curves: no rows" + (" of COMPLETE trials" if trials is not None else ""))
     fitness, val_metric = fitness or {}, val_metric or {}
+    starts: dict = {}
+    if start is not None and {"trial", "task", "train_init_val"} <= set(start.columns):
+        for t, grp in start.groupby("task"):
+            starts[str(t)] = dict(zip(grp["trial"].tolist(), grp["train_init_val"].to_numpy(dtype=float)))
+        if "task" not in curves.columns and len(starts) == 1:
+            starts[None] = next(iter(starts.values()))
     has_val = ("val" in curves.columns and "sim_steps" in curves.columns
                and np.isfinite(curves["val"].to_numpy(dtype=np.float64, na_value=np.nan)).any())
     panels = ([("sim_steps", "val"), ("generation", "best")] if has_val
@@ -526,20 +566,46 @@ def learning_curves(curves: pd.DataFrame, path: str | os.PathLike, *, trials: pd
     counts = sorted({legs.get(t) for t in curves["trial"].unique()} - {None})
     colors = leg_colors(counts) if counts else {}
     with style():
-        fig = new_figure(2.8 * len(tasks) + 0.4, 4.6)
+        fig = new_figure(2.8 * len(tasks) + 0.4, 4.6 + 0.15 * (len(colors) // 6))
+        any_start = False
         for j, task in enumerate(tasks):
             sub = _task_rows(curves, task)
+            first = starts.get(None if task is None else str(task), {})
             for row, (xcol, ycol) in enumerate(panels):
                 ax = fig.add_subplot(2, len(tasks), row * len(tasks) + j + 1)
+                drew_start = False
                 for trial, grp in sub.groupby("trial", sort=True):
                     ok = np.isfinite(grp[ycol].to_numpy(dtype=np.float64, na_value=np.nan))
-                    ax.plot(grp[xcol][ok], grp[ycol][ok], lw=0.5, alpha=0.4, color=colors.get(legs.get(trial), "#1f77b4"))
+                    xs, ys = grp[xcol][ok].to_numpy(dtype=float), grp[ycol][ok].to_numpy(dtype=float)
+                    color = colors.get(legs.get(trial), "#1f77b4")
+                    if ycol == "val" and np.isfinite(first.get(trial, np.nan)):
+                        xs, ys = np.r_[0.0, xs], np.r_[first[trial], ys]
+                        ax.plot([0.0], [first[trial]], "o", ms=1.8, color=color, alpha=0.6, mew=0)
+                        drew_start = True
+                    ax.plot(xs, ys, lw=0.5, alpha=0.4, color=color)
+                any_start = any_start or drew_start
                 if xcol == "generation":
                     for n, color in colors.items():
                         mine = sub[sub["trial"].map(legs) == n]
                         if len(mine):
                             med = mine.groupby("generation")[ycol].median()
                             ax.plot(med.index, med.to_numpy(), lw=1.6, color=color, label=f"{n} legs (median)")
+                elif ycol == "val":
+                    for n, color in colors.items():
+                        mine = sub[(sub["trial"].map(legs) == n).to_numpy(dtype=bool)]
+                        mine = mine[np.isfinite(mine["val"].to_numpy(dtype=np.float64, na_value=np.nan))]
+                        if not len(mine):
+                            continue
+                        med = mine.groupby("generation")[["sim_steps", "val"]].median()
+                        xs, ys = med["sim_steps"].to_numpy(dtype=float), med["val"].to_numpy(dtype=float)
+                        begun = [v for t, v in first.items() if legs.get(t) == n and np.isfinite(v)]
+                        if begun:
+                            xs, ys = np.r_[0.0, xs], np.r_[np.median(begun), ys]
+                        ax.plot(xs, ys, lw=1.6, color=color)
+                if xcol == "sim_steps":
+                    from matplotlib.ticker import EngFormatter
+
+                    ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # "200k": six-digit ticks run together
                 ax.set_xlabel("physics steps, training and validation (–)" if xcol == "sim_steps" else label(xcol))
                 key = None if task is None else str(task)
                 if ycol == "val":
@@ -548,18 +614,36 @@ def learning_curves(curves: pd.DataFrame, path: str | os.PathLike, *, trials: pd
                     ax.set_ylabel(fitness_label(fitness.get(key), "best training fitness"))
                 if row == 0 and task is not None:
                     ax.set_title(str(task))
-                if xcol == "generation" and j == 0 and colors:
-                    ax.legend()
+        if colors:
+            # One legend for every panel: thin lines are trials, thick ones the medians.
+            handles, names = next((h for h in (a.get_legend_handles_labels() for a in fig.axes) if h[0]), ([], []))
+            if any_start:
+                from matplotlib.lines import Line2D
+
+                handles = [*handles, Line2D([], [], ls="", marker="o", ms=3, color="0.4")]
+                names = [*names, "validation score of the start (0 steps)"]
+            if handles:
+                fig.legend(handles, names, loc="outside lower center", ncol=min(len(names), 6))
         return save(fig, path, formats)
 
 
 # --- leg-count effect by model and proxy comparison -------------------------------------------------
 
+#: Where fewer robots than this of either leg count lie within ``THIN_HALF_WIDTH`` of an eta, the
+#: leg-effect curve there rests on thin data and is drawn dashed.
+THIN_ROBOTS = 5
+THIN_HALF_WIDTH = 0.025
+
+
 def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, metric: str = "relative_distance_error",
                       n_points: int = 41, formats: Sequence[str] | None = None) -> list[Path]:
     """Effect of more legs on ``metric`` against eta (:func:`~codesign.analysis.models.leg_effects`),
-    one row per task, one column per model (OLS, rank), a line and 95% band per pair of leg counts;
-    dotted where the eta lies outside the observed range of either leg count (extrapolated)."""
+    one row per task, one column per model (OLS, rank), a line and 95% band per pair of leg counts.
+
+    Solid where both leg counts have at least :data:`THIN_ROBOTS` robots within
+    :data:`THIN_HALF_WIDTH` of that eta, dashed where one has fewer (thin data), dotted where the
+    eta lies outside the observed range of either leg count (extrapolated, no band). Each panel
+    says which side of zero means that the extra legs help."""
     from codesign.analysis.models import leg_effects
 
     if "eta" not in evaluations.columns or evaluations.empty:
@@ -577,9 +661,14 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
     models = [m for m in ("ols_hc3", "rank_hc3") if m in set(table["model"])]
     pair_colors = dict(zip(sorted({(int(a), int(b)) for a, b in zip(table["group_a"], table["group_b"])}),
                            _TASK_COLORS))
+    what = label(metric)
+    bare = what[:-4] if what.endswith(" (–)") else what
+    helps = "below 0" if METRIC_GOALS.get(metric, "min") == "min" else "above 0"
     with style():
-        fig = new_figure(3.0 * len(models) + 0.4, 2.4 * len(tasks) + 0.5)
+        fig = new_figure(3.0 * len(models) + 0.4, 2.4 * len(tasks) + 0.7)
         for i, task in enumerate(tasks):
+            rows = _task_rows(evaluations, task)
+            rows = rows[np.isfinite(rows[metric].to_numpy(dtype=float, na_value=np.nan))]
             for j, model in enumerate(models):
                 ax = fig.add_subplot(len(tasks), len(models), i * len(models) + j + 1)
                 part = table[(table["model"] == model) & ((table["task"] == task) if task is not None else True)]
@@ -589,19 +678,52 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
                         continue
                     x, e = t["eta"].to_numpy(float), t["effect"].to_numpy(float)
                     ex = t["extrapolated"].to_numpy(bool)
+                    thin = ~ex & _thin(rows, x, (a, b))
+                    ok = ~ex & ~thin
                     ax.fill_between(x, t["lo"].to_numpy(float), t["hi"].to_numpy(float), where=~ex, color=color,
                                     alpha=0.2, lw=0)
-                    ax.plot(x, np.where(ex, np.nan, e), "-", color=color, label=f"{b} vs {a} legs")
-                    ax.plot(x, np.where(ex, e, np.nan), ":", color=color, lw=0.8)
+                    # Each style's stretch keeps its neighbour's end point, so the curve has no gaps.
+                    ax.plot(x, np.where(_grow(ok), e, np.nan), "-", color=color, label=f"{b} vs {a} legs")
+                    ax.plot(x, np.where(_grow(thin), e, np.nan), "--", color=color, lw=1.0)
+                    ax.plot(x, np.where(_grow(ex), e, np.nan), ":", color=color, lw=0.8)
                 ax.axhline(0.0, color="0.3", lw=0.6)
+                ax.text(0.02, 0.03 if helps == "below 0" else 0.97, f"{helps}: more legs better",
+                        transform=ax.transAxes, ha="left", va="bottom" if helps == "below 0" else "top",
+                        fontsize=6, color="0.3")
                 ax.set_xlabel(label("eta"))
-                what = label(metric) if model == "ols_hc3" else f"rank fraction of {metric} (–)"
-                ax.set_ylabel(f"effect of more legs on\n{what}")
+                ylab = what if model == "ols_hc3" else f"rank fraction of {bare} (–)"
+                ax.set_ylabel(f"effect of more legs on\n{ylab}")
                 ax.set_title(f"{'' if task is None else f'{task}: '}"
                              f"{'OLS' if model == 'ols_hc3' else 'rank'} model, HC3 95% band")
         handles, labels_ = fig.axes[0].get_legend_handles_labels()
-        fig.legend(handles, labels_, loc="outside lower center", ncol=max(len(labels_), 1))
+        from matplotlib.lines import Line2D
+
+        handles += [Line2D([], [], color="0.3", ls="--", lw=1.0), Line2D([], [], color="0.3", ls=":", lw=0.8)]
+        labels_ += [f"thin: < {THIN_ROBOTS} robots of a leg count within ±{THIN_HALF_WIDTH:g} η",
+                    "extrapolated: outside a leg count's η range"]
+        fig.legend(handles, labels_, loc="outside lower center", ncol=min(len(labels_), 3))
         return save(fig, path, formats)
+
+
+def _thin(rows: pd.DataFrame, at: np.ndarray, pair: tuple[int, int]) -> np.ndarray:
+    """Whether either leg count of ``pair`` has fewer than THIN_ROBOTS robots near each eta of ``at``."""
+    legs = rows["n_legs"].to_numpy(dtype=float, na_value=np.nan)
+    eta = rows["eta"].to_numpy(dtype=float, na_value=np.nan)
+    out = np.zeros(len(at), dtype=bool)
+    for n in pair:
+        e = eta[(legs == n) & np.isfinite(eta)]
+        near = (np.abs(e[None, :] - np.asarray(at)[:, None]) <= THIN_HALF_WIDTH).sum(axis=1)
+        out |= near < THIN_ROBOTS
+    return out
+
+
+def _grow(mask: np.ndarray) -> np.ndarray:
+    """``mask`` widened by one point on each side (so that neighbouring stretches meet)."""
+    m = np.asarray(mask, dtype=bool)
+    out = m.copy()
+    out[1:] |= m[:-1]
+    out[:-1] |= m[1:]
+    return out
 
 
 def predictor_comparison(evaluations: pd.DataFrame, path: str | os.PathLike, *,
@@ -685,10 +807,20 @@ def _cloud_choice(trials: pd.DataFrame) -> tuple[list, list[str]]:
             counts = [counts[i] for i in np.unique(np.linspace(0, len(counts) - 1, 4).round().astype(int))]
         for n in counts:
             grp = ok[ok["n_legs"] == n].sort_values("eta", kind="stable")
-            for tag, pos in (("lowest η", 0), ("median η", (len(grp) - 1) // 2), ("highest η", len(grp) - 1)):
+            for tag, pos in _cloud_positions(len(grp)):
                 r = grp.iloc[pos]
                 picked.append((morphology_of(r), f"trial {r['trial']} ({tag})"))
     return [m for m, _ in picked], [t for _, t in picked]
+
+
+def _cloud_positions(n: int) -> list[tuple[str, int]]:
+    """Distinct (tag, position) picks among ``n`` bodies sorted by eta: lowest, median, highest
+    where there are three or more; a leg count with fewer says so instead of repeating a body."""
+    if n >= 3:
+        return [("lowest η", 0), ("median η", (n - 1) // 2), ("highest η", n - 1)]
+    if n == 2:
+        return [("lower η of 2", 0), ("higher η of 2", 1)]
+    return [("only body", 0)] if n == 1 else []
 
 
 def _training_names(results_dir: Path, evaluations: pd.DataFrame, curves: pd.DataFrame) -> tuple[dict, dict]:
@@ -818,7 +950,7 @@ def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None =
     else:
         fitness, val = _training_names(Path(results_dir), evaluations, curves)
         attempt("learning_curves", lambda p: learning_curves(curves, p, trials=trials, fitness=fitness,
-                                                             val_metric=val, formats=formats))
+                                                             val_metric=val, start=evaluations, formats=formats))
 
     if len(rde) and rde["n_legs"].nunique() >= 2:
         attempt("fig_leg_effects", lambda p: leg_effect_curves(rde, p, formats=formats))

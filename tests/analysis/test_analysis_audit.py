@@ -241,3 +241,33 @@ def test_summary_asks_whether_the_eta_trend_is_the_bodies_or_the_controllers(tmp
     assert abs(row["eta_slope_mpc_tracking_error_mps"] - (-0.8)) < 1e-9
     assert np.isnan(row["eta_spearman_long_tracking_error_mps"])  # constant: no rank correlation
     assert eta_figure(rows, tmp_path / "eta.png").stat().st_size > 1000
+
+
+def test_audit_figures_say_how_many_episodes_and_join_no_bodies(tmp_path, monkeypatch):
+    """The study-wide references are on all eval episodes, the MPC on its first few: every axis and
+    legend says which; one legend serves all panels; the eta figure draws markers, not lines."""
+    import numpy as np
+    import pandas as pd
+
+    import codesign.analysis.audit as audit
+
+    drawn = []
+    real = audit._save
+    monkeypatch.setattr(audit, "_save", lambda fig, path, **kw: (drawn.append(fig), real(fig, path, **kw))[1])
+    eta = np.linspace(0.3, 0.9, 6)
+    rows = pd.DataFrame({"trial": range(6), "task": "flat", "n_legs": [12, 12, 20, 20, 32, 32], "eta": eta,
+                         "eval_episodes": 32, "config": "size=2,seed=0,factor=10,mpc=4x16@0.6,legs=all",
+                         "study_tracking_error_mps": 0.9 - 0.8 * eta, "mpc_tracking_error_mps": 0.7 - 0.8 * eta,
+                         "studypol_tracking_error_mps": 0.9 - 0.8 * eta, "long_tracking_error_mps": 0.88 - 0.8 * eta})
+    audit.audit_figure(rows, tmp_path / "a.png")
+    audit.eta_figure(rows, tmp_path / "e.png")
+    panels, eta_fig = drawn
+    long_ax, mpc_ax = panels.axes
+    assert long_ax.get_xlabel().endswith("on 32 episodes") and long_ax.get_ylabel().endswith("32 episodes")
+    assert mpc_ax.get_xlabel().endswith("on 4 episodes (the MPC's)") and mpc_ax.get_ylabel().endswith("4 episodes")
+    assert mpc_ax.get_title() == "MPC (16 plans, 0.6 s) reference"
+    assert all(ax.get_legend() is None for ax in panels.axes) and len(panels.legends) == 1
+    assert [t.get_text() for t in panels.legends[0].get_texts()][:3] == ["12 legs", "20 legs", "32 legs"]
+    names = [t.get_text() for t in eta_fig.legends[0].get_texts()]
+    assert "study's controller, 32 episodes" in names and "MPC (16 plans, 0.6 s), 4 episodes" in names
+    assert all(line.get_linestyle() == "None" for line in eta_fig.axes[0].lines)  # bodies are not joined

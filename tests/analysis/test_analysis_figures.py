@@ -184,17 +184,112 @@ def test_redundancy_count_labels_are_readable_with_many_groups(captured, tmp_pat
     assert _overlaps([t.get_window_extent(renderer) for t in counts]) == []
 
 
-def test_symmetric_labels_do_not_overlap(captured, tmp_path):
+def _panel_texts(fig):
+    return [t.get_text() for ax in fig.axes for t in ax.texts]
+
+
+def _legend_texts(fig):
+    return [t.get_text() for leg in fig.legends for t in leg.get_texts()]
+
+
+def test_symmetric_designs_are_marked_without_labels_that_could_overlap(captured, tmp_path):
+    # The symmetric study: every design is symmetric, 18 leg counts close together.
     legs = np.arange(6, 42, 2)
     df = pd.DataFrame({"task": "flat", "n_legs": legs, "eta": 0.85 + 0.003 * np.arange(legs.size),
                        "relative_distance_error": 0.2 + 0.002 * np.arange(legs.size), "symmetric": True})
     figures.isotropy_vs_metrics(df, tmp_path / "f5.png", metrics=["relative_distance_error"])
+    # A redundancy study: three references among sampled bodies, two of them nearly on top of each other.
+    rng = np.random.default_rng(1)
+    sampled = pd.DataFrame({"task": "flat", "n_legs": np.repeat([12, 20, 32], 20), "eta": rng.uniform(0.5, 0.85, 60),
+                            "relative_distance_error": rng.uniform(0.1, 0.9, 60), "symmetric": False})
+    refs = pd.DataFrame({"task": "flat", "n_legs": [12, 20, 32], "eta": [0.853, 0.908, 0.910],
+                         "relative_distance_error": [0.35, 0.14, 0.145], "symmetric": True,
+                         "morphology": ["thomson:12", "thomson:20", "thomson:32"]})
+    figures.isotropy_vs_metrics(pd.concat([sampled.assign(morphology="x"), refs]), tmp_path / "f5b.png",
+                                metrics=["relative_distance_error"])
+    many, few = captured
+    for fig in (many, few):
+        assert _panel_texts(fig) == []  # nothing placed in the panels: no overlaps, no "left out" notes
+    assert "symmetric (Argus) design, ringed (18)" in _legend_texts(many)
+    assert {"Argus 12", "Argus 20", "Argus 32"} <= set(_legend_texts(few))
+    markers = {tuple(np.round(c.get_paths()[0].vertices, 3).ravel()) for c in few.axes[0].collections[-3:]}
+    assert len(markers) == 3  # one marker shape per reference design
+
+
+def test_redundancy_boxplots_show_the_true_bin_edges_and_explain_only_what_is_drawn(captured, tmp_path):
+    from codesign.analysis.stats import Binning
+
+    assert figures.edge_labels([0.505, 0.59, 0.675, 0.76, 0.845]) == ["0.505", "0.590", "0.675", "0.760", "0.845"]
+    assert figures.edge_labels([0.25, 0.5, 0.75]) == ["0.25", "0.50", "0.75"]
+    rng = np.random.default_rng(0)
+    df = pd.DataFrame({"task": "flat", "n_legs": np.repeat([12, 20], 40), "eta": rng.uniform(0.505, 0.845, 80),
+                       "relative_distance_error": np.r_[rng.normal(0.7, 0.05, 40), rng.normal(0.3, 0.05, 40)]})
+    binning = Binning(metric="eta", bins=4, range=(0.505, 0.845), source="quotas")
+    figures.redundancy_boxplots(df, tmp_path / "s3.png", binning=binning)
+    # One bin whose cells are too small for any pair to reach p < 0.05: it is greyed and explained.
+    thin = pd.concat([df[df["eta"] > 0.6], df[df["eta"] <= 0.6].groupby("n_legs").head(2)])
+    figures.redundancy_boxplots(thin, tmp_path / "s3b.png", binning=binning)
+    full, greyed = captured
+    ticks = [t.get_text() for t in full.axes[0].get_xticklabels()]
+    assert ticks == ["0.505–0.590", "0.590–0.675", "0.675–0.760", "0.760–0.845"]
+    assert "Grey" not in full._suptitle.get_text() and "Grey" in greyed._suptitle.get_text()
+    renderer = full.canvas.get_renderer()
+    page = full.bbox
+    for fig in (full, greyed):
+        for text in [fig._suptitle, *(ax.title for ax in fig.axes)]:
+            box = text.get_window_extent(renderer)
+            assert box.x0 >= page.x0 and box.x1 <= page.x1, text.get_text()  # no title runs off the page
+
+
+def test_leg_effects_name_the_metric_say_which_way_is_better_and_mark_thin_data(captured, tmp_path):
+    rng = np.random.default_rng(2)
+    dense = rng.uniform(0.3, 0.9, 120)
+    sparse = np.r_[rng.uniform(0.3, 0.6, 4), rng.uniform(0.6, 0.9, 80)]  # 20 legs: few robots below 0.6
+    df = pd.DataFrame({"task": "flat", "n_legs": np.r_[np.full(dense.size, 12), np.full(sparse.size, 20)],
+                       "eta": np.r_[dense, sparse]})
+    df["relative_distance_error"] = 1.0 - df["eta"] - 0.1 * (df["n_legs"] == 20) + rng.normal(0, 0.03, len(df))
+    figures.leg_effect_curves(df, tmp_path / "le.png")
     (fig,) = captured
-    renderer = fig.canvas.get_renderer()
-    labels = [t for ax in fig.axes for t in ax.texts if t.get_text().startswith("Argus")]
-    assert labels and _overlaps([t.get_window_extent(renderer) for t in labels]) == []
-    omitted = [t.get_text() for ax in fig.axes for t in ax.texts if "left out" in t.get_text()]
-    assert len(labels) + sum(int(t.split()[0]) for t in omitted) == legs.size
+    ylabels = [ax.get_ylabel() for ax in fig.axes]
+    assert all("_" not in y for y in ylabels), ylabels  # no raw column names
+    assert "rank fraction of relative distance error (–)" in ylabels[1]
+    assert all("below 0: more legs better" in [t.get_text() for t in ax.texts] for ax in fig.axes)
+    for ax in fig.axes:
+        dashed = [ln for ln in ax.lines if ln.get_linestyle() == "--" and np.isfinite(ln.get_ydata()).any()]
+        assert dashed, "thin stretch not marked"
+        x = np.asarray(dashed[0].get_xdata())[np.isfinite(dashed[0].get_ydata())]
+        assert x.max() < 0.65  # only where the 20-leg bodies are few
+    assert any(t.startswith("thin: < 5 robots") for t in _legend_texts(fig))
+
+
+def test_learning_curves_start_at_the_starts_score(captured, results_dir, tmp_path):
+    from codesign.analysis import load_learning_curves
+
+    trials, evaluations = load(results_dir)
+    curves = load_learning_curves(results_dir)
+    new = curves.assign(policy=curves["best"], val=-curves["best"].abs(), sim_steps=1000 * (curves["generation"] + 1))
+    start = evaluations[["trial", "task"]].assign(train_init_val=-1.5 - 0.001 * evaluations["trial"])
+    figures.learning_curves(new, tmp_path / "lc.png", trials=trials, start=start)
+    (fig,) = captured
+    top = fig.axes[0]  # flat, validation score against physics steps
+    at_zero = {round(float(y), 6) for ln in top.lines for x, y in zip(ln.get_xdata(), ln.get_ydata()) if x == 0.0}
+    done = set(trials.loc[trials["state"] == "COMPLETE", "trial"])
+    wanted = {round(-1.5 - 0.001 * t, 6) for t in start.loc[start["task"] == "flat", "trial"] if t in done}
+    assert wanted and wanted <= at_zero
+
+
+def test_acceleration_clouds_never_show_one_body_twice():
+    assert [p for _, p in figures._cloud_positions(1)] == [0]
+    assert [p for _, p in figures._cloud_positions(2)] == [0, 1]
+    assert [p for _, p in figures._cloud_positions(7)] == [0, 3, 6]
+    trials = pd.DataFrame({"trial": [10, 11, 12, 13], "state": "COMPLETE", "n_legs": [20, 20, 32, 12],
+                           "eta": [0.3, 0.6, 0.5, 0.7], "generator": "random", "morphology": "m",
+                           "directions": [np.eye(3).ravel().tolist() * 2] * 4})
+    _, titles = figures._cloud_choice(trials.assign(directions=[None] * 4).assign(
+        directions=lambda d: [figures._as_morphology(f"thomson:{n}").directions.ravel().tolist() for n in d["n_legs"]]))
+    numbers = [t.split()[1] for t in titles]
+    assert len(numbers) == len(set(numbers)) == 4
+    assert "trial 10 (lower η of 2)" in titles and "trial 13 (only body)" in titles
 
 
 def test_learning_curves_say_what_the_fitness_is(captured, results_dir, tmp_path):
