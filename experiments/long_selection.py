@@ -11,6 +11,7 @@ import sys
 
 import numpy as np
 import pandas as pd
+import provenance
 from scipy.stats import spearmanr
 
 from codesign.analysis.io import load, morphology_of
@@ -19,6 +20,7 @@ from codesign.control.training import TrainConfig, evaluate, train
 from codesign.sim.runner import EpisodeRunner
 from codesign.study.spec import load_spec
 
+provenance.announce()
 R = "results/redundancy-small-v2"
 legs = int(sys.argv[1])
 audit = pd.read_parquet(f"{R}/audit.parquet")

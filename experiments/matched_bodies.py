@@ -10,7 +10,10 @@ Usage: python experiments/matched_bodies.py TASK LEGS ETA[,ETA...] [EPISODES]
        python experiments/matched_bodies.py --summary LOG [LOG...]   # pooled over the logs' bodies
 The summary gives, per leg-count step, the median and mean difference over eta targets (tracking
 error, m/s) of the study's scores (32 episodes), of the stored policy and of the planner (the
-same 4 episodes), and on how many targets the planner's difference is the smaller.
+same 4 episodes), and on how many targets the planner's difference is the smaller; then, for the
+planner, the mean difference with its 95% t interval over the pairs and on how many pairs the
+extra legs score better, with a two-sided sign test. A (target, leg count) found in several logs
+counts once (the last log's line), so logs that repeat a body do not double it.
 """
 from __future__ import annotations
 
@@ -18,6 +21,7 @@ import sys
 import time
 
 import numpy as np
+import provenance
 
 from codesign.analysis.io import load, morphology_of, sampled, with_designs
 from codesign.control.io import load_policy
@@ -96,9 +100,25 @@ def summary(paths: list[str]) -> None:
                   f"{mean[0]:+.3f}, policy (same episodes) {med[1]:+.3f} / {mean[1]:+.3f}, MPC {med[2]:+.3f} / "
                   f"{mean[2]:+.3f}; the MPC's difference is smaller in size than the study's on "
                   f"{int((np.abs(d[:, 2]) < np.abs(d[:, 0])).sum())} of {len(d)}")
+            print(f"    MPC: {interval(d[:, 2])}")
+
+
+def interval(d: np.ndarray) -> str:
+    """Mean of the paired differences with its 95% t interval, and a sign test of "more legs better"."""
+    from scipy.stats import binomtest, t as student_t
+
+    n, mean = len(d), float(np.mean(d))
+    if n < 2:
+        return f"mean {mean:+.3f} (one pair: no interval)"
+    half = float(student_t.ppf(0.975, n - 1) * np.std(d, ddof=1) / np.sqrt(n))
+    better = int((d < 0).sum())
+    p = binomtest(better, int((d != 0).sum()), 0.5).pvalue if (d != 0).any() else 1.0
+    return (f"mean {mean:+.3f}, 95% interval [{mean - half:+.3f}, {mean + half:+.3f}] over {n} pairs; more legs "
+            f"better on {better} of {n} (sign test p = {p:.2f})")
 
 
 if __name__ == "__main__":
+    provenance.announce()
     if sys.argv[1] == "--summary":
         summary(sys.argv[2:])
         sys.exit(0)

@@ -5,9 +5,12 @@ Scores on 32 `val` episodes of seed 99 (never `eval`). Figures: see the issue no
 """
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
+import provenance
 import torch
+from mpc_distillation import collect as _collect  # the script's folder is on sys.path when it is run
 
 from codesign.analysis.io import load, morphology_of
 from codesign.control.policy import SharedLegPolicy
@@ -16,8 +19,7 @@ from codesign.sim.runner import EpisodeRunner
 from codesign.sim.tasks import default_config
 
 torch.set_num_threads(1)
-sys.path.insert(0, "experiments")
-from mpc_distillation import collect as _collect  # noqa: E402
+OUT = Path(__file__).resolve().parent / "output" / "mlp_distillation"
 
 
 def collect(*args, **kw):
@@ -32,14 +34,16 @@ def fit(arch, X, Y, epochs=60, seed=0, x0=None):
         x0 = arch.init_params(np.random.default_rng(seed), scale=1.0)
     layers, off = [], 0
     for a, b in shapes:
-        w = torch.tensor(x0[off:off + a * b].reshape(a, b), requires_grad=True); off += a * b
-        c = torch.tensor(x0[off:off + b], requires_grad=True); off += b
+        w = torch.tensor(x0[off:off + a * b].reshape(a, b), requires_grad=True)
+        off += a * b
+        c = torch.tensor(x0[off:off + b], requires_grad=True)
+        off += b
         layers.append((w, c))
-    params = [p for l in layers for p in l]
+    params = [p for layer in layers for p in layer]
     opt = torch.optim.Adam(params, lr=3e-3)
     Xt, Yt = torch.tensor(X), torch.tensor(Y)
     n = len(Xt)
-    for ep in range(epochs):
+    for _ in range(epochs):
         perm = torch.randperm(n, generator=g)
         for i in range(0, n, 512):
             idx = perm[i:i + 512]
@@ -49,14 +53,17 @@ def fit(arch, X, Y, epochs=60, seed=0, x0=None):
                 if d < len(layers) - 1:
                     h = torch.tanh(h)
             loss = ((torch.tanh(h[:, 0]) - Yt[idx]) ** 2).mean()
-            opt.zero_grad(); loss.backward(); opt.step()
-    flat = np.concatenate([p.detach().numpy().ravel() for l in layers for p in l])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    flat = np.concatenate([p.detach().numpy().ravel() for layer in layers for p in layer])
     pred = arch.act(flat, X[None])[0]
     r2 = 1 - ((pred - Y) ** 2).mean() / Y.var()
     return flat, float(r2)
 
 
 if __name__ == "__main__":
+    provenance.announce()
     t = int(sys.argv[1])
     n_ep = int(sys.argv[2]) if len(sys.argv) > 2 else 8
     hidden = tuple(int(h) for h in sys.argv[3].split(",")) if len(sys.argv) > 3 else (64, 64)
@@ -85,4 +92,7 @@ if __name__ == "__main__":
         X, Y = np.concatenate([X, X2]), np.concatenate([Y, Y2])
         w, r2 = fit(arch, X, Y, x0=w, epochs=40)
         print("DAgger", it, X.shape, f"r2 {r2:.2f}", val(w, hidden), f"{time.perf_counter()-t0:.0f}s", flush=True)
-    np.save(f"/tmp/explore/mlp_dagger_{t}_{'-'.join(map(str, hidden))}_{labels}.npy", w)
+    OUT.mkdir(parents=True, exist_ok=True)
+    out = OUT / f"mlp_dagger_{t}_{'-'.join(map(str, hidden))}_{labels}.npy"
+    np.save(out, w)
+    provenance.stamp(out)

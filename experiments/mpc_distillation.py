@@ -11,8 +11,10 @@ not roll: the linear class cannot imitate the planner's state-dependent pushes.
 import dataclasses
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
+import provenance
 
 from codesign.analysis.io import load, morphology_of
 from codesign.control.mpc import MPCConfig, Planner
@@ -20,6 +22,9 @@ from codesign.control.policy import FeatureMap, SharedLegPolicy
 from codesign.control.training import TrainConfig, evaluate, start_params
 from codesign.sim.runner import EpisodeRunner
 from codesign.sim.tasks import default_config, sample_episodes
+
+OUT = Path(__file__).resolve().parent / "output" / "mpc_distillation"
+
 
 def collect(morph, task, seed, indices, split, student=None, beta=1.0, cfg=None, rng_seed=0, labels="action",
             arch=None, nthread=None):
@@ -68,7 +73,9 @@ def fit(X, Y, ridge=1e-2, iters=8, x0=None):
         w = w - np.linalg.solve(J.T @ J + R, J.T @ r + R @ w)
     return w
 
+
 if __name__ == "__main__":
+    provenance.announce()
     t = int(sys.argv[1])
     n_ep = int(sys.argv[2]) if len(sys.argv) > 2 else 8
     labels = sys.argv[3] if len(sys.argv) > 3 else "action"  # or "target"
@@ -78,6 +85,7 @@ if __name__ == "__main__":
     task = default_config("flat")
     prior = start_params(SharedLegPolicy(()), TrainConfig())[0]
     r = EpisodeRunner(m)
+
     def val(p):
         s = evaluate(m, task, p, episodes=32, seed=99, runner=r, split="val").summary()
         return f"te {s['tracking_error_mps']:.3f} rde {s['relative_distance_error']:.3f} succ {s['success_rate']:.2f}"
@@ -95,4 +103,6 @@ if __name__ == "__main__":
         X, Y = np.concatenate([X, X2]), np.concatenate([Y, Y2])
         w = fit(X, Y, 1e-3)
         print("DAgger", it, X.shape, val(w), f"{time.perf_counter()-t0:.0f}s", flush=True)
-    np.save(f"/tmp/explore/dagger_{t}.npy", w)
+    OUT.mkdir(parents=True, exist_ok=True)
+    np.save(OUT / f"dagger_{t}.npy", w)
+    provenance.stamp(OUT / f"dagger_{t}.npy")

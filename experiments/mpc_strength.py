@@ -50,6 +50,7 @@ import json
 import sys
 import time
 
+import provenance
 
 from codesign.analysis.io import load, morphology_of
 from codesign.control.mpc import MPCConfig, run_mpc
@@ -59,6 +60,7 @@ from codesign.control.policy import SharedLegPolicy
 from codesign.control.training import evaluate
 from codesign.study.spec import load_spec
 
+provenance.announce()
 R = "results/redundancy-small-v2"
 mode = sys.argv[1] if sys.argv[1].startswith("--") else ""
 args = sys.argv[2:] if mode else sys.argv[1:]
@@ -98,6 +100,8 @@ def run_nominal(morph, episodes):
             session.backend.models = own
         session.step(planner.action(targets))
     return session.results()
+
+
 for trial in wanted:
     row = trials[trials.trial == trial].iloc[0]
     morph = morphology_of(row)

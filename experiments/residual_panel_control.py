@@ -1,16 +1,21 @@
-"""Controls for residual_panel.py on the same bodies and val episodes: the full search of the linear
-prior alone (population 16; is the gain the branch's or the wider search's?) and the branch with
-another training seed (how much does one run vary?). Uses the package's branch (training.branch).
+"""Controls for the branch on the v2 failure panel, 32 val episodes of seed 99: the full search of the
+linear prior alone (population 16; is the gain the branch's or the wider search's?) and the branch
+with another training seed (how much does one run vary?). Uses the package's branch (training.branch);
+the first comparison, residual_panel.py, ran the branch before it was in the package and was
+removed (see experiments/README.md).
 
 Usage: python experiments/residual_panel_control.py TRIALS
 """
 import sys
+
+import provenance
 
 from codesign.analysis.io import load, morphology_of
 from codesign.control.training import TrainConfig, evaluate, train
 from codesign.sim.runner import EpisodeRunner
 from codesign.sim.tasks import default_config
 
+provenance.announce()
 trials, _ = load("results/redundancy-small-v2")
 by = trials.set_index("trial")
 task = default_config("flat")

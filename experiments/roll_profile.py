@@ -24,10 +24,13 @@ import sys
 
 import numpy as np
 
+import provenance
+
 import codesign.control.training as training
 from codesign.analysis.io import load, morphology_of
-from codesign.control.policy import (N_HARMONICS, N_MODULATORS, N_OWN, ROLL_RADIUS_M, FeatureMap, SharedLegPolicy,
-                                     _command_frame, _harmonics)
+from codesign.control.policy import N_HARMONICS, N_MODULATORS, N_OWN, FeatureMap, SharedLegPolicy
+from codesign.control.prior import load_prior_policy
+from codesign.morphology import parse
 from codesign.sim.runner import EpisodeRunner
 from codesign.sim.tasks import default_config, sample_episodes
 
@@ -64,13 +67,12 @@ class RollFeatureMap(FeatureMap):
 
     def __call__(self, obs) -> np.ndarray:
         base = super().__call__(obs)
-        w_mean = np.mean(self._ang_vel, axis=0)
-        vel = ROLL_RADIUS_M * np.stack([w_mean[:, 1], -w_mean[:, 0], np.zeros(len(w_mean))], axis=1)
-        e1, e2 = _command_frame(obs.command, vel)
-        a1 = np.einsum("bni,bi->bn", obs.leg_axis, e1)
-        a2 = np.einsum("bni,bi->bn", obs.leg_axis, e2)
-        a3 = obs.leg_axis[..., 2]
-        extra = [h * m[:, None] for m in roll_modulators(obs.leg_pos, a1, a2, a3) for h in _harmonics(a1, a2, a3)]
+        # The first modulator block is the constant one, so its columns are the package's harmonics of
+        # each leg axis in the command frame, and columns 1-3 the axis itself: the same frame and
+        # harmonics as the policy's own features, without re-deriving them.
+        harm = base[..., :N_HARMONICS]
+        a1, a2, a3 = harm[..., 1], harm[..., 2], harm[..., 3]
+        extra = [harm[..., k] * m[:, None] for m in roll_modulators(obs.leg_pos, a1, a2, a3) for k in range(N_HARMONICS)]
         return np.concatenate([base, np.stack(extra, axis=-1)], axis=-1)
 
 
@@ -99,8 +101,6 @@ def _patched(fmap_cls, arch):
 
 def _body(name: str):
     """(label, morphology, study training seed, eta) of a `redundancy-small-v2` trial number or a named body."""
-    from codesign.morphology import parse
-
     if not str(name).isdigit():
         return name, parse(name), 0, float("nan")
     trials, evaluations = load("results/redundancy-small-v2")
@@ -147,13 +147,7 @@ def headroom(t: int, steps: int, which: str = "roll") -> None:
 def prior(which: str, generations: int, out: str, sigma0: float = 0.1) -> None:
     """Continue the shipped prior across the README's train-prior bodies, with (``roll``) or without
     (``linear``, the control arm: same start, budget and seed) the roll features."""
-    import argparse
-
-    from codesign.cli.train_cmd import _pool
-
-    args = argparse.Namespace(search_space="search_spaces/redundancy.yaml", bodies=48, val_bodies=6, thomson="6-40:2",
-                              seed=0)
-    bodies, val_bodies = _pool(args)
+    bodies, val_bodies = prior_bodies()
     lin = SharedLegPolicy(())
     p_lin = training.start_params(lin, training.TrainConfig())[0]
     cfg = training.TrainConfig(generations=generations, max_wall_s=None, population=12, val_every=5, sigma0=sigma0,
@@ -169,6 +163,13 @@ def prior(which: str, generations: int, out: str, sigma0: float = 0.1) -> None:
     print(f"{which}: {res.generations} gens, {res.sim_steps} steps, {res.core_seconds:.0f} core-s, val "
           f"{res.init_val:.4f} -> {res.val:.4f} (generation {res.chosen_generation})", flush=True)
     np.save(out, res.params)
+
+
+def prior_bodies() -> tuple[list, list]:
+    """(training bodies, validation bodies) of the README's train-prior command, as the shipped prior
+    recorded them (its meta lists every body's spec; parsing them gives the same layouts)."""
+    meta = load_prior_policy().meta["morphology"]
+    return [parse(s) for s in meta["train_bodies"]], [parse(s) for s in meta["val_bodies"]]
 
 
 PANEL = (33, 31, 40, 15, 49, 47, 128, 139, 382, 123, 218)  # bench protocol's failure panel of v2, then 123, 218
@@ -207,6 +208,7 @@ def panel(bodies: str = "") -> None:
 
 
 if __name__ == "__main__":
+    provenance.announce()
     if sys.argv[1] == "headroom":
         headroom(int(sys.argv[2]), int(sys.argv[3]) if len(sys.argv) > 3 else 5_736_000,
                  sys.argv[4] if len(sys.argv) > 4 else "roll")

@@ -9,21 +9,29 @@ bodies (by 0.01-0.06 m/s), a higher one on 3 (by up to 0.10), ties on 2: the dir
 gains+rule searches, which per-body training can take or leave.
 """
 import numpy as np
+import provenance
+
 from codesign.analysis.io import load, morphology_of
-from codesign.control.policy import SharedLegPolicy, N_HARMONICS
+from codesign.control.policy import N_HARMONICS, SharedLegPolicy
 from codesign.control.training import TrainConfig, evaluate, start_params
 from codesign.sim.runner import EpisodeRunner
+
+provenance.announce()
 R = "results/redundancy-small-v2"
 trials, ev = load(R)
-picks = [33,31,40,15,49,47,128,139,382]
+picks = [33, 31, 40, 15, 49, 47, 128, 139, 382]
 arch = SharedLegPolicy(())
 prior = start_params(arch, TrainConfig())[0]
-def rule(g=1.0, fb=0.0, fbs=0.0):
+
+
+def rule(g=1.0, fb=0.0):
     p = np.zeros(arch.n_params)
-    p[1], p[5] = -2.0*g, 3.0*g
+    p[1], p[5] = -2.0 * g, 3.0 * g
     # modulator 2 = forward speed error (v - v*)/0.8: negative when slow -> push more
-    p[2*N_HARMONICS+1], p[2*N_HARMONICS+5] = 2.0*fb, -3.0*fb
+    p[2 * N_HARMONICS + 1], p[2 * N_HARMONICS + 5] = 2.0 * fb, -3.0 * fb
     return p
+
+
 cands = {"prior": prior, "rule": rule(), "rule_g0.6": rule(0.6), "rule_g1.5": rule(1.5),
          "rule_fb1": rule(1, 1), "rule_fb2": rule(1, 2), "rule_g0.6_fb2": rule(0.6, 2), "prior+rule": prior + rule()}
 by = trials.set_index("trial")

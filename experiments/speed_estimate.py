@@ -22,6 +22,7 @@ Measured 2026-12-17 (`python experiments/speed_estimate.py dodecahedron thomson:
 import sys
 
 import numpy as np
+import provenance
 
 from codesign.control.policy import ROLL_RADIUS_M, FeatureMap, SharedLegPolicy
 from codesign.control.training import TrainConfig, start_params
@@ -49,8 +50,6 @@ def logged_policy(true_along: list, est_along: list):
     return policy
 
 
-
-
 def scaled(name: str) -> None:
     from codesign.control.policy import N_HARMONICS
     from codesign.control.training import evaluate
@@ -68,6 +67,7 @@ def scaled(name: str) -> None:
                   f"distance error {s['relative_distance_error']:.3f}", flush=True)
 
 
+provenance.announce()
 if sys.argv[1:2] == ["--scale"]:
     for name in sys.argv[2:] or ["dodecahedron"]:
         scaled(name)

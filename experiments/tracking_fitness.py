@@ -8,12 +8,15 @@ tracking_error,relative_distance_error`: 0.248 -> 0.239 and 0.248.
 """
 import sys
 
+import provenance
+
 from codesign.analysis.io import load, morphology_of
 from codesign.control.policy import SharedLegPolicy
 from codesign.control.training import TrainConfig, evaluate, start_params, train
 from codesign.morphology import parse
 from codesign.sim.runner import EpisodeRunner
 
+provenance.announce()
 trials, ev = load("results/redundancy-small-v2")
 by = trials.set_index("trial")
 seeds = {int(r.trial): int(r.train_seed) for r in ev[ev["task"] == "flat"].itertuples()}

@@ -1,0 +1,66 @@
+"""What per-body training adds on held-out episodes, from the committed tables (no simulation).
+
+Per study: on the audited bodies (``audit.parquet``), the study's trained policy against the
+packaged prior with no training (``prior_*``), both scored on the study's own ``eval`` episodes;
+differences are untrained minus trained, so positive means training helped. Then which checkpoint
+training returned (``train_chosen_generation`` of ``evaluations.parquet``: -1 is the start, the
+others the validation checks), against a uniform choice, chi-square; and the rank correlation of
+eta with each score.
+
+Usage: python experiments/training_heldout.py [RESULTS_DIR ...]
+  (default results/redundancy-small-v2 results/redundancy-powered)
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import provenance
+from scipy import stats
+
+from codesign.analysis.audit import AUDIT_FILE
+from codesign.analysis.io import load
+
+METRICS = (("relative_distance_error", "relative distance error"), ("tracking_error_mps", "tracking error (m/s)"))
+
+
+def gain(untrained: pd.Series, trained: pd.Series) -> str:
+    d = (untrained - trained).to_numpy(dtype=float)
+    d = d[np.isfinite(d)]
+    n = len(d)
+    half = float(stats.t.ppf(0.975, n - 1) * d.std(ddof=1) / np.sqrt(n)) if n > 1 else float("nan")
+    return (f"{n} bodies: median {np.median(d):+.4f}, mean {d.mean():+.4f}, 95% t interval "
+            f"[{d.mean() - half:+.4f}, {d.mean() + half:+.4f}]; training better on {int((d > 0).sum())}, worse on "
+            f"{int((d < 0).sum())}, equal on {int((d == 0).sum())}")
+
+
+def report(root: Path) -> None:
+    print(f"== {root}")
+    audit = pd.read_parquet(root / AUDIT_FILE)
+    episodes = sorted(set(audit["eval_episodes"].astype(int)))
+    for task, rows in audit.groupby("task"):
+        print(f"{task}, audited bodies, untrained (prior, zero shot) minus trained, on {episodes} eval episodes:")
+        for col, name in METRICS:
+            print(f"  {name}: {gain(rows[f'prior_{col}'], rows[f'study_{col}'])}")
+        for col, name in METRICS:
+            rho = {k: stats.spearmanr(rows["eta"], rows[f"{k}_{col}"]).statistic for k in ("prior", "study")}
+            same = stats.spearmanr(rows[f"prior_{col}"], rows[f"study_{col}"]).statistic
+            print(f"  Spearman(eta, {name}): untrained {rho['prior']:+.2f}, trained {rho['study']:+.2f}; "
+                  f"Spearman(untrained, trained) {same:+.2f}")
+    _, evaluations = load(root)
+    chosen = evaluations["train_chosen_generation"].dropna().astype(int)
+    counts = chosen.value_counts().sort_index()
+    test = stats.chisquare(counts.to_numpy())
+    print(f"returned checkpoint (generation: runs), all {len(chosen)} body-task runs: {counts.to_dict()}; "
+          f"chi-square against uniform over the {len(counts)} candidates: {test.statistic:.2f}, p = {test.pvalue:.2f}")
+    for task, grp in evaluations.groupby("task"):
+        c = grp["train_chosen_generation"].dropna().astype(int).value_counts().sort_index()
+        print(f"  {task}: {c.to_dict()}, p = {stats.chisquare(c.to_numpy()).pvalue:.2f}")
+
+
+if __name__ == "__main__":
+    provenance.announce()
+    for folder in sys.argv[1:] or ["results/redundancy-small-v2", "results/redundancy-powered"]:
+        report(Path(folder))
