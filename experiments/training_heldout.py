@@ -4,8 +4,9 @@ Per study: on the audited bodies (``audit.parquet``), the study's trained policy
 packaged prior with no training (``prior_*``), both scored on the study's own ``eval`` episodes;
 differences are untrained minus trained, so positive means training helped. Then which checkpoint
 training returned (``train_chosen_generation`` of ``evaluations.parquet``: -1 is the start, the
-others the validation checks), against a uniform choice, chi-square; and the rank correlation of
-eta with each score.
+others the validation checks), against a uniform choice, chi-square; the rank correlation of eta
+with each score; and, over all bodies, how often and by how much the returned checkpoint's
+validation score beats the start's (what training reports, on the episodes it chose on).
 
 Usage: python experiments/training_heldout.py [RESULTS_DIR ...]
   (default results/redundancy-small-v2 results/redundancy-powered)
@@ -21,7 +22,7 @@ import provenance
 from scipy import stats
 
 from codesign.analysis.audit import AUDIT_FILE
-from codesign.analysis.io import load
+from codesign.analysis.io import load, sampled, with_designs
 
 METRICS = (("relative_distance_error", "relative distance error"), ("tracking_error_mps", "tracking error (m/s)"))
 
@@ -49,7 +50,16 @@ def report(root: Path) -> None:
             same = stats.spearmanr(rows[f"prior_{col}"], rows[f"study_{col}"]).statistic
             print(f"  Spearman(eta, {name}): untrained {rho['prior']:+.2f}, trained {rho['study']:+.2f}; "
                   f"Spearman(untrained, trained) {same:+.2f}")
-    _, evaluations = load(root)
+    trials, evaluations = load(root)
+    ev = sampled(with_designs(trials, evaluations))  # the study's sampled bodies, references left out
+    ev = ev[np.isfinite(ev["train_init_val"].to_numpy(dtype=float)) & ev["eta"].notna()]
+    print("validation score (higher is better) of the returned checkpoint against the start, per task and leg count:")
+    for (task, legs), grp in ev.groupby(["task", "n_legs"]):
+        up = grp["train_val"] - grp["train_init_val"]
+        rho0 = stats.spearmanr(grp["eta"], grp["train_init_val"]).statistic
+        rho1 = stats.spearmanr(grp["eta"], grp["train_val"]).statistic
+        print(f"  {task} {legs} legs: improved in {(up > 0).mean():.0%} of {len(grp)} runs, median gain "
+              f"{up.median():+.3f}; Spearman(eta, val score) start {rho0:+.2f}, returned {rho1:+.2f}")
     chosen = evaluations["train_chosen_generation"].dropna().astype(int)
     counts = chosen.value_counts().sort_index()
     test = stats.chisquare(counts.to_numpy())
