@@ -25,11 +25,14 @@ def _git(*args: str) -> str | None:
 
 
 def commit() -> str:
-    """``<sha>``, ``<sha>+dirty`` when tracked files differ from it, or ``unknown`` outside git."""
+    """``<sha>``, ``<sha>+dirty`` when tracked files differ from it, or ``unknown`` outside git.
+
+    ``experiments/output/`` does not count: a log redirected onto its committed copy is changed
+    before the script starts, and it is output, not input."""
     sha = _git("rev-parse", "HEAD")
     if sha is None:
         return "unknown"
-    dirty = _git("status", "--porcelain", "--untracked-files=no")
+    dirty = _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)experiments/output")
     return f"{sha}+dirty" if dirty else sha
 
 
