@@ -371,7 +371,7 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
     from matplotlib.patches import Patch
 
     n_bins = binning.bins if binning is not None else bins
-    grey_drawn = False
+    grey_drawn = brackets_drawn = False
     with style():
         fig = new_figure(max(6.0, 0.75 * n_bins + 0.25 * n_bins * max(len(all_groups) - 3, 0) + 1.0),
                          2.6 * len(panels) + 0.4)
@@ -415,6 +415,7 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
                 rows = rows.assign(_w=[abs(all_groups.index(int(a)) - all_groups.index(int(c)))
                                        for a, c in zip(rows["group_a"], rows["group_b"])]).sort_values("_w", kind="stable")
                 for _, r in rows.iterrows():
+                    brackets_drawn = True
                     x0, x1 = pos_of[(int(b), int(r["group_a"]))], pos_of[(int(b), int(r["group_b"]))]
                     ax.plot([x0, x0, x1, x1], [level, level + 0.02 * span, level + 0.02 * span, level], color="k", lw=0.5)
                     ax.text((x0 + x1) / 2, level + 0.02 * span, str(r["stars"]), ha="center", va="bottom", fontsize=6)
@@ -429,8 +430,11 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
             ax.set_ylabel(label(metric))
             if task is not None:
                 ax.set_title(str(task))
-        caption = ("Numbers: robots per box. Brackets: Bonferroni-adjusted Mann–Whitney U between leg counts "
-                   "(* p<0.05, ** p<0.01, *** p<0.001).")
+        # No-break spaces keep each star with its p when the caption wraps.
+        test = "Bonferroni-adjusted Mann–Whitney U between leg counts"
+        caption = "Numbers: robots per box. " + (
+            f"Brackets: {test} (*\u00a0p<0.05, **\u00a0p<0.01, ***\u00a0p<0.001)." if brackets_drawn
+            else f"No pair differs at p<0.05 ({test}).")
         if grey_drawn:
             caption += " Grey: no pair can reach p<0.05 at its counts."
         # A figure-wide caption, wrapped to the figure: one panel title this long runs off the page.

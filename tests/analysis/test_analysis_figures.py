@@ -233,6 +233,12 @@ def test_redundancy_boxplots_show_the_true_bin_edges_and_explain_only_what_is_dr
     ticks = [t.get_text() for t in full.axes[0].get_xticklabels()]
     assert ticks == ["0.505–0.590", "0.590–0.675", "0.675–0.760", "0.760–0.845"]
     assert "Grey" not in full._suptitle.get_text() and "Grey" in greyed._suptitle.get_text()
+    assert "Brackets" in full._suptitle.get_text()
+    # Two robots per cell: no pair can differ, so no bracket is drawn and the caption says so.
+    figures.redundancy_boxplots(df.groupby(["n_legs", pd.cut(df["eta"], [0.505, 0.59, 0.675, 0.76, 0.845])],
+                                           observed=True).head(2), tmp_path / "s3c.png", binning=binning)
+    caption = captured[2]._suptitle.get_text()
+    assert "Brackets" not in caption and "No pair differs at p<0.05" in caption and "Grey" in caption
     renderer = full.canvas.get_renderer()
     page = full.bbox
     for fig in (full, greyed):
