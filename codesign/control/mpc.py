@@ -21,7 +21,7 @@ from codesign.morphology import Morphology
 from codesign.sim.config import RobotConfig
 from codesign.sim.tasks import TaskConfig, default_config, sample_episodes
 
-__all__ = ["MPCConfig", "run_mpc"]
+__all__ = ["MPCConfig", "Planner", "run_mpc"]
 
 
 @dataclass(frozen=True)
