@@ -178,7 +178,7 @@ class Planner:
         self.nominal = np.zeros((session.size, cfg.knots, self.n))
         self.weights = 1.0 / (1.0 + np.arange(self.n_plan))  # nearer steps count more: they are surer
         self.steps = np.arange(self.n_plan)
-        self.plan = np.zeros((session.size, self.n_plan, self.n))  # the plan being followed
+        self.current = np.zeros((session.size, self.n_plan, self.n))  # the plan being followed
         self.since = np.full(session.size, cfg.replan_every)  # control steps since that plan was made
         self.policies = dict(policies or {})
         missing = [c for c in cfg.candidates if c not in self.policies]
@@ -289,7 +289,7 @@ class Planner:
             centre, noise = self._knots_of(best_plan, 0), noise * cfg.shrink
         self.picks[best_from] += 1
         self.plans += 1
-        self.plan[e] = best_plan
+        self.current[e] = best_plan
         self.since[e] = 0
         # The winner, shifted to where the next plan starts, warm-starts it.
         self.nominal[e] = self._knots_of(best_plan, cfg.replan_every)
@@ -304,9 +304,11 @@ class Planner:
             if self.since[e] >= self.cfg.replan_every:
                 self._replan(e)
                 self.made[e] += 1
-            out[e] = self.plan[e, min(self.since[e], self.n_plan - 1)]
+            out[e] = self.current[e, min(self.since[e], self.n_plan - 1)]
             self.since[e] += 1
         return out
+
+    plan = targets  # the audit planner's older name for the same step
 
     def action(self, targets: np.ndarray) -> np.ndarray:
         """(B, n) actions in [-1, 1] that make the filtered command reach ``targets`` this step."""
