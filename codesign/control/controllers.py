@@ -174,6 +174,8 @@ class PlannerSettings(ControllerSettings):
     model: str = "nominal"
     candidates: tuple[str, ...] = ("prior", "rule")
     timestep_s: float | None = 0.01
+    ensemble: int = 1
+    identify: int = 0
     episodes: int | None = 4
     seed: int | None = None
 
@@ -205,6 +207,8 @@ class FullPlannerSettings(PlannerSettings):
     model: str = "episode"
     candidates: tuple[str, ...] = ()
     timestep_s: float | None = None
+    ensemble: int = 1
+    identify: int = 0
     episodes: int | None = 4
     seed: int | None = 0
 

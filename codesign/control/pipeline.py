@@ -41,8 +41,8 @@ def evaluate_morphology(
     controller, task-major: the metrics and their 95% intervals, episode counts, ``controller``
     (its name), ``controller_type``, ``sim_steps`` (every physics step the controller simulated
     for this body and task: learning, held-out episodes and planning rollouts), ``core_seconds``,
-    ``settings`` and the controller's own ``record``; CMA-ES rows also carry their ``train_*``
-    record, learning ``curve`` and the returned ``policy``. ``nthread`` caps the simulation
+    ``settings`` and the controller's own ``record`` (CMA-ES's ``train_*`` keys); rows of a
+    learning controller also carry its learning ``curve`` and the returned ``policy``. ``nthread`` caps the simulation
     threads (a study worker passes its CPU share).
     """
     from codesign.control.base import evaluate_agent, make_controller
@@ -86,8 +86,9 @@ def evaluate_morphology(
                        core_seconds=float(time.process_time() - c0), eval_core_seconds=float(time.process_time() - c1),
                        settings=controller.settings_dict(controller.settings),
                        record={**learned.record, **learned.agent.describe()})
-            if controller.name == "cmaes":
-                row.update(**learned.record, curve=list(learned.curve), policy=learned.agent.payload())
+            if controller.learned:
+                # What the driver keeps beside the row: the learning curve and the artefact to save.
+                row.update(curve=list(learned.curve), policy=learned.agent.payload())
             out.append(row)
     return out
 

@@ -66,6 +66,16 @@ class PlannerConfig:
       candidates: policies whose closed-loop plans join the candidates (``POLICY_CANDIDATES``).
       timestep_s: the planning model's physics step (None: the robot's, 5 ms); a divisor of the
         control period. Planning rollouts at 10 ms cost half as many steps as at 5 ms.
+      ensemble: with the nominal model, plan on this many models (1: the nominal one only): the
+        nominal one and ``ensemble - 1`` physics draws from the task's randomisation ranges (a
+        stream of the planner's own seed, never the episode's draws; every leg working). A plan's
+        score is its mean over them, so it is chosen to work whatever the episode's physics.
+      identify: with the nominal model, identify the episode's physics online by model selection:
+        ``identify`` physics draws from the task's randomisation ranges (the planner's own stream)
+        and the nominal model are hypotheses; every control step each predicts the last period
+        from the state before it with the targets that were sent, and the planner plans on the
+        one whose predictions have matched the observed velocities best (errors decay by half
+        over about a second). It reads only what it observed; 0: plan on the nominal model.
       seed: seeds the perturbations.
       nthread: rollout threads (None: all CPUs).
     """
@@ -80,6 +90,8 @@ class PlannerConfig:
     model: str = "episode"
     candidates: tuple[str, ...] = ()
     timestep_s: float | None = None
+    ensemble: int = 1
+    identify: int = 0
     seed: int = 0
     nthread: int | None = None
 
@@ -104,6 +116,14 @@ class PlannerConfig:
             _positive_int(self.nthread, "nthread")
         if self.timestep_s is not None:
             _positive(self.timestep_s, "timestep_s")
+        _positive_int(self.ensemble, "ensemble")
+        if isinstance(self.identify, bool) or not isinstance(self.identify, int) or self.identify < 0:
+            raise UserError(f"planner identify must be an integer >= 0, got {self.identify!r}")
+        if self.identify and (self.model != "nominal" or self.ensemble > 1):
+            raise UserError("planner identify needs model: nominal and ensemble: 1 (it picks one model to plan on)")
+        if self.ensemble > 1 and self.model != "nominal":
+            raise UserError(f"planner ensemble needs model: nominal (the episode's own model is one model), got "
+                            f"{self.model!r}")
 
     def substeps(self, control_dt_s: float, timestep_s: float) -> int:
         """Planning-model physics steps per control period."""
@@ -117,7 +137,12 @@ class PlannerConfig:
         """Physics steps one replan simulates for one episode: every sampled plan, and each policy
         candidate twice (run closed loop, then scored with the others)."""
         n_plan = max(2, int(round(self.horizon_s / control_dt_s)))
-        return (self.samples + 2 * len(self.candidates)) * n_plan * self.substeps(control_dt_s, timestep_s)
+        scored = (self.samples + len(self.candidates)) * self.ensemble
+        return (scored + len(self.candidates)) * n_plan * self.substeps(control_dt_s, timestep_s)
+
+    def physics_steps_per_identification(self, control_dt_s: float, timestep_s: float) -> int:
+        """Physics steps one control step's identification simulates for one episode (0: none)."""
+        return (self.identify + 1) * self.substeps(control_dt_s, timestep_s) if self.identify else 0
 
 
 def _interp_matrix(n_ctrl: int, knots: int) -> np.ndarray:
@@ -170,7 +195,17 @@ class Planner:
                     c.opt.timestep = cfg.timestep_s
                     coarse[id(m)] = c
             self.models = [coarse[id(m)] for m in self.models]
-        self.scratch = [mujoco.MjData(self.models[0]) for _ in range(self.nthread)]
+        # models[e]: what episode e's candidates are scored on (several with an ensemble); the first
+        # is the nominal one, on which the policy candidates run.
+        self.ensembles = [[m] for m in self.models]
+        if cfg.ensemble > 1:
+            self.ensembles = self._ensembles(runner, session, cfg.ensemble - 1)
+        self.hypotheses = self._ensembles(runner, session, cfg.identify) if cfg.identify else None
+        self.fit_error = np.zeros((session.size, cfg.identify + 1))
+        self.last_state: list[np.ndarray | None] = [None] * session.size
+        # Errors halve over about a second of control steps: old evidence fades as the body turns.
+        self.forget = 0.5 ** (rc.control_dt_s / 1.0)
+        self.scratch = [mujoco.MjData(self.models[0]) for _ in range(self.nthread)]  # any member: same sizes
         self.spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         self.nstate = mujoco.mj_stateSize(backend.models[0], self.spec)
         self.v0 = 1 + backend.models[0].nq  # FULLPHYSICS layout: time, qpos, qvel, ...
@@ -194,6 +229,30 @@ class Planner:
         self.made = np.zeros(session.size, dtype=int)  # plans made per episode
         self.picks = {"sampled": 0, **{c: 0 for c in cfg.candidates}}
 
+    def _ensembles(self, runner, session, k: int) -> list[list]:
+        """Per episode: its nominal planning model and ``k`` copies with physics drawn from the task's
+        randomisation (the planner's own ``train``-stream draws, legs all working)."""
+        import dataclasses
+
+        from codesign.sim.randomization import apply_physics_draws
+        from codesign.sim.tasks import sample_episodes
+
+        mujoco = self._mujoco
+        draws = sample_episodes(session.episodes.task, self.n, int(self.cfg.seed), range(k), "train")
+        draws = dataclasses.replace(draws, disabled=np.zeros_like(draws.disabled))
+        made: dict[int, list] = {}
+        for m in self.models:
+            if id(m) in made:
+                continue
+            members = [m]
+            for j in range(k):
+                c = copy.copy(m)
+                apply_physics_draws(c, draws, j)
+                mujoco.mj_setConst(c, mujoco.MjData(c))
+                members.append(c)
+            made[id(m)] = members
+        return [made[id(m)] for m in self.models]
+
     # -- candidates ------------------------------------------------------------------------
     def _policy_plans(self, e: int, state: np.ndarray) -> list[np.ndarray]:
         """The (n_plan, n) targets each candidate policy sets, run closed loop on the planning model
@@ -210,6 +269,8 @@ class Planner:
         arch, _, observation = self.policies[names[0]]
         params = np.stack([self.policies[k][1] for k in names])
         m = self.models[e]
+        if id(m) not in self.shadow:
+            self.shadow[id(m)] = [mujoco.MjData(m) for _ in names]
         datas = self.shadow[id(m)]
         for d in datas:
             mujoco.mj_setState(m, d, state, self.spec)
@@ -245,17 +306,24 @@ class Planner:
         from mujoco import rollout
 
         s = plans.shape[0]
+        members = self.ensembles[e]
+        k = len(members)
         ctrl = np.repeat(plans, self.sub, axis=1)
-        states, _ = rollout.rollout([self.models[e]] * s, self.scratch, state[None], ctrl)
-        self.sim_steps += s * self.n_plan * self.sub
-        v = states[:, :, self.v0:self.v0 + 3].reshape(s, self.n_plan, self.sub, 3).mean(axis=2)
+        if k > 1:
+            ctrl = np.repeat(ctrl, k, axis=0)  # plan i on every member: rows i*k .. i*k + k - 1
+        states, _ = rollout.rollout(members * s, self.scratch, state[None], ctrl)
+        self.sim_steps += s * k * self.n_plan * self.sub
+        v = states[:, :, self.v0:self.v0 + 3].reshape(s * k, self.n_plan, self.sub, 3).mean(axis=2)
         cmd = self.session.episodes.command_mps[e]
         err2 = (v[..., 0] - cmd[0]) ** 2 + (v[..., 1] - cmd[1]) ** 2 + 0.1 * v[..., 2] ** 2
         act = plans / self.h
         over = ((act - np.clip(act, -0.5, 0.5)) ** 2).sum(axis=2)
+        if k > 1:
+            over = np.repeat(over, k, axis=0)
         reward = np.exp(-5.0 * err2) + 0.2 * np.exp(-0.2 * over)
         finite = np.isfinite(reward).all(axis=1)
-        return np.where(finite, reward @ self.weights, -np.inf)
+        total = np.where(finite, reward @ self.weights, -np.inf)
+        return total.reshape(s, k).mean(axis=1)
 
     def _knots_of(self, plan: np.ndarray, shift: int) -> np.ndarray:
         """(knots, n) the knots of ``plan`` (n_plan, n) shifted ``shift`` control steps later (held at the end)."""
@@ -294,6 +362,28 @@ class Planner:
         # The winner, shifted to where the next plan starts, warm-starts it.
         self.nominal[e] = self._knots_of(best_plan, cfg.replan_every)
 
+    def _identify(self, e: int) -> None:
+        """Score every physics hypothesis on the period just simulated and plan on the best so far."""
+        from mujoco import rollout
+
+        mujoco, backend = self._mujoco, self.session.backend
+        state = np.empty(self.nstate)
+        mujoco.mj_getState(backend.models[e], backend.datas[e], state, self.spec)
+        before = self.last_state[e]
+        self.last_state[e] = state
+        if before is None:
+            return
+        members = self.hypotheses[e]
+        ctrl = np.repeat(np.asarray(backend.ctrl[e], dtype=float)[None, None], self.sub, axis=1)
+        ctrl = np.repeat(ctrl, len(members), axis=0)
+        pred, _ = rollout.rollout(members, self.scratch, before[None], ctrl)
+        self.sim_steps += len(members) * self.sub
+        nv = backend.models[e].nv
+        err = ((pred[:, -1, self.v0:self.v0 + nv] - state[self.v0:self.v0 + nv]) ** 2).sum(axis=1)
+        self.fit_error[e] = self.forget * self.fit_error[e] + np.where(np.isfinite(err), err, 1e12)
+        self.models[e] = members[int(np.argmin(self.fit_error[e]))]
+        self.ensembles[e] = [self.models[e]]
+
     def targets(self) -> np.ndarray:
         """(B, n) target extensions (m) for this control step; zero for retired episodes."""
         session = self.session
@@ -301,6 +391,8 @@ class Planner:
         for e in range(session.size):
             if not session.alive[e]:
                 continue
+            if self.hypotheses is not None:
+                self._identify(e)
             if self.since[e] >= self.cfg.replan_every:
                 self._replan(e)
                 self.made[e] += 1

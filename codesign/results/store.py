@@ -172,21 +172,29 @@ def evaluations_table(trials: Sequence[Any]) -> pa.Table:
         for m in EVALUATION_METRICS:
             for suffix in ("", "_lo", "_hi"):
                 row[f"{m}{suffix}"] = _float(r.get(f"{m}{suffix}"))
+        rec = _record(r)
         row.update({
             "episodes": _int(r.get("episodes")), "diverged_episodes": _int(r.get("diverged_episodes")),
             "train_seconds": _float(r.get("train_seconds")), "eval_seconds": _float(r.get("eval_seconds")),
             "train_seed": _int(r.get("train_seed")), "eval_seed": _int(r.get("eval_seed")),
-            "observation": r.get("observation"), "train_generations": _int(r.get("train_generations")),
-            "train_sim_steps": _int(r.get("train_sim_steps")), "eval_sim_steps": _int(r.get("eval_sim_steps")),
+            "observation": rec("observation"), "train_generations": _int(rec("train_generations")),
+            "train_sim_steps": _int(rec("train_sim_steps")), "eval_sim_steps": _int(r.get("eval_sim_steps")),
             "core_seconds": _float(r.get("core_seconds")),
-            "train_hit_wall_cap": None if r.get("train_hit_wall_cap") is None else bool(r["train_hit_wall_cap"]),
-            "train_init": r.get("train_init"), "train_val_metric": r.get("train_val_metric"),
-            "train_init_val": _float(r.get("train_init_val")), "train_val": _float(r.get("train_val")),
-            "train_chosen_generation": _int(r.get("train_chosen_generation")),
+            "train_hit_wall_cap": None if rec("train_hit_wall_cap") is None else bool(rec("train_hit_wall_cap")),
+            "train_init": rec("train_init"), "train_val_metric": rec("train_val_metric"),
+            "train_init_val": _float(rec("train_init_val")), "train_val": _float(rec("train_val")),
+            "train_chosen_generation": _int(rec("train_chosen_generation")),
         })
         row.update(_controller_columns(r))
         rows.append(row)
     return pa.Table.from_pylist(rows, schema=EVALUATIONS_SCHEMA)
+
+
+def _record(r: Mapping[str, Any]) -> Callable[[str], Any]:
+    """A result key from the row, else from the controller's own record (where CMA-ES keeps its
+    ``train_*`` keys; rows written before controllers had records hold them at the top)."""
+    record = r.get("record") or {}
+    return lambda key: r[key] if key in r else record.get(key)
 
 
 def _controller_columns(r: Mapping[str, Any]) -> dict[str, Any]:

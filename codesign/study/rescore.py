@@ -79,7 +79,7 @@ def rescore_plan(results_dir: str | Path, controller: str, *, name: str | None =
         extra = pd.read_parquet(rescored)
         mine = extra[extra.controller == name]
         if len(mine):
-            recorded = {json.dumps(json.loads(s), sort_keys=True) for s in mine.controller_settings.dropna()}
+            recorded = {_normal(controller, s) for s in mine.controller_settings.dropna()}
             now = json.dumps(entry["settings"], sort_keys=True)
             if recorded and recorded != {now}:
                 raise UserError(f"{rescored}: controller {name!r} was run with other settings ({sorted(recorded)[0]}); "
@@ -169,6 +169,14 @@ def rescore(results_dir: str | Path, controller: str, *, name: str | None = None
         if owns:
             executor.close()
     return RescoreSummary(name, done, len(plan) - done, written, core, time.perf_counter() - t0)
+
+
+def _normal(controller: str, text: str) -> str:
+    """Recorded settings as the controller reads them now (settings added since take their defaults)."""
+    from codesign.control.base import get_controller
+
+    cls = get_controller(controller)
+    return json.dumps(cls.settings_dict(cls.settings_from(json.loads(text))), sort_keys=True)
 
 
 def _num(value: Any) -> float | None:

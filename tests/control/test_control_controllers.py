@@ -22,19 +22,22 @@ MORPH = parse("octahedron")
 BUILTIN = ("cmaes", "prior", "rule", "planner", "planner-full")
 # Each controller made small enough for a test: a tiny CMA-ES budget, a planner of few short plans.
 SMALL = {
-    "cmaes": {"sim_steps": 4_000, "population": 4, "episodes": 1, "episode_s": None, "val_episodes": 1, "val_every": 1,
-              "max_wall_s": None},
-    "planner": {"samples": 4, "horizon_s": 0.2, "replan_every": 3, "episodes": 2},
-    "planner-full": {"samples": 4, "horizon_s": 0.2, "episodes": 2},
+    "cmaes": ("cmaes", {"sim_steps": 4_000, "population": 4, "episodes": 1, "episode_s": None, "val_episodes": 1,
+                        "val_every": 1, "max_wall_s": None}),
+    "planner": ("planner", {"samples": 4, "horizon_s": 0.2, "replan_every": 3, "episodes": 2}),
+    "planner-ensemble": ("planner", {"samples": 4, "horizon_s": 0.2, "replan_every": 3, "episodes": 2, "ensemble": 3,
+                                     "timestep_s": None}),
+    "planner-full": ("planner-full", {"samples": 4, "horizon_s": 0.2, "episodes": 2}),
 }
 
 
 def small(name: str) -> Controller:
-    return make_controller(name, SMALL.get(name, {}))
+    kind, settings = SMALL.get(name, (name, {}))
+    return make_controller(kind, settings)
 
 
 def controllers():
-    return pytest.mark.parametrize("name", BUILTIN)
+    return pytest.mark.parametrize("name", (*BUILTIN, "planner-ensemble"))
 
 
 def test_the_built_ins_are_registered_first():
@@ -43,6 +46,7 @@ def test_the_built_ins_are_registered_first():
 
 @controllers()
 def test_settings_have_defaults_and_refuse_unknown_keys(name):
+    name = SMALL.get(name, (name,))[0]
     cls = get_controller(name)
     assert isinstance(cls.default_config(), cls.Settings)
     assert dataclasses.is_dataclass(cls.Settings)
@@ -68,7 +72,8 @@ def test_the_budget_is_counted_and_reported(name):
     if name.startswith("planner"):
         s = controller.settings
         cfg = PlannerConfig(samples=s.samples, horizon_s=s.horizon_s, replan_every=s.replan_every,
-                            candidates=s.candidates, timestep_s=s.timestep_s)
+                            candidates=s.candidates, timestep_s=s.timestep_s, ensemble=s.ensemble,
+                            model=s.model)
         plans = 2 * -(-30 // s.replan_every)  # episodes x replans (no episode diverged)
         assert not res.diverged.any()
         assert res.planning_sim_steps == plans * cfg.physics_steps_per_plan(0.04, 0.005)
