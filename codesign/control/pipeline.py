@@ -52,7 +52,7 @@ def evaluate_morphology(
         raise UserError(f"unknown task {unknown[0]!r}; expected one of {', '.join(task_names())}")
     overrides = task_overrides or {}
     if controllers is None:
-        controllers = [{"type": "cmaes", "name": "cmaes", "settings": _train_settings(training)}]
+        controllers = [{"type": "cmaes", "name": "cmaes", "settings": _train_settings(training).to_dict()}]
     made = []
     for entry in controllers:
         settings = dict(entry.get("settings") or {})
