@@ -310,7 +310,7 @@ def test_fake_study_never_imports_mujoco_or_ray(tmp_path):
         from codesign.study.spec import load_spec
         summary = run_study(load_spec({str(path)!r}), FakeEvaluator(), progress=False)
         assert summary.counts.finished == 4
-        print(sorted(m for m in ("mujoco", "ray", "codesign.control", "codesign.sim.runner") if m in sys.modules))
+        print(sorted(m for m in ("mujoco", "ray", "cmaes", "codesign.sim.runner") if m in sys.modules))
     """)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr

@@ -25,8 +25,8 @@ from codesign.study.spec import (
 
 from study_fixtures import assert_names_key_and_value, write_spec
 
-KEYS = ("name, seed, search_space, n_trials, sampler, objectives, surrogate, tasks, references, training, evaluation, "
-        "task_overrides, executor, audit, storage, output")
+KEYS = ("name, seed, search_space, n_trials, sampler, objectives, surrogate, tasks, references, training, controllers, "
+        "evaluation, task_overrides, executor, audit, storage, output")
 TASKS = ", ".join(TASK_NAMES)
 METRICS = ("tracking_error_mps, relative_distance_error, success_rate, cot, stabilization_distance_m, eta, "
            "eta_exact, a_min, a_max, a_min_exact, a_max_exact, eta_ellipsoid, eta_mvee, thomson_energy, "
