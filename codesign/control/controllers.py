@@ -21,6 +21,7 @@ import numpy as np
 from codesign.control.base import (
     Agent, Controller, ControllerSettings, Learned, read_settings, register_controller, write_settings,
 )
+from codesign.control.mpc import MPCConfig
 from codesign.control.planner import Planner, PlannerConfig
 from codesign.control.policy import OBSERVATIONS, FeatureMap, SharedLegPolicy
 from codesign.control.training import TrainConfig, rule_params
@@ -195,14 +196,19 @@ class PlannerSettings(ControllerSettings):
                              nthread=nthread)
 
 
+#: The audit's planner, whose defaults ``planner-full`` has (one home: ``MPCConfig``).
+_AUDIT = MPCConfig()
+
+
 @dataclass(frozen=True)
 class FullPlannerSettings(PlannerSettings):
     """The audit's yardstick: 64 plans over 1.2 s every control step, on the episode's own model,
     on the audit's 4 episodes, seeded like the audit (0)."""
 
-    samples: int = 64
-    horizon_s: float = 1.2
-    knots: int = 6
+    samples: int = _AUDIT.samples
+    horizon_s: float = _AUDIT.horizon_s
+    knots: int = _AUDIT.knots
+    noise: float = _AUDIT.noise
     replan_every: int = 1
     model: str = "episode"
     candidates: tuple[str, ...] = ()
@@ -210,7 +216,7 @@ class FullPlannerSettings(PlannerSettings):
     ensemble: int = 1
     identify: int = 0
     episodes: int | None = 4
-    seed: int | None = 0
+    seed: int | None = _AUDIT.seed
 
 
 class PlannerAgent(Agent):
