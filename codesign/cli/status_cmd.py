@@ -167,6 +167,15 @@ def _training_summary(directory: Path) -> dict[str, Any] | None:
     if not path.is_file():
         return None
     ev = pd.read_parquet(path)
+    controllers = None
+    if "controller" in ev:
+        names = ev["controller"].fillna("cmaes")
+        controllers = {str(name): {"rows": int(len(g)), "bodies": int(g["trial"].nunique()),
+                                   "core_seconds_median": float(g["core_seconds"].median()),
+                                   "core_seconds_max": float(g["core_seconds"].max()),
+                                   "sim_steps_median": None if g["sim_steps"].isna().all() else float(g["sim_steps"].median())}
+                       for name, g in ev.groupby(names, sort=False)}
+        ev = ev[ev["train_sim_steps"].notna()]  # the training summary is the CMA-ES rows'
     if "train_sim_steps" not in ev or ev["train_sim_steps"].isna().all():
         return {"protocol": "wall-clock budget (before sim_steps budgets); compute per body not recorded"}
     steps = ev["train_sim_steps"].dropna()
@@ -180,6 +189,8 @@ def _training_summary(directory: Path) -> dict[str, Any] | None:
         gain = ev["train_val"] - ev["train_init_val"]
         out["val_gain_median"] = float(gain.median())
         out["val_improved_fraction"] = float((gain > 0).mean())
+    if controllers is not None:
+        out["controllers"] = controllers
     return out
 
 
@@ -244,6 +255,10 @@ def _print(s: dict[str, Any]) -> None:
                   f"they trained less than the others")
     elif t:
         print(f"  training: {t['protocol']}")
+    for name, c in ((t or {}).get("controllers") or {}).items():
+        steps = f", {c['sim_steps_median']:.0f} physics steps" if c["sim_steps_median"] is not None else ""
+        print(f"  controller {name}: {c['rows']} rows over {c['bodies']} bodies; per body and task median "
+              f"{c['core_seconds_median']:.1f} core-s (max {c['core_seconds_max']:.1f}){steps}")
     if s.get("audit"):
         print("  audit (study score vs retrained at 10x budget / MPC reference, tracking error):")
         for r in s["audit"]:
