@@ -85,11 +85,21 @@ def evaluate_morphology(
                        eval_sim_steps=int(ev.sim_steps), sim_steps=int(learned.sim_steps + ev.sim_steps),
                        core_seconds=float(time.process_time() - c0), eval_core_seconds=float(time.process_time() - c1),
                        settings=controller.settings_dict(controller.settings),
-                       record={**learned.record, **learned.agent.describe()})
+                       record={**learned.record, **learned.agent.describe(), "per_episode": _per_episode(ev)})
             if controller.learned:
                 # What the driver keeps beside the row: the learning curve and the artefact to save.
                 row.update(curve=list(learned.curve), policy=learned.agent.payload())
             out.append(row)
+    return out
+
+
+def _per_episode(ev) -> dict[str, list]:
+    """Each held-out episode's metrics (NaN as None), so that models with a per-body random effect
+    can be fitted to episode-level rows later; in episode order."""
+    out = {}
+    for key, values in ev.per_episode().items():
+        out[key] = [None if not math.isfinite(float(v)) else float(v) for v in values]
+    out["diverged"] = [bool(v) for v in ev.diverged]
     return out
 
 
