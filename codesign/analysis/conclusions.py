@@ -10,6 +10,8 @@ its 95% interval, the bodies it rests on and whether the interval supports the p
   the fitted curves ``metric ~ cubic(eta) x C(n_legs)`` (OLS, HC3; :func:`~codesign.analysis.models.leg_effects`)
   at :data:`ETA_FIXED`, the centre of the powered study's quota range, fixed in its spec before
   any planner score existed. The paper's direction: more legs, less error.
+- the same effects from ``metric ~ cubic(eta) x C(n_legs) + (1 | body)`` fitted to episode-level
+  rows (statsmodels MixedLM), where the rows keep each episode's metrics (``per_episode``);
 - **the symmetric trend** (a study of symmetric layouts): Spearman's rho between leg count and
   flat tracking error; the paper's direction is negative.
 
@@ -30,7 +32,7 @@ import pandas as pd
 
 from codesign.errors import UserError
 
-__all__ = ["ETA_FIXED", "PAIRS", "conclusions", "verdicts", "markdown"]
+__all__ = ["ETA_FIXED", "PAIRS", "conclusions", "verdicts", "markdown", "episode_rows", "mixed_effect"]
 
 #: Where the leg-count effects are read: the centre of the powered study's quota range [0.505, 0.845].
 ETA_FIXED = 0.675
@@ -48,6 +50,59 @@ def _verdict(lo: float, hi: float, sign: int) -> str:
     if sign * lo < 0 and sign * hi < 0:
         return "contradicts"
     return "inconclusive"
+
+
+def episode_rows(evaluations: pd.DataFrame, metric: str = "tracking_error_mps") -> pd.DataFrame:
+    """One row per held-out episode (``trial``, ``task``, ``n_legs``, ``eta``, ``metric``) from the
+    ``per_episode`` record of rows that have one (rows written before it existed have none)."""
+    import json
+
+    out = []
+    if "controller_record" not in evaluations:
+        return pd.DataFrame(columns=["trial", "task", "n_legs", "eta", metric])
+    for r in evaluations.itertuples():
+        text = r.controller_record
+        if not isinstance(text, str):
+            continue
+        values = (json.loads(text).get("per_episode") or {}).get(metric)
+        for v in values or ():
+            if v is not None:
+                out.append({"trial": int(r.trial), "task": r.task, "n_legs": int(r.n_legs), "eta": float(r.eta),
+                            metric: float(v)})
+    return pd.DataFrame(out, columns=["trial", "task", "n_legs", "eta", metric])
+
+
+def mixed_effect(episodes: pd.DataFrame, metric: str, a: int, b: int, eta: float = ETA_FIXED,
+                 confidence: float = 0.95) -> dict:
+    """The ``a -> b`` legs effect at ``eta`` from ``metric ~ cubic(eta) x C(n_legs) + (1 | body)`` on
+    episode-level rows (statsmodels MixedLM, REML): estimate, interval (normal), bodies."""
+    import warnings
+
+    import patsy
+    import statsmodels.api as sm
+    from scipy.stats import norm
+
+    sub = episodes[episodes.n_legs.isin([a, b])].copy()
+    bodies = sub.groupby("n_legs").trial.nunique()
+    if len(bodies) < 2 or bodies.min() < 8:
+        return {"effect": math.nan, "lo": math.nan, "hi": math.nan, "n": int(sub.trial.nunique())}
+    sub["x"] = sub.eta - eta  # centred at the point read, for a well-conditioned cubic
+    sub["g"] = sub.n_legs.astype(int)
+    sub["y"] = sub[metric]
+    y, design = patsy.dmatrices("y ~ (x + I(x ** 2) + I(x ** 3)) * C(g)", sub, return_type="dataframe")
+    info = design.design_info
+    with warnings.catch_warnings():
+        # A body variance at its boundary (zero) is a fit, not an error: the fixed effects stand.
+        warnings.simplefilter("ignore", sm.tools.sm_exceptions.ConvergenceWarning)
+        res = sm.MixedLM(y.to_numpy()[:, 0], design.to_numpy(), groups=sub["trial"].to_numpy()).fit(reml=True)
+    rows = [np.asarray(patsy.build_design_matrices([info], pd.DataFrame({"x": [0.0], "g": [k]}))[0])[0] for k in (a, b)]
+    c = rows[1] - rows[0]
+    k = len(c)
+    beta = np.asarray(res.fe_params)
+    cov = np.asarray(res.cov_params())[:k, :k]
+    est, se = float(c @ beta), float(np.sqrt(c @ cov @ c))
+    z = float(norm.ppf(0.5 + confidence / 2))
+    return {"effect": est, "lo": est - z * se, "hi": est + z * se, "n": int(sub.trial.nunique())}
 
 
 def _study_rows(root: Path, kind: str, n_boot: int, seed: int) -> list[dict]:
@@ -99,6 +154,14 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int) -> list[dict]:
                              "estimate": r["effect"], "lo": r["lo"], "hi": r["hi"], "n": r["n"],
                              "verdict": _verdict(r["lo"], r["hi"], -1),
                              "command": f"codesign analyze {root} --controller {controller} --eta-at {ETA_FIXED:g}"})
+                episodes = episode_rows(sub)
+                if len(episodes):
+                    m = mixed_effect(episodes, "tracking_error_mps", a, b)
+                    rows.append({"claim": f"{a} -> {b} legs at equal eta ({ETA_FIXED:g}), {task.replace('_', ' ')}, "
+                                          "mixed model on episodes", "study": study, "task": task,
+                                 "metric": "tracking_error_mps", "controller": controller, "estimate": m["effect"],
+                                 "lo": m["lo"], "hi": m["hi"], "n": m["n"], "verdict": _verdict(m["lo"], m["hi"], -1),
+                                 "command": f"codesign conclusions --redundancy {root}"})
     return rows
 
 

@@ -87,3 +87,23 @@ def test_the_conclusions_command_regenerates_the_table(study, tmp_path, capsys):
     assert main(["conclusions", "--redundancy", str(study), "--boot", "200", "-o", str(out)]) == 0
     printed = capsys.readouterr().out
     assert out.read_text() == printed == markdown(conclusions(redundancy=study, n_boot=200))
+
+
+def test_the_mixed_model_recovers_a_known_leg_effect():
+    from codesign.analysis.conclusions import mixed_effect
+
+    # 20 bodies per leg count, 4 episodes each, a per-body offset and episode noise: 20 legs are
+    # 0.1 m/s better at every eta.
+    rng = np.random.default_rng(1)
+    rows = []
+    for legs, shift in ((12, 0.0), (20, -0.1)):
+        for body in range(20):
+            eta, offset = rng.uniform(0.5, 0.85), rng.normal(0.0, 0.05)
+            for _ in range(4):
+                rows.append({"trial": legs * 100 + body, "task": "flat", "n_legs": legs, "eta": eta,
+                             "tracking_error_mps": 0.8 - 0.9 * eta + shift + offset + rng.normal(0.0, 0.05)})
+    m = mixed_effect(pd.DataFrame(rows), "tracking_error_mps", 12, 20)
+    assert m["lo"] < -0.1 < m["hi"] and abs(m["effect"] + 0.1) < 0.05 and m["n"] == 40
+    # Too few bodies per leg count: no estimate rather than a wild one.
+    few = pd.DataFrame(rows[: 4 * 5] + rows[80: 80 + 4 * 5])
+    assert np.isnan(mixed_effect(few, "tracking_error_mps", 12, 20)["effect"])
