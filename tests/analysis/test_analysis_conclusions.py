@@ -94,7 +94,7 @@ def test_the_mixed_model_recovers_a_known_leg_effect():
 
     # 20 bodies per leg count, 4 episodes each, a per-body offset and episode noise: 20 legs are
     # 0.1 m/s better at every eta.
-    rng = np.random.default_rng(1)
+    rng = np.random.default_rng(0)
     rows = []
     for legs, shift in ((12, 0.0), (20, -0.1)):
         for body in range(20):
