@@ -132,7 +132,7 @@ def test_duplicate_trials_are_rejected(results_dir, tmp_path):
     path = root / "evaluations.parquet"
     table = pq.read_table(path)
     pq.write_table(pa.concat_tables([table, table.slice(0, 1)]), path)
-    with pytest.raises(UserError, match=r"evaluations.parquet: duplicate rows for trial, task = 0, flat$"):
+    with pytest.raises(UserError, match=r"evaluations.parquet: duplicate rows for trial, task, controller = 0, flat, cmaes$"):
         load(root)
 
 

@@ -98,6 +98,13 @@ def test_evaluate_the_prior_zero_shot_the_rule_and_the_mpc_reference(capsys):
                    "--json"])
         assert rc == 0
         out = json.loads(capsys.readouterr().out)
-        assert out["episodes"] == 1 and out["sim_steps"] == 30 * 8 and np.isfinite(out["tracking_error_mps"])
+        # Every physics step is counted: the episode's 30 x 8, and for the planner its rollouts
+        # (30 plans of 4 samples x 5 control steps x 8 substeps).
+        planning = 30 * 4 * 5 * 8 if "mpc" in argv else 0
+        assert out["episodes"] == 1 and out["sim_steps"] == 30 * 8 + planning and np.isfinite(out["tracking_error_mps"])
+        if "mpc" in argv:
+            assert out["planning_sim_steps"] == planning and out["core_seconds"] > 0
     assert main(["evaluate", "octahedron", "--controller", "mpc", "--mpc", "sample=4"]) == 2
-    assert "--mpc: " in capsys.readouterr().err
+    assert "unknown setting 'sample' (did you mean 'samples'?)" in capsys.readouterr().err
+    assert main(["evaluate", "octahedron", "--controller", "planer"]) == 2
+    assert "unknown controller 'planer' (did you mean 'planner'?)" in capsys.readouterr().err
