@@ -131,3 +131,55 @@ def test_tables_without_a_controller_column_are_cmaes_rows(tmp_path):
 
     trials, evals = load("results/redundancy-small-v2")
     assert set(evals.controller) == {"cmaes"} and len(evals) == evals.groupby(["trial", "task"]).ngroups
+
+
+def test_the_resources_a_controller_declares_reach_every_job(tmp_path):
+    import dataclasses
+
+    import numpy as np
+
+    from codesign.control import base
+    from codesign.control.base import Agent, Controller, ControllerSettings, Learned, Resources, register_controller
+    from codesign.study.executors import SerialExecutor
+
+    @dataclasses.dataclass(frozen=True)
+    class Nothing(ControllerSettings):
+        pass
+
+    class Still(Agent):
+        def act(self, session):
+            return np.zeros((session.size, session.n))
+
+        def save(self, path):
+            return path
+
+    class GpuController(Controller):
+        name = "test-gpu"
+        Settings = Nothing
+
+        def resources(self):
+            return Resources(cpus=2.0, gpus=0.5)
+
+        def learn(self, morphology, task, *, seed, sim_steps=None, nthread=None, progress=None):
+            return Learned(Still())
+
+        def load(self, path):
+            return Still()
+
+    class Recording(SerialExecutor):
+        jobs: list = []
+
+        def submit(self, job):
+            Recording.jobs.append(job)
+            super().submit(job)
+
+    register_controller(GpuController)
+    try:
+        body = BODY.replace("  - {type: planner, name: plan, samples: 8}\n", "  - {type: test-gpu}\n").replace(
+            "controller: plan", "controller: test-gpu")
+        spec = load_spec(write_spec(tmp_path, body))
+        run_study(spec, FakeEvaluator(), executor=Recording(FakeEvaluator()), progress=False)
+        assert Recording.jobs and all(j.resources == {"cpus": 2.0, "gpus": 0.5} for j in Recording.jobs)
+        assert all([c["type"] for c in j.controllers] == ["cmaes", "test-gpu"] for j in Recording.jobs)
+    finally:
+        base._CONTROLLERS.pop("test-gpu", None)
