@@ -53,7 +53,12 @@ def run(args: argparse.Namespace) -> int:
     if args.fake and spec.output is None:
         spec = dataclasses.replace(spec, output_dir=Path("results") / f"{spec.name}-fake")
     if args.check:
-        print(yaml.safe_dump(spec.to_dict(), sort_keys=False), end="")
+        from codesign.study.storage import masked_url
+
+        resolved = spec.to_dict()
+        if resolved.get("storage") is not None:
+            resolved["storage"] = masked_url(resolved["storage"])  # a terminal or a CI log is no place for a password
+        print(yaml.safe_dump(resolved, sort_keys=False), end="")
         print(f"# output folder: {spec.output_dir}")
         return 0
     if spec.needs_simulation:

@@ -20,6 +20,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import math
+import os
 import re
 import types
 from collections.abc import Callable, Mapping
@@ -31,7 +33,7 @@ import yaml
 
 from codesign.errors import SpecError, did_you_mean
 
-__all__ = ["Check", "Context", "LOADER_ONLY", "NOTHING", "Raw", "RelativeContext", "SEED_MAX", "SECTION_CONFIG", "build", "check_seed",
+__all__ = ["Check", "Context", "YAMLRefusal", "LOADER_ONLY", "NOTHING", "Raw", "RelativeContext", "SEED_MAX", "SECTION_CONFIG", "build", "check_seed",
            "expected", "invalid", "load_yaml_text", "read_yaml", "section", "show", "thaw", "to_plain", "unknown_key",
            "validate", "python_input",
            "yaml_fields"]
@@ -153,30 +155,147 @@ def _float_resolver(loader: type) -> type:
     return loader
 
 
+class YAMLRefusal(yaml.YAMLError):
+    """A YAML document the loader refuses before building it: a duplicate key, nesting or alias
+    expansion over its limit (``line``: 1-based, or None)."""
+
+    def __init__(self, line: int | None, expected: str, got: str) -> None:
+        super().__init__(f"{expected}, got {got}")
+        self.line, self.expected, self.got = line, expected, got
+
+
 @_float_resolver
 class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader, reading ``1e-3`` as a number."""
+    """PyYAML's safe loader, reading ``1e-3`` as a number, refusing duplicate keys and bounding the
+    document's size: nesting depth while composing (the composer recurses per level) and the node
+    count with every alias expanded, before anything is built (an alias bomb is a few hundred bytes
+    that expand to billions of nodes in every consumer that walks the data)."""
+
+    _depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        from codesign.limits import LIMITS
+
+        self._depth += 1
+        try:
+            lim = LIMITS["yaml_depth"]
+            if self._depth > lim.value:
+                mark = self.peek_event().start_mark
+                raise YAMLRefusal(mark.line + 1, f"at most {lim.value} levels of nesting ({lim.how()})",
+                                  "deeper nesting")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def get_single_node(self) -> Any:
+        node = super().get_single_node()
+        if node is not None:
+            _check_expanded_size(node)
+        return node
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue  # merged keys may be overridden: that is what a merge is for
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    first = seen.get(key)
+                except TypeError:
+                    continue  # an unhashable key: the base constructor reports it
+                line = key_node.start_mark.line + 1
+                if first is not None:
+                    raise YAMLRefusal(line, "each key once in a mapping", f"{key!r} again (first on line {first})")
+                seen[key] = line
+        return super().construct_mapping(node, deep=deep)
+
+
+def _check_expanded_size(root: Any) -> None:
+    """Refuse a document with more nodes than the limit once aliases are expanded, or a recursive alias."""
+    from codesign.limits import LIMITS
+
+    lim = LIMITS["yaml_nodes"]
+    top = lim.value
+    sizes: dict[int, int] = {}
+    busy: set[int] = set()
+
+    def size(node: Any) -> int:
+        key = id(node)
+        if key in sizes:
+            return sizes[key]
+        if key in busy:
+            raise YAMLRefusal(node.start_mark.line + 1, "data without recursive aliases", "an alias inside its own anchor")
+        busy.add(key)
+        total = 1
+        if isinstance(node, yaml.SequenceNode):
+            for item in node.value:
+                total += size(item)
+                if total > top:
+                    break
+        elif isinstance(node, yaml.MappingNode):
+            for k, v in node.value:
+                total += size(k) + size(v)
+                if total > top:
+                    break
+        busy.discard(key)
+        sizes[key] = total
+        if total > top:
+            raise YAMLRefusal(node.start_mark.line + 1, f"at most {top} YAML nodes with aliases expanded ({lim.how()})",
+                              "more")
+        return total
+
+    size(root)
 
 
 def load_yaml_text(text: str) -> Any:
-    """YAML text as data (the safe loader; ``1e-3`` is a number)."""
-    return yaml.load(text, Loader=_Loader)
+    """YAML text as data (the safe loader; ``1e-3`` is a number; duplicate keys, deep nesting and
+    alias bombs refused with :class:`YAMLRefusal`)."""
+    try:
+        return yaml.load(text, Loader=_Loader)
+    except ValueError as exc:  # e.g. an integer over Python's 4300-digit conversion limit
+        raise YAMLRefusal(None, "values Python can read", str(exc).split(";")[0]) from None
 
 
 def read_yaml(path: Path, ctx: Context) -> Any:
     """Parse one YAML file; syntax errors name the line."""
+    import stat
+
+    from codesign.limits import LIMITS
+
+    lim = LIMITS["file_bytes"]
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                raise SpecError(f"{ctx.file}: a regular YAML file, got a {_file_kind(path)}")
+            data = fh.read(lim.value + 1)
     except OSError as exc:
         raise SpecError(f"{ctx.file}: a readable YAML file, got {exc.strerror or exc}") from None
+    if len(data) > lim.value:
+        raise SpecError(f"{ctx.file}: a YAML file of at most {lim.value} bytes ({lim.how()}), got a larger one")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SpecError(f"{ctx.file}: a UTF-8 text file, got byte {data[exc.start]:#04x} at offset {exc.start}") from None
     try:
         return load_yaml_text(text)
+    except YAMLRefusal as exc:
+        where = f"line {exc.line}" if exc.line is not None else "(top level)"
+        raise SpecError(f"{ctx.file}: {where}: {exc.expected}, got {exc.got}") from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f"line {mark.line + 1}" if mark is not None else "(top level)"
         raise SpecError(f"{ctx.file}: {where}: valid YAML, got {exc.problem or exc.context}") from None
     except yaml.YAMLError as exc:
         raise SpecError(f"{ctx.file}: (top level): valid YAML, got {exc}") from None
+
+
+def _file_kind(path: Path) -> str:
+    import stat
+
+    mode = os.stat(path).st_mode
+    return "folder" if stat.S_ISDIR(mode) else "FIFO" if stat.S_ISFIFO(mode) else "device" if \
+        stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "special file"
 
 
 def _join(path: str, key: str | int) -> str:
@@ -218,6 +337,20 @@ def _plain_data(value: Any, path: str, ctx: Context) -> None:
             _plain_data(item, _join(path, i), ctx)
     elif value is not None and not isinstance(value, (str, int, float, bool)):
         raise ctx.error(path, "a number, text, true/false, a list or a mapping", value)
+    elif isinstance(value, float) and not math.isfinite(value):
+        # YAML reads .inf, .nan and 1e400 as floats; no setting means them, and they fail later
+        # (int(inf) overflows, a NaN floor compares false and prunes every trial).
+        raise ctx.error(path, "a finite number", Raw(_yaml_float(value)))
+    elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > _INT_MAX:
+        raise ctx.error(path, "an integer of at most 300 digits", Raw(f"{len(str(abs(value)))} digits"))
+
+
+#: Above a float's range: such an integer in a number setting would overflow on conversion.
+_INT_MAX = 10**300
+
+
+def _yaml_float(value: float) -> str:
+    return ".nan" if value != value else ".inf" if value > 0 else "-.inf"
 
 
 def validate(tp: Any, data: Any, ctx: Context | None = None) -> Any:
@@ -238,6 +371,8 @@ def python_input(value: Any) -> Any:
 
 def unknown_key(key: Any, names: list[str]) -> tuple[str, Raw]:
     """(what was expected, what was got) for a key that is not one of ``names``, with a close match."""
+    if not names:  # e.g. a mapping where a plain value belongs
+        return "no keys here", Raw(f"unknown key {str(key)!r}")
     return f"one of the keys {', '.join(names)}{did_you_mean(str(key), names)}", Raw(f"unknown key {str(key)!r}")
 
 
@@ -293,7 +428,7 @@ def spec_error(exc: Any, root: Any, data: Any, path: str, ctx: Context) -> SpecE
             value = _raw_at(err.get("input", NOTHING), info.get("key", ""))
         return ctx.error(_join(where, info.get("key", "")), info["expected"], value)
     if kind in _UNKNOWN_KEY:
-        parent = _type_at(root, data, loc[:-1])
+        parent = _strip(_type_at(root, data, loc[:-1]))
         names = [f.name for f in yaml_fields(parent)] if dataclasses.is_dataclass(parent) else []
         return ctx.error(where, *unknown_key(loc[-1], names))
     tp = _type_at(root, data, loc)
@@ -440,6 +575,8 @@ def parse_assignments(items, flag: str = "--set") -> dict[str, Any]:
             raise UserError(f"{flag}: expected KEY=VALUE, got {item!r}")
         try:
             out[key.strip()] = load_yaml_text(value)
+        except YAMLRefusal as exc:
+            raise UserError(f"{flag} {key}: {exc.expected}, got {exc.got}") from None
         except yaml.YAMLError:
             raise UserError(f"{flag} {key}: cannot parse value {value!r}") from None
     return out

@@ -27,7 +27,7 @@ from codesign.isotropy import DEFAULT_DIRECTIONS, SURROGATE_METRICS
 from codesign.sim.metrics import METRICS
 from codesign.sim.tasks import TASK_NAMES  # imports without MuJoCo, so validating a spec stays light
 from codesign.study.config import (
-    LOADER_ONLY, SEED_MAX, Check, Context, Raw, build, check_seed, load_yaml_text, read_yaml, section, thaw, to_plain,
+    LOADER_ONLY, SEED_MAX, Check, Context, Raw, YAMLRefusal, build, check_seed, load_yaml_text, read_yaml, section, thaw, to_plain,
 )
 from codesign.study.search_space import SearchSpace
 
@@ -366,6 +366,8 @@ def apply_overrides(data: Mapping[str, Any], overrides: Sequence[str], ctx: Cont
             raise SpecError(f"--set: KEY.SUB=VALUE, got {item!r}")
         try:
             value = load_yaml_text(text)
+        except YAMLRefusal as exc:
+            raise SpecError(f"--set {key}: {exc.expected}, got {exc.got}") from None
         except yaml.YAMLError:
             raise SpecError(f"--set {key}: a YAML value, got {text!r}") from None
         parts = key.split(".")
@@ -462,6 +464,9 @@ def _check(spec: StudySpec, ctx: Context, raw: Mapping[str, Any]) -> None:
         multi = ", ".join(s for s in SAMPLERS if s not in _SINGLE_OBJECTIVE_SAMPLERS)
         raise ctx.error("sampler.type", f"a multi-objective sampler ({multi}) for {len(spec.objectives)} objectives", spec.sampler.type)
     make_sampler(spec, 0, ctx)
+    from codesign.study.checks import check_run_values
+
+    check_run_values(spec, ctx)
 
 
 def make_sampler(spec: StudySpec, seed: int, ctx: Context | None = None) -> Any:
@@ -479,6 +484,9 @@ def make_sampler(spec: StudySpec, seed: int, ctx: Context | None = None) -> Any:
         if key not in accepted:
             hint = did_you_mean(key, accepted)
             raise ctx.error(f"sampler.options.{key}", f"an option of optuna's {cls.__name__}{hint}", Raw(f"unknown option {key!r}"))
+        from codesign.study.checks import check_option_type
+
+        check_option_type(cls, key, options[key], ctx)
     kwargs: dict[str, Any] = dict(options, seed=seed)
     if spec.sampler.type == "grid":
         cls = _ask_tell_grid_sampler()

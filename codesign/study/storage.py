@@ -100,12 +100,17 @@ def _is_record(line: bytes) -> bool:
 
 
 def masked_url(url: str | None) -> str:
+    """``url`` with its credentials (``user:password@``, a ``password=`` query value) as ``***``."""
+    import re
+
     if url is None:
         return JOURNAL_FILE
     head, sep, tail = url.partition("://")
-    if "@" in tail:  # do not copy a password into meta.json
-        tail = "***@" + tail.split("@", 1)[1]
-    return head + sep + tail
+    authority, slash, rest = tail.partition("/")
+    if "@" in authority:  # do not copy a password into meta.json or a log
+        authority = "***@" + authority.rsplit("@", 1)[1]
+    rest = re.sub(r"(?i)((?:password|passwd|pwd|secret|token)=)[^&;]*", r"\1***", rest)
+    return head + sep + authority + slash + rest
 
 
 def driver_pid(directory: str | Path) -> int | None:
