@@ -26,6 +26,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.directions < 2:
         raise UserError(f"--directions must be >= 2, got {args.directions}")
+    from codesign.limits import check_limit
+
+    check_limit("directions", args.directions, "--directions")
     report = surrogate_report(parse(args.spec), n_directions=args.directions, mvee=not args.no_mvee, kind=args.kind)
     if args.json:
         print(json.dumps(report))

@@ -116,15 +116,48 @@ def loewner_john_ellipsoid(robot: Morphology | ActuationModel, kind: str = "bila
     return Ellipsoid(q * scale**2, c * scale, "loewner_john")
 
 
+#: Above this many hull vertices the convex solve runs on an active set (Clarabel fails on the
+#: thousands of nearly coplanar vertices of a many-legged layout, e.g. fibonacci:40).
+_DIRECT_POINTS = 400
+
+
 def _loewner_john_points(p: np.ndarray, cp) -> tuple[np.ndarray, np.ndarray]:
+    if len(p) <= _DIRECT_POINTS:
+        return _solve_lj(p, cp)
+    # The minimum-volume ellipsoid touches at most d (d + 3) / 2 points: solve on the points farthest
+    # from the centre, then add every point left outside, until none is.
+    centred = p - p.mean(axis=0)
+    spread = np.linalg.inv(np.cov(centred.T) + 1e-12 * np.eye(p.shape[1]))
+    far = np.einsum("ij,jk,ik->i", centred, spread, centred)
+    active = np.zeros(len(p), dtype=bool)
+    active[np.argsort(far)[-_DIRECT_POINTS // 2:]] = True
+    for _ in range(50):
+        q, c = _solve_lj(p[active], cp)
+        d = p - c
+        inside = np.einsum("ij,ji->i", d, np.linalg.solve(q, d.T))
+        outside = (inside > 1.0 + 1e-6) & ~active
+        if not outside.any():
+            return q, c
+        worst = np.flatnonzero(outside)[np.argsort(inside[outside])[::-1][:_DIRECT_POINTS // 2]]
+        active[worst] = True
+    raise UserError("Loewner-John ellipsoid: the active-set solve did not settle in 50 rounds; leave eta_mvee out "
+                    "(codesign isotropy --no-mvee, or surrogate.metrics without eta_mvee)")
+
+
+def _solve_lj(p: np.ndarray, cp) -> tuple[np.ndarray, np.ndarray]:
     dim = p.shape[1]
     b_mat = cp.Variable((dim, dim), PSD=True)
     b_vec = cp.Variable(dim)
     cons = [cp.norm(b_mat @ p.T + b_vec[:, None], 2, axis=0) <= 1]
     prob = cp.Problem(cp.Maximize(cp.log_det(b_mat)), cons)
-    prob.solve(solver=cp.CLARABEL)
+    try:
+        prob.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError as exc:
+        raise UserError(f"Loewner-John ellipsoid: the convex solver failed ({exc}); leave eta_mvee out "
+                        "(codesign isotropy --no-mvee, or surrogate.metrics without eta_mvee)") from None
     if prob.status not in ("optimal", "optimal_inaccurate") or b_mat.value is None:
-        raise RuntimeError(f"Loewner-John ellipsoid: solver status {prob.status}")
+        raise UserError(f"Loewner-John ellipsoid: solver status {prob.status}; leave eta_mvee out "
+                        "(codesign isotropy --no-mvee, or surrogate.metrics without eta_mvee)")
     bm = (b_mat.value + b_mat.value.T) / 2.0
     binv = np.linalg.inv(bm)
     return binv @ binv.T, -binv @ b_vec.value

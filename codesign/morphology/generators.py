@@ -187,6 +187,7 @@ def thomson(n: int, seed: int = 0, n_starts: int = 12) -> Morphology:
     reach the published minimum to 1e-8.
     """
     n = _check_count(n, "thomson")
+    _check_leg_limit(n, "thomson")  # its energy and gradient hold (n, n, 3) arrays
     if n_starts < 1:
         raise MorphologyError(f"thomson: n_starts must be >= 1, got {n_starts}")
     energy, raw = _thomson_cached(n, int(seed), int(n_starts))
@@ -299,11 +300,39 @@ def _check_count(n: int | str, what: str) -> int:
     return value
 
 
+def _count_arg(token: str, what: str) -> int:
+    """A spec's leg count, within the limit (the Python functions take any size; a SPEC string or file,
+    which any user can type, is bounded before its (n, n) pairwise arrays are made)."""
+    value = _check_count(token, what)
+    _check_leg_limit(value, what)
+    return value
+
+
+def _check_leg_limit(n: int, what: str) -> None:
+    """Refuse a leg count over the limit before any (n, n) pairwise array is made (thomson:100000 asks for 224 GiB)."""
+    from codesign.limits import LIMITS
+
+    lim = LIMITS["legs"]
+    if n > lim.value:
+        raise MorphologyError(f"{what}: leg count must be at most {lim.value} ({lim.how()}), got {n}")
+
+
+#: Seeds go to numpy's SeedSequence, which takes integers >= 0; the study's seeds stop at 2**32 - 1.
+_SEED_MAX = 2**32 - 1
+
+
 def _int(token: str, what: str) -> int:
     try:
         return int(token)
     except ValueError:
         raise MorphologyError(f"{what} must be an integer, got {token!r}") from None
+
+
+def _seed(token: str, what: str) -> int:
+    value = _int(token, what)
+    if not 0 <= value <= _SEED_MAX:
+        raise MorphologyError(f"{what} must be an integer in [0, {_SEED_MAX}], got {token!r}")
+    return value
 
 
 def _float(token: str, what: str) -> float:
@@ -321,7 +350,13 @@ def _is_int(token: str) -> bool:
         return False
 
 
-def parse(spec: str | Path) -> Morphology:
+#: Longest spec string and deepest BASE nesting (perturbed:perturbed:...) that :func:`parse` reads: a
+#: nested BASE may be read two ways, so each level can double the work.
+_MAX_SPEC_CHARS = 1000
+_MAX_NESTING = 8
+
+
+def parse(spec: str | Path, _depth: int = 0) -> Morphology:
     """Build a morphology from a generator spec string or a file path (see module docs)."""
     if isinstance(spec, Path):
         from codesign.morphology import io
@@ -330,6 +365,10 @@ def parse(spec: str | Path) -> Morphology:
     text = str(spec).strip()
     if not text:
         raise MorphologyError(f"empty morphology spec; accepted: {ACCEPTED_SPECS}")
+    if len(text) > _MAX_SPEC_CHARS:
+        raise MorphologyError(f"a morphology spec of at most {_MAX_SPEC_CHARS} characters, got {len(text)}")
+    if _depth > _MAX_NESTING:
+        raise MorphologyError(f"{text[:60]!r}: at most {_MAX_NESTING} nested BASE layouts")
     suffix = Path(text).suffix.lower()
     if suffix in (".json", ".npy", ".csv"):
         from codesign.morphology import io
@@ -347,15 +386,15 @@ def parse(spec: str | Path) -> Morphology:
     if head == "thomson":
         if len(args) not in (1, 2):
             raise MorphologyError(f"{text!r}: expected thomson:N[:SEED]")
-        return thomson(_check_count(args[0], "thomson"), seed=_int(args[1], "thomson seed") if len(args) == 2 else 0)
+        return thomson(_count_arg(args[0], "thomson"), seed=_seed(args[1], "thomson seed") if len(args) == 2 else 0)
     if head == "fibonacci":
         if len(args) != 1:
             raise MorphologyError(f"{text!r}: expected fibonacci:N")
-        return fibonacci(_check_count(args[0], "fibonacci"))
+        return fibonacci(_count_arg(args[0], "fibonacci"))
     if head == "random":
         if len(args) not in (1, 2):
             raise MorphologyError(f"{text!r}: expected random:N[:SEED]")
-        return random_directions(_check_count(args[0], "random"), seed=_int(args[1], "random seed") if len(args) == 2 else 0)
+        return random_directions(_count_arg(args[0], "random"), seed=_seed(args[1], "random seed") if len(args) == 2 else 0)
     if head == "perturbed":
         if len(args) < 2:
             raise MorphologyError(f"{text!r}: expected perturbed:BASE:SCALE[:SEED]")
@@ -365,23 +404,23 @@ def parse(spec: str | Path) -> Morphology:
         # the first reading's error is the one that names the user's BASE.
         if len(args) >= 3 and _is_int(args[-1]):
             try:
-                base = parse(":".join(args[:-2]))
+                base = parse(":".join(args[:-2]), _depth + 1)
             except MorphologyError as exc:
                 try:
-                    base = parse(":".join(args[:-1]))
+                    base = parse(":".join(args[:-1]), _depth + 1)
                 except MorphologyError:
                     raise exc from None
                 return perturbed(base, _float(args[-1], "perturbed scale"), seed=0)
-            return perturbed(base, _float(args[-2], "perturbed scale"), seed=int(args[-1]))
-        return perturbed(parse(":".join(args[:-1])), _float(args[-1], "perturbed scale"), seed=0)
+            return perturbed(base, _float(args[-2], "perturbed scale"), seed=_seed(args[-1], "perturbed seed"))
+        return perturbed(parse(":".join(args[:-1]), _depth + 1), _float(args[-1], "perturbed scale"), seed=0)
     if head == "band":
         if len(args) < 2:
             raise MorphologyError(f"{text!r}: expected band:BASE:HEIGHT")
-        return band(parse(":".join(args[:-1])), _float(args[-1], "band height"))
+        return band(parse(":".join(args[:-1]), _depth + 1), _float(args[-1], "band height"))
     if head == "squashed":
         if len(args) < 2:
             raise MorphologyError(f"{text!r}: expected squashed:BASE:FACTOR")
-        return squashed(parse(":".join(args[:-1])), _float(args[-1], "squashed factor"))
+        return squashed(parse(":".join(args[:-1]), _depth + 1), _float(args[-1], "squashed factor"))
     if Path(text).exists():
         raise MorphologyError(f"{text}: unsupported file type {suffix or '(none)'}; expected .json, .npy or .csv")
     raise MorphologyError(f"unknown morphology {text!r}; accepted: {ACCEPTED_SPECS}")

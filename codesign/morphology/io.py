@@ -44,15 +44,25 @@ def load(path: str | Path) -> Morphology:
         raise MorphologyError(f"{path}: unsupported file type {suffix or '(none)'}; expected one of {', '.join(FORMATS)}")
     if not path.is_file():
         raise MorphologyError(f"{path}: no such file")
+    from codesign.limits import LIMITS
+
+    size_limit = LIMITS["file_bytes"]
     try:
+        size = path.stat().st_size
+        if size > size_limit.value:  # before reading: a layout of up to the leg limit is a few kB
+            raise MorphologyError(f"{path}: a morphology file of at most {size_limit.value} bytes "
+                                  f"({size_limit.how()}), got {size}")
         if suffix == ".npy":
             arr = np.load(path, allow_pickle=False)
         else:
-            text = path.read_text()
-    except (OSError, ValueError) as exc:
+            text = path.read_text(encoding="utf-8")
+    except MorphologyError:
+        raise
+    except (OSError, ValueError, EOFError) as exc:
         raise MorphologyError(f"{path}: cannot read: {exc}") from None
     if suffix == ".npy":
         # Validated outside the try: a MorphologyError is a ValueError and must not be re-wrapped.
+        _check_legs(path, len(arr) if arr.ndim else 0)
         return _from_file(path, arr)
     if suffix == ".json":
         try:
@@ -67,19 +77,30 @@ def load(path: str | Path) -> Morphology:
         meta = {k: doc[k] for k in ("name", "generator", "params", "seed") if doc.get(k) is not None}
         if not isinstance(meta.get("params", {}), dict):
             raise MorphologyError(f"{path}: params: expected an object, got {type(meta['params']).__name__}")
+        if isinstance(doc["directions"], list):
+            _check_legs(path, len(doc["directions"]))
         return _from_file(path, doc["directions"], doc.get("force_limits"), **meta)
     # CSV
     reader = csv.DictReader(_io.StringIO(text))
     cols = [c.strip().lower() for c in (reader.fieldnames or [])]
     if not {"x", "y", "z"} <= set(cols):
         raise MorphologyError(f"{path}: expected CSV columns x, y, z (and optionally force_limit), got {cols}")
-    rows = [{k.strip().lower(): v for k, v in row.items()} for row in reader]
+    rows = []
+    for row in reader:
+        rows.append({(k or "").strip().lower(): v for k, v in row.items()})
+        _check_legs(path, len(rows))
     try:
         d = np.array([[float(r["x"]), float(r["y"]), float(r["z"])] for r in rows])
         f = np.array([float(r["force_limit"]) for r in rows]) if "force_limit" in cols else None
     except (TypeError, ValueError) as exc:
         raise MorphologyError(f"{path}: non-numeric value: {exc}") from None
     return _from_file(path, d.reshape(-1, 3), f)
+
+
+def _check_legs(path: Path, n: int) -> None:
+    from codesign.morphology.generators import _check_leg_limit
+
+    _check_leg_limit(n, str(path))
 
 
 def save(morphology: Morphology, path: str | Path) -> Path:
