@@ -77,11 +77,10 @@ def write_text(text: str, path: str | Path) -> None:
 
 
 def read_meta(directory: str | Path) -> dict[str, Any]:
-    """meta.json of a results folder, or {} when there is none yet."""
-    path = Path(directory) / META_FILE
-    if not path.is_file():
-        return {}
-    return json.loads(path.read_text(encoding="utf-8"))
+    """meta.json of a results folder, or {} when there is none yet (a damaged one: a one-line UserError)."""
+    from codesign.results.folder import read_meta as read
+
+    return read(directory)
 
 
 def _utc(dt: datetime | None) -> datetime | None:

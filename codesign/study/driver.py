@@ -163,6 +163,7 @@ class _Driver:
             self.executor = make_executor(self.spec.executor, self.evaluator)
         try:
             self.spec.output_dir.mkdir(parents=True, exist_ok=True)
+            _refuse_links(self.spec.output_dir)
             with DriverLock(self.spec.output_dir), contextlib.ExitStack() as log:
                 if self.spec.storage is None:
                     clear_stale_journal_lock(journal_path(self.spec), self._note)
@@ -269,6 +270,8 @@ class _Driver:
         out = self.spec.output_dir
         try:
             meta = read_meta(out)
+        except UserError:
+            raise
         except (OSError, ValueError) as exc:
             raise UserError(f"{out / META_FILE}: a JSON object written by codesign run, got {error_message(exc)}; "
                             "move it away to continue the study (it is rewritten)") from None
@@ -288,8 +291,10 @@ class _Driver:
             try:
                 rows = pq.read_metadata(trials).num_rows
             except (OSError, ValueError) as exc:
-                raise UserError(f"{trials}: a Parquet table, got {error_message(exc)}; move it away to continue the "
-                                "study (the tables are rebuilt from the storage)") from None
+                # The storage already proved the folder this study's (its design hash): a table it cannot
+                # read is rebuilt from it, as a missing one is.
+                self._note(f"{trials}: unreadable ({error_message(exc)}); rebuilt from {self._storage_name()}")
+                rows = 0
             if rows > len(study.trials):
                 raise UserError(f"{trials}: has {rows} trials but {self._storage_name()} only {len(study.trials)}: "
                                 "it is not the storage that made these results; put that one back, else set another "
@@ -551,6 +556,14 @@ class _Driver:
                 raise ValueError(f"objective {obj.label} is {value}")
             values.append(value)
         return values
+
+
+def _refuse_links(directory: Path) -> None:
+    """The files a run appends to or locks in place (the rest are replaced by rename, which never writes
+    through a link) must not be links out of the folder."""
+    from codesign.results.folder import refuse_outside_links
+
+    refuse_outside_links(directory, (JOURNAL_FILE, LOCK_FILE, LOG_FILE, "policies"))
 
 
 @contextlib.contextmanager

@@ -8,7 +8,6 @@ even by SIGKILL, so :func:`driver_pid` asks the kernel rather than trusting the 
 from __future__ import annotations
 
 import glob
-import json
 import os
 from pathlib import Path
 from typing import Any, Callable
@@ -66,19 +65,25 @@ def repair_journal_tail(path: Path, note: Callable[[str], None]) -> None:
     if it parses, only its newline was lost and that is restored). A bad line with complete lines
     after it is not a torn tail but damage this cannot undo, and is refused.
     """
+    from codesign.results.folder import record_problem, refuse_outside_links
+
+    refuse_outside_links(path.parent, (path.name,))  # the truncation below would cut the link's target
     if not path.is_file():
         return
     data = path.read_bytes()
     end = data.rfind(b"\n") + 1
     lines = data[:end].split(b"\n")[:-1]
     for i, line in enumerate(lines):
-        if not _is_record(line):
-            raise UserError(f"{path}: line {i + 1} of {len(lines)} is not a journal record (damaged, not just a torn "
-                            "end); restore the journal from a copy or use another output folder")
+        # Every record is checked before Optuna replays it: its replay asserts on an unknown op_code
+        # and raises KeyError on a record without its keys.
+        why = record_problem(line)
+        if why is not None:
+            raise UserError(f"{path}: line {i + 1} of {len(lines)} is not a journal record ({why}; damaged, not just "
+                            "a torn end); restore the journal from a copy or use another output folder")
     tail = data[end:]
     if not tail:
         return
-    with open(path, "r+b") as fh:
+    with open(path, "r+b", opener=_no_follow) as fh:
         if _is_record(tail):
             fh.seek(len(data))
             fh.write(b"\n")
@@ -93,10 +98,14 @@ def repair_journal_tail(path: Path, note: Callable[[str], None]) -> None:
 
 
 def _is_record(line: bytes) -> bool:
-    try:
-        return isinstance(json.loads(line), dict)
-    except ValueError:  # JSONDecodeError and UnicodeDecodeError
-        return False
+    from codesign.results.folder import record_problem
+
+    return record_problem(line) is None
+
+
+def _no_follow(path: str, flags: int) -> int:
+    # A link swapped in after the check above still is not followed.
+    return os.open(path, flags | os.O_NOFOLLOW)
 
 
 def masked_url(url: str | None) -> str:

@@ -215,6 +215,6 @@ def test_damage_inside_the_journal_is_refused_not_cut(tmp_path):
     with pytest.raises(UserError) as err:
         run(tmp_path)
     n = len(lines) - 1
-    assert str(err.value) == (f"{journal.absolute()}: line 3 of {n} is not a journal record (damaged, not just a torn "
+    assert str(err.value) == (f"{journal.absolute()}: line 3 of {n} is not a journal record (not JSON; damaged, not just a torn "
                               "end); restore the journal from a copy or use another output folder")
     assert snapshot(spec.output_dir) == before
