@@ -41,6 +41,7 @@ atomically: a temporary file in the same folder, then ``os.replace``.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -222,16 +223,56 @@ def _unique(df: pd.DataFrame, keys: list[str], path: Path) -> None:
         raise UserError(f"{path}: duplicate rows for {', '.join(keys)} = {', '.join(map(str, first))}")
 
 
-def load(results_dir: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame]:
+def load(results_dir: str | os.PathLike, notes: Callable[[str], None] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """``(trials, evaluations)`` of one results folder, with the dtypes of the module docs.
 
-    Raises :class:`~codesign.errors.UserError` naming the file (and column) when the folder or a
-    table is missing, unreadable, lacks a contract column or holds values of the wrong kind.
+    A table that is missing, unreadable, lacks a contract column or holds values of the wrong kind
+    is rebuilt in memory from the folder's journal when the journal is intact (``notes`` gets one
+    line saying so; default: a warning on the ``codesign`` log); otherwise a
+    :class:`~codesign.errors.UserError` names the file (and column) and what to do.
     """
     root = _results_dir(results_dir)
+    try:
+        return _load(root, _read)
+    except UserError as damaged:
+        try:
+            rebuilt = _from_journal(root)
+        except UserError as journal:
+            raise UserError(f"{damaged}; and the journal cannot rebuild it: {journal}") from None
+        if rebuilt is None:
+            raise  # no journal to rebuild from (a committed results folder leaves it out): the file's own message
+        (notes or _warn)(f"{damaged}; read from the journal instead (the next codesign run on this folder rewrites "
+                         "the tables)")
+        return _load(root, lambda path: rebuilt[path.name])
+
+
+def _warn(text: str) -> None:
+    import logging
+
+    logging.getLogger("codesign").warning("%s", text)
+
+
+def _from_journal(root: Path) -> dict[str, pd.DataFrame] | None:
+    import pyarrow as pa
+
+    from codesign.results.folder import read_meta, tables_from_journal
+
+    try:
+        name = read_meta(root).get("study_name")
+    except UserError:
+        name = None  # a damaged meta.json: the journal's only study
+    tables = tables_from_journal(root, name if isinstance(name, str) else None)
+    if tables is None:
+        return None
+    mapping = {pa.int64(): pd.Int64Dtype(), pa.int32(): pd.Int64Dtype()}
+    return {file: table.to_pandas(types_mapper=mapping.get)
+            for file, table in zip((TRIALS_FILE, EVALUATIONS_FILE, LEARNING_CURVES_FILE), tables)}
+
+
+def _load(root: Path, read: Callable[[Path], pd.DataFrame]) -> tuple[pd.DataFrame, pd.DataFrame]:
     tpath, epath = root / TRIALS_FILE, root / EVALUATIONS_FILE
-    trials = _convert(_read(tpath), TRIALS_DTYPES, tpath)
-    evaluations = _convert(_read(epath), EVALUATIONS_DTYPES, epath)
+    trials = _convert(read(tpath), TRIALS_DTYPES, tpath)
+    evaluations = _convert(read(epath), EVALUATIONS_DTYPES, epath)
     _unique(trials, ["trial"], tpath)
     _unique(evaluations, ["trial", "task"], epath)
     _check_lengths(trials, tpath)
@@ -306,7 +347,10 @@ def fake_notice(results_dir: str | os.PathLike) -> str | None:
     """A warning line when the folder was made with the FAKE evaluator (made-up task metrics)."""
     from codesign.results.store import read_meta
 
-    meta = read_meta(results_dir)
+    try:
+        meta = read_meta(results_dir)
+    except UserError as exc:  # the tables do not need meta.json: say it is damaged and go on
+        return f"{exc} (so whether the FAKE evaluator made these results is unknown)"
     if (meta.get("evaluator") or {}).get("fake"):
         return (f"{results_dir} was made with the FAKE evaluator: its task metrics are made up from eta, "
                 "so any relation between them and isotropy is there by construction")

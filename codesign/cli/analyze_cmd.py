@@ -44,6 +44,22 @@ def _text(name: str, df) -> str:
     if df.empty:
         return f"== {name} ==\n(empty)"
     df = df.copy()
+    # A small study makes mostly rows with nothing computed; on a terminal they bury the rows that
+    # say something (all of them stay in the Parquet tables and --json).
+    hidden = 0
+    if "note" in df.columns:
+        few = df["note"].fillna("").astype(str).str.startswith("too few samples").to_numpy(dtype=bool)
+        hidden += int(few.sum())
+        df = df[~few]
+    if "n" in df.columns and name == "bin_summary":
+        empty = (df["n"].fillna(0) == 0).to_numpy(dtype=bool)
+        hidden += int(empty.sum())
+        df = df[~empty]
+    left_out = (f"\n({hidden} rows with too few samples not shown; every row is in the Parquet tables and --json)"
+                if hidden else "")
+    if df.empty:
+        return f"== {name} ==\n(no rows with enough samples){left_out}"
+    df = df.loc[:, [c for c in df.columns if not df[c].isna().all()]]
     for col in df.columns:
         if pd.api.types.is_string_dtype(df[col]) and not isinstance(df[col].dtype, pd.CategoricalDtype):
             df[col] = df[col].fillna("")
@@ -51,7 +67,7 @@ def _text(name: str, df) -> str:
         df = df.drop(columns="note")
     with pd.option_context("display.width", 200, "display.max_columns", None, "display.max_rows", None,
                            "display.max_colwidth", 40):
-        return f"== {name} ==\n" + df.to_string(index=False, float_format=lambda v: f"{v:.4g}", na_rep="-")
+        return f"== {name} ==\n" + df.to_string(index=False, float_format=lambda v: f"{v:.4g}", na_rep="-") + left_out
 
 
 def run(args: argparse.Namespace) -> int:

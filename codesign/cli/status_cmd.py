@@ -28,25 +28,21 @@ def _driver_state(directory: Path) -> str:
     return f"running (pid {pid if pid >= 0 else '?'})"
 
 
-def _journal_counts(directory: Path, name: str) -> dict[str, int] | None:
+def _journal_counts(directory: Path, name: str, problems: list[str]) -> dict[str, int] | None:
     """Live counts from the default journal (the tables may be a few seconds behind)."""
-    from codesign.study.storage import JOURNAL_FILE
-
-    path = directory / JOURNAL_FILE
-    if not path.is_file():
-        return None
-    import optuna
-    from optuna.storages.journal import JournalFileBackend
-
+    from codesign.errors import UserError
+    from codesign.results.folder import journal_trials
     from codesign.results.schema import ATTR_INTERRUPTED
 
-    storage = optuna.storages.JournalStorage(JournalFileBackend(str(path)))
     try:
-        study = optuna.load_study(study_name=name, storage=storage)
-    except KeyError:
+        found = journal_trials(directory, name)
+    except UserError as exc:
+        problems.append(str(exc))
+        return None
+    if found is None:
         return None
     counts = {"COMPLETE": 0, "PRUNED": 0, "FAIL": 0, "RUNNING": 0, "WAITING": 0, "interrupted": 0}
-    for t in study.get_trials(deepcopy=False):
+    for t in found[0]:
         counts[t.state.name] = counts.get(t.state.name, 0) + 1
         if t.state.name == "FAIL" and t.user_attrs.get(ATTR_INTERRUPTED):
             counts["interrupted"] += 1
@@ -83,35 +79,54 @@ def _quota_fill(df, quotas: Any, ctx) -> dict[str, Any]:
 
 
 def summarise(directory: Path) -> dict[str, Any]:
-    import pandas as pd
-    import yaml
-
+    """The folder's summary; ``problems`` lists one line per damaged file that could not be worked
+    around, ``notes`` the ones read from the journal instead (see :mod:`codesign.results.folder`)."""
+    from codesign.analysis.io import load
     from codesign.errors import UserError
+    from codesign.results.folder import read_meta, read_spec
     from codesign.results.schema import INTERRUPTED_MESSAGE, TRIAL_STATES
-    from codesign.results.store import SPEC_FILE, TRIALS_FILE, read_meta
+    from codesign.results.store import SPEC_FILE, TRIALS_FILE
     from codesign.study.config import Context
 
     if not directory.is_dir():
         raise UserError(f"{directory}: a results folder, got no such folder")
-    spec_path = directory / SPEC_FILE
-    if not spec_path.is_file():
+    if not (directory / SPEC_FILE).exists() and not (directory / TRIALS_FILE).exists():
         raise UserError(f"{directory}: a results folder written by codesign run, got no {SPEC_FILE}")
-    spec = yaml.safe_load(spec_path.read_text(encoding="utf-8"))
-    meta = read_meta(directory)
-    name = spec.get("name", directory.name)
+    problems: list[str] = []
+    notes: list[str] = []
+    spec_path = directory / SPEC_FILE
+    try:
+        spec = read_spec(directory)
+    except UserError as exc:
+        problems.append(str(exc))
+        spec = {}
+    try:
+        meta = read_meta(directory)
+    except UserError as exc:
+        problems.append(str(exc))
+        meta = {}
+    name = spec.get("name") or meta.get("study_name")
+    name = name if isinstance(name, str) else directory.name
+    evaluator = meta.get("evaluator") if isinstance(meta.get("evaluator"), dict) else {}
     out: dict[str, Any] = {
-        "name": name, "directory": str(directory), "evaluator": (meta.get("evaluator") or {}).get("name", "?"),
+        "name": name, "directory": str(directory), "evaluator": evaluator.get("name", "?"),
         "driver": _driver_state(directory), "n_trials": spec.get("n_trials"), "updated": meta.get("updated"),
+        "problems": problems, "notes": notes,
     }
     trials_path = directory / TRIALS_FILE
-    df = pd.read_parquet(trials_path) if trials_path.is_file() else None
+    live = _journal_counts(directory, name, problems) if spec.get("storage") is None else None
+    try:
+        df, ev = load(directory, notes=notes.append)
+    except UserError as exc:
+        if trials_path.exists() or live is None:
+            problems.append(str(exc))
+        df = ev = None
     out["tables_updated"] = (datetime.fromtimestamp(trials_path.stat().st_mtime, timezone.utc).isoformat(timespec="seconds")
-                             if df is not None else None)
-    live = _journal_counts(directory, name) if spec.get("storage") is None else None
+                             if df is not None and trials_path.is_file() else None)
     if df is None:
         out["states"] = live or {}
         return out
-    interrupted = df["error"].eq(INTERRUPTED_MESSAGE).fillna(False)
+    interrupted = df["error"].eq(INTERRUPTED_MESSAGE).fillna(False).astype(bool)
     table_counts = {s: int((df["state"] == s).sum()) for s in TRIAL_STATES}
     table_counts["interrupted"] = int(interrupted.sum())
     out["states"] = live or table_counts
@@ -132,39 +147,44 @@ def summarise(directory: Path) -> dict[str, Any]:
         "pruned_trials": int(len(pruned)), "mean_train_eval_seconds": mean_sim,
         "seconds": float(len(pruned) * mean_sim) if math.isfinite(mean_sim) else None,
     }
-    objectives = spec.get("objectives") or []
+    objectives = [o for o in spec.get("objectives") or [] if isinstance(o, dict) and isinstance(o.get("metric"), str)]
     best = []
     for obj in objectives:
         col = f"objective_{obj['metric']}"
         if col not in complete or complete[col].isna().all():
             continue
-        i = complete[col].idxmax() if obj["direction"] == "maximize" else complete[col].idxmin()
-        best.append({"metric": obj["metric"], "task": obj.get("task"), "direction": obj["direction"],
+        i = complete[col].idxmax() if obj.get("direction") == "maximize" else complete[col].idxmin()
+        best.append({"metric": obj["metric"], "task": obj.get("task"), "direction": obj.get("direction"),
                      "value": float(complete.at[i, col]), "trial": int(complete.at[i, "trial"]),
                      "n_legs": int(complete.at[i, "n_legs"])})
     out["best"] = best
-    if len(objectives) > 1 and len(complete):
-        cols = [f"objective_{o['metric']}" for o in objectives]
-        signs = [-1.0 if o["direction"] == "maximize" else 1.0 for o in objectives]
+    cols = [f"objective_{o['metric']}" for o in objectives]
+    if len(objectives) > 1 and len(complete) and all(c in complete for c in cols):
+        signs = [-1.0 if o.get("direction") == "maximize" else 1.0 for o in objectives]
         out["pareto_front_size"] = _pareto_size(complete[cols].to_numpy() * signs)
-    quotas = ((spec.get("surrogate") or {}).get("prune") or {}).get("quotas")
+    surrogate = spec.get("surrogate") if isinstance(spec.get("surrogate"), dict) else {}
+    prune = surrogate.get("prune") if isinstance(surrogate.get("prune"), dict) else {}
+    quotas = prune.get("quotas")
     if quotas:
-        out["quota_fill"] = _quota_fill(df, quotas, Context(str(spec_path), directory))
+        try:
+            out["quota_fill"] = _quota_fill(df, quotas, Context(str(spec_path), directory))
+        except UserError as exc:
+            problems.append(str(exc))
     last = df["datetime_complete"].dropna()
     out["last_trial_told"] = last.max().isoformat() if len(last) else None
-    out["training"] = _training_summary(directory)
-    out["audit"] = _audit_summary(directory)
+    out["training"] = _training_summary(ev)
+    try:
+        out["audit"] = _audit_summary(directory)
+    except UserError as exc:
+        problems.append(str(exc))
+        out["audit"] = None
     return out
 
 
-def _training_summary(directory: Path) -> dict[str, Any] | None:
+def _training_summary(ev) -> dict[str, Any] | None:
     """Compute per body and task as run: equal simulation budgets, wall-clock caps hit, core-seconds."""
-    import pandas as pd
-
-    path = directory / "evaluations.parquet"
-    if not path.is_file():
+    if ev is None or not len(ev):
         return None
-    ev = pd.read_parquet(path)
     if "train_sim_steps" not in ev or ev["train_sim_steps"].isna().all():
         return {"protocol": "wall-clock budget (before sim_steps budgets); compute per body not recorded"}
     steps = ev["train_sim_steps"].dropna()
@@ -192,7 +212,9 @@ def _audit_summary(directory: Path) -> list[dict[str, Any]] | None:
     keep = ("task", "n_legs", "bodies", "spearman_long_tracking_error_mps", "median_gap_long_tracking_error_mps",
             "beaten_by_long_tracking_error_mps", "spearman_reseed_tracking_error_mps", "spearman_mpc_tracking_error_mps",
             "beaten_by_mpc_tracking_error_mps", "eta_spearman_study_tracking_error_mps", "eta_spearman_mpc_tracking_error_mps")
-    df = pd.read_parquet(path)
+    from codesign.analysis.io import _read
+
+    df = _read(path)
     return [{k: (None if pd.isna(r[k]) else r[k]) for k in keep if k in r} for r in df.to_dict("records")]
 
 
@@ -262,9 +284,16 @@ def _print(s: dict[str, Any]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import sys
+
     summary = summarise(Path(args.directory))
     if args.json:
         print(json.dumps(summary, default=str))
     else:
         _print(summary)
-    return 0
+    for line in summary["notes"]:
+        print(f"codesign status: note: {line}", file=sys.stderr)
+    for line in summary["problems"]:
+        print(f"codesign status: error: {line}", file=sys.stderr)
+    # What could be read is shown; a damaged file that nothing could stand in for is still an error.
+    return 2 if summary["problems"] else 0

@@ -214,6 +214,11 @@ def _param_kind(dist: Any) -> str:
         return "float"
     if isinstance(dist, IntDistribution):
         return "int"
+    choices = getattr(dist, "choices", ())
+    if choices and all(isinstance(c, int) and not isinstance(c, bool) for c in choices):
+        return "int"  # a categorical leg count
+    if choices and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in choices):
+        return "float"
     return "str"
 
 
