@@ -13,7 +13,7 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text"]
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "check_output_file"]
 
 
 def _umask() -> int:
@@ -51,3 +51,21 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode())
+
+
+def check_output_file(path: str | Path, flag: str = "--output") -> Path:
+    """A file a user named for writing: its folder must exist (a command creates no folders the user did
+    not ask for: a typo in ``-o /nonexistent/dir/x.mp4`` is an error, not a new tree) and it must not be a
+    folder. A one-line :class:`~codesign.errors.UserError` otherwise."""
+    from codesign.errors import UserError
+
+    path = Path(path)
+    parent = path.parent
+    if not parent.is_dir():
+        what = "is a file" if parent.exists() else "does not exist"
+        raise UserError(f"{flag}: a file in an existing folder, got {path} ({parent} {what}; create the folder first)")
+    if path.is_dir():
+        raise UserError(f"{flag}: a file, got the folder {path}")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"{flag}: a file in a folder you can write, got {path} ({parent} is not writable)")
+    return path

@@ -29,6 +29,9 @@ def run(args: argparse.Namespace) -> int:
         out = Path(args.output)
         if out.suffix.lower() != ".xml":
             raise UserError(f"--output: expected a .xml file, got {args.output}")
+        from codesign.fileio import check_output_file
+
+        check_output_file(out)
         atomic_write_text(out, to_xml(morph))
     report = geometry_report(morph).to_dict()
     if args.json:

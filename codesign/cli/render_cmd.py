@@ -46,6 +46,18 @@ def _size(text: str) -> tuple[int, int]:
     raise UserError(f"--size: expected WIDTHxHEIGHT, e.g. 480x360, got {text!r}")
 
 
+#: Largest frame (8K): a bigger one is a typo that would allocate gigabytes per frame.
+_MAX_SIDE = 7680
+
+
+def _bounded(size: tuple[int, int], text: str) -> tuple[int, int]:
+    from codesign.errors import UserError
+
+    if not all(16 <= v <= _MAX_SIDE for v in size):
+        raise UserError(f"--size: width and height in [16, {_MAX_SIDE}] pixels, got {text!r}")
+    return size
+
+
 def _note(msg: str) -> None:
     print(f"codesign render: note: {msg}", file=sys.stderr, flush=True)
 
@@ -54,8 +66,11 @@ def run(args: argparse.Namespace) -> int:
     from codesign.control.render import check_output, render_episode
     from codesign.errors import UserError
 
+    from codesign.fileio import check_output_file
+
     check_output(args.output)
-    size = _size(args.size)
+    check_output_file(args.output)
+    size = _bounded(_size(args.size), args.size)
     if args.trial is None:
         path = render_episode(args.spec, args.output, policy_path=args.policy, task=args.task or "flat",
                               seed=0 if args.seed is None else args.seed, episode=args.episode, frames=args.frames,

@@ -32,6 +32,9 @@ def run(args: argparse.Namespace) -> int:
 
     if Path(args.output).suffix.lower() not in (".html", ".htm"):
         raise UserError(f"--output: expected an .html file, got {args.output}")
+    from codesign.fileio import check_output_file
+
+    check_output_file(args.output)
     if args.n_directions < 2:
         raise UserError(f"--n-directions: expected an integer >= 2, got {args.n_directions}")
 

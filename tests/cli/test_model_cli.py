@@ -48,6 +48,7 @@ def test_model_text_report(capsys):
 
 def test_model_output_writes_loadable_mjcf(tmp_path, capsys):
     path = tmp_path / "sub" / "argus.xml"
+    path.parent.mkdir()  # codesign creates no folder the user did not ask for
     rc, out, err = _run(capsys, "model", "dodecahedron", "--output", str(path))
     assert rc == 0 and err == ""
     assert out.strip() == f"wrote {path} (20 legs, 23.00 kg)"
