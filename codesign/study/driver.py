@@ -161,6 +161,8 @@ class _Driver:
         started = datetime.now(timezone.utc).isoformat(timespec="seconds")
         if self.executor is None and self.spec.needs_simulation:
             self.executor = make_executor(self.spec.executor, self.evaluator)
+        self.progress.costs.capacity = self._capacity()
+        self.progress.costs.to_fill = self.pruning.trials_to_fill
         try:
             self.spec.output_dir.mkdir(parents=True, exist_ok=True)
             _refuse_links(self.spec.output_dir)
@@ -345,6 +347,8 @@ class _Driver:
                 morph = None  # reference designs stay out of the quotas and the duplicate check
             if t.state == TrialState.COMPLETE:
                 self.counts.complete += 1
+                if morph and (t.user_attrs.get(ATTR_RUN) or {}).get("wall_seconds") is not None:
+                    self.progress.costs.body(float(t.user_attrs[ATTR_RUN]["wall_seconds"]))  # an earlier run's cost
                 if morph:
                     self.pruning.admit(t.number, morph["key"], morph["n_legs"], t.user_attrs.get(ATTR_SURROGATE, {}))
             elif t.state == TrialState.PRUNED:
@@ -423,6 +427,7 @@ class _Driver:
         from optuna.trial import TrialState
 
         trial = self.study.ask()
+        asked = time.perf_counter()
         try:
             seeds = trial.user_attrs.get(ATTR_SEEDS)
             if seeds is None:
@@ -462,11 +467,14 @@ class _Driver:
             self.study.tell(trial, state=TrialState.PRUNED)
             self.counts.pruned += 1
             self.told += 1
+            self.progress.costs.pruned(time.perf_counter() - asked)
             return
+        self.progress.costs.submitted()
         if reference is None:
             self.pruning.admit(trial.number, key, morph.n_legs, sur)
         if not self.spec.needs_simulation:
             self._complete(trial, morph.n_legs, sur, [])
+            self.progress.costs.body(time.perf_counter() - asked)
             return
         self.executor.submit(Job(
             number=trial.number, morphology=morph.to_dict(), tasks=tuple(self.spec.tasks),
@@ -479,6 +487,8 @@ class _Driver:
     def _finish(self, outcome: Any) -> None:
         trial, n_legs, sur = self.running.pop(outcome.number)
         results = outcome.results or []
+        if outcome.error is None:
+            self.progress.costs.body(float(outcome.wall_seconds))
         trial.set_user_attr(ATTR_RUN, {
             "worker": outcome.worker, "wall_seconds": outcome.wall_seconds,
             "train_seconds": sum(float(r["train_seconds"]) for r in results) if results else None,

@@ -9,10 +9,11 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TextIO
 
-__all__ = ["Counts", "Progress", "format_duration"]
+__all__ = ["Costs", "Counts", "Progress", "format_duration"]
 
 
 @dataclass
@@ -28,6 +29,64 @@ class Counts:
     @property
     def finished(self) -> int:
         return self.complete + self.pruned + self.failed
+
+
+@dataclass
+class Costs:
+    """What the work left costs, as measured by the driver: wall seconds per simulated body (a job's
+    run on a worker) and per pruned trial (the surrogate, in the driver), and how many bodies run at once.
+
+    With quotas the study ends when every slot is full, so the time left is the open slots times the
+    cost per body (divided among the workers) plus the trials still to prune on the way; counting
+    ``n_trials`` instead would count thousands of trials that are pruned in milliseconds."""
+
+    capacity: int = 1
+    body_seconds: float = 0.0
+    bodies: int = 0
+    prune_seconds: float = 0.0
+    prunes: int = 0
+    admitted: int = 0
+    first_submit: float | None = None
+
+    def body(self, seconds: float) -> None:
+        if math.isfinite(seconds) and seconds >= 0:
+            self.body_seconds += seconds
+            self.bodies += 1
+
+    def pruned(self, seconds: float) -> None:
+        self.prune_seconds += seconds
+        self.prunes += 1
+
+    def submitted(self) -> None:
+        self.admitted += 1
+        if self.first_submit is None:
+            self.first_submit = time.monotonic()
+
+    #: Sampled trials still to ask before every quota is full (the driver sets it to its pruning's
+    #: :meth:`~codesign.study.pruning.Pruning.trials_to_fill`).
+    to_fill: Callable[[], tuple[float, bool]] | None = None
+
+    def left(self, open_slots: int, trials_left: int, running: int) -> tuple[float, bool]:
+        """(seconds left, whether it is only a lower bound: no body has finished yet, or a quota cell
+        has not been hit yet)."""
+        trials_left = max(trials_left, 0)
+        need, unsure = self.to_fill() if self.to_fill is not None else (math.inf, True)
+        if not math.isfinite(need):  # nothing asked yet: the prune ratio so far, else n_trials bounds it
+            ratio = self.prunes / self.admitted if self.admitted else 0.0
+            need = open_slots * (1.0 + ratio) if self.admitted else trials_left
+        to_ask = min(need, trials_left)
+        fill = min(open_slots, to_ask) * (to_ask / need if need else 1.0)
+        to_prune = max(to_ask - fill, 0.0)
+        per_prune = self.prune_seconds / self.prunes if self.prunes else 0.0
+        if self.bodies:
+            per_body, bound = self.body_seconds / self.bodies, unsure
+        elif self.first_submit is not None:
+            per_body, bound = time.monotonic() - self.first_submit, True  # the first body takes at least this long
+        else:
+            return math.inf, False
+        # The running bodies are about half done; the new ones share the workers.
+        bodies = fill + 0.5 * running
+        return bodies * per_body / max(self.capacity, 1) + to_prune * per_prune, bound
 
 
 def format_duration(seconds: float) -> str:
@@ -65,6 +124,8 @@ class Progress:
         self._start_counts: Counts | None = None
         self._last = -math.inf
         self._width = 0
+        #: Filled by the driver; without measurements the estimate falls back to the trial rate.
+        self.costs = Costs()
 
     def line(self, counts: Counts, open_slots: int | None = None) -> str:
         if self._start_counts is None:
@@ -72,18 +133,19 @@ class Progress:
         elapsed = max(time.monotonic() - self._start, 1e-9)
         done_now = counts.finished - self._start_counts.finished
         rate = done_now / elapsed * 60.0
+        bound = False
         if open_slots is not None:
-            completes_now = counts.complete - self._start_counts.complete
-            left = open_slots / (completes_now / elapsed) if completes_now else math.inf
-            limit = (self.n_trials - counts.finished) / (done_now / elapsed) if done_now else math.inf
-            left = min(left, limit)
+            trials_left = self.n_trials - counts.finished - counts.running
+            left, bound = self.costs.left(open_slots, trials_left, counts.running)
+            if not math.isfinite(left) and done_now:
+                left = trials_left / (done_now / elapsed)
             slots = f", {open_slots} quota slots open"
         else:
             left = (self.n_trials - counts.finished) / (done_now / elapsed) if done_now else math.inf
             slots = ""
         return (f"{self.name}: {counts.finished}/{self.n_trials} finished (complete {counts.complete}, "
                 f"pruned {counts.pruned}, failed {counts.failed}), {counts.running} running{slots} | "
-                f"{rate:.1f} trials/min | elapsed {format_duration(elapsed)}, left ~{format_duration(left)}")
+                f"{rate:.1f} trials/min | elapsed {format_duration(elapsed)}, left {'>' if bound else '~'}{format_duration(left)}")
 
     def update(self, counts: Counts, open_slots: int | None = None, force: bool = False) -> None:
         if not self.enabled:

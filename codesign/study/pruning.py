@@ -72,6 +72,9 @@ class Pruning:
         self._seen: dict[str, int] = {}
         self._counts: dict[tuple[int | None, int], int] = defaultdict(int)
         self._slots: dict[int, _Slot] = {}
+        # How often a sampled trial lands in each quota cell, for the time-left estimate.
+        self._asked = 0
+        self._hits: dict[tuple[int | None, int], int] = defaultdict(int)
 
     # -- decisions -------------------------------------------------------------------------
     def reason(self, key: str, n_legs: int, min_leg_angle_deg: float, surrogate: Mapping[str, float]) -> str | None:
@@ -83,6 +86,7 @@ class Pruning:
           surrogate: its surrogate metrics (those the rules use must be present).
         """
         angle = min_leg_angle_deg
+        self._asked += 1
         if angle < self.min_leg_angle_deg:
             return f"infeasible geometry: min leg angle {angle:.2f} deg < {self.min_leg_angle_deg:.2f} deg (feet touch)"
         if self.rules.duplicates and key in self._seen:
@@ -99,6 +103,7 @@ class Pruning:
             if index is None:
                 return f"outside quota range: {quotas.metric} {value:.4f} not in [{low:g}, {high:g}]"
             group = self._group(n_legs)
+            self._hits[(group, index)] += 1
             if self._counts[(group, index)] >= quotas.per_bin:
                 who = f"n_legs {n_legs}, " if group is not None else ""
                 return f"quota full: {who}{quotas.metric} bin {_bin_label(index, quotas)} has {quotas.per_bin}"
@@ -148,6 +153,24 @@ class Pruning:
         if self.rules.quotas is None:
             return None
         return sum(max(self.rules.quotas.per_bin - self._counts[c], 0) for c in self._cells())
+
+    def trials_to_fill(self) -> tuple[float, bool]:
+        """(sampled trials still to ask before every quota is full, whether that is only a lower bound).
+
+        Each open cell fills at the rate it has been hit so far, and the rarest decides; a cell never
+        hit yet is counted as if its first hit were next (its rate is below one in the trials asked),
+        which makes the figure a lower bound. ``(inf, True)`` before any trial was asked."""
+        if self.rules.quotas is None or not self._asked:
+            return math.inf, True
+        need, bound = 0.0, False
+        for cell in self._cells():
+            left = self.rules.quotas.per_bin - self._counts[cell]
+            if left <= 0:
+                continue
+            hits = self._hits[cell]
+            bound = bound or not hits
+            need = max(need, left * self._asked / max(hits, 1))
+        return need, bound
 
     def counts(self) -> dict[tuple[int | None, int], int]:
         return dict(self._counts)
