@@ -356,6 +356,14 @@ _MAX_SPEC_CHARS = 1000
 _MAX_NESTING = 8
 
 
+def _exists(text: str, file: bool = False) -> bool:
+    """Whether ``text`` names an existing path (a name too long or with a NUL byte names none)."""
+    try:
+        return Path(text).is_file() if file else Path(text).exists()
+    except (OSError, ValueError):
+        return False
+
+
 def parse(spec: str | Path, _depth: int = 0) -> Morphology:
     """Build a morphology from a generator spec string or a file path (see module docs)."""
     if isinstance(spec, Path):
@@ -373,7 +381,7 @@ def parse(spec: str | Path, _depth: int = 0) -> Morphology:
     if suffix in (".json", ".npy", ".csv"):
         from codesign.morphology import io
 
-        if not Path(text).is_file():
+        if not _exists(text, file=True):
             raise MorphologyError(f"{text}: no such file; accepted: {ACCEPTED_SPECS}")
         return io.load(Path(text))
     head, _, rest = text.partition(":")
@@ -421,6 +429,6 @@ def parse(spec: str | Path, _depth: int = 0) -> Morphology:
         if len(args) < 2:
             raise MorphologyError(f"{text!r}: expected squashed:BASE:FACTOR")
         return squashed(parse(":".join(args[:-1]), _depth + 1), _float(args[-1], "squashed factor"))
-    if Path(text).exists():
+    if _exists(text):
         raise MorphologyError(f"{text}: unsupported file type {suffix or '(none)'}; expected .json, .npy or .csv")
     raise MorphologyError(f"unknown morphology {text!r}; accepted: {ACCEPTED_SPECS}")
