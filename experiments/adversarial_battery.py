@@ -99,6 +99,9 @@ def _npy(array_text: str) -> Callable[[Path], None]:
     return make
 
 
+_FAMILY = "families: [{type: perturbed, base: fibonacci, scale_rad: [0.0, 0.4]}]"
+
+
 def _cases() -> list[Case]:
     c: list[Case] = []
     # -- unbounded sizes (each must be refused by --check, before any allocation) -----------------
@@ -107,8 +110,8 @@ def _cases() -> list[Case]:
         ("training.val_episodes", "1000000000"), ("training.confirm_episodes", "1000000000"),
         ("training.population", "100000000"), ("surrogate.n_directions", "1000000000"),
         ("n_trials", "1000000000000"), ("executor.workers", "1000000000"),
-        ("surrogate.prune.quotas", "{bins: 1000000000}"), ("search_space.leg_counts", "[1000]"),
-        ("search_space.leg_counts", "[100000]"), ("task_overrides", "{flat: {duration_s: 1000000}}"),
+        ("surrogate.prune.quotas", "{bins: 1000000000}"), ("search_space", "{leg_counts: [1000], " + _FAMILY + "}"),
+        ("search_space", "{leg_counts: [100000], " + _FAMILY + "}"), ("task_overrides", "{flat: {duration_s: 1000000}}"),
         ("training.episode_s", "10000000"), ("executor.cpus_per_trial", "1e30"),
         ("audit", "{mpc_episodes: 1000000000}"), ("evaluation.episodes", "1e9"),
         ("surrogate.n_directions", "1e9"),
@@ -128,7 +131,7 @@ def _cases() -> list[Case]:
                  "objectives=[]", "sampler.type=nope", "sampler.options={seed: 1}", "sampler.options={bogus: 1}",
                  "executor.type=nope", "evaluation.episodes=0", "training.population=2",
                  "surrogate.metrics=[bogus]", "surrogate.prune.quotas.foo=1", "surrogate.prune.quotas={range: [0.9, 0.1]}",
-                 "training.branch=1", "search_space.leg_counts=[2]", "surrogate.prune.min_leg_angle_deg=400",
+                 "training.branch=1", "search_space={leg_counts: [2], " + _FAMILY + "}", "surrogate.prune.min_leg_angle_deg=400",
                  "executor.cpus_per_trial=-1", "training.fitness=nope", "references=[nope]"]:
         c.append(Case(f"type:{item[:40]}", "type", _check(item)))
     c.append(Case("type:sampler.options n_startup_trials=abc", "type",

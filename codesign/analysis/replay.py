@@ -30,7 +30,6 @@ class ReplayedTrial:
 
 def trial_policy(results_dir: Path, trial: int, task: str | None) -> tuple[Path, str]:
     """The stored policy file of ``trial`` for ``task`` (default: the first task that has one) and that task."""
-    import yaml
 
     from codesign.results.paths import POLICIES_DIR, policy_path
     from codesign.results.store import SPEC_FILE
@@ -40,7 +39,9 @@ def trial_policy(results_dir: Path, trial: int, task: str | None) -> tuple[Path,
     spec_file = results_dir / SPEC_FILE
     if not spec_file.is_file():
         raise UserError(f"{results_dir}: a results folder written by codesign run, got no {SPEC_FILE}")
-    spec = yaml.safe_load(spec_file.read_text(encoding="utf-8")) or {}
+    from codesign.results.folder import read_spec
+
+    spec = read_spec(results_dir)
     tasks = [task] if task is not None else [str(t) for t in (spec.get("tasks") or ["flat"])]
     for t in tasks:
         path = policy_path(results_dir, trial, t)
@@ -82,9 +83,8 @@ def trial_morphology(results_dir: Path, trial: int, meta: dict):
 
 def trial_eval_seed(results_dir: Path, trial: int, task: str, meta: dict) -> int:
     """The eval-stream seed the study evaluated ``trial`` on ``task`` with (0 when nothing says)."""
-    import yaml
 
-    from codesign.results.store import EVALUATIONS_FILE, SPEC_FILE
+    from codesign.results.store import EVALUATIONS_FILE
 
     path = results_dir / EVALUATIONS_FILE
     if path.is_file():
@@ -97,7 +97,9 @@ def trial_eval_seed(results_dir: Path, trial: int, task: str, meta: dict) -> int
     stream = meta.get("eval_stream") or {}
     if "seed" in stream:
         return int(stream["seed"])
-    spec = yaml.safe_load((results_dir / SPEC_FILE).read_text(encoding="utf-8")) or {}
+    from codesign.results.folder import read_spec
+
+    spec = read_spec(results_dir)
     seed = (spec.get("evaluation") or {}).get("seed")
     if isinstance(seed, int):
         return seed

@@ -272,7 +272,6 @@ def build_report(results_dir: str | os.PathLike, *, videos: bool = True, video_f
                  video_size: tuple[int, int] = (320, 240), n_directions: int = 2048,
                  progress: Callable[[str], None] | None = None) -> str:
     """The HTML text of the report on the study in ``results_dir`` (see the module docs)."""
-    import yaml
 
     from codesign.analysis.io import fake_notice, load
     from codesign.results.store import SPEC_FILE, read_meta
@@ -282,8 +281,10 @@ def build_report(results_dir: str | os.PathLike, *, videos: bool = True, video_f
     spec_path = results_dir / SPEC_FILE
     if not spec_path.is_file():
         raise UserError(f"{results_dir}: a results folder written by codesign run, got no {SPEC_FILE}")
+    from codesign.results.folder import read_spec
+
+    spec = read_spec(results_dir)
     spec_text = spec_path.read_text(encoding="utf-8")
-    spec = yaml.safe_load(spec_text) or {}
     meta = read_meta(results_dir)
     name = spec.get("name") or results_dir.name
     notes: list[str] = []

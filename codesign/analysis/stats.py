@@ -133,16 +133,12 @@ class Binning:
 def study_binning(results_dir) -> Binning | None:
     """The quota bins of the study in ``results_dir`` (``spec.yaml``: ``surrogate.prune.quotas``),
     or None when the folder has no spec or the spec no quotas."""
-    import yaml
+    from codesign.results.folder import read_spec
 
     path = Path(results_dir) / "spec.yaml"
     if not path.is_file():
         return None
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise UserError(f"{path}: not a readable YAML study spec ({str(exc).splitlines()[0]})") from None
-    node = data
+    node = read_spec(results_dir)
     for key in ("surrogate", "prune", "quotas"):
         node = node.get(key) if isinstance(node, dict) else None
     if node is None:

@@ -69,6 +69,8 @@ def load(path: str | Path) -> Morphology:
             doc = json.loads(text)
         except json.JSONDecodeError as exc:
             raise MorphologyError(f"{path}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
+        except RecursionError:  # the decoder recurses per level of nesting: [[[[...]]]]
+            raise MorphologyError(f"{path}: JSON nested too deeply to be a morphology") from None
         if not isinstance(doc, dict) or "directions" not in doc:
             raise MorphologyError(f"{path}: expected an object with key 'directions'")
         unknown = set(doc) - {"directions", "force_limits", "name", "generator", "params", "seed"}
