@@ -26,6 +26,8 @@ dtype                  columns
 :func:`with_designs` turns it into the boolean ``reference`` the statistics leave out.
 
 Other columns (``param_*`` and anything newer than the contract) are kept as pyarrow reads them.
+FAIL trials that failed before their body was built (no ``n_legs``: a search space that could not
+build it, or a driver killed between asking the trial and building it) are left out.
 Rows come sorted by ``trial`` (and ``task``) with a fresh ``RangeIndex``.
 
 ``learning_curves.parquet`` (optional; :func:`load_learning_curves` returns ``None`` without it)
@@ -271,7 +273,13 @@ def _from_journal(root: Path) -> dict[str, pd.DataFrame] | None:
 
 def _load(root: Path, read: Callable[[Path], pd.DataFrame]) -> tuple[pd.DataFrame, pd.DataFrame]:
     tpath, epath = root / TRIALS_FILE, root / EVALUATIONS_FILE
-    trials = _convert(read(tpath), TRIALS_DTYPES, tpath)
+    raw = read(tpath)
+    if "n_legs" in raw.columns and "state" in raw.columns:
+        # A trial that failed (or was killed) before its body was built has no leg count and nothing
+        # to analyse; the key columns stay never-null for the rest.
+        bodiless = (raw["n_legs"].isna() & raw["state"].astype("string").eq("FAIL")).to_numpy(dtype=bool)
+        raw = raw[~bodiless]
+    trials = _convert(raw, TRIALS_DTYPES, tpath)
     evaluations = _convert(read(epath), EVALUATIONS_DTYPES, epath)
     _unique(trials, ["trial"], tpath)
     _unique(evaluations, ["trial", "task"], epath)
