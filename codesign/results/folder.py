@@ -19,7 +19,7 @@ from typing import Any, Callable
 from codesign.errors import UserError
 
 __all__ = ["JOURNAL_FILE", "META_FILE", "SPEC_FILE", "check_journal", "journal_problem", "read_meta", "read_spec",
-           "journal_trials", "tables_from_journal", "refuse_outside_links"]
+           "journal_trials", "tables_from_journal", "refuse_outside_links", "refuse_non_files"]
 
 JOURNAL_FILE = "optuna.journal"
 META_FILE = "meta.json"
@@ -231,6 +231,17 @@ def refuse_outside_links(directory: Path, names: tuple[str, ...], what: Callable
             target = os.readlink(path)
             raise UserError(f"{path}: a symbolic link (to {target}); codesign writes nothing through a link out of a "
                             f"results folder: replace it with the file itself{what(name) if what else ''}")
+
+
+def refuse_non_files(directory: Path, names: tuple[str, ...]) -> None:
+    """Refuse to run when one of ``names`` in ``directory`` exists but is not a regular file (a folder,
+    a FIFO): the rename or append that writes it would fail half-way through the run."""
+    for name in names:
+        path = directory / name
+        if os.path.lexists(path) and not os.path.islink(path) and not path.is_file():
+            kind = "a folder" if path.is_dir() else "not a regular file"
+            raise UserError(f"{path}: {kind} where codesign run keeps its file; move it away to continue the study"
+                            + (" (the tables are rebuilt from the journal)" if name.endswith(".parquet") else ""))
 
 
 def _short(exc: BaseException) -> str:

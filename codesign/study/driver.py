@@ -571,9 +571,10 @@ class _Driver:
 def _refuse_links(directory: Path) -> None:
     """The files a run appends to or locks in place (the rest are replaced by rename, which never writes
     through a link) must not be links out of the folder."""
-    from codesign.results.folder import refuse_outside_links
+    from codesign.results.folder import refuse_non_files, refuse_outside_links
 
     refuse_outside_links(directory, (JOURNAL_FILE, LOCK_FILE, LOG_FILE, "policies"))
+    refuse_non_files(directory, (JOURNAL_FILE, LOCK_FILE, LOG_FILE, *RESULT_FILES))
 
 
 @contextlib.contextmanager

@@ -117,10 +117,13 @@ def _check_reader(finished, tmp_path, capsys, name, how, reader, make_argv):
 
 @pytest.mark.parametrize("reader", sorted(READERS))
 @pytest.mark.parametrize("name,how", [(f, "garble") for f in FILES] + [("trials.parquet", "truncate"),
-                                                                        ("meta.json", "wrong json")])
+                                                                        ("meta.json", "wrong json"),
+                                                                        ("evaluations.parquet", "folder")])
 def test_each_damaged_file_gives_one_line_or_a_recovery(finished, tmp_path, capsys, name, how, reader):
     rc, err = _check_reader(finished, tmp_path, capsys, name, how, reader, READERS[reader])
-    if name.endswith(".parquet") and reader in ("status", "analyze", "run"):
+    if how == "folder" and reader == "run":
+        assert rc == 2 and "a folder where codesign run keeps its file" in err, err
+    elif name.endswith(".parquet"):
         assert rc == 0, err  # the journal is intact: the tables are rebuilt from it
         assert "journal" in err or reader == "run" or name == "learning_curves.parquet"
 
