@@ -26,6 +26,8 @@ dtype                  columns
 :func:`with_designs` turns it into the boolean ``reference`` the statistics leave out.
 
 Other columns (``param_*`` and anything newer than the contract) are kept as pyarrow reads them.
+FAIL trials that failed before their body was built (no ``n_legs``: a search space that could not
+build it, or a driver killed between asking the trial and building it) are left out.
 Rows come sorted by ``trial`` (and ``task``) with a fresh ``RangeIndex``.
 
 ``learning_curves.parquet`` (optional; :func:`load_learning_curves` returns ``None`` without it)
@@ -41,6 +43,7 @@ atomically: a temporary file in the same folder, then ``os.replace``.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -224,14 +227,11 @@ def _unique(df: pd.DataFrame, keys: list[str], path: Path) -> None:
 
 def default_controller(results_dir: str | os.PathLike) -> str:
     """The controller whose rows a study's objectives read by default: the first of its spec's
-    ``controllers:`` (a spec without them, or a folder without a spec: ``cmaes``)."""
-    import yaml
+    ``controllers:`` (a spec without them, or a folder without a spec: ``cmaes``; a damaged spec is
+    the shared loader's one-line error)."""
+    from codesign.results.folder import read_spec
 
-    path = Path(results_dir) / "spec.yaml"
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8")) if path.is_file() else None
-    except (OSError, yaml.YAMLError):
-        data = None
+    data = read_spec(results_dir) if (Path(results_dir) / "spec.yaml").is_file() else None
     entries = data.get("controllers") if isinstance(data, dict) else None
     if isinstance(entries, list) and entries and isinstance(entries[0], dict):
         return str(entries[0].get("name", entries[0].get("type", LEGACY_CONTROLLER)))
@@ -247,34 +247,82 @@ def controllers(evaluations: pd.DataFrame) -> list[str]:
 ALL = "all"
 
 
-def load(results_dir: str | os.PathLike, controller: str | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+def load(results_dir: str | os.PathLike, controller: str | None = None,
+         notes: Callable[[str], None] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """``(trials, evaluations)`` of one results folder, with the dtypes of the module docs.
 
     ``evaluations`` holds one row per trial and task of ``controller`` (None: the study's default,
     :func:`default_controller`; :data:`ALL`: every controller, one row per trial, task and
-    controller). Tables written before controllers were named are the ``cmaes`` controller's.
+    controller). Tables written before controllers were named are the ``cmaes`` controller's; a
+    folder without rows of ``controller`` is a :class:`~codesign.errors.UserError`.
 
-    Raises :class:`~codesign.errors.UserError` naming the file (and column) when the folder or a
-    table is missing, unreadable, lacks a contract column or holds values of the wrong kind, or
-    when the folder has no rows of ``controller``.
+    A table that is missing, unreadable, lacks a contract column or holds values of the wrong kind
+    is rebuilt in memory from the folder's journal when the journal is intact (``notes`` gets one
+    line saying so; default: a warning on the ``codesign`` log); otherwise a
+    :class:`~codesign.errors.UserError` names the file (and column) and what to do.
     """
     root = _results_dir(results_dir)
+    try:
+        trials, evaluations = _load(root, _read)
+    except UserError as damaged:
+        try:
+            rebuilt = _from_journal(root)
+        except UserError as journal:
+            raise UserError(f"{damaged}; and the journal cannot rebuild it: {journal}") from None
+        if rebuilt is None:
+            raise  # no journal to rebuild from (a committed results folder leaves it out): the file's own message
+        (notes or _warn)(f"{damaged}; read from the journal instead (the next codesign run on this folder rewrites "
+                         "the tables)")
+        trials, evaluations = _load(root, lambda path: rebuilt[path.name])
+    if controller != ALL:
+        want = controller or default_controller(root)
+        have = controllers(evaluations)
+        if want not in have and len(evaluations):
+            raise UserError(f"{root / EVALUATIONS_FILE}: no rows of controller {want!r}{did_you_mean(want, have)}; "
+                            f"it has {', '.join(have)}")
+        evaluations = evaluations[evaluations["controller"] == want].reset_index(drop=True)
+    return trials, evaluations
+
+
+def _warn(text: str) -> None:
+    import logging
+
+    logging.getLogger("codesign").warning("%s", text)
+
+
+def _from_journal(root: Path) -> dict[str, pd.DataFrame] | None:
+    import pyarrow as pa
+
+    from codesign.results.folder import read_meta, tables_from_journal
+
+    try:
+        name = read_meta(root).get("study_name")
+    except UserError:
+        name = None  # a damaged meta.json: the journal's only study
+    tables = tables_from_journal(root, name if isinstance(name, str) else None)
+    if tables is None:
+        return None
+    mapping = {pa.int64(): pd.Int64Dtype(), pa.int32(): pd.Int64Dtype()}
+    return {file: table.to_pandas(types_mapper=mapping.get)
+            for file, table in zip((TRIALS_FILE, EVALUATIONS_FILE, LEARNING_CURVES_FILE), tables)}
+
+
+def _load(root: Path, read: Callable[[Path], pd.DataFrame]) -> tuple[pd.DataFrame, pd.DataFrame]:
     tpath, epath = root / TRIALS_FILE, root / EVALUATIONS_FILE
-    trials = _convert(_read(tpath), TRIALS_DTYPES, tpath)
-    evaluations = _convert(_read(epath), EVALUATIONS_DTYPES, epath)
+    raw = read(tpath)
+    if "n_legs" in raw.columns and "state" in raw.columns:
+        # A trial that failed (or was killed) before its body was built has no leg count and nothing
+        # to analyse; the key columns stay never-null for the rest.
+        bodiless = (raw["n_legs"].isna() & raw["state"].astype("string").eq("FAIL")).to_numpy(dtype=bool)
+        raw = raw[~bodiless]
+    trials = _convert(raw, TRIALS_DTYPES, tpath)
+    evaluations = _convert(read(epath), EVALUATIONS_DTYPES, epath)
     if "controller" not in evaluations.columns:
         evaluations["controller"] = pd.Series(LEGACY_CONTROLLER, index=evaluations.index, dtype="string")
     else:
         evaluations["controller"] = evaluations["controller"].astype("string").fillna(LEGACY_CONTROLLER)
     _unique(trials, ["trial"], tpath)
     _unique(evaluations, ["trial", "task", "controller"], epath)
-    if controller != ALL:
-        want = controller or default_controller(root)
-        have = controllers(evaluations)
-        if want not in have and len(evaluations):
-            raise UserError(f"{epath}: no rows of controller {want!r}{did_you_mean(want, have)}; it has "
-                            f"{', '.join(have)}")
-        evaluations = evaluations[evaluations["controller"] == want]
     _check_lengths(trials, tpath)
     if "reference" not in trials.columns:
         trials["reference"] = pd.Series(pd.NA, index=trials.index, dtype="string")
@@ -347,7 +395,10 @@ def fake_notice(results_dir: str | os.PathLike) -> str | None:
     """A warning line when the folder was made with the FAKE evaluator (made-up task metrics)."""
     from codesign.results.store import read_meta
 
-    meta = read_meta(results_dir)
+    try:
+        meta = read_meta(results_dir)
+    except UserError as exc:  # the tables do not need meta.json: say it is damaged and go on
+        return f"{exc} (so whether the FAKE evaluator made these results is unknown)"
     if (meta.get("evaluator") or {}).get("fake"):
         return (f"{results_dir} was made with the FAKE evaluator: its task metrics are made up from eta, "
                 "so any relation between them and isotropy is there by construction")

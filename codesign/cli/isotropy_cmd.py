@@ -61,6 +61,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.directions < 2:
         raise UserError(f"--directions must be >= 2, got {args.directions}")
+    from codesign.limits import check_limit
+
+    check_limit("directions", args.directions, "--directions")
     model_only = [flag for flag, v in (("--keyframe", args.keyframe), ("--qpos", args.qpos), ("--base", args.base),
                                        ("--trajectory", args.trajectory), ("--output", args.output),
                                        ("--figure", args.figure), ("--timestep", args.timestep),

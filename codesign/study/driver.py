@@ -163,8 +163,11 @@ class _Driver:
         started = datetime.now(timezone.utc).isoformat(timespec="seconds")
         if self.executor is None and self.spec.needs_simulation:
             self.executor = make_executor(self.spec.executor, self.evaluator)
+        self.progress.costs.capacity = self._capacity()
+        self.progress.costs.to_fill = self.pruning.trials_to_fill
         try:
             self.spec.output_dir.mkdir(parents=True, exist_ok=True)
+            _refuse_links(self.spec.output_dir)
             with DriverLock(self.spec.output_dir), contextlib.ExitStack() as log:
                 if self.spec.storage is None:
                     clear_stale_journal_lock(journal_path(self.spec), self._note)
@@ -271,6 +274,8 @@ class _Driver:
         out = self.spec.output_dir
         try:
             meta = read_meta(out)
+        except UserError:
+            raise
         except (OSError, ValueError) as exc:
             raise UserError(f"{out / META_FILE}: a JSON object written by codesign run, got {error_message(exc)}; "
                             "move it away to continue the study (it is rewritten)") from None
@@ -290,8 +295,10 @@ class _Driver:
             try:
                 rows = pq.read_metadata(trials).num_rows
             except (OSError, ValueError) as exc:
-                raise UserError(f"{trials}: a Parquet table, got {error_message(exc)}; move it away to continue the "
-                                "study (the tables are rebuilt from the storage)") from None
+                # The storage already proved the folder this study's (its design hash): a table it cannot
+                # read is rebuilt from it, as a missing one is.
+                self._note(f"{trials}: unreadable ({error_message(exc)}); rebuilt from {self._storage_name()}")
+                rows = 0
             if rows > len(study.trials):
                 raise UserError(f"{trials}: has {rows} trials but {self._storage_name()} only {len(study.trials)}: "
                                 "it is not the storage that made these results; put that one back, else set another "
@@ -342,6 +349,8 @@ class _Driver:
                 morph = None  # reference designs stay out of the quotas and the duplicate check
             if t.state == TrialState.COMPLETE:
                 self.counts.complete += 1
+                if morph and (t.user_attrs.get(ATTR_RUN) or {}).get("wall_seconds") is not None:
+                    self.progress.costs.body(float(t.user_attrs[ATTR_RUN]["wall_seconds"]))  # an earlier run's cost
                 if morph:
                     self.pruning.admit(t.number, morph["key"], morph["n_legs"], t.user_attrs.get(ATTR_SURROGATE, {}))
             elif t.state == TrialState.PRUNED:
@@ -420,6 +429,7 @@ class _Driver:
         from optuna.trial import TrialState
 
         trial = self.study.ask()
+        asked = time.perf_counter()
         try:
             seeds = trial.user_attrs.get(ATTR_SEEDS)
             if seeds is None:
@@ -459,11 +469,14 @@ class _Driver:
             self.study.tell(trial, state=TrialState.PRUNED)
             self.counts.pruned += 1
             self.told += 1
+            self.progress.costs.pruned(time.perf_counter() - asked)
             return
+        self.progress.costs.submitted()
         if reference is None:
             self.pruning.admit(trial.number, key, morph.n_legs, sur)
         if not self.spec.needs_simulation:
             self._complete(trial, morph.n_legs, sur, [])
+            self.progress.costs.body(time.perf_counter() - asked)
             return
         self.executor.submit(Job(
             number=trial.number, morphology=morph.to_dict(), tasks=tuple(self.spec.tasks),
@@ -478,6 +491,8 @@ class _Driver:
     def _finish(self, outcome: Any) -> None:
         trial, n_legs, sur = self.running.pop(outcome.number)
         results = outcome.results or []
+        if outcome.error is None:
+            self.progress.costs.body(float(outcome.wall_seconds))
         trial.set_user_attr(ATTR_RUN, {
             "worker": outcome.worker, "wall_seconds": outcome.wall_seconds,
             "train_seconds": sum(float(r["train_seconds"]) for r in results) if results else None,
@@ -576,6 +591,15 @@ def _resources(spec: StudySpec) -> dict[str, float]:
         res = make_controller(c.type, settings).resources()
         cpus, gpus = max(cpus, res.cpus), max(gpus, res.gpus)
     return {"cpus": cpus, "gpus": gpus}
+
+
+def _refuse_links(directory: Path) -> None:
+    """The files a run appends to or locks in place (the rest are replaced by rename, which never writes
+    through a link) must not be links out of the folder."""
+    from codesign.results.folder import refuse_non_files, refuse_outside_links
+
+    refuse_outside_links(directory, (JOURNAL_FILE, LOCK_FILE, LOG_FILE, "policies"))
+    refuse_non_files(directory, (JOURNAL_FILE, LOCK_FILE, LOG_FILE, *RESULT_FILES))
 
 
 @contextlib.contextmanager
