@@ -199,8 +199,11 @@ def verdicts(table: pd.DataFrame, controllers: tuple[str, str] = ("cmaes", "plan
                 row.update({f"{c}_estimate": h.estimate, f"{c}_lo": h.lo, f"{c}_hi": h.hi, f"{c}_n": int(h.n),
                             f"{c}_verdict": h.verdict})
         va, vb = row[f"{a}_verdict"], row[f"{b}_verdict"]
-        if "not scored" in (va, vb) or "no data" in (va, vb):
-            row["holds"] = f"only {a} scored" if vb in ("not scored", "no data") else f"only {b} scored"
+        missing = ("not scored", "no data")
+        if va in missing and vb in missing:
+            row["holds"] = "not scored"
+        elif va in missing or vb in missing:
+            row["holds"] = f"only {a} scored" if vb in missing else f"only {b} scored"
         elif va == vb == "supports":
             row["holds"] = "under both"
         elif va == "supports":
