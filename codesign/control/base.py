@@ -26,7 +26,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -285,9 +284,3 @@ def read_settings(path: str | Path, controller: type[Controller]) -> tuple[Any, 
         raise UserError(f"{path}: an artefact of controller {controller.name!r}, got {got!r}")
     return controller.settings_from(data.get("settings") or {}), data
 
-
-def timed(fn: Callable[[], Any]) -> tuple[Any, float]:
-    """``fn()`` and the CPU seconds it took (this process, all threads)."""
-    c0 = time.process_time()
-    out = fn()
-    return out, time.process_time() - c0
