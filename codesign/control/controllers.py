@@ -170,7 +170,7 @@ class PlannerSettings(ControllerSettings):
     knots: int = 6
     noise: float = 0.5
     replan_every: int = 2
-    rounds: int = 1
+    rounds: int = 2
     shrink: float = 0.5
     model: str = "nominal"
     candidates: tuple[str, ...] = ("prior", "rule")
@@ -210,6 +210,7 @@ class FullPlannerSettings(PlannerSettings):
     knots: int = _AUDIT.knots
     noise: float = _AUDIT.noise
     replan_every: int = 1
+    rounds: int = 1
     model: str = "episode"
     candidates: tuple[str, ...] = ()
     timestep_s: float | None = None
