@@ -3,7 +3,8 @@
 One body of `results/redundancy-small-v2` (default trial 123), flat ground, the first 4 `val`
 episodes of seed 99, the planner's default budget. Variants of what it plans on: the nominal
 model; nominal with friction 0.45 (the middle of the randomisation range) or with the episode's
-own friction; an ensemble of 3 models; online model selection among 17; the episode's own model.
+own friction; an ensemble of 3 models; online model selection among 17; the episode's own model
+(one annealing round, as the planner's default was then).
 Prints one line per variant (mean tracking error, per episode, core-seconds).
 
     python experiments/planner_model_knowledge.py [TRIAL] [VARIANT ...] | tee experiments/output/planner_model_knowledge.log
@@ -44,7 +45,8 @@ def run(trial: int, variant: str) -> None:
     task = default_config("flat")
     arch = SharedLegPolicy(())
     policies = {"prior": (arch, load_prior(arch, "proprio"), "proprio"), "rule": (arch, rule_params(), "proprio")}
-    settings = PlannerSettings(**VARIANTS[variant])
+    # One annealing round, the default when this was run (experiments/output/planner_model_knowledge.log).
+    settings = PlannerSettings(**{"rounds": 1, **VARIANTS[variant]})
     runner = EpisodeRunner(morph, backend="loop", nthread=1)
     batch = sample_episodes(task, morph.n_legs, 99, range(4), "val")
     c0 = time.process_time()
