@@ -100,15 +100,20 @@ def available_memory_bytes() -> int | None:
         return None
 
 
-#: Bytes one parallel episode holds regardless of its length: MuJoCo's model and data of a robot.
-_EPISODE_FIXED_BYTES = 512 * 1024
-#: Bytes per leg and control step: the runner's per-step arrays (actions, filters, histories, records).
-_EPISODE_STEP_LEG_BYTES = 8 * 12
-_EPISODE_STEP_BYTES = 8 * 24
+# Measured (ru_maxrss growth of one EpisodeRunner.run on fibonacci bodies, the flat and leg_failure
+# tasks): 68 MiB for 64 episodes of 20 legs and 5 s, 71 MiB at 10 s, 305 MiB for 256 episodes of 32
+# legs. The constants below are rounded up from those, so the estimate is 1.2-1.3x the measurement.
+#: Bytes one parallel episode holds regardless of its length: MuJoCo's data and the runner's state.
+_EPISODE_FIXED_BYTES = 2**20
+_EPISODE_LEG_BYTES = 12 * 1024
+#: Bytes per control step, and per leg and control step (actions, filters, histories).
+_EPISODE_STEP_BYTES = 64
+_EPISODE_STEP_LEG_BYTES = 24
 
 
 def batch_bytes(episodes: int, n_legs: int, steps: int) -> int:
     """An upper estimate of the memory of ``episodes`` episodes of ``steps`` control steps run at once
     (the episode runner steps a whole batch together)."""
-    per = _EPISODE_FIXED_BYTES + steps * (_EPISODE_STEP_BYTES + n_legs * _EPISODE_STEP_LEG_BYTES)
+    per = (_EPISODE_FIXED_BYTES + n_legs * _EPISODE_LEG_BYTES
+           + steps * (_EPISODE_STEP_BYTES + n_legs * _EPISODE_STEP_LEG_BYTES))
     return int(episodes) * per
