@@ -9,7 +9,7 @@ import math
 import pytest
 
 from codesign.cli.main import main
-from codesign.errors import SpecError
+from codesign.errors import SpecError, UserError
 from codesign.study.progress import Costs, Counts, Progress
 from codesign.study.spec import load_spec
 from study.study_fixtures import write_spec
@@ -48,11 +48,15 @@ def test_check_refuses_what_the_run_would_crash_on(spec, item, want):
     assert "secret" not in str(err.value)
 
 
-def test_a_limit_is_raised_by_its_environment_variable(spec, monkeypatch):
-    with pytest.raises(SpecError):
-        load_spec(spec, ["evaluation.episodes=20000"])
-    monkeypatch.setenv("CODESIGN_MAX_EPISODES", "20000")
-    assert load_spec(spec, ["evaluation.episodes=20000"]).evaluation.episodes == 20000
+def test_a_limit_is_set_by_its_environment_variable(spec, monkeypatch):
+    monkeypatch.setenv("CODESIGN_MAX_EPISODES", "16")
+    with pytest.raises(SpecError, match=r"at most 16 episodes .*the limit CODESIGN_MAX_EPISODES=16"):
+        load_spec(spec, ["evaluation.episodes=32"])
+    monkeypatch.setenv("CODESIGN_MAX_EPISODES", "64")
+    assert load_spec(spec, ["evaluation.episodes=32"]).evaluation.episodes == 32
+    monkeypatch.setenv("CODESIGN_MAX_EPISODES", "many")
+    with pytest.raises(UserError, match="CODESIGN_MAX_EPISODES: an integer limit"):
+        load_spec(spec, ["evaluation.episodes=32"])
 
 
 def test_a_paper_scale_study_passes(spec):
