@@ -555,8 +555,15 @@ def _resolve_controllers(spec: StudySpec, ctx: Context, raw: Mapping[str, Any]) 
         if not cmaes:
             raise ctx.error("training", f"no training: section (it holds the {LEGACY_CONTROLLER} controller's settings; "
                             f"with controllers:, add {{type: {LEGACY_CONTROLLER}, ...}} there)", raw["training"])
-        raise ctx.error("training", f"no training: section when controllers: has a {LEGACY_CONTROLLER} entry (its "
-                        "settings go in that entry)", raw["training"])
+        entries = [e for e in raw.get("controllers") or () if isinstance(e, Mapping) and e.get("type") == LEGACY_CONTROLLER]
+        if len(cmaes) > 1 or any(set(e) - {"type", "name"} for e in entries):
+            raise ctx.error("training", f"no training: section when a {LEGACY_CONTROLLER} entry of controllers: has "
+                            "settings of its own (give them in one place)", raw["training"])
+        # A bare {type: cmaes} entry takes the training: section (a spec that adds a planner to a
+        # study written with training: needs no other change).
+        i = spec.controllers.index(cmaes[0])
+        entry = dataclasses.replace(cmaes[0], settings=spec.training)
+        return dataclasses.replace(spec, controllers=spec.controllers[:i] + (entry,) + spec.controllers[i + 1:])
     if len(cmaes) > 1:
         return spec  # two CMA-ES protocols side by side: ``training`` keeps the defaults; each entry has its own
     return dataclasses.replace(spec, training=cmaes[0].settings) if cmaes else spec

@@ -62,6 +62,13 @@ def test_a_cmaes_entry_is_the_same_design_as_a_training_section(spec_file):
     assert new.to_dict() == old.to_dict()
 
 
+def test_a_bare_cmaes_entry_takes_the_training_section(spec_file):
+    spec = load_spec(spec_file("training: {sim_steps: 3000}\n"), ["controllers=[{type: cmaes}, {type: planner}]"])
+    assert spec.controller("cmaes").settings.sim_steps == 3000 == spec.training.sim_steps
+    same = load_spec(spec_file("controllers: [{type: cmaes, sim_steps: 3000}, {type: planner}]\n"))
+    assert spec.design_hash() == same.design_hash()
+
+
 def test_a_spec_with_several_controllers_round_trips_through_spec_yaml(tmp_path):
     spec = load_spec(write_spec(tmp_path, BODY))
     assert [(c.type, c.name) for c in spec.controllers] == [("cmaes", "cmaes"), ("planner", "plan")]
@@ -85,8 +92,8 @@ def test_a_spec_with_several_controllers_round_trips_through_spec_yaml(tmp_path)
      "t.yaml: controllers[0]: valid settings, got planner samples must be an integer >= 2, got 1"),
     ("controllers: [{type: planner, sampels: 8}]\n",
      "t.yaml: controllers[0].sampels: a planner setting, one of the keys type, name, samples, "),
-    ("controllers: [{type: cmaes}]\ntraining: {sim_steps: 5}\n",
-     "t.yaml: training: no training: section when controllers: has a cmaes entry"),
+    ("controllers: [{type: cmaes, population: 6}]\ntraining: {sim_steps: 5}\n",
+     "t.yaml: training: no training: section when a cmaes entry of controllers: has settings of its own"),
     ("controllers: [{type: planner}]\ntraining: {sim_steps: 5}\n", "t.yaml: training: no training: section (it holds"),
     ("controllers: [{type: planner}, {type: planner}]\n", "t.yaml: controllers[1].name: a name no other controller has"),
     ("controllers: [{type: planner}]\nobjectives: [{metric: success_rate, controller: plan}]\n",
