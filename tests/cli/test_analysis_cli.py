@@ -155,10 +155,11 @@ def test_results_of_the_fake_evaluator_are_flagged(study, tmp_path, capsys):
     fake = tmp_path / "fake"
     shutil.copytree(study, fake)
     (fake / "meta.json").write_text(json.dumps({"evaluator": {"name": "fake", "fake": True}}))
-    assert main(["analyze", str(fake), "--no-write", "--json"]) == 0
+    # Few bootstrap resamples: this checks the flag, not the statistics.
+    assert main(["analyze", str(fake), "--no-write", "--json", "--boot", "20"]) == 0
     captured = capsys.readouterr()
     assert json.loads(captured.out)["fake_evaluator"] is True
     assert captured.err.startswith(f"codesign analyze: warning: {fake} was made with the FAKE evaluator")
-    assert main(["analyze", str(study), "--no-write", "--json"]) == 0
+    assert main(["analyze", str(study), "--no-write", "--json", "--boot", "20"]) == 0
     captured = capsys.readouterr()
     assert json.loads(captured.out)["fake_evaluator"] is False and "FAKE" not in captured.err
