@@ -94,6 +94,7 @@ def mixed_effect(episodes: pd.DataFrame, metric: str, a: int, b: int, eta: float
     with warnings.catch_warnings():
         # A body variance at its boundary (zero) is a fit, not an error: the fixed effects stand.
         warnings.simplefilter("ignore", sm.tools.sm_exceptions.ConvergenceWarning)
+        warnings.simplefilter("ignore", sm.tools.sm_exceptions.SingularMatrixWarning)
         res = sm.MixedLM(y.to_numpy()[:, 0], design.to_numpy(), groups=sub["trial"].to_numpy()).fit(reml=True)
     rows = [np.asarray(patsy.build_design_matrices([info], pd.DataFrame({"x": [0.0], "g": [k]}))[0])[0] for k in (a, b)]
     c = rows[1] - rows[0]
