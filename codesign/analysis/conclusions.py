@@ -125,7 +125,7 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int) -> list[dict]:
                          "task": "flat", "metric": "tracking_error_mps", "controller": controller,
                          "estimate": r.spearman_rho, "lo": r.spearman_lo, "hi": r.spearman_hi, "n": int(r.n),
                          "verdict": _verdict(r.spearman_lo, r.spearman_hi, -1),
-                         "command": f"codesign analyze {root} --controller {controller}"})
+                         "command": f"codesign conclusions --symmetric {root}"})
             continue
         pop = sampled(mine)
         flat = pop[pop.task == "flat"]
@@ -137,7 +137,7 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int) -> list[dict]:
                              "controller": controller, "estimate": r.spearman_rho, "lo": r.spearman_lo,
                              "hi": r.spearman_hi, "n": int(r.n), "verdict": _verdict(r.spearman_lo, r.spearman_hi,
                                                                                    _SIGN[metric]),
-                             "command": f"codesign analyze {root} --controller {controller}"})
+                             "command": f"codesign conclusions --redundancy {root}"})
         for task in ("flat", "leg_failure"):
             sub = pop[pop.task == task]
             if sub.empty:
@@ -154,7 +154,7 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int) -> list[dict]:
                              "study": study, "task": task, "metric": "tracking_error_mps", "controller": controller,
                              "estimate": r["effect"], "lo": r["lo"], "hi": r["hi"], "n": r["n"],
                              "verdict": _verdict(r["lo"], r["hi"], -1),
-                             "command": f"codesign analyze {root} --controller {controller} --eta-at {ETA_FIXED:g}"})
+                             "command": f"codesign conclusions --redundancy {root}"})
                 episodes = episode_rows(sub)
                 if len(episodes):
                     m = mixed_effect(episodes, "tracking_error_mps", a, b)
@@ -228,6 +228,6 @@ def markdown(table: pd.DataFrame, controllers: tuple[str, str] = ("cmaes", "plan
             return f"{r[f'{c}_verdict']}"
         return f"{est:+.3f} [{lo:+.3f}, {hi:+.3f}], n {n}: {r[f'{c}_verdict']}"
 
-    head = f"| claim | study | {controllers[0]} | {controllers[1]} | holds |\n|---|---|---|---|---|\n"
+    head = f"| claim | study | {controllers[0]} | {controllers[1]} | holds | command |\n|---|---|---|---|---|---|\n"
     return head + "".join(f"| {r['claim']} | {r['study']} | {cell(r, controllers[0])} | {cell(r, controllers[1])} | "
-                          f"{r['holds']} |\n" for _, r in v.iterrows())
+                          f"{r['holds']} | `{r['command']}` |\n" for _, r in v.iterrows())
