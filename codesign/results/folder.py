@@ -91,18 +91,27 @@ def _iso(value: Any) -> bool:
     return True
 
 
+def split_records(data: bytes) -> tuple[int, list[bytes], tuple[int, str] | None]:
+    """A journal's bytes as (where its last whole line ends, its whole lines, the first damaged one as
+    (index, why) or None); what follows the last newline is a torn tail, not a line."""
+    end = data.rfind(b"\n") + 1
+    lines = data[:end].split(b"\n")[:-1]
+    for i, line in enumerate(lines):
+        why = record_problem(line)
+        if why is not None:
+            return end, lines, (i, why)
+    return end, lines, None
+
+
 def journal_problem(path: Path, *, allow_torn_tail: bool = True) -> str | None:
     """The first damaged record of the journal at ``path`` as "line N of M: why", or None.
 
     A last line without its newline is a torn append (a kill mid-write), which the driver cuts
     and readers skip; it is damage only when ``allow_torn_tail`` is False."""
     data = path.read_bytes()
-    end = data.rfind(b"\n") + 1
-    lines = data[:end].split(b"\n")[:-1]
-    for i, line in enumerate(lines):
-        why = record_problem(line)
-        if why is not None:
-            return f"line {i + 1} of {len(lines)} is not a journal record ({why})"
+    end, lines, bad = split_records(data)
+    if bad is not None:
+        return f"line {bad[0] + 1} of {len(lines)} is not a journal record ({bad[1]})"
     if data[end:] and not allow_torn_tail:
         return "its last line is torn"
     return None

@@ -65,21 +65,18 @@ def repair_journal_tail(path: Path, note: Callable[[str], None]) -> None:
     if it parses, only its newline was lost and that is restored). A bad line with complete lines
     after it is not a torn tail but damage this cannot undo, and is refused.
     """
-    from codesign.results.folder import record_problem, refuse_outside_links
+    from codesign.results.folder import refuse_outside_links, split_records
 
     refuse_outside_links(path.parent, (path.name,))  # the truncation below would cut the link's target
     if not path.is_file():
         return
     data = path.read_bytes()
-    end = data.rfind(b"\n") + 1
-    lines = data[:end].split(b"\n")[:-1]
-    for i, line in enumerate(lines):
-        # Every record is checked before Optuna replays it: its replay asserts on an unknown op_code
-        # and raises KeyError on a record without its keys.
-        why = record_problem(line)
-        if why is not None:
-            raise UserError(f"{path}: line {i + 1} of {len(lines)} is not a journal record ({why}; damaged, not just "
-                            "a torn end); restore the journal from a copy or use another output folder")
+    # Every record is checked before Optuna replays it: its replay asserts on an unknown op_code and
+    # raises KeyError on a record without its keys.
+    end, lines, bad = split_records(data)
+    if bad is not None:
+        raise UserError(f"{path}: line {bad[0] + 1} of {len(lines)} is not a journal record ({bad[1]}; damaged, not "
+                        "just a torn end); restore the journal from a copy or use another output folder")
     tail = data[end:]
     if not tail:
         return
