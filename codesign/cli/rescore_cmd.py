@@ -15,6 +15,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE", help="controller setting (repeatable)")
     p.add_argument("--task", action="append", default=None, help="only this task (repeatable; default: the study's)")
     p.add_argument("--limit", type=int, default=None, help="at most this many bodies in this run")
+    p.add_argument("--order", choices=("trial", "random"), default="trial",
+                   help="which bodies first: trial order, or one permutation fixed by the spec's seed (a run in parts "
+                        "then scores a uniform sample first)")
     p.add_argument("--workers", type=int, default=1, help="bodies at once: more than 1 runs them on local Ray workers")
     p.add_argument("--address", default=None, help="a Ray cluster to run the bodies on")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -37,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
         executor = make_executor(ExecutorSpec(type="ray", address=args.address, workers=args.workers), SimEvaluator(nthread=1))
     try:
         summary = rescore(args.results, args.controller, name=args.name, settings=parse_assignments(args.setting, "--setting"),
-                          tasks=tuple(args.task) if args.task else None, limit=args.limit, executor=executor,
+                          tasks=tuple(args.task) if args.task else None, limit=args.limit, order=args.order, executor=executor,
                           progress=lambda m: print(m, file=sys.stderr, flush=True))
     finally:
         if executor is not None:

@@ -8,6 +8,11 @@ training seed, and adds one row per body and task to ``rescored.parquet``, merge
 (:class:`~codesign.study.executors.base.Job`, so a Ray cluster can do it), rows are written after
 every body, and a rerun does only what is missing: it resumes after a kill and can run in parts
 (``limit``). The study's own rows, its journal and its other tables are never touched.
+
+A run in parts that stops short leaves a subset of the bodies scored. In trial order that subset
+follows the sampler's drift over the study; ``order="random"`` takes the bodies in one fixed
+permutation drawn from the spec's seed (stream ``"rescore"``), so every part so far is a uniform
+sample of the study's bodies, and a resumed run continues the same permutation.
 """
 
 from __future__ import annotations
@@ -21,7 +26,9 @@ from typing import Any, Callable
 
 from codesign.errors import UserError, did_you_mean
 
-__all__ = ["RescoreSummary", "rescore", "rescore_plan"]
+__all__ = ["ORDERS", "RescoreSummary", "rescore", "rescore_plan"]
+
+ORDERS = ("trial", "random")
 
 
 @dataclass(frozen=True)
@@ -45,15 +52,19 @@ def _entry(name: str, kind: str, settings: dict[str, Any]) -> dict[str, Any]:
 
 def rescore_plan(results_dir: str | Path, controller: str, *, name: str | None = None,
                  settings: dict[str, Any] | None = None, tasks: tuple[str, ...] | None = None,
-                 trials: tuple[int, ...] | None = None):
+                 trials: tuple[int, ...] | None = None, order: str = "trial"):
     """What :func:`rescore` would do: (spec, entry, per-trial list of (trial row, study rows to
-    score)), the trials in order and only the (trial, task) pairs without a row of ``name``."""
+    score)), only the (trial, task) pairs without a row of ``name``, the trials in ``order``
+    (module docs)."""
+    import numpy as np
     import pandas as pd
 
     from codesign.analysis.io import ALL, load
     from codesign.results.store import RESCORED_FILE
-    from codesign.study.spec import load_spec
+    from codesign.study.spec import derive_seed, load_spec
 
+    if order not in ORDERS:
+        raise UserError(f"order must be one of {', '.join(ORDERS)}, got {order!r}{did_you_mean(str(order), list(ORDERS))}")
     root = Path(results_dir)
     spec_file = root / "spec.yaml"
     if not spec_file.is_file():
@@ -86,11 +97,18 @@ def rescore_plan(results_dir: str | Path, controller: str, *, name: str | None =
                                 "a study never mixes settings under one name: give these another --name")
         done = pd.concat([done, mine[["trial", "task", "controller"]]], ignore_index=True)
     have = set(zip(done.trial.astype(int), done.task.astype(str)))
+    groups = dict(list(study.groupby("trial", sort=True)))
+    numbers = sorted(int(t) for t in groups)
+    if order == "random":
+        # The permutation of every scored trial, not of those left: a resumed run keeps its order.
+        rng = np.random.default_rng(derive_seed(spec.seed, "rescore"))
+        numbers = [numbers[i] for i in rng.permutation(len(numbers))]
     plan = []
-    for trial, rows in study.groupby("trial", sort=True):
-        if trials is not None and int(trial) not in trials:
+    for trial in numbers:
+        if trials is not None and trial not in trials:
             continue
-        rows = rows[rows.task.isin(want_tasks) & ~rows.task.map(lambda t, k=int(trial): (k, str(t)) in have)]
+        rows = groups[trial]
+        rows = rows[rows.task.isin(want_tasks) & ~rows.task.map(lambda t, k=trial: (k, str(t)) in have)]
         if len(rows):
             plan.append((trials_df[trials_df.trial == trial].iloc[0], rows))
     return spec, entry, plan
@@ -98,10 +116,11 @@ def rescore_plan(results_dir: str | Path, controller: str, *, name: str | None =
 
 def rescore(results_dir: str | Path, controller: str, *, name: str | None = None,
             settings: dict[str, Any] | None = None, tasks: tuple[str, ...] | None = None,
-            trials: tuple[int, ...] | None = None, limit: int | None = None, executor=None,
+            trials: tuple[int, ...] | None = None, limit: int | None = None, order: str = "trial", executor=None,
             progress: Callable[[str], None] | None = None) -> RescoreSummary:
     """Add ``controller``'s rows (under ``name``, default its type) for every body of the study in
-    ``results_dir`` that lacks them (module docs). ``limit``: at most this many bodies this run.
+    ``results_dir`` that lacks them (module docs). ``limit``: at most this many bodies this run, taken
+    in ``order`` ("trial", or "random": one permutation fixed by the spec's seed).
     ``executor``: where the bodies run (default: one at a time in this process)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -116,7 +135,8 @@ def rescore(results_dir: str | Path, controller: str, *, name: str | None = None
     if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 1):
         raise UserError(f"limit must be a positive integer, got {limit!r}")
     root = Path(results_dir)
-    spec, entry, plan = rescore_plan(root, controller, name=name, settings=settings, tasks=tasks, trials=trials)
+    spec, entry, plan = rescore_plan(root, controller, name=name, settings=settings, tasks=tasks, trials=trials,
+                                     order=order)
     name = entry["name"]
     todo = plan if limit is None else plan[:limit]
     owns = executor is None
@@ -147,8 +167,15 @@ def rescore(results_dir: str | Path, controller: str, *, name: str | None = None
                 if outcome.error is not None:
                     raise RuntimeError(f"rescoring trial {outcome.number} with {name} failed: {outcome.error}\n"
                                        f"{outcome.traceback or ''}")
+                wrong = [r.get("controller") for r in outcome.results if r.get("controller") != name]
+                if wrong:
+                    raise RuntimeError(f"rescoring trial {outcome.number}: the evaluator returned rows of controller "
+                                       f"{wrong[0]!r}, asked for {name!r}")
+                # The settings asked for, where the evaluator records none: the check above that a
+                # name never mixes settings reads them back.
+                results = [{**r, "settings": r.get("settings") or entry["settings"]} for r in outcome.results]
                 new = evaluation_rows(int(trial_row.trial), int(trial_row.n_legs), _num(trial_row.eta),
-                                      _num(trial_row.get("eta_exact")), outcome.results)
+                                      _num(trial_row.get("eta_exact")), results)
                 table = new if table is None else pa.concat_tables([table, new])
                 write_table(table, rescored_path)
                 study_rows = conform(pq.read_table(root / EVALUATIONS_FILE))
@@ -160,7 +187,7 @@ def rescore(results_dir: str | Path, controller: str, *, name: str | None = None
                 core += sum(float(r["core_seconds"]) for r in outcome.results)
                 if progress is not None:
                     left = (time.perf_counter() - t0) / done * (len(todo) - done)
-                    scores = ", ".join(f"{r['task']} {r['tracking_error_mps']:.3f} m/s" for r in outcome.results)
+                    scores = ", ".join(f"{r['task']} {r['tracking_error_mps']:.3f} m/s" for r in results)
                     progress(f"rescore {name}: {done}/{len(todo)} bodies (trial {outcome.number}, "
                              f"{int(trial_row.n_legs)} legs): {scores}; "
                              f"{sum(float(r['core_seconds']) for r in outcome.results):.0f} core-s; "

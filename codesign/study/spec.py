@@ -58,7 +58,7 @@ _SAMPLER_CLASSES = {
 _SINGLE_OBJECTIVE_SAMPLERS = ("cmaes",)
 
 #: Keys of :func:`derive_seed`'s first argument after the root seed: one stream per purpose.
-SEED_STREAMS = {"sampler": 0, "morphology": 1, "train": 2, "eval": 3}
+SEED_STREAMS = {"sampler": 0, "morphology": 1, "train": 2, "eval": 3, "rescore": 4}
 
 # Keys that may change between runs of one study without changing its results.
 _RUN_ONLY_KEYS = ("n_trials", "executor", "storage", "output", "audit")
@@ -68,7 +68,7 @@ _LATER_KEYS = {"training": {"branch": 0}}
 
 
 def derive_seed(root: int, stream: str, *keys: int) -> int:
-    """A 31-bit seed for ``stream`` ("sampler", "morphology", "train", "eval") and ``keys``, from ``root``."""
+    """A 31-bit seed for ``stream`` ("sampler", "morphology", "train", "eval", "rescore") and ``keys``, from ``root``."""
     seq = np.random.SeedSequence(int(root), spawn_key=(SEED_STREAMS[stream], *map(int, keys)))
     return int(seq.generate_state(1, np.uint32)[0] >> 1)
 

@@ -1,0 +1,149 @@
+"""Re-scoring a finished study with another controller: rows added next to the study's, in parts,
+resumable, in a fixed order, and refused in one line when the request cannot be honoured."""
+
+from __future__ import annotations
+
+import optuna
+import pandas as pd
+import pytest
+
+from codesign.errors import UserError
+from codesign.study.driver import run_study
+from codesign.study.evaluators import FakeEvaluator
+from codesign.study.executors import SerialExecutor
+from codesign.study.rescore import rescore, rescore_plan
+from codesign.study.spec import load_spec
+
+from study_fixtures import write_spec
+
+optuna.logging.set_verbosity(optuna.logging.WARNING)
+
+BODY = """\
+seed: 11
+n_trials: 8
+tasks: [flat, leg_failure]
+objectives: [{metric: tracking_error_mps, task: flat, direction: minimize}]
+training: {sim_steps: 3000}
+evaluation: {episodes: 4}
+"""
+
+
+@pytest.fixture
+def study(tmp_path):
+    spec = load_spec(write_spec(tmp_path, BODY))
+    run_study(spec, FakeEvaluator(), progress=False)
+    return spec
+
+
+def _fake(**kw):
+    return rescore(executor=SerialExecutor(FakeEvaluator()), **kw)
+
+
+def _rows(root, name=None):
+    evals = pd.read_parquet(root / "evaluations.parquet")
+    return evals if name is None else evals[evals.controller == name]
+
+
+def test_rescoring_adds_one_row_per_body_and_task_and_leaves_the_study_rows_alone(study):
+    import pyarrow.parquet as pq
+
+    root = study.output_dir
+    schema = pq.read_schema(root / "evaluations.parquet")
+    before = _rows(root).sort_values(["trial", "task"]).reset_index(drop=True)
+    summary = _fake(results_dir=root, controller="prior")
+    after = _rows(root)
+    mine = after[after.controller == "prior"]
+    assert summary.bodies_left == 0 and summary.rows_written == len(mine) == len(before)
+    assert set(zip(mine.trial, mine.task)) == set(zip(before.trial, before.task))
+    assert set(mine.controller_type) == {"prior"}
+    study_rows = after[after.controller == "cmaes"].sort_values(["trial", "task"]).reset_index(drop=True)
+    # Same values; pandas reads an integer column that now has nulls (other controllers' rows) as float.
+    pd.testing.assert_frame_equal(study_rows[before.columns], before, check_dtype=False)
+    assert pq.read_schema(root / "evaluations.parquet").equals(schema)
+    # Nothing left to do: a second run scores nothing and writes nothing.
+    again = _fake(results_dir=root, controller="prior")
+    assert (again.bodies_done, again.rows_written) == (0, 0) and len(_rows(root)) == len(after)
+
+
+def test_a_run_in_parts_resumes_where_it_stopped(study):
+    root = study.output_dir
+    bodies = _rows(root).trial.nunique()
+    first = _fake(results_dir=root, controller="prior", limit=2)
+    assert (first.bodies_done, first.bodies_left) == (2, bodies - 2)
+    assert _rows(root, "prior").trial.nunique() == 2
+    rest = _fake(results_dir=root, controller="prior")
+    assert rest.bodies_done == bodies - 2
+    mine = _rows(root, "prior")
+    assert mine.trial.nunique() == bodies and not mine.duplicated(["trial", "task"]).any()
+
+
+def test_the_random_order_is_one_permutation_fixed_by_the_spec_seed_and_kept_on_resume(study):
+    root = study.output_dir
+    trial_order = [int(t.trial) for t, _ in rescore_plan(root, "prior")[2]]
+    random_order = [int(t.trial) for t, _ in rescore_plan(root, "prior", order="random")[2]]
+    assert trial_order == sorted(trial_order) and sorted(random_order) == trial_order
+    assert random_order != trial_order  # 8 trials: a permutation equal to the identity is a 1 in 40,320 draw
+    assert random_order == [int(t.trial) for t, _ in rescore_plan(root, "prior", order="random")[2]]
+    _fake(results_dir=root, controller="prior", limit=3, order="random")
+    assert set(_rows(root, "prior").trial) == set(random_order[:3])
+    assert [int(t.trial) for t, _ in rescore_plan(root, "prior", order="random")[2]] == random_order[3:]
+
+
+def test_only_the_tasks_asked_for(study):
+    root = study.output_dir
+    _fake(results_dir=root, controller="prior", tasks=("leg_failure",))
+    assert set(_rows(root, "prior").task) == {"leg_failure"}
+    left = rescore_plan(root, "prior")[2]
+    assert {t for _, rows in left for t in rows.task} == {"flat"}
+
+
+def test_the_rows_survive_the_study_writing_its_tables_again(study, tmp_path):
+    root = study.output_dir
+    _fake(results_dir=root, controller="prior")
+    n = len(_rows(root, "prior"))
+    more = load_spec(write_spec(tmp_path, BODY.replace("n_trials: 8", "n_trials: 10")))
+    run_study(more, FakeEvaluator(), progress=False)
+    assert len(_rows(root, "prior")) == n
+    # The study's new bodies are what a rerun of the rescoring does next.
+    assert rescore_plan(root, "prior")[2]
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"controller": "cmaes"}, "the study runs a controller named 'cmaes' itself"),
+    ({"controller": "prior", "tasks": ("payload",)}, "the study has no task 'payload'"),
+    ({"controller": "prior", "order": "shuffle"}, "order must be one of trial, random, got 'shuffle'"),
+    ({"controller": "prior", "limit": 0}, "limit must be a positive integer, got 0"),
+    ({"controller": "planer"}, "did you mean 'planner'"),
+])
+def test_requests_that_cannot_be_honoured_are_refused_in_one_line(study, kwargs, message):
+    root = study.output_dir
+    before = (root / "evaluations.parquet").read_bytes()
+    with pytest.raises(UserError) as err:
+        _fake(results_dir=root, **kwargs)
+    assert message in str(err.value) and "\n" not in str(err.value)
+    assert (root / "evaluations.parquet").read_bytes() == before and not (root / "rescored.parquet").exists()
+
+
+def test_a_name_is_never_reused_with_other_settings(study):
+    root = study.output_dir
+    _fake(results_dir=root, controller="planner", settings={"samples": 8}, limit=1)
+    with pytest.raises(UserError, match="was run with other settings"):
+        _fake(results_dir=root, controller="planner", settings={"samples": 16})
+    # Under another name the same controller with other settings is a separate set of rows.
+    _fake(results_dir=root, controller="planner", name="planner-16", settings={"samples": 16}, limit=1)
+    assert set(_rows(root).controller) == {"cmaes", "planner", "planner-16"}
+
+
+def test_not_a_results_folder(tmp_path):
+    with pytest.raises(UserError, match="not a results folder"):
+        rescore_plan(tmp_path, "prior")
+
+
+def test_a_real_controller_scores_the_study_bodies_in_simulation(study):
+    """The default executor simulates: the packaged prior on two bodies' flat episodes."""
+    root = study.output_dir
+    summary = rescore(root, "prior", tasks=("flat",), limit=2)
+    mine = _rows(root, "prior")
+    assert summary.bodies_done == 2 and len(mine) == 2
+    assert mine.tracking_error_mps.between(0.0, 5.0).all() and (mine.sim_steps > 0).all()
+    assert (mine.episodes == 4).all()
