@@ -15,6 +15,10 @@ its 95% interval, the bodies it rests on and whether the interval supports the p
 - **the symmetric trend** (a study of symmetric layouts): Spearman's rho between leg count and
   flat tracking error; the paper's direction is negative.
 
+Controllers are compared on the same bodies: by default (``common``) each study's rows are cut
+to the (body, task) pairs that every compared controller scored, so a study re-scored only in part
+so far is read on that part under both controllers, not on all its bodies under one.
+
 A verdict is ``supports`` when the interval excludes zero on the paper's side, ``contradicts``
 on the other side, else ``inconclusive``; :func:`verdicts` combines controllers: holds under both,
 only under one, or neither. Nothing here is tuned on these numbers: the claims, the eta point and
@@ -32,7 +36,7 @@ import pandas as pd
 
 from codesign.errors import UserError
 
-__all__ = ["ETA_FIXED", "PAIRS", "conclusions", "verdicts", "markdown", "episode_rows", "mixed_effect"]
+__all__ = ["ETA_FIXED", "PAIRS", "common_rows", "conclusions", "verdicts", "markdown", "episode_rows", "mixed_effect"]
 
 #: Where the leg-count effects are read: the centre of the powered study's quota range [0.505, 0.845].
 ETA_FIXED = 0.675
@@ -106,13 +110,29 @@ def mixed_effect(episodes: pd.DataFrame, metric: str, a: int, b: int, eta: float
     return {"effect": est, "lo": est - z * se, "hi": est + z * se, "n": int(sub.trial.nunique())}
 
 
-def _study_rows(root: Path, kind: str, n_boot: int, seed: int) -> list[dict]:
+def common_rows(evals: pd.DataFrame, names) -> pd.DataFrame:
+    """The rows of controllers ``names`` on the (trial, task) pairs that every one of them scored
+    (names without rows are left out of the intersection: their claims read "not scored")."""
+    present = [c for c in names if (evals.controller == c).any()]
+    mine = evals[evals.controller.isin(present)]
+    if len(present) < 2:
+        return mine
+    keys = mine.groupby(["trial", "task"]).controller.nunique()
+    keep = keys[keys == len(present)].index
+    return mine[pd.MultiIndex.from_arrays([mine.trial, mine.task]).isin(keep)]
+
+
+def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, common: bool = True) -> list[dict]:
     from codesign.analysis.io import ALL, controllers, load, sampled, with_designs
     from codesign.analysis.models import leg_effects
     from codesign.analysis.stats import correlations
 
     trials, evals = load(root, ALL)
+    if names is not None:
+        evals = common_rows(evals, names) if common else evals[evals.controller.isin(names)]
     study = root.name
+    flag = ("" if common else " --all-rows") + (
+        "" if names is None or tuple(names) == ("cmaes", "planner") else f" --controllers {','.join(names)}")
     rows: list[dict] = []
     for controller in controllers(evals):
         mine = with_designs(trials, evals[evals.controller == controller])
@@ -125,7 +145,7 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int) -> list[dict]:
                          "task": "flat", "metric": "tracking_error_mps", "controller": controller,
                          "estimate": r.spearman_rho, "lo": r.spearman_lo, "hi": r.spearman_hi, "n": int(r.n),
                          "verdict": _verdict(r.spearman_lo, r.spearman_hi, -1),
-                         "command": f"codesign conclusions --symmetric {root}"})
+                         "command": f"codesign conclusions --symmetric {root}{flag}"})
             continue
         pop = sampled(mine)
         flat = pop[pop.task == "flat"]
@@ -137,7 +157,7 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int) -> list[dict]:
                              "controller": controller, "estimate": r.spearman_rho, "lo": r.spearman_lo,
                              "hi": r.spearman_hi, "n": int(r.n), "verdict": _verdict(r.spearman_lo, r.spearman_hi,
                                                                                    _SIGN[metric]),
-                             "command": f"codesign conclusions --redundancy {root}"})
+                             "command": f"codesign conclusions --redundancy {root}{flag}"})
         for task in ("flat", "leg_failure"):
             sub = pop[pop.task == task]
             if sub.empty:
@@ -154,7 +174,7 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int) -> list[dict]:
                              "study": study, "task": task, "metric": "tracking_error_mps", "controller": controller,
                              "estimate": r["effect"], "lo": r["lo"], "hi": r["hi"], "n": r["n"],
                              "verdict": _verdict(r["lo"], r["hi"], -1),
-                             "command": f"codesign conclusions --redundancy {root}"})
+                             "command": f"codesign conclusions --redundancy {root}{flag}"})
                 episodes = episode_rows(sub)
                 if len(episodes):
                     m = mixed_effect(episodes, "tracking_error_mps", a, b)
@@ -162,14 +182,15 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int) -> list[dict]:
                                           "mixed model on episodes", "study": study, "task": task,
                                  "metric": "tracking_error_mps", "controller": controller, "estimate": m["effect"],
                                  "lo": m["lo"], "hi": m["hi"], "n": m["n"], "verdict": _verdict(m["lo"], m["hi"], -1),
-                                 "command": f"codesign conclusions --redundancy {root}"})
+                                 "command": f"codesign conclusions --redundancy {root}{flag}"})
     return rows
 
 
 def conclusions(redundancy=None, symmetric: str | os.PathLike | None = None, *,
-                n_boot: int = 2000, seed: int = 0) -> pd.DataFrame:
+                n_boot: int = 2000, seed: int = 0, controllers=("cmaes", "planner"), common: bool = True) -> pd.DataFrame:
     """One row per claim, study and controller (module docs); columns ``_COLUMNS``. ``redundancy``:
-    one results folder or several."""
+    one results folder or several. ``controllers``: those compared (None: every one in the folder);
+    ``common``: each on the (body, task) pairs all of them scored, else each on all its own rows."""
     rows: list[dict] = []
     if isinstance(redundancy, (str, os.PathLike)):
         redundancy = [redundancy]
@@ -177,9 +198,9 @@ def conclusions(redundancy=None, symmetric: str | os.PathLike | None = None, *,
     if not redundancy and symmetric is None:
         raise UserError("conclusions need a redundancy study, a symmetric study or both")
     for path in redundancy:
-        rows += _study_rows(Path(path), "redundancy", n_boot, seed)
+        rows += _study_rows(Path(path), "redundancy", n_boot, seed, controllers, common)
     if symmetric is not None:
-        rows += _study_rows(Path(symmetric), "symmetric", n_boot, seed)
+        rows += _study_rows(Path(symmetric), "symmetric", n_boot, seed, controllers, common)
     return pd.DataFrame(rows, columns=_COLUMNS)
 
 

@@ -12,6 +12,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--symmetric", metavar="DIR", default=None, help="a study of symmetric layouts")
     p.add_argument("--controllers", default="cmaes,planner", metavar="A,B",
                    help="the two controllers side by side (default cmaes,planner)")
+    p.add_argument("--all-rows", action="store_true",
+                   help="each controller on all its own rows (default: both on the bodies both scored)")
     p.add_argument("--boot", type=int, default=2000, help="bootstrap resamples of the correlations (default 2000)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
     p.add_argument("--output", "-o", metavar="F.md", default=None, help="also write the Markdown table here")
@@ -27,7 +29,8 @@ def run(args: argparse.Namespace) -> int:
     pair = tuple(c.strip() for c in args.controllers.split(","))
     if len(pair) != 2 or not all(pair):
         raise UserError(f"--controllers: two names A,B, got {args.controllers!r}")
-    table = conclusions(args.redundancy, args.symmetric, n_boot=args.boot, seed=args.seed)
+    table = conclusions(args.redundancy, args.symmetric, n_boot=args.boot, seed=args.seed, controllers=pair,
+                        common=not args.all_rows)
     if args.json:
         print(table.to_json(orient="records"))
         return 0

@@ -89,6 +89,29 @@ def test_the_conclusions_command_regenerates_the_table(study, tmp_path, capsys):
     assert out.read_text() == printed == markdown(conclusions(redundancy=study, n_boot=200))
 
 
+def test_controllers_are_compared_on_the_bodies_both_scored(study, tmp_path):
+    """A study re-scored only in part: by default both controllers are read on that part."""
+    import shutil
+
+    part = tmp_path / "part"
+    shutil.copytree(study, part)
+    evals = pd.read_parquet(part / "evaluations.parquet")
+    planner = sorted(evals[evals.controller == "planner"].trial.unique())
+    dropped = set(planner[::2])
+    evals = evals[~((evals.controller == "planner") & evals.trial.isin(dropped))]
+    evals.to_parquet(part / "evaluations.parquet")
+    claim = "higher eta, lower tracking_error_mps (12 legs)"
+    same = conclusions(redundancy=part, n_boot=100)
+    own = conclusions(redundancy=part, n_boot=100, common=False)
+    n = {c: same[(same.claim == claim) & (same.controller == c)].n.iloc[0] for c in ("cmaes", "planner")}
+    n_own = {c: own[(own.claim == claim) & (own.controller == c)].n.iloc[0] for c in ("cmaes", "planner")}
+    assert n["cmaes"] == n["planner"] == n_own["planner"] < n_own["cmaes"]
+    assert same.command.str.endswith(str(part)).all() and own.command.str.endswith("--all-rows").all()
+    # One controller only: its rows are all read and the other's claims say "not scored".
+    alone = verdicts(conclusions(redundancy=part, n_boot=100, controllers=("cmaes", "nobody")), ("cmaes", "nobody"))
+    assert (alone.nobody_verdict == "not scored").all() and (alone.cmaes_n > 0).any()
+
+
 def test_the_mixed_model_recovers_a_known_leg_effect():
     from codesign.analysis.conclusions import mixed_effect
 
