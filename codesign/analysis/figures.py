@@ -290,8 +290,11 @@ def metrics_vs_legs(evaluations: pd.DataFrame, path: str | os.PathLike, *, metri
     """Each task metric against leg count, one line per task, for the symmetric designs.
 
     Where a (task, leg count) has one evaluation the error bar is its stored 95% interval
-    (``<metric>_lo``/``_hi``); where it has several, the point is the median and the bar the IQR.
+    (``<metric>_lo``/``_hi``, clipped to the metric's bounds); where it has several, the point is
+    the median and the bar the IQR. The caption names the controller and the episodes per score.
     """
+    from codesign.sim.metrics import TASK_METRICS
+
     for col in ("n_legs",):
         if col not in evaluations.columns:
             raise UserError(f"metrics_vs_legs: no column {col!r}")
@@ -300,7 +303,7 @@ def metrics_vs_legs(evaluations: pd.DataFrame, path: str | os.PathLike, *, metri
     metrics = _metrics_in(evaluations, metrics)
     tasks = _tasks(evaluations)
     with style():
-        fig = new_figure(2.5 * len(metrics) + 0.4, 2.5)
+        fig = new_figure(2.5 * len(metrics) + 1.4, 2.7)
         for j, metric in enumerate(metrics):
             ax = fig.add_subplot(1, len(metrics), j + 1)
             for k, task in enumerate(tasks):
@@ -316,6 +319,9 @@ def metrics_vs_legs(evaluations: pd.DataFrame, path: str | os.PathLike, *, metri
                         y = v[i]
                         lo_v = grp[f"{metric}_lo"].to_numpy(dtype=float, na_value=np.nan)[i] if f"{metric}_lo" in grp else np.nan
                         hi_v = grp[f"{metric}_hi"].to_numpy(dtype=float, na_value=np.nan)[i] if f"{metric}_hi" in grp else np.nan
+                        if metric in TASK_METRICS:
+                            low, high = TASK_METRICS[metric].bounds
+                            lo_v, hi_v = max(lo_v, low), min(hi_v, high)  # NaN stays NaN
                     else:
                         lo_v, y, hi_v = np.percentile(v[ok], [25, 50, 75])
                     xs.append(float(n_legs))
@@ -328,8 +334,23 @@ def metrics_vs_legs(evaluations: pd.DataFrame, path: str | os.PathLike, *, metri
             ax.set_xlabel(label("n_legs"))
             ax.set_ylabel(label(metric))
         if tasks != [None]:
-            fig.axes[0].legend(title="task")
+            # Beside the panels, not over one: the bars of a failing task reach every corner.
+            fig.legend(*fig.axes[0].get_legend_handles_labels(), title="task", loc="outside right center")
+        fig.suptitle(_score_caption(evaluations, "one design per point: its mean and stored 95% interval over its "
+                                                  "episodes (clipped to the metric's range); several: median and IQR"),
+                     fontsize=8)
         return save(fig, path, formats)
+
+
+def _score_caption(evaluations: pd.DataFrame, what: str) -> str:
+    """``what``, then whose scores these are and over how many evaluation episodes each."""
+    parts = [what]
+    if "controller" in evaluations and evaluations["controller"].notna().any():
+        parts.append("controller " + ", ".join(sorted(map(str, evaluations["controller"].dropna().unique()))))
+    if "episodes" in evaluations and evaluations["episodes"].notna().any():
+        n = sorted({int(e) for e in evaluations["episodes"].dropna()})
+        parts.append(f"{'/'.join(map(str, n))} episodes per score")
+    return "; ".join(parts)
 
 
 # --- eta against task metrics (Fig. 5) -------------------------------------------------------------------
@@ -369,14 +390,14 @@ def isotropy_vs_metrics(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
             for j, metric in enumerate(metrics):
                 ax = fig.add_subplot(len(tasks), len(metrics), i * len(metrics) + j + 1)
                 for n_legs, color in colors.items():
-                    g = sub[(sub["n_legs"] == n_legs).to_numpy(dtype=bool) & ~(sub_sym & own_markers)]
+                    g = sub[(sub["n_legs"] == n_legs).to_numpy(dtype=bool) & ~sub_sym]
                     ax.scatter(g["eta"], g[metric], s=8, color=color, alpha=0.7, linewidths=0)
                 goal = METRIC_GOALS.get(metric, "min")
                 front = pareto_front(sub, maximize=["eta"] + ([metric] if goal == "max" else []),
                                      minimize=[metric] if goal == "min" else [])
                 if len(front):
                     f = front.sort_values("eta")
-                    ax.plot(f["eta"], f[metric], "-", color="k", lw=0.8, marker="D", ms=2.5)
+                    ax.plot(f["eta"], f[metric], "-", color="k", lw=0.8, marker="D", ms=2.5, zorder=4)
                 else:
                     ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center", color="0.5")
                 s = sub[sub_sym]
@@ -386,7 +407,9 @@ def isotropy_vs_metrics(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
                         ax.scatter(d["eta"], d[metric], s=34, marker=marker, color=colors[key[0]], edgecolors="k",
                                    linewidths=0.8, zorder=3)
                 elif len(s):
-                    ax.scatter(s["eta"], s[metric], s=30, facecolors="none", edgecolors="k", linewidths=0.8)
+                    # Filled with the leg count's colour: a small dot under a ring would hide it.
+                    ax.scatter(s["eta"], s[metric], s=30, c=[colors[int(n)] for n in s["n_legs"]], edgecolors="k",
+                               linewidths=0.8, zorder=3)
                 ax.set_xlabel(label("eta"))
                 ax.set_ylabel(label(metric))
                 if task is not None:
@@ -401,8 +424,9 @@ def isotropy_vs_metrics(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
                 names.append(name)
         elif designs:
             handles.append(Line2D([], [], ls="", marker="o", ms=6, markerfacecolor="none", markeredgecolor="k"))
-            names.append(f"symmetric (Argus) design, ringed ({len(designs)})")
+            names.append(f"symmetric (Argus) design, ringed, filled by leg count ({len(designs)})")
         fig.legend(handles, names, loc="outside lower center", ncol=min(len(names), 8))
+        fig.suptitle(_score_caption(evaluations, "each point one design's score"), fontsize=8)
         return save(fig, path, formats)
 
 
@@ -957,8 +981,13 @@ def _comparable_cell(ev: pd.DataFrame, binning: Binning | None) -> bool:
     return False
 
 
+#: Figures no controller's score enters: drawn once per folder.
+_INDEPENDENT = ("fig3a_acceleration_clouds", "fig3b_isotropy_vs_legs", "figS2_ranked_configurations")
+
+
 def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None = None, *,
-              formats: Sequence[str] = FORMATS, n_directions: int = 2048, controller: str | None = None) -> FiguresReport:
+              formats: Sequence[str] = FORMATS, n_directions: int = 2048, controller: str | None = None,
+              independent: bool = True) -> FiguresReport:
     """Draw every figure in :data:`FIGURES` that the folder's tables support into ``output``
     (default ``results_dir/figures``). A figure the data cannot support is skipped with its reason;
     bad tables raise :class:`~codesign.errors.UserError` from :func:`~codesign.analysis.io.load`.
@@ -966,7 +995,9 @@ def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None =
     Every figure shows COMPLETE (simulated) trials only; the redundancy box plots use the study's
     quota bins when its spec has them, and they, the leg-effect and the predictor figures leave the
     spec's reference designs out (fig5 labels them). ``controller``: whose scores (None: the
-    study's first controller; ``codesign.analysis.io.load``)."""
+    study's first controller; ``codesign.analysis.io.load``). ``independent``: also the figures that
+    no controller's score enters (acceleration clouds, eta against leg count, ranked configurations);
+    off, they are skipped as drawn elsewhere (another controller's figures of the same folder)."""
     trials, evaluations = load(results_dir, controller)
     curves = load_learning_curves(results_dir)
     if curves is not None and "controller" in curves and len(evaluations):
@@ -992,7 +1023,10 @@ def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None =
     def skip(name: str, reason: str) -> None:
         report.skipped.append((name, reason))
 
-    if len(done) and done["directions"].notna().any():
+    if not independent:
+        for name in _INDEPENDENT:
+            skip(name, "the same for every controller: drawn with the first controller's figures")
+    elif len(done) and done["directions"].notna().any():
         morphs, titles = _cloud_choice(trials)
         attempt("fig3a_acceleration_clouds", lambda p: acceleration_clouds(
             morphs, p, n_directions=n_directions, titles=titles, columns=3 if len(morphs) % 3 == 0 else None,
@@ -1002,9 +1036,10 @@ def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None =
 
     sym_trials = done[(done["generator"] == "thomson").fillna(False).to_numpy(dtype=bool)
                       & np.isfinite(done["eta"].to_numpy(dtype=float))]
-    attempt("fig3b_isotropy_vs_legs", lambda p: isotropy_vs_legs(
-        p, n_directions=n_directions, observed=sym_trials[["n_legs", "eta"]] if len(sym_trials) else None,
-        formats=formats))
+    if independent:
+        attempt("fig3b_isotropy_vs_legs", lambda p: isotropy_vs_legs(
+            p, n_directions=n_directions, observed=sym_trials[["n_legs", "eta"]] if len(sym_trials) else None,
+            formats=formats))
 
     sym_ev = ev[ev["symmetric"].to_numpy(dtype=bool)]
     if sym_ev["n_legs"].nunique() >= 2:
@@ -1019,9 +1054,9 @@ def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None =
     else:
         skip("fig5_isotropy_vs_metrics", "no evaluations (no COMPLETE trials)")
 
-    if len(done):
+    if independent and len(done):
         attempt("figS2_ranked_configurations", lambda p: ranked_configurations(done, p, formats=formats))
-    else:
+    elif independent:
         skip("figS2_ranked_configurations", "no COMPLETE trials")
 
     # The binned tests, models and predictors describe the sampled trials (reference designs left out).

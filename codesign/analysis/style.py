@@ -69,9 +69,17 @@ def label(column: str) -> str:
 
 
 def leg_colors(leg_counts: Iterable[int]) -> dict[int, str]:
-    """A fixed colour per leg count, assigned in increasing order (same data, same colours)."""
+    """A fixed colour per leg count, assigned in increasing order (same data, same colours): the
+    qualitative palette while it has a colour for each, else an ordered sequential map (viridis), so
+    no two leg counts ever share a colour."""
     counts = sorted({int(n) for n in leg_counts})
-    return {n: _LEG_PALETTE[i % len(_LEG_PALETTE)] for i, n in enumerate(counts)}
+    if len(counts) <= len(_LEG_PALETTE):
+        return {n: _LEG_PALETTE[i] for i, n in enumerate(counts)}
+    from matplotlib import colormaps
+    from matplotlib.colors import to_hex
+
+    cmap = colormaps["viridis"]
+    return {n: to_hex(cmap(0.92 * i / (len(counts) - 1))) for i, n in enumerate(counts)}  # no pale yellow end
 
 
 @contextlib.contextmanager

@@ -59,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.output) if args.output else Path(args.results_dir) / "figures"
     for name in names:
         report = write_all(args.results_dir, out if name == first else out / name, formats=tuple(args.formats or FORMATS),
-                           n_directions=args.directions, controller=name)
+                           n_directions=args.directions, controller=name,
+                           independent=name == first or args.controller != ALL)
         for path in report.written:
             print(f"wrote {path}  ({FIGURES.get(path.stem, path.stem)}; controller {name})")
         for fig, reason in report.skipped:

@@ -47,6 +47,7 @@ class MetricInfo:
       goal: ``"min"`` or ``"max"``: which way is better.
       label: axis label with the unit.
       description: one line.
+      bounds: the values the metric can take (a figure clips a t interval to them).
     """
 
     name: str
@@ -54,6 +55,7 @@ class MetricInfo:
     goal: str
     label: str
     description: str
+    bounds: tuple[float, float] = (0.0, math.inf)
 
 
 #: The per-task metrics, in table order (module docs: their definitions).
@@ -63,7 +65,8 @@ TASK_METRICS: dict[str, MetricInfo] = {m.name: m for m in (
     MetricInfo("relative_distance_error", "1", "min", "relative distance error (–)",
                "|displacement - commanded displacement| / commanded distance"),
     MetricInfo("success_rate", "1", "max", "success rate (–)",
-               "fraction of episodes covering success_fraction of the commanded distance (stabilisation: at rest)"),
+               "fraction of episodes covering success_fraction of the commanded distance (stabilisation: at rest)",
+               (0.0, 1.0)),
     MetricInfo("cot", "1", "min", "cost of transport (–)", "positive actuator work / (weight x distance travelled)"),
     MetricInfo("stabilization_distance_m", "m", "min", "stabilisation distance (m)",
                "distance from first contact to rest (stabilisation task)"),

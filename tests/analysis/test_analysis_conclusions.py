@@ -66,6 +66,24 @@ def test_analyze_runs_per_controller_with_a_controller_column(study, capsys):
     assert "no rows of controller 'planer'" in capsys.readouterr().err
 
 
+def test_figures_run_per_controller_and_draw_controller_free_figures_once(study, tmp_path, capsys):
+    out = tmp_path / "figs"
+    assert main(["figures", str(study), "-o", str(out), "--format", "png", "--directions", "64"]) == 0
+    printed = capsys.readouterr().out
+    first = {p.name for p in out.glob("*.png")}
+    second = {p.name for p in (out / "planner").glob("*.png")}
+    assert {"fig3a_acceleration_clouds.png", "fig5_isotropy_vs_metrics.png"} <= first
+    assert "fig5_isotropy_vs_metrics.png" in second and "fig3a_acceleration_clouds.png" not in second
+    assert "skipped fig3a_acceleration_clouds (planner): the same for every controller" in printed
+    # The planner's scores, not the trained policy's: the two fig5 images differ.
+    assert (out / "fig5_isotropy_vs_metrics.png").read_bytes() != (out / "planner" / "fig5_isotropy_vs_metrics.png").read_bytes()
+    # Asked for one controller alone, its folder gets every figure.
+    alone = tmp_path / "alone"
+    assert main(["figures", str(study), "-o", str(alone), "--format", "png", "--directions", "64",
+                 "--controller", "planner"]) == 0
+    assert (alone / "planner" / "fig3a_acceleration_clouds.png").is_file()
+
+
 def test_the_conclusion_table_has_both_controllers_and_a_verdict_per_claim(study):
     table = conclusions(redundancy=study, n_boot=200)
     assert set(table.controller) == {"cmaes", "planner"}

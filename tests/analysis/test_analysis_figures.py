@@ -210,7 +210,7 @@ def test_symmetric_designs_are_marked_without_labels_that_could_overlap(captured
     many, few = captured
     for fig in (many, few):
         assert _panel_texts(fig) == []  # nothing placed in the panels: no overlaps, no "left out" notes
-    assert "symmetric (Argus) design, ringed (18)" in _legend_texts(many)
+    assert "symmetric (Argus) design, ringed, filled by leg count (18)" in _legend_texts(many)
     assert {"Argus 12", "Argus 20", "Argus 32"} <= set(_legend_texts(few))
     markers = {tuple(np.round(c.get_paths()[0].vertices, 3).ravel()) for c in few.axes[0].collections[-3:]}
     assert len(markers) == 3  # one marker shape per reference design
@@ -335,3 +335,9 @@ def test_write_all_draws_from_complete_trials_only(results_dir, tmp_path, monkey
     report = figures.write_all(results_dir, tmp_path / "f", formats=("png",), n_directions=64)
     assert seen["states"] == {"COMPLETE"}
     assert {"fig_leg_effects", "fig_predictors"} <= {p.stem for p in report.written}
+
+
+def test_leg_colours_are_distinct_however_many_leg_counts():
+    for counts in (range(4, 14, 2), range(6, 42, 2)):
+        colours = figures.leg_colors(counts)
+        assert len(set(colours.values())) == len(colours) == len(counts)
