@@ -544,6 +544,7 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
             else f"No pair differs at p<0.05 ({test}).")
         if grey_drawn:
             caption += " Grey: no pair can reach p<0.05 at its counts."
+        caption = _score_caption(evaluations, caption.rstrip(".")) + "."
         # A figure-wide caption, wrapped to the figure: one panel title this long runs off the page.
         fig.suptitle(textwrap.fill(caption, width=max(40, int(fig.get_figwidth() * 15))), fontsize=8)
         fig.legend([Patch(facecolor=colors[n]) for n in all_groups], [f"{n} legs" for n in all_groups],
@@ -813,6 +814,7 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
         labels_ += [f"thin: < {THIN_ROBOTS} robots of a leg count within ±{THIN_HALF_WIDTH:g} η",
                     "extrapolated: outside a leg count's η range"]
         fig.legend(handles, labels_, loc="outside lower center", ncol=min(len(labels_), 3))
+        fig.suptitle(_score_caption(evaluations, "fitted per leg count, difference of the curves"), fontsize=8)
         return save(fig, path, formats)
 
 
@@ -880,6 +882,7 @@ def predictor_comparison(evaluations: pd.DataFrame, path: str | os.PathLike, *,
         # Own handles: a legend entry copies its first bar, which may be a hatched "best" one.
         fig.legend([Patch(facecolor=colors[p]) for p in proxies], [_PROXY_LABELS.get(p, p) for p in proxies],
                    loc="outside lower center", ncol=len(proxies), title="hatched: smallest cross-validated error")
+        fig.suptitle(_score_caption(evaluations, "how well each proxy predicts the score"), fontsize=8)
         return save(fig, path, formats)
 
 
