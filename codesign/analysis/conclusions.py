@@ -11,7 +11,8 @@ its 95% interval, the bodies it rests on and whether the interval supports the p
   at :data:`ETA_FIXED`, the centre of the powered study's quota range, fixed in its spec before
   any planner score existed. The paper's direction: more legs, less error.
 - the same effects from ``metric ~ cubic(eta) x C(n_legs) + (1 | body)`` fitted to episode-level
-  rows (statsmodels MixedLM), where the rows keep each episode's metrics (``per_episode``);
+  rows (statsmodels MixedLM), where the rows keep each episode's metrics (``per_episode``) or the
+  folder's ``episodes.parquet`` has them (``codesign episodes``);
 - **the symmetric trend** (a study of symmetric layouts): Spearman's rho between leg count and
   flat tracking error; the paper's direction is negative.
 
@@ -56,24 +57,29 @@ def _verdict(lo: float, hi: float, sign: int) -> str:
     return "inconclusive"
 
 
-def episode_rows(evaluations: pd.DataFrame, metric: str = "tracking_error_mps") -> pd.DataFrame:
-    """One row per held-out episode (``trial``, ``task``, ``n_legs``, ``eta``, ``metric``) from the
-    ``per_episode`` record of rows that have one (rows written before it existed have none)."""
+def episode_rows(evaluations: pd.DataFrame, metric: str = "tracking_error_mps",
+                 replayed: pd.DataFrame | None = None) -> pd.DataFrame:
+    """One row per held-out episode (``trial``, ``task``, ``n_legs``, ``eta``, ``metric``): from the
+    ``per_episode`` record of rows that keep one, else from ``replayed`` (``episodes.parquet``:
+    the row's controller's stored artefact replayed on the same episodes, ``codesign episodes``)."""
     import json
 
     out = []
-    if "controller_record" not in evaluations:
-        return pd.DataFrame(columns=["trial", "task", "n_legs", "eta", metric])
+    columns = ["trial", "task", "n_legs", "eta", metric]
+    by_key = {}
+    if replayed is not None and len(replayed) and metric in replayed:
+        for (t, k, c), g in replayed.groupby(["trial", "task", "controller"], sort=False):
+            by_key[(int(t), str(k), str(c))] = g.sort_values("episode")[metric].to_numpy(dtype=float, na_value=np.nan)
     for r in evaluations.itertuples():
-        text = r.controller_record
-        if not isinstance(text, str):
-            continue
-        values = (json.loads(text).get("per_episode") or {}).get(metric)
-        for v in values or ():
-            if v is not None:
+        text = getattr(r, "controller_record", None)
+        values = (json.loads(text).get("per_episode") or {}).get(metric) if isinstance(text, str) else None
+        if values is None:
+            values = by_key.get((int(r.trial), str(r.task), str(getattr(r, "controller", ""))))
+        for v in values if values is not None else ():
+            if v is not None and np.isfinite(v):
                 out.append({"trial": int(r.trial), "task": r.task, "n_legs": int(r.n_legs), "eta": float(r.eta),
                             metric: float(v)})
-    return pd.DataFrame(out, columns=["trial", "task", "n_legs", "eta", metric])
+    return pd.DataFrame(out, columns=columns)
 
 
 def mixed_effect(episodes: pd.DataFrame, metric: str, a: int, b: int, eta: float = ETA_FIXED,
@@ -123,11 +129,12 @@ def common_rows(evals: pd.DataFrame, names) -> pd.DataFrame:
 
 
 def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, common: bool = True) -> list[dict]:
-    from codesign.analysis.io import ALL, controllers, load, sampled, with_designs
+    from codesign.analysis.io import ALL, controllers, load, load_episodes, sampled, with_designs
     from codesign.analysis.models import leg_effects
     from codesign.analysis.stats import correlations
 
     trials, evals = load(root, ALL)
+    replayed = load_episodes(root)
     if names is not None:
         evals = common_rows(evals, names) if common else evals[evals.controller.isin(names)]
     study = root.name
@@ -175,7 +182,7 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, commo
                              "estimate": r["effect"], "lo": r["lo"], "hi": r["hi"], "n": r["n"],
                              "verdict": _verdict(r["lo"], r["hi"], -1),
                              "command": f"codesign conclusions --redundancy {root}{flag}"})
-                episodes = episode_rows(sub)
+                episodes = episode_rows(sub, replayed=replayed)
                 if len(episodes):
                     m = mixed_effect(episodes, "tracking_error_mps", a, b)
                     rows.append({"claim": f"{a} -> {b} legs at equal eta ({ETA_FIXED:g}), {task.replace('_', ' ')}, "

@@ -50,13 +50,14 @@ import numpy as np
 import pandas as pd
 
 from codesign.errors import UserError, did_you_mean
-from codesign.results.schema import LEGACY_CONTROLLER, SURROGATE_COLUMNS, TRIAL_STATES
+from codesign.results.schema import EPISODES_FILE, LEGACY_CONTROLLER, SURROGATE_COLUMNS, TRIAL_STATES
 from codesign.sim.metrics import METRICS
 
 __all__ = [
     "STATES", "TRIALS_FILE", "EVALUATIONS_FILE", "LEARNING_CURVES_FILE", "TRIALS_DTYPES", "EVALUATIONS_DTYPES",
     "LEARNING_CURVES_DTYPES", "SYMMETRIC_GENERATORS", "load", "load_learning_curves", "morphology_of",
-    "with_designs", "sampled", "write_table", "default_controller", "controllers", "ALL",
+    "with_designs", "sampled", "write_table", "default_controller", "controllers", "ALL", "load_episodes",
+    "EPISODES_FILE",
 ]
 
 TRIALS_FILE = "trials.parquet"
@@ -340,6 +341,21 @@ def load_learning_curves(results_dir: str | os.PathLike) -> pd.DataFrame | None:
         return None
     curves = _convert(_read(path), LEARNING_CURVES_DTYPES, path)
     return curves.sort_values(["trial", "task", "generation"], kind="stable").reset_index(drop=True)
+
+
+def load_episodes(results_dir: str | os.PathLike) -> pd.DataFrame | None:
+    """The folder's ``episodes.parquet`` (codesign.results.schema.EPISODES_SCHEMA), or ``None`` when
+    no episodes were replayed. A (trial, task, controller) appears once: a duplicate is a damaged file."""
+    root = _results_dir(results_dir)
+    path = root / EPISODES_FILE
+    if not path.exists():
+        return None
+    df = _read(path)
+    missing = [c for c in ("trial", "task", "controller", "episode") if c not in df.columns]
+    if missing:
+        raise UserError(f"{path}: no column {missing[0]!r} (expected the columns of EPISODES_SCHEMA)")
+    _unique(df, ["trial", "task", "controller", "episode"], path)
+    return df.sort_values(["trial", "task", "controller", "episode"], kind="stable").reset_index(drop=True)
 
 
 def morphology_of(row) -> "object":

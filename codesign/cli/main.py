@@ -39,6 +39,7 @@ COMMANDS = {
     "plot": "plot_cmd",
     "report": "report_cmd",
     "rescore": "rescore_cmd",
+    "episodes": "episodes_cmd",
     "calibrate": "calibrate_cmd",
     "conclusions": "conclusions_cmd",
     "plugins": "plugins_cmd",

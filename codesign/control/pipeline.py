@@ -13,7 +13,7 @@ from codesign.errors import UserError
 from codesign.morphology import Morphology
 from codesign.sim.tasks import default_config, task_names
 
-__all__ = ["evaluate_morphology", "task_config", "METRICS"]
+__all__ = ["evaluate_morphology", "task_config", "per_episode_record", "METRICS"]
 
 
 def task_config(name: str, overrides: dict | None = None):
@@ -85,7 +85,7 @@ def evaluate_morphology(
                        eval_sim_steps=int(ev.sim_steps), sim_steps=int(learned.sim_steps + ev.sim_steps),
                        core_seconds=float(time.process_time() - c0), eval_core_seconds=float(time.process_time() - c1),
                        settings=controller.settings_dict(controller.settings),
-                       record={**learned.record, **learned.agent.describe(), "per_episode": _per_episode(ev)})
+                       record={**learned.record, **learned.agent.describe(), "per_episode": per_episode_record(ev)})
             if controller.learned:
                 # What the driver keeps beside the row: the learning curve and the artefact to save.
                 row.update(curve=list(learned.curve), policy=learned.agent.payload())
@@ -93,7 +93,7 @@ def evaluate_morphology(
     return out
 
 
-def _per_episode(ev) -> dict[str, list]:
+def per_episode_record(ev) -> dict[str, list]:
     """Each held-out episode's metrics (NaN as None), so that models with a per-body random effect
     can be fitted to episode-level rows later; in episode order."""
     out = {}

@@ -50,7 +50,7 @@ __all__ = [
     "ATTR_PRUNE_REASON", "ATTR_REFERENCE", "ATTR_ERROR", "ATTR_TRACEBACK", "ATTR_INTERRUPTED", "ATTR_REDO_OF", "ATTR_RUN", "ATTR_EVALUATIONS",
     "STUDY_ATTR", "INTERRUPTED_MESSAGE", "PROTOCOL_COLUMNS", "LEGACY_EVALUATIONS_SCHEMA", "CONTROLLER_COLUMNS",
     "LEGACY_CONTROLLER",
-    "LEGACY_LEARNING_CURVES_SCHEMA",
+    "LEGACY_LEARNING_CURVES_SCHEMA", "EPISODES_SCHEMA", "EPISODES_FILE",
 ]
 
 # Optuna user attributes written by the driver (codesign.study.driver) and read back here; the
@@ -185,6 +185,23 @@ EVALUATIONS_SCHEMA = pa.schema([
     pa.field("sim_steps", pa.int64()),
     pa.field("controller_settings", pa.string()),  # JSON: the controller's settings as run
     pa.field("controller_record", pa.string()),    # JSON: the controller's own record of the run
+])
+#: ``episodes.parquet``: one row per body, task, controller and held-out episode, for controllers
+#: whose evaluation rows do not keep their episodes (``codesign episodes`` replays their stored
+#: artefacts on the same episodes; the rows of later controllers keep them in ``controller_record``).
+EPISODES_FILE = "episodes.parquet"
+EPISODES_SCHEMA = pa.schema([
+    pa.field("trial", pa.int64(), nullable=False),
+    pa.field("task", pa.string(), nullable=False),
+    pa.field("controller", pa.string(), nullable=False),
+    pa.field("episode", pa.int64(), nullable=False),   # index in the eval stream of the row's eval_seed
+    pa.field("eval_seed", pa.int64()),
+    pa.field("tracking_error_mps", pa.float64()),
+    pa.field("relative_distance_error", pa.float64()),
+    pa.field("success", pa.bool_()),
+    pa.field("cot", pa.float64()),
+    pa.field("stabilization_distance_m", pa.float64()),
+    pa.field("diverged", pa.bool_()),
 ])
 #: Columns that tables written before controllers were plug-ins lack (their rows are cmaes's).
 CONTROLLER_COLUMNS = ("controller", "controller_type", "sim_steps", "controller_settings", "controller_record")

@@ -31,6 +31,7 @@ from codesign.results.schema import (
     ATTR_RUN,
     ATTR_SURROGATE,
     ATTR_TRACEBACK,
+    EPISODES_FILE,
     EVALUATION_METRICS,
     EVALUATIONS_SCHEMA,
     LEARNING_CURVES_SCHEMA,
@@ -45,7 +46,7 @@ from codesign.results.schema import (
 __all__ = [
     "TRIALS_FILE", "EVALUATIONS_FILE", "SPEC_FILE", "META_FILE", "ResultStore", "trials_table",
     "evaluations_table", "learning_curves_table", "LEARNING_CURVES_FILE", "write_table", "write_text", "read_meta",
-    "RESCORED_FILE", "evaluation_rows", "conform", "merge_rescored",
+    "RESCORED_FILE", "evaluation_rows", "conform", "merge_rescored", "EPISODES_FILE", "episodes_table", "add_episodes",
 ]
 
 TRIALS_FILE = "trials.parquet"
@@ -224,6 +225,34 @@ def evaluation_rows(trial: int, n_legs: int | None, eta: float | None, eta_exact
         row.update(_controller_columns(r))
         rows.append(row)
     return pa.Table.from_pylist(rows, schema=EVALUATIONS_SCHEMA)
+
+
+def episodes_table(trial: int, task: str, controller: str, eval_seed: int,
+                 per_episode: Mapping[str, Sequence[Any]]) -> pa.Table:
+    """Rows of :data:`EPISODES_SCHEMA` for one body and task: ``per_episode`` maps each metric (and
+    ``success``, ``diverged``) to its values in episode order (NaN or None: missing)."""
+    from codesign.results.schema import EPISODES_SCHEMA
+
+    n = len(per_episode["tracking_error_mps"])
+    cols = {"trial": [int(trial)] * n, "task": [str(task)] * n, "controller": [str(controller)] * n,
+            "episode": list(range(n)), "eval_seed": [int(eval_seed)] * n}
+    for f in EPISODES_SCHEMA:
+        if f.name in cols:
+            continue
+        values = list(per_episode.get(f.name, [None] * n))
+        if f.type == pa.bool_():
+            cols[f.name] = [None if v is None else bool(v) for v in values]
+        else:
+            cols[f.name] = [None if v is None or v != v else float(v) for v in values]  # NaN: null
+    return pa.Table.from_pydict(cols, schema=EPISODES_SCHEMA)
+
+
+def add_episodes(directory: str | Path, new: pa.Table) -> pa.Table:
+    """Append ``new`` to the folder's episodes table (atomically) and return the whole table."""
+    path = Path(directory) / EPISODES_FILE
+    table = pa.concat_tables([pq.read_table(path), new]) if path.is_file() else new
+    write_table(table, path)
+    return table
 
 
 def conform(table: pa.Table) -> pa.Table:
