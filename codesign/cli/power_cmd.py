@@ -15,6 +15,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("results_dir", metavar="DIR", help="pilot results folder (trials.parquet, evaluations.parquet)")
     p.add_argument("--metric", default="relative_distance_error", metavar="M",
                    help="metric of the redundancy tests (default relative_distance_error)")
+    p.add_argument("--controller", default=None, metavar="NAME",
+                   help="whose scores give the effect sizes (default: the study's first controller)")
     p.add_argument("--alpha", type=float, default=0.05, help="significance level of p_adj (default 0.05)")
     p.add_argument("--power", type=float, default=0.8, help="target power (default 0.8)")
     p.add_argument("--bins", type=int, default=None, help="isotropy bins (default: the study's quota bins, else 10)")
@@ -50,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(f"{name} must be a positive integer, got {v}")
     if args.output and not args.write_quotas:
         raise UserError("-o/--output is the file for --write-quotas; add --write-quotas")
-    trials, evaluations = load(args.results_dir)
+    trials, evaluations = load(args.results_dir, args.controller)
+    controller = str(evaluations["controller"].iloc[0]) if len(evaluations) and "controller" in evaluations else "-"
     fake = fake_notice(args.results_dir)
     if fake:
         print(f"codesign power: warning: {fake}", file=sys.stderr)
@@ -72,13 +75,16 @@ def run(args: argparse.Namespace) -> int:
     if args.write_quotas:
         quota_text, per_bin, _ = quota_section(table, binning, eta_range=args.eta_range, power=args.power)
         if args.output:
-            Path(args.output).write_text(quota_text)
+            from codesign.fileio import atomic_write_text
+
+            atomic_write_text(Path(args.output), quota_text)
     if args.json:
-        print(json.dumps({"results_dir": str(args.results_dir), "binning": binning.describe(), "note": note,
+        print(json.dumps({"results_dir": str(args.results_dir), "controller": controller,
+                          "binning": binning.describe(), "note": note,
                           "table": json.loads(table.to_json(orient="records")), "per_bin": per_bin,
                           "quotas": quota_text, "written": args.output if args.write_quotas else None}))
         return 0
-    print(f"{args.results_dir}: {args.metric}, {binning.describe()}"
+    print(f"{args.results_dir}: {args.metric} of controller {controller}, {binning.describe()}"
           f"{' (the study quota bins)' if binning.source == 'quotas' else ''}; alpha {args.alpha:g} on p_adj, "
           f"target power {args.power:g}, {args.sims} Monte Carlo cells per check")
     if note:

@@ -84,6 +84,17 @@ def test_figures_run_per_controller_and_draw_controller_free_figures_once(study,
     assert (alone / "planner" / "fig3a_acceleration_clouds.png").is_file()
 
 
+def test_power_reads_the_controller_asked_for(study, capsys):
+    out = {}
+    for name in ("cmaes", "planner"):
+        assert main(["power", str(study), "--sims", "50", "--json", "--bins", "2", "--controller", name]) == 0
+        out[name] = json.loads(capsys.readouterr().out)
+    assert out["cmaes"]["controller"] == "cmaes" and out["planner"]["controller"] == "planner"
+    assert [r["rank_biserial"] for r in out["cmaes"]["table"]] != [r["rank_biserial"] for r in out["planner"]["table"]]
+    assert main(["power", str(study), "--sims", "50", "--json", "--bins", "2"]) == 0
+    assert json.loads(capsys.readouterr().out)["controller"] == "cmaes"  # the study's first
+
+
 def test_the_conclusion_table_has_both_controllers_and_a_verdict_per_claim(study):
     table = conclusions(redundancy=study, n_boot=200)
     assert set(table.controller) == {"cmaes", "planner"}

@@ -31,8 +31,8 @@ def test_power_uses_the_quota_bins_and_writes_quotas(pilot, tmp_path, capsys):
     assert main(["power", str(pilot), "--sims", "200", "--write-quotas", "-o", str(out), "--eta-range", "0.45",
                  "1.0"]) == 0
     text = capsys.readouterr().out
-    assert text.splitlines()[0].startswith(f"{pilot}: relative_distance_error, 2 bins of eta over [0.45, 1] "
-                                           "(the study quota bins)")
+    assert text.splitlines()[0].startswith(f"{pilot}: relative_distance_error of controller cmaes, 2 bins of eta over "
+                                           "[0.45, 1] (the study quota bins)")
     q = yaml.safe_load(out.read_text())["surrogate"]["prune"]["quotas"]
     assert q["bins"] == 2 and q["range"] == [0.45, 1.0] and q["metric"] == "eta"
     assert main(["power", str(pilot), "--sims", "200", "--json", "--bins", "3"]) == 0
