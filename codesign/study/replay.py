@@ -24,8 +24,10 @@ from codesign.errors import UserError, did_you_mean
 
 __all__ = ["ReplaySummary", "replay_episodes", "replay_plan", "MATCH_RTOL"]
 
-#: Relative tolerance of the replayed means against the study's row (summation order only).
-MATCH_RTOL = 1e-9
+#: Relative tolerance of the replayed means against the study's row. Floating-point accumulation
+#: alone moves the cost of transport of a body by about 1e-9 between runs (work summed over 500
+#: control steps); a wrong episode, task override or policy moves a metric by 1e-3 or more.
+MATCH_RTOL = 1e-6
 _CHECKED = ("tracking_error_mps", "relative_distance_error", "success_rate", "cot")
 
 
