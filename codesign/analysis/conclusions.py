@@ -155,6 +155,7 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, commo
                          "command": f"codesign conclusions --symmetric {root}{flag}"})
             continue
         pop = sampled(mine)
+        mine_replayed = None if replayed is None else replayed[replayed.controller == controller]
         flat = pop[pop.task == "flat"]
         for metric in ("tracking_error_mps", "success_rate", "cot"):
             corr = correlations(flat, metric, n_boot=n_boot, seed=seed, split=None)
@@ -170,6 +171,7 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, commo
             if sub.empty:
                 continue
             eff = leg_effects(sub, "tracking_error_mps", eta_at=(ETA_FIXED,), smooth="poly3", pairs=PAIRS, rank=False)
+            episodes = episode_rows(sub, replayed=mine_replayed)  # one set of episode rows for every pair
             for a, b in PAIRS:
                 hit = eff[(eff.group_a == a) & (eff.group_b == b) & eff.eta.notna()]
                 if hit.empty:
@@ -182,7 +184,6 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, commo
                              "estimate": r["effect"], "lo": r["lo"], "hi": r["hi"], "n": r["n"],
                              "verdict": _verdict(r["lo"], r["hi"], -1),
                              "command": f"codesign conclusions --redundancy {root}{flag}"})
-                episodes = episode_rows(sub, replayed=replayed)
                 if len(episodes):
                     m = mixed_effect(episodes, "tracking_error_mps", a, b)
                     rows.append({"claim": f"{a} -> {b} legs at equal eta ({ETA_FIXED:g}), {task.replace('_', ' ')}, "
