@@ -37,6 +37,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from codesign import __version__
+from codesign.environment import environment_changes, numerical_environment
 from codesign.errors import UserError
 from codesign.isotropy import surrogate_report
 from codesign.morphology import Morphology
@@ -156,6 +157,8 @@ class _Driver:
         self.storage: Any = None
         self.store: ResultStore | None = None
         self.resources = _resources(spec) if spec.needs_simulation else {}
+        #: This (the driver's) machine's; the workers of a cluster (executor.address) are not recorded.
+        self.environment = numerical_environment()
 
     # -- the run -------------------------------------------------------------------------
     def run(self) -> StudySummary:
@@ -181,6 +184,7 @@ class _Driver:
                                          [o.key for o in self.spec.objectives], self.write_interval_s)
                 self.store.write_spec(self.spec.to_dict())
                 self._write_meta(None)
+                self._check_environment()
                 self._recover()
                 self._enqueue_references()
                 n_existing = len(self.study.get_trials(deepcopy=False))
@@ -200,7 +204,8 @@ class _Driver:
                                 self.counts)
                     self._write_meta({"started": started,
                                       "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-                                      "wall_seconds": round(wall, 3), "told": self.told, "stopped": stopped})
+                                      "wall_seconds": round(wall, 3), "told": self.told, "stopped": stopped,
+                                      "environment": self.environment})
         finally:
             if self.owns_executor and self.executor is not None:
                 self.executor.close()
@@ -318,6 +323,26 @@ class _Driver:
         if run is not None:
             meta.setdefault("runs", []).append(run)
         self.store.write_meta(meta)
+
+    def _check_environment(self) -> None:
+        """Say when this part computes in another numerical environment than the study's last part:
+        the same seeds then need not give the same scores, though the protocol is the same."""
+        runs = read_meta(self.spec.output_dir).get("runs") or []
+        if not runs:
+            return
+        last = runs[-1].get("environment") if isinstance(runs[-1], dict) else None
+        if not isinstance(last, dict):
+            self._env_note(f"{self.spec.output_dir}: the study's earlier parts recorded no numerical environment (this "
+                       "part records it in meta.json); their scores need not be reproducible bit for bit here")
+            return
+        changes = environment_changes(last, self.environment)
+        if changes:
+            self._env_note(f"{self.spec.output_dir}: this part runs in another numerical environment than the last "
+                       f"({'; '.join(changes)}): the same seeds need not give the same scores")
+
+    def _env_note(self, text: str) -> None:
+        logger.info("%s", text)
+        self._note(text)
 
     # -- resume --------------------------------------------------------------------------
     def _recover(self) -> None:

@@ -392,3 +392,29 @@ def test_driver_pid_asks_the_kernel_not_the_lock_file(tmp_path):
     with DriverLock(tmp_path):
         assert driver_pid(tmp_path) == os.getpid()
     assert driver_pid(tmp_path) is None
+
+
+def test_each_part_records_its_numerical_environment_and_a_change_is_said(tmp_path, monkeypatch):
+    spec, _ = run(tmp_path, overrides=["n_trials=3"])
+    meta_file = spec.output_dir / "meta.json"
+    first = json.loads(meta_file.read_text())["runs"][0]["environment"]
+    assert set(first) >= {"cpu", "simd", "packages"} and first["packages"]["numpy"] == np.__version__
+    notes = io.StringIO()
+    run(tmp_path, overrides=["n_trials=5"], stream=notes)  # same machine: nothing to say
+    assert "numerical environment" not in notes.getvalue()
+
+    other = {**first, "packages": {**first["packages"], "mujoco": "0.0-other"}}
+    monkeypatch.setattr("codesign.study.driver.numerical_environment", lambda: other)
+    notes = io.StringIO()
+    run(tmp_path, overrides=["n_trials=7"], stream=notes)
+    assert "another numerical environment" in notes.getvalue() and "packages.mujoco" in notes.getvalue()
+    assert json.loads(meta_file.read_text())["runs"][-1]["environment"] == other
+    assert "another numerical environment" in (spec.output_dir / "codesign.log").read_text()
+
+    meta = json.loads(meta_file.read_text())  # a study made before environments were recorded
+    for r in meta["runs"]:
+        r.pop("environment")
+    meta_file.write_text(json.dumps(meta))
+    notes = io.StringIO()
+    run(tmp_path, overrides=["n_trials=9"], stream=notes)
+    assert "recorded no numerical environment" in notes.getvalue()
