@@ -34,6 +34,7 @@ draws the study's scores and the MPC reference's against eta.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import re
@@ -149,6 +150,15 @@ def reseed(train_seed: int) -> int:
 def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None, *,
               progress: Callable[[str], None] | None = None) -> pd.DataFrame:
     """Audit the study in ``results_dir`` (see the module docs); returns and writes ``audit.parquet``."""
+    from codesign.study.storage import DriverLock
+
+    root = Path(results_dir)
+    # One writer per folder: the audit reads the study's rows for an hour and rewrites its table per body.
+    with DriverLock(root) if root.is_dir() else contextlib.nullcontext():
+        return _run_audit(root, config, progress)
+
+
+def _run_audit(results_dir: Path, config: AuditConfig | None, progress: Callable[[str], None] | None) -> pd.DataFrame:
     from codesign.analysis.io import load, morphology_of, sampled, with_designs
     from codesign.control.io import load_policy
     from codesign.control.mpc import run_mpc

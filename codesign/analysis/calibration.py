@@ -15,6 +15,7 @@ study's ``evaluations.parquet`` (no simulation).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -66,6 +67,15 @@ def _audit_episodes(config: str) -> int:
 def calibrate(results_dir: str | os.PathLike, controller: str = "planner", *, name: str | None = None,
               settings: dict[str, Any] | None = None, progress: Callable[[str], None] | None = None) -> pd.DataFrame:
     """Run ``controller`` on the audit panel of ``results_dir`` (module docs); returns the per-body rows."""
+    from codesign.study.storage import DriverLock
+
+    root = Path(results_dir)
+    with DriverLock(root) if root.is_dir() else contextlib.nullcontext():  # one writer per folder
+        return _calibrate(root, controller, name, settings, progress)
+
+
+def _calibrate(results_dir: Path, controller: str, name: str | None, settings: dict[str, Any] | None,
+               progress: Callable[[str], None] | None) -> pd.DataFrame:
     from codesign.analysis.io import load, morphology_of
     from codesign.control.base import evaluate_agent, make_controller
     from codesign.control.pipeline import task_config

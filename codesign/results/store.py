@@ -81,6 +81,11 @@ def write_text(text: str, path: str | Path) -> None:
     _atomic(Path(path), lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
+def write_meta(directory: str | Path, meta: Mapping[str, Any]) -> None:
+    """Write a results folder's meta.json atomically."""
+    write_text(json.dumps(dict(meta), indent=2, sort_keys=True) + "\n", Path(directory) / META_FILE)
+
+
 def read_meta(directory: str | Path) -> dict[str, Any]:
     """meta.json of a results folder, or {} when there is none yet (a damaged one: a one-line UserError)."""
     from codesign.results.folder import read_meta as read
@@ -340,4 +345,4 @@ class ResultStore:
         write_text(header + yaml.safe_dump(dict(resolved), sort_keys=False), self.directory / SPEC_FILE)
 
     def write_meta(self, meta: Mapping[str, Any]) -> None:
-        write_text(json.dumps(dict(meta), indent=2, sort_keys=True) + "\n", self.directory / META_FILE)
+        write_meta(self.directory, meta)

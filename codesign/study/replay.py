@@ -14,6 +14,7 @@ written after every body, and a rerun does only what is missing.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from dataclasses import dataclass
@@ -79,6 +80,17 @@ def replay_episodes(results_dir: str | Path, controller: str | None = None, *, t
     """Add the held-out episodes of ``controller`` (default: the study's first) to
     ``episodes.parquet``, replaying each body's saved artefact (module docs). ``limit``: at most this
     many bodies this run (a body: one trial, all its tasks)."""
+    from codesign.study.storage import DriverLock
+
+    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 1):
+        raise UserError(f"limit must be a positive integer, got {limit!r}")
+    root = Path(results_dir)
+    # One writer per folder (see rescore): episodes.parquet is read, extended and replaced per body.
+    with DriverLock(root) if root.is_dir() else contextlib.nullcontext():
+        return _replay(root, controller, tasks, limit, progress)
+
+
+def _replay(root: Path, controller, tasks, limit, progress) -> ReplaySummary:
     import pyarrow as pa
 
     from codesign.analysis.io import morphology_of
@@ -87,9 +99,6 @@ def replay_episodes(results_dir: str | Path, controller: str | None = None, *, t
     from codesign.results.paths import policy_path
     from codesign.results.store import add_episodes, episodes_table
 
-    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 1):
-        raise UserError(f"limit must be a positive integer, got {limit!r}")
-    root = Path(results_dir)
     spec, name, trials, rows = replay_plan(root, controller, tasks=tasks)
     entry = next((c for c in spec.controllers if c.name == name), None)
     if entry is None:

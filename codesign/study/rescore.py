@@ -7,7 +7,9 @@ training seed, and adds one row per body and task to ``rescored.parquet``, merge
 ``evaluations.parquet`` under the controller's name. The work goes through the study executors
 (:class:`~codesign.study.executors.base.Job`, so a Ray cluster can do it), rows are written after
 every body, and a rerun does only what is missing: it resumes after a kill and can run in parts
-(``limit``). The study's own rows, its journal and its other tables are never touched.
+(``limit``). The study's own rows, its journal and its other tables are never touched; each run
+is recorded in ``meta.json`` (``rescores``: controller, times, bodies done, numerical environment),
+updated after every body, so a killed run is recorded too.
 
 A run in parts that stops short leaves a subset of the bodies scored. In trial order that subset
 follows the sampler's drift over the study; ``order="random"`` takes the bodies in one fixed
@@ -17,10 +19,12 @@ sample of the study's bodies, and a resumed run continues the same permutation.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import time
 from dataclasses import dataclass
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable
 
@@ -122,19 +126,29 @@ def rescore(results_dir: str | Path, controller: str, *, name: str | None = None
     ``results_dir`` that lacks them (module docs). ``limit``: at most this many bodies this run, taken
     in ``order`` ("trial", or "random": one permutation fixed by the spec's seed).
     ``executor``: where the bodies run (default: one at a time in this process)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from codesign.analysis.io import morphology_of
-    from codesign.results.store import (
-        EVALUATIONS_FILE, RESCORED_FILE, conform, evaluation_rows, merge_rescored, write_table,
-    )
-    from codesign.study.evaluators import SimEvaluator
-    from codesign.study.executors import Job, SerialExecutor
+    from codesign.study.storage import DriverLock
 
     if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 1):
         raise UserError(f"limit must be a positive integer, got {limit!r}")
     root = Path(results_dir)
+    # One writer per folder: two rescoring runs (or one and codesign run) would each rewrite the
+    # tables from their own copy and drop the other's rows.
+    with DriverLock(root) if root.is_dir() else contextlib.nullcontext():
+        return _rescore(root, controller, name, settings, tasks, trials, limit, order, executor, progress)
+
+
+def _rescore(root, controller, name, settings, tasks, trials, limit, order, executor, progress) -> RescoreSummary:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from codesign.analysis.io import morphology_of
+    from codesign.environment import environment_changes, numerical_environment
+    from codesign.results.store import (
+        EVALUATIONS_FILE, RESCORED_FILE, conform, evaluation_rows, merge_rescored, read_meta, write_meta, write_table,
+    )
+    from codesign.study.evaluators import SimEvaluator
+    from codesign.study.executors import Job, SerialExecutor
+
     spec, entry, plan = rescore_plan(root, controller, name=name, settings=settings, tasks=tasks, trials=trials,
                                      order=order)
     name = entry["name"]
@@ -154,6 +168,20 @@ def rescore(results_dir: str | Path, controller: str, *, name: str | None = None
             controllers=(entry,), resources={}))
     pending = list(jobs)
     t0, done, written, core = time.perf_counter(), 0, 0, 0.0
+    now = lambda: datetime.now(timezone.utc).isoformat(timespec="seconds")  # noqa: E731
+    record = {"controller": name, "started": now(), "updated": now(), "bodies_done": 0, "bodies_left": len(plan),
+              "environment": numerical_environment()}
+    meta = read_meta(root)
+    earlier = [r for r in meta.get("rescores") or [] if isinstance(r, dict) and r.get("controller") == name]
+    if earlier and progress is not None:
+        last = earlier[-1].get("environment")
+        changes = environment_changes(last, record["environment"]) if isinstance(last, dict) else []
+        if changes:
+            progress(f"note: this run scores in another numerical environment than {name}'s last "
+                     f"({'; '.join(changes)}): the same episodes need not give the same scores bit for bit")
+    if todo:
+        meta.setdefault("rescores", []).append(record)
+        write_meta(root, meta)
     running: set[int] = set()
     try:
         while pending or running:
@@ -183,6 +211,8 @@ def rescore(results_dir: str | Path, controller: str, *, name: str | None = None
                         if c not in set(table.column("controller").to_pylist())]
                 write_table(merge_rescored(study_rows.take(pa.array(keep, pa.int64())), root), root / EVALUATIONS_FILE)
                 done += 1
+                record.update(updated=now(), bodies_done=done, bodies_left=len(plan) - done)
+                write_meta(root, meta)  # the same dict: only this run's entry changed
                 written += new.num_rows
                 core += sum(float(r["core_seconds"]) for r in outcome.results)
                 if progress is not None:

@@ -158,8 +158,8 @@ class DriverLock:
             fh.seek(0)
             pid = fh.read().strip() or "?"
             fh.close()
-            raise UserError(f"{self.path.parent}: another codesign run (pid {pid}) is driving this study; "
-                            "wait for it to finish or stop it first") from None
+            raise UserError(f"{self.path.parent}: another codesign process (pid {pid}) is writing this results "
+                            "folder (codesign run, rescore or episodes); wait for it to finish or stop it first") from None
         fh.seek(0)
         fh.truncate()
         fh.write(f"{os.getpid()}\n")

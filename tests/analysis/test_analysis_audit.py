@@ -271,3 +271,14 @@ def test_audit_figures_say_how_many_episodes_and_join_no_bodies(tmp_path, monkey
     names = [t.get_text() for t in eta_fig.legends[0].get_texts()]
     assert "study's controller, 32 episodes" in names and "MPC (16 plans, 0.6 s), 4 episodes" in names
     assert all(line.get_linestyle() == "None" for line in eta_fig.axes[0].lines)  # bodies are not joined
+
+
+def test_an_audit_refuses_a_folder_another_process_writes(tiny_study):
+    from codesign.study.storage import DriverLock
+
+    before = (tiny_study / AUDIT_FILE).read_bytes() if (tiny_study / AUDIT_FILE).exists() else None
+    with DriverLock(tiny_study):
+        with pytest.raises(UserError, match="is writing this results folder"):
+            run_audit(tiny_study, AuditConfig(size=1))
+    after = (tiny_study / AUDIT_FILE).read_bytes() if (tiny_study / AUDIT_FILE).exists() else None
+    assert after == before

@@ -219,7 +219,7 @@ def test_a_second_driver_is_refused(tmp_path):
     spec = load_spec(write_spec(tmp_path, BODY))
     spec.output_dir.mkdir(parents=True)
     with DriverLock(spec.output_dir):
-        with pytest.raises(UserError, match=r"another codesign run \(pid \d+\) is driving this study"):
+        with pytest.raises(UserError, match=r"another codesign process \(pid \d+\) is writing this results folder"):
             run_study(spec, FakeEvaluator(), progress=False)
 
 

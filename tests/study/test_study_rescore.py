@@ -147,3 +147,40 @@ def test_a_real_controller_scores_the_study_bodies_in_simulation(study):
     assert summary.bodies_done == 2 and len(mine) == 2
     assert mine.tracking_error_mps.between(0.0, 5.0).all() and (mine.sim_steps > 0).all()
     assert (mine.episodes == 4).all()
+
+
+def test_each_run_is_recorded_in_meta_with_its_environment_and_body_count(study, monkeypatch):
+    import json
+
+    root = study.output_dir
+    bodies = _rows(root).trial.nunique()
+    _fake(results_dir=root, controller="prior", limit=2)
+    meta = json.loads((root / "meta.json").read_text())
+    assert meta["runs"] and meta["spec_hash"] == study.design_hash()  # the study's own keys are kept
+    (entry,) = meta["rescores"]
+    assert entry["controller"] == "prior" and (entry["bodies_done"], entry["bodies_left"]) == (2, bodies - 2)
+    assert entry["environment"]["packages"]["numpy"] and entry["started"] <= entry["updated"]
+    other = {**entry["environment"], "cpu": "another CPU"}
+    monkeypatch.setattr("codesign.environment.numerical_environment", lambda: other)
+    said = []
+    rescore(results_dir=root, controller="prior", executor=SerialExecutor(FakeEvaluator()), progress=said.append)
+    assert any("another numerical environment" in s and "cpu: " in s for s in said)
+    runs = json.loads((root / "meta.json").read_text())["rescores"]
+    assert [r["bodies_done"] for r in runs] == [2, bodies - 2] and runs[-1]["environment"] == other
+    # Nothing to do: nothing recorded.
+    _fake(results_dir=root, controller="prior")
+    assert len(json.loads((root / "meta.json").read_text())["rescores"]) == 2
+
+
+def test_a_folder_another_process_writes_is_refused_and_left_alone(study):
+    from codesign.study.replay import replay_episodes
+    from codesign.study.storage import DriverLock
+
+    root = study.output_dir
+    before = (root / "evaluations.parquet").read_bytes()
+    with DriverLock(root):
+        with pytest.raises(UserError, match=r"another codesign process \(pid \d+\) is writing this results folder"):
+            _fake(results_dir=root, controller="prior")
+        with pytest.raises(UserError, match="is writing this results folder"):
+            replay_episodes(root)
+    assert (root / "evaluations.parquet").read_bytes() == before and not (root / "rescored.parquet").exists()

@@ -1,0 +1,107 @@
+"""Calibration against the audit's yardstick: rows per body on the audit's own episodes, resumable,
+one set of settings per name, one writer per folder; and the per-leg-count table it feeds."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pandas as pd
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "study"))
+from study_fixtures import write_spec  # noqa: E402
+
+from codesign.analysis.calibration import (  # noqa: E402
+    CALIBRATION_COLUMNS, calibrate, calibration_table, compare_controllers,
+)
+from codesign.errors import UserError  # noqa: E402
+from codesign.study.driver import run_study  # noqa: E402
+from codesign.study.evaluators import FakeEvaluator  # noqa: E402
+from codesign.study.spec import load_spec  # noqa: E402
+from codesign.study.storage import DriverLock  # noqa: E402
+
+optuna.logging.set_verbosity(optuna.logging.WARNING)
+
+BODY = """\
+seed: 3
+n_trials: 6
+surrogate: {prune: {eta_min: 0.0, min_leg_angle_deg: 0}}
+tasks: [flat]
+objectives: [{metric: tracking_error_mps, direction: minimize}]
+training: {sim_steps: 3000}
+evaluation: {episodes: 2}
+task_overrides:
+  flat: {duration_s: 1.5, metric_start_s: 0.5}
+"""
+
+
+@pytest.fixture
+def folder(tmp_path):
+    """A fake study with an audit panel of three bodies whose planner-full scores are made up."""
+    spec = load_spec(write_spec(tmp_path, BODY))
+    run_study(spec, FakeEvaluator(), progress=False)
+    evals = pd.read_parquet(spec.output_dir / "evaluations.parquet")
+    panel = evals.drop_duplicates("trial").head(3)
+    audit = pd.DataFrame({"trial": panel.trial.to_numpy(), "task": "flat", "n_legs": panel.n_legs.to_numpy(),
+                          "eta": panel.eta.to_numpy(), "eval_seed": panel.eval_seed.to_numpy(),
+                          "config": "long=10x,mpc=1", "mpc_tracking_error_mps": [0.1, 0.2, math.nan]})
+    audit.to_parquet(spec.output_dir / "audit.parquet")
+    return spec.output_dir
+
+
+def test_rows_per_audited_body_on_its_episodes_and_a_rerun_adds_nothing(folder):
+    said = []
+    rows = calibrate(folder, "prior", progress=said.append)
+    assert len(rows) == 2 and len(said) == 2  # the body without a planner-full score is skipped
+    assert set(rows.episodes) == {1} and rows.controller.eq("prior").all()
+    assert np.isfinite(rows.tracking_error_mps).all() and (rows.sim_steps > 0).all()
+    # the prior against itself: the same episodes give the same score
+    np.testing.assert_allclose(rows.tracking_error_mps, rows.prior_tracking_error_mps)
+    again = calibrate(folder, "prior", progress=said.append)
+    assert len(said) == 2 and again.equals(pd.read_parquet(folder / "calibration_prior_bodies.parquet"))
+
+
+def test_one_name_never_mixes_settings(folder):
+    calibrate(folder, "prior")
+    path = folder / "calibration_prior_bodies.parquet"
+    rows = pd.read_parquet(path).assign(settings='{"observation": "privileged"}')  # as another run's
+    rows.to_parquet(path)
+    with pytest.raises(UserError, match="made with other prior settings"):
+        calibrate(folder, "prior")
+    assert pd.read_parquet(path).equals(rows)
+
+
+def test_without_an_audit_or_with_another_writer_it_refuses(folder, tmp_path):
+    with DriverLock(folder):
+        with pytest.raises(UserError, match="is writing this results folder"):
+            calibrate(folder, "prior")
+    assert not (folder / "calibration_prior_bodies.parquet").exists()
+    (folder / "audit.parquet").unlink()
+    with pytest.raises(UserError, match="no audit.parquet"):
+        calibrate(folder, "prior")
+
+
+def test_the_table_per_leg_count_and_overall():
+    bodies = pd.DataFrame({
+        "task": "flat", "n_legs": [12, 12, 12, 20, 20, 20], "eta": [0.5, 0.6, 0.7, 0.5, 0.6, 0.7],
+        "tracking_error_mps": [0.9, 0.8, 0.7, 0.5, 0.4, 0.3],
+        "full_tracking_error_mps": [0.8, 0.7, 0.6, 0.5, 0.4, 0.3],
+        "prior_tracking_error_mps": [1.0, 0.9, 0.6, 0.5, 0.5, 0.5], "core_seconds": 1.0})
+    table = calibration_table(bodies).set_index("n_legs")
+    assert list(calibration_table(bodies).columns) == list(CALIBRATION_COLUMNS)
+    assert table.loc[12, "median_gap_mps"] == pytest.approx(0.1) and table.loc[20, "median_gap_mps"] == pytest.approx(0)
+    assert table.loc[12, "spearman"] == pytest.approx(1.0) and table.loc[12, "slope"] == pytest.approx(-1.0)
+    assert table.loc[12, "not_worse_than_prior"] == pytest.approx(2 / 3) and table.loc[0, "bodies"] == 6
+
+
+def test_compare_controllers_reads_two_controllers_rows_of_the_same_bodies():
+    rows = pd.DataFrame({"trial": [0, 0, 1, 1, 2, 2], "task": "flat", "n_legs": 12, "eta": [0.5, 0.5, 0.6, 0.6, 0.7, 0.7],
+                         "controller": ["a", "b"] * 3, "tracking_error_mps": [0.9, 0.7, 0.8, 0.6, 0.7, 0.8]})
+    out = compare_controllers(rows, "a", "b")
+    assert len(out) >= 1 and out.iloc[0]["bodies"] == 3
+    with pytest.raises(UserError):
+        compare_controllers(rows, "a", "missing")
