@@ -109,8 +109,9 @@ audit:
   seed: 0
   budget_factor: 10.0
   mpc_episodes: 4
-  mpc_samples: 16
-  mpc_horizon_s: 0.6
+  mpc_samples: null
+  mpc_horizon_s: null
+  mpc_knots: null
   tasks:
   - flat
   leg_counts: null
