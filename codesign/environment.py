@@ -10,7 +10,7 @@ from __future__ import annotations
 import platform
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping, Sequence
 
 #: Distributions whose arithmetic reaches a score (simulation, linear algebra, the optimiser).
 NUMERIC_PACKAGES: tuple[str, ...] = ("mujoco", "numpy", "scipy", "cmaes")
@@ -68,3 +68,19 @@ def environment_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
         elif a != b:
             out.append(f"{key}: {a} -> {b}")
     return out
+
+
+def resume_note(earlier: Sequence[Any], current: dict[str, Any]) -> str | None:
+    """What to say when work resumes in ``current`` after the runs recorded in ``earlier`` (entries
+    with an ``environment`` key, oldest first): None when there were none or nothing changed."""
+    if not earlier:
+        return None
+    last = earlier[-1].get("environment") if isinstance(earlier[-1], Mapping) else None
+    if not isinstance(last, Mapping):
+        return ("the earlier runs recorded no numerical environment (this one records it in meta.json); their "
+                "scores need not be reproducible bit for bit here")
+    changes = environment_changes(dict(last), current)
+    if not changes:
+        return None
+    return (f"this run computes in another numerical environment than the last ({'; '.join(changes)}): the same "
+            "seeds need not give the same scores")

@@ -34,7 +34,6 @@ draws the study's scores and the MPC reference's against eta.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import re
@@ -150,11 +149,11 @@ def reseed(train_seed: int) -> int:
 def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None, *,
               progress: Callable[[str], None] | None = None) -> pd.DataFrame:
     """Audit the study in ``results_dir`` (see the module docs); returns and writes ``audit.parquet``."""
-    from codesign.study.storage import DriverLock
+    from codesign.study.storage import folder_lock
 
     root = Path(results_dir)
     # One writer per folder: the audit reads the study's rows for an hour and rewrites its table per body.
-    with DriverLock(root) if root.is_dir() else contextlib.nullcontext():
+    with folder_lock(root):
         return _run_audit(root, config, progress)
 
 

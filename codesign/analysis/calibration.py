@@ -15,7 +15,6 @@ study's ``evaluations.parquet`` (no simulation).
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
@@ -67,10 +66,10 @@ def _audit_episodes(config: str) -> int:
 def calibrate(results_dir: str | os.PathLike, controller: str = "planner", *, name: str | None = None,
               settings: dict[str, Any] | None = None, progress: Callable[[str], None] | None = None) -> pd.DataFrame:
     """Run ``controller`` on the audit panel of ``results_dir`` (module docs); returns the per-body rows."""
-    from codesign.study.storage import DriverLock
+    from codesign.study.storage import folder_lock
 
     root = Path(results_dir)
-    with DriverLock(root) if root.is_dir() else contextlib.nullcontext():  # one writer per folder
+    with folder_lock(root):  # one writer per folder
         return _calibrate(root, controller, name, settings, progress)
 
 

@@ -37,7 +37,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from codesign import __version__
-from codesign.environment import environment_changes, numerical_environment
+from codesign.environment import numerical_environment, resume_note
 from codesign.errors import UserError
 from codesign.isotropy import surrogate_report
 from codesign.morphology import Morphology
@@ -327,22 +327,11 @@ class _Driver:
     def _check_environment(self) -> None:
         """Say when this part computes in another numerical environment than the study's last part:
         the same seeds then need not give the same scores, though the protocol is the same."""
-        runs = read_meta(self.spec.output_dir).get("runs") or []
-        if not runs:
-            return
-        last = runs[-1].get("environment") if isinstance(runs[-1], dict) else None
-        if not isinstance(last, dict):
-            self._env_note(f"{self.spec.output_dir}: the study's earlier parts recorded no numerical environment (this "
-                       "part records it in meta.json); their scores need not be reproducible bit for bit here")
-            return
-        changes = environment_changes(last, self.environment)
-        if changes:
-            self._env_note(f"{self.spec.output_dir}: this part runs in another numerical environment than the last "
-                       f"({'; '.join(changes)}): the same seeds need not give the same scores")
-
-    def _env_note(self, text: str) -> None:
-        logger.info("%s", text)
-        self._note(text)
+        text = resume_note(read_meta(self.spec.output_dir).get("runs") or [], self.environment)
+        if text:
+            text = f"{self.spec.output_dir}: {text}"
+            logger.info("%s", text)
+            self._note(text)
 
     # -- resume --------------------------------------------------------------------------
     def _recover(self) -> None:

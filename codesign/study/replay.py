@@ -14,7 +14,6 @@ written after every body, and a rerun does only what is missing.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import time
 from dataclasses import dataclass
@@ -80,13 +79,13 @@ def replay_episodes(results_dir: str | Path, controller: str | None = None, *, t
     """Add the held-out episodes of ``controller`` (default: the study's first) to
     ``episodes.parquet``, replaying each body's saved artefact (module docs). ``limit``: at most this
     many bodies this run (a body: one trial, all its tasks)."""
-    from codesign.study.storage import DriverLock
+    from codesign.study.storage import folder_lock
 
     if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 1):
         raise UserError(f"limit must be a positive integer, got {limit!r}")
     root = Path(results_dir)
     # One writer per folder (see rescore): episodes.parquet is read, extended and replaced per body.
-    with DriverLock(root) if root.is_dir() else contextlib.nullcontext():
+    with folder_lock(root):
         return _replay(root, controller, tasks, limit, progress)
 
 

@@ -19,7 +19,6 @@ sample of the study's bodies, and a resumed run continues the same permutation.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import time
@@ -126,14 +125,14 @@ def rescore(results_dir: str | Path, controller: str, *, name: str | None = None
     ``results_dir`` that lacks them (module docs). ``limit``: at most this many bodies this run, taken
     in ``order`` ("trial", or "random": one permutation fixed by the spec's seed).
     ``executor``: where the bodies run (default: one at a time in this process)."""
-    from codesign.study.storage import DriverLock
+    from codesign.study.storage import folder_lock
 
     if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 1):
         raise UserError(f"limit must be a positive integer, got {limit!r}")
     root = Path(results_dir)
     # One writer per folder: two rescoring runs (or one and codesign run) would each rewrite the
     # tables from their own copy and drop the other's rows.
-    with DriverLock(root) if root.is_dir() else contextlib.nullcontext():
+    with folder_lock(root):
         return _rescore(root, controller, name, settings, tasks, trials, limit, order, executor, progress)
 
 
@@ -142,7 +141,7 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     import pyarrow.parquet as pq
 
     from codesign.analysis.io import morphology_of
-    from codesign.environment import environment_changes, numerical_environment
+    from codesign.environment import numerical_environment, resume_note
     from codesign.results.store import (
         EVALUATIONS_FILE, RESCORED_FILE, conform, evaluation_rows, merge_rescored, read_meta, write_meta, write_table,
     )
@@ -168,17 +167,13 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
             controllers=(entry,), resources={}))
     pending = list(jobs)
     t0, done, written, core = time.perf_counter(), 0, 0, 0.0
-    now = lambda: datetime.now(timezone.utc).isoformat(timespec="seconds")  # noqa: E731
-    record = {"controller": name, "started": now(), "updated": now(), "bodies_done": 0, "bodies_left": len(plan),
+    record = {"controller": name, "started": _now(), "updated": _now(), "bodies_done": 0, "bodies_left": len(plan),
               "environment": numerical_environment()}
     meta = read_meta(root)
     earlier = [r for r in meta.get("rescores") or [] if isinstance(r, dict) and r.get("controller") == name]
-    if earlier and progress is not None:
-        last = earlier[-1].get("environment")
-        changes = environment_changes(last, record["environment"]) if isinstance(last, dict) else []
-        if changes:
-            progress(f"note: this run scores in another numerical environment than {name}'s last "
-                     f"({'; '.join(changes)}): the same episodes need not give the same scores bit for bit")
+    text = resume_note(earlier, record["environment"])
+    if text and progress is not None:
+        progress(f"note: {name}: {text}")
     if todo:
         meta.setdefault("rescores", []).append(record)
         write_meta(root, meta)
@@ -211,7 +206,7 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
                         if c not in set(table.column("controller").to_pylist())]
                 write_table(merge_rescored(study_rows.take(pa.array(keep, pa.int64())), root), root / EVALUATIONS_FILE)
                 done += 1
-                record.update(updated=now(), bodies_done=done, bodies_left=len(plan) - done)
+                record.update(updated=_now(), bodies_done=done, bodies_left=len(plan) - done)
                 write_meta(root, meta)  # the same dict: only this run's entry changed
                 written += new.num_rows
                 core += sum(float(r["core_seconds"]) for r in outcome.results)
@@ -226,6 +221,10 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
         if owns:
             executor.close()
     return RescoreSummary(name, done, len(plan) - done, written, core, time.perf_counter() - t0)
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 
 def _normal(controller: str, text: str) -> str:

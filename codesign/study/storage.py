@@ -15,7 +15,7 @@ from typing import Any, Callable
 from codesign.errors import UserError
 from codesign.study.spec import StudySpec
 
-__all__ = ["JOURNAL_FILE", "LOCK_FILE", "journal_path", "open_storage", "driver_pid", "DriverLock",
+__all__ = ["JOURNAL_FILE", "LOCK_FILE", "journal_path", "open_storage", "driver_pid", "DriverLock", "folder_lock",
            "clear_stale_journal_lock", "repair_journal_tail", "masked_url"]
 
 JOURNAL_FILE = "optuna.journal"
@@ -139,6 +139,14 @@ def driver_pid(directory: str | Path) -> int | None:
             return int(text) if text.isdigit() else -1
         fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
         return None
+
+
+def folder_lock(directory: Path) -> Any:
+    """:class:`DriverLock` on ``directory`` when it is a folder, else a no-op (the caller's own
+    check then says what is wrong with the path): one writer per results folder."""
+    import contextlib
+
+    return DriverLock(directory) if directory.is_dir() else contextlib.nullcontext()
 
 
 class DriverLock:
