@@ -7,7 +7,10 @@ that differs between two parts of a study can be told from a change of protocol.
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import platform
+from functools import lru_cache
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -58,6 +61,25 @@ def numerical_environment(cpuinfo: Path = CPUINFO) -> dict[str, Any]:
     }
 
 
+def environment_id(environment: Mapping[str, Any]) -> str:
+    """A short name for one :func:`numerical_environment` record (12 hex digits of the SHA-256 of its
+    sorted JSON): what a result row keeps, ``meta.json`` ``environments`` mapping it to the record."""
+    return hashlib.sha256(json.dumps(environment, sort_keys=True).encode()).hexdigest()[:12]
+
+
+@lru_cache(maxsize=1)
+def _this_process() -> tuple[str, str]:
+    environment = numerical_environment()
+    return environment_id(environment), json.dumps(environment, sort_keys=True)
+
+
+def process_environment() -> tuple[str, dict[str, Any]]:
+    """(id, record) of this process's numerical environment, read once per process: what a worker
+    attaches to every job it runs (a fresh dict each call, so a caller may keep or change it)."""
+    key, text = _this_process()
+    return key, json.loads(text)
+
+
 def environment_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
     """``key: old -> new`` for each entry of two :func:`numerical_environment` records that differs."""
     out = []
@@ -68,6 +90,16 @@ def environment_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
         elif a != b:
             out.append(f"{key}: {a} -> {b}")
     return out
+
+
+def worker_note(trial: int, worker: str | None, driver: Mapping[str, Any], key: str,
+                worker_environment: Mapping[str, Any]) -> str:
+    """What to say, once, when trial ``trial`` came back from ``worker`` computed in the environment
+    ``key`` (record ``worker_environment``) other than the ``driver``'s own."""
+    changes = environment_changes(dict(driver), dict(worker_environment))
+    return (f"trial {trial} ran on worker {worker} in another numerical environment than the driver's "
+            f"({'; '.join(changes)}); its rows name it (evaluations.parquet column environment, meta.json "
+            f"environments {key})")
 
 
 def resume_note(earlier: Sequence[Any], current: dict[str, Any]) -> str | None:

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
 from codesign.analysis import load
 from codesign.results.schema import (
+    ENVIRONMENT_COLUMNS,
     EVALUATIONS_SCHEMA,
     LEARNING_CURVES_SCHEMA,
     LEGACY_EVALUATIONS_SCHEMA,
@@ -30,8 +32,10 @@ def test_committed_tables_have_the_schema(folder):
     schema = pq.read_schema(folder / "evaluations.parquet").remove_metadata()
     # Folders from before the step-budget protocol (wall-clock budgets) keep their schema; new ones
     # carry the protocol columns. Either is whole: no folder mixes the two.
+    # A folder last written before workers reported their numerical environment lacks that column only.
     legacy = schema == LEGACY_EVALUATIONS_SCHEMA
-    assert legacy or schema == EVALUATIONS_SCHEMA
+    before_environment = pa.schema([f for f in EVALUATIONS_SCHEMA if f.name not in ENVIRONMENT_COLUMNS])
+    assert legacy or schema in (EVALUATIONS_SCHEMA, before_environment)
     curves = folder / "learning_curves.parquet"
     if curves.is_file():
         assert pq.read_schema(curves).remove_metadata() == (LEGACY_LEARNING_CURVES_SCHEMA if legacy

@@ -49,6 +49,7 @@ __all__ = [
     "trials_schema", "param_column", "objective_column", "objective_key", "ATTR_SEEDS", "ATTR_MORPHOLOGY", "ATTR_SURROGATE",
     "ATTR_PRUNE_REASON", "ATTR_REFERENCE", "ATTR_ERROR", "ATTR_TRACEBACK", "ATTR_INTERRUPTED", "ATTR_REDO_OF", "ATTR_RUN", "ATTR_EVALUATIONS",
     "STUDY_ATTR", "INTERRUPTED_MESSAGE", "PROTOCOL_COLUMNS", "LEGACY_EVALUATIONS_SCHEMA", "CONTROLLER_COLUMNS",
+    "ENVIRONMENT_COLUMNS",
     "LEGACY_CONTROLLER",
     "LEGACY_LEARNING_CURVES_SCHEMA", "EPISODES_SCHEMA", "EPISODES_FILE",
 ]
@@ -64,7 +65,7 @@ ATTR_ERROR = "error"                # str: one line
 ATTR_TRACEBACK = "traceback"        # str: the whole traceback of a FAIL trial's error
 ATTR_INTERRUPTED = "interrupted"    # true on trials a killed driver left RUNNING
 ATTR_REDO_OF = "redo_of"            # number of the interrupted trial this one redoes
-ATTR_RUN = "run"                    # {"worker", "wall_seconds", "train_seconds", "eval_seconds"}
+ATTR_RUN = "run"                    # {"worker", "wall_seconds", "train_seconds", "eval_seconds", "environment"}
 ATTR_EVALUATIONS = "evaluations"    # list of evaluate_morphology result dicts
 STUDY_ATTR = "codesign"             # study user attribute: {"design_hash", "evaluator", "spec", ...}
 INTERRUPTED_MESSAGE = "interrupted: driver stopped"
@@ -185,6 +186,9 @@ EVALUATIONS_SCHEMA = pa.schema([
     pa.field("sim_steps", pa.int64()),
     pa.field("controller_settings", pa.string()),  # JSON: the controller's settings as run
     pa.field("controller_record", pa.string()),    # JSON: the controller's own record of the run
+    # The numerical environment that computed the row (codesign.environment.environment_id; meta.json
+    # ``environments`` maps it to its record); null for rows written before workers reported it.
+    pa.field("environment", pa.string()),
 ])
 #: ``episodes.parquet``: one row per body, task, controller and held-out episode, for controllers
 #: whose evaluation rows do not keep their episodes (``codesign episodes`` replays their stored
@@ -205,6 +209,8 @@ EPISODES_SCHEMA = pa.schema([
 ])
 #: Columns that tables written before controllers were plug-ins lack (their rows are cmaes's).
 CONTROLLER_COLUMNS = ("controller", "controller_type", "sim_steps", "controller_settings", "controller_record")
+#: Columns of EVALUATIONS_SCHEMA that tables written before workers reported their numerical environment lack.
+ENVIRONMENT_COLUMNS = ("environment",)
 #: The controller of rows that name none.
 LEGACY_CONTROLLER = "cmaes"
 #: Columns of EVALUATIONS_SCHEMA that tables written before the step-budget protocol lack.
@@ -213,6 +219,7 @@ PROTOCOL_COLUMNS = ("observation", "train_generations", "train_sim_steps", "eval
                     "train_chosen_generation")
 #: The schemas of results folders written with wall-clock training budgets (codesign 0.1.0 before the
 #: step-budget protocol, e.g. ``results/redundancy-small-v1``): readable, kept for comparison.
-LEGACY_EVALUATIONS_SCHEMA = pa.schema([f for f in EVALUATIONS_SCHEMA if f.name not in PROTOCOL_COLUMNS + CONTROLLER_COLUMNS])
+LEGACY_EVALUATIONS_SCHEMA = pa.schema([f for f in EVALUATIONS_SCHEMA
+                                       if f.name not in PROTOCOL_COLUMNS + CONTROLLER_COLUMNS + ENVIRONMENT_COLUMNS])
 LEGACY_LEARNING_CURVES_SCHEMA = pa.schema([f for f in LEARNING_CURVES_SCHEMA
                                            if f.name not in ("policy", "val", "sim_steps", "controller")])

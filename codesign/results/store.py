@@ -189,6 +189,7 @@ def evaluations_table(trials: Sequence[Any]) -> pa.Table:
             "train_init": rec("train_init"), "train_val_metric": rec("train_val_metric"),
             "train_init_val": _float(rec("train_init_val")), "train_val": _float(rec("train_val")),
             "train_chosen_generation": _int(rec("train_chosen_generation")),
+            "environment": (t.user_attrs.get(ATTR_RUN) or {}).get("environment"),
         })
         row.update(_controller_columns(r))
         rows.append(row)
@@ -225,7 +226,7 @@ def evaluation_rows(trial: int, n_legs: int | None, eta: float | None, eta_exact
             for suffix in ("", "_lo", "_hi"):
                 row[f"{m}{suffix}"] = _float(r.get(f"{m}{suffix}"))
         row.update({k: r.get(k) for k in ("episodes", "diverged_episodes", "train_seed", "eval_seed",
-                                          "eval_sim_steps")})
+                                          "eval_sim_steps", "environment")})
         row.update({k: _float(r.get(k)) for k in ("train_seconds", "eval_seconds", "core_seconds")})
         row.update(_controller_columns(r))
         rows.append(row)

@@ -37,7 +37,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from codesign import __version__
-from codesign.environment import numerical_environment, resume_note
+from codesign.environment import environment_id, numerical_environment, resume_note, worker_note
 from codesign.errors import UserError
 from codesign.isotropy import surrogate_report
 from codesign.morphology import Morphology
@@ -157,8 +157,10 @@ class _Driver:
         self.storage: Any = None
         self.store: ResultStore | None = None
         self.resources = _resources(spec) if spec.needs_simulation else {}
-        #: This (the driver's) machine's; the workers of a cluster (executor.address) are not recorded.
+        #: This (the driver's) machine's, recorded per run; each worker's comes with its outcomes.
         self.environment = numerical_environment()
+        #: Every numerical environment this run has seen, by id: the driver's and its workers'.
+        self.environments: dict[str, dict[str, Any]] = {environment_id(self.environment): self.environment}
 
     # -- the run -------------------------------------------------------------------------
     def run(self) -> StudySummary:
@@ -320,6 +322,7 @@ class _Driver:
             "codesign_version": __version__, "optuna_version": optuna.__version__, "python": platform.python_version(),
             "evaluator": self.evaluator.describe(), "storage": masked_url(self.spec.storage),
         })
+        meta["environments"] = {**(meta.get("environments") or {}), **self.environments}
         if run is not None:
             meta.setdefault("runs", []).append(run)
         self.store.write_meta(meta)
@@ -511,6 +514,7 @@ class _Driver:
             "worker": outcome.worker, "wall_seconds": outcome.wall_seconds,
             "train_seconds": sum(float(r["train_seconds"]) for r in results) if results else None,
             "eval_seconds": sum(float(r["eval_seconds"]) for r in results) if results else None,
+            "environment": self._worker_environment(outcome),
         })
         if outcome.error is not None:
             self.pruning.release(outcome.number)
@@ -518,6 +522,21 @@ class _Driver:
             return
         self._save_policies(trial, results)
         self._complete(trial, n_legs, sur, results)
+
+    def _worker_environment(self, outcome: Any) -> str | None:
+        """The id of the numerical environment that computed ``outcome`` (None: not reported). The
+        first outcome from an environment other than the driver's is said once, in one line: a
+        cluster of unlike nodes gives scores that the same seeds need not repeat on another node."""
+        if outcome.environment is None:
+            return None
+        key, record = outcome.environment
+        if key not in self.environments:
+            self.environments[key] = record
+            text = worker_note(outcome.number, outcome.worker, self.environment, key, record)
+            logger.info("%s", text)
+            self._note(text)
+            self._write_meta(None)
+        return key
 
     def _save_policies(self, trial: Any, results: list[dict[str, Any]]) -> None:
         """Each controller's learned artefact for each task, written by that controller's own agent

@@ -141,7 +141,7 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     import pyarrow.parquet as pq
 
     from codesign.analysis.io import morphology_of
-    from codesign.environment import numerical_environment, resume_note
+    from codesign.environment import environment_id, numerical_environment, resume_note, worker_note
     from codesign.results.store import (
         EVALUATIONS_FILE, RESCORED_FILE, conform, evaluation_rows, merge_rescored, read_meta, write_meta, write_table,
     )
@@ -169,7 +169,9 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     t0, done, written, core = time.perf_counter(), 0, 0, 0.0
     record = {"controller": name, "started": _now(), "updated": _now(), "bodies_done": 0, "bodies_left": len(plan),
               "environment": numerical_environment()}
+    environments = {environment_id(record["environment"]): record["environment"]}
     meta = read_meta(root)
+    meta["environments"] = {**(meta.get("environments") or {}), **environments}
     earlier = [r for r in meta.get("rescores") or [] if isinstance(r, dict) and r.get("controller") == name]
     text = resume_note(earlier, record["environment"])
     if text and progress is not None:
@@ -196,7 +198,14 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
                                        f"{wrong[0]!r}, asked for {name!r}")
                 # The settings asked for, where the evaluator records none: the check above that a
                 # name never mixes settings reads them back.
-                results = [{**r, "settings": r.get("settings") or entry["settings"]} for r in outcome.results]
+                env = outcome.environment
+                if env is not None and env[0] not in environments:
+                    environments[env[0]] = env[1]
+                    meta["environments"] = {**(meta.get("environments") or {}), env[0]: env[1]}
+                    if progress is not None:
+                        progress(f"note: {name}: {worker_note(outcome.number, outcome.worker, record['environment'], *env)}")
+                results = [{**r, "settings": r.get("settings") or entry["settings"],
+                            "environment": None if env is None else env[0]} for r in outcome.results]
                 new = evaluation_rows(int(trial_row.trial), int(trial_row.n_legs), _num(trial_row.eta),
                                       _num(trial_row.get("eta_exact")), results)
                 table = new if table is None else pa.concat_tables([table, new])

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import io
 import json
 import math
@@ -418,3 +420,36 @@ def test_each_part_records_its_numerical_environment_and_a_change_is_said(tmp_pa
     notes = io.StringIO()
     run(tmp_path, overrides=["n_trials=9"], stream=notes)
     assert "recorded no numerical environment" in notes.getvalue()
+
+
+def test_each_row_names_the_environment_of_the_worker_that_computed_it(tmp_path):
+    """A worker in another numerical environment than the driver's (a cluster of unlike nodes) is
+    said once, in one line, and its rows name it; meta.json maps every id to its record."""
+    from codesign.environment import environment_id
+    from codesign.study.executors import SerialExecutor
+
+    class UnlikeNode(SerialExecutor):  # every other trial comes back from a node with another CPU
+        def wait(self, timeout_s=None):
+            out = []
+            for o in super().wait(timeout_s):
+                if o.number % 2:
+                    env = {**o.environment[1], "cpu": "another CPU"}
+                    o = dataclasses.replace(o, worker="node-2", environment=(environment_id(env), env))
+                out.append(o)
+            return out
+
+    notes = io.StringIO()
+    spec, summary = run(tmp_path, overrides=["n_trials=6"], executor=UnlikeNode(FakeEvaluator()), stream=notes)
+    meta = json.loads((spec.output_dir / "meta.json").read_text())
+    here = environment_id(meta["runs"][-1]["environment"])
+    other = environment_id({**meta["runs"][-1]["environment"], "cpu": "another CPU"})
+    assert set(meta["environments"]) == {here, other}
+    assert meta["environments"][other]["cpu"] == "another CPU"
+    _, evaluations = tables(spec)
+    trials = {t.number: t.user_attrs["run"]["environment"] for t in journal_trials(spec)
+              if t.state.name == "COMPLETE"}
+    assert set(trials.values()) == {here, other}
+    for trial, env in zip(evaluations.trial, evaluations.environment):
+        assert env == (other if trial % 2 else here) == trials[trial]
+    said = [line for line in notes.getvalue().splitlines() if "another numerical environment" in line]
+    assert len(said) == 1 and "node-2" in said[0] and "cpu: " in said[0] and other in said[0]

@@ -67,6 +67,11 @@ def test_ray_runs_the_same_study_as_serial_and_survives_a_dead_worker(tmp_path):
                                   b[ok].drop(columns=TIMING).reset_index(drop=True))
     done = b[b["state"] == "COMPLETE"]
     assert len(done) >= 2 and done["worker"].str.fullmatch(r"[0-9a-f]{56}").all()  # Ray node ids
+    # Each row names the environment of the worker process that computed it (this machine's here).
+    from codesign.environment import environment_id, numerical_environment
+
+    evaluations = pd.read_parquet(spec.output_dir / "evaluations.parquet")
+    assert set(evaluations["environment"]) == {environment_id(numerical_environment())}
 
 
 @pytest.mark.slow

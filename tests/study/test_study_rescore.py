@@ -172,6 +172,18 @@ def test_each_run_is_recorded_in_meta_with_its_environment_and_body_count(study,
     assert len(json.loads((root / "meta.json").read_text())["rescores"]) == 2
 
 
+def test_each_rescored_row_names_the_environment_that_computed_it(study):
+    import json
+
+    from codesign.environment import environment_id, numerical_environment
+
+    root = study.output_dir
+    _fake(results_dir=root, controller="prior")
+    here = environment_id(numerical_environment())
+    assert set(_rows(root, "prior").environment) == {here}
+    assert json.loads((root / "meta.json").read_text())["environments"][here] == numerical_environment()
+
+
 def test_a_folder_another_process_writes_is_refused_and_left_alone(study):
     from codesign.study.replay import replay_episodes
     from codesign.study.storage import DriverLock

@@ -13,6 +13,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Any
 
+from codesign.environment import process_environment
 from codesign.morphology import Morphology
 from codesign.study.evaluators import Evaluator, check_results
 
@@ -47,6 +48,9 @@ class Outcome:
     worker: str | None
     wall_seconds: float
     traceback: str | None = None  # the whole formatted traceback of ``error``, when there was one
+    #: The numerical environment of the process that ran the job (``codesign.environment``), as
+    #: ``(id, record)``; None where no worker reported one (a worker that was lost).
+    environment: tuple[str, dict[str, Any]] | None = None
 
 
 def error_message(exc: BaseException) -> str:
@@ -69,8 +73,10 @@ def morphology_from_dict(data: dict[str, Any]) -> Morphology:
 
 
 def run_job(evaluator: Evaluator, job: Job, worker: str | None) -> Outcome:
-    """Evaluate one job; exceptions become the outcome's error."""
+    """Evaluate one job; exceptions become the outcome's error. The outcome names the numerical
+    environment it was computed in: on a cluster, that of the node that ran it."""
     start = time.perf_counter()
+    environment = process_environment()
     try:
         kwargs = {"controllers": list(job.controllers)} if job.controllers else {}
         results = evaluator.evaluate(
@@ -79,9 +85,11 @@ def run_job(evaluator: Evaluator, job: Job, worker: str | None) -> Outcome:
             task_overrides=job.task_overrides, **kwargs,
         )
         names = tuple(c["name"] for c in job.controllers) or ("cmaes",)
-        return Outcome(job.number, check_results(results, job.tasks, names), None, worker, time.perf_counter() - start)
+        return Outcome(job.number, check_results(results, job.tasks, names), None, worker, time.perf_counter() - start,
+                       environment=environment)
     except Exception as exc:  # noqa: BLE001 (any failure of one trial is that trial's FAIL, not the study's)
-        return Outcome(job.number, None, error_message(exc), worker, time.perf_counter() - start, full_traceback(exc))
+        return Outcome(job.number, None, error_message(exc), worker, time.perf_counter() - start, full_traceback(exc),
+                       environment)
 
 
 class Executor(ABC):
