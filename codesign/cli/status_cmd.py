@@ -183,6 +183,14 @@ def summarise(directory: Path) -> dict[str, Any]:
     return out
 
 
+def _environments(rows) -> dict[str, int]:
+    """Rows per numerical environment id (``"unrecorded"``: rows written before workers reported theirs)."""
+    if "environment" not in rows:
+        return {"unrecorded": int(len(rows))}
+    counts = rows["environment"].astype("string").fillna("unrecorded").value_counts(sort=False)
+    return {str(k): int(v) for k, v in sorted(counts.items())}
+
+
 def _training_summary(ev) -> dict[str, Any] | None:
     """Compute per body and task as run: equal simulation budgets, wall-clock caps hit, core-seconds."""
     if ev is None or not len(ev):
@@ -193,7 +201,8 @@ def _training_summary(ev) -> dict[str, Any] | None:
         controllers = {str(name): {"rows": int(len(g)), "bodies": int(g["trial"].nunique()),
                                    "core_seconds_median": float(g["core_seconds"].median()),
                                    "core_seconds_max": float(g["core_seconds"].max()),
-                                   "sim_steps_median": None if g["sim_steps"].isna().all() else float(g["sim_steps"].median())}
+                                   "sim_steps_median": None if g["sim_steps"].isna().all() else float(g["sim_steps"].median()),
+                                   "environments": _environments(g)}
                        for name, g in ev.groupby(names, sort=False)}
         ev = ev[ev["train_sim_steps"].notna()]  # the training summary is the CMA-ES rows'
     if "train_sim_steps" not in ev or ev["train_sim_steps"].isna().all():
@@ -280,7 +289,8 @@ def _print(s: dict[str, Any]) -> None:
     for name, c in ((t or {}).get("controllers") or {}).items():
         steps = f", {c['sim_steps_median']:.0f} physics steps" if c["sim_steps_median"] is not None else ""
         print(f"  controller {name}: {c['rows']} rows over {c['bodies']} bodies; per body and task median "
-              f"{c['core_seconds_median']:.1f} core-s (max {c['core_seconds_max']:.1f}){steps}")
+              f"{c['core_seconds_median']:.1f} core-s (max {c['core_seconds_max']:.1f}){steps}; numerical "
+              f"environment {', '.join(f'{k} {n}' for k, n in c['environments'].items())} rows")
     if s.get("audit"):
         print("  audit (study score vs retrained at 10x budget / MPC reference, tracking error):")
         for r in s["audit"]:

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pandas as pd
 import pytest
 import yaml
 
@@ -99,6 +100,13 @@ def test_fake_run_then_status(tmp_path, capsys):
     assert "  n_legs  COMPLETE  PRUNED  FAIL  RUNNING" in lines
     assert any(s.startswith("  pruning saved about ") and "pruned x " in s for s in lines)
     assert any(s.startswith("  best success_rate (mean over tasks) (maximize): ") for s in lines)
+    # Every row names the numerical environment that computed it: here, this process's.
+    from codesign.environment import environment_id, numerical_environment
+
+    here = environment_id(numerical_environment())
+    (cmaes,) = [s for s in lines if s.startswith("  controller cmaes: ")]
+    rows = int(cmaes.split(": ")[1].split(" rows over ")[0])
+    assert rows > 0 and cmaes.endswith(f"; numerical environment {here} {rows} rows")
 
     assert main(["status", str(folder), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
@@ -106,6 +114,7 @@ def test_fake_run_then_status(tmp_path, capsys):
     assert summary["evaluator"] == "fake" and summary["states_source"] == "journal"
     assert states["COMPLETE"] + states["PRUNED"] + states["FAIL"] == 8 and states["RUNNING"] == 0
     assert sum(sum(r.values()) for r in summary["per_leg_count"].values()) == 8
+    assert summary["training"]["controllers"]["cmaes"]["environments"] == {here: rows}
     saved = summary["simulation_saved"]
     assert saved["pruned_trials"] == states["PRUNED"]
     assert saved["seconds"] == pytest.approx(saved["pruned_trials"] * saved["mean_train_eval_seconds"])
@@ -124,3 +133,11 @@ def test_log_level_info_shows_the_run_log_on_stderr(tmp_path, capsys):
     assert err[0].startswith("codesign: INFO: study t: run started")
     assert any(line.startswith("codesign: INFO: trial ") and " complete: " in line for line in err)
     assert "[I " not in "\n".join(err)  # Optuna's own INFO lines stay quiet
+
+
+def test_status_counts_rows_per_numerical_environment_and_the_unrecorded_ones():
+    from codesign.cli.status_cmd import _environments
+
+    rows = pd.DataFrame({"environment": pd.array(["b" * 12, None, "a" * 12, "b" * 12], dtype="string")})
+    assert _environments(rows) == {"a" * 12: 1, "b" * 12: 2, "unrecorded": 1}
+    assert _environments(pd.DataFrame({"trial": [1, 2]})) == {"unrecorded": 2}  # a table from before the column
