@@ -803,8 +803,9 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
                         transform=ax.transAxes, ha="left", va="bottom" if helps == "below 0" else "top",
                         fontsize=6, color="0.3")
                 ax.set_xlabel(label("eta"))
-                ylab = what if model == "ols_hc3" else f"rank fraction of {bare} (–)"
-                ax.set_ylabel(f"effect of more legs on\n{ylab}")
+                # Lines no longer than the metric's own label, so a label never outgrows its panel.
+                ax.set_ylabel(f"effect of more legs on\n{what}" if model == "ols_hc3"
+                              else f"effect of more legs on\nthe rank fraction of\n{bare} (–)")
                 ax.set_title(f"{'' if task is None else f'{task}: '}"
                              f"{'OLS' if model == 'ols_hc3' else 'rank'} model, HC3 95% band")
         handles, labels_ = fig.axes[0].get_legend_handles_labels()
@@ -859,8 +860,8 @@ def predictor_comparison(evaluations: pd.DataFrame, path: str | os.PathLike, *,
             part = table if task is None else table[table["task"] == task]
             groups = sorted(part["group"].unique(), key=lambda g: float(g) if str(g).replace(".", "").isdigit() else 0)
             width = 0.8 / len(proxies)
-            for row, (col, ylab) in enumerate((("spearman", "|Spearman ρ| with the metric (–)"),
-                                               ("cv_r2", "cross-validated R² of a monotone fit (–)"))):
+            for row, (col, ylab) in enumerate((("spearman", "|Spearman ρ|\nwith the metric (–)"),
+                                               ("cv_r2", "cross-validated R²\nof a monotone fit (–)"))):
                 ax = fig.add_subplot(2, len(tasks), row * len(tasks) + j + 1)
                 for k, proxy in enumerate(proxies):
                     t = part[part["proxy"] == proxy].set_index("group").reindex(groups)

@@ -155,6 +155,17 @@ def captured(monkeypatch):
     return figs
 
 
+def _labels_fit_their_panels(fig):
+    """No axis label is taller than its panel or runs into another panel's label."""
+    renderer = fig.canvas.get_renderer()
+    boxes = []
+    for ax in fig.axes:
+        box, panel = ax.yaxis.label.get_window_extent(renderer), ax.get_window_extent(renderer)
+        assert box.height <= panel.height + 1.0, ax.get_ylabel()
+        boxes.append(box)
+    assert not _overlaps(boxes)
+
+
 def _overlaps(boxes):
     return [(i, j) for i in range(len(boxes)) for j in range(i + 1, len(boxes)) if boxes[i].overlaps(boxes[j])]
 
@@ -258,7 +269,8 @@ def test_leg_effects_name_the_metric_say_which_way_is_better_and_mark_thin_data(
     (fig,) = captured
     ylabels = [ax.get_ylabel() for ax in fig.axes]
     assert all("_" not in y for y in ylabels), ylabels  # no raw column names
-    assert "rank fraction of relative distance error (–)" in ylabels[1]
+    assert "rank fraction of relative distance error (–)" in ylabels[1].replace("\n", " ")
+    _labels_fit_their_panels(fig)
     assert all("below 0: more legs better" in [t.get_text() for t in ax.texts] for ax in fig.axes)
     for ax in fig.axes:
         dashed = [ln for ln in ax.lines if ln.get_linestyle() == "--" and np.isfinite(ln.get_ydata()).any()]
@@ -341,3 +353,13 @@ def test_leg_colours_are_distinct_however_many_leg_counts():
     for counts in (range(4, 14, 2), range(6, 42, 2)):
         colours = figures.leg_colors(counts)
         assert len(set(colours.values())) == len(colours) == len(counts)
+
+
+def test_predictor_bars_label_each_panel_within_its_height(captured, results_dir, tmp_path):
+    trials, evaluations = load(results_dir)
+    ev = with_designs(trials, evaluations).merge(trials[["trial", "eta_ellipsoid"]], on="trial")
+    figures.predictor_comparison(ev, tmp_path / "pred.png")
+    (fig,) = captured
+    assert [ax.get_ylabel() for ax in fig.axes][:2] == ["|Spearman ρ|\nwith the metric (–)",
+                                                       "cross-validated R²\nof a monotone fit (–)"]
+    _labels_fit_their_panels(fig)
