@@ -156,6 +156,7 @@ class _Driver:
         self.study: Any = None
         self.storage: Any = None
         self.store: ResultStore | None = None
+        self.run_index: int | None = None  # this part's entry in meta.json runs (_open_run)
         self.resources = _resources(spec) if spec.needs_simulation else {}
         #: This (the driver's) machine's, recorded per run; each worker's comes with its outcomes.
         self.environment = numerical_environment()
@@ -187,14 +188,15 @@ class _Driver:
                 self.store.write_spec(self.spec.to_dict())
                 self._write_meta(None)
                 self._check_environment()
-                self._recover()
-                self._enqueue_references()
-                n_existing = len(self.study.get_trials(deepcopy=False))
-                seed = derive_seed(self.spec.seed, "sampler") if self.spec.sampler.type == "qmc" else \
-                    derive_seed(self.spec.seed, "sampler", n_existing)  # a resumed run must not replay the first draws
-                self.study.sampler = make_sampler(self.spec, seed)
+                self._open_run(started)
                 stopped = "interrupted"  # unless the loop returns: a signal or an error ends this part
                 try:
+                    self._recover()
+                    self._enqueue_references()
+                    n_existing = len(self.study.get_trials(deepcopy=False))
+                    seed = derive_seed(self.spec.seed, "sampler") if self.spec.sampler.type == "qmc" else \
+                        derive_seed(self.spec.seed, "sampler", n_existing)  # a resumed run must not replay the first draws
+                    self.study.sampler = make_sampler(self.spec, seed)
                     self._loop()
                     stopped = self._stop_reason() or "stopped"
                 finally:
@@ -311,6 +313,38 @@ class _Driver:
                                 "it is not the storage that made these results; put that one back, else set another "
                                 "output")
 
+    def _open_run(self, started: str) -> None:
+        """Record this part in ``meta.json`` before it computes anything, as ``running``.
+
+        A driver killed outright (SIGKILL, a machine shut down) never reaches its ``finally``: its
+        entry stays ``running``, and the next run, holding the folder's lock, turns it into
+        ``killed`` with what the journal kept of it (the trials told from its start on, the time of
+        the last one). So every part is recorded, and its numerical environment with it."""
+        meta = read_meta(self.spec.output_dir)
+        runs = meta.setdefault("runs", [])
+        for entry in runs:
+            if isinstance(entry, dict) and entry.get("stopped") == "running":
+                entry.update(self._killed_run(entry))
+        runs.append({"started": started, "finished": None, "wall_seconds": None, "told": 0, "stopped": "running",
+                     "environment": self.environment})
+        self.run_index = len(runs) - 1
+        self.store.write_meta(meta)
+
+    def _killed_run(self, entry: dict[str, Any]) -> dict[str, Any]:
+        """What the journal says of a part whose driver died without recording its end."""
+        try:
+            since = datetime.fromisoformat(str(entry.get("started")))
+        except ValueError:
+            return {"stopped": "killed"}
+        told = [t.datetime_complete for t in self.study.get_trials(deepcopy=False)
+                if t.datetime_complete is not None and t.datetime_complete.astimezone(timezone.utc) >= since]
+        last = max(told).astimezone(timezone.utc) if told else None
+        return {"stopped": "killed", "told": len(told),
+                "finished": last.isoformat(timespec="seconds") if last else None,
+                "wall_seconds": round((last - since).total_seconds(), 3) if last else None,
+                "note": "the driver stopped without recording its end (SIGKILL or the machine went down); "
+                        "finished is the last trial the journal kept, told counts trials told from its start"}
+
     def _write_meta(self, run: dict[str, Any] | None) -> None:
         import optuna
 
@@ -324,7 +358,12 @@ class _Driver:
         })
         meta["environments"] = {**(meta.get("environments") or {}), **self.environments}
         if run is not None:
-            meta.setdefault("runs", []).append(run)
+            runs = meta.setdefault("runs", [])
+            index = self.run_index
+            if index is not None and index < len(runs) and runs[index].get("stopped") == "running":
+                runs[index] = run  # the entry _open_run made for this part
+            else:
+                runs.append(run)
         self.store.write_meta(meta)
 
     def _check_environment(self) -> None:

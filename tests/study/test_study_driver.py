@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import datetime as dt
 
 import io
 import json
@@ -258,8 +259,18 @@ def test_resume_after_sigkill_redoes_the_interrupted_trial_once(tmp_path):
     stale, _ = tables(spec)  # the (throttled) tables the killed driver left are whole: a consistent snapshot
     states = {t.number: t.state.name for t in before}
     assert len(stale) >= 1 and all(states[n] == s or s == "RUNNING" for n, s in zip(stale["trial"], stale["state"]))
+    meta_file = spec.output_dir / "meta.json"
+    (part,) = json.loads(meta_file.read_text())["runs"]  # recorded before it computed anything
+    assert part["stopped"] == "running" and part["finished"] is None and part["environment"]["packages"]
 
     summary = run_study(spec, FakeEvaluator(), progress=False)
+    killed_part, resumed = json.loads(meta_file.read_text())["runs"]
+    told_before = [t for t in before if t.datetime_complete is not None]
+    assert killed_part["stopped"] == "killed" and killed_part["told"] == len(told_before) > 0
+    assert killed_part["environment"] == part["environment"] and killed_part["started"] == part["started"]
+    last = max(t.datetime_complete for t in told_before).astimezone(dt.timezone.utc)
+    assert killed_part["finished"] == last.isoformat(timespec="seconds") and killed_part["wall_seconds"] >= 0
+    assert resumed["stopped"] != "running" and resumed["told"] == summary.told and resumed["finished"]
     after = journal_trials(spec)
     by_number = {t.number: t for t in after}
     assert by_number[killed.number].state.name == "FAIL"
