@@ -336,8 +336,10 @@ class _Driver:
             since = datetime.fromisoformat(str(entry.get("started")))
         except ValueError:
             return {"stopped": "killed"}
+        # The trials a part told: not those its own recovery failed for the part before it.
         told = [t.datetime_complete for t in self.study.get_trials(deepcopy=False)
-                if t.datetime_complete is not None and t.datetime_complete.astimezone(timezone.utc) >= since]
+                if t.datetime_complete is not None and t.datetime_complete.astimezone(timezone.utc) >= since
+                and not t.user_attrs.get(ATTR_INTERRUPTED)]
         last = max(told).astimezone(timezone.utc) if told else None
         return {"stopped": "killed", "told": len(told),
                 "finished": last.isoformat(timespec="seconds") if last else None,

@@ -265,7 +265,7 @@ def test_resume_after_sigkill_redoes_the_interrupted_trial_once(tmp_path):
 
     summary = run_study(spec, FakeEvaluator(), progress=False)
     killed_part, resumed = json.loads(meta_file.read_text())["runs"]
-    told_before = [t for t in before if t.datetime_complete is not None]
+    told_before = [t for t in before if t.datetime_complete is not None and not t.user_attrs.get(ATTR_INTERRUPTED)]
     assert killed_part["stopped"] == "killed" and killed_part["told"] == len(told_before) > 0
     assert killed_part["environment"] == part["environment"] and killed_part["started"] == part["started"]
     last = max(t.datetime_complete for t in told_before).astimezone(dt.timezone.utc)
@@ -287,6 +287,27 @@ def test_resume_after_sigkill_redoes_the_interrupted_trial_once(tmp_path):
     assert trials["trial"].is_unique and set(evals["trial"]) == set(real.loc[real["state"] == "COMPLETE", "trial"])
     keys = [t.user_attrs[ATTR_MORPHOLOGY]["key"] for t in after if t.state.name == "COMPLETE"]
     assert len(keys) == len(set(keys))
+
+
+def test_a_killed_part_counts_its_own_trials_not_those_its_recovery_failed(tmp_path):
+    path = write_spec(tmp_path, BODY.replace("n_trials: 12", "n_trials: 60"))
+    script = tmp_path / "killer.py"
+    script.write_text(KILLER)
+    for _ in range(2):  # the second part recovers the first's interrupted trial, then dies too
+        proc = subprocess.run([sys.executable, str(script), str(path)], capture_output=True, text=True, timeout=120)
+        assert proc.returncode == -9, proc.stderr
+    spec = load_spec(path)
+    run_study(spec, FakeEvaluator(), progress=False)
+    first, second, _ = json.loads((spec.output_dir / "meta.json").read_text())["runs"]
+    assert first["stopped"] == second["stopped"] == "killed"
+    since = dt.datetime.fromisoformat(second["started"])
+    window = [t for t in journal_trials(spec)
+              if t.datetime_complete is not None and t.datetime_complete.astimezone(dt.timezone.utc) >= since
+              and t.datetime_complete.astimezone(dt.timezone.utc) <= dt.datetime.fromisoformat(second["finished"])
+              + dt.timedelta(seconds=1)]
+    recovered = [t for t in window if t.user_attrs.get(ATTR_INTERRUPTED)]
+    assert len(recovered) == 1  # the first part's trial in flight, failed by the second part's recovery
+    assert second["told"] == len(window) - 1 > 0
 
 
 def test_recovery_after_a_kill_between_enqueue_and_fail_enqueues_once(tmp_path):
