@@ -291,23 +291,21 @@ def test_resume_after_sigkill_redoes_the_interrupted_trial_once(tmp_path):
 
 def test_a_killed_part_counts_its_own_trials_not_those_its_recovery_failed(tmp_path):
     path = write_spec(tmp_path, BODY.replace("n_trials: 12", "n_trials: 60"))
+    spec = load_spec(path)
     script = tmp_path / "killer.py"
     script.write_text(KILLER)
+    told = []  # after each killed part: the trials the journal holds as told
     for _ in range(2):  # the second part recovers the first's interrupted trial, then dies too
         proc = subprocess.run([sys.executable, str(script), str(path)], capture_output=True, text=True, timeout=120)
         assert proc.returncode == -9, proc.stderr
-    spec = load_spec(path)
+        told.append({t.number: t for t in journal_trials(spec) if t.datetime_complete is not None})
     run_study(spec, FakeEvaluator(), progress=False)
     first, second, _ = json.loads((spec.output_dir / "meta.json").read_text())["runs"]
-    assert first["stopped"] == second["stopped"] == "killed"
-    since = dt.datetime.fromisoformat(second["started"])
-    window = [t for t in journal_trials(spec)
-              if t.datetime_complete is not None and t.datetime_complete.astimezone(dt.timezone.utc) >= since
-              and t.datetime_complete.astimezone(dt.timezone.utc) <= dt.datetime.fromisoformat(second["finished"])
-              + dt.timedelta(seconds=1)]
-    recovered = [t for t in window if t.user_attrs.get(ATTR_INTERRUPTED)]
+    assert first["stopped"] == second["stopped"] == "killed" and first["told"] == len(told[0]) > 0
+    in_second = [t for n, t in told[1].items() if n not in told[0]]
+    recovered = [t for t in in_second if t.user_attrs.get(ATTR_INTERRUPTED)]
     assert len(recovered) == 1  # the first part's trial in flight, failed by the second part's recovery
-    assert second["told"] == len(window) - 1 > 0
+    assert second["told"] == len(in_second) - 1 > 0
 
 
 def test_recovery_after_a_kill_between_enqueue_and_fail_enqueues_once(tmp_path):
