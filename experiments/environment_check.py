@@ -30,6 +30,7 @@ from codesign.control.base import evaluate_agent, get_controller
 from codesign.control.pipeline import task_config
 from codesign.environment import environment_id, process_environment
 from codesign.results.paths import policy_path
+from codesign.study.replay import MATCH_RTOL
 from codesign.study.spec import load_spec
 
 METRICS = ("tracking_error_mps", "relative_distance_error", "success_rate", "cot")
@@ -90,7 +91,7 @@ def main(argv: list[str]) -> None:
             for m in METRICS:
                 row, now = float(getattr(ev, m)), float(again[m])
                 rec[f"diff_{m}"] = now - row
-                rec[f"same_{m}"] = (math.isnan(row) and math.isnan(now)) or math.isclose(row, now, rel_tol=1e-6,
+                rec[f"same_{m}"] = (math.isnan(row) and math.isnan(now)) or math.isclose(row, now, rel_tol=MATCH_RTOL,
                                                                                         abs_tol=1e-12)
             out.append(rec)
             print(f"{label} trial {ev.trial} ({ev.n_legs} legs, eta {ev.eta:.3f}, rows of {env_id}): "
@@ -102,7 +103,7 @@ def main(argv: list[str]) -> None:
         what = "rows of this environment (baseline)" if label == "same" else f"rows of environment {want}"
         for m in METRICS:
             d = g[f"diff_{m}"].abs()
-            print(f"{what}, {m}: equal to rounding (rel 1e-6) on {int(g[f'same_{m}'].sum())} of {len(g)}, "
+            print(f"{what}, {m}: equal to rounding (rel {MATCH_RTOL:g}) on {int(g[f'same_{m}'].sum())} of {len(g)}, "
                   f"|difference| median {d.median():.2e}, max {d.max():.2e}")
 
 

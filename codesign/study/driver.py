@@ -156,7 +156,7 @@ class _Driver:
         self.study: Any = None
         self.storage: Any = None
         self.store: ResultStore | None = None
-        self.run_index: int | None = None  # this part's entry in meta.json runs (_open_run)
+        self.run_index: int | None = None  # this part's entry in meta.json runs (_write_meta)
         self.resources = _resources(spec) if spec.needs_simulation else {}
         #: This (the driver's) machine's, recorded per run; each worker's comes with its outcomes.
         self.environment = numerical_environment()
@@ -186,9 +186,10 @@ class _Driver:
                 self.store = ResultStore(self.spec.output_dir, self.space.param_types(),
                                          [o.key for o in self.spec.objectives], self.write_interval_s)
                 self.store.write_spec(self.spec.to_dict())
-                self._write_meta(None)
                 self._check_environment()
-                self._open_run(started)
+                # This part is recorded before it computes anything (see _write_meta).
+                self._write_meta({"started": started, "finished": None, "wall_seconds": None, "told": 0,
+                                  "stopped": "running", "environment": self.environment})
                 stopped = "interrupted"  # unless the loop returns: a signal or an error ends this part
                 try:
                     self._recover()
@@ -313,23 +314,6 @@ class _Driver:
                                 "it is not the storage that made these results; put that one back, else set another "
                                 "output")
 
-    def _open_run(self, started: str) -> None:
-        """Record this part in ``meta.json`` before it computes anything, as ``running``.
-
-        A driver killed outright (SIGKILL, a machine shut down) never reaches its ``finally``: its
-        entry stays ``running``, and the next run, holding the folder's lock, turns it into
-        ``killed`` with what the journal kept of it (the trials told from its start on, the time of
-        the last one). So every part is recorded, and its numerical environment with it."""
-        meta = read_meta(self.spec.output_dir)
-        runs = meta.setdefault("runs", [])
-        for entry in runs:
-            if isinstance(entry, dict) and entry.get("stopped") == "running":
-                entry.update(self._killed_run(entry))
-        runs.append({"started": started, "finished": None, "wall_seconds": None, "told": 0, "stopped": "running",
-                     "environment": self.environment})
-        self.run_index = len(runs) - 1
-        self.store.write_meta(meta)
-
     def _killed_run(self, entry: dict[str, Any]) -> dict[str, Any]:
         """What the journal says of a part whose driver died without recording its end."""
         try:
@@ -361,11 +345,17 @@ class _Driver:
         meta["environments"] = {**(meta.get("environments") or {}), **self.environments}
         if run is not None:
             runs = meta.setdefault("runs", [])
-            index = self.run_index
-            if index is not None and index < len(runs) and runs[index].get("stopped") == "running":
-                runs[index] = run  # the entry _open_run made for this part
-            else:
+            if self.run_index is None:
+                # This part's first entry (``running``). A driver killed outright (SIGKILL, a machine
+                # shut down) never replaced its own: the next run, holding the folder's lock, marks it
+                # ``killed`` with what the journal kept of it. So every part is recorded.
+                for entry in runs:
+                    if isinstance(entry, dict) and entry.get("stopped") == "running":
+                        entry.update(self._killed_run(entry))
                 runs.append(run)
+                self.run_index = len(runs) - 1
+            else:
+                runs[self.run_index] = run
         self.store.write_meta(meta)
 
     def _check_environment(self) -> None:
