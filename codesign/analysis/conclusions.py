@@ -13,6 +13,13 @@ its 95% interval, the bodies it rests on and whether the interval supports the p
 - the same effects from ``metric ~ cubic(eta) x C(n_legs) + (1 | body)`` fitted to episode-level
   rows (statsmodels MixedLM), where the rows keep each episode's metrics (``per_episode``) or the
   folder's ``episodes.parquet`` has them (``codesign episodes``);
+- the same effects with the study's draw of evaluation episodes counted as random
+  (:func:`episode_draw_effect`): every body of a study plays the same held-out episodes (one
+  ``eval_seed`` per study), so the rows above hold for those episodes; this row asks whether the
+  effect would hold on another draw of them. The effect is fitted once per episode index; the
+  spread of the K per-episode effects gives the episode draw's standard error, sd / sqrt(K), added
+  to the body-level one (in quadrature; the body x episode part is counted in both, so the interval
+  is conservative), with a t interval on Satterthwaite's degrees of freedom;
 - **the symmetric trend** (a study of symmetric layouts): Spearman's rho between leg count and
   flat tracking error; the paper's direction is negative.
 
@@ -37,7 +44,8 @@ import pandas as pd
 
 from codesign.errors import UserError
 
-__all__ = ["ETA_FIXED", "PAIRS", "common_rows", "conclusions", "verdicts", "markdown", "episode_rows", "mixed_effect"]
+__all__ = ["ETA_FIXED", "PAIRS", "common_rows", "conclusions", "verdicts", "markdown", "episode_rows", "mixed_effect",
+           "episode_draw_effect"]
 
 #: Where the leg-count effects are read: the centre of the powered study's quota range [0.505, 0.845].
 ETA_FIXED = 0.675
@@ -59,13 +67,14 @@ def _verdict(lo: float, hi: float, sign: int) -> str:
 
 def episode_rows(evaluations: pd.DataFrame, metric: str = "tracking_error_mps",
                  replayed: pd.DataFrame | None = None) -> pd.DataFrame:
-    """One row per held-out episode (``trial``, ``task``, ``n_legs``, ``eta``, ``metric``): from the
+    """One row per held-out episode (``trial``, ``task``, ``n_legs``, ``eta``, ``episode``: its index
+    in the study's evaluation stream, ``metric``): from the
     ``per_episode`` record of rows that keep one, else from ``replayed`` (``episodes.parquet``:
     the row's controller's stored artefact replayed on the same episodes, ``codesign episodes``)."""
     import json
 
     out = []
-    columns = ["trial", "task", "n_legs", "eta", metric]
+    columns = ["trial", "task", "n_legs", "eta", "episode", metric]
     by_key = {}
     if replayed is not None and len(replayed) and metric in replayed:
         for (t, k, c), g in replayed.groupby(["trial", "task", "controller"], sort=False):
@@ -75,10 +84,10 @@ def episode_rows(evaluations: pd.DataFrame, metric: str = "tracking_error_mps",
         values = (json.loads(text).get("per_episode") or {}).get(metric) if isinstance(text, str) else None
         if values is None:
             values = by_key.get((int(r.trial), str(r.task), str(getattr(r, "controller", ""))))
-        for v in values if values is not None else ():
+        for i, v in enumerate(values if values is not None else ()):
             if v is not None and np.isfinite(v):
                 out.append({"trial": int(r.trial), "task": r.task, "n_legs": int(r.n_legs), "eta": float(r.eta),
-                            metric: float(v)})
+                            "episode": i, metric: float(v)})
     return pd.DataFrame(out, columns=columns)
 
 
@@ -114,6 +123,45 @@ def mixed_effect(episodes: pd.DataFrame, metric: str, a: int, b: int, eta: float
     est, se = float(c @ beta), float(np.sqrt(c @ cov @ c))
     z = float(norm.ppf(0.5 + confidence / 2))
     return {"effect": est, "lo": est - z * se, "hi": est + z * se, "n": int(sub.trial.nunique())}
+
+
+def episode_draw_effect(episodes: pd.DataFrame, metric: str, a: int, b: int, *, effect: float, se: float,
+                        df: float, eta: float = ETA_FIXED, confidence: float = 0.95) -> dict:
+    """The ``a -> b`` legs effect at ``eta`` with the draw of evaluation episodes counted as random.
+
+    ``episodes``: :func:`episode_rows` of one task (every body scored on the same K episode
+    indices); ``effect``, ``se``, ``df``: the body-level estimate (the OLS/HC3 fit on the bodies'
+    mean scores), its standard error and residual degrees of freedom. Returns ``effect``, ``lo``,
+    ``hi`` (t interval, Satterthwaite df), ``n`` bodies, ``k`` episodes, ``per_episode`` (the effect
+    fitted on each episode alone, m/s), ``se_episodes`` (their sd / sqrt(K)) and ``df``; NaN where
+    fewer than 2 episodes or the bodies were not all scored on the same episodes."""
+    from scipy.stats import t as student_t
+
+    from codesign.analysis.models import leg_effects
+
+    pair = episodes[episodes.n_legs.isin([a, b])] if len(episodes) else episodes
+    nan = {"effect": math.nan, "lo": math.nan, "hi": math.nan, "n": int(pair.trial.nunique()), "k": 0,
+           "per_episode": [], "se_episodes": math.nan, "df": math.nan}
+    if episodes.empty or not all(math.isfinite(float(v)) for v in (effect, se, df)):
+        return nan
+    per_body = episodes.groupby("trial").episode.agg(lambda e: tuple(sorted(e)))
+    if per_body.nunique() != 1 or len(per_body.iloc[0]) < 2:
+        return nan
+    k = len(per_body.iloc[0])
+    theta = []
+    for i in per_body.iloc[0]:
+        eff = leg_effects(episodes[episodes.episode == i], metric, eta_at=(eta,), smooth="poly3", pairs=[(a, b)],
+                          rank=False)
+        hit = eff[(eff.group_a == a) & (eff.group_b == b) & eff.eta.notna()]
+        if hit.empty:
+            return nan
+        theta.append(float(hit.effect.iloc[0]))
+    se_ep = float(np.std(theta, ddof=1) / math.sqrt(k))
+    total = math.hypot(float(se), se_ep)
+    dof = total ** 4 / (se_ep ** 4 / (k - 1) + float(se) ** 4 / float(df)) if total > 0 else math.inf
+    half = float(student_t.ppf(0.5 + confidence / 2, dof)) * total
+    return {"effect": float(effect), "lo": float(effect) - half, "hi": float(effect) + half, "n": nan["n"], "k": k,
+            "per_episode": theta, "se_episodes": se_ep, "df": float(dof)}
 
 
 def common_rows(evals: pd.DataFrame, names) -> pd.DataFrame:
@@ -175,10 +223,10 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, commo
             for a, b in PAIRS:
                 hit = eff[(eff.group_a == a) & (eff.group_b == b) & eff.eta.notna()]
                 if hit.empty:
-                    r = {"effect": math.nan, "lo": math.nan, "hi": math.nan, "n": 0}
+                    r = {"effect": math.nan, "lo": math.nan, "hi": math.nan, "n": 0, "se": math.nan}
                 else:
                     h = hit.iloc[0]
-                    r = {"effect": h.effect, "lo": h.lo, "hi": h.hi, "n": int(h.n_a + h.n_b)}
+                    r = {"effect": h.effect, "lo": h.lo, "hi": h.hi, "n": int(h.n_a + h.n_b), "se": h.se}
                 rows.append({"claim": f"{a} -> {b} legs at equal eta ({ETA_FIXED:g}), {task.replace('_', ' ')}",
                              "study": study, "task": task, "metric": "tracking_error_mps", "controller": controller,
                              "estimate": r["effect"], "lo": r["lo"], "hi": r["hi"], "n": r["n"],
@@ -190,6 +238,14 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, commo
                                           "mixed model on episodes", "study": study, "task": task,
                                  "metric": "tracking_error_mps", "controller": controller, "estimate": m["effect"],
                                  "lo": m["lo"], "hi": m["hi"], "n": m["n"], "verdict": _verdict(m["lo"], m["hi"], -1),
+                                 "command": f"codesign conclusions --redundancy {root}{flag}"})
+                    # The fit's residual df: one cubic (4 coefficients) per leg count in the task's rows.
+                    d = episode_draw_effect(episodes, "tracking_error_mps", a, b, effect=r["effect"], se=r["se"],
+                                            df=len(sub) - 4 * sub.n_legs.nunique())
+                    rows.append({"claim": f"{a} -> {b} legs at equal eta ({ETA_FIXED:g}), {task.replace('_', ' ')}, "
+                                          "episodes as a random draw", "study": study, "task": task,
+                                 "metric": "tracking_error_mps", "controller": controller, "estimate": d["effect"],
+                                 "lo": d["lo"], "hi": d["hi"], "n": d["n"], "verdict": _verdict(d["lo"], d["hi"], -1),
                                  "command": f"codesign conclusions --redundancy {root}{flag}"})
     return rows
 
