@@ -45,8 +45,7 @@ def main(argv: list[str]) -> None:
                 eff = leg_effects(rows, METRIC, eta_at=(ETA_FIXED,), smooth="poly3", pairs=PAIRS, rank=False)
                 for a, b in PAIRS:
                     h = eff[(eff.group_a == a) & (eff.group_b == b) & eff.eta.notna()].iloc[0]
-                    d = episode_draw_effect(episodes, METRIC, a, b, effect=h.effect, se=h.se,
-                                            df=len(rows) - 4 * rows.n_legs.nunique())
+                    d = episode_draw_effect(episodes, METRIC, a, b, effect=h.effect, se=h.se)
                     each = " ".join(f"{v:+.3f}" for v in d["per_episode"]) if d["k"] <= 4 else (
                         f"{min(d['per_episode']):+.3f}..{max(d['per_episode']):+.3f}")
                     print(f"{root.name} | {task} | {controller} | {a} -> {b} | {d['k']} | {h.effect:+.3f} | "

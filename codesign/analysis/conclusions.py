@@ -126,12 +126,13 @@ def mixed_effect(episodes: pd.DataFrame, metric: str, a: int, b: int, eta: float
 
 
 def episode_draw_effect(episodes: pd.DataFrame, metric: str, a: int, b: int, *, effect: float, se: float,
-                        df: float, eta: float = ETA_FIXED, confidence: float = 0.95) -> dict:
+                        eta: float = ETA_FIXED, confidence: float = 0.95) -> dict:
     """The ``a -> b`` legs effect at ``eta`` with the draw of evaluation episodes counted as random.
 
     ``episodes``: :func:`episode_rows` of one task (every body scored on the same K episode
-    indices); ``effect``, ``se``, ``df``: the body-level estimate (the OLS/HC3 fit on the bodies'
-    mean scores), its standard error and residual degrees of freedom. Returns ``effect``, ``lo``,
+    indices); ``effect``, ``se``: the body-level estimate (the OLS/HC3 fit of the cubic per leg count
+    on the bodies' mean scores, whose residual degrees of freedom are the bodies less 4 per leg count)
+    and its standard error. Returns ``effect``, ``lo``,
     ``hi`` (t interval, Satterthwaite df), ``n`` bodies, ``k`` episodes, ``per_episode`` (the effect
     fitted on each episode alone, m/s), ``se_episodes`` (their sd / sqrt(K)) and ``df``; NaN where
     fewer than 2 episodes or the bodies were not all scored on the same episodes."""
@@ -142,8 +143,9 @@ def episode_draw_effect(episodes: pd.DataFrame, metric: str, a: int, b: int, *, 
     pair = episodes[episodes.n_legs.isin([a, b])] if len(episodes) else episodes
     nan = {"effect": math.nan, "lo": math.nan, "hi": math.nan, "n": int(pair.trial.nunique()), "k": 0,
            "per_episode": [], "se_episodes": math.nan, "df": math.nan}
-    if episodes.empty or not all(math.isfinite(float(v)) for v in (effect, se, df)):
+    if episodes.empty or not all(math.isfinite(float(v)) for v in (effect, se)):
         return nan
+    df = episodes.trial.nunique() - 4 * episodes.n_legs.nunique()
     per_body = episodes.groupby("trial").episode.agg(lambda e: tuple(sorted(e)))
     if per_body.nunique() != 1 or len(per_body.iloc[0]) < 2:
         return nan
@@ -174,6 +176,14 @@ def common_rows(evals: pd.DataFrame, names) -> pd.DataFrame:
     keys = mine.groupby(["trial", "task"]).controller.nunique()
     keep = keys[keys == len(present)].index
     return mine[pd.MultiIndex.from_arrays([mine.trial, mine.task]).isin(keep)]
+
+
+def _leg_row(a: int, b: int, r: dict, *, study: str, task: str, controller: str, command: str,
+             how: str = "") -> dict:
+    """A conclusion row for ``a -> b`` legs at ETA_FIXED from an estimate ``r`` (effect, lo, hi, n)."""
+    return {"claim": f"{a} -> {b} legs at equal eta ({ETA_FIXED:g}), {task.replace('_', ' ')}{how}", "study": study,
+            "task": task, "metric": "tracking_error_mps", "controller": controller, "estimate": r["effect"],
+            "lo": r["lo"], "hi": r["hi"], "n": r["n"], "verdict": _verdict(r["lo"], r["hi"], -1), "command": command}
 
 
 def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, common: bool = True) -> list[dict]:
@@ -218,6 +228,9 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, commo
             sub = pop[pop.task == task]
             if sub.empty:
                 continue
+            where = {"study": study, "task": task, "controller": controller,
+                     "command": f"codesign conclusions --redundancy {root}{flag}"}
+
             eff = leg_effects(sub, "tracking_error_mps", eta_at=(ETA_FIXED,), smooth="poly3", pairs=PAIRS, rank=False)
             episodes = episode_rows(sub, replayed=mine_replayed)  # one set of episode rows for every pair
             for a, b in PAIRS:
@@ -227,26 +240,13 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, commo
                 else:
                     h = hit.iloc[0]
                     r = {"effect": h.effect, "lo": h.lo, "hi": h.hi, "n": int(h.n_a + h.n_b), "se": h.se}
-                rows.append({"claim": f"{a} -> {b} legs at equal eta ({ETA_FIXED:g}), {task.replace('_', ' ')}",
-                             "study": study, "task": task, "metric": "tracking_error_mps", "controller": controller,
-                             "estimate": r["effect"], "lo": r["lo"], "hi": r["hi"], "n": r["n"],
-                             "verdict": _verdict(r["lo"], r["hi"], -1),
-                             "command": f"codesign conclusions --redundancy {root}{flag}"})
+                rows.append(_leg_row(a, b, r, **where))
                 if len(episodes):
-                    m = mixed_effect(episodes, "tracking_error_mps", a, b)
-                    rows.append({"claim": f"{a} -> {b} legs at equal eta ({ETA_FIXED:g}), {task.replace('_', ' ')}, "
-                                          "mixed model on episodes", "study": study, "task": task,
-                                 "metric": "tracking_error_mps", "controller": controller, "estimate": m["effect"],
-                                 "lo": m["lo"], "hi": m["hi"], "n": m["n"], "verdict": _verdict(m["lo"], m["hi"], -1),
-                                 "command": f"codesign conclusions --redundancy {root}{flag}"})
-                    # The fit's residual df: one cubic (4 coefficients) per leg count in the task's rows.
-                    d = episode_draw_effect(episodes, "tracking_error_mps", a, b, effect=r["effect"], se=r["se"],
-                                            df=len(sub) - 4 * sub.n_legs.nunique())
-                    rows.append({"claim": f"{a} -> {b} legs at equal eta ({ETA_FIXED:g}), {task.replace('_', ' ')}, "
-                                          "episodes as a random draw", "study": study, "task": task,
-                                 "metric": "tracking_error_mps", "controller": controller, "estimate": d["effect"],
-                                 "lo": d["lo"], "hi": d["hi"], "n": d["n"], "verdict": _verdict(d["lo"], d["hi"], -1),
-                                 "command": f"codesign conclusions --redundancy {root}{flag}"})
+                    rows.append(_leg_row(a, b, mixed_effect(episodes, "tracking_error_mps", a, b), **where,
+                                         how=", mixed model on episodes"))
+                    rows.append(_leg_row(a, b, episode_draw_effect(episodes, "tracking_error_mps", a, b,
+                                                                   effect=r["effect"], se=r["se"]), **where,
+                                         how=", episodes as a random draw"))
     return rows
 
 

@@ -181,8 +181,7 @@ def _body_level(episodes):
 
     means = episodes.groupby(["trial", "task", "n_legs", "eta"], as_index=False).tracking_error_mps.mean()
     eff = leg_effects(means, "tracking_error_mps", eta_at=(0.675,), smooth="poly3", pairs=[(12, 20)], rank=False)
-    h = eff[eff.eta.notna()].iloc[0]
-    return h, len(means) - 8
+    return eff[eff.eta.notna()].iloc[0]
 
 
 def test_the_episode_draw_widens_the_interval_by_the_spread_of_per_episode_effects():
@@ -191,24 +190,24 @@ def test_the_episode_draw_widens_the_interval_by_the_spread_of_per_episode_effec
     # The same -0.1 in every episode: the draw adds (almost) nothing, the interval stays about the
     # body-level one and excludes zero.
     steady = _episode_study([-0.1, -0.1, -0.1, -0.1])
-    h, df = _body_level(steady)
-    d = episode_draw_effect(steady, "tracking_error_mps", 12, 20, effect=h.effect, se=h.se, df=df)
+    h = _body_level(steady)
+    d = episode_draw_effect(steady, "tracking_error_mps", 12, 20, effect=h.effect, se=h.se)
     assert d["k"] == 4 and d["n"] == 40 and d["effect"] == h.effect
     # n counts the bodies of the two leg counts compared, as the other leg-count rows do.
     extra = steady.assign(trial=steady.trial + 10_000, n_legs=32)
     both = pd.concat([steady, extra])
-    assert episode_draw_effect(both, "tracking_error_mps", 12, 20, effect=h.effect, se=h.se, df=df)["n"] == 40
+    assert episode_draw_effect(both, "tracking_error_mps", 12, 20, effect=h.effect, se=h.se)["n"] == 40
     assert d["hi"] < 0 and d["hi"] - d["lo"] < 1.5 * (h.hi - h.lo)
     # Mean -0.1, but one episode of the four favours 12 legs: the body-level interval still excludes
     # zero; once the episode draw is counted it does not.
     mixed = _episode_study([-0.3, -0.2, -0.2, +0.3])
-    h, df = _body_level(mixed)
-    d = episode_draw_effect(mixed, "tracking_error_mps", 12, 20, effect=h.effect, se=h.se, df=df)
+    h = _body_level(mixed)
+    d = episode_draw_effect(mixed, "tracking_error_mps", 12, 20, effect=h.effect, se=h.se)
     assert h.hi < 0 < d["hi"] and d["lo"] < h.lo
     assert abs(d["se_episodes"] - np.std([-0.3, -0.2, -0.2, 0.3], ddof=1) / 2) < 0.02
     assert 2.5 < d["df"] < 6  # dominated by the 4 episodes, not the 40 bodies
     # Bodies scored on different episodes, or one episode only: no estimate rather than a wrong one.
     ragged = mixed[~((mixed.trial == 1200) & (mixed.episode == 3))]
-    assert np.isnan(episode_draw_effect(ragged, "tracking_error_mps", 12, 20, effect=h.effect, se=h.se, df=df)["lo"])
+    assert np.isnan(episode_draw_effect(ragged, "tracking_error_mps", 12, 20, effect=h.effect, se=h.se)["lo"])
     one = mixed[mixed.episode == 0]
-    assert np.isnan(episode_draw_effect(one, "tracking_error_mps", 12, 20, effect=h.effect, se=h.se, df=df)["lo"])
+    assert np.isnan(episode_draw_effect(one, "tracking_error_mps", 12, 20, effect=h.effect, se=h.se)["lo"])
