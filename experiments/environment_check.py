@@ -25,12 +25,12 @@ import numpy as np
 import pandas as pd
 import provenance
 
-from codesign.analysis.io import load, morphology_of, sampled, with_designs
+from codesign.results.reader import load, morphology_of, sampled, with_designs
 from codesign.control.base import evaluate_agent, get_controller
 from codesign.control.pipeline import task_config
 from codesign.environment import environment_id, process_environment
 from codesign.results.paths import policy_path
-from codesign.study.replay import MATCH_RTOL
+from codesign.posthoc.episodes import MATCH_RTOL
 from codesign.study.spec import load_spec
 
 METRICS = ("tracking_error_mps", "relative_distance_error", "success_rate", "cot")

@@ -18,7 +18,7 @@ from pathlib import Path
 import provenance
 
 from codesign.analysis.conclusions import ETA_FIXED, PAIRS, common_rows, episode_draw_effect, episode_rows
-from codesign.analysis.io import ALL, load, load_episodes, sampled, with_designs
+from codesign.results.reader import ALL, load, load_episodes, sampled, with_designs
 from codesign.analysis.models import leg_effects
 
 METRIC = "tracking_error_mps"

@@ -14,7 +14,7 @@ import pandas as pd
 import provenance
 from scipy.stats import spearmanr
 
-from codesign.analysis.io import load, morphology_of
+from codesign.results.reader import load, morphology_of
 from codesign.control.pipeline import task_config
 from codesign.control.training import TrainConfig, evaluate, train
 from codesign.sim.runner import EpisodeRunner

@@ -23,7 +23,7 @@ import time
 import numpy as np
 import provenance
 
-from codesign.analysis.io import load, morphology_of, sampled, with_designs
+from codesign.results.reader import load, morphology_of, sampled, with_designs
 from codesign.control.io import load_policy
 from codesign.control.mpc import MPCConfig, run_mpc
 from codesign.control.pipeline import task_config

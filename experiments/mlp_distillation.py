@@ -12,7 +12,7 @@ import provenance
 import torch
 from mpc_distillation import collect as _collect  # the script's folder is on sys.path when it is run
 
-from codesign.analysis.io import load, morphology_of
+from codesign.results.reader import load, morphology_of
 from codesign.control.policy import SharedLegPolicy
 from codesign.control.training import TrainConfig, evaluate, start_params
 from codesign.sim.runner import EpisodeRunner

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import provenance
 
-from codesign.analysis.io import load, morphology_of
+from codesign.results.reader import load, morphology_of
 from codesign.control.mpc import MPCConfig, Planner
 from codesign.control.policy import FeatureMap, SharedLegPolicy
 from codesign.control.training import TrainConfig, evaluate, start_params

@@ -52,7 +52,7 @@ import time
 
 import provenance
 
-from codesign.analysis.io import load, morphology_of
+from codesign.results.reader import load, morphology_of
 from codesign.control.mpc import MPCConfig, run_mpc
 from codesign.control.pipeline import task_config
 from codesign.control.prior import load_prior

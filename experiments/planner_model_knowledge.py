@@ -20,7 +20,7 @@ import numpy as np
 
 from provenance import announce
 
-from codesign.analysis.io import load, morphology_of
+from codesign.results.reader import load, morphology_of
 from codesign.control.controllers import PlannerSettings
 from codesign.control.planner import Planner
 from codesign.control.policy import SharedLegPolicy

@@ -10,7 +10,7 @@ import sys
 
 import provenance
 
-from codesign.analysis.io import load, morphology_of
+from codesign.results.reader import load, morphology_of
 from codesign.control.training import TrainConfig, evaluate, train
 from codesign.sim.runner import EpisodeRunner
 from codesign.sim.tasks import default_config

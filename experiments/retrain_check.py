@@ -3,7 +3,7 @@
 For ``PER_LEGS`` sampled bodies per leg count (drawn with ``SEED``), the study's own protocol,
 budget and seeds (the row's ``train_seed`` and ``eval_seed``, the spec's training settings and task
 overrides) retrain and evaluate each body on TASK here; the same body retrained with the next
-training seed (``codesign.analysis.audit.reseed``, as the audit does) is the baseline in the same
+training seed (``codesign.posthoc.audit.reseed``, as the audit does) is the baseline in the same
 run: how far one run's luck moves a score. Prints per body and a summary: how many scores are
 identical to the row's, and the median and largest differences of each against the row.
 
@@ -20,8 +20,8 @@ import numpy as np
 import pandas as pd
 import provenance
 
-from codesign.analysis.audit import reseed
-from codesign.analysis.io import load, morphology_of, sampled
+from codesign.posthoc.audit import reseed
+from codesign.results.reader import load, morphology_of, sampled
 from codesign.control import evaluate_morphology
 from codesign.study.spec import load_spec
 

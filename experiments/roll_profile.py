@@ -27,7 +27,7 @@ import numpy as np
 import provenance
 
 import codesign.control.training as training
-from codesign.analysis.io import load, morphology_of
+from codesign.results.reader import load, morphology_of
 from codesign.control.policy import N_HARMONICS, N_MODULATORS, N_OWN, FeatureMap, SharedLegPolicy
 from codesign.control.prior import load_prior_policy
 from codesign.morphology import parse

@@ -11,7 +11,7 @@ gains+rule searches, which per-body training can take or leave.
 import numpy as np
 import provenance
 
-from codesign.analysis.io import load, morphology_of
+from codesign.results.reader import load, morphology_of
 from codesign.control.policy import N_HARMONICS, SharedLegPolicy
 from codesign.control.training import TrainConfig, evaluate, start_params
 from codesign.sim.runner import EpisodeRunner

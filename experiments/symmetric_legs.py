@@ -10,7 +10,7 @@ import sys
 import provenance
 from scipy.stats import spearmanr
 
-from codesign.analysis.io import load, with_designs
+from codesign.results.reader import load, with_designs
 
 if __name__ == "__main__":
     provenance.announce()

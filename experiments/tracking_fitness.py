@@ -10,7 +10,7 @@ import sys
 
 import provenance
 
-from codesign.analysis.io import load, morphology_of
+from codesign.results.reader import load, morphology_of
 from codesign.control.policy import SharedLegPolicy
 from codesign.control.training import TrainConfig, evaluate, start_params, train
 from codesign.morphology import parse

@@ -21,8 +21,8 @@ import pandas as pd
 import provenance
 from scipy import stats
 
-from codesign.analysis.audit import AUDIT_FILE
-from codesign.analysis.io import load, sampled, with_designs
+from codesign.posthoc.audit import AUDIT_FILE
+from codesign.results.reader import load, sampled, with_designs
 
 METRICS = (("relative_distance_error", "relative distance error"), ("tracking_error_mps", "tracking error (m/s)"))
 

@@ -10,6 +10,8 @@
 """
 
 import os
+import sys
+from pathlib import Path
 
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
@@ -18,7 +20,21 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 if not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
+import pytest  # noqa: E402
 from hypothesis import settings  # noqa: E402  (after the thread settings, which numpy reads on import)
+
+# The shared test helpers (a fake results folder, study specs) are plain modules beside the tests that
+# built them; every test directory may use them, whichever directory pytest collects first.
+for _helpers in ("analysis", "study"):
+    sys.path.insert(0, str(Path(__file__).resolve().parent / _helpers))
+
+from analysis_results_factory import write_results  # noqa: E402
 
 settings.register_profile("codesign", deadline=None, derandomize=True, database=None, print_blob=True)
 settings.load_profile("codesign")
+
+
+@pytest.fixture(scope="session")
+def results_dir(tmp_path_factory):
+    """A contract-conforming results folder (read-only: copy it before changing files)."""
+    return write_results(tmp_path_factory.mktemp("results") / "study")

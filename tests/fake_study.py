@@ -55,7 +55,7 @@ def write_policies(results_dir: Path, tasks=("flat",), trials=None) -> list[Path
     """A small made-up policy (with the trial's morphology in its meta) per completed trial and task."""
     import pandas as pd
 
-    from codesign.analysis.io import morphology_of
+    from codesign.results.reader import morphology_of
     from codesign.control.io import morphology_fingerprint, save_policy
     from codesign.control.policy import SharedLegPolicy
     from codesign.results.paths import policy_path

@@ -12,7 +12,7 @@ notebook can do the same::
 Figures live in :mod:`codesign.analysis.figures` (matplotlib is imported when a figure is drawn).
 """
 
-from codesign.analysis.io import (
+from codesign.results.reader import (
     EVALUATIONS_DTYPES,
     LEARNING_CURVES_DTYPES,
     SYMMETRIC_GENERATORS,

@@ -187,7 +187,7 @@ def _leg_row(a: int, b: int, r: dict, *, study: str, task: str, controller: str,
 
 
 def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, common: bool = True) -> list[dict]:
-    from codesign.analysis.io import ALL, controllers, load, load_episodes, sampled, with_designs
+    from codesign.results.reader import ALL, controllers, load, load_episodes, sampled, with_designs
     from codesign.analysis.models import leg_effects
     from codesign.analysis.stats import correlations
 

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from codesign.sim.metrics import METRICS
-from codesign.analysis.io import SYMMETRIC_GENERATORS, load, load_learning_curves, morphology_of, sampled, with_designs
+from codesign.results.reader import SYMMETRIC_GENERATORS, load, load_learning_curves, morphology_of, sampled, with_designs
 from codesign.analysis.pareto import pareto_front
 from codesign.analysis.stats import (
     MIN_GROUP_SAMPLES, PLATEAU_SLOPE_PER_LEG, Binning, _binned, plateau_onset, redundancy_tests, study_binning,
@@ -361,7 +361,7 @@ def isotropy_vs_metrics(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
 
     The black line joins the Pareto front of (maximise eta, best direction of the metric) over
     all leg counts of the panel. Rows with ``symmetric`` true (see
-    :func:`~codesign.analysis.io.with_designs`) are the Argus designs: with up to
+    :func:`~codesign.results.reader.with_designs`) are the Argus designs: with up to
     ``len(_SYMMETRIC_MARKERS)`` of them each gets its own black-edged marker, named ("Argus N") in
     the legend; with more (a study of symmetric designs only) they are ringed, and the colour says
     the leg count. No text is placed inside the panels, so nothing overlaps or is left out.
@@ -994,12 +994,12 @@ def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None =
               independent: bool = True) -> FiguresReport:
     """Draw every figure in :data:`FIGURES` that the folder's tables support into ``output``
     (default ``results_dir/figures``). A figure the data cannot support is skipped with its reason;
-    bad tables raise :class:`~codesign.errors.UserError` from :func:`~codesign.analysis.io.load`.
+    bad tables raise :class:`~codesign.errors.UserError` from :func:`~codesign.results.reader.load`.
 
     Every figure shows COMPLETE (simulated) trials only; the redundancy box plots use the study's
     quota bins when its spec has them, and they, the leg-effect and the predictor figures leave the
     spec's reference designs out (fig5 labels them). ``controller``: whose scores (None: the
-    study's first controller; ``codesign.analysis.io.load``). ``independent``: also the figures that
+    study's first controller; ``codesign.results.reader.load``). ``independent``: also the figures that
     no controller's score enters (acceleration clouds, eta against leg count, ranked configurations);
     off, they are skipped as drawn elsewhere (another controller's figures of the same folder)."""
     trials, evaluations = load(results_dir, controller)

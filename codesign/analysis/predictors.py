@@ -88,7 +88,7 @@ def predictor_table(evaluations: pd.DataFrame, metrics: str | Sequence[str] = "r
                     proxies: Sequence[str] = PROXIES, by: str = "n_legs", folds: int = 5,
                     seed: int = 0) -> pd.DataFrame:
     """The proxy comparison per task, metric and leg count (module docs). ``evaluations`` needs the
-    proxy columns (join them from trials: :func:`~codesign.analysis.io.with_designs` brings the
+    proxy columns (join them from trials: :func:`~codesign.results.reader.with_designs` brings the
     Thomson energy; the others with ``evaluations.merge(trials[["trial", ...]], on="trial")``);
     missing proxies are skipped."""
     from scipy.stats import spearmanr

@@ -3,10 +3,10 @@
 Everything is inside the file (figures as base64 PNG, videos as base64 GIF, inline CSS, no
 scripts), so it can be mailed or archived and opens offline. :func:`build_report` gathers it from
 a results folder: ``meta.json`` and ``spec.yaml`` (versions, seeds, runs and their wall time), the
-tables (:func:`~codesign.analysis.io.load`), the analysis tables (``analysis/`` when ``codesign
+tables (:func:`~codesign.results.reader.load`), the analysis tables (``analysis/`` when ``codesign
 analyze`` wrote it, else computed), the figures of :func:`~codesign.analysis.figures.write_all`,
 ``audit.parquet`` where there is one, and the best and worst trials replayed from their stored
-policies (:mod:`codesign.analysis.replay`) where the study kept them.
+policies (:mod:`codesign.posthoc.render`) where the study kept them.
 """
 
 from __future__ import annotations
@@ -212,7 +212,7 @@ def _figures(results_dir: Path, tmp: Path, n_directions: int) -> str:
 
 
 def _audit(results_dir: Path) -> str | None:
-    from codesign.analysis.audit import AUDIT_FILE
+    from codesign.posthoc.audit import AUDIT_FILE
 
     path = results_dir / AUDIT_FILE
     if not path.is_file():
@@ -224,7 +224,7 @@ def _audit(results_dir: Path) -> str | None:
         out += "<h3>summary</h3>" + _table(pd.read_parquet(summary_path), 40)
     else:
         try:
-            from codesign.analysis.audit import summarize_audit
+            from codesign.posthoc.audit import summarize_audit
 
             out += "<h3>summary</h3>" + _table(summarize_audit(audit), 40)
         except (UserError, KeyError, ValueError) as exc:
@@ -237,7 +237,7 @@ def _audit(results_dir: Path) -> str | None:
 
 def _videos(results_dir: Path, trials: pd.DataFrame, spec: dict, tmp: Path, fps: int, size: tuple[int, int],
             progress: Callable[[str], None] | None) -> str:
-    from codesign.analysis.replay import render_trial
+    from codesign.posthoc.render import render_trial
     from codesign.control.render import opengl_available
     from codesign.results.paths import policy_path
 
@@ -274,8 +274,9 @@ def build_report(results_dir: str | os.PathLike, *, videos: bool = True, video_f
                  progress: Callable[[str], None] | None = None) -> str:
     """The HTML text of the report on the study in ``results_dir`` (see the module docs)."""
 
-    from codesign.analysis.io import fake_notice, load
-    from codesign.results.store import SPEC_FILE, read_meta
+    from codesign.results.reader import fake_notice, load
+    from codesign.results.folder import read_meta
+    from codesign.results.store import SPEC_FILE
 
     results_dir = Path(results_dir)
     trials, evaluations = load(results_dir)

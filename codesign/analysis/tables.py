@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from codesign.analysis.io import sampled, with_designs, write_table
+from codesign.results.reader import sampled, with_designs, write_table
 from codesign.analysis.pareto import pareto_front
 from codesign.analysis.models import ETA_AT, leg_effects
 from codesign.analysis.predictors import PROXIES, predictor_table
@@ -57,7 +57,7 @@ def analyze(trials: pd.DataFrame, evaluations: pd.DataFrame, *, metrics: Sequenc
             range: tuple[float, float] | None = None, quotas: Binning | None = None, n_boot: int = 1000,
             seed: int = 0, maximize: Sequence[str] = (), minimize: Sequence[str] = (),
             eta_at: Sequence[float] = ETA_AT, alpha: float = ALPHA) -> Analysis:
-    """The analysis of one study's ``(trials, evaluations)`` (as :func:`~codesign.analysis.io.load` gives).
+    """The analysis of one study's ``(trials, evaluations)`` (as :func:`~codesign.results.reader.load` gives).
 
     - ``correlations``: :func:`~codesign.analysis.stats.correlations` of eta with each of ``metrics``
       (default: the task metrics with finite values) per task and leg count, pooled too.

@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from codesign.errors import UserError
     from codesign.morphology import parse
     from codesign.sim.tasks import default_config
-    from codesign.study.config import parse_assignments
+    from codesign.config import parse_assignments
 
     if args.episodes < 1:
         raise UserError(f"--episodes must be >= 1, got {args.episodes}")

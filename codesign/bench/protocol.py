@@ -38,7 +38,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _variant(text: str) -> tuple[str, dict]:
-    from codesign.study.config import parse_assignments
+    from codesign.config import parse_assignments
 
     if text in ("study", "current"):
         return text, {}
@@ -61,7 +61,7 @@ def select_panel(trials, evaluations, task: str, size: int, eta: tuple[float, fl
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from codesign.analysis.io import load, morphology_of
+    from codesign.results.reader import load, morphology_of
     from codesign.control.pipeline import task_config
     from codesign.control.policy import SharedLegPolicy
     from codesign.control.training import TrainConfig, evaluate, start_params, train

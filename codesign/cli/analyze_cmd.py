@@ -79,17 +79,17 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from codesign.analysis import analyze, load, write_analysis
-    from codesign.analysis.io import fake_notice
+    from codesign.results.reader import fake_notice
     from codesign.analysis.models import ETA_AT
     from codesign.analysis.stats import study_binning
     from codesign.analysis.tables import ANALYSIS_DIR, TABLES
 
     import pandas as pd
 
-    from codesign.analysis.io import ALL, controllers
+    from codesign.results.reader import ALL, controllers
 
     trials, evaluations = load(args.results_dir, ALL)
-    from codesign.analysis.io import default_controller
+    from codesign.results.reader import default_controller
 
     names = (controllers(evaluations) or [default_controller(args.results_dir)]) if args.controller == ALL \
         else [args.controller]

@@ -40,8 +40,8 @@ def _legs(text: str | None) -> tuple[int, ...] | None:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from codesign.analysis.calibration import compare_controllers
-    from codesign.analysis.io import ALL, load
+    from codesign.posthoc.calibration import compare_controllers
+    from codesign.results.reader import ALL, load
     from codesign.errors import UserError
     from codesign.sim.metrics import METRICS
 
@@ -65,13 +65,15 @@ def run(args: argparse.Namespace) -> int:
     if args.compare is not None:
         return _compare(args)
 
-    from codesign.analysis.audit import AUDIT_FILE, SUMMARY_FILE, AuditConfig, write_audit
+    from codesign.analysis.audit_figures import write_audit_figures
+    from codesign.posthoc.audit import AUDIT_FILE, SUMMARY_FILE, AuditConfig, write_audit
 
     cfg = AuditConfig.given(size=args.size, seed=args.seed, budget_factor=args.budget_factor,
                             mpc_episodes=args.mpc_episodes, mpc_samples=args.mpc_samples,
                             mpc_horizon_s=args.mpc_horizon_s, mpc_knots=args.mpc_knots,
                             tasks=tuple(args.task) if args.task else None, leg_counts=_legs(args.legs))
-    _, summary = write_audit(args.results, cfg, progress=lambda m: print(m, file=sys.stderr, flush=True))
+    df, summary = write_audit(args.results, cfg, progress=lambda m: print(m, file=sys.stderr, flush=True))
+    write_audit_figures(df, args.results)
     root = Path(args.results)
     if args.json:
         print(summary.to_json(orient="records"))

@@ -19,9 +19,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from codesign.analysis.calibration import calibrate, calibration_figure, calibration_table
+    from codesign.analysis.audit_figures import calibration_figure
+    from codesign.posthoc.calibration import calibrate, calibration_table
     from codesign.results.store import write_table
-    from codesign.study.config import parse_assignments
+    from codesign.config import parse_assignments
 
     import pyarrow as pa
 

@@ -20,7 +20,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from codesign.study.replay import replay_episodes
+    from codesign.posthoc.episodes import replay_episodes
 
     summary = replay_episodes(args.results, args.controller, tasks=tuple(args.task) if args.task else None,
                               limit=args.limit, progress=lambda m: print(m, file=sys.stderr, flush=True))

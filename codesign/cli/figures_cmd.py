@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from codesign.analysis.figures import FIGURES, write_all
-    from codesign.analysis.io import fake_notice
+    from codesign.results.reader import fake_notice
     from codesign.analysis.style import FORMATS
     from codesign.errors import UserError
 
@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"codesign figures: warning: {fake}", file=sys.stderr)
     from pathlib import Path
 
-    from codesign.analysis.io import ALL, controllers, default_controller, load
+    from codesign.results.reader import ALL, controllers, default_controller, load
 
     first = default_controller(args.results_dir)
     names = controllers(load(args.results_dir, ALL)[1]) if args.controller == ALL else [args.controller]

@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     import pandas as pd
 
     from codesign.analysis import load, sampled, with_designs
-    from codesign.analysis.io import fake_notice
+    from codesign.results.reader import fake_notice
     from codesign.analysis.power import power_table, quota_section
     from codesign.analysis.stats import Binning, binning_note, study_binning
     from codesign.errors import UserError

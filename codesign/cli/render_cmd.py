@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.policy:
         raise UserError("--policy and --trial exclude each other: --trial uses the policy the study stored")
-    from codesign.analysis.replay import render_trial
+    from codesign.posthoc.render import render_trial
 
     shown = render_trial(Path(args.spec), args.trial, args.output, task=args.task, seed=args.seed,
                          episode=args.episode, frames=args.frames, fps=args.fps, size=size, warn=_note)

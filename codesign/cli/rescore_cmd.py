@@ -26,18 +26,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from codesign.errors import UserError
-    from codesign.study.config import parse_assignments
-    from codesign.study.rescore import rescore
+    from codesign.config import parse_assignments
+    from codesign.posthoc.rescore import rescore
 
     if args.workers < 1:
         raise UserError(f"--workers: a positive integer, got {args.workers}")
     executor = None
     if args.workers > 1 or args.address is not None:
         from codesign.study.evaluators import SimEvaluator
+        from codesign.plugins import load_plugins
         from codesign.study.executors import make_executor
         from codesign.study.spec import ExecutorSpec
 
-        executor = make_executor(ExecutorSpec(type="ray", address=args.address, workers=args.workers), SimEvaluator(nthread=1))
+        executor = make_executor(ExecutorSpec(type="ray", address=args.address, workers=args.workers), SimEvaluator(nthread=1),
+                                 worker_setup=load_plugins)
     try:
         summary = rescore(args.results, args.controller, name=args.name, settings=parse_assignments(args.setting, "--setting"),
                           tasks=tuple(args.task) if args.task else None, limit=args.limit, order=args.order, executor=executor,

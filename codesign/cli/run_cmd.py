@@ -66,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
     import optuna
 
     from codesign.study.driver import run_study
+    from codesign.plugins import load_plugins
     from codesign.study.executors import make_executor
 
     # Optuna's own INFO line per trial repeats the progress line; quiet for this command only.
@@ -74,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
 
     # The executor is made here, not in the driver, so that the signal handlers go in after
     # ray.init: Ray's C++ failure handler would otherwise catch SIGTERM and print a stack dump.
-    executor = make_executor(spec.executor, evaluator) if spec.needs_simulation else None
+    executor = make_executor(spec.executor, evaluator, worker_setup=load_plugins) if spec.needs_simulation else None
     stopper = _stop_on_signal()
     try:
         with stopper:
@@ -108,10 +109,12 @@ def _stopped(signum: int | None, args: argparse.Namespace, output_dir: Path) -> 
 
 def _audit(spec) -> None:
     """The spec's ``audit:`` section, run once the study's trials are done (it resumes like the study)."""
-    from codesign.analysis.audit import AuditConfig, write_audit
+    from codesign.analysis.audit_figures import write_audit_figures
+    from codesign.posthoc.audit import AuditConfig, write_audit
 
     cfg = AuditConfig.from_spec(spec.audit)
     df, _ = write_audit(spec.output_dir, cfg, progress=lambda m: print(m, file=sys.stderr, flush=True))
+    write_audit_figures(df, spec.output_dir)
     print(f"{spec.name}: audit of {df.trial.nunique()} bodies written to {spec.output_dir / 'audit.parquet'}")
 
 

@@ -60,7 +60,7 @@ def _pareto_size(values) -> int:
 def _quota_fill(df, quotas: Any, ctx) -> dict[str, Any]:
     """Quota slots taken per leg count and bin, counted by the driver's own rules (:class:`Pruning`)
     over the COMPLETE and RUNNING trials, the reference designs left out as the driver leaves them."""
-    from codesign.study.config import build
+    from codesign.config import build
     from codesign.study.pruning import Pruning
     from codesign.study.spec import PruneSpec
 
@@ -83,12 +83,12 @@ def _quota_fill(df, quotas: Any, ctx) -> dict[str, Any]:
 def summarise(directory: Path) -> dict[str, Any]:
     """The folder's summary; ``problems`` lists one line per damaged file that could not be worked
     around, ``notes`` the ones read from the journal instead (see :mod:`codesign.results.folder`)."""
-    from codesign.analysis.io import ALL, load
+    from codesign.results.reader import ALL, load
     from codesign.errors import UserError
     from codesign.results.folder import read_meta, read_spec
     from codesign.results.schema import INTERRUPTED_MESSAGE, TRIAL_STATES
     from codesign.results.store import SPEC_FILE, TRIALS_FILE
-    from codesign.study.config import Context
+    from codesign.config import Context
 
     if not directory.is_dir():
         raise UserError(f"{directory}: a results folder, got no such folder")
@@ -226,7 +226,7 @@ def _training_summary(ev) -> dict[str, Any] | None:
 def _audit_summary(directory: Path) -> list[dict[str, Any]] | None:
     import pandas as pd
 
-    from codesign.analysis.audit import SUMMARY_FILE
+    from codesign.posthoc.audit import SUMMARY_FILE
 
     path = directory / SUMMARY_FILE
     if not path.is_file():
@@ -234,7 +234,7 @@ def _audit_summary(directory: Path) -> list[dict[str, Any]] | None:
     keep = ("task", "n_legs", "bodies", "spearman_long_tracking_error_mps", "median_gap_long_tracking_error_mps",
             "beaten_by_long_tracking_error_mps", "spearman_reseed_tracking_error_mps", "spearman_mpc_tracking_error_mps",
             "beaten_by_mpc_tracking_error_mps", "eta_spearman_study_tracking_error_mps", "eta_spearman_mpc_tracking_error_mps")
-    from codesign.analysis.io import _read
+    from codesign.results.reader import _read
 
     df = _read(path)
     return [{k: (None if pd.isna(r[k]) else r[k]) for k in keep if k in r} for r in df.to_dict("records")]

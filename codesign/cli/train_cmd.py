@@ -66,7 +66,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _overrides(items: list[str], flag: str = "--set") -> dict:
-    from codesign.study.config import parse_assignments
+    from codesign.config import parse_assignments
 
     return parse_assignments(items, flag)
 

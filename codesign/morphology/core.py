@@ -12,7 +12,7 @@ import numpy as np
 
 from codesign.errors import MorphologyError
 
-__all__ = ["Morphology", "DEFAULT_FORCE_LIMIT_N", "MIN_LEGS"]
+__all__ = ["Morphology", "DEFAULT_FORCE_LIMIT_N", "MIN_LEGS", "check_leg_limit"]
 
 #: Peak thrust of one Argus leg actuator (paper, Mechanical design).
 DEFAULT_FORCE_LIMIT_N = 375.0
@@ -161,3 +161,12 @@ class Morphology:
         f = self.force_limits
         limits = f"{f[0]:g} N" if np.all(f == f[0]) else f"{f.min():g}-{f.max():g} N"
         return f"Morphology(name={self.name!r}, n_legs={self.n_legs}, force_limits={limits}, min_angle={math.degrees(self.min_leg_angle_rad()):.1f} deg)"
+
+
+def check_leg_limit(n: int, what: str) -> None:
+    """Refuse a leg count over the limit before any (n, n) pairwise array is made (thomson:100000 asks for 224 GiB)."""
+    from codesign.limits import LIMITS
+
+    lim = LIMITS["legs"]
+    if n > lim.value:
+        raise MorphologyError(f"{what}: leg count must be at most {lim.value} ({lim.how()}), got {n}")

@@ -27,7 +27,7 @@ import numpy as np
 from scipy import optimize
 
 from codesign.errors import MorphologyError
-from codesign.morphology.core import Morphology
+from codesign.morphology.core import Morphology, check_leg_limit
 
 __all__ = [
     "POLYHEDRA",
@@ -187,7 +187,7 @@ def thomson(n: int, seed: int = 0, n_starts: int = 12) -> Morphology:
     reach the published minimum to 1e-8.
     """
     n = _check_count(n, "thomson")
-    _check_leg_limit(n, "thomson")  # its energy and gradient hold (n, n, 3) arrays
+    check_leg_limit(n, "thomson")  # its energy and gradient hold (n, n, 3) arrays
     if n_starts < 1:
         raise MorphologyError(f"thomson: n_starts must be >= 1, got {n_starts}")
     energy, raw = _thomson_cached(n, int(seed), int(n_starts))
@@ -304,17 +304,8 @@ def _count_arg(token: str, what: str) -> int:
     """A spec's leg count, within the limit (the Python functions take any size; a SPEC string or file,
     which any user can type, is bounded before its (n, n) pairwise arrays are made)."""
     value = _check_count(token, what)
-    _check_leg_limit(value, what)
+    check_leg_limit(value, what)
     return value
-
-
-def _check_leg_limit(n: int, what: str) -> None:
-    """Refuse a leg count over the limit before any (n, n) pairwise array is made (thomson:100000 asks for 224 GiB)."""
-    from codesign.limits import LIMITS
-
-    lim = LIMITS["legs"]
-    if n > lim.value:
-        raise MorphologyError(f"{what}: leg count must be at most {lim.value} ({lim.how()}), got {n}")
 
 
 #: Seeds go to numpy's SeedSequence, which takes integers >= 0; the study's seeds stop at 2**32 - 1.

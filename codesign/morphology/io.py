@@ -18,7 +18,7 @@ import numpy as np
 
 from codesign.errors import MorphologyError
 from codesign.fileio import atomic_path, atomic_write_text
-from codesign.morphology.core import DEFAULT_FORCE_LIMIT_N, Morphology
+from codesign.morphology.core import DEFAULT_FORCE_LIMIT_N, Morphology, check_leg_limit
 
 __all__ = ["load", "save", "FORMATS"]
 
@@ -100,9 +100,8 @@ def load(path: str | Path) -> Morphology:
 
 
 def _check_legs(path: Path, n: int) -> None:
-    from codesign.morphology.generators import _check_leg_limit
 
-    _check_leg_limit(n, str(path))
+    check_leg_limit(n, str(path))
 
 
 def save(morphology: Morphology, path: str | Path) -> Path:

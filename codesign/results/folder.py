@@ -145,7 +145,7 @@ def read_spec(directory: str | Path) -> dict[str, Any]:
     """The resolved spec (spec.yaml) of a results folder as plain data; missing or damaged: a UserError."""
     import yaml
 
-    from codesign.study.config import Context, read_yaml
+    from codesign.config import Context, read_yaml
 
     path = Path(directory) / SPEC_FILE
     if not path.is_file():

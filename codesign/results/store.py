@@ -45,7 +45,7 @@ from codesign.results.schema import (
 
 __all__ = [
     "TRIALS_FILE", "EVALUATIONS_FILE", "SPEC_FILE", "META_FILE", "ResultStore", "trials_table",
-    "evaluations_table", "learning_curves_table", "LEARNING_CURVES_FILE", "write_table", "write_text", "read_meta",
+    "evaluations_table", "learning_curves_table", "LEARNING_CURVES_FILE", "write_table", "write_text",
     "RESCORED_FILE", "evaluation_rows", "conform", "merge_rescored", "EPISODES_FILE", "episodes_table", "add_episodes",
 ]
 
@@ -84,13 +84,6 @@ def write_text(text: str, path: str | Path) -> None:
 def write_meta(directory: str | Path, meta: Mapping[str, Any]) -> None:
     """Write a results folder's meta.json atomically."""
     write_text(json.dumps(dict(meta), indent=2, sort_keys=True) + "\n", Path(directory) / META_FILE)
-
-
-def read_meta(directory: str | Path) -> dict[str, Any]:
-    """meta.json of a results folder, or {} when there is none yet (a damaged one: a one-line UserError)."""
-    from codesign.results.folder import read_meta as read
-
-    return read(directory)
 
 
 def _utc(dt: datetime | None) -> datetime | None:

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from codesign.limits import MEMORY_FRACTION, available_memory_bytes, batch_bytes, exceeds
-from codesign.study.config import Context, Raw
+from codesign.config import Context, Raw
 
 __all__ = ["check_run_values", "check_option_type", "check_storage_url", "check_output"]
 

@@ -57,6 +57,7 @@ from codesign.results.schema import (
     INTERRUPTED_MESSAGE,
     STUDY_ATTR,
 )
+from codesign.results.folder import read_meta
 from codesign.results.store import (
     EVALUATIONS_FILE,
     LEARNING_CURVES_FILE,
@@ -64,14 +65,13 @@ from codesign.results.store import (
     SPEC_FILE,
     TRIALS_FILE,
     ResultStore,
-    read_meta,
 )
 from codesign.study.evaluators import Evaluator
 from codesign.study.executors import Executor, Job, make_executor
 from codesign.study.executors.base import error_message, full_traceback
 from codesign.study.progress import Counts, Progress
 from codesign.study.pruning import Pruning
-from codesign.study.config import to_plain
+from codesign.config import to_plain
 from codesign.study.spec import StudySpec, derive_seed, make_sampler
 from codesign.study.storage import (
     JOURNAL_FILE,
@@ -694,7 +694,7 @@ def _readable(trial: Any, attrs: dict[str, Any]) -> None:
 
 
 def _plain(value: Any) -> Any:
-    from codesign.study.config import thaw
+    from codesign.config import thaw
 
     return thaw(value)
 

@@ -46,7 +46,7 @@ from codesign.morphology import (
     squashed,
     thomson,
 )
-from codesign.study.config import (
+from codesign.config import (
     LOADER_ONLY, NOTHING, SECTION_CONFIG, Check, Context, RelativeContext, build, check_seed, invalid, python_input, read_yaml,
     section, to_plain, unknown_key, validate, yaml_fields,
 )

@@ -27,7 +27,7 @@ from codesign.errors import SpecError, UserError, did_you_mean
 from codesign.isotropy import DEFAULT_DIRECTIONS, SURROGATE_METRICS
 from codesign.sim.metrics import METRICS
 from codesign.sim.tasks import TASK_NAMES  # imports without MuJoCo, so validating a spec stays light
-from codesign.study.config import (
+from codesign.config import (
     LOADER_ONLY, NOTHING, SEED_MAX, Check, Context, Raw, YAMLRefusal, build, check_seed, invalid, load_yaml_text,
     read_yaml, section, thaw, to_plain, unknown_key, validate,
 )
@@ -329,7 +329,7 @@ class EvaluationSpec:
 @section
 @dataclass(frozen=True)
 class AuditSpec:
-    """``codesign audit`` run at the end of the study (see ``codesign.analysis.audit``)."""
+    """``codesign audit`` run at the end of the study (see ``codesign.posthoc.audit``)."""
 
     size: Annotated[int, Check(_at_least(1))] = 3
     seed: Annotated[int, Check(check_seed)] = 0

@@ -10,10 +10,12 @@ from __future__ import annotations
 import glob
 import os
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from codesign.errors import UserError
-from codesign.study.spec import StudySpec
+
+if TYPE_CHECKING:  # annotations only: the spec module imports the checks that import this one
+    from codesign.study.spec import StudySpec
 
 __all__ = ["JOURNAL_FILE", "LOCK_FILE", "journal_path", "open_storage", "driver_pid", "DriverLock", "folder_lock",
            "clear_stale_journal_lock", "repair_journal_tail", "masked_url"]

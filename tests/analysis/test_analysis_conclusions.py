@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +10,6 @@ import optuna
 import pandas as pd
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "study"))
 from study_fixtures import write_spec  # noqa: E402
 
 from codesign.analysis.conclusions import ETA_FIXED, conclusions, markdown, verdicts  # noqa: E402

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from codesign.errors import UserError
 from codesign.morphology import Morphology, parse
-from codesign.study.config import load_yaml_text
+from codesign.config import load_yaml_text
 from codesign.study.spec import StudySpec, load_spec
 
 #: Peak of traced allocations allowed per input: far below the issue's 2 GiB goal, far above what

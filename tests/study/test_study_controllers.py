@@ -124,7 +124,7 @@ def test_a_study_scores_every_body_under_every_controller(tmp_path):
     assert (got["objective_plan.tracking_error_mps"] == flat["plan"].loc[got.index]).all()
     assert not (flat["cmaes"] == flat["plan"]).all()
     # The analysis loader gives the first controller's rows by default, any other by name.
-    from codesign.analysis.io import ALL, load
+    from codesign.results.reader import ALL, load
 
     assert set(load(spec.output_dir)[1].controller) == {"cmaes"}
     assert set(load(spec.output_dir, "plan")[1].controller) == {"plan"}
@@ -134,7 +134,7 @@ def test_a_study_scores_every_body_under_every_controller(tmp_path):
 
 
 def test_tables_without_a_controller_column_are_cmaes_rows(tmp_path):
-    from codesign.analysis.io import load
+    from codesign.results.reader import load
 
     trials, evals = load("results/redundancy-small-v2")
     assert set(evals.controller) == {"cmaes"} and len(evals) == evals.groupby(["trial", "task"]).ngroups

@@ -203,7 +203,7 @@ def test_kill_loop_never_loses_duplicates_or_hangs(tmp_path):
     """kill -9 the driver at staggered times, resume each time; in the end every trial is done once."""
     import numpy as np
 
-    from codesign.analysis.io import load
+    from codesign.results.reader import load
 
     path = write_spec(tmp_path, "n_trials: 40\ntasks: [flat]\n")
     script = tmp_path / "drive.py"

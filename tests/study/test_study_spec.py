@@ -91,7 +91,7 @@ def test_overrides_set_nested_and_indexed_keys_as_yaml(tmp_path):
 
 
 def test_apply_overrides_leaves_the_input_alone(tmp_path):
-    from codesign.study.config import Context
+    from codesign.config import Context
 
     data = {"a": {"b": 1}}
     out = apply_overrides(data, ["a.b=2", "c.d=x"], Context("f.yaml", tmp_path))

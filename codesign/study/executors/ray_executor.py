@@ -16,7 +16,7 @@ import logging
 import math
 import os
 import sys
-from typing import Any
+from typing import Any, Callable
 
 from codesign.errors import UserError
 from codesign.study.evaluators import Evaluator
@@ -65,13 +65,12 @@ def _check_loopback(ray: Any) -> None:
                         "importing ray, or start a cluster yourself and give its address")
 
 
-def _run_on_node(evaluator: Evaluator, job: Job) -> Outcome:
+def _run_on_node(evaluator: Evaluator, job: Job, worker_setup: Callable[[], object] | None) -> Outcome:
     import ray
 
-    from codesign.plugins import load_plugins
-
     try:
-        load_plugins()  # a worker process registers the same plug-ins as the driver that made the job
+        if worker_setup is not None:
+            worker_setup()  # e.g. the same plug-ins as the driver that made the job (idempotent per process)
     except Exception as exc:  # noqa: BLE001 (a plug-in that fails on this node fails the trial, named)
         return Outcome(job.number, None, error_message(exc), ray.get_runtime_context().get_node_id(), 0.0,
                        full_traceback(exc))
@@ -84,10 +83,12 @@ class RayExecutor(Executor):
       address: Ray cluster address, or ``None`` for a new local instance.
       workers: jobs in flight at most (``None``: cluster CPUs / cpus_per_trial, at least 1).
       cpus_per_trial: CPUs Ray reserves for each job.
+      worker_setup: a picklable callable each job calls in its worker before it runs (the command
+        line's: :func:`codesign.plugins.load_plugins`); it must be cheap when repeated.
     """
 
     def __init__(self, evaluator: Evaluator, address: str | None = None, workers: int | None = None,
-                 cpus_per_trial: float = 1.0) -> None:
+                 cpus_per_trial: float = 1.0, worker_setup: Callable[[], object] | None = None) -> None:
         if not isinstance(evaluator, Evaluator):
             raise TypeError(f"evaluator must be an Evaluator, got {type(evaluator).__name__}")
         if address is not None and (not isinstance(address, str) or not address):
@@ -122,6 +123,7 @@ class RayExecutor(Executor):
         self._cpus_per_trial = float(cpus_per_trial)
         self._remote = ray.remote(num_cpus=cpus_per_trial, max_retries=0)(_run_on_node)
         self._evaluator = ray.put(evaluator)
+        self._worker_setup = worker_setup
         self._pending: dict[Any, Job] = {}
 
     @property
@@ -136,7 +138,7 @@ class RayExecutor(Executor):
         gpus = float(job.resources.get("gpus", 0.0))
         remote = self._remote if (cpus, gpus) == (self._cpus_per_trial, 0.0) else \
             self._remote.options(num_cpus=cpus, num_gpus=gpus)
-        self._pending[remote.remote(self._evaluator, job)] = job
+        self._pending[remote.remote(self._evaluator, job, self._worker_setup)] = job
 
     def wait(self, timeout_s: float | None = None) -> list[Outcome]:
         if not self._pending:

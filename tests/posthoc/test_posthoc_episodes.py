@@ -11,7 +11,7 @@ import pytest
 from codesign.errors import UserError
 from codesign.study.driver import run_study
 from codesign.study.evaluators import FakeEvaluator, SimEvaluator
-from codesign.study.replay import replay_episodes, replay_plan
+from codesign.posthoc.episodes import replay_episodes, replay_plan
 from codesign.study.spec import load_spec
 
 from study_fixtures import write_spec
@@ -47,7 +47,7 @@ def folder(study, tmp_path):
 
 
 def test_replayed_episodes_are_the_study_evaluation(folder):
-    from codesign.analysis.io import load, load_episodes
+    from codesign.results.reader import load, load_episodes
 
     summary = replay_episodes(folder)
     _, evals = load(folder)
@@ -67,7 +67,7 @@ def test_replayed_episodes_are_the_study_evaluation(folder):
 
 
 def test_a_replay_in_parts_resumes(folder):
-    from codesign.analysis.io import load_episodes
+    from codesign.results.reader import load_episodes
 
     bodies = replay_plan(folder)[3].trial.nunique()
     first = replay_episodes(folder, limit=1)
@@ -88,7 +88,7 @@ def test_a_replay_that_differs_from_the_study_row_stops_and_writes_nothing(folde
 
 def test_the_mixed_model_reads_replayed_episodes(folder):
     from codesign.analysis.conclusions import episode_rows
-    from codesign.analysis.io import load, load_episodes
+    from codesign.results.reader import load, load_episodes
 
     _, evals = load(folder)
     without = episode_rows(evals.assign(controller_record=None))

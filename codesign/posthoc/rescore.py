@@ -62,7 +62,7 @@ def rescore_plan(results_dir: str | Path, controller: str, *, name: str | None =
     import numpy as np
     import pandas as pd
 
-    from codesign.analysis.io import ALL, load
+    from codesign.results.reader import ALL, load
     from codesign.results.store import RESCORED_FILE
     from codesign.study.spec import derive_seed, load_spec
 
@@ -140,11 +140,12 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from codesign.analysis.io import morphology_of
+    from codesign.results.reader import morphology_of
     from codesign.environment import environment_id, numerical_environment, resume_note, worker_note
     from codesign.results.store import (
-        EVALUATIONS_FILE, RESCORED_FILE, conform, evaluation_rows, merge_rescored, read_meta, write_meta, write_table,
+        EVALUATIONS_FILE, RESCORED_FILE, conform, evaluation_rows, merge_rescored, write_meta, write_table,
     )
+    from codesign.results.folder import read_meta
     from codesign.study.evaluators import SimEvaluator
     from codesign.study.executors import Job, SerialExecutor
 

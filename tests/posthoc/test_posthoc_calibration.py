@@ -4,18 +4,15 @@ one set of settings per name, one writer per folder; and the per-leg-count table
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import optuna
 import pandas as pd
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "study"))
 from study_fixtures import write_spec  # noqa: E402
 
-from codesign.analysis.calibration import (  # noqa: E402
+from codesign.posthoc.calibration import (  # noqa: E402
     CALIBRATION_COLUMNS, calibrate, calibration_table, compare_controllers,
 )
 from codesign.errors import UserError  # noqa: E402

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from codesign.analysis.audit import AUDIT_FILE, AuditConfig, run_audit, select_panel, summarize_audit
+from codesign.posthoc.audit import AUDIT_FILE, AuditConfig, run_audit, select_panel, summarize_audit
 from codesign.errors import UserError
 
 SPACE = """\
@@ -230,7 +230,7 @@ def test_summary_asks_whether_the_eta_trend_is_the_bodies_or_the_controllers(tmp
     import numpy as np
     import pandas as pd
 
-    from codesign.analysis.audit import eta_figure
+    from codesign.analysis.audit_figures import eta_figure
 
     eta = np.linspace(0.3, 0.9, 6)
     rows = pd.DataFrame({"trial": range(6), "task": "flat", "n_legs": 12, "eta": eta,
@@ -249,18 +249,18 @@ def test_audit_figures_say_how_many_episodes_and_join_no_bodies(tmp_path, monkey
     import numpy as np
     import pandas as pd
 
-    import codesign.analysis.audit as audit
+    import codesign.analysis.audit_figures as audit_figures
 
     drawn = []
-    real = audit._save
-    monkeypatch.setattr(audit, "_save", lambda fig, path, **kw: (drawn.append(fig), real(fig, path, **kw))[1])
+    real = audit_figures._save
+    monkeypatch.setattr(audit_figures, "_save", lambda fig, path, **kw: (drawn.append(fig), real(fig, path, **kw))[1])
     eta = np.linspace(0.3, 0.9, 6)
     rows = pd.DataFrame({"trial": range(6), "task": "flat", "n_legs": [12, 12, 20, 20, 32, 32], "eta": eta,
                          "eval_episodes": 32, "config": "size=2,seed=0,factor=10,mpc=4x16@0.6,legs=all",
                          "study_tracking_error_mps": 0.9 - 0.8 * eta, "mpc_tracking_error_mps": 0.7 - 0.8 * eta,
                          "studypol_tracking_error_mps": 0.9 - 0.8 * eta, "long_tracking_error_mps": 0.88 - 0.8 * eta})
-    audit.audit_figure(rows, tmp_path / "a.png")
-    audit.eta_figure(rows, tmp_path / "e.png")
+    audit_figures.audit_figure(rows, tmp_path / "a.png")
+    audit_figures.eta_figure(rows, tmp_path / "e.png")
     panels, eta_fig = drawn
     long_ax, mpc_ax = panels.axes
     assert long_ax.get_xlabel().endswith("on 32 episodes") and long_ax.get_ylabel().endswith("32 episodes")

@@ -66,7 +66,7 @@ def trial_morphology(results_dir: Path, trial: int, meta: dict):
     if path.is_file():
         import pandas as pd
 
-        from codesign.analysis.io import morphology_of
+        from codesign.results.reader import morphology_of
 
         rows = pd.read_parquet(path, columns=["trial", "morphology", "generator", "directions", "force_limits"])
         rows = rows[rows["trial"] == trial]

@@ -409,7 +409,7 @@ def write_table(df: pd.DataFrame, path: str | os.PathLike) -> Path:
 
 def fake_notice(results_dir: str | os.PathLike) -> str | None:
     """A warning line when the folder was made with the FAKE evaluator (made-up task metrics)."""
-    from codesign.results.store import read_meta
+    from codesign.results.folder import read_meta
 
     try:
         meta = read_meta(results_dir)

@@ -27,33 +27,14 @@ import numpy as np
 import pandas as pd
 
 from codesign.errors import UserError
+from codesign.posthoc.agreement import spearman, theil_sen
 
-__all__ = ["calibrate", "calibration_table", "calibration_figure", "compare_controllers", "CALIBRATION_COLUMNS"]
+__all__ = ["calibrate", "calibration_table", "compare_controllers", "CALIBRATION_COLUMNS"]
 
 #: Columns of ``calibration_<name>.parquet``, one row per task and leg count.
 CALIBRATION_COLUMNS = ("task", "n_legs", "bodies", "spearman", "median_gap_mps", "slope", "slope_full",
                        "median_gain_over_prior_mps", "not_worse_than_prior", "median_core_seconds")
 _EPISODES = re.compile(r"(?:^|,)mpc=(\d+)(?:,|$)")
-
-
-def _spearman(a, b) -> float:
-    from scipy.stats import spearmanr
-
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    ok = np.isfinite(a) & np.isfinite(b)
-    if ok.sum() < 3 or np.ptp(a[ok]) == 0 or np.ptp(b[ok]) == 0:
-        return math.nan
-    return float(spearmanr(a[ok], b[ok]).statistic)
-
-
-def _theil_sen(x, y) -> float:
-    from scipy.stats import theilslopes
-
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    ok = np.isfinite(x) & np.isfinite(y)
-    if ok.sum() < 3 or np.ptp(x[ok]) == 0:
-        return math.nan
-    return float(theilslopes(y[ok], x[ok]).slope)
 
 
 def _audit_episodes(config: str) -> int:
@@ -75,7 +56,7 @@ def calibrate(results_dir: str | os.PathLike, controller: str = "planner", *, na
 
 def _calibrate(results_dir: Path, controller: str, name: str | None, settings: dict[str, Any] | None,
                progress: Callable[[str], None] | None) -> pd.DataFrame:
-    from codesign.analysis.io import load, morphology_of
+    from codesign.results.reader import load, morphology_of
     from codesign.control.base import evaluate_agent, make_controller
     from codesign.control.pipeline import task_config
     from codesign.results.store import write_table
@@ -146,47 +127,12 @@ def calibration_table(bodies: pd.DataFrame) -> pd.DataFrame:
     for (task, n), g in groups:
         te, full, prior = (g[c].to_numpy(float) for c in ("tracking_error_mps", "full_tracking_error_mps",
                                                           "prior_tracking_error_mps"))
-        out.append({"task": task, "n_legs": n, "bodies": len(g), "spearman": _spearman(te, full),
-                    "median_gap_mps": float(np.nanmedian(te - full)), "slope": _theil_sen(g.eta, te),
-                    "slope_full": _theil_sen(g.eta, full), "median_gain_over_prior_mps": float(np.nanmedian(prior - te)),
+        out.append({"task": task, "n_legs": n, "bodies": len(g), "spearman": spearman(te, full),
+                    "median_gap_mps": float(np.nanmedian(te - full)), "slope": theil_sen(g.eta, te),
+                    "slope_full": theil_sen(g.eta, full), "median_gain_over_prior_mps": float(np.nanmedian(prior - te)),
                     "not_worse_than_prior": float(np.mean(te <= prior + 1e-12)),
                     "median_core_seconds": float(np.nanmedian(g.core_seconds))})
     return pd.DataFrame(out, columns=list(CALIBRATION_COLUMNS))
-
-
-def calibration_figure(bodies: pd.DataFrame, path: str | os.PathLike, name: str = "planner") -> Path:
-    """Tracking error against eta per leg count: the controller, planner-full and the prior, per body
-    (markers, not lines: each point is another body), on the same episodes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from codesign.fileio import atomic_path
-
-    legs = sorted(set(bodies.n_legs.astype(int)))
-    fig, axes = plt.subplots(1, len(legs), figsize=(3.6 * len(legs), 3.4), sharey=True, squeeze=False)
-    episodes = sorted(set(bodies.episodes.astype(int)))
-    for ax, n in zip(axes[0], legs):
-        g = bodies[bodies.n_legs == n].sort_values("eta")
-        ax.plot(g.eta, g.full_tracking_error_mps, "s", color="0.35", label="planner-full (episode's model)")
-        ax.plot(g.eta, g.tracking_error_mps, "o", color="tab:blue", label=f"{name} (nominal model)")
-        ax.plot(g.eta, g.prior_tracking_error_mps, "^", color="tab:orange", mfc="none", label="prior, zero shot")
-        ax.set_title(f"{n} legs ({len(g)} bodies)")
-        ax.set_xlabel("dynamic isotropy eta")
-        ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("tracking error, m/s (lower is better)")
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=3, frameon=False)
-    fig.suptitle(f"{name} against planner-full on the audit panel ({'/'.join(map(str, episodes))} held-out episodes "
-                 "per body)", fontsize=10)
-    fig.tight_layout(rect=(0, 0.1, 1, 0.95))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=130, format="png")
-    plt.close(fig)
-    return path
 
 
 def compare_controllers(evaluations: pd.DataFrame, a: str, b: str, metric: str = "tracking_error_mps") -> pd.DataFrame:
@@ -203,8 +149,8 @@ def compare_controllers(evaluations: pd.DataFrame, a: str, b: str, metric: str =
     out = []
     for (task, n), g in wide.groupby(["task", "n_legs"], sort=True):
         diff = g[b].to_numpy(float) - g[a].to_numpy(float)
-        out.append({"task": task, "n_legs": int(n), "bodies": len(g), f"spearman_{metric}": _spearman(g[a], g[b]),
+        out.append({"task": task, "n_legs": int(n), "bodies": len(g), f"spearman_{metric}": spearman(g[a], g[b]),
                     f"median_diff_{metric}": float(np.median(diff)),
                     "b_better": float(np.mean(diff > 0 if higher else diff < 0)),
-                    f"slope_{a}": _theil_sen(g.eta, g[a]), f"slope_{b}": _theil_sen(g.eta, g[b]), "a": a, "b": b})
+                    f"slope_{a}": theil_sen(g.eta, g[a]), f"slope_{b}": theil_sen(g.eta, g[b]), "a": a, "b": b})
     return pd.DataFrame(out)

@@ -47,9 +47,9 @@ import pandas as pd
 
 from codesign.control.mpc import MPCConfig
 from codesign.errors import UserError
+from codesign.posthoc.agreement import spearman, theil_sen
 
-__all__ = ["AUDIT_FILE", "SUMMARY_FILE", "AuditConfig", "select_panel", "run_audit", "summarize_audit", "audit_figure",
-           "eta_figure", "write_audit"]
+__all__ = ["AUDIT_FILE", "SUMMARY_FILE", "AuditConfig", "select_panel", "run_audit", "summarize_audit", "write_audit"]
 
 AUDIT_FILE = "audit.parquet"
 SUMMARY_FILE = "audit_summary.parquet"
@@ -158,7 +158,7 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
 
 
 def _run_audit(results_dir: Path, config: AuditConfig | None, progress: Callable[[str], None] | None) -> pd.DataFrame:
-    from codesign.analysis.io import load, morphology_of, sampled, with_designs
+    from codesign.results.reader import load, morphology_of, sampled, with_designs
     from codesign.control.io import load_policy
     from codesign.control.mpc import run_mpc
     from codesign.control.pipeline import task_config
@@ -313,17 +313,14 @@ def _run_audit(results_dir: Path, config: AuditConfig | None, progress: Callable
 
 def write_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None, *,
                 progress: Callable[[str], None] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """:func:`run_audit`, then its summary (``audit_summary.parquet``) and one figure per task
-    (``figures/audit_<task>.png``); returns (audit, summary)."""
+    """:func:`run_audit`, then its summary (``audit_summary.parquet``); returns (audit, summary).
+    The figures are :func:`codesign.analysis.audit_figures.write_audit_figures`'s."""
     from codesign.results.store import write_table
 
     root = Path(results_dir)
     df = run_audit(root, config, progress=progress)
     summary = summarize_audit(df)
     write_table(_to_arrow(summary), root / SUMMARY_FILE)
-    for task in sorted(set(df.task)):
-        audit_figure(df[df.task == task], root / "figures" / f"audit_{task}.png")
-        eta_figure(df[df.task == task], root / "figures" / f"audit_{task}_eta.png")
     return df, summary
 
 
@@ -332,7 +329,7 @@ def _check_controller(root: Path) -> None:
     one that scored the study (folders from before the record are taken as they are)."""
     import json
 
-    from codesign.results.store import read_meta
+    from codesign.results.folder import read_meta
     from codesign.study.evaluators import controller_fingerprint
 
     recorded = (read_meta(root).get("evaluator") or {}).get("controller")
@@ -384,15 +381,6 @@ def _to_arrow(df: pd.DataFrame):
     return pa.Table.from_pandas(df, preserve_index=False)
 
 
-def _spearman(a: np.ndarray, b: np.ndarray) -> float:
-    from scipy.stats import spearmanr
-
-    ok = np.isfinite(a) & np.isfinite(b)
-    if ok.sum() < 3 or np.ptp(a[ok]) == 0 or np.ptp(b[ok]) == 0:
-        return math.nan
-    return float(spearmanr(a[ok], b[ok]).statistic)
-
-
 def summarize_audit(audit: pd.DataFrame) -> pd.DataFrame:
     """Per task and leg count (and ``all``): Spearman between the study's score and each reference,
     median gap (study minus reference; positive: the reference is better for errors) and how
@@ -413,7 +401,7 @@ def summarize_audit(audit: pd.DataFrame) -> pd.DataFrame:
                     continue
                 r = g[col].to_numpy(float)
                 s = g[f"{base}_{m}"].to_numpy(float) if f"{base}_{m}" in g else study
-                row[f"spearman_{ref}_{m}"] = _spearman(study, r)
+                row[f"spearman_{ref}_{m}"] = spearman(study, r)
                 gap = (s - r) if lower else (r - s)
                 ok = np.isfinite(gap)
                 row[f"median_gap_{ref}_{m}"] = float(np.median(gap[ok])) if ok.any() else math.nan
@@ -422,153 +410,9 @@ def summarize_audit(audit: pd.DataFrame) -> pd.DataFrame:
             for src in ("study", "long", "reseed", "mpc", "prior", "rule"):
                 if f"{src}_{m}" in g:
                     v = g[f"{src}_{m}"].to_numpy(float)
-                    row[f"eta_spearman_{src}_{m}"] = _spearman(eta, v)
-                    row[f"eta_slope_{src}_{m}"] = _theil_sen(eta, v)
+                    row[f"eta_spearman_{src}_{m}"] = spearman(eta, v)
+                    row[f"eta_slope_{src}_{m}"] = theil_sen(eta, v)
         rows.append(row)
     return pd.DataFrame(rows)
 
 
-def _theil_sen(x: np.ndarray, y: np.ndarray) -> float:
-    """Median slope of ``y`` on ``x`` (robust to one odd body); NaN with fewer than 3 finite pairs."""
-    from scipy.stats import theilslopes
-
-    ok = np.isfinite(x) & np.isfinite(y)
-    if ok.sum() < 3 or np.ptp(x[ok]) == 0:
-        return math.nan
-    return float(theilslopes(y[ok], x[ok]).slope)
-
-
-def _save(fig, path: str | os.PathLike, layout: bool = True) -> Path:
-    """Write ``fig`` atomically (the format from the suffix) and close it (``layout``: tight first)."""
-    import matplotlib.pyplot as plt
-
-    from codesign.fileio import atomic_path
-
-    if layout:
-        fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=150, format=path.suffix.lstrip(".") or "png")
-    plt.close(fig)
-    return path
-
-
-def _mpc_label(audit: pd.DataFrame) -> str:
-    """``MPC`` with its planner (``64 plans, 1.2 s``) when every row used the same one."""
-    cols = ["mpc_samples", "mpc_horizon_s"]
-    if not set(cols) <= set(audit) or len(audit[cols].drop_duplicates()) != 1:
-        return "MPC"
-    samples, horizon = audit[cols].iloc[0]
-    return f"MPC ({int(samples)} plans, {float(horizon):g} s)" if np.isfinite(samples) else "MPC"
-
-
-def _figure_episodes(audit: pd.DataFrame) -> tuple[str, str]:
-    """("32 episodes", "4 episodes"): how many eval episodes the study-wide references and the MPC
-    columns were scored on (``eval_episodes``; the ``mpc=N`` of the ``config`` key), for labels."""
-    def one(values) -> str:
-        found = sorted({int(v) for v in values if v is not None and np.isfinite(v)})
-        return f"{found[0]} episodes" if len(found) == 1 else "episodes vary"
-
-    full = one(audit["eval_episodes"].to_numpy(dtype=float)) if "eval_episodes" in audit else "all episodes"
-    mpc = []
-    for key in audit["config"].astype(str) if "config" in audit else []:
-        m = re.search(r"(?:^|,)mpc=(\d+)", key)
-        mpc.append(float(m.group(1)) if m else math.nan)
-    return full, one(mpc) if mpc else "its episodes"
-
-
-def _figure_planner(audit: pd.DataFrame) -> str:
-    """The MPC label, from the planner columns or, for rows made before they existed, from the
-    ``mpc=EPISODESxPLANS@HORIZON`` part of the config key."""
-    name = _mpc_label(audit)
-    if name != "MPC" or "config" not in audit:
-        return name
-    keys = {re.search(r"mpc=\d+x(\d+)@([\d.]+)", str(k)) for k in audit["config"]}
-    keys = {(m.group(1), m.group(2)) if m else None for m in keys}
-    if len(keys) == 1 and None not in keys:
-        plans, horizon = keys.pop()
-        return f"MPC ({plans} plans, {float(horizon):g} s)"
-    return name
-
-
-def eta_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tracking_error_mps") -> Path:
-    """The audited bodies' scores against eta, coloured by leg count: the study's controller and the
-    MPC reference on the same first few eval episodes (filled and open circles), and the study's
-    controller on all its eval episodes (crosses); each body is a marker, no lines join bodies. If the
-    MPC shows the same trend, the trend is the bodies'."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
-
-    from codesign.analysis.style import label as axis_label
-    from codesign.analysis.style import leg_colors
-
-    full, few = _figure_episodes(audit)
-    fig, ax = plt.subplots(figsize=(4.6, 4.0))
-    colors = leg_colors(sorted(int(n) for n in audit["n_legs"].unique()))
-    same = f"studypol_{metric}" in audit and audit[f"studypol_{metric}"].notna().any()
-    has_mpc = f"mpc_{metric}" in audit and audit[f"mpc_{metric}"].notna().any()
-    for n, g in audit.groupby("n_legs"):
-        c = colors.get(int(n))
-        ax.plot(g["eta"], g[f"study_{metric}"], "x", color=c, ms=4, mew=0.9)
-        if same:
-            ax.plot(g["eta"], g[f"studypol_{metric}"], "o", color=c, ms=4.5)
-        if has_mpc:
-            ax.plot(g["eta"], g[f"mpc_{metric}"], "o", color=c, ms=4.5, mfc="white", mew=1.0)
-    handles = [Line2D([], [], ls="", marker="s", ms=5, color=colors[n]) for n in colors]
-    names = [f"{n} legs" for n in colors]
-    handles.append(Line2D([], [], ls="", marker="x", ms=4, mew=0.9, color="0.3"))
-    names.append(f"study's controller, {full}")
-    if same:
-        handles.append(Line2D([], [], ls="", marker="o", ms=4.5, color="0.3"))
-        names.append(f"study's controller, {few} (the MPC's)")
-    if has_mpc:
-        handles.append(Line2D([], [], ls="", marker="o", ms=4.5, color="0.3", mfc="white"))
-        names.append(f"{_figure_planner(audit)}, {few}")
-    ax.set_xlabel("dynamic isotropy η (–)")
-    ax.set_ylabel(axis_label(metric))
-    fig.legend(handles, names, fontsize=6, frameon=False, ncol=2, loc="lower center")
-    fig.tight_layout(rect=(0, 0.16, 1, 1))
-    return _save(fig, path, layout=False)
-
-
-def audit_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tracking_error_mps") -> Path:
-    """Study score against each reference, one panel per reference, coloured by leg count; each
-    axis says how many eval episodes its scores are on (the MPC panel compares both on the MPC's)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from codesign.analysis.style import label as axis_label
-    from codesign.analysis.style import leg_colors
-
-    full, few = _figure_episodes(audit)
-    refs = [(r, label) for r, label in (("long", "retrained, 10x budget"), ("reseed", "retrained, another seed"),
-                                         ("mpc", f"{_figure_planner(audit)} reference"), ("prior", "prior, zero shot"))
-            if f"{r}_{metric}" in audit and audit[f"{r}_{metric}"].notna().any()]
-    fig, axes = plt.subplots(1, len(refs), figsize=(3.4 * len(refs), 3.5), squeeze=False)
-    colors = leg_colors(sorted(int(n) for n in audit["n_legs"].unique()))
-    for ax, (ref, label) in zip(axes[0], refs):
-        x_col = "studypol" if ref == "mpc" and f"studypol_{metric}" in audit else "study"
-        episodes = few if ref == "mpc" else full
-        for n, g in audit.groupby("n_legs"):
-            ax.scatter(g[f"{x_col}_{metric}"], g[f"{ref}_{metric}"], s=22, color=colors.get(int(n)), label=f"{n} legs")
-        vals = pd.concat([audit[f"{x_col}_{metric}"], audit[f"{ref}_{metric}"]]).dropna()
-        if len(vals):
-            lo, hi = float(vals.min()), float(vals.max())
-            ax.plot([lo, hi], [lo, hi], color="0.6", lw=0.8, ls="--")
-        ax.set_xlabel(f"study's controller, {axis_label(metric)}\non {episodes}"
-                      + (" (the MPC's)" if x_col == "studypol" else ""))
-        ax.set_ylabel(f"{axis_label(metric)}, {episodes}")
-        ax.set_title(label, fontsize=9)
-    handles, names = axes[0][0].get_legend_handles_labels()
-    # One legend for the whole row (every panel has the same colours), with the diagonal's meaning.
-    handles.append(plt.Line2D([], [], color="0.6", lw=0.8, ls="--"))
-    names.append("y = x (reference scores the same)")
-    fig.legend(handles, names, fontsize=7, frameon=False, ncol=len(names), loc="lower center")
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
-    return _save(fig, path, layout=False)

@@ -46,7 +46,7 @@ def replay_plan(results_dir: str | Path, controller: str | None = None, *, tasks
     """(spec, controller name, trials table, the study rows still to replay, in trial and task order)."""
     import pandas as pd
 
-    from codesign.analysis.io import ALL, controllers, load
+    from codesign.results.reader import ALL, controllers, load
     from codesign.results.store import EPISODES_FILE
     from codesign.study.spec import load_spec
 
@@ -92,7 +92,7 @@ def replay_episodes(results_dir: str | Path, controller: str | None = None, *, t
 def _replay(root: Path, controller, tasks, limit, progress) -> ReplaySummary:
     import pyarrow as pa
 
-    from codesign.analysis.io import morphology_of
+    from codesign.results.reader import morphology_of
     from codesign.control.base import evaluate_agent, get_controller
     from codesign.control.pipeline import per_episode_record, task_config
     from codesign.results.paths import policy_path

@@ -11,7 +11,7 @@ from codesign.errors import UserError
 from codesign.study.driver import run_study
 from codesign.study.evaluators import FakeEvaluator
 from codesign.study.executors import SerialExecutor
-from codesign.study.rescore import rescore, rescore_plan
+from codesign.posthoc.rescore import rescore, rescore_plan
 from codesign.study.spec import load_spec
 
 from study_fixtures import write_spec
@@ -185,7 +185,7 @@ def test_each_rescored_row_names_the_environment_that_computed_it(study):
 
 
 def test_a_folder_another_process_writes_is_refused_and_left_alone(study):
-    from codesign.study.replay import replay_episodes
+    from codesign.posthoc.episodes import replay_episodes
     from codesign.study.storage import DriverLock
 
     root = study.output_dir

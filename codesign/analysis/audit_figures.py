@@ -1,0 +1,195 @@
+"""Figures of simulation after a study: the audit's (study score against each reference, and
+against eta) and the calibration's (a controller against planner-full per leg count)."""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["audit_figure", "eta_figure", "calibration_figure", "write_audit_figures"]
+
+
+def write_audit_figures(audit: pd.DataFrame, results_dir: str | os.PathLike) -> list[Path]:
+    """One pair of figures per audited task: ``figures/audit_<task>.png`` and ``figures/audit_<task>_eta.png``."""
+    root = Path(results_dir)
+    out = []
+    for task in sorted(set(audit.task)):
+        out.append(audit_figure(audit[audit.task == task], root / "figures" / f"audit_{task}.png"))
+        out.append(eta_figure(audit[audit.task == task], root / "figures" / f"audit_{task}_eta.png"))
+    return out
+
+
+def _save(fig, path: str | os.PathLike, layout: bool = True) -> Path:
+    """Write ``fig`` atomically (the format from the suffix) and close it (``layout``: tight first)."""
+    import matplotlib.pyplot as plt
+
+    from codesign.fileio import atomic_path
+
+    if layout:
+        fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=150, format=path.suffix.lstrip(".") or "png")
+    plt.close(fig)
+    return path
+
+
+def _mpc_label(audit: pd.DataFrame) -> str:
+    """``MPC`` with its planner (``64 plans, 1.2 s``) when every row used the same one."""
+    cols = ["mpc_samples", "mpc_horizon_s"]
+    if not set(cols) <= set(audit) or len(audit[cols].drop_duplicates()) != 1:
+        return "MPC"
+    samples, horizon = audit[cols].iloc[0]
+    return f"MPC ({int(samples)} plans, {float(horizon):g} s)" if np.isfinite(samples) else "MPC"
+
+
+def _figure_episodes(audit: pd.DataFrame) -> tuple[str, str]:
+    """("32 episodes", "4 episodes"): how many eval episodes the study-wide references and the MPC
+    columns were scored on (``eval_episodes``; the ``mpc=N`` of the ``config`` key), for labels."""
+    def one(values) -> str:
+        found = sorted({int(v) for v in values if v is not None and np.isfinite(v)})
+        return f"{found[0]} episodes" if len(found) == 1 else "episodes vary"
+
+    full = one(audit["eval_episodes"].to_numpy(dtype=float)) if "eval_episodes" in audit else "all episodes"
+    mpc = []
+    for key in audit["config"].astype(str) if "config" in audit else []:
+        m = re.search(r"(?:^|,)mpc=(\d+)", key)
+        mpc.append(float(m.group(1)) if m else math.nan)
+    return full, one(mpc) if mpc else "its episodes"
+
+
+def _figure_planner(audit: pd.DataFrame) -> str:
+    """The MPC label, from the planner columns or, for rows made before they existed, from the
+    ``mpc=EPISODESxPLANS@HORIZON`` part of the config key."""
+    name = _mpc_label(audit)
+    if name != "MPC" or "config" not in audit:
+        return name
+    keys = {re.search(r"mpc=\d+x(\d+)@([\d.]+)", str(k)) for k in audit["config"]}
+    keys = {(m.group(1), m.group(2)) if m else None for m in keys}
+    if len(keys) == 1 and None not in keys:
+        plans, horizon = keys.pop()
+        return f"MPC ({plans} plans, {float(horizon):g} s)"
+    return name
+
+
+def eta_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tracking_error_mps") -> Path:
+    """The audited bodies' scores against eta, coloured by leg count: the study's controller and the
+    MPC reference on the same first few eval episodes (filled and open circles), and the study's
+    controller on all its eval episodes (crosses); each body is a marker, no lines join bodies. If the
+    MPC shows the same trend, the trend is the bodies'."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    from codesign.analysis.style import label as axis_label
+    from codesign.analysis.style import leg_colors
+
+    full, few = _figure_episodes(audit)
+    fig, ax = plt.subplots(figsize=(4.6, 4.0))
+    colors = leg_colors(sorted(int(n) for n in audit["n_legs"].unique()))
+    same = f"studypol_{metric}" in audit and audit[f"studypol_{metric}"].notna().any()
+    has_mpc = f"mpc_{metric}" in audit and audit[f"mpc_{metric}"].notna().any()
+    for n, g in audit.groupby("n_legs"):
+        c = colors.get(int(n))
+        ax.plot(g["eta"], g[f"study_{metric}"], "x", color=c, ms=4, mew=0.9)
+        if same:
+            ax.plot(g["eta"], g[f"studypol_{metric}"], "o", color=c, ms=4.5)
+        if has_mpc:
+            ax.plot(g["eta"], g[f"mpc_{metric}"], "o", color=c, ms=4.5, mfc="white", mew=1.0)
+    handles = [Line2D([], [], ls="", marker="s", ms=5, color=colors[n]) for n in colors]
+    names = [f"{n} legs" for n in colors]
+    handles.append(Line2D([], [], ls="", marker="x", ms=4, mew=0.9, color="0.3"))
+    names.append(f"study's controller, {full}")
+    if same:
+        handles.append(Line2D([], [], ls="", marker="o", ms=4.5, color="0.3"))
+        names.append(f"study's controller, {few} (the MPC's)")
+    if has_mpc:
+        handles.append(Line2D([], [], ls="", marker="o", ms=4.5, color="0.3", mfc="white"))
+        names.append(f"{_figure_planner(audit)}, {few}")
+    ax.set_xlabel("dynamic isotropy η (–)")
+    ax.set_ylabel(axis_label(metric))
+    fig.legend(handles, names, fontsize=6, frameon=False, ncol=2, loc="lower center")
+    fig.tight_layout(rect=(0, 0.16, 1, 1))
+    return _save(fig, path, layout=False)
+
+
+def audit_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tracking_error_mps") -> Path:
+    """Study score against each reference, one panel per reference, coloured by leg count; each
+    axis says how many eval episodes its scores are on (the MPC panel compares both on the MPC's)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from codesign.analysis.style import label as axis_label
+    from codesign.analysis.style import leg_colors
+
+    full, few = _figure_episodes(audit)
+    refs = [(r, label) for r, label in (("long", "retrained, 10x budget"), ("reseed", "retrained, another seed"),
+                                         ("mpc", f"{_figure_planner(audit)} reference"), ("prior", "prior, zero shot"))
+            if f"{r}_{metric}" in audit and audit[f"{r}_{metric}"].notna().any()]
+    fig, axes = plt.subplots(1, len(refs), figsize=(3.4 * len(refs), 3.5), squeeze=False)
+    colors = leg_colors(sorted(int(n) for n in audit["n_legs"].unique()))
+    for ax, (ref, label) in zip(axes[0], refs):
+        x_col = "studypol" if ref == "mpc" and f"studypol_{metric}" in audit else "study"
+        episodes = few if ref == "mpc" else full
+        for n, g in audit.groupby("n_legs"):
+            ax.scatter(g[f"{x_col}_{metric}"], g[f"{ref}_{metric}"], s=22, color=colors.get(int(n)), label=f"{n} legs")
+        vals = pd.concat([audit[f"{x_col}_{metric}"], audit[f"{ref}_{metric}"]]).dropna()
+        if len(vals):
+            lo, hi = float(vals.min()), float(vals.max())
+            ax.plot([lo, hi], [lo, hi], color="0.6", lw=0.8, ls="--")
+        ax.set_xlabel(f"study's controller, {axis_label(metric)}\non {episodes}"
+                      + (" (the MPC's)" if x_col == "studypol" else ""))
+        ax.set_ylabel(f"{axis_label(metric)}, {episodes}")
+        ax.set_title(label, fontsize=9)
+    handles, names = axes[0][0].get_legend_handles_labels()
+    # One legend for the whole row (every panel has the same colours), with the diagonal's meaning.
+    handles.append(plt.Line2D([], [], color="0.6", lw=0.8, ls="--"))
+    names.append("y = x (reference scores the same)")
+    fig.legend(handles, names, fontsize=7, frameon=False, ncol=len(names), loc="lower center")
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    return _save(fig, path, layout=False)
+
+
+def calibration_figure(bodies: pd.DataFrame, path: str | os.PathLike, name: str = "planner") -> Path:
+    """Tracking error against eta per leg count: the controller, planner-full and the prior, per body
+    (markers, not lines: each point is another body), on the same episodes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from codesign.fileio import atomic_path
+
+    legs = sorted(set(bodies.n_legs.astype(int)))
+    fig, axes = plt.subplots(1, len(legs), figsize=(3.6 * len(legs), 3.4), sharey=True, squeeze=False)
+    episodes = sorted(set(bodies.episodes.astype(int)))
+    for ax, n in zip(axes[0], legs):
+        g = bodies[bodies.n_legs == n].sort_values("eta")
+        ax.plot(g.eta, g.full_tracking_error_mps, "s", color="0.35", label="planner-full (episode's model)")
+        ax.plot(g.eta, g.tracking_error_mps, "o", color="tab:blue", label=f"{name} (nominal model)")
+        ax.plot(g.eta, g.prior_tracking_error_mps, "^", color="tab:orange", mfc="none", label="prior, zero shot")
+        ax.set_title(f"{n} legs ({len(g)} bodies)")
+        ax.set_xlabel("dynamic isotropy eta")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("tracking error, m/s (lower is better)")
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, frameon=False)
+    fig.suptitle(f"{name} against planner-full on the audit panel ({'/'.join(map(str, episodes))} held-out episodes "
+                 "per body)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.1, 1, 0.95))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=130, format="png")
+    plt.close(fig)
+    return path
