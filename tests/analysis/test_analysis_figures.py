@@ -11,7 +11,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from codesign.analysis import figures, load, with_designs
-from codesign.analysis.style import output_paths
+from codesign.analysis.figures import _common, clouds, folder, isotropy, metrics, redundancy, training
+from codesign.analysis.style import leg_colors, output_paths, save
 from codesign.errors import UserError
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -144,14 +145,15 @@ def test_figures_are_byte_reproducible(tmp_path):
 def captured(monkeypatch):
     """The Figure objects the figure functions save (drawn, so text extents are final)."""
     figs = []
-    real = figures.save
+    real = save
 
     def keep(fig, path, formats=None):
         fig.canvas.draw()
         figs.append(fig)
         return real(fig, path, formats)
 
-    monkeypatch.setattr(figures, "save", keep)
+    for family in (clouds, isotropy, metrics, redundancy, training):  # each family saves through its own name
+        monkeypatch.setattr(family, "save", keep)
     return figs
 
 
@@ -173,7 +175,7 @@ def _overlaps(boxes):
 def test_acceleration_clouds_pick_only_simulated_trials(results_dir):
     trials, _ = load(results_dir)
     assert (trials["state"] != "COMPLETE").any()
-    _, titles = figures._cloud_choice(trials)
+    _, titles = folder._cloud_choice(trials)
     complete = set(trials.loc[trials["state"] == "COMPLETE", "trial"])
     picked = {int(t.split()[1].rstrip(":")) for t in titles}
     assert picked and picked <= complete
@@ -297,14 +299,14 @@ def test_learning_curves_start_at_the_starts_score(captured, results_dir, tmp_pa
 
 
 def test_acceleration_clouds_never_show_one_body_twice():
-    assert [p for _, p in figures._cloud_positions(1)] == [0]
-    assert [p for _, p in figures._cloud_positions(2)] == [0, 1]
-    assert [p for _, p in figures._cloud_positions(7)] == [0, 3, 6]
+    assert [p for _, p in folder._cloud_positions(1)] == [0]
+    assert [p for _, p in folder._cloud_positions(2)] == [0, 1]
+    assert [p for _, p in folder._cloud_positions(7)] == [0, 3, 6]
     trials = pd.DataFrame({"trial": [10, 11, 12, 13], "state": "COMPLETE", "n_legs": [20, 20, 32, 12],
                            "eta": [0.3, 0.6, 0.5, 0.7], "generator": "random", "morphology": "m",
                            "directions": [np.eye(3).ravel().tolist() * 2] * 4})
-    _, titles = figures._cloud_choice(trials.assign(directions=[None] * 4).assign(
-        directions=lambda d: [figures._as_morphology(f"thomson:{n}").directions.ravel().tolist() for n in d["n_legs"]]))
+    _, titles = folder._cloud_choice(trials.assign(directions=[None] * 4).assign(
+        directions=lambda d: [_common._as_morphology(f"thomson:{n}").directions.ravel().tolist() for n in d["n_legs"]]))
     numbers = [t.split()[1] for t in titles]
     assert len(numbers) == len(set(numbers)) == 4
     assert "trial 10 (lower η of 2)" in titles and "trial 13 (only body)" in titles
@@ -331,7 +333,7 @@ def test_learning_curves_say_what_the_fitness_is(captured, results_dir, tmp_path
     with_fail = pd.concat([curves, curves[curves["trial"] == curves["trial"].iloc[0]].assign(trial=failed)])
     figures.learning_curves(with_fail, tmp_path / "f.png", trials=trials)
     per_trial = len(captured[2].axes[0].lines) - curves.loc[curves["task"] == "flat", "trial"].nunique()
-    assert per_trial == len(figures.leg_colors(trials["n_legs"]))  # the medians, and no line for the FAIL trial
+    assert per_trial == len(leg_colors(trials["n_legs"]))  # the medians, and no line for the FAIL trial
 
 
 @pytest.mark.slow
@@ -343,7 +345,7 @@ def test_write_all_draws_from_complete_trials_only(results_dir, tmp_path, monkey
         seen["states"] = set(trials["state"])
         return real(trials, path, **kw)
 
-    monkeypatch.setattr(figures, "ranked_configurations", spy)
+    monkeypatch.setattr(folder, "ranked_configurations", spy)
     report = figures.write_all(results_dir, tmp_path / "f", formats=("png",), n_directions=64)
     assert seen["states"] == {"COMPLETE"}
     assert {"fig_leg_effects", "fig_predictors"} <= {p.stem for p in report.written}
@@ -351,7 +353,7 @@ def test_write_all_draws_from_complete_trials_only(results_dir, tmp_path, monkey
 
 def test_leg_colours_are_distinct_however_many_leg_counts():
     for counts in (range(4, 14, 2), range(6, 42, 2)):
-        colours = figures.leg_colors(counts)
+        colours = leg_colors(counts)
         assert len(set(colours.values())) == len(colours) == len(counts)
 
 
