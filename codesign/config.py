@@ -155,6 +155,26 @@ def _float_resolver(loader: type) -> type:
     return loader
 
 
+#: Tag of the plain scalars YAML 1.1 and 1.2 read differently: ``012`` (octal 10 in 1.1, 12 in 1.2)
+#: and ``1:00`` (60 in 1.1, text in 1.2). They are refused rather than read either way.
+_AMBIGUOUS_TAG = "tag:codesign,2025:ambiguous-number"
+_AMBIGUOUS = re.compile(r"^[-+]?0[0-9_]+$|^[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+(?:\.[0-9_]*)?$")
+#: YAML 1.2 core integers (and 0b binary), with 1.1's digit separators: no leading zeros, no base 60.
+_INT = re.compile(r"^(?:[-+]?(?:0|[1-9][0-9_]*)|[-+]?0b[01_]+|[-+]?0x[0-9a-fA-F_]+|[-+]?0o[0-7_]+)$")
+
+
+def _yaml12_integers(loader: type) -> type:
+    """Integers read as YAML 1.2 reads them; the forms 1.1 reads otherwise refused (module docs)."""
+    digits = list("-+0123456789")
+    table = {ch: [(tag, rx) for tag, rx in rules if tag != "tag:yaml.org,2002:int"]
+             for ch, rules in loader.yaml_implicit_resolvers.items()}
+    for ch in digits:
+        # First: PyYAML tries the rules of a first character in order, and 1:30.5 is a 1.1 float too.
+        table[ch] = [(_AMBIGUOUS_TAG, _AMBIGUOUS), *table.get(ch, []), ("tag:yaml.org,2002:int", _INT)]
+    loader.yaml_implicit_resolvers = table
+    return loader
+
+
 class YAMLRefusal(yaml.YAMLError):
     """A YAML document the loader refuses before building it: a duplicate key, nesting or alias
     expansion over its limit (``line``: 1-based, or None)."""
@@ -164,6 +184,7 @@ class YAMLRefusal(yaml.YAMLError):
         self.line, self.expected, self.got = line, expected, got
 
 
+@_yaml12_integers
 @_float_resolver
 class _Loader(yaml.SafeLoader):
     """PyYAML's safe loader, reading ``1e-3`` as a number, refusing duplicate keys and bounding the
@@ -209,6 +230,19 @@ class _Loader(yaml.SafeLoader):
                     raise YAMLRefusal(line, "each key once in a mapping", f"{key!r} again (first on line {first})")
                 seen[key] = line
         return super().construct_mapping(node, deep=deep)
+
+
+def _refuse_ambiguous(loader: Any, node: Any) -> Any:
+    text = node.value
+    if ":" in text:
+        want = "a number in base 10 (YAML 1.1 reads 1:00 as 60, YAML 1.2 as text); quote it for text"
+    else:
+        want = (f"an integer without leading zeros (YAML 1.1 reads {text} as octal, YAML 1.2 as decimal); write "
+                f"{text.lstrip('+-0_') or '0'} for decimal, 0o{text.lstrip('+-0_') or '0'} for octal, or quote it for text")
+    raise YAMLRefusal(node.start_mark.line + 1, want, repr(text))
+
+
+_Loader.add_constructor(_AMBIGUOUS_TAG, _refuse_ambiguous)
 
 
 def _check_expanded_size(root: Any) -> None:

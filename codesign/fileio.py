@@ -8,12 +8,14 @@ not the ``0600`` of a bare temporary file.
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
 import tempfile
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "check_output_file"]
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "check_output_file", "strict_json"]
 
 
 def _umask() -> int:
@@ -69,3 +71,25 @@ def check_output_file(path: str | Path, flag: str = "--output") -> Path:
     if not os.access(parent, os.W_OK | os.X_OK):
         raise UserError(f"{flag}: a file in a folder you can write, got {path} ({parent} is not writable)")
     return path
+
+
+def _finite_or_none(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_none(v) for v in value]
+    if type(value).__module__ == "numpy" and hasattr(value, "tolist"):
+        return _finite_or_none(value.tolist())
+    return value
+
+
+def strict_json(obj, **kwargs) -> str:
+    """``obj`` as strict JSON: a missing number (NaN, an infinity) is ``null``, as every JSON parser
+    takes it (``json.dumps`` would write ``NaN``, which strict parsers refuse)."""
+    default = kwargs.pop("default", None)
+    if default is not None:
+        # What ``default`` makes of an unknown object may itself hold a NaN.
+        kwargs["default"] = lambda value: _finite_or_none(default(value))
+    return json.dumps(_finite_or_none(obj), allow_nan=False, **kwargs)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from codesign.errors import UserError
 
 __all__ = ["LIMITS", "Limit", "limit", "check_limit", "exceeds", "available_memory_bytes", "batch_bytes",
-           "MEMORY_FRACTION"]
+           "MEMORY_FRACTION", "check_count"]
 
 
 @dataclass(frozen=True)
@@ -54,6 +54,8 @@ LIMITS = {lim.name: lim for lim in (
     Limit("directions", 1_000_000, "sampled directions of the isotropy metric"),
     Limit("episodes", 16_384, "episodes of one training, validation or evaluation batch"),
     Limit("population", 4_096, "CMA-ES population"),
+    Limit("sim_steps", 1_000_000_000, "physics steps of one body's training budget"),
+    Limit("frames", 100_000, "frames of a rendered episode or figure instants"),
     Limit("trials", 10_000_000, "n_trials of a study"),
     Limit("workers", 4_096, "executor workers"),
     Limit("cpus", 4_096, "CPUs per trial"),
@@ -83,6 +85,14 @@ def check_limit(name: str, value: float, where: str) -> None:
     want = exceeds(name, value)
     if want is not None:
         raise UserError(f"{where}: {want}, got {value:g}" if isinstance(value, float) else f"{where}: {want}, got {value}")
+
+
+def check_count(flag: str, value: object, name: str, minimum: int = 1) -> int:
+    """A command-line count: an integer >= ``minimum`` and within the limit ``name`` (one line otherwise)."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise UserError(f"{flag}: an integer >= {minimum}, got {value}")
+    check_limit(name, value, flag)
+    return value
 
 
 def available_memory_bytes() -> int | None:

@@ -15,8 +15,9 @@ random batch, best of ``--repeat`` runs; the report gives rates and the ratios.
 from __future__ import annotations
 
 import argparse
-import json
 import time
+
+from codesign.fileio import strict_json
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -89,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
         "mean_eta_exact": float(eta_exact.mean()),
     }
     if args.json:
-        print(json.dumps(result))
+        print(strict_json(result))
         return 0
     print(f"isotropy batch: {args.batch} random {args.legs}-leg morphologies, K = {args.directions}, one thread, best of {args.repeat}")
     print(f"  baseline einsum   {result['baseline_per_s']:10.0f} /s")
@@ -192,7 +193,7 @@ def run_model(args: argparse.Namespace) -> int:
         "mean_eta": float(res["eta"].mean()), "mean_eta_exact": float(res["eta_exact"].mean()),
     }
     if args.json:
-        print(json.dumps(result))
+        print(strict_json(result))
         return 0
     print(f"isotropy of {args.model}: {mi.model.nu} actuators, {mi.model.nv} DoFs, {n} random configurations, "
           f"K = {args.directions}, sampled and exact eta, one thread, best of {args.repeat}")

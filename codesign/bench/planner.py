@@ -11,8 +11,9 @@ the cost ratio. ``--no-full`` leaves the (slow) yardstick out.
 from __future__ import annotations
 
 import argparse
-import json
 import time
+
+from codesign.fileio import strict_json
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -40,10 +41,10 @@ def _run(name: str, settings: dict, morph, task, episodes: int, seed: int) -> di
 
 
 def run(args: argparse.Namespace) -> int:
+    from codesign.config import parse_assignments
     from codesign.errors import UserError
     from codesign.morphology import parse
     from codesign.sim.tasks import default_config
-    from codesign.config import parse_assignments
 
     if args.episodes < 1:
         raise UserError(f"--episodes must be >= 1, got {args.episodes}")
@@ -71,5 +72,5 @@ def run(args: argparse.Namespace) -> int:
                       f"{row['planner_episodes_per_body']} episodes, {row['planner_sim_steps_per_episode']:.0f} physics "
                       f"steps per episode, {row['planner_tracking_error_mps']:.3f} m/s{full}", flush=True)
     if args.json:
-        print(json.dumps(rows))
+        print(strict_json(rows))
     return 0

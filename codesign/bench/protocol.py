@@ -15,8 +15,9 @@ first variant.
 from __future__ import annotations
 
 import argparse
-import json
 import math
+
+from codesign.fileio import strict_json
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -61,11 +62,11 @@ def select_panel(trials, evaluations, task: str, size: int, eta: tuple[float, fl
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from codesign.results.reader import load, morphology_of
     from codesign.control.pipeline import task_config
     from codesign.control.policy import SharedLegPolicy
     from codesign.control.training import TrainConfig, evaluate, start_params, train
     from codesign.errors import UserError
+    from codesign.results.reader import load, morphology_of
     from codesign.sim.runner import EpisodeRunner
     from codesign.study.spec import load_spec
 
@@ -136,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
             "max_core_seconds": float(max(r["core_seconds"] for r in mine)),
         })
     if args.json:
-        print(json.dumps({"results": args.results, "task": args.task, "split": args.split, "seed": args.seed,
+        print(strict_json({"results": args.results, "task": args.task, "split": args.split, "seed": args.seed,
                           "episodes": args.episodes, "trials": picks, "rows": rows, "summary": summary},
                          default=lambda v: None if isinstance(v, float) and math.isnan(v) else float(v)))
     else:

@@ -10,8 +10,9 @@ nothing else), so both integrate the same trajectories with the same contacts.
 from __future__ import annotations
 
 import argparse
-import json
 import time
+
+from codesign.fileio import strict_json
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -83,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
         "diverged_episodes": s["diverged_episodes"],
     }
     if args.json:
-        print(json.dumps(result))
+        print(strict_json(result))
         return 0
     print(f"sim bench: {morph.name}, task {args.task}, {args.episodes} episodes x {res.steps} control steps")
     print(f"  evaluator ({runner.nthread} threads, closed loop)  {rate:10.0f} steps/s   wall {wall:.2f} s (best of {args.repeat})")

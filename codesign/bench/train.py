@@ -13,9 +13,10 @@ usual proprioceptive observation, and is evaluated on the same held-out episodes
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
+
+from codesign.fileio import strict_json
 
 EVAL_OVERRIDES = {
     "payload": {"payload_kg": (20.0, 20.0)},
@@ -94,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"flat tracking error: CMA-ES {cma['tracking_error_mps']:.3f} m/s vs PPO {row['tracking_error_mps']:.3f} m/s"
                   f" -> PPO/CMA-ES = {ratio:.2f}x")
     if args.json:
-        print(json.dumps({"spec": args.spec, "sim_steps": args.sim_steps, "episodes": args.episodes, "rows": rows},
+        print(strict_json({"spec": args.spec, "sim_steps": args.sim_steps, "episodes": args.episodes, "rows": rows},
                          default=float))
     return 0
 

@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from codesign.fileio import strict_json
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("analyze", help="statistics of a results folder (correlations, Pareto front, redundancy tests, "
@@ -74,19 +76,16 @@ def _text(name: str, df) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     import sys
-
-    from codesign.analysis import analyze, load, write_analysis
-    from codesign.results.reader import fake_notice
-    from codesign.analysis.models import ETA_AT
-    from codesign.analysis.stats import study_binning
-    from codesign.analysis.tables import ANALYSIS_DIR, TABLES
+    from pathlib import Path
 
     import pandas as pd
 
-    from codesign.results.reader import ALL, controllers
+    from codesign.analysis import analyze, load, write_analysis
+    from codesign.analysis.models import ETA_AT
+    from codesign.analysis.stats import study_binning
+    from codesign.analysis.tables import ANALYSIS_DIR, TABLES
+    from codesign.results.reader import ALL, controllers, fake_notice
 
     trials, evaluations = load(args.results_dir, ALL)
     from codesign.results.reader import default_controller
@@ -123,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
         written = [str(p) for p in write_analysis(analysis, out)]
     if args.json:
         tables = {name: json.loads(analysis.tables[name].to_json(orient="records")) for name in TABLES}
-        print(json.dumps({"results_dir": str(args.results_dir), "trials": len(trials),
+        print(strict_json({"results_dir": str(args.results_dir), "trials": len(trials),
                           "evaluations": len(evaluations), "tables": tables, "notes": analysis.notes,
                           "bins": bins_line,
                           "fake_evaluator": fake is not None, "written": written}))

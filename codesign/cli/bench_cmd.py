@@ -26,7 +26,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         bp.set_defaults(func=run, bench_module=module)
 
 
+#: Size options of the bench targets and the limit each goes through (codesign.limits, as for run).
+_SIZES = {"episodes": ("--episodes", "episodes"), "raw_episodes": ("--raw-episodes", "episodes"),
+          "directions": ("--directions", "directions"), "sim_steps": ("--sim-steps", "sim_steps")}
+
+
 def run(args: argparse.Namespace) -> int:
+    from codesign.config import check_seed
+    from codesign.errors import UserError
+    from codesign.limits import check_count
+
+    for attr, (flag, limit) in _SIZES.items():
+        if getattr(args, attr, None) is not None:
+            check_count(flag, getattr(args, attr), limit)
+    seed = getattr(args, "seed", None)
+    if isinstance(seed, int) and check_seed(seed):
+        raise UserError(f"--seed: {check_seed(seed)}, got {seed}")
     if getattr(args, "single_thread", False):
         # Must happen before numpy loads its BLAS; the bench modules import numpy lazily.
         for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):

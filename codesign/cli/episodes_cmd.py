@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
+
+from codesign.fileio import strict_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -25,7 +26,7 @@ def run(args: argparse.Namespace) -> int:
     summary = replay_episodes(args.results, args.controller, tasks=tuple(args.task) if args.task else None,
                               limit=args.limit, progress=lambda m: print(m, file=sys.stderr, flush=True))
     if args.json:
-        print(json.dumps(summary.__dict__))
+        print(strict_json(summary.__dict__))
     else:
         print(f"{summary.controller}: {summary.bodies_done} bodies replayed ({summary.episodes_written} episodes, "
               f"{summary.core_seconds:.0f} core-s; every mean matches the study's row), {summary.bodies_left} left; "

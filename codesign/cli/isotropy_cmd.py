@@ -4,9 +4,10 @@ of any MuJoCo model (.xml, .mjb or a shipped name) at a configuration or along a
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
+
+from codesign.fileio import strict_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -56,7 +57,6 @@ def run(args: argparse.Namespace) -> int:
     from codesign.errors import UserError
     from codesign.isotropy import surrogate_report
     from codesign.morphology import parse
-
     from codesign.sim.model_isotropy import is_model_source
 
     if args.directions < 2:
@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     args.kind = kind
     report = surrogate_report(parse(args.spec), n_directions=args.directions, mvee=not args.no_mvee, kind=kind)
     if args.json:
-        print(json.dumps(report))
+        print(strict_json(report))
         return 0
     r = report
     lines = [
@@ -114,9 +114,15 @@ def _load_npy(path: str, flag: str):
     from codesign.errors import UserError
 
     try:
-        return np.load(path, allow_pickle=False)
+        array = np.load(path, allow_pickle=False)
     except (OSError, ValueError) as exc:
         raise UserError(f"{flag} {path}: cannot read a .npy array ({exc})") from None
+    if not isinstance(array, np.ndarray) or not (np.issubdtype(array.dtype, np.floating)
+                                                 or np.issubdtype(array.dtype, np.integer)):
+        # A complex array would lose its imaginary part in the float conversion, without a word.
+        dtype = getattr(array, "dtype", type(array).__name__)
+        raise UserError(f"{flag} {path}: a real-valued (float or integer) array, got dtype {dtype}")
+    return array
 
 
 def _run_model(args: argparse.Namespace) -> int:
@@ -155,7 +161,7 @@ def _run_model(args: argparse.Namespace) -> int:
         doc["forward_dynamics_max_rel_error"] = float((diff[live] / norms[live]).max()) if live.any() else 0.0
         doc["forward_dynamics_max_abs_error_mps2"] = float(diff.max())
     if args.json:
-        print(json.dumps(doc))
+        print(strict_json(doc))
         return 0
     where = f"keyframe {args.keyframe}" if args.keyframe else (f"qpos {args.qpos}" if args.qpos else "qpos0")
     held = ", ".join(r.base_joints) if r.base_joints else "none"
@@ -175,9 +181,14 @@ def _run_model(args: argparse.Namespace) -> int:
 
 def _check_outputs(args: argparse.Namespace, out: Path) -> None:
     from codesign.errors import UserError
+    from codesign.fileio import check_output_file
+    from codesign.limits import check_count
 
-    if args.instants < 1:
-        raise UserError(f"--instants must be >= 1, got {args.instants}")
+    check_count("--instants", args.instants, "frames")
+    # The table's and the figure's folders must exist: a command creates no folder the user did not name.
+    check_output_file(out, "--output")
+    if args.figure is not None:
+        check_output_file(args.figure, "--figure")
     if args.timestep is not None and not (math.isfinite(args.timestep) and args.timestep > 0):
         raise UserError(f"--timestep must be a positive number of seconds, got {args.timestep}")
     if out.suffix.lower() != ".parquet":
@@ -245,7 +256,7 @@ def _run_trajectory(args: argparse.Namespace, mi, q, dt: float, out: Path) -> in
                "eta_mean": float(res["eta"].mean()), "eta_min": float(res["eta"].min()), "eta_max": float(res["eta"].max()),
                "eta_exact_mean": float(res["eta_exact"].mean()), "written": [str(w) for w in written]}
     if args.json:
-        print(json.dumps(summary))
+        print(strict_json(summary))
         return 0
     print(f"{mi.label}: {len(q)} configurations in {seconds:.3f} s; eta {summary['eta_min']:.4f}..{summary['eta_max']:.4f} "
           f"(mean {summary['eta_mean']:.4f}, exact mean {summary['eta_exact_mean']:.4f})")

@@ -10,9 +10,12 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import importlib
 import os
+import re
 import sys
+import traceback
 
 # Our arrays are small and parallelism comes from MuJoCo's threads and the executors; a
 # multi-threaded BLAS would only spin on the same cores. Must be set before numpy loads.
@@ -60,6 +63,33 @@ def build_parser() -> argparse.ArgumentParser:
 
 LOG_LEVELS = ("debug", "info", "warning", "error")
 
+#: OSErrors of the machine the user chose, not bugs of ours: one line, not a traceback.
+_USER_ERRNOS = {
+    errno.EROFS: "the file system is read-only; write somewhere else (-o)",
+    errno.ENOSPC: "the disk is full; free some space and run the same command again (what was written before is intact)",
+    errno.EDQUOT: "the disk quota is used up; free some space and run the same command again",
+    errno.EACCES: "permission denied; write somewhere you may (-o), or change the folder's permissions",
+    errno.EPERM: "operation not permitted here; write somewhere else (-o)",
+    errno.ENAMETOOLONG: "a name is longer than the file system takes (255 bytes a name, 4096 a path)",
+}
+
+
+def _os_errno(exc: OSError) -> int | None:
+    """The errno of ``exc``, also when a library (pyarrow) put it only in the message."""
+    if exc.errno is not None:
+        return exc.errno
+    found = re.search(r"errno[ =:]?\s*(\d+)", str(exc), re.IGNORECASE)
+    return int(found.group(1)) if found else None
+
+
+def _os_error_line(exc: OSError) -> str | None:
+    code = _os_errno(exc)
+    if code not in _USER_ERRNOS:
+        return None
+    where = exc.filename if exc.filename is not None else None
+    what = exc.strerror or os.strerror(code)
+    return f"{where}: {what}: {_USER_ERRNOS[code]}" if where else f"{what}: {_USER_ERRNOS[code]}"
+
 
 @contextlib.contextmanager
 def _stderr_log(level: str):
@@ -94,14 +124,24 @@ def main(argv: list[str] | None = None) -> int:
             return int(args.func(args) or 0)
     except UserError as exc:
         print(f"codesign {args.command}: error: {exc}", file=sys.stderr)
+        if args.log_level == "debug" and exc.__cause__ is not None:
+            traceback.print_exception(exc.__cause__, file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"codesign {args.command}: interrupted", file=sys.stderr)
-        return 130
     except BrokenPipeError:
         # The reader went away (``codesign ... | head``): not an error of ours.
         sys.stdout = open(os.devnull, "w")
         return 0
+    except OSError as exc:
+        line = _os_error_line(exc)
+        if line is None:
+            raise
+        print(f"codesign {args.command}: error: {line}", file=sys.stderr)
+        if args.log_level == "debug":
+            traceback.print_exception(exc, file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"codesign {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

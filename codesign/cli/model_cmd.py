@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import json
+
+from codesign.fileio import strict_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -35,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
         atomic_write_text(out, to_xml(morph))
     report = geometry_report(morph).to_dict()
     if args.json:
-        print(json.dumps(report))
+        print(strict_json(report))
     elif args.output:
         print(f"wrote {args.output} ({morph.n_legs} legs, {report['mass_kg']:.2f} kg)")
     else:

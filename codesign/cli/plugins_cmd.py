@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import json
+
+from codesign.fileio import strict_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -17,7 +18,7 @@ def run(args: argparse.Namespace) -> int:
 
     items = [describe(r) for r in registered()]
     if args.json:
-        print(json.dumps({"plugins": loaded_plugins(), "registered": items}))
+        print(strict_json({"plugins": loaded_plugins(), "registered": items}))
         return 0
     width = max(len(i["name"]) for i in items)
     for kind in ("controller", "task", "family"):

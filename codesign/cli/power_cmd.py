@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from codesign.fileio import strict_json
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("power", help="power of a pilot study's redundancy tests; robots per cell for a target power",
@@ -42,10 +44,10 @@ def run(args: argparse.Namespace) -> int:
     import pandas as pd
 
     from codesign.analysis import load, sampled, with_designs
-    from codesign.results.reader import fake_notice
     from codesign.analysis.power import power_table, quota_section
     from codesign.analysis.stats import Binning, binning_note, study_binning
     from codesign.errors import UserError
+    from codesign.results.reader import fake_notice
 
     for name, v in (("--sims", args.sims), ("--max-n", args.max_n)):
         if v < 1:
@@ -79,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
 
             atomic_write_text(Path(args.output), quota_text)
     if args.json:
-        print(json.dumps({"results_dir": str(args.results_dir), "controller": controller,
+        print(strict_json({"results_dir": str(args.results_dir), "controller": controller,
                           "binning": binning.describe(), "note": note,
                           "table": json.loads(table.to_json(orient="records")), "per_bin": per_bin,
                           "quotas": quota_text, "written": args.output if args.write_quotas else None}))

@@ -63,11 +63,16 @@ def _note(msg: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from codesign.config import check_seed
     from codesign.control.render import check_output, render_episode
     from codesign.errors import UserError
-
     from codesign.fileio import check_output_file
+    from codesign.limits import check_count
 
+    check_count("--frames", args.frames, "frames")
+    check_count("--episode", args.episode, "episodes", minimum=0)
+    if args.seed is not None and check_seed(args.seed):
+        raise UserError(f"--seed: {check_seed(args.seed)}, got {args.seed}")
     check_output(args.output)
     check_output_file(args.output)
     size = _bounded(_size(args.size), args.size)

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
+from pathlib import Path
+
+from codesign.fileio import strict_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -25,19 +27,23 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from codesign.errors import UserError
     from codesign.config import parse_assignments
+    from codesign.errors import UserError
     from codesign.posthoc.rescore import rescore
 
     if args.workers < 1:
         raise UserError(f"--workers: a positive integer, got {args.workers}")
     executor = None
     if args.workers > 1 or args.address is not None:
-        from codesign.study.evaluators import SimEvaluator
+        from codesign.config import Context
         from codesign.plugins import load_plugins
+        from codesign.study.checks import check_ray_address
+        from codesign.study.evaluators import SimEvaluator
         from codesign.study.executors import make_executor
         from codesign.study.spec import ExecutorSpec
 
+        if args.address is not None:
+            check_ray_address(args.address, Context("--address", Path(".")))
         executor = make_executor(ExecutorSpec(type="ray", address=args.address, workers=args.workers), SimEvaluator(nthread=1),
                                  worker_setup=load_plugins)
     try:
@@ -48,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         if executor is not None:
             executor.close()
     if args.json:
-        print(json.dumps(summary.__dict__))
+        print(strict_json(summary.__dict__))
     else:
         print(f"{summary.controller}: {summary.bodies_done} bodies scored ({summary.rows_written} rows, "
               f"{summary.core_seconds:.0f} core-s), {summary.bodies_left} left; rows in {args.results}/rescored.parquet "

@@ -44,9 +44,10 @@ def run(args: argparse.Namespace) -> int:
     overrides = list(args.overrides)
     if args.output is not None:
         overrides.append(f"output={json.dumps(args.output)}")  # a JSON string is YAML, so DIR stays a string
+    if args.address is not None:
+        # Through the spec, so that the address is checked (reached within the timeout) like the spec's own.
+        overrides.append(f"executor.address={json.dumps(args.address)}")
     spec = load_spec(args.spec, overrides)
-    if args.address:
-        spec = dataclasses.replace(spec, executor=dataclasses.replace(spec.executor, address=args.address))
     # Each Ray trial gets its CPU share for MuJoCo's threads; a serial run uses every core.
     share = max(1, int(spec.executor.cpus_per_trial)) if spec.executor.type == "ray" else None
     evaluator = make_evaluator("fake") if args.fake else make_evaluator("sim", nthread=share)
@@ -65,8 +66,8 @@ def run(args: argparse.Namespace) -> int:
         evaluator.check_available()
     import optuna
 
-    from codesign.study.driver import run_study
     from codesign.plugins import load_plugins
+    from codesign.study.driver import run_study
     from codesign.study.executors import make_executor
 
     # Optuna's own INFO line per trial repeats the progress line; quiet for this command only.
@@ -182,7 +183,7 @@ def continue_command(args: argparse.Namespace, output_dir: Path) -> str:
     for item in args.overrides:
         if item.partition("=")[0].strip() != "output":
             argv += ["--set", item]
-    if args.address:
+    if args.address is not None:
         argv += ["--address", args.address]
     if args.fake:
         argv.append("--fake")

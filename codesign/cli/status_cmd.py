@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from codesign.fileio import strict_json
 from codesign.results.schema import objective_column, objective_key
 
 
@@ -83,12 +83,12 @@ def _quota_fill(df, quotas: Any, ctx) -> dict[str, Any]:
 def summarise(directory: Path) -> dict[str, Any]:
     """The folder's summary; ``problems`` lists one line per damaged file that could not be worked
     around, ``notes`` the ones read from the journal instead (see :mod:`codesign.results.folder`)."""
-    from codesign.results.reader import ALL, load
+    from codesign.config import Context
     from codesign.errors import UserError
     from codesign.results.folder import read_meta, read_spec
+    from codesign.results.reader import ALL, load
     from codesign.results.schema import INTERRUPTED_MESSAGE, TRIAL_STATES
     from codesign.results.store import SPEC_FILE, TRIALS_FILE
-    from codesign.config import Context
 
     if not directory.is_dir():
         raise UserError(f"{directory}: a results folder, got no such folder")
@@ -315,7 +315,7 @@ def run(args: argparse.Namespace) -> int:
 
     summary = summarise(Path(args.directory))
     if args.json:
-        print(json.dumps(summary, default=str))
+        print(strict_json(summary, default=str))
     else:
         _print(summary)
     for line in summary["notes"]:

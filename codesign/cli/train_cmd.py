@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
+
+from codesign.fileio import strict_json
 
 _TASK_HELP = "flat, leg_failure, payload, terrain or stabilization"
 
@@ -99,12 +100,57 @@ def _train_config(args: argparse.Namespace, defaults: dict | None = None, **fixe
     return TrainConfig().replace(**changes)
 
 
+def _check_seed(flag: str, value: int | None) -> None:
+    from codesign.config import check_seed
+    from codesign.errors import UserError
+
+    if value is not None:
+        want = check_seed(value)
+        if want:
+            raise UserError(f"{flag}: {want}, got {value}")
+
+
+def _check_controller_settings(name: str, settings: dict) -> None:
+    """``--setting`` values validated against the controller's settings as a spec's ``controllers:``
+    entry is (types, ranges, unknown keys), so the same value gets the same one line."""
+    from pathlib import Path
+
+    from pydantic import ValidationError
+
+    from codesign.config import Context, spec_error, validate
+    from codesign.study.spec import ControllerSpec
+
+    data = {"type": name, **settings}
+    ctx = Context("--setting", Path("."))
+    try:
+        validate(ControllerSpec, data, ctx)
+    except ValidationError as exc:
+        raise spec_error(exc, ControllerSpec, data, "", ctx) from None
+
+
+def _controller_failed(name: str, exc: Exception) -> Exception:
+    """One line naming the controller whose code raised (``--log-level debug`` prints the traceback)."""
+    from codesign.errors import UserError
+
+    first = (str(exc).strip().splitlines() or [""])[0]
+    return UserError(f"controller {name!r} failed: {type(exc).__name__}: {first} "
+                     "(--log-level debug shows the traceback)")
+
+
 def run_train(args: argparse.Namespace) -> int:
     from codesign.control.io import morphology_fingerprint, save_policy
     from codesign.control.pipeline import task_config
     from codesign.control.training import evaluate, train
+    from codesign.limits import check_count
     from codesign.morphology import parse
 
+    _check_seed("--seed", args.seed)
+    _check_seed("--eval-seed", args.eval_seed)
+    check_count("--eval-episodes", args.eval_episodes, "episodes")
+    if args.sim_steps is not None:
+        check_count("--sim-steps", args.sim_steps, "sim_steps")
+    if args.generations is not None:
+        check_count("--generations", args.generations, "sim_steps")
     morph = parse(args.spec)
     task = task_config(args.task, _overrides(args.set))
     fixed = {"seed": args.seed}
@@ -140,7 +186,7 @@ def run_train(args: argparse.Namespace) -> int:
               "train_seeds": meta["train_stream"], "val_seeds": meta["val_stream"], "eval_seeds": meta["eval_stream"],
               **summary}
     if args.json:
-        print(json.dumps(report))
+        print(strict_json(report))
     else:
         print(f"trained {morph.name} on {args.task}: {result.generations} generations, {result.sim_steps} physics steps, "
               f"{result.core_seconds:.1f} core-s (start: {result.init}; val {result.val_metric} "
@@ -154,10 +200,14 @@ def run_train(args: argparse.Namespace) -> int:
 
 def run_evaluate(args: argparse.Namespace) -> int:
     from codesign.control.pipeline import task_config
-    from codesign.errors import UserError
     from codesign.control.training import evaluate
+    from codesign.errors import UserError
+    from codesign.limits import check_count
     from codesign.morphology import parse
 
+    _check_seed("--seed", args.seed)
+    if args.episodes is not None:
+        check_count("--episodes", args.episodes, "episodes")
     morph = parse(args.spec)
     task = task_config(args.task, _overrides(args.set))
     extra: dict = {}
@@ -168,13 +218,25 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
         name = "planner-full" if args.controller == "mpc" else args.controller
         settings = {**_overrides(args.mpc, "--mpc"), **_overrides(args.setting, "--setting")}
-        controller = make_controller(name, **settings)
+        try:
+            controller = make_controller(name, **settings)
+        except UserError:
+            raise
+        except Exception as exc:  # noqa: BLE001 (a plug-in's settings class: the spec's check names the key)
+            _check_controller_settings(name, settings)
+            raise _controller_failed(name, exc) from exc
+        # What the controller took must be what a spec's ``controllers:`` entry would take.
+        _check_controller_settings(name, settings)
         episodes = args.episodes if args.episodes is not None else controller.eval_episodes(32)
-        if isinstance(episodes, bool) or episodes < 1:
-            raise UserError(f"--episodes: expected a positive integer, got {episodes}")
+        check_count("--episodes", episodes, "episodes")
         c0 = time.process_time()
-        learned = controller.learn(morph, task, seed=args.seed, progress=None if args.json else _stderr)
-        ev = evaluate_agent(learned.agent, morph, task, episodes=episodes, seed=args.seed, split=args.split)
+        try:
+            learned = controller.learn(morph, task, seed=args.seed, progress=None if args.json else _stderr)
+            ev = evaluate_agent(learned.agent, morph, task, episodes=episodes, seed=args.seed, split=args.split)
+        except UserError:
+            raise
+        except Exception as exc:  # noqa: BLE001 (a controller's own code, a plug-in's say: named in one line)
+            raise _controller_failed(name, exc) from exc
         core = time.process_time() - c0
         who = name
         extra = {"controller_settings": controller.settings_dict(controller.settings),
@@ -184,8 +246,6 @@ def run_evaluate(args: argparse.Namespace) -> int:
         sim_steps = int(learned.sim_steps + ev.sim_steps)
     else:
         episodes = args.episodes if args.episodes is not None else 32
-        if isinstance(episodes, bool) or episodes < 1:
-            raise UserError(f"--episodes: expected a positive integer, got {episodes}")
         from codesign.control.io import check_policy, load_policy
         from codesign.control.prior import load_prior_policy
 
@@ -205,7 +265,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     summary = ev.summary()
     seeds = {"split": args.split, "seed": args.seed, "episodes": [0, episodes]}
     if args.json:
-        print(json.dumps({"task": args.task, "controller": who, "eval_seeds": seeds, "sim_steps": sim_steps,
+        print(strict_json({"task": args.task, "controller": who, "eval_seeds": seeds, "sim_steps": sim_steps,
                           **extra, **summary}))
     else:
         print(f"{morph.name} on {args.task}, {who} (split {args.split}, seed {args.seed}, episodes 0-{episodes - 1}):")

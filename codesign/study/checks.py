@@ -9,7 +9,13 @@ fail on later, refused while nothing is written.
 - the output folder: not an existing file, creatable and writable, and a relative ``output`` may
   not climb out of the working directory with ``..``;
 - sampler options by the type of the constructor's parameter (``n_startup_trials: abc`` would
-  otherwise fail every trial at run time).
+  otherwise fail every trial at run time), and counts (``n_*``) that are not negative;
+- names and paths no file system takes (over 255 bytes a component, 4096 a path), before anything
+  is created;
+- a Ray address that answers within ``CODESIGN_RAY_CONNECT_TIMEOUT_S`` seconds (default 10; an
+  empty address is refused), a storage whose driver imports, and no in-memory SQLite (a study
+  kept there could never be continued);
+- prune thresholds that some body can pass (``eta_min: 2`` would prune every candidate).
 """
 
 from __future__ import annotations
@@ -22,23 +28,34 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from codesign.limits import MEMORY_FRACTION, available_memory_bytes, batch_bytes, exceeds
 from codesign.config import Context, Raw
+from codesign.limits import MEMORY_FRACTION, available_memory_bytes, batch_bytes, exceeds
 
-__all__ = ["check_run_values", "check_option_type", "check_storage_url", "check_output"]
+__all__ = ["check_run_values", "check_option_type", "check_storage_url", "check_output", "check_path_length",
+           "check_ray_address", "ray_endpoint", "ray_timeout_s", "NAME_MAX_BYTES", "PATH_MAX_BYTES"]
 
 #: The policy's control step (``codesign.sim.config.RobotConfig.control_dt_s``), restated so that a
 #: spec validates without MuJoCo.
 _CONTROL_DT_S = 0.04
 _CONNECT_TIMEOUT_S = 3.0
+#: What a file system takes (Linux's NAME_MAX and PATH_MAX, in bytes of the encoded name).
+NAME_MAX_BYTES = 255
+PATH_MAX_BYTES = 4096
+#: The environment variable of the Ray connection timeout, and its default in seconds.
+RAY_TIMEOUT_ENV = "CODESIGN_RAY_CONNECT_TIMEOUT_S"
+RAY_TIMEOUT_DEFAULT_S = 10.0
 
 
 def check_run_values(spec: Any, ctx: Context) -> None:
     """Every check of the module docs on a built spec; a SpecError naming the key otherwise."""
     _check_sizes(spec, ctx)
+    _check_thresholds(spec, ctx)
+    check_path_length(spec.name, ctx, "name")
     if spec.storage is not None:
         check_storage_url(spec.storage, ctx)
     check_output(spec, ctx)
+    if spec.executor.type == "ray" and spec.executor.address is not None:
+        check_ray_address(spec.executor.address, ctx)
 
 
 def _limit(ctx: Context, key: str, name: str, value: float) -> None:
@@ -55,6 +72,11 @@ def _check_sizes(spec: Any, ctx: Context) -> None:
     _limit(ctx, "training.val_episodes", "episodes", tr.val_episodes)
     _limit(ctx, "training.confirm_episodes", "episodes", tr.confirm_episodes)
     _limit(ctx, "training.population", "population", tr.population)
+    _limit(ctx, "training.sim_steps", "sim_steps", tr.sim_steps)
+    for i, c in enumerate(spec.controllers):
+        steps = getattr(c.settings, "sim_steps", None)
+        if isinstance(steps, (int, float)) and not isinstance(steps, bool):
+            _limit(ctx, f"controllers[{i}].sim_steps", "sim_steps", steps)
     _limit(ctx, "surrogate.n_directions", "directions", spec.surrogate.n_directions)
     if spec.audit is not None:
         _limit(ctx, "audit.mpc_episodes", "episodes", spec.audit.mpc_episodes)
@@ -68,6 +90,98 @@ def _check_sizes(spec: Any, ctx: Context) -> None:
         _limit(ctx, "search_space", "legs", max(counts))
     if spec.needs_simulation and counts:
         _check_memory(spec, ctx, max(counts))
+
+
+def _tammes_bound_deg(n: int) -> float:
+    """An upper bound on the smallest angle between ``n`` >= 3 unit vectors (Fejes Toth, 1943)."""
+    omega = n / (n - 2) * math.pi / 6
+    cot2 = 1.0 / math.tan(omega) ** 2
+    return math.degrees(math.acos(max(-1.0, min(1.0, (cot2 - 1) / 2))))
+
+
+def _check_thresholds(spec: Any, ctx: Context) -> None:
+    """A prune threshold no body can pass would prune every candidate and the study would only say so
+    at the end: eta and eta_exact are at most 1 (a body that accelerates equally in every direction),
+    and n legs cannot all be further apart than Fejes Toth's bound."""
+    prune = spec.surrogate.prune
+    for rule in ("eta_min", "eta_exact_min"):
+        value = getattr(prune, rule)
+        if value is not None and value > 1:
+            raise ctx.error(f"surrogate.prune.{rule}", "a threshold of at most 1 (the isotropy ratio is at most 1, so "
+                                                       "a higher one prunes every candidate)", value)
+    angle = prune.min_leg_angle_deg
+    counts = [n for n in spec.search_space.leg_count_values() if n >= 3]
+    if angle is not None and counts:
+        worst = max(counts)
+        top = _tammes_bound_deg(worst)
+        if angle > top:
+            raise ctx.error("surrogate.prune.min_leg_angle_deg",
+                            f"an angle {worst} legs can keep (at most {top:.1f} deg between the closest two, Fejes "
+                            "Toth's bound; a higher one prunes every candidate with that many legs)", angle)
+
+
+def check_path_length(path: str | os.PathLike, ctx: Context, key: str) -> None:
+    """Refuse a path a file system would refuse (ENAMETOOLONG) before anything is created."""
+    text = os.fsencode(os.fspath(path))
+    if len(text) > PATH_MAX_BYTES:
+        raise ctx.error(key, f"a path of at most {PATH_MAX_BYTES} bytes", Raw(f"{len(text)} bytes"))
+    for part in text.split(b"/"):
+        if len(part) > NAME_MAX_BYTES:
+            raise ctx.error(key, f"names of at most {NAME_MAX_BYTES} bytes each (what a file system takes)",
+                            Raw(f"a name of {len(part)} bytes"))
+
+
+def ray_timeout_s() -> float:
+    """Seconds a Ray address has to answer (``CODESIGN_RAY_CONNECT_TIMEOUT_S``, default 10)."""
+    from codesign.errors import UserError
+
+    text = os.environ.get(RAY_TIMEOUT_ENV, "").strip()
+    if not text:
+        return RAY_TIMEOUT_DEFAULT_S
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise UserError(f"{RAY_TIMEOUT_ENV}: a positive number of seconds, got {text!r}")
+    return value
+
+
+def ray_endpoint(address: str) -> tuple[str, int] | None:
+    """(host, port) of a Ray address to probe, or None for ``auto``/``local`` (Ray finds those itself)."""
+    text = address.strip()
+    if text in ("auto", "local"):
+        return None
+    default = 10001 if text.startswith("ray://") else 6379
+    text = text.removeprefix("ray://")
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        host, port = text, str(default)
+    host = host.strip("[]")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        return None
+    return host, int(port)
+
+
+def check_ray_address(address: str, ctx: Context) -> None:
+    """A Ray address that answers within the timeout: ``ray.init`` would otherwise retry for minutes."""
+    if not isinstance(address, str) or not address.strip():
+        raise ctx.error("executor.address", "a Ray cluster address (host:port, ray://host:port or auto), or null for "
+                                            "a local instance", address)
+    text = address.strip()
+    endpoint = ray_endpoint(text)
+    if endpoint is None:
+        if text in ("auto", "local"):
+            return
+        raise ctx.error("executor.address", "a Ray cluster address: host:port, ray://host:port or auto", address)
+    timeout = ray_timeout_s()
+    try:
+        with socket.create_connection(endpoint, timeout=timeout):
+            pass
+    except OSError as exc:
+        raise ctx.error("executor.address", f"a Ray cluster that answers within {timeout:g} s ({RAY_TIMEOUT_ENV}) at "
+                                            f"{endpoint[0]}:{endpoint[1]} ({exc.strerror or type(exc).__name__})",
+                        address) from None
 
 
 def _steps(seconds: float) -> int:
@@ -114,7 +228,11 @@ def check_storage_url(url: str, ctx: Context) -> None:
     shown = Raw(masked_url(url))
     try:
         parsed = make_url(url)
-        parsed.get_dialect()
+        dialect = parsed.get_dialect()
+        # The dialect class loads without its DBAPI module (psycopg2, pymysql); a run imports that.
+        load = getattr(dialect, "import_dbapi", None) or getattr(dialect, "dbapi", None)
+        if callable(load):
+            load()
     except (ArgumentError, NoSuchModuleError, ValueError):
         raise ctx.error("storage", "an Optuna storage URL with a database scheme SQLAlchemy knows (sqlite:///study.db, "
                                    "postgresql://..., mysql://...)", shown) from None
@@ -122,6 +240,9 @@ def check_storage_url(url: str, ctx: Context) -> None:
         raise ctx.error("storage", f"a database whose driver is installed ({exc.name or exc})", shown) from None
     if parsed.get_backend_name() == "sqlite":
         db = parsed.database
+        if not db or db == ":memory:" or "mode=memory" in str(parsed):
+            raise ctx.error("storage", "an SQLite file (sqlite:///study.db): an in-memory database is gone when the "
+                                       "run ends, so the study could never be continued", shown)
         if db and db != ":memory:" and not db.startswith("file:"):
             folder = Path(db).parent
             if not folder.is_dir():
@@ -148,6 +269,7 @@ def check_storage_url(url: str, ctx: Context) -> None:
 def check_output(spec: Any, ctx: Context) -> None:
     """The results folder can be made and written, and is not an existing file."""
     out = Path(spec.output_dir)
+    check_path_length(out.absolute(), ctx, "output")
     if spec.output is not None and not Path(spec.output).is_absolute():
         parts = Path(os.path.normpath(spec.output)).parts
         if parts and parts[0] == "..":
@@ -197,3 +319,5 @@ def check_option_type(cls: type, key: str, value: Any, ctx: Context) -> None:
         want = " or ".join({"int": "an integer", "float": "a number", "bool": "true or false", "str": "a string",
                             "None": "null"}[n] for n in names)
         raise ctx.error(f"sampler.options.{key}", f"{want} (optuna's {cls.__name__} option {key})", value)
+    if key.startswith("n_") and isinstance(value, int) and not isinstance(value, bool) and value < 0:
+        raise ctx.error(f"sampler.options.{key}", f"a count >= 0 (optuna's {cls.__name__} option {key})", value)
