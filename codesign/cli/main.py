@@ -46,6 +46,7 @@ COMMANDS = {
     "calibrate": "calibrate_cmd",
     "conclusions": "conclusions_cmd",
     "plugins": "plugins_cmd",
+    "robot-eval": "robot_eval_cmd",
 }
 
 

@@ -28,7 +28,8 @@ from codesign.control.training import TrainConfig, rule_params
 from codesign.errors import UserError
 
 __all__ = ["PolicyAgent", "PlannerAgent", "PlannerSettings", "FullPlannerSettings", "PriorSettings",
-           "CMAESController", "PriorController", "RuleController", "PlannerController", "FullPlannerController"]
+           "CMAESController", "PriorController", "RuleController", "PlannerController", "FullPlannerController",
+           "PassiveSettings", "PassiveController"]
 
 
 class PolicyAgent(Agent):
@@ -301,3 +302,25 @@ class FullPlannerController(PlannerController):
             raise UserError(f"planner-full plans on the episode's model (model: episode), got {self.settings.model!r}; "
                             "use the planner controller for another model")
 
+
+
+@dataclass(frozen=True)
+class PassiveSettings(ControllerSettings):
+    """The passive robot has no settings."""
+
+
+@register_controller
+class PassiveController(Controller):
+    """Every leg held at home: the passive robot, the baseline the paper compares recovery against."""
+
+    name = "passive"
+    Settings = PassiveSettings
+    description = "every leg held at home (the passive robot)"
+
+    def learn(self, morphology, task, *, seed, sim_steps=None, nthread=None, progress=None) -> Learned:
+        architecture = SharedLegPolicy(())
+        return Learned(PolicyAgent(np.zeros(architecture.n_params), architecture, "proprio",
+                                   {"controller": self.name}))
+
+    def load(self, path) -> PolicyAgent:
+        return PolicyAgent.load(path)

@@ -172,7 +172,9 @@ class TrainConfig:
 def _train_task(task: TaskConfig, cfg: TrainConfig) -> TaskConfig:
     if cfg.episode_s is None:
         return task
-    return task.replace(duration_s=float(cfg.episode_s), metric_start_s=min(task.metric_start_s, cfg.episode_s / 2))
+    at = task.metric_at_s
+    return task.replace(duration_s=float(cfg.episode_s), metric_start_s=min(task.metric_start_s, cfg.episode_s / 2),
+                        metric_at_s=None if at is None else min(at, float(cfg.episode_s)))
 
 
 def steps_per_generation(task: str | TaskConfig, config: TrainConfig, robot: RobotConfig | None = None) -> int:

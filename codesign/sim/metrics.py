@@ -2,7 +2,8 @@
 
 Definitions (paper, "Policy training, tasks and evaluations"; Fig. 4, 5 and S3):
 
-- ``tracking_error_mps``: mean over time, after ``metric_start_s``, of the horizontal velocity
+- ``tracking_error_mps``: mean over time, after ``metric_start_s`` (or, where the task sets
+  ``metric_at_s``, at that time only), of the horizontal velocity
   error ``|v_xy - v*_xy|`` of the core (velocity averaged over each control period).
 - ``relative_distance_error``: ``|d - v* T| / (|v*| T)`` with ``d`` the core's horizontal
   displacement over the episode of length ``T``.
@@ -22,6 +23,7 @@ import numpy as np
 
 __all__ = [
     "tracking_error",
+    "tracking_error_at",
     "relative_distance_error",
     "success",
     "cost_of_transport",
@@ -90,6 +92,16 @@ def tracking_error(vel_xy: np.ndarray, command_xy: np.ndarray, times_s: np.ndarr
         return math.nan
     err = np.linalg.norm(vel_xy[keep] - np.asarray(command_xy, dtype=float), axis=1)
     return float(err.mean())
+
+
+def tracking_error_at(vel_xy: np.ndarray, command_xy: np.ndarray, times_s: np.ndarray, at_s: float) -> float:
+    """``|v - v*|`` of the sample whose period ends at ``at_s`` (the last one ending by then); vel_xy (T, 2)."""
+    times_s = np.asarray(times_s, dtype=float)
+    ended = np.flatnonzero(times_s <= at_s + 1e-9)
+    if len(ended) == 0:
+        return math.nan
+    k = int(ended[-1])
+    return float(np.linalg.norm(np.asarray(vel_xy, dtype=float)[k] - np.asarray(command_xy, dtype=float)))
 
 
 def relative_distance_error(displacement_xy: np.ndarray, command_xy: np.ndarray, duration_s: float) -> float:

@@ -437,7 +437,10 @@ class Session:
             if not alive[e]:
                 continue
             cmd = episodes.command_mps[e]
-            te[e] = M.tracking_error(self.vel_xy[e], cmd, times, task.metric_start_s)
+            if task.metric_at_s is None:
+                te[e] = M.tracking_error(self.vel_xy[e], cmd, times, task.metric_start_s)
+            else:
+                te[e] = M.tracking_error_at(self.vel_xy[e], cmd, times, task.metric_at_s)
             if task.is_locomotion:
                 rde[e] = M.relative_distance_error(disp[e], cmd, task.duration_s)
                 succ[e] = M.success(disp[e], cmd, task.duration_s, task.success_fraction)

@@ -47,6 +47,8 @@ __all__ = [
 ]
 
 SPLITS = ("train", "val", "eval")
+#: How evaluation commands are drawn (``TaskConfig.eval_command``).
+EVAL_COMMANDS = ("heading", "box")
 _SPLIT_CODE = {"train": 101, "eval": 202, "val": 303}
 
 
@@ -105,13 +107,21 @@ class TaskConfig:
     Attributes:
       name: a registered task (:func:`task_names`).
       duration_s: episode length.
-      eval_speed_mps: evaluation command speed, in a uniformly random horizontal heading.
+      eval_speed_mps: evaluation command speed, in a uniformly random horizontal heading
+        (``eval_command: heading``), or the bound of a command uniform in ``[-v, v]^2``
+        (``eval_command: box``, the paper's flat-ground evaluation).
+      eval_command: ``heading`` or ``box`` (above).
       train_command_mps: training commands are uniform in ``[-v, v]^2``.
       metric_start_s: tracking error ignores the first ``metric_start_s`` (acceleration).
+      metric_at_s: when set, the tracking error is the one of the control period ending at this
+        time instead of the mean after ``metric_start_s`` (the paper's flat protocol: 3 s).
       success_fraction: success = displacement along the command >= this fraction of the
         commanded distance (the paper's criterion; 4 m of 8 m on terrain).
       random_orientation: start in a uniformly random orientation.
       leg_failure_prob: each leg is disabled (exerts no force) with this probability.
+      legs_disabled: exactly this many legs are disabled, a uniformly random set per episode. It is
+        drawn after every other draw of the episode, so the episodes of one seed differ between
+        values of k only in which legs fail (a paired design for retention against k).
       payload_kg: payload mass range added to the core, uniform; ``payload_offset_m`` puts it
         at that distance from the centre in a random direction (0: centred).
       terrain_blocks, terrain_max_height_m, terrain_block_size_m, terrain_corridor_m: random
@@ -128,11 +138,14 @@ class TaskConfig:
     name: str
     duration_s: float = 5.0
     eval_speed_mps: float = 0.8
+    eval_command: str = "heading"
     train_command_mps: float = 0.8
     metric_start_s: float = 1.0
+    metric_at_s: float | None = None
     success_fraction: float = 0.5
     random_orientation: bool = True
     leg_failure_prob: float = 0.0
+    legs_disabled: int = 0
     payload_kg: tuple[float, float] = (0.0, 0.0)
     payload_offset_m: float = 0.0
     terrain_blocks: int = 0
@@ -169,6 +182,11 @@ class TaskConfig:
             "metric_start_s": 0 <= self.metric_start_s < self.duration_s,
             "success_fraction": 0 < self.success_fraction <= 1,
             "leg_failure_prob": 0 <= self.leg_failure_prob < 1,
+            "legs_disabled": self.legs_disabled >= 0 and not (self.legs_disabled and self.leg_failure_prob),
+            "eval_command": self.eval_command in EVAL_COMMANDS,
+            "metric_at_s": self.metric_at_s is None or (
+                not isinstance(self.metric_at_s, bool) and isinstance(self.metric_at_s, (int, float))
+                and 0 < self.metric_at_s <= self.duration_s),
             "payload_kg": 0 <= self.payload_kg[0] <= self.payload_kg[1],
             "payload_offset_m": self.payload_offset_m >= 0,
             "terrain_blocks": isinstance(self.terrain_blocks, int) and self.terrain_blocks >= 0,
@@ -318,6 +336,13 @@ for _definition in (
                                         "metric_start_s": 0.0},
                    fitness="return", score="stabilization_distance", locomotion=False,
                    description="dropped with random velocities; come to rest quickly"),
+    # The paper's evaluation protocols beside its training tasks (codesign robot-eval sweeps them).
+    TaskDefinition("flat_paper", 6, {"duration_s": 3.0, "eval_command": "box", "metric_at_s": 3.0},
+                   description="the paper's flat protocol: command uniform in [-0.8, 0.8]^2 m/s, error at 3 s"),
+    TaskDefinition("legs_off", 7, {"duration_s": 10.0, "legs_disabled": 2},
+                   description="flat ground, exactly legs_disabled legs disabled (a random set per episode)"),
+    TaskDefinition("payload_fixed", 8, {"duration_s": 10.0, "payload_kg": (20.0, 20.0)},
+                   description="flat ground with a fixed payload_kg added to the core"),
 ):
     register_task(_definition)
 del _definition
@@ -426,6 +451,8 @@ def sample_episodes(task: TaskConfig, n_legs: int, seed: int, indices, split: st
         rot = _random_rotation(rng) if task.random_orientation else np.eye(3)
         if not task.is_locomotion:
             cmd = np.zeros(2)
+        elif split in ("eval", "val") and task.eval_command == "box":
+            cmd = rng.uniform(-task.eval_speed_mps, task.eval_speed_mps, 2)
         elif split in ("eval", "val"):
             # Validation episodes are drawn like evaluation ones (so choices made on them
             # transfer) from their own stream (so they never are evaluation episodes).
@@ -463,6 +490,12 @@ def sample_episodes(task: TaskConfig, n_legs: int, seed: int, indices, split: st
                            ("joint_offset_m", offsets), ("motor_strength", strength), ("pd_scale", pd),
                            ("obs_delay_s", delay), ("noise_seeds", int(rng.integers(2**62)))):
             cols[key].append(value)
+        if task.legs_disabled:
+            if task.legs_disabled > n_legs:
+                raise UserError(f"task {task.name}: legs_disabled is {task.legs_disabled}, more than the robot's "
+                                f"{n_legs} legs")
+            cols["disabled"][-1] = np.zeros(n_legs, bool)
+            cols["disabled"][-1][rng.choice(n_legs, task.legs_disabled, replace=False)] = True
     arrays = {k: np.array(v) for k, v in cols.items() if k != "blocks"}
     return EpisodeBatch(task=task, split=split, seed=int(seed), indices=idx, n_legs=n_legs,
                         blocks=tuple(cols["blocks"]), **arrays)

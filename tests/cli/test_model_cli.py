@@ -99,4 +99,4 @@ def test_bench_sim_json(capsys):
 def test_bench_sim_rejects_zero_episodes(capsys):
     rc, out, err = _run(capsys, "bench", "sim", "dodecahedron", "--episodes", "0", "--json")
     assert rc == 2 and out == ""
-    assert err == "codesign bench: error: --episodes, --raw-episodes and --repeat must be >= 1\n"
+    assert err == "codesign bench: error: --episodes: an integer >= 1, got 0\n"

@@ -59,7 +59,8 @@ def test_evaluate_notes_a_different_morphology_and_task(policy_file, capsys):
 @pytest.mark.parametrize("argv, message", [
     (["evaluate", "octahedron", "--policy", "missing.npz"], "codesign evaluate: error: missing.npz: no such policy file"),
     (["train", "octahedron", "--task", "swim", "--output", "x.npz"],
-     "codesign train: error: task 'swim' not found; available: flat, leg_failure, payload, terrain, stabilization"),
+     "codesign train: error: task 'swim' not found; available: flat, leg_failure, payload, terrain, stabilization, flat_paper, legs_off, "
+                 "payload_fixed"),
     (["train", "octahedron", "--set", "duration", "--output", "x.npz"],
      "codesign train: error: --set: expected KEY=VALUE, got 'duration'"),
     (["train", "octahedron", "--set", "durationx=3", "--output", "x.npz"],

@@ -19,7 +19,7 @@ from codesign.sim.tasks import default_config
 
 TASK = default_config("flat").replace(duration_s=1.2, metric_start_s=0.4)
 MORPH = parse("octahedron")
-BUILTIN = ("cmaes", "prior", "rule", "planner", "planner-full")
+BUILTIN = ("cmaes", "prior", "rule", "planner", "planner-full", "passive")
 # Each controller made small enough for a test: a tiny CMA-ES budget, a planner of few short plans.
 SMALL = {
     "cmaes": ("cmaes", {"sim_steps": 4_000, "population": 4, "episodes": 1, "episode_s": None, "val_episodes": 1,
@@ -41,7 +41,7 @@ def controllers():
 
 
 def test_the_built_ins_are_registered_first():
-    assert controller_types()[:5] == BUILTIN
+    assert controller_types()[:len(BUILTIN)] == BUILTIN
 
 
 @controllers()

@@ -39,7 +39,8 @@ def _assert_same_episodes(a: EpisodeBatch, b: EpisodeBatch) -> None:
 # -- defaults -----------------------------------------------------------------------------
 
 def test_task_names():
-    assert TASK_NAMES == ("flat", "leg_failure", "payload", "terrain", "stabilization")
+    assert TASK_NAMES == ("flat", "leg_failure", "payload", "terrain", "stabilization", "flat_paper", "legs_off",
+                          "payload_fixed")
     assert SPLITS == ("train", "val", "eval")
     for name in TASK_NAMES:
         assert default_config(name).name == name
@@ -110,9 +111,11 @@ def test_configs_are_frozen():
 # -- validation messages ------------------------------------------------------------------
 
 def test_unknown_task():
-    with _raises("task 'walk' not found; available: flat, leg_failure, payload, terrain, stabilization"):
+    with _raises("task 'walk' not found; available: flat, leg_failure, payload, terrain, stabilization, flat_paper, legs_off, "
+                 "payload_fixed"):
         default_config("walk")
-    with _raises("task 'walk' not found; available: flat, leg_failure, payload, terrain, stabilization"):
+    with _raises("task 'walk' not found; available: flat, leg_failure, payload, terrain, stabilization, flat_paper, legs_off, "
+                 "payload_fixed"):
         TaskConfig("walk")
 
 

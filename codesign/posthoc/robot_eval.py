@@ -1,0 +1,294 @@
+"""One body under the paper's evaluation protocols (its robot study, Fig. S "Simulation evaluations
+of Argus with 20 legs across four tasks"), under any registered controllers.
+
+Each :class:`Protocol` sweeps one setting of one registered task over levels and measures what the
+paper reports at each:
+
+- ``flat``: the paper's flat protocol (task ``flat_paper``): tracking error at 3 s, commands
+  uniform in [-0.8, 0.8]^2 m/s;
+- ``legs_off``: exactly k legs disabled (task ``legs_off``, k = 0..4): the velocity kept along the
+  command, as a fraction of k = 0's;
+- ``payload``: a fixed mass on the core (task ``payload_fixed``, 0-40 kg): the velocity kept, as a
+  fraction of 0 kg's;
+- ``terrain``: blocks up to a maximum height (task ``terrain``): the success rate;
+- ``push``: dropped with random velocities (task ``stabilization``): the distance to rest, beside the
+  passive robot's.
+
+The levels of a protocol share their episodes' draws (same seed, same stream): only the swept
+setting differs between them, so a retention is a ratio of paired means, with a delta-method
+interval. Each controller learns once per protocol, on the protocol's training task (the study's
+task of that name) with the ``train``/``val`` streams, and is then scored on the ``eval`` stream.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from codesign import __version__
+from codesign.control.base import evaluate_agent, make_controller
+from codesign.environment import numerical_environment
+from codesign.errors import UserError, did_you_mean
+from codesign.morphology import parse
+from codesign.results.store import write_table, write_text
+from codesign.sim.metrics import mean_interval, rate_interval
+from codesign.sim.tasks import load, sample_episodes
+
+__all__ = ["Protocol", "PROTOCOLS", "protocol", "evaluate_protocol", "summarize_protocol", "retention",
+           "EPISODE_COLUMNS", "run_robot_eval", "EPISODES_FILE", "SUMMARY_FILE", "COSTS_FILE", "SETTINGS_FILE"]
+
+EPISODES_FILE = "robot_eval_episodes.parquet"
+SUMMARY_FILE = "robot_eval.parquet"
+COSTS_FILE = "robot_eval_costs.parquet"
+SETTINGS_FILE = "robot_eval.json"
+
+#: The controller whose rows are compared with the paper's passive robot.
+PASSIVE = "passive"
+
+#: What one row of the per-episode table holds.
+EPISODE_COLUMNS = ("controller", "protocol", "level", "episode", "along_mps", "success", "tracking_error_mps",
+                   "stabilization_distance_m", "diverged")
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """One sweep of the paper's robot study.
+
+    Attributes:
+      name: what the table calls it.
+      task: the registered task it evaluates on.
+      key: the task setting the levels set (``None``: one level, the task as registered).
+      levels: the values of ``key``; the first is the reference a retention divides by.
+      measure: the per-episode column summarised (``along_mps`` for a retention).
+      retention: whether the row's figure is a fraction of the reference level's.
+      train_task: the task a controller learns on.
+      paper: the paper's figure at a level (20 legs, its trained policy), where it gives one.
+      paper_passive: the same for the passive robot (legs held at home), where it gives one.
+      fixed: task settings every level shares (and learning too, where it trains on ``task``).
+      unit: the measure's unit as the table prints it.
+    """
+
+    name: str
+    task: str
+    key: str | None
+    levels: tuple[Any, ...]
+    measure: str
+    retention: bool
+    train_task: str
+    paper: dict[Any, float] = field(default_factory=dict)
+    unit: str = ""
+    paper_passive: dict[Any, float] = field(default_factory=dict)
+    fixed: tuple[tuple[str, Any], ...] = ()
+
+    def task_config(self, level: Any):
+        """The task config of one level."""
+        overrides = dict(self.fixed)
+        if self.key is not None:
+            overrides[self.key] = (float(level), float(level)) if self.key == "payload_kg" else level
+        return load(self.task, overrides=overrides)
+
+    def learn_config(self):
+        """The task config a controller learns on."""
+        return load(self.train_task, overrides=dict(self.fixed) if self.train_task == self.task else None)
+
+
+PROTOCOLS: tuple[Protocol, ...] = (
+    Protocol("flat", "flat_paper", None, (None,), "tracking_error_mps", False, "flat", {None: 0.30}, "m/s"),
+    Protocol("legs_off", "legs_off", "legs_disabled", (0, 1, 2, 3, 4), "along_mps", True, "leg_failure",
+             {2: 0.95, 4: 0.85}, "fraction of k = 0"),
+    Protocol("payload", "payload_fixed", "payload_kg", (0.0, 5.0, 10.0, 20.0, 40.0), "along_mps", True, "payload",
+             {20.0: 0.857, 40.0: 0.684}, "fraction of 0 kg"),
+    Protocol("terrain", "terrain", "terrain_max_height_m", (0.02, 0.04, 0.06, 0.08, 0.10), "success", False,
+             "terrain", {0.10: 0.70}, "success rate"),
+    # Blocks 1-2 m a side covering about half the corridor (legged_gym's discrete_obstacles density:
+    # 20 such blocks on an 8 m x 8 m tile); the paper gives no density, so both are reported.
+    Protocol("terrain_dense", "terrain", "terrain_max_height_m", (0.02, 0.04, 0.06, 0.08, 0.10), "success", False,
+             "terrain", {0.10: 0.70}, "success rate", fixed=(("terrain_blocks", 8), ("terrain_block_size_m", (1.0, 2.0)))),
+    Protocol("push", "stabilization", None, (None,), "stabilization_distance_m", False, "stabilization", {None: 1.5},
+             "m", {None: 2.13}),
+)
+
+
+def protocol(name: str) -> Protocol:
+    """The protocol called ``name``."""
+    for p in PROTOCOLS:
+        if p.name == name:
+            return p
+    names = [p.name for p in PROTOCOLS]
+    raise UserError(f"unknown protocol {name!r}{did_you_mean(name, names)}; protocols are {', '.join(names)}")
+
+
+def _along_mps(results, batch, duration_s: float) -> np.ndarray:
+    """Mean velocity along the command over the episode (m/s), per episode."""
+    cmd = batch.command_mps
+    speed = np.linalg.norm(cmd, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        along = np.einsum("ij,ij->i", results.displacement_m, cmd) / speed / duration_s
+    return np.where(speed > 0, along, np.nan)
+
+
+def evaluate_protocol(morphology, proto: Protocol, controller: str, *, episodes: int, seed: int,
+                      settings: dict[str, Any] | None = None, sim_steps: int | None = None,
+                      progress: Callable[[str], None] | None = None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Learn ``controller`` on the protocol's training task, then run every level's ``episodes``
+    evaluation episodes of ``seed``.
+
+    Returns the per-episode rows (:data:`EPISODE_COLUMNS`) and what learning and scoring cost
+    (``learn_sim_steps``, ``learn_core_seconds``, ``eval_sim_steps``, ``eval_core_seconds``).
+    """
+    t0 = time.process_time()
+    learned = make_controller(controller, settings or {}).learn(morphology, proto.learn_config(), seed=seed,
+                                                                  sim_steps=sim_steps)
+    cost = {"learn_sim_steps": int(learned.sim_steps), "learn_core_seconds": time.process_time() - t0,
+            "eval_sim_steps": 0}
+    t1 = time.process_time()
+    rows: list[dict[str, Any]] = []
+    for level in proto.levels:
+        task = proto.task_config(level)
+        results = evaluate_agent(learned.agent, morphology, task, episodes=episodes, seed=seed)
+        batch = sample_episodes(task, morphology.n_legs, seed, range(episodes), "eval")
+        along = _along_mps(results, batch, task.duration_s)
+        cost["eval_sim_steps"] += int(results.sim_steps)
+        for e in range(episodes):
+            rows.append({"controller": controller, "protocol": proto.name,
+                         "level": math.nan if level is None else float(level), "episode": e,
+                         "along_mps": float(along[e]), "success": bool(results.success[e]),
+                         "tracking_error_mps": float(results.tracking_error_mps[e]),
+                         "stabilization_distance_m": float(results.stabilization_distance_m[e]),
+                         "diverged": bool(results.diverged[e])})
+        if progress is not None:
+            progress(f"{controller} {proto.name} {'' if level is None else f'{proto.key}={level} '}done")
+    cost["eval_core_seconds"] = time.process_time() - t1
+    return rows, cost
+
+
+def retention(values: np.ndarray, reference: np.ndarray, confidence: float = 0.95) -> tuple[float, float, float]:
+    """``mean(values) / mean(reference)`` of paired episodes, with a delta-method interval.
+
+    The variance of the ratio R is var(values - R reference) / (n mean(reference)^2), a t interval
+    with n - 1 degrees of freedom; pairs with a missing value on either side are left out."""
+    from scipy import stats
+
+    a, b = np.asarray(values, dtype=float), np.asarray(reference, dtype=float)
+    keep = np.isfinite(a) & np.isfinite(b)
+    a, b = a[keep], b[keep]
+    n = len(a)
+    if n < 2 or b.mean() <= 0:
+        return math.nan, math.nan, math.nan
+    r = a.mean() / b.mean()
+    se = np.std(a - r * b, ddof=1) / math.sqrt(n) / b.mean()
+    h = stats.t.ppf(0.5 + confidence / 2, n - 1) * se
+    return float(r), float(r - h), float(r + h)
+
+
+def summarize_protocol(rows: Sequence[dict[str, Any]], proto: Protocol) -> list[dict[str, Any]]:
+    """One row per controller and level: the measure's mean (or rate) with a 95% interval, the
+    retention against the reference level where the protocol has one, and the paper's figure."""
+    out = []
+    controllers = list(dict.fromkeys(r["controller"] for r in rows if r["protocol"] == proto.name))
+    for controller in controllers:
+        mine = [r for r in rows if r["protocol"] == proto.name and r["controller"] == controller]
+
+        def column(level, key, mine=mine):
+            picked = sorted((r for r in mine if _same(r["level"], level)), key=lambda r: r["episode"])
+            return np.array([float(r[key]) for r in picked])
+
+        reference = column(proto.levels[0], proto.measure)
+        for level in proto.levels:
+            values = column(level, proto.measure)
+            if proto.measure == "success":
+                mean, low, high = rate_interval(values.astype(bool))
+            else:
+                mean, low, high = mean_interval(values[np.isfinite(values)])
+            row = {"protocol": proto.name, "controller": controller, "task": proto.task, "setting": proto.key or "",
+                   "level": math.nan if level is None else float(level), "episodes": int(len(values)),
+                   "measure": proto.measure, "mean": mean, "low": low, "high": high,
+                   "diverged": int(column(level, "diverged").sum()),
+                   "figure": mean, "figure_low": low, "figure_high": high, "unit": proto.unit,
+                   "paper": (proto.paper_passive if controller == PASSIVE else proto.paper).get(level, math.nan)}
+            if proto.retention:
+                row["figure"], row["figure_low"], row["figure_high"] = retention(values, reference)
+            out.append(row)
+    return out
+
+
+def _same(stored: float, level: Any) -> bool:
+    return (level is None and math.isnan(stored)) or (level is not None and stored == float(level))
+
+
+def _write(rows: list[dict[str, Any]], path: Path) -> None:
+    import pandas as pd
+    import pyarrow as pa
+
+    write_table(pa.Table.from_pandas(pd.DataFrame(rows), preserve_index=False), path)
+
+
+def _read_rows(path: Path) -> list[dict[str, Any]]:
+    import pandas as pd
+
+    return pd.read_parquet(path).to_dict("records") if path.exists() else []
+
+
+def run_robot_eval(bodies: Sequence[str], controllers: Sequence[str], out: str | Path, *, episodes: int, seed: int,
+                   protocols: Sequence[str] | None = None, sim_steps: int | None = None, command: str = "",
+                   progress: Callable[[str], None] | None = None) -> Path:
+    """Every body (a morphology SPEC) under every protocol and controller, into folder ``out``.
+
+    Writes :data:`EPISODES_FILE` (one row per body, controller, protocol, level and episode),
+    :data:`SUMMARY_FILE` (:func:`summarize_protocol` per body), :data:`COSTS_FILE` (physics steps
+    and core-seconds per body, controller and protocol) and :data:`SETTINGS_FILE` (what was asked,
+    the package version and the machine). A unit (body, controller, protocol) is written as it
+    finishes, and running the same command again skips the units already there; a folder made
+    with other episodes or seed is refused rather than mixed.
+    """
+    out = Path(out)
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 2:
+        raise UserError(f"--episodes: at least 2 episodes per level (an interval needs two), got {episodes!r}")
+    chosen = [protocol(p) for p in (protocols or [p.name for p in PROTOCOLS])]
+    morphologies = {spec: parse(spec) for spec in bodies}
+    settings = {"episodes": int(episodes), "seed": int(seed), "sim_steps": sim_steps}
+    settings_path = out / SETTINGS_FILE
+    if settings_path.exists():
+        earlier = json.loads(settings_path.read_text())
+        differ = {k: (earlier.get(k), v) for k, v in settings.items() if earlier.get(k) != v}
+        if differ:
+            k, (old, new) = next(iter(differ.items()))
+            raise UserError(f"{out}: holds a robot evaluation with {k} {old!r}, not {new!r}; continue it with the "
+                            "same settings or choose another -o")
+    elif not out.parent.is_dir():
+        raise UserError(f"-o {out}: its parent folder {out.parent} does not exist")
+    out.mkdir(exist_ok=True)
+    write_text(json.dumps({**settings, "bodies": list(bodies), "controllers": list(controllers),
+                           "protocols": [p.name for p in chosen], "command": command, "codesign": __version__,
+                           "environment": numerical_environment()}, indent=2, sort_keys=True) + "\n", settings_path)
+    episode_rows = _read_rows(out / EPISODES_FILE)
+    cost_rows = _read_rows(out / COSTS_FILE)
+    done = {(r["body"], r["controller"], r["protocol"]) for r in cost_rows}
+    for spec, morphology in morphologies.items():
+        for controller in controllers:
+            for proto in chosen:
+                if (spec, controller, proto.name) in done:
+                    continue
+                rows, cost = evaluate_protocol(morphology, proto, controller, episodes=episodes, seed=seed,
+                                               sim_steps=sim_steps, progress=progress)
+                meta = {"body": spec, "n_legs": morphology.n_legs}
+                episode_rows += [{**meta, **r} for r in rows]
+                cost_rows.append({**meta, "controller": controller, "protocol": proto.name, **cost})
+                _write(episode_rows, out / EPISODES_FILE)
+                _write(cost_rows, out / COSTS_FILE)  # last: a unit counts as done once its episodes are on disk
+                if progress is not None:
+                    progress(f"{spec}: {controller} {proto.name} written ({cost['eval_sim_steps']:,} physics steps)")
+    summary = []
+    for spec in dict.fromkeys(r["body"] for r in episode_rows):
+        mine = [r for r in episode_rows if r["body"] == spec]
+        for proto in PROTOCOLS:  # every protocol the folder holds, this run's or an earlier one's
+            summary += [{"body": spec, "n_legs": mine[0]["n_legs"], **row} for row in summarize_protocol(mine, proto)]
+    _write(summary, out / SUMMARY_FILE)
+    return out

@@ -1,0 +1,122 @@
+"""The paper's robot-study protocols on one body: paired retention intervals, the tables written,
+a run that continues where it stopped, and the command line."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from codesign.errors import UserError
+from codesign.posthoc.robot_eval import (
+    COSTS_FILE,
+    EPISODES_FILE,
+    PROTOCOLS,
+    SETTINGS_FILE,
+    SUMMARY_FILE,
+    protocol,
+    retention,
+    run_robot_eval,
+    summarize_protocol,
+)
+
+
+def test_retention_of_identical_pairs_is_one_with_no_width():
+    x = np.array([0.5, 0.6, 0.7, 0.8])
+    r, low, high = retention(x, x)
+    assert r == pytest.approx(1.0) and low == pytest.approx(1.0) and high == pytest.approx(1.0)
+
+
+def test_retention_interval_covers_the_true_ratio():
+    """Paired draws with a true ratio of 0.9: the 95% interval covers it about 95% of the time."""
+    rng = np.random.default_rng(0)
+    hits = 0
+    for _ in range(400):
+        ref = rng.normal(0.8, 0.1, 40)
+        val = 0.9 * ref + rng.normal(0, 0.05, 40)
+        _, low, high = retention(val, ref)
+        hits += low <= 0.9 <= high
+    assert 0.91 <= hits / 400 <= 0.99
+
+
+def test_retention_leaves_out_pairs_with_a_missing_side():
+    r, _, _ = retention(np.array([1.0, np.nan, 2.0, 4.0]), np.array([2.0, 2.0, np.nan, 4.0]))
+    assert r == pytest.approx(5.0 / 6.0)
+
+
+def test_summary_carries_the_paper_figure_and_the_passive_one():
+    push = protocol("push")
+    rows = [{"controller": c, "protocol": "push", "level": math.nan, "episode": e, "along_mps": math.nan,
+             "success": False, "tracking_error_mps": math.nan, "stabilization_distance_m": 1.0 + e,
+             "diverged": False} for c in ("prior", "passive") for e in range(3)]
+    out = {r["controller"]: r for r in summarize_protocol(rows, push)}
+    assert out["prior"]["paper"] == 1.5 and out["passive"]["paper"] == 2.13
+    assert out["prior"]["figure"] == pytest.approx(2.0) and out["prior"]["episodes"] == 3
+
+
+def test_every_protocol_names_a_registered_task():
+    from codesign.sim.tasks import task_names
+
+    for p in PROTOCOLS:
+        assert p.task in task_names() and p.train_task in task_names()
+        for level in p.levels:
+            p.task_config(level)
+
+
+def test_unknown_protocol_suggests_one():
+    with pytest.raises(UserError, match="unknown protocol 'legs_of'.*legs_off"):
+        protocol("legs_of")
+
+
+def test_a_small_run_writes_its_tables_and_continues(tmp_path):
+    out = tmp_path / "eval"
+    said: list[str] = []
+    run_robot_eval(["thomson:12"], ["passive"], out, episodes=2, seed=1, protocols=["flat"], progress=said.append)
+    episodes = pd.read_parquet(out / EPISODES_FILE)
+    assert len(episodes) == 2 and set(episodes["protocol"]) == {"flat"}
+    assert np.isfinite(episodes["tracking_error_mps"]).all()
+    assert json.loads((out / SETTINGS_FILE).read_text())["episodes"] == 2
+    said.clear()
+    run_robot_eval(["thomson:12"], ["passive"], out, episodes=2, seed=1, protocols=["flat", "push"],
+                   progress=said.append)
+    assert not any("flat" in line for line in said) and any("push written" in line for line in said)
+    episodes2 = pd.read_parquet(out / EPISODES_FILE)
+    pd.testing.assert_frame_equal(episodes2[episodes2["protocol"] == "flat"].reset_index(drop=True), episodes)
+    summary = pd.read_parquet(out / SUMMARY_FILE)
+    assert set(summary["protocol"]) == {"flat", "push"}
+    assert len(pd.read_parquet(out / COSTS_FILE)) == 2
+
+
+def test_a_folder_of_other_settings_is_refused(tmp_path):
+    out = tmp_path / "eval"
+    run_robot_eval(["thomson:12"], ["passive"], out, episodes=2, seed=1, protocols=["flat"])
+    with pytest.raises(UserError, match="holds a robot evaluation with episodes 2, not 3"):
+        run_robot_eval(["thomson:12"], ["passive"], out, episodes=3, seed=1, protocols=["flat"])
+
+
+def test_the_command_line_writes_the_figure(tmp_path, capsys):
+    from codesign.cli.main import main
+
+    out = tmp_path / "eval"
+    assert main(["robot-eval", "thomson:12", "--controllers", "passive", "--protocols", "flat", "--episodes", "2",
+                 "-o", str(out), "--quiet"]) == 0
+    assert (out / "robot_eval.png").stat().st_size > 0 and (out / "robot_eval.pdf").exists()
+    assert "robot_eval.parquet: 1 rows" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--controllers", "nope"], "--controllers: unknown controller 'nope'"),
+    (["--protocols", "flat,flat"], "--protocols: a name is given twice"),
+    (["--episodes", "1"], "--episodes: an integer >= 2, got 1"),
+    (["--seed", "-1"], "--seed: an integer >= 0, got -1"),
+])
+def test_the_command_line_refuses_bad_input_in_one_line(tmp_path, capsys, argv, message):
+    from codesign.cli.main import main
+
+    assert main(["robot-eval", "thomson:12", "-o", str(tmp_path / "x"), *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+    assert not (tmp_path / "x").exists()
