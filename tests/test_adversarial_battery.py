@@ -23,13 +23,15 @@ battery = importlib.util.module_from_spec(_spec)
 sys.modules["adversarial_battery"] = battery
 _spec.loader.exec_module(battery)
 
-IN_PROCESS = [c for c in battery.CASES if c.category in ("size", "finite", "type", "set", "storage", "yaml")
+IN_PROCESS = [c for c in battery.CASES if c.category in ("size", "finite", "type", "set", "storage", "yaml", "address",
+                                                        "command")
               or (c.category == "output" and c.argv[0] == "run")]
 
 
 def test_the_battery_covers_the_issue():
-    assert len(battery.CASES) >= 161
-    assert {c.category for c in battery.CASES} >= {"size", "finite", "type", "storage", "output", "yaml", "morphology"}
+    assert len(battery.CASES) >= 253
+    assert {c.category for c in battery.CASES} >= {"size", "finite", "type", "storage", "output", "yaml", "morphology",
+                                                   "address", "command"}
 
 
 @pytest.mark.parametrize("case", IN_PROCESS, ids=[c.id for c in IN_PROCESS])

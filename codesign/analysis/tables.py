@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from codesign.results.reader import sampled, with_designs, write_table
+from codesign.results.reader import sampled, with_designs
+from codesign.results.store import write_table
 from codesign.analysis.pareto import pareto_front
 from codesign.analysis.models import ETA_AT, leg_effects
 from codesign.analysis.predictors import PROXIES, predictor_table

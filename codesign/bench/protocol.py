@@ -46,7 +46,7 @@ def _variant(text: str) -> tuple[str, dict]:
     return text, parse_assignments(text.split(","), "--variant")
 
 
-def select_panel(trials, evaluations, task: str, size: int, eta: tuple[float, float], fails_above: float) -> list[int]:
+def failing_bodies(trials, evaluations, task: str, size: int, eta: tuple[float, float], fails_above: float) -> list[int]:
     """Trial numbers: per leg count, ``size`` bodies spread over eta among those the study failed on."""
     import numpy as np
 
@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         except ValueError:
             raise UserError(f"--trials: comma-separated trial numbers, got {args.trials!r}") from None
     else:
-        picks = select_panel(trials, evaluations, args.task, args.size, tuple(args.eta), args.fails_above)
+        picks = failing_bodies(trials, evaluations, args.task, args.size, tuple(args.eta), args.fails_above)
     missing = [t for t in picks if t not in seeds]
     if missing:
         raise UserError(f"--trials: trial {missing[0]} has no {args.task} evaluation in {args.results}")

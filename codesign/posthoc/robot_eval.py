@@ -225,9 +225,8 @@ def _same(stored: float, level: Any) -> bool:
 
 def _write(rows: list[dict[str, Any]], path: Path) -> None:
     import pandas as pd
-    import pyarrow as pa
 
-    write_table(pa.Table.from_pandas(pd.DataFrame(rows), preserve_index=False), path)
+    write_table(pd.DataFrame(rows), path)
 
 
 def _read_rows(path: Path) -> list[dict[str, Any]]:

@@ -36,7 +36,7 @@ holds one row per training generation of each (trial, task): ``trial`` int64, ``
 generation), ``evaluations`` Int64 (policy evaluations so far), ``seconds`` float64 (training
 wall time so far). ``codesign figures`` draws the learning curves from it.
 
-The analysis writes Parquet only through :func:`write_table` (``codesign analyze`` output),
+The analysis writes Parquet only through :func:`codesign.results.store.write_table` (``codesign analyze`` output),
 atomically: a temporary file in the same folder, then ``os.replace``.
 """
 
@@ -56,7 +56,7 @@ from codesign.sim.metrics import METRICS
 __all__ = [
     "STATES", "TRIALS_FILE", "EVALUATIONS_FILE", "LEARNING_CURVES_FILE", "TRIALS_DTYPES", "EVALUATIONS_DTYPES",
     "LEARNING_CURVES_DTYPES", "SYMMETRIC_GENERATORS", "load", "load_learning_curves", "morphology_of",
-    "with_designs", "sampled", "write_table", "default_controller", "controllers", "ALL", "load_episodes",
+    "with_designs", "sampled", "default_controller", "controllers", "ALL", "load_episodes",
     "EPISODES_FILE",
 ]
 
@@ -394,17 +394,6 @@ def sampled(evaluations: pd.DataFrame) -> pd.DataFrame:
     if "reference" not in evaluations.columns:
         return evaluations
     return evaluations[~evaluations["reference"].to_numpy(dtype=bool)]
-
-
-def write_table(df: pd.DataFrame, path: str | os.PathLike) -> Path:
-    """Write ``df`` as Parquet at ``path`` atomically, through the results store."""
-    import pyarrow as pa
-
-    from codesign.results.store import write_table as store_write
-
-    path = Path(path)
-    store_write(pa.Table.from_pandas(df, preserve_index=False), path)
-    return path
 
 
 def fake_notice(results_dir: str | os.PathLike) -> str | None:

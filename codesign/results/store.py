@@ -71,9 +71,14 @@ def _atomic(path: Path, write: Callable[[Path], None]) -> None:
             os.close(fd)
 
 
-def write_table(table: pa.Table, path: str | Path) -> None:
-    """Write ``table`` as Parquet at ``path`` atomically."""
-    _atomic(Path(path), lambda tmp: pq.write_table(table, tmp))
+def write_table(table, path: str | Path) -> Path:
+    """Write ``table`` (a ``pyarrow.Table``, or a ``pandas.DataFrame``, written without its index) as
+    Parquet at ``path`` atomically; returns the path. The one Parquet writer of the package."""
+    if not isinstance(table, pa.Table):
+        table = pa.Table.from_pandas(table, preserve_index=False)
+    path = Path(path)
+    _atomic(path, lambda tmp: pq.write_table(table, tmp))
+    return path
 
 
 def write_text(text: str, path: str | Path) -> None:

@@ -9,7 +9,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from codesign.analysis import EVALUATIONS_DTYPES, TRIALS_DTYPES, load, load_learning_curves, morphology_of, with_designs
-from codesign.results.reader import write_table
+from codesign.results.store import write_table
 from codesign.errors import UserError
 from codesign.isotropy import dynamic_isotropy
 
