@@ -1,4 +1,4 @@
-"""The adversarial battery of issue 25: bad inputs to the command line, each run in a fresh sandbox
+"""The adversarial battery: bad inputs to the command line, each run in a fresh sandbox
 folder as its own process under a 3 GiB address-space cap, with its peak memory measured.
 
 An input is *handled* when it gives the documented result (exit 0, for the forms the README
@@ -30,7 +30,7 @@ from typing import Callable
 ROOT = Path(__file__).resolve().parents[1]
 #: Every child runs under this address-space cap, so a regression fails the input, not the machine.
 AS_CAP_BYTES = 3 * 2**30
-#: The issue's goal: no input raises peak memory above this before it is refused.
+#: The goal: no input raises peak memory above this before it is refused.
 PEAK_GOAL_BYTES = 2 * 2**30
 TIMEOUT_S = 120
 
@@ -240,7 +240,88 @@ def _cases() -> list[Case]:
     c.append(Case("render:--size 100000x100000", "output", ("render", "cube", "-o", "x.png", "--size", "100000x100000")))
     c.append(Case("model:-o nonexistent/x.xml", "output", ("model", "cube", "-o", "nonexistent/x.xml")))
     c.append(Case("report:-o nonexistent/r.html", "output", ("report", "studies", "-o", "nonexistent/r.html")))
+    c += _edge_cases()
     return c
+
+
+def _edge_cases() -> list[Case]:
+    """Sizes of the other commands, names and paths no file system takes,
+    YAML 1.1 integers, addresses and storages that cannot work, values taken silently."""
+    c: list[Case] = []
+    # -- run --check: lengths, bounds and thresholds --------------------------------------------
+    for item in ["name=" + "n" * 256, "output=" + "o" * 300, "output=" + "/".join(["d" * 200] * 25),
+                 "training.sim_steps=1e23", "controllers=[{type: cmaes, sim_steps: 1e23}]",
+                 "surrogate.prune.eta_min=2", "surrogate.prune.eta_exact_min=1.5",
+                 "surrogate.prune.min_leg_angle_deg=80"]:
+        c.append(Case(f"size:{item[:40]}", "size", _check(item)))
+    c.append(Case("type:sampler.options n_startup_trials=-3", "type",
+                  _check("sampler.type=tpe", "sampler.options={n_startup_trials: -3}")))
+    # -- one YAML dialect: YAML 1.1 integers are refused, never read as octal or base 60 ----------
+    for item in ["n_trials=012", "n_trials=1:00", "n_trials=0_12", "seed=-012", "training.episodes=1:30",
+                 "n_trials=1:30.5", "evaluation.episodes=08"]:
+        c.append(Case(f"yaml12:{item}", "yaml", _check(item)))
+    c.append(Case("yaml12:n_trials: 012 in a file", "yaml", ("run", "studies/t.yaml", "--check"),
+                  setup=_spec("n_trials: 012\n")))
+    c.append(Case("yaml12:n_trials: 1:00 in a file", "yaml", ("run", "studies/t.yaml", "--check"),
+                  setup=_spec("n_trials: 1:00\n")))
+    for item in ["n_trials=12", "n_trials=0x10", "n_trials=0o17", "n_trials='012'".replace("n_trials", "name")]:
+        c.append(Case(f"yaml12-ok:{item}", "yaml", _check(item), expect="ok"))
+    # -- storages and addresses proven at --check ------------------------------------------------
+    for url in ["sqlite:///:memory:", "sqlite://", "postgresql+psycopg2://u@127.0.0.1:1/db", "mysql+pymysql://u@127.0.0.1:1/db"]:
+        c.append(Case(f"storage:{url}", "storage", _check(f"storage={json.dumps(url)}")))
+    fast = (("CODESIGN_RAY_CONNECT_TIMEOUT_S", "2"),)
+    c.append(Case("address:--address 127.0.0.1:9", "address",
+                  ("run", "studies/quick.yaml", "--check", "--address", "127.0.0.1:9"), env=fast))
+    c.append(Case("address:--address ''", "address", ("run", "studies/quick.yaml", "--check", "--address", "")))
+    c.append(Case("address:executor.address=''", "address", _check("executor.address=''")))
+    c.append(Case("address:executor.address=' '", "address", _check("executor.address=' '")))
+    c.append(Case("address:CODESIGN_RAY_CONNECT_TIMEOUT_S=abc", "address",
+                  _check("executor.address=127.0.0.1:9"), env=(("CODESIGN_RAY_CONNECT_TIMEOUT_S", "abc"),)))
+    # -- the other commands: sizes and seeds through the same limits as run ----------------------
+    for argv in [("evaluate", "dodecahedron", "--controller", "prior", "--episodes", "16385"),
+                 ("evaluate", "dodecahedron", "--policy", "prior", "--episodes", "16385"),
+                 ("evaluate", "cube", "--controller", "prior", "--episodes", "0"),
+                 ("evaluate", "cube", "--controller", "prior", "--seed", "-1"),
+                 ("evaluate", "cube", "--policy", "prior", "--seed", "-1"),
+                 ("evaluate", "cube", "--controller", "planner", "--setting", "samples=abc"),
+                 ("evaluate", "cube", "--controller", "prior", "--setting", "scale=abc"),
+                 ("evaluate", "cube", "--controller", "cmaes", "--setting", "sim_steps=1e23"),
+                 ("train", "cube", "--seed", "-1", "-o", "p.npz"),
+                 ("train", "cube", "--eval-seed", "-1", "-o", "p.npz"),
+                 ("train", "cube", "--sim-steps", "100000000000", "-o", "p.npz"),
+                 ("train", "cube", "--eval-episodes", "16385", "-o", "p.npz"),
+                 ("render", "cube", "-o", "x.png", "--frames", "1000000"),
+                 ("render", "cube", "-o", "x.png", "--frames", "0"),
+                 ("render", "cube", "-o", "x.png", "--seed", "-1"),
+                 ("render", "cube", "-o", "x.png", "--episode", "-1"),
+                 ("bench", "sim", "cube", "--episodes", "16385"),
+                 ("bench", "sim", "cube", "--episodes", "0"),
+                 ("bench", "sim", "cube", "--seed", "-1"),
+                 ("isotropy", "cube", "--episode", "0", "-o", "t.parquet", "--figure", "t.png", "--instants", "1000000"),
+                 ("isotropy", "cube", "--episode", "0", "-o", "t.parquet", "--figure", "t.png", "--instants", "0"),
+                 ("isotropy", "cube", "--episode", "0", "-o", "missing/t.parquet"),
+                 ("isotropy", "cube", "--episode", "0", "-o", "t.parquet", "--figure", "missing/t.png")]:
+        c.append(Case(f"command:{' '.join(argv)[:60]}", "command", argv))
+    # A complex-valued trajectory: its imaginary part would be dropped without a word.
+    c.append(Case("command:isotropy --trajectory complex.npy", "command",
+                  ("isotropy", "m.xml", "--trajectory", "q.npy", "-o", "q.parquet"),
+                  setup=lambda box: (_model_xml(box), _npy_at(box, "q.npy", "np.ones((3, 7)) * (1 + 1j)"))))
+    c.append(Case("command:isotropy --trajectory -o missing/q.parquet", "command",
+                  ("isotropy", "m.xml", "--trajectory", "q.npy", "-o", "missing/q.parquet"),
+                  setup=lambda box: (_model_xml(box), _npy_at(box, "q.npy", "np.zeros((3, 7))"))))
+    return c
+
+
+def _model_xml(box: Path) -> None:
+    """A small MJCF model (one free body): enough for ``isotropy MODEL --trajectory``."""
+    (box / "m.xml").write_text('<mujoco><worldbody><body><freejoint/><geom size="0.1"/></body></worldbody>'
+                               '<actuator/></mujoco>')
+
+
+def _npy_at(box: Path, name: str, array_text: str) -> None:
+    import numpy as np
+
+    np.save(box / name, eval(array_text, {"np": np}))  # noqa: S307 - fixed expressions above
 
 
 CASES: list[Case] = _cases()

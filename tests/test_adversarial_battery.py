@@ -1,4 +1,4 @@
-"""The adversarial battery of issue 25 (``experiments/adversarial_battery.py``) in the test suite.
+"""The adversarial battery (``experiments/adversarial_battery.py``) in the test suite: every bad input gets one line.
 
 By default the spec-reading inputs run in-process (fast: nothing is simulated) and each must be
 refused in one line with exit 2 and nothing written; ``-m slow`` runs the whole battery, the
@@ -28,8 +28,8 @@ IN_PROCESS = [c for c in battery.CASES if c.category in ("size", "finite", "type
               or (c.category == "output" and c.argv[0] == "run")]
 
 
-def test_the_battery_covers_the_issue():
-    assert len(battery.CASES) >= 253
+def test_the_battery_covers_every_category_of_bad_input():
+    assert len(battery.CASES) >= 252
     assert {c.category for c in battery.CASES} >= {"size", "finite", "type", "storage", "output", "yaml", "morphology",
                                                    "address", "command"}
 

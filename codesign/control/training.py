@@ -21,10 +21,8 @@ The search runs either over all parameters (``adapt="full"``) or over a few gain
 starting policy (``adapt="gains"``: one scale per global modulator and per own-state input,
 plus the bias), which a small budget can fit on one body; ``adapt="gains+rule"`` (the default)
 adds one more direction, the weights of the hand-written rolling rule (:func:`rule_params`), so a
-body the prior cannot roll can add the rule's push to it. Chosen on the ``val`` stream (``codesign bench protocol
-results/redundancy-small-v2``; REPRODUCTION.md, "Controller protocol"): on the nine bodies of that
-study the controller fails on, median validation distance error 0.770 -> 0.730 and success
-0.22 -> 0.31, better on 5 of 9 bodies; a small gain, within the noise on most bodies.
+body the prior cannot roll can add the rule's push to it. The default was chosen on the ``val``
+stream with ``codesign bench protocol``; what it measured is in REPRODUCTION.md, "Controller protocol".
 """
 
 from __future__ import annotations

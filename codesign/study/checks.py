@@ -54,8 +54,9 @@ def check_run_values(spec: Any, ctx: Context) -> None:
     if spec.storage is not None:
         check_storage_url(spec.storage, ctx)
     check_output(spec, ctx)
-    if spec.executor.type == "ray" and spec.executor.address is not None:
-        check_ray_address(spec.executor.address, ctx)
+    address = spec.executor.address
+    if address is not None and (spec.executor.type == "ray" or not address.strip()):
+        check_ray_address(address, ctx)
 
 
 def _limit(ctx: Context, key: str, name: str, value: float) -> None:

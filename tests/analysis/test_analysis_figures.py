@@ -139,7 +139,7 @@ def test_figures_are_byte_reproducible(tmp_path):
     assert [p.read_bytes() for p in first] == [p.read_bytes() for p in second]
 
 
-# --- figures show only what they claim (issue 11) ------------------------------------------------
+# --- figures show only what they claim ------------------------------------------------
 
 @pytest.fixture
 def captured(monkeypatch):

@@ -1,4 +1,4 @@
-"""Property-based tests of the spec loader and the morphology parser (issue 25): whatever the input,
+"""Property-based tests of the spec loader and the morphology parser: whatever the input,
 a clean :class:`UserError` or a valid result, never a traceback, and a bounded peak of Python
 allocations (tracemalloc, which numpy reports to) before the input is refused."""
 

@@ -1,4 +1,4 @@
-"""What ``--check`` refuses (issue 25): sizes over their limits, non-finite numbers, storage URLs,
+"""What ``--check`` refuses: sizes over their limits, non-finite numbers, storage URLs,
 output folders, sampler option types, duplicate keys; the masked password; the time-left estimate."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The corruption suite of issue 25: damage each file of a finished study, then run every reader on
+"""The corruption suite: damage each file of a finished study, then run every reader on
 the folder. Each must give a clean one-line message (exit 2) or recover (the tables rebuilt from an
 intact journal), and nothing outside the folder may change. Also: journal records validated before
 replay, and no write through a symlink out of a results folder.
