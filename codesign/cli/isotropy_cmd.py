@@ -105,7 +105,17 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _vec(v) -> str:
+    """A unit direction, or "undefined" where there is none (a rank-deficient model: its weakest
+    acceleration is 0 along a whole subspace, reported as the zero vector)."""
+    if not any(x != 0 for x in v):
+        return "undefined (rank-deficient: no acceleration along a whole subspace)"
     return "(" + ", ".join(f"{x:+.3f}" for x in v) + ")"
+
+
+def _undefined_directions(doc: dict) -> dict:
+    """``doc`` with each zero direction vector as null (JSON's "undefined")."""
+    return {k: (None if k.startswith("u_") and isinstance(v, list) and not any(x != 0 for x in v) else v)
+            for k, v in doc.items()}
 
 
 def _load_npy(path: str, flag: str):
@@ -161,7 +171,7 @@ def _run_model(args: argparse.Namespace) -> int:
         doc["forward_dynamics_max_rel_error"] = float((diff[live] / norms[live]).max()) if live.any() else 0.0
         doc["forward_dynamics_max_abs_error_mps2"] = float(diff.max())
     if args.json:
-        print(strict_json(doc))
+        print(strict_json(_undefined_directions(doc)))
         return 0
     where = f"keyframe {args.keyframe}" if args.keyframe else (f"qpos {args.qpos}" if args.qpos else "qpos0")
     held = ", ".join(r.base_joints) if r.base_joints else "none"

@@ -2,8 +2,8 @@
 
 JSON: ``{"directions": [[x, y, z], ...], "force_limits": [...]}`` with ``force_limits``
 optional (default 375 N per leg); extra keys written by :func:`save` (name, generator,
-params, seed) are read back when present. CSV: a header with ``x,y,z`` and optionally
-``force_limit``. ``.npy`` cannot hold limits, so saving non-default ones there is an error.
+params, seed) are read back when present. CSV: columns ``x,y,z`` and optionally ``force_limit``,
+named in a header line or, without one, in that order. ``.npy`` cannot hold limits, so saving non-default ones there is an error.
 Writes go to a temporary file that is renamed into place.
 """
 
@@ -82,7 +82,11 @@ def load(path: str | Path) -> Morphology:
         if isinstance(doc["directions"], list):
             _check_legs(path, len(doc["directions"]))
         return _from_file(path, doc["directions"], doc.get("force_limits"), **meta)
-    # CSV
+    # CSV: a first line of 3 or 4 numbers means no header (the columns are x, y, z[, force_limit])
+    first = next(csv.reader(_io.StringIO(text)), [])
+    if len(first) in (3, 4) and all(_is_number(c) for c in first):
+        names = ["x", "y", "z", "force_limit"][:len(first)]
+        text = ",".join(names) + "\n" + text
     reader = csv.DictReader(_io.StringIO(text))
     cols = [c.strip().lower() for c in (reader.fieldnames or [])]
     if not {"x", "y", "z"} <= set(cols):
@@ -97,6 +101,14 @@ def load(path: str | Path) -> Morphology:
     except (TypeError, ValueError) as exc:
         raise MorphologyError(f"{path}: non-numeric value: {exc}") from None
     return _from_file(path, d.reshape(-1, 3), f)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _check_legs(path: Path, n: int) -> None:

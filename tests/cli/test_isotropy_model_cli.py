@@ -177,3 +177,14 @@ def test_episode_of_our_robot_under_a_controller(tmp_path, capsys):
     assert "--episode needs -o" in _one_line_error(capsys, ["isotropy", "octahedron", "--episode", "0"])
     assert "give a morphology SPEC" in _one_line_error(capsys, ["isotropy", QUADROTOR, "--episode", "0", "-o", str(out)])
     assert "--policy needs --episode" in _one_line_error(capsys, ["isotropy", "octahedron", "--policy", "prior"])
+
+
+def test_a_rank_deficient_model_has_no_weakest_direction(capsys):
+    """All four rotors push along z: the weakest acceleration is 0 on the whole plane, so there is no
+    direction to print (not the zero vector)."""
+    assert main(["isotropy", QUADROTOR, "--keyframe", "hover"]) == 0
+    text = capsys.readouterr().out
+    assert "min 0 m/s^2 along undefined" in text and "(+0.000, +0.000, +0.000)" not in text
+    assert main(["isotropy", QUADROTOR, "--keyframe", "hover", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["u_min_exact"] is None and doc["u_max_exact"] == [0.0, 0.0, 1.0]

@@ -85,6 +85,17 @@ def test_csv_without_force_limit_column(tmp_path):
     np.testing.assert_array_equal(m.force_limits, np.full(4, 375.0))
 
 
+def test_csv_without_a_header_is_read_as_x_y_z(tmp_path):
+    plain, limits = tmp_path / "plain.csv", tmp_path / "limits.csv"
+    plain.write_text("1,0,0\n0,1,0\n0,0,1\n-1,-1,-1\n")
+    limits.write_text("1,0,0,300\n0,1,0,300\n0,0,1,200\n-1,-1,-1,200\n")
+    assert load(plain).n_legs == 4
+    np.testing.assert_array_equal(load(limits).force_limits, [300.0, 300.0, 200.0, 200.0])
+    headed = tmp_path / "headed.csv"
+    headed.write_text("x,y,z\n" + plain.read_text())
+    np.testing.assert_array_equal(load(plain).directions, load(headed).directions)
+
+
 def test_load_errors(tmp_path):
     missing = tmp_path / "missing.json"
     with _raises(f"{missing}: no such file"):
