@@ -596,6 +596,29 @@ def to_plain(obj: Any) -> Any:
     return obj
 
 
+#: A value typed on the command line that YAML would read as less than was typed: a comment
+#: (`` #`` or a leading ``#``), an anchor (``&``) or a tag (``!``) outside quotes.
+_DROPPED = re.compile(r"(?:^|\s)#|^[&!]")
+
+
+def read_value(key: str, text: str, flag: str = "--set") -> Any:
+    """One command-line ``KEY=VALUE``'s VALUE read as YAML, or a one-line
+    :class:`~codesign.errors.SpecError` naming ``flag`` and ``key``: a form YAML 1.1 and 1.2 read
+    differently, text YAML cannot parse, or text of which YAML would silently drop a part."""
+    from codesign.errors import SpecError
+
+    typed = text.strip()
+    if typed[:1] not in ("'", '"') and _DROPPED.search(typed):
+        raise SpecError(f"{flag} {key}: a value YAML reads as typed (a '#' starts a comment, '&' an anchor, '!' a "
+                        f"tag); quote it, e.g. {key}='{typed}', got {text!r}")
+    try:
+        return load_yaml_text(text)
+    except YAMLRefusal as exc:
+        raise SpecError(f"{flag} {key}: {exc.expected}, got {exc.got}") from None
+    except yaml.YAMLError:
+        raise SpecError(f"{flag} {key}: a YAML value, got {text!r}") from None
+
+
 def parse_assignments(items, flag: str = "--set") -> dict[str, Any]:
     """``KEY=VALUE`` strings (VALUE read as YAML) as a dict; a malformed one raises a one-line
     :class:`~codesign.errors.UserError` naming ``flag``. The one parser behind every command-line
@@ -607,10 +630,5 @@ def parse_assignments(items, flag: str = "--set") -> dict[str, Any]:
         key, sep, value = str(item).partition("=")
         if not sep or not key.strip():
             raise UserError(f"{flag}: expected KEY=VALUE, got {item!r}")
-        try:
-            out[key.strip()] = load_yaml_text(value)
-        except YAMLRefusal as exc:
-            raise UserError(f"{flag} {key}: {exc.expected}, got {exc.got}") from None
-        except yaml.YAMLError:
-            raise UserError(f"{flag} {key}: cannot parse value {value!r}") from None
+        out[key.strip()] = read_value(key.strip(), value, flag)
     return out

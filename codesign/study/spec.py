@@ -20,7 +20,6 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
 
 from codesign.control.training import FITNESS as TRAIN_FITNESS, TrainConfig
 from codesign.errors import SpecError, UserError, did_you_mean
@@ -28,8 +27,8 @@ from codesign.isotropy import DEFAULT_DIRECTIONS, SURROGATE_METRICS
 from codesign.sim.metrics import METRICS
 from codesign.sim.tasks import TASK_NAMES  # imports without MuJoCo, so validating a spec stays light
 from codesign.config import (
-    LOADER_ONLY, NOTHING, SEED_MAX, Check, Context, Raw, YAMLRefusal, build, check_seed, invalid, load_yaml_text,
-    read_yaml, section, thaw, to_plain, unknown_key, validate,
+    LOADER_ONLY, NOTHING, SEED_MAX, Check, Context, Raw, build, check_seed, invalid, read_value, read_yaml, section,
+    thaw, to_plain, unknown_key, validate,
 )
 from codesign.study.search_space import SearchSpace
 
@@ -488,12 +487,7 @@ def apply_overrides(data: Mapping[str, Any], overrides: Sequence[str], ctx: Cont
         key, sep, text = item.partition("=")
         if not sep or not key or any(not part for part in key.split(".")):
             raise SpecError(f"--set: KEY.SUB=VALUE, got {item!r}")
-        try:
-            value = load_yaml_text(text)
-        except YAMLRefusal as exc:
-            raise SpecError(f"--set {key}: {exc.expected}, got {exc.got}") from None
-        except yaml.YAMLError:
-            raise SpecError(f"--set {key}: a YAML value, got {text!r}") from None
+        value = read_value(key, text)
         parts = key.split(".")
         node: Any = out
         for depth, part in enumerate(parts):
