@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from codesign.errors import UserError
+from codesign.fileio import atomic_write_text
 from codesign.limits import check_count
 
 
@@ -21,8 +22,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "terrain (obstacles up to 0.02-0.10 m: success rate) and push (distance to rest). "
                                    "Writes robot_eval_episodes.parquet, robot_eval.parquet (one row per body, "
                                    "controller, protocol and level, with 95%% intervals and the paper's 20-leg "
-                                   "figure), robot_eval_costs.parquet, robot_eval.json and robot_eval.png/.pdf "
-                                   "into -o. Running the same command again continues where it stopped.")
+                                   "figure), robot_eval_costs.parquet, robot_eval.json, robot_eval.png/.pdf and the "
+                                   "paper's headline numbers beside ours (robot_eval.md) into -o. Running the same command again continues where it stopped.")
     p.add_argument("specs", nargs="+", metavar="SPEC", help="morphology specs (thomson:20, dodecahedron, a file, ...)")
     p.add_argument("--controllers", default="prior,passive", metavar="A,B",
                    help="registered controllers, comma-separated (default prior,passive)")
@@ -52,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
 
     from codesign.analysis.figures.robot_eval import robot_eval_figure
     from codesign.control.base import controller_types
-    from codesign.posthoc.robot_eval import SUMMARY_FILE, protocol, run_robot_eval
+    from codesign.posthoc.robot_eval import SUMMARY_FILE, headline_table, protocol, run_robot_eval
 
     check_count("--episodes", args.episodes, "episodes", minimum=2)
     if isinstance(args.seed, bool) or args.seed < 0:
@@ -78,5 +79,7 @@ def run(args: argparse.Namespace) -> int:
                    sim_steps=args.sim_steps, command=command, progress=progress)
     summary = pd.read_parquet(out / SUMMARY_FILE)
     written = robot_eval_figure(summary, out / "robot_eval")
-    print(f"{out / SUMMARY_FILE}: {len(summary)} rows; figure {', '.join(str(w) for w in written)}")
+    atomic_write_text(out / "robot_eval.md", headline_table(summary))
+    print(f"{out / SUMMARY_FILE}: {len(summary)} rows; figure {', '.join(str(w) for w in written)}; "
+          f"headline table {out / 'robot_eval.md'}")
     return 0

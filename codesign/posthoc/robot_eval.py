@@ -42,7 +42,7 @@ from codesign.sim.metrics import mean_interval, rate_interval
 from codesign.sim.tasks import load, sample_episodes
 
 __all__ = ["Protocol", "PROTOCOLS", "protocol", "evaluate_protocol", "summarize_protocol", "retention",
-           "EPISODE_COLUMNS", "run_robot_eval", "EPISODES_FILE", "SUMMARY_FILE", "COSTS_FILE", "SETTINGS_FILE"]
+           "EPISODE_COLUMNS", "run_robot_eval", "headline_table", "HEADLINES", "EPISODES_FILE", "SUMMARY_FILE", "COSTS_FILE", "SETTINGS_FILE"]
 
 EPISODES_FILE = "robot_eval_episodes.parquet"
 SUMMARY_FILE = "robot_eval.parquet"
@@ -217,6 +217,45 @@ def summarize_protocol(rows: Sequence[dict[str, Any]], proto: Protocol) -> list[
                 row["figure"], row["figure_low"], row["figure_high"] = retention(values, reference)
             out.append(row)
     return out
+
+
+#: The paper's headline numbers of its 20-leg robot: (protocol, level, what the row says).
+HEADLINES = (("flat", None, "flat: tracking error at 3 s (m/s)"),
+             ("legs_off", 2, "2 legs disabled: velocity kept"),
+             ("legs_off", 4, "4 legs disabled: velocity kept"),
+             ("payload", 20.0, "20 kg payload: velocity kept"),
+             ("payload", 40.0, "40 kg payload: velocity kept"),
+             ("terrain", 0.10, "obstacles up to 0.10 m: success"),
+             ("terrain_dense", 0.10, "dense obstacles up to 0.10 m: success"),
+             ("push", None, "push: distance to rest (m)"))
+
+
+def headline_table(summary) -> str:
+    """The paper's headline numbers beside ours, as a Markdown table: one row per headline, one
+    column per body and controller (figure and 95% interval), the paper's 20-leg figure first.
+    The passive robot appears only on the push row, where the paper gives its figure."""
+    columns = list(dict.fromkeys(zip(summary["body"], summary["controller"])))
+    head = "| | paper (20 legs) | " + " | ".join(f"{b}, {c}" for b, c in columns) + " |"
+    lines = [head, "|" + "---|" * (len(columns) + 2)]
+    for name, level, text in HEADLINES:
+        rows = summary[(summary["protocol"] == name)
+                       & (summary["level"].isna() if level is None else summary["level"] == float(level))]
+        if rows.empty:
+            continue
+        passive = rows["controller"] == PASSIVE
+        paper = " / ".join(f"{v:.3g}" for v in rows.loc[~passive, "paper"].dropna().unique()) or "-"
+        paper += "".join(f" (passive {v:.3g})" for v in rows.loc[passive, "paper"].dropna().unique())
+        cells = []
+        for body, controller in columns:
+            r = rows[(rows["body"] == body) & (rows["controller"] == controller)]
+            if r.empty or (controller == PASSIVE and name != "push"):
+                cells.append("")
+                continue
+            r = r.iloc[0]
+            cells.append(f"{r['figure']:.3f} [{r['figure_low']:.3f}, {r['figure_high']:.3f}]")
+        if any(cells):
+            lines.append(f"| {text} | {paper} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def _same(stored: float, level: Any) -> bool:

@@ -17,6 +17,7 @@ from codesign.posthoc.robot_eval import (
     PROTOCOLS,
     SETTINGS_FILE,
     SUMMARY_FILE,
+    headline_table,
     protocol,
     retention,
     run_robot_eval,
@@ -105,6 +106,9 @@ def test_the_command_line_writes_the_figure(tmp_path, capsys):
                  "-o", str(out), "--quiet"]) == 0
     assert (out / "robot_eval.png").stat().st_size > 0 and (out / "robot_eval.pdf").exists()
     assert "robot_eval.parquet: 1 rows" in capsys.readouterr().out
+    table = (out / "robot_eval.md").read_text().splitlines()
+    assert table[0] == "| | paper (20 legs) | thomson:12, passive |"
+    assert len(table) == 2  # the passive robot has no flat headline: the paper gives it on pushes only
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -120,3 +124,17 @@ def test_the_command_line_refuses_bad_input_in_one_line(tmp_path, capsys, argv, 
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
     assert not (tmp_path / "x").exists()
+
+
+def test_the_headline_table_puts_the_paper_beside_each_body():
+    summary = pd.DataFrame([
+        {"body": "thomson:20", "controller": "cmaes", "protocol": "legs_off", "level": 2.0, "figure": 0.8,
+         "figure_low": 0.75, "figure_high": 0.85, "paper": 0.95},
+        {"body": "thomson:20", "controller": "passive", "protocol": "push", "level": math.nan, "figure": 0.9,
+         "figure_low": 0.8, "figure_high": 1.0, "paper": 2.13},
+        {"body": "thomson:20", "controller": "cmaes", "protocol": "push", "level": math.nan, "figure": 0.6,
+         "figure_low": 0.5, "figure_high": 0.7, "paper": 1.5}])
+    lines = headline_table(summary).splitlines()
+    assert lines[0] == "| | paper (20 legs) | thomson:20, cmaes | thomson:20, passive |"
+    assert lines[2] == "| 2 legs disabled: velocity kept | 0.95 | 0.800 [0.750, 0.850] |  |"
+    assert lines[3] == "| push: distance to rest (m) | 1.5 (passive 2.13) | 0.600 [0.500, 0.700] | 0.900 [0.800, 1.000] |"

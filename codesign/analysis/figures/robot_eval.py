@@ -92,5 +92,7 @@ def robot_eval_figure(summary: pd.DataFrame, path: str | os.PathLike, formats: S
             else:
                 _line_panel(ax, rows, colors, controllers)
                 ax.set_xlabel(xlabel)
+                if names == ("legs_off",):
+                    ax.set_xticks(sorted(rows["level"].unique()))
             ax.legend(fontsize=6, ncol=2)
         return save(fig, path, formats)
