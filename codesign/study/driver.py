@@ -12,23 +12,19 @@ killed driver left RUNNING are told FAIL (``interrupted: driver stopped``) and t
 and seeds are enqueued again (``study.enqueue_trial``), so exactly that work is redone, once.
 ``n_trials`` counts finished trials: COMPLETE, PRUNED and FAIL except the interrupted ones.
 
-A folder's results are continued only from the storage that made them: results beside no journal,
-an empty one, one without this study, with fewer trials than ``trials.parquet`` or another spec
-hash than ``meta.json`` are refused before anything is written. Under the driver lock a journal
-lock left by a killed driver is removed and a torn last journal record is cut (said on stderr).
+Opening and proving a folder and recovering a killed run are :mod:`codesign.study.opening`'s;
+``meta.json`` is :mod:`codesign.study.provenance`'s. Under the driver lock a journal lock left by a
+killed driver is removed and a torn last journal record is cut (said on stderr).
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
-import json
 import logging
 import math
-import platform
 import sys
 import time
-import warnings
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -37,39 +33,29 @@ from typing import Any, TextIO
 import numpy as np
 
 from codesign import __version__
-from codesign.environment import environment_id, numerical_environment, resume_note, worker_note
+from codesign.environment import numerical_environment
 from codesign.errors import UserError
 from codesign.isotropy import surrogate_report
 from codesign.morphology import Morphology
 from codesign.results.schema import (
     ATTR_ERROR,
     ATTR_EVALUATIONS,
-    ATTR_INTERRUPTED,
     ATTR_MORPHOLOGY,
     ATTR_PRUNE_REASON,
-    ATTR_REDO_OF,
     ATTR_REFERENCE,
     ATTR_RUN,
     ATTR_SEEDS,
     ATTR_SURROGATE,
     ATTR_TRACEBACK,
     EVALUATION_METRICS,
-    INTERRUPTED_MESSAGE,
-    STUDY_ATTR,
 )
-from codesign.results.folder import read_meta
-from codesign.results.store import (
-    EVALUATIONS_FILE,
-    LEARNING_CURVES_FILE,
-    META_FILE,
-    SPEC_FILE,
-    TRIALS_FILE,
-    ResultStore,
-)
+from codesign.results.store import ResultStore
 from codesign.study.evaluators import Evaluator
 from codesign.study.executors import Executor, Job, make_executor
 from codesign.study.executors.base import error_message, full_traceback
 from codesign.study.progress import Counts, Progress
+from codesign.study.opening import LOG_FILE, RESULT_FILES, enqueue_references, open_study, recover, refuse_links
+from codesign.study.provenance import Provenance
 from codesign.study.pruning import Pruning
 from codesign.config import to_plain
 from codesign.study.spec import StudySpec, derive_seed, make_sampler
@@ -80,7 +66,6 @@ from codesign.study.storage import (
     clear_stale_journal_lock,
     driver_pid,
     journal_path,
-    masked_url,
     open_storage,
     repair_journal_tail,
 )
@@ -88,13 +73,7 @@ from codesign.study.storage import (
 __all__ = ["run_study", "StudySummary", "JOURNAL_FILE", "LOCK_FILE", "LOG_FILE", "RESULT_FILES", "open_storage",
            "journal_path", "morphology_key", "driver_pid"]
 
-#: The run's log (``codesign`` loggers, INFO and up) in the results folder, appended to on resume.
-LOG_FILE = "codesign.log"
-
 logger = logging.getLogger(__name__)
-
-#: Files whose presence means a results folder holds a study's results.
-RESULT_FILES = (TRIALS_FILE, EVALUATIONS_FILE, LEARNING_CURVES_FILE, META_FILE, SPEC_FILE)
 
 
 @dataclass(frozen=True)
@@ -156,12 +135,10 @@ class _Driver:
         self.study: Any = None
         self.storage: Any = None
         self.store: ResultStore | None = None
-        self.run_index: int | None = None  # this part's entry in meta.json runs (_write_meta)
         self.resources = _resources(spec) if spec.needs_simulation else {}
         #: This (the driver's) machine's, recorded per run; each worker's comes with its outcomes.
         self.environment = numerical_environment()
-        #: Every numerical environment this run has seen, by id: the driver's and its workers'.
-        self.environments: dict[str, dict[str, Any]] = {environment_id(self.environment): self.environment}
+        self.meta = Provenance(spec, evaluator, self.environment, self._note)
 
     # -- the run -------------------------------------------------------------------------
     def run(self) -> StudySummary:
@@ -173,12 +150,12 @@ class _Driver:
         self.progress.costs.to_fill = self.pruning.trials_to_fill
         try:
             self.spec.output_dir.mkdir(parents=True, exist_ok=True)
-            _refuse_links(self.spec.output_dir)
+            refuse_links(self.spec.output_dir)
             with DriverLock(self.spec.output_dir), contextlib.ExitStack() as log:
                 if self.spec.storage is None:
                     clear_stale_journal_lock(journal_path(self.spec), self._note)
                     repair_journal_tail(journal_path(self.spec), self._note)
-                self.study = self._open_study()
+                self.study, self.storage = open_study(self.spec, self.evaluator, self._note)
                 # Only once the folder is known to be this study's: a refused run leaves it as it was.
                 log.enter_context(_log_to(self.spec.output_dir / LOG_FILE))
                 logger.info("study %s: run started (codesign %s, evaluator %s, output %s)", self.spec.name,
@@ -186,14 +163,15 @@ class _Driver:
                 self.store = ResultStore(self.spec.output_dir, self.space.param_types(),
                                          [o.key for o in self.spec.objectives], self.write_interval_s)
                 self.store.write_spec(self.spec.to_dict())
-                self._check_environment()
-                # This part is recorded before it computes anything (see _write_meta).
-                self._write_meta({"started": started, "finished": None, "wall_seconds": None, "told": 0,
+                self.meta.attach(self.store, self.study)
+                self.meta.check_environment()
+                # This part is recorded before it computes anything (codesign.study.provenance).
+                self.meta.write({"started": started, "finished": None, "wall_seconds": None, "told": 0,
                                   "stopped": "running", "environment": self.environment})
                 stopped = "interrupted"  # unless the loop returns: a signal or an error ends this part
                 try:
-                    self._recover()
-                    self._enqueue_references()
+                    recover(self.spec, self.study, self.storage, self.counts, self.pruning, self.progress.costs)
+                    self.pending_references = enqueue_references(self.spec, self.study)
                     n_existing = len(self.study.get_trials(deepcopy=False))
                     seed = derive_seed(self.spec.seed, "sampler") if self.spec.sampler.type == "qmc" else \
                         derive_seed(self.spec.seed, "sampler", n_existing)  # a resumed run must not replay the first draws
@@ -207,7 +185,7 @@ class _Driver:
                     wall = time.monotonic() - start
                     logger.info("study %s: %s after %.1f s; told %d (%s)", self.spec.name, stopped, wall, self.told,
                                 self.counts)
-                    self._write_meta({"started": started,
+                    self.meta.write({"started": started,
                                       "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                                       "wall_seconds": round(wall, 3), "told": self.told, "stopped": stopped,
                                       "environment": self.environment})
@@ -218,212 +196,6 @@ class _Driver:
 
     def _note(self, text: str) -> None:
         print(f"codesign: {text}", file=self.notes, flush=True)
-
-    def _open_study(self) -> Any:
-        import optuna
-
-        results = [name for name in RESULT_FILES if (self.spec.output_dir / name).exists()]
-        journal = journal_path(self.spec)
-        if results and self.spec.storage is None and (not journal.exists() or journal.stat().st_size == 0):
-            raise UserError(self._unproven(results, ""))  # before opening it: that would create the journal
-        storage = self.storage = open_storage(self.spec)
-        if self.spec.name in optuna.study.get_all_study_names(storage):
-            study = optuna.load_study(storage=storage, study_name=self.spec.name)
-        elif results:
-            raise UserError(self._unproven(results, "no record of this study"))
-        else:
-            study = optuna.create_study(storage=storage, study_name=self.spec.name,
-                                        directions=[o.direction for o in self.spec.objectives])
-        mine = {"design_hash": self.spec.design_hash(), "evaluator": self.evaluator.name,
-                "codesign_version": __version__, "spec": self.spec.to_dict()}
-        attrs = study.user_attrs.get(STUDY_ATTR)
-        where = self.spec.output_dir if self.spec.storage is None else masked_url(self.spec.storage)
-        if attrs is None:
-            if study.trials:
-                raise UserError(f"{where}: study {self.spec.name!r} exists but was not made by codesign run; use another name")
-            if results:
-                raise UserError(self._unproven(results, "no record of this study"))
-            study.set_user_attr(STUDY_ATTR, mine)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # set_metric_names is marked experimental
-                study.set_metric_names([o.label for o in self.spec.objectives])
-        else:
-            if attrs.get("evaluator") != self.evaluator.name:
-                raise UserError(f"{where}: the study was run with the {attrs.get('evaluator')} evaluator, not "
-                                f"{self.evaluator.name}; use another output folder")
-            if attrs.get("design_hash") != mine["design_hash"]:
-                changed = ", ".join(_differences(attrs.get("spec", {}), mine["spec"])) or "?"
-                raise UserError(f"{where}: the study was started with a different spec (changed: {changed}); only "
-                                "n_trials, executor, storage, output and audit may change on resume; use another name or output")
-            if results:
-                self._check_tables_match(study)
-        return study
-
-    def _storage_name(self) -> str:
-        return str(journal_path(self.spec)) if self.spec.storage is None else masked_url(self.spec.storage)
-
-    def _unproven(self, results: list[str], why: str) -> str:
-        """The refusal for a folder holding results that the storage cannot show to be this study's."""
-        out = self.spec.output_dir
-        if self.spec.storage is None:
-            path = journal_path(self.spec)
-            why = "no journal" if not path.exists() else "an empty journal" if path.stat().st_size == 0 else \
-                f"a journal with {why}"
-            store = JOURNAL_FILE
-        else:
-            why = f"storage {masked_url(self.spec.storage)} with {why}"
-            store = "the storage"
-        return (f"{out}: holds results ({', '.join(results)}) but {why} (study {self.spec.name!r}), so this run "
-                f"cannot continue them and would overwrite them; to continue, put back the {store} that made "
-                "them (committed results folders leave optuna.journal* out), else set another output")
-
-    def _check_tables_match(self, study: Any) -> None:
-        """The folder's tables must be this study's: the same spec and no more trials than it has."""
-        import pyarrow.parquet as pq
-
-        out = self.spec.output_dir
-        try:
-            meta = read_meta(out)
-        except UserError:
-            raise
-        except (OSError, ValueError) as exc:
-            raise UserError(f"{out / META_FILE}: a JSON object written by codesign run, got {error_message(exc)}; "
-                            "move it away to continue the study (it is rewritten)") from None
-        for key, mine in (("study_name", self.spec.name), ("spec_hash", self.spec.design_hash())):
-            if meta and meta.get(key) != mine:
-                raise UserError(f"{out / META_FILE}: {key}: {mine!r} (the study in {self._storage_name()}), got "
-                                f"{meta.get(key)!r}: these results are another study's; set another output")
-        recorded = (meta.get("evaluator") or {}).get("controller") if meta else None
-        current = self.evaluator.describe().get("controller")
-        if recorded is not None and current is not None and recorded != current:
-            raise UserError(f"{out / META_FILE}: evaluator.controller: {json.dumps(current, sort_keys=True)} (this "
-                            f"installation), got {json.dumps(recorded, sort_keys=True)}: these results were scored with "
-                            "another packaged prior or feature map, and a study never mixes controllers; set another "
-                            "output, or install the codesign that made them")
-        trials = out / TRIALS_FILE
-        if trials.exists():
-            try:
-                rows = pq.read_metadata(trials).num_rows
-            except (OSError, ValueError) as exc:
-                # The storage already proved the folder this study's (its design hash): a table it cannot
-                # read is rebuilt from it, as a missing one is.
-                self._note(f"{trials}: unreadable ({error_message(exc)}); rebuilt from {self._storage_name()}")
-                rows = 0
-            if rows > len(study.trials):
-                raise UserError(f"{trials}: has {rows} trials but {self._storage_name()} only {len(study.trials)}: "
-                                "it is not the storage that made these results; put that one back, else set another "
-                                "output")
-
-    def _killed_run(self, entry: dict[str, Any]) -> dict[str, Any]:
-        """What the journal says of a part whose driver died without recording its end."""
-        try:
-            since = datetime.fromisoformat(str(entry.get("started")))
-        except ValueError:
-            return {"stopped": "killed"}
-        # The trials a part told: not those its own recovery failed for the part before it.
-        told = [t.datetime_complete for t in self.study.get_trials(deepcopy=False)
-                if t.datetime_complete is not None and t.datetime_complete.astimezone(timezone.utc) >= since
-                and not t.user_attrs.get(ATTR_INTERRUPTED)]
-        last = max(told).astimezone(timezone.utc) if told else None
-        return {"stopped": "killed", "told": len(told),
-                "finished": last.isoformat(timespec="seconds") if last else None,
-                "wall_seconds": round((last - since).total_seconds(), 3) if last else None,
-                "note": "the driver stopped without recording its end (SIGKILL or the machine went down); "
-                        "finished is the last trial the journal kept, told counts trials told from its start"}
-
-    def _write_meta(self, run: dict[str, Any] | None) -> None:
-        import optuna
-
-        meta = read_meta(self.spec.output_dir)
-        now = datetime.now(timezone.utc).isoformat(timespec="seconds")
-        meta.setdefault("created", now)
-        meta.update({
-            "updated": now, "study_name": self.spec.name, "spec_hash": self.spec.design_hash(),
-            "codesign_version": __version__, "optuna_version": optuna.__version__, "python": platform.python_version(),
-            "evaluator": self.evaluator.describe(), "storage": masked_url(self.spec.storage),
-        })
-        meta["environments"] = {**(meta.get("environments") or {}), **self.environments}
-        if run is not None:
-            runs = meta.setdefault("runs", [])
-            if self.run_index is None:
-                # This part's first entry (``running``). A driver killed outright (SIGKILL, a machine
-                # shut down) never replaced its own: the next run, holding the folder's lock, marks it
-                # ``killed`` with what the journal kept of it. So every part is recorded.
-                for entry in runs:
-                    if isinstance(entry, dict) and entry.get("stopped") == "running":
-                        entry.update(self._killed_run(entry))
-                runs.append(run)
-                self.run_index = len(runs) - 1
-            else:
-                runs[self.run_index] = run
-        self.store.write_meta(meta)
-
-    def _check_environment(self) -> None:
-        """Say when this part computes in another numerical environment than the study's last part:
-        the same seeds then need not give the same scores, though the protocol is the same."""
-        text = resume_note(read_meta(self.spec.output_dir).get("runs") or [], self.environment)
-        if text:
-            text = f"{self.spec.output_dir}: {text}"
-            logger.info("%s", text)
-            self._note(text)
-
-    # -- resume --------------------------------------------------------------------------
-    def _recover(self) -> None:
-        """Fail and re-enqueue trials a killed driver left RUNNING; rebuild the counts and pruning state."""
-        from optuna.trial import TrialState
-
-        storage = self.storage
-        study_id = storage.get_study_id_from_name(self.spec.name)
-        trials = self.study.get_trials(deepcopy=False)
-        redone = {t.user_attrs.get(ATTR_REDO_OF) for t in trials if ATTR_REDO_OF in t.user_attrs}
-        for t in trials:
-            if t.state != TrialState.RUNNING:
-                continue
-            if t.number not in redone:  # a driver killed between enqueue and tell already re-enqueued it
-                attrs = {ATTR_REDO_OF: t.number}
-                for key in (ATTR_SEEDS, ATTR_REFERENCE):
-                    if key in t.user_attrs:
-                        attrs[key] = t.user_attrs[key]
-                self.study.enqueue_trial(t.params, user_attrs=attrs)
-            # Through the storage's public API: a RUNNING trial of another process has no Trial handle here.
-            trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, t.number)
-            storage.set_trial_user_attr(trial_id, ATTR_INTERRUPTED, True)
-            storage.set_trial_user_attr(trial_id, ATTR_ERROR, INTERRUPTED_MESSAGE)
-            self.study.tell(t.number, state=TrialState.FAIL)
-            logger.warning("trial %d was left running by a stopped driver: FAIL, queued again", t.number)
-        for t in sorted(self.study.get_trials(deepcopy=False), key=lambda t: t.number):
-            morph = t.user_attrs.get(ATTR_MORPHOLOGY)
-            if ATTR_REFERENCE in t.user_attrs:
-                morph = None  # reference designs stay out of the quotas and the duplicate check
-            if t.state == TrialState.COMPLETE:
-                self.counts.complete += 1
-                if morph and (t.user_attrs.get(ATTR_RUN) or {}).get("wall_seconds") is not None:
-                    self.progress.costs.body(float(t.user_attrs[ATTR_RUN]["wall_seconds"]))  # an earlier run's cost
-                if morph:
-                    self.pruning.admit(t.number, morph["key"], morph["n_legs"], t.user_attrs.get(ATTR_SURROGATE, {}))
-            elif t.state == TrialState.PRUNED:
-                self.counts.pruned += 1
-                if morph:
-                    self.pruning.seen(t.number, morph["key"])
-            elif t.state == TrialState.FAIL:
-                if t.user_attrs.get(ATTR_INTERRUPTED):
-                    self.counts.interrupted += 1
-                else:
-                    self.counts.failed += 1
-                    if morph:
-                        self.pruning.seen(t.number, morph["key"])
-
-    def _enqueue_references(self) -> None:
-        """Queue the spec's reference designs that the storage has no trial for (run first, once)."""
-        from optuna.trial import TrialState
-
-        trials = self.study.get_trials(deepcopy=False)
-        have = {t.user_attrs.get(ATTR_REFERENCE) for t in trials}
-        self.pending_references = sum(1 for t in trials if t.state == TrialState.WAITING and ATTR_REFERENCE in t.user_attrs)
-        for ref in self.spec.reference_specs():
-            if ref not in have:
-                self.study.enqueue_trial({}, user_attrs={ATTR_REFERENCE: ref})
-                self.pending_references += 1
 
     # -- the loop ------------------------------------------------------------------------
     def _stop_reason(self) -> str | None:
@@ -545,7 +317,7 @@ class _Driver:
             "worker": outcome.worker, "wall_seconds": outcome.wall_seconds,
             "train_seconds": sum(float(r["train_seconds"]) for r in results) if results else None,
             "eval_seconds": sum(float(r["eval_seconds"]) for r in results) if results else None,
-            "environment": self._worker_environment(outcome),
+            "environment": self.meta.worker_environment(outcome),
         })
         if outcome.error is not None:
             self.pruning.release(outcome.number)
@@ -553,21 +325,6 @@ class _Driver:
             return
         self._save_policies(trial, results)
         self._complete(trial, n_legs, sur, results)
-
-    def _worker_environment(self, outcome: Any) -> str | None:
-        """The id of the numerical environment that computed ``outcome`` (None: not reported). The
-        first outcome from an environment other than the driver's is said once, in one line: a
-        cluster of unlike nodes gives scores that the same seeds need not repeat on another node."""
-        if outcome.environment is None:
-            return None
-        key, record = outcome.environment
-        if key not in self.environments:
-            self.environments[key] = record
-            text = worker_note(outcome.number, outcome.worker, self.environment, key, record)
-            logger.info("%s", text)
-            self._note(text)
-            self._write_meta(None)
-        return key
 
     def _save_policies(self, trial: Any, results: list[dict[str, Any]]) -> None:
         """Each controller's learned artefact for each task, written by that controller's own agent
@@ -657,15 +414,6 @@ def _resources(spec: StudySpec) -> dict[str, float]:
     return {"cpus": cpus, "gpus": gpus}
 
 
-def _refuse_links(directory: Path) -> None:
-    """The files a run appends to or locks in place (the rest are replaced by rename, which never writes
-    through a link) must not be links out of the folder."""
-    from codesign.results.folder import refuse_non_files, refuse_outside_links
-
-    refuse_outside_links(directory, (JOURNAL_FILE, LOCK_FILE, LOG_FILE, "policies"))
-    refuse_non_files(directory, (JOURNAL_FILE, LOCK_FILE, LOG_FILE, *RESULT_FILES))
-
-
 @contextlib.contextmanager
 def _log_to(path: Path):
     """Copy the ``codesign`` loggers' INFO records into ``path`` for the length of a run."""
@@ -697,17 +445,3 @@ def _plain(value: Any) -> Any:
     from codesign.config import thaw
 
     return thaw(value)
-
-
-def _differences(old: Any, new: Any, path: str = "") -> list[str]:
-    """Dotted keys whose values differ between two plain specs (design keys only)."""
-    from codesign.study.spec import _RUN_ONLY_KEYS
-
-    if isinstance(old, dict) and isinstance(new, dict):
-        out = []
-        for key in sorted(set(old) | set(new), key=str):
-            if not path and key in _RUN_ONLY_KEYS:
-                continue
-            out += _differences(old.get(key), new.get(key), f"{path}.{key}" if path else str(key))
-        return out
-    return [] if old == new else [path or "(top level)"]
