@@ -26,7 +26,8 @@ import pandas as pd
 import provenance
 
 from codesign.results.reader import load, morphology_of, sampled, with_designs
-from codesign.control.base import evaluate_agent, get_controller
+from codesign.control.base import evaluate_agent
+from codesign.control.registry import get_controller
 from codesign.control.pipeline import task_config
 from codesign.environment import environment_id, process_environment
 from codesign.results.paths import policy_path

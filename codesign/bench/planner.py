@@ -26,7 +26,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run(name: str, settings: dict, morph, task, episodes: int, seed: int) -> dict:
-    from codesign.control.base import evaluate_agent, make_controller
+    from codesign.control.base import evaluate_agent
+    from codesign.control.registry import make_controller
 
     controller = make_controller(name, settings)
     c0 = time.process_time()

@@ -1,4 +1,4 @@
-"""``codesign plugins``: what is registered (controllers, tasks, families) and where it came from."""
+"""``codesign plugins``: every registered component (controllers, tasks, families, generators, ...) and its origin."""
 
 from __future__ import annotations
 
@@ -7,21 +7,32 @@ import json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("plugins", help="list the registered controllers, tasks and families and their origin")
+    p = sub.add_parser("plugins", help="list every registered controller, task, family, morphology generator, "
+                                       "executor, evaluator and task metric with where it came from")
     p.add_argument("--json", action="store_true", help="one JSON list")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    # The command line imports every command's module to build its parser, so what only this command
+    # needs is imported when it runs: each module that owns a registry, so that the list is whole.
+    import codesign.control.registry  # noqa: F401
+    import codesign.morphology.generators  # noqa: F401
+    import codesign.sim.metrics  # noqa: F401
+    import codesign.sim.tasks  # noqa: F401
+    import codesign.study.evaluators  # noqa: F401
+    import codesign.study.executors  # noqa: F401
+    import codesign.study.search_space  # noqa: F401
     from codesign.plugins import describe, loaded_plugins, registered
+    from codesign.registry import REGISTRIES
 
     items = [describe(r) for r in registered()]
     if args.json:
         print(json.dumps({"plugins": loaded_plugins(), "registered": items}))
         return 0
     width = max(len(i["name"]) for i in items)
-    for kind in ("controller", "task", "family"):
-        print({"controller": "controllers:", "task": "tasks:", "family": "families:"}[kind])
+    for kind, registry in REGISTRIES.items():
+        print(f"{registry.plural}:")
         for i in items:
             if i["kind"] == kind:
                 note = f"  {i['description']}" if i.get("description") else ""

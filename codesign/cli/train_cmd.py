@@ -164,7 +164,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
     if args.controller is not None:
         import time
 
-        from codesign.control.base import evaluate_agent, make_controller
+        from codesign.control.base import evaluate_agent
+        from codesign.control.registry import make_controller
 
         name = "planner-full" if args.controller == "mpc" else args.controller
         settings = {**_overrides(args.mpc, "--mpc"), **_overrides(args.setting, "--setting")}

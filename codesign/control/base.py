@@ -34,10 +34,10 @@ from typing import Any, Callable, ClassVar
 import numpy as np
 
 from codesign.errors import UserError, did_you_mean
+from codesign.registry import Registry, calling_module
 
-__all__ = ["Controller", "ControllerSettings", "Agent", "Learned", "Resources", "register_controller",
-           "controller_types", "get_controller", "make_controller", "controller_origin", "evaluate_agent",
-           "read_settings", "write_settings"]
+__all__ = ["Controller", "ControllerSettings", "Agent", "Learned", "Resources", "CONTROLLERS", "register_controller",
+           "evaluate_agent", "read_settings", "write_settings"]
 
 
 class ControllerSettings:
@@ -180,54 +180,24 @@ class Controller(ABC):
         raise UserError(f"controller {cls.name!r} hands back no learned artefact")
 
 
-_CONTROLLERS: dict[str, type[Controller]] = {}
-_ORIGINS: dict[str, str] = {}
+#: The controller registry: ``type:`` name -> :class:`Controller` subclass (:func:`register_controller`
+#: adds one). Read it through :mod:`codesign.control.registry`, which registers the built-ins first.
+CONTROLLERS: Registry[type[Controller]] = Registry(
+    "controller", describe=lambda cls: {"description": cls.description, "learned": cls.learned})
 
 
 def register_controller(cls: type[Controller], *, replace: bool = False, origin: str | None = None) -> type[Controller]:
-    """Add a :class:`Controller` subclass under its ``name`` (usable as a class decorator)."""
+    """Add a :class:`Controller` subclass under its ``name`` (usable as a class decorator).
+
+    ``replace=True`` redefines a name registered from the same plug-in or module
+    (:mod:`codesign.registry`); a built-in's or another plug-in's name is refused."""
     if not (isinstance(cls, type) and issubclass(cls, Controller)) or not isinstance(getattr(cls, "name", None), str) \
             or not cls.name:
         raise UserError(f"register_controller needs a Controller subclass with a name, got {cls!r}")
     settings = getattr(cls, "Settings", None)
     if not (isinstance(settings, type) and dataclasses.is_dataclass(settings)):
         raise UserError(f"controller {cls.name!r}: Settings must be a dataclass, got {settings!r}")
-    if cls.name in _CONTROLLERS and _CONTROLLERS[cls.name] is not cls and not replace:
-        raise UserError(f"controller {cls.name!r} is already registered (replace=True to redefine it)")
-    _CONTROLLERS[cls.name] = cls
-    _ORIGINS[cls.name] = origin or cls.__module__
-    return cls
-
-
-def _ensure_builtins() -> None:
-    import codesign.control.controllers  # noqa: F401 (registers the built-in controllers)
-
-
-def controller_types() -> tuple[str, ...]:
-    """Every registered controller type, built-in ones first."""
-    _ensure_builtins()
-    return tuple(_CONTROLLERS)
-
-
-def controller_origin(name: str) -> str:
-    """Where controller ``name`` was registered from (a module, or a plug-in's entry point)."""
-    _ensure_builtins()
-    return _ORIGINS[name]
-
-
-def get_controller(name: str) -> type[Controller]:
-    """The registered controller class ``name``; a misspelt name gets a close match and the list."""
-    _ensure_builtins()
-    try:
-        return _CONTROLLERS[name]
-    except (KeyError, TypeError):
-        raise UserError(f"unknown controller {name!r}{did_you_mean(str(name), list(_CONTROLLERS))}; registered: "
-                        f"{', '.join(_CONTROLLERS)}") from None
-
-
-def make_controller(name: str, settings: Any = None, **overrides: Any) -> Controller:
-    """Controller ``name`` made with ``settings`` (a Settings instance or plain data) and ``overrides``."""
-    return get_controller(name)(settings, **overrides)
+    return CONTROLLERS.register(cls.name, cls, origin=origin, replace=replace, caller=calling_module())
 
 
 def evaluate_agent(agent: Agent, morphology, task, *, episodes: int, seed: int, split: str = "eval",

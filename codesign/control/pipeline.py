@@ -45,7 +45,8 @@ def evaluate_morphology(
     learning controller also carry its learning ``curve`` and the returned ``policy``. ``nthread`` caps the simulation
     threads (a study worker passes its CPU share).
     """
-    from codesign.control.base import evaluate_agent, make_controller
+    from codesign.control.base import evaluate_agent
+    from codesign.control.registry import make_controller
 
     unknown = [t for t in tasks if t not in task_names()]
     if unknown:

@@ -14,20 +14,25 @@ Accepted specs (see :func:`parse`):
   crowds legs towards the equator (a deliberately anisotropic family);
 - ``band:BASE:HEIGHT``: BASE with z compressed linearly into ``|z| <= HEIGHT`` (azimuths kept,
   area-preserving, so an even base stays evenly spread inside the band);
-- a path to a ``.json``, ``.npy`` or ``.csv`` file (see :mod:`codesign.morphology.io`).
+- a path to a ``.json``, ``.npy`` or ``.csv`` file (see :mod:`codesign.morphology.io`);
+- ``NAME[:ARG...]`` for a generator registered with :func:`register_generator` (a plug-in's).
 """
 
 from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy import optimize
 
-from codesign.errors import MorphologyError
+from codesign.errors import MorphologyError, UserError, did_you_mean
+from codesign.morphology import io
 from codesign.morphology.core import Morphology, check_leg_limit
+from codesign.registry import Registry, calling_module
 
 __all__ = [
     "POLYHEDRA",
@@ -42,6 +47,11 @@ __all__ = [
     "band",
     "parse",
     "ACCEPTED_SPECS",
+    "GENERATORS",
+    "Generator",
+    "GeneratorCall",
+    "register_generator",
+    "accepted_specs",
 ]
 
 _PHI = (1.0 + math.sqrt(5.0)) / 2.0
@@ -53,13 +63,6 @@ KNOWN_THOMSON_MINIMA = {
     32: 412.261274651,
     40: 660.675278835,
 }
-
-ACCEPTED_SPECS = (
-    "tetrahedron, octahedron, cube, icosahedron, dodecahedron, rhombic_triacontahedron, "
-    "thomson:N[:SEED], fibonacci:N, random:N[:SEED], perturbed:BASE:SCALE[:SEED], "
-    "squashed:BASE:FACTOR, band:BASE:HEIGHT, or a .json/.npy/.csv file"
-)
-
 
 def _cyclic(points: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
     out = []
@@ -355,71 +358,160 @@ def _exists(text: str, file: bool = False) -> bool:
         return False
 
 
-def parse(spec: str | Path, _depth: int = 0) -> Morphology:
-    """Build a morphology from a generator spec string or a file path (see module docs)."""
-    if isinstance(spec, Path):
-        from codesign.morphology import io
+@dataclass(frozen=True)
+class GeneratorCall:
+    """One use of a generator in a SPEC string: ``NAME:ARG:ARG...``, as its factory receives it.
 
+    Attributes:
+      text: the whole spec (for messages).
+      args: the colon-separated arguments after the name (a nested BASE keeps its own colons).
+      base: reads a nested BASE spec (one level deeper: nesting is bounded).
+    """
+
+    text: str
+    args: tuple[str, ...]
+    base: Callable[[str], Morphology]
+
+
+@dataclass(frozen=True)
+class Generator:
+    """A morphology generator as a SPEC string names it.
+
+    Attributes:
+      name: the SPEC's head (before the first colon), lower case.
+      build: ``build(call) -> Morphology`` for a :class:`GeneratorCall`.
+      usage: the forms it takes (``thomson:N[:SEED]``), for the list of accepted specs.
+      description: one line.
+    """
+
+    name: str
+    build: Callable[[GeneratorCall], Morphology]
+    usage: str
+    description: str = ""
+
+
+#: The morphology-generator registry: a SPEC's head -> :class:`Generator` (:func:`register_generator`).
+GENERATORS: Registry[Generator] = Registry("generator", plural="morphology generators")
+
+
+def register_generator(name: str, build: Callable[[GeneratorCall], Morphology], *, usage: str | None = None,
+                       description: str = "", replace: bool = False, origin: str | None = None) -> Generator:
+    """Make the SPEC ``NAME[:ARG...]`` build ``build(GeneratorCall)``, everywhere a SPEC is accepted.
+
+    ``usage`` lists its forms (default: the bare name). ``replace=True`` redefines a name registered
+    from the same plug-in or module (:mod:`codesign.registry`)."""
+    if not isinstance(name, str) or name != name.lower() or ":" in name or Path(name).suffix:
+        raise UserError(f"a generator name is lower case, without a colon or a file suffix, got {name!r}")
+    if not callable(build):
+        raise UserError(f"generator {name!r}: build must be callable, got {build!r}")
+    entry = Generator(name, build, usage or name, description)
+    return GENERATORS.register(name, entry, origin=origin, replace=replace, caller=calling_module())
+
+
+def accepted_specs() -> str:
+    """Every SPEC form the registered generators take, and the file forms."""
+    return ", ".join(g.usage for g in GENERATORS.values()) + ", or a .json/.npy/.csv file"
+
+
+def _polyhedron_spec(call: GeneratorCall) -> Morphology:
+    head = call.text.partition(":")[0].lower()
+    if call.args:
+        raise MorphologyError(f"{call.text!r}: polyhedron {head!r} takes no arguments")
+    return polyhedron(head)
+
+
+def _thomson_spec(call: GeneratorCall) -> Morphology:
+    args = call.args
+    if len(args) not in (1, 2):
+        raise MorphologyError(f"{call.text!r}: expected thomson:N[:SEED]")
+    return thomson(_count_arg(args[0], "thomson"), seed=_seed(args[1], "thomson seed") if len(args) == 2 else 0)
+
+
+def _fibonacci_spec(call: GeneratorCall) -> Morphology:
+    if len(call.args) != 1:
+        raise MorphologyError(f"{call.text!r}: expected fibonacci:N")
+    return fibonacci(_count_arg(call.args[0], "fibonacci"))
+
+
+def _random_spec(call: GeneratorCall) -> Morphology:
+    args = call.args
+    if len(args) not in (1, 2):
+        raise MorphologyError(f"{call.text!r}: expected random:N[:SEED]")
+    return random_directions(_count_arg(args[0], "random"), seed=_seed(args[1], "random seed") if len(args) == 2 else 0)
+
+
+def _perturbed_spec(call: GeneratorCall) -> Morphology:
+    args = call.args
+    if len(args) < 2:
+        raise MorphologyError(f"{call.text!r}: expected perturbed:BASE:SCALE[:SEED]")
+    # BASE may itself contain colons (thomson:20), so read SCALE and SEED from the right.
+    # Fall back to "no SEED" only when BASE does not parse with one; a bad SCALE must report
+    # itself rather than be re-read as part of BASE, and when neither reading of BASE parses
+    # the first reading's error is the one that names the user's BASE.
+    if len(args) >= 3 and _is_int(args[-1]):
+        try:
+            base = call.base(":".join(args[:-2]))
+        except MorphologyError as exc:
+            try:
+                base = call.base(":".join(args[:-1]))
+            except MorphologyError:
+                raise exc from None
+            return perturbed(base, _float(args[-1], "perturbed scale"), seed=0)
+        return perturbed(base, _float(args[-2], "perturbed scale"), seed=_seed(args[-1], "perturbed seed"))
+    return perturbed(call.base(":".join(args[:-1])), _float(args[-1], "perturbed scale"), seed=0)
+
+
+def _squashed_spec(call: GeneratorCall) -> Morphology:
+    if len(call.args) < 2:
+        raise MorphologyError(f"{call.text!r}: expected squashed:BASE:FACTOR")
+    return squashed(call.base(":".join(call.args[:-1])), _float(call.args[-1], "squashed factor"))
+
+
+def _band_spec(call: GeneratorCall) -> Morphology:
+    if len(call.args) < 2:
+        raise MorphologyError(f"{call.text!r}: expected band:BASE:HEIGHT")
+    return band(call.base(":".join(call.args[:-1])), _float(call.args[-1], "band height"))
+
+
+for _name in POLYHEDRA:
+    register_generator(_name, _polyhedron_spec, description=f"legs along the vertex directions of the {_name}")
+register_generator("thomson", _thomson_spec, usage="thomson:N[:SEED]",
+                   description="N legs at a minimum of the Thomson energy")
+register_generator("fibonacci", _fibonacci_spec, usage="fibonacci:N", description="the N-point spherical Fibonacci lattice")
+register_generator("random", _random_spec, usage="random:N[:SEED]", description="N directions uniform on the sphere")
+register_generator("perturbed", _perturbed_spec, usage="perturbed:BASE:SCALE[:SEED]",
+                   description="BASE with every leg turned by a Gaussian angle of SCALE radians")
+register_generator("squashed", _squashed_spec, usage="squashed:BASE:FACTOR",
+                   description="BASE with z scaled by FACTOR and re-normalised")
+register_generator("band", _band_spec, usage="band:BASE:HEIGHT", description="BASE with z compressed into |z| <= HEIGHT")
+
+#: The SPEC forms of the built-in generators (:func:`accepted_specs` adds the registered ones).
+ACCEPTED_SPECS = accepted_specs()
+
+
+def parse(spec: str | Path, _depth: int = 0) -> Morphology:
+    """Build a morphology from a generator spec string or a file path (see module docs); the
+    generator is looked up in :data:`GENERATORS`, so a plug-in's generator is a SPEC too."""
+    if isinstance(spec, Path):
         return io.load(spec)
     text = str(spec).strip()
     if not text:
-        raise MorphologyError(f"empty morphology spec; accepted: {ACCEPTED_SPECS}")
+        raise MorphologyError(f"empty morphology spec; accepted: {accepted_specs()}")
     if len(text) > _MAX_SPEC_CHARS:
         raise MorphologyError(f"a morphology spec of at most {_MAX_SPEC_CHARS} characters, got {len(text)}")
     if _depth > _MAX_NESTING:
         raise MorphologyError(f"{text[:60]!r}: at most {_MAX_NESTING} nested BASE layouts")
     suffix = Path(text).suffix.lower()
     if suffix in (".json", ".npy", ".csv"):
-        from codesign.morphology import io
-
         if not _exists(text, file=True):
-            raise MorphologyError(f"{text}: no such file; accepted: {ACCEPTED_SPECS}")
+            raise MorphologyError(f"{text}: no such file; accepted: {accepted_specs()}")
         return io.load(Path(text))
     head, _, rest = text.partition(":")
-    head = head.lower()
-    args = rest.split(":") if rest else []
-    if head in POLYHEDRA:
-        if args:
-            raise MorphologyError(f"{text!r}: polyhedron {head!r} takes no arguments")
-        return polyhedron(head)
-    if head == "thomson":
-        if len(args) not in (1, 2):
-            raise MorphologyError(f"{text!r}: expected thomson:N[:SEED]")
-        return thomson(_count_arg(args[0], "thomson"), seed=_seed(args[1], "thomson seed") if len(args) == 2 else 0)
-    if head == "fibonacci":
-        if len(args) != 1:
-            raise MorphologyError(f"{text!r}: expected fibonacci:N")
-        return fibonacci(_count_arg(args[0], "fibonacci"))
-    if head == "random":
-        if len(args) not in (1, 2):
-            raise MorphologyError(f"{text!r}: expected random:N[:SEED]")
-        return random_directions(_count_arg(args[0], "random"), seed=_seed(args[1], "random seed") if len(args) == 2 else 0)
-    if head == "perturbed":
-        if len(args) < 2:
-            raise MorphologyError(f"{text!r}: expected perturbed:BASE:SCALE[:SEED]")
-        # BASE may itself contain colons (thomson:20), so read SCALE and SEED from the right.
-        # Fall back to "no SEED" only when BASE does not parse with one; a bad SCALE must report
-        # itself rather than be re-read as part of BASE, and when neither reading of BASE parses
-        # the first reading's error is the one that names the user's BASE.
-        if len(args) >= 3 and _is_int(args[-1]):
-            try:
-                base = parse(":".join(args[:-2]), _depth + 1)
-            except MorphologyError as exc:
-                try:
-                    base = parse(":".join(args[:-1]), _depth + 1)
-                except MorphologyError:
-                    raise exc from None
-                return perturbed(base, _float(args[-1], "perturbed scale"), seed=0)
-            return perturbed(base, _float(args[-2], "perturbed scale"), seed=_seed(args[-1], "perturbed seed"))
-        return perturbed(parse(":".join(args[:-1]), _depth + 1), _float(args[-1], "perturbed scale"), seed=0)
-    if head == "band":
-        if len(args) < 2:
-            raise MorphologyError(f"{text!r}: expected band:BASE:HEIGHT")
-        return band(parse(":".join(args[:-1]), _depth + 1), _float(args[-1], "band height"))
-    if head == "squashed":
-        if len(args) < 2:
-            raise MorphologyError(f"{text!r}: expected squashed:BASE:FACTOR")
-        return squashed(parse(":".join(args[:-1]), _depth + 1), _float(args[-1], "squashed factor"))
+    generator = GENERATORS.find(head.lower())
+    if generator is not None:
+        call = GeneratorCall(text, tuple(rest.split(":")) if rest else (), lambda base: parse(base, _depth + 1))
+        return generator.build(call)
     if _exists(text):
         raise MorphologyError(f"{text}: unsupported file type {suffix or '(none)'}; expected .json, .npy or .csv")
-    raise MorphologyError(f"unknown morphology {text!r}; accepted: {ACCEPTED_SPECS}")
+    raise MorphologyError(f"unknown morphology {text!r}; accepted: {accepted_specs()}"
+                          f"{did_you_mean(head.lower(), GENERATORS)}")

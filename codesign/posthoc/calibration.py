@@ -57,7 +57,8 @@ def calibrate(results_dir: str | os.PathLike, controller: str = "planner", *, na
 def _calibrate(results_dir: Path, controller: str, name: str | None, settings: dict[str, Any] | None,
                progress: Callable[[str], None] | None) -> pd.DataFrame:
     from codesign.results.reader import load, morphology_of
-    from codesign.control.base import evaluate_agent, make_controller
+    from codesign.control.base import evaluate_agent
+    from codesign.control.registry import make_controller
     from codesign.control.pipeline import task_config
     from codesign.results.store import write_table
     from codesign.study.spec import load_spec

@@ -93,7 +93,8 @@ def _replay(root: Path, controller, tasks, limit, progress) -> ReplaySummary:
     import pyarrow as pa
 
     from codesign.results.reader import morphology_of
-    from codesign.control.base import evaluate_agent, get_controller
+    from codesign.control.base import evaluate_agent
+    from codesign.control.registry import get_controller
     from codesign.control.pipeline import per_episode_record, task_config
     from codesign.results.paths import policy_path
     from codesign.results.store import add_episodes, episodes_table

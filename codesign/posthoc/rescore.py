@@ -47,7 +47,7 @@ class RescoreSummary:
 
 
 def _entry(name: str, kind: str, settings: dict[str, Any]) -> dict[str, Any]:
-    from codesign.control.base import make_controller
+    from codesign.control.registry import make_controller
 
     controller = make_controller(kind, settings)
     return {"type": kind, "name": name, "settings": controller.settings_dict(controller.settings)}
@@ -239,7 +239,7 @@ def _now() -> str:
 
 def _normal(controller: str, text: str) -> str:
     """Recorded settings as the controller reads them now (settings added since take their defaults)."""
-    from codesign.control.base import get_controller
+    from codesign.control.registry import get_controller
 
     cls = get_controller(controller)
     return json.dumps(cls.settings_dict(cls.settings_from(json.loads(text))), sort_keys=True)

@@ -20,6 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from codesign.errors import UserError
+from codesign.registry import Registry, calling_module
+
 __all__ = [
     "tracking_error",
     "relative_distance_error",
@@ -33,6 +36,7 @@ __all__ = [
     "METRICS",
     "TASK_METRICS",
     "MetricInfo",
+    "register_metric",
     "metric_info",
 ]
 
@@ -58,8 +62,25 @@ class MetricInfo:
     bounds: tuple[float, float] = (0.0, math.inf)
 
 
-#: The per-task metrics, in table order (module docs: their definitions).
-TASK_METRICS: dict[str, MetricInfo] = {m.name: m for m in (
+#: The task-metric registry: name -> :class:`MetricInfo` (:func:`register_metric` adds one).
+TASK_METRICS: Registry[MetricInfo] = Registry("task metric")
+
+
+def register_metric(info: MetricInfo, *, replace: bool = False, origin: str | None = None) -> MetricInfo:
+    """Add a task metric's definition under its ``name`` (``replace=True`` redefines one registered
+    from the same plug-in or module, :mod:`codesign.registry`).
+
+    The results tables' columns are the built-in :data:`METRICS`; a registered metric is known by
+    name to everything that reads a definition (labels, goals, bounds)."""
+    if not isinstance(info, MetricInfo):
+        raise UserError(f"register_metric needs a MetricInfo, got {type(info).__name__}")
+    if info.goal not in ("min", "max"):
+        raise UserError(f"task metric {info.name!r}: goal is 'min' or 'max', got {info.goal!r}")
+    return TASK_METRICS.register(info.name, info, origin=origin, replace=replace, caller=calling_module())
+
+
+# The per-task metrics, in table order (module docs: their definitions).
+for _info in (
     MetricInfo("tracking_error_mps", "m/s", "min", "tracking error (m/s)",
                "mean horizontal velocity error after metric_start_s"),
     MetricInfo("relative_distance_error", "1", "min", "relative distance error (–)",
@@ -70,16 +91,16 @@ TASK_METRICS: dict[str, MetricInfo] = {m.name: m for m in (
     MetricInfo("cot", "1", "min", "cost of transport (–)", "positive actuator work / (weight x distance travelled)"),
     MetricInfo("stabilization_distance_m", "m", "min", "stabilisation distance (m)",
                "distance from first contact to rest (stabilisation task)"),
-)}
-METRICS = tuple(TASK_METRICS)
+):
+    register_metric(_info)
+
+#: The built-in task metrics: the results tables' columns, in table order.
+METRICS = TASK_METRICS.names()
 
 
 def metric_info(name: str) -> MetricInfo:
     """The :class:`MetricInfo` of a task metric; unknown names say which exist."""
-    try:
-        return TASK_METRICS[name]
-    except KeyError:
-        raise KeyError(f"task metric {name!r} not found; available: {', '.join(TASK_METRICS)}") from None
+    return TASK_METRICS.get(name)
 
 
 def tracking_error(vel_xy: np.ndarray, command_xy: np.ndarray, times_s: np.ndarray, start_s: float) -> float:

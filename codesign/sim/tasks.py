@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from codesign.errors import UserError, did_you_mean
+from codesign.registry import Registry, calling_module
 from codesign.sim.reward import REWARD_WEIGHTS
 from codesign.sim.reward import TERMS as REWARD_TERMS
 
@@ -34,6 +35,7 @@ __all__ = [
     "TASK_NAMES",
     "SPLITS",
     "TaskDefinition",
+    "TASKS",
     "register_task",
     "task_definition",
     "task_names",
@@ -240,25 +242,21 @@ class TaskDefinition:
         return TaskConfig(self.name, **dict(self.defaults))
 
 
-_REGISTRY: dict[str, TaskDefinition] = {}
+#: The task registry: name -> :class:`TaskDefinition` (:func:`register_task` adds one).
+TASKS: Registry[TaskDefinition] = Registry("task")
 
 
-def register_task(definition: TaskDefinition, *, replace: bool = False) -> TaskDefinition:
-    """Add a task to the registry (``replace=True`` to redefine one; its code must stay the same).
+def register_task(definition: TaskDefinition, *, replace: bool = False, origin: str | None = None) -> TaskDefinition:
+    """Add a task to the registry (``replace=True`` redefines one registered from the same plug-in or
+    module, :mod:`codesign.registry`; its code must stay the same).
 
     Raises :class:`~codesign.errors.UserError` for a taken name or code, or defaults that do not
     make a valid :class:`TaskConfig`."""
     if not isinstance(definition, TaskDefinition):
         raise UserError(f"register_task needs a TaskDefinition, got {type(definition).__name__}")
-    old = _REGISTRY.get(definition.name)
-    if old is not None and not replace:
-        raise UserError(f"task {definition.name!r} is already registered (replace=True to redefine it)")
-    if old is not None and old.code != definition.code:
-        raise UserError(f"task {definition.name!r}: code {old.code} cannot change (to {definition.code}): it "
-                        "names the task's episode streams")
-    taken = {d.code: d.name for d in _REGISTRY.values() if d.name != definition.name}
     if isinstance(definition.code, bool) or not isinstance(definition.code, int) or definition.code < 1:
         raise UserError(f"task {definition.name!r}: code must be a positive integer, got {definition.code!r}")
+    taken = {d.code: d.name for d in TASKS.values() if d.name != definition.name}
     if definition.code in taken:
         raise UserError(f"task {definition.name!r}: code {definition.code} is task {taken[definition.code]!r}'s")
     bad = [k for k, w in dict(definition.reward_weights).items()
@@ -266,30 +264,31 @@ def register_task(definition: TaskDefinition, *, replace: bool = False) -> TaskD
     if bad:
         raise UserError(f"task {definition.name!r}: reward_weights: finite weights of {', '.join(REWARD_TERMS)}, "
                         f"got {bad[0]!r}: {dict(definition.reward_weights)[bad[0]]!r}")
-    _REGISTRY[definition.name] = definition
-    try:
-        definition.default_config()
-    except (UserError, TypeError) as exc:
-        if old is None:
-            del _REGISTRY[definition.name]
-        else:
-            _REGISTRY[definition.name] = old
-        raise UserError(f"task {definition.name!r}: defaults do not make a TaskConfig: {exc}") from None
-    return definition
+    old = TASKS.get(definition.name) if definition.name in TASKS else None
+
+    def fits(d: TaskDefinition) -> None:
+        # Run once the registry has accepted the name (so a refused impersonation is named as such),
+        # and with the definition in place, since TaskConfig looks its name up.
+        if old is not None and old.code != d.code:
+            raise UserError(f"task {d.name!r}: code {old.code} cannot change (to {d.code}): it names the task's "
+                            "episode streams")
+        try:
+            d.default_config()
+        except (UserError, TypeError) as exc:
+            raise UserError(f"task {d.name!r}: defaults do not make a TaskConfig: {exc}") from None
+
+    return TASKS.register(definition.name, definition, origin=origin, replace=replace, check=fits,
+                          caller=calling_module())
 
 
 def task_definition(name: str) -> TaskDefinition:
     """The registered :class:`TaskDefinition` called ``name``."""
-    try:
-        return _REGISTRY[name]
-    except (KeyError, TypeError):
-        raise UserError(f"task {name!r} not found; available: {', '.join(_REGISTRY)}{_suggest(str(name), _REGISTRY)}") \
-            from None
+    return TASKS.get(name)
 
 
 def task_names() -> tuple[str, ...]:
     """Every registered task, built-in ones first."""
-    return tuple(_REGISTRY)
+    return TASKS.names()
 
 
 def load(name: str, config: TaskConfig | None = None, overrides: Mapping[str, Any] | None = None) -> TaskConfig:

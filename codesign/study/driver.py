@@ -574,7 +574,7 @@ class _Driver:
         (``policies/trial-NNNNN-TASK[-CONTROLLER].npz``) before the trial is told."""
         if not any(r.get("policy") for r in results):
             return  # nothing learned (planners, the fake evaluator): keep codesign.control (and MuJoCo) unimported
-        from codesign.control.base import get_controller
+        from codesign.control.registry import get_controller
         from codesign.control.io import morphology_fingerprint
         from codesign.results.paths import policy_path
 
@@ -645,7 +645,7 @@ class _Driver:
 
 def _resources(spec: StudySpec) -> dict[str, float]:
     """What one trial needs: the most any of the study's controllers declares (they run one after another)."""
-    from codesign.control.base import make_controller
+    from codesign.control.registry import make_controller
 
     cpus, gpus = 0.0, 0.0
     for c in spec.controllers:

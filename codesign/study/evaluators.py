@@ -20,9 +20,10 @@ import numpy as np
 from codesign.sim.metrics import METRICS as _METRICS
 from codesign.errors import UserError
 from codesign.morphology import Morphology
+from codesign.registry import Registry, calling_module
 
-__all__ = ["Evaluator", "SimEvaluator", "FakeEvaluator", "RESULT_KEYS", "check_results", "register_evaluator",
-           "make_evaluator", "evaluator_names"]
+__all__ = ["Evaluator", "SimEvaluator", "FakeEvaluator", "RESULT_KEYS", "check_results", "EVALUATORS",
+           "register_evaluator", "make_evaluator", "evaluator_names"]
 
 
 #: Keys every result dict (one per task and controller) must have; a controller's own record
@@ -218,30 +219,26 @@ def _jsonable(value: Any, where: str) -> Any:
     raise ValueError(f"evaluator result {where} is a {type(value).__name__}, which cannot be stored")
 
 
-_EVALUATORS: dict[str, type[Evaluator]] = {"sim": SimEvaluator, "fake": FakeEvaluator}
+#: The evaluator registry: name -> :class:`Evaluator` subclass (:func:`register_evaluator` adds one).
+EVALUATORS: Registry[type[Evaluator]] = Registry("evaluator")
 
 
-def register_evaluator(cls: type[Evaluator], *, replace: bool = False) -> type[Evaluator]:
-    """Add an :class:`Evaluator` subclass under its ``name`` (usable as a class decorator)."""
+def register_evaluator(cls: type[Evaluator], *, replace: bool = False, origin: str | None = None) -> type[Evaluator]:
+    """Add an :class:`Evaluator` subclass under its ``name`` (usable as a class decorator; ``replace=True``
+    redefines a name registered from the same plug-in or module, :mod:`codesign.registry`)."""
     if not (isinstance(cls, type) and issubclass(cls, Evaluator)) or not isinstance(getattr(cls, "name", None), str):
         raise UserError(f"register_evaluator needs an Evaluator subclass with a name, got {cls!r}")
-    if cls.name in _EVALUATORS and _EVALUATORS[cls.name] is not cls and not replace:
-        raise UserError(f"evaluator {cls.name!r} is already registered (replace=True to redefine it)")
-    _EVALUATORS[cls.name] = cls
-    return cls
+    return EVALUATORS.register(cls.name, cls, origin=origin, replace=replace, caller=calling_module())
+
+
+register_evaluator(SimEvaluator)
+register_evaluator(FakeEvaluator)
 
 
 def evaluator_names() -> tuple[str, ...]:
-    return tuple(_EVALUATORS)
+    return EVALUATORS.names()
 
 
 def make_evaluator(name: str, **options: Any) -> Evaluator:
     """The registered evaluator ``name`` built with ``options``."""
-    from codesign.errors import did_you_mean
-
-    try:
-        cls = _EVALUATORS[name]
-    except KeyError:
-        raise UserError(f"evaluator {name!r} not found; available: {', '.join(_EVALUATORS)}"
-                        f"{did_you_mean(name, _EVALUATORS)}") from None
-    return cls(**options)
+    return EVALUATORS.get(name)(**options)

@@ -34,6 +34,7 @@ from typing import Annotated, Any, ClassVar, Literal
 import numpy as np
 
 from codesign.errors import SpecError, UserError, did_you_mean
+from codesign.registry import Registry, calling_module
 from codesign.morphology import (
     band,
     MIN_LEGS,
@@ -220,7 +221,7 @@ class Family(ABC):
     @staticmethod
     def config_type(raw: Any) -> Any:
         """The registered family a YAML mapping names (for messages)."""
-        return FAMILIES.get(raw.get("type")) if isinstance(raw, Mapping) else None
+        return FAMILIES.find(raw.get("type")) if isinstance(raw, Mapping) else None
 
     def check(self, path: str, ctx: Context, raw: Mapping) -> None:
         """Cross-field checks, after pydantic has checked each field: ``raise ctx.error(f"{path}.key",
@@ -408,31 +409,29 @@ class BandFamily(_ReshapedFamily):
 
 
 #: The search-space family registry: ``type:`` name -> class (:func:`register_family` adds one).
-FAMILIES: dict[str, type[Family]] = {
-    "free": FreeFamily, "thomson": ThomsonFamily, "polyhedra": PolyhedraFamily,
-    "perturbed": PerturbedFamily, "squashed": SquashedFamily, "band": BandFamily,
-}
+FAMILIES: Registry[type[Family]] = Registry("family", plural="families")
 
 
-def register_family(cls: type[Family], *, replace: bool = False) -> type[Family]:
+def register_family(cls: type[Family], *, replace: bool = False, origin: str | None = None) -> type[Family]:
     """Add a :class:`Family` subclass under its ``type`` (usable as a class decorator).
 
     The class is a frozen keyword-only dataclass like the built-in ones, with ``type`` and ``name``
     fields defaulting to its ``type:`` string, and implements :meth:`Family.build` (and
     :meth:`Family.check` or :meth:`Family.param_types` when it needs them). Search spaces read after
     registration accept it; a Ray worker on another process must import the module that registers
-    it too (the same holds for tasks).
+    it too (the same holds for tasks). ``replace=True`` redefines a type registered from the same
+    plug-in or module (:mod:`codesign.registry`).
     """
     if not (isinstance(cls, type) and issubclass(cls, Family) and dataclasses.is_dataclass(cls)):
         raise UserError(f"register_family needs a dataclass subclass of Family, got {cls!r}")
     kind = next((f.default for f in dataclasses.fields(cls) if f.name == "type"), None)
     if not isinstance(kind, str) or not kind:
         raise UserError(f"{cls.__name__}: a 'type' field with a string default names the family")
-    if kind in FAMILIES and FAMILIES[kind] is not cls and not replace:
-        raise UserError(f"family type {kind!r} is already registered ({FAMILIES[kind].__name__}); replace=True to "
-                        "redefine it")
-    FAMILIES[kind] = cls
-    return cls
+    return FAMILIES.register(kind, cls, origin=origin, replace=replace, caller=calling_module())
+
+
+for _family in (FreeFamily, ThomsonFamily, PolyhedraFamily, PerturbedFamily, SquashedFamily, BandFamily):
+    register_family(_family)
 
 
 @section

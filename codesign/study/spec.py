@@ -248,14 +248,14 @@ LEGACY_CONTROLLER = "cmaes"
 
 
 def _controller_types() -> tuple[str, ...]:
-    from codesign.control.base import controller_types
+    from codesign.control.registry import controller_types
 
     return controller_types()
 
 
 def _settings_type(kind: str) -> type:
     """The dataclass a controller's settings are validated as (``cmaes``: :class:`TrainingSpec`)."""
-    from codesign.control.base import get_controller
+    from codesign.control.registry import get_controller
 
     return TrainingSpec if kind == LEGACY_CONTROLLER else get_controller(kind).Settings
 

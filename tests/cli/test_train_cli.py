@@ -107,4 +107,5 @@ def test_evaluate_the_prior_zero_shot_the_rule_and_the_mpc_reference(capsys):
     assert main(["evaluate", "octahedron", "--controller", "mpc", "--mpc", "sample=4"]) == 2
     assert "unknown setting 'sample' (did you mean 'samples'?)" in capsys.readouterr().err
     assert main(["evaluate", "octahedron", "--controller", "planer"]) == 2
-    assert "unknown controller 'planer' (did you mean 'planner'?)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "controller 'planer' not found; available: cmaes" in err and "(did you mean 'planner'?)" in err

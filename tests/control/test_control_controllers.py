@@ -1,5 +1,8 @@
 """One contract for every registered controller (after Optuna's ``parametrize_sampler``): the budget
-is counted and reported, the artefact reloads to identical actions, a seed fixes the result."""
+is counted and reported, the artefact reloads to identical actions, a seed fixes the result.
+
+The contract runs over the registry as the command line sees it (plug-ins loaded), so a controller a
+plug-in registers is held to it without a line here naming it."""
 
 from __future__ import annotations
 
@@ -8,14 +11,16 @@ import dataclasses
 import numpy as np
 import pytest
 
-from codesign.control.base import (
-    Agent, Controller, ControllerSettings, Learned, controller_types, evaluate_agent, get_controller, make_controller,
-    register_controller,
-)
+from codesign.control.base import Agent, Controller, ControllerSettings, Learned, evaluate_agent, register_controller
+from codesign.control.registry import CONTROLLERS, controller_types, get_controller, make_controller
+from codesign.control.controllers import PolicyAgent
 from codesign.control.planner import PlannerConfig
 from codesign.errors import UserError
 from codesign.morphology import parse
+from codesign.plugins import load_plugins
 from codesign.sim.tasks import default_config
+
+load_plugins()  # before the parametrization below reads the registry
 
 TASK = default_config("flat").replace(duration_s=1.2, metric_start_s=0.4)
 MORPH = parse("octahedron")
@@ -37,7 +42,8 @@ def small(name: str) -> Controller:
 
 
 def controllers():
-    return pytest.mark.parametrize("name", (*BUILTIN, "planner-ensemble"))
+    """Every registered controller, and the variants of SMALL that are not one."""
+    return pytest.mark.parametrize("name", (*controller_types(), *(k for k in SMALL if k not in controller_types())))
 
 
 def test_the_built_ins_are_registered_first():
@@ -64,12 +70,14 @@ def test_the_budget_is_counted_and_reported(name):
     if name == "cmaes":
         # Every physics step of training and validation, within the budget.
         assert 0 < learned.sim_steps <= 4_000 + 2 * 50 * 8 * 2  # + the start's and the last check's val episodes
+    elif not controller.learned:
+        assert learned.sim_steps == 0  # nothing learned per body, nothing spent learning
     else:
-        assert learned.sim_steps == 0
+        assert learned.sim_steps > 0
     res = evaluate_agent(learned.agent, MORPH, TASK, episodes=2, seed=5)
     episode_steps = 2 * 30 * 8  # episodes x control steps x substeps
     assert res.sim_steps == episode_steps + res.planning_sim_steps
-    if name.startswith("planner"):
+    if controller.name in ("planner", "planner-full"):
         s = controller.settings
         cfg = PlannerConfig(samples=s.samples, horizon_s=s.horizon_s, replan_every=s.replan_every,
                             candidates=s.candidates, timestep_s=s.timestep_s, ensemble=s.ensemble,
@@ -85,7 +93,7 @@ def test_the_budget_is_counted_and_reported(name):
 def test_the_artefact_reloads_to_identical_actions(name, tmp_path):
     controller = small(name)
     agent = controller.learn(MORPH, TASK, seed=3).agent
-    path = agent.save(tmp_path / ("agent.json" if name.startswith("planner") else "agent.npz"))
+    path = agent.save(tmp_path / ("agent.npz" if isinstance(agent, PolicyAgent) else "agent.json"))
     again = controller.load(path)
     a = evaluate_agent(agent, MORPH, TASK, episodes=2, seed=7)
     b = evaluate_agent(again, MORPH, TASK, episodes=2, seed=7)
@@ -101,8 +109,8 @@ def test_a_seed_fixes_the_result(name):
 
 
 def test_a_misspelt_controller_gets_a_close_match_and_the_list():
-    with pytest.raises(UserError, match=r"unknown controller 'planer' \(did you mean 'planner'\?\); registered: "
-                                        r"cmaes, prior, rule, planner, planner-full"):
+    with pytest.raises(UserError, match=r"controller 'planer' not found; available: cmaes, prior, rule, planner, "
+                                        r"planner-full.* \(did you mean 'planner'\?\)"):
         get_controller("planer")
 
 
@@ -128,17 +136,14 @@ def test_a_controller_from_outside_the_package_registers_like_the_built_ins():
         def load(self, path):
             return ZeroAgent()
 
-    register_controller(ZeroController, origin="tests")
-    try:
+    with CONTROLLERS.scope():
+        register_controller(ZeroController, origin="tests")
         res = evaluate_agent(make_controller("test-zero").learn(MORPH, TASK, seed=0).agent, MORPH, TASK, episodes=1,
                              seed=0)
         assert res.planning_sim_steps == 0 and res.sim_steps == 30 * 8
         with pytest.raises(UserError, match="already registered"):
             register_controller(type("ZeroController", (ZeroController,), {}))
-    finally:
-        from codesign.control import base
-
-        base._CONTROLLERS.pop("test-zero", None)
+    assert "test-zero" not in controller_types()
 
 
 def test_planner_full_is_the_audit_planner():

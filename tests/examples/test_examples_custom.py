@@ -24,19 +24,18 @@ def test_custom_task_and_family_example_runs_a_study(tmp_path):
     assert (evaluations["task"] == "slow_flat").all() and evaluations["tracking_error_mps"].notna().all()
 
 
-def test_a_registered_task_gets_its_own_episode_stream_and_leaves_the_others_alone(monkeypatch):
+def test_a_registered_task_gets_its_own_episode_stream_and_leaves_the_others_alone():
     from codesign.sim import tasks
     from codesign.sim.tasks import default_config, sample_episodes, task_definition
     from codesign.study import search_space
 
     # The registries are process-wide: registrations made here must not leak into other tests.
-    monkeypatch.setattr(tasks, "_REGISTRY", dict(tasks._REGISTRY))
-    monkeypatch.setattr(search_space, "FAMILIES", dict(search_space.FAMILIES))
-
-    before = sample_episodes(default_config("flat"), 12, 0, range(3), "eval").command_mps.copy()
-    runpy.run_path(str(REPO / "examples" / "custom_task_and_family.py"), run_name="example")
-    assert task_definition("slow_flat").code == 1001
-    after = sample_episodes(default_config("flat"), 12, 0, range(3), "eval").command_mps
-    assert (before == after).all()
-    slow = sample_episodes(default_config("slow_flat"), 12, 0, range(3), "eval").command_mps
-    assert abs(float((slow**2).sum(axis=1).max()) ** 0.5 - 0.4) < 1e-9
+    with tasks.TASKS.scope(), search_space.FAMILIES.scope():
+        before = sample_episodes(default_config("flat"), 12, 0, range(3), "eval").command_mps.copy()
+        runpy.run_path(str(REPO / "examples" / "custom_task_and_family.py"), run_name="example")
+        assert task_definition("slow_flat").code == 1001
+        after = sample_episodes(default_config("flat"), 12, 0, range(3), "eval").command_mps
+        assert (before == after).all()
+        slow = sample_episodes(default_config("slow_flat"), 12, 0, range(3), "eval").command_mps
+        assert abs(float((slow**2).sum(axis=1).max()) ** 0.5 - 0.4) < 1e-9
+    assert "slow_flat" not in tasks.task_names() and "rings" not in search_space.FAMILIES

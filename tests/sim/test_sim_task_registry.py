@@ -42,26 +42,27 @@ def test_load_applies_overrides_to_the_registered_defaults():
         load("terrain", default_config("flat"))
 
 
-def test_reward_terms_are_kept_one_by_one_and_weighted_by_the_task(monkeypatch):
+def test_reward_terms_are_kept_one_by_one_and_weighted_by_the_task():
     from codesign.morphology import parse
     from codesign.sim import tasks
     from codesign.sim.reward import REWARD_WEIGHTS, TERMS
     from codesign.sim.runner import EpisodeRunner
     from codesign.sim.tasks import sample_episodes
 
-    monkeypatch.setattr(tasks, "_REGISTRY", dict(tasks._REGISTRY))
-    runner = EpisodeRunner(parse("octahedron"))
-    cfg = default_config("flat").replace(duration_s=0.6, metric_start_s=0.2)
-    batch = sample_episodes(cfg, 6, 0, range(2))
-    res = runner.run(batch, lambda obs: np.zeros((2, 6)), reward=True)
-    assert set(res.reward_terms) == set(TERMS)
-    # The return is the weighted sum of the per-period terms, so of their means too.
-    total = sum(REWARD_WEIGHTS[t] * res.reward_terms[t] for t in TERMS)
-    np.testing.assert_allclose(res.returns, total, rtol=1e-12)
-    register_task(TaskDefinition("speed_only", 990, {"duration_s": 0.6, "metric_start_s": 0.2},
-                                 reward_weights={"lin_vel": 1.0}))
-    only = runner.run(sample_episodes(default_config("speed_only"), 6, 0, range(2)), lambda obs: np.zeros((2, 6)),
-                      reward=True)
-    np.testing.assert_allclose(only.returns, only.reward_terms["lin_vel"], rtol=1e-12)
-    with pytest.raises(UserError, match="reward_weights: finite weights of lin_vel"):
-        register_task(TaskDefinition("typo", 991, {}, reward_weights={"lin_vell": 1.0}))
+    with tasks.TASKS.scope():  # the registry is process-wide: what this test registers must not leak
+        runner = EpisodeRunner(parse("octahedron"))
+        cfg = default_config("flat").replace(duration_s=0.6, metric_start_s=0.2)
+        batch = sample_episodes(cfg, 6, 0, range(2))
+        res = runner.run(batch, lambda obs: np.zeros((2, 6)), reward=True)
+        assert set(res.reward_terms) == set(TERMS)
+        # The return is the weighted sum of the per-period terms, so of their means too.
+        total = sum(REWARD_WEIGHTS[t] * res.reward_terms[t] for t in TERMS)
+        np.testing.assert_allclose(res.returns, total, rtol=1e-12)
+        register_task(TaskDefinition("speed_only", 990, {"duration_s": 0.6, "metric_start_s": 0.2},
+                                     reward_weights={"lin_vel": 1.0}))
+        only = runner.run(sample_episodes(default_config("speed_only"), 6, 0, range(2)), lambda obs: np.zeros((2, 6)),
+                          reward=True)
+        np.testing.assert_allclose(only.returns, only.reward_terms["lin_vel"], rtol=1e-12)
+        with pytest.raises(UserError, match="reward_weights: finite weights of lin_vel"):
+            register_task(TaskDefinition("typo", 991, {}, reward_weights={"lin_vell": 1.0}))
+    assert "speed_only" not in tasks.task_names()

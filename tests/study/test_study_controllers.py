@@ -145,8 +145,8 @@ def test_the_resources_a_controller_declares_reach_every_job(tmp_path):
 
     import numpy as np
 
-    from codesign.control import base
     from codesign.control.base import Agent, Controller, ControllerSettings, Learned, Resources, register_controller
+    from codesign.control.registry import CONTROLLERS
     from codesign.study.executors import SerialExecutor
 
     @dataclasses.dataclass(frozen=True)
@@ -180,13 +180,11 @@ def test_the_resources_a_controller_declares_reach_every_job(tmp_path):
             Recording.jobs.append(job)
             super().submit(job)
 
-    register_controller(GpuController)
-    try:
+    with CONTROLLERS.scope():
+        register_controller(GpuController)
         body = BODY.replace("  - {type: planner, name: plan, samples: 8}\n", "  - {type: test-gpu}\n").replace(
             "controller: plan", "controller: test-gpu")
         spec = load_spec(write_spec(tmp_path, body))
         run_study(spec, FakeEvaluator(), executor=Recording(FakeEvaluator()), progress=False)
         assert Recording.jobs and all(j.resources == {"cpus": 2.0, "gpus": 0.5} for j in Recording.jobs)
         assert all([c["type"] for c in j.controllers] == ["cmaes", "test-gpu"] for j in Recording.jobs)
-    finally:
-        base._CONTROLLERS.pop("test-gpu", None)

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 from typing import Callable
 
-from codesign.errors import UserError, did_you_mean
+from codesign.errors import UserError
+from codesign.registry import Registry, calling_module
 from codesign.study.evaluators import Evaluator
 from codesign.study.executors.base import Executor, Job, Outcome, run_job
 from codesign.study.executors.serial import SerialExecutor
 
-__all__ = ["Executor", "Job", "Outcome", "SerialExecutor", "make_executor", "register_executor", "executor_types",
-           "run_job"]
+__all__ = ["Executor", "Job", "Outcome", "SerialExecutor", "EXECUTORS", "make_executor", "register_executor",
+           "executor_types", "run_job"]
 
 
 def _ray(spec, evaluator: Evaluator, worker_setup: Callable[[], object] | None = None) -> Executor:
@@ -31,25 +32,27 @@ def _serial(spec, evaluator: Evaluator, worker_setup: Callable[[], object] | Non
     return SerialExecutor(evaluator)  # in-process: whatever set up the driver set up its jobs
 
 
-_EXECUTORS: dict[str, Callable[..., Executor]] = {"serial": _serial, "ray": _ray}
+#: The executor registry: ``executor.type`` -> factory ``(ExecutorSpec, Evaluator, worker_setup) -> Executor``.
+EXECUTORS: Registry[Callable[..., Executor]] = Registry("executor")
 
 
-def register_executor(name: str, factory: Callable[..., Executor], *, replace: bool = False) -> None:
-    """Make ``executor: {type: NAME}`` build ``factory(executor_spec, evaluator, worker_setup)``."""
-    if name in _EXECUTORS and not replace:
-        raise UserError(f"executor type {name!r} is already registered (replace=True to redefine it)")
-    _EXECUTORS[name] = factory
+def register_executor(name: str, factory: Callable[..., Executor], *, replace: bool = False,
+                      origin: str | None = None) -> Callable[..., Executor]:
+    """Make ``executor: {type: NAME}`` build ``factory(executor_spec, evaluator, worker_setup)``
+    (``replace=True`` redefines a type registered from the same plug-in or module, :mod:`codesign.registry`)."""
+    if not callable(factory):
+        raise UserError(f"register_executor needs a callable factory for {name!r}, got {factory!r}")
+    return EXECUTORS.register(name, factory, origin=origin, replace=replace, caller=calling_module())
+
+
+register_executor("serial", _serial)
+register_executor("ray", _ray)
 
 
 def executor_types() -> tuple[str, ...]:
-    return tuple(_EXECUTORS)
+    return EXECUTORS.names()
 
 
 def make_executor(spec, evaluator: Evaluator, worker_setup: Callable[[], object] | None = None) -> Executor:
     """The executor named by an ``ExecutorSpec``; its workers call ``worker_setup`` before their first job."""
-    try:
-        factory = _EXECUTORS[spec.type]
-    except KeyError:
-        raise UserError(f"executor {spec.type!r} not found; available: {', '.join(_EXECUTORS)}"
-                        f"{did_you_mean(spec.type, _EXECUTORS)}") from None
-    return factory(spec, evaluator, worker_setup)
+    return EXECUTORS.get(spec.type)(spec, evaluator, worker_setup)
