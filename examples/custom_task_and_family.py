@@ -5,6 +5,10 @@ through a study.
   code (1001) is its own, so registering it changes no other task's episodes.
 - Family ``rings``: legs on two rings at latitude +-``tilt_rad`` with alternating azimuths, plus
   the two poles; one continuous parameter.
+- Generator ``rings``: the same layout as a morphology SPEC, ``rings:N:TILT``, so a body the
+  family samples is named by its spec everywhere a SPEC is accepted (``codesign evaluate
+  rings:12:0.5 ...``, ``perturbed:rings:12:0.5:0.1``) once this module is imported or a plug-in
+  registers it.
 
 Run it (a few seconds; serial executor, tiny training budget)::
 
@@ -27,6 +31,7 @@ import numpy as np
 
 from codesign.errors import MorphologyError
 from codesign.morphology import Morphology
+from codesign.morphology.generators import GeneratorCall, register_generator
 from codesign.sim.tasks import TaskDefinition, register_task, task_names
 from codesign.study.search_space import Family, Range, register_family
 
@@ -49,18 +54,38 @@ class RingsFamily(Family):
             raise ctx.error(f"{path}.tilt_rad", "radians in (0, pi/2]", raw.get("tilt_rad"))
 
     def build(self, trial: Any, n_legs: int | None, seed: int) -> Morphology:
-        tilt = self.tilt_rad.suggest(trial, f"{self.name}_tilt_rad")
-        per_ring = (n_legs - 2) // 2
-        if n_legs < 4 or n_legs % 2:
-            # A MorphologyError fails this trial alone; any other exception here would stop the study as a bug.
-            raise MorphologyError(f"rings needs an even leg count >= 4, got {n_legs}")
-        rows = [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]
-        for sign, offset in ((1.0, 0.0), (-1.0, math.pi / per_ring)):
-            for k in range(per_ring):
-                phi = 2 * math.pi * k / per_ring + offset
-                rows.append([math.cos(tilt) * math.cos(phi), math.cos(tilt) * math.sin(phi), sign * math.sin(tilt)])
-        return Morphology(np.array(rows), name=f"rings-{n_legs}", generator="rings",
-                          params={"spec": f"rings:{n_legs}:{tilt:.6g}"})
+        return rings(n_legs, self.tilt_rad.suggest(trial, f"{self.name}_tilt_rad"))
+
+
+def rings(n_legs: int, tilt: float) -> Morphology:
+    """The two poles and two rings of ``(n_legs - 2) / 2`` legs at latitude +-``tilt`` radians."""
+    if n_legs < 4 or n_legs % 2:
+        # A MorphologyError fails this trial alone; any other exception here would stop the study as a bug.
+        raise MorphologyError(f"rings needs an even leg count >= 4, got {n_legs}")
+    per_ring = (n_legs - 2) // 2
+    rows = [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]
+    for sign, offset in ((1.0, 0.0), (-1.0, math.pi / per_ring)):
+        for k in range(per_ring):
+            phi = 2 * math.pi * k / per_ring + offset
+            rows.append([math.cos(tilt) * math.cos(phi), math.cos(tilt) * math.sin(phi), sign * math.sin(tilt)])
+    return Morphology(np.array(rows), name=f"rings-{n_legs}", generator="rings",
+                      params={"spec": f"rings:{n_legs}:{tilt!r}"})
+
+
+def _rings_spec(call: GeneratorCall) -> Morphology:
+    """``rings:N:TILT`` as :func:`codesign.morphology.parse` hands it over."""
+    if len(call.args) != 2:
+        raise MorphologyError(f"{call.text!r}: expected rings:N:TILT")
+    try:
+        n_legs, tilt = int(call.args[0]), float(call.args[1])
+    except ValueError:
+        raise MorphologyError(f"{call.text!r}: rings:N:TILT takes an integer and a number") from None
+    if not 0.0 < tilt <= math.pi / 2:
+        raise MorphologyError(f"{call.text!r}: TILT is radians in (0, pi/2], got {tilt}")
+    return rings(n_legs, tilt)
+
+
+register_generator("rings", _rings_spec, usage="rings:N:TILT", description="two rings at latitude +-TILT and the poles")
 
 
 def main(output: str) -> int:

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from codesign.errors import MorphologyError
+from codesign.errors import MorphologyError, UserError
 from codesign.isotropy import dynamic_isotropy, dynamic_isotropy_batch
 from codesign.morphology import (
     ACCEPTED_SPECS,
@@ -408,3 +408,45 @@ def test_band_compresses_z_keeps_azimuths_and_lowers_isotropy():
         band(base, 0.0)
     with pytest.raises(MorphologyError, match=r"^'band:dodecahedron': expected band:BASE:HEIGHT$"):
         parse("band:dodecahedron")
+
+
+def _two_legs_more(call: generators.GeneratorCall) -> "object":
+    """``plus2:BASE``: BASE with the two poles added (a generator defined outside the package)."""
+    base = call.base(":".join(call.args))
+    return generators.Morphology(np.vstack([base.directions, [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]]),
+                                 name=f"plus2-{base.n_legs}", generator="plus2",
+                                 params={"spec": f"plus2:{base.spec}"})
+
+
+def test_a_registered_generator_is_a_spec_and_a_base_and_is_listed():
+    with generators.GENERATORS.scope():
+        generators.register_generator("plus2", _two_legs_more, usage="plus2:BASE", origin="tests")
+        m = parse("plus2:thomson:20")
+        assert m.n_legs == 22 and parse(m.spec) == m
+        assert parse("squashed:plus2:cube:0.5").n_legs == 10
+        assert "plus2:BASE" in generators.accepted_specs() and generators.GENERATORS.origin("plus2") == "tests"
+        assert ACCEPTED_SPECS == generators.ACCEPTED_SPECS  # the built-in forms, fixed at import
+        with pytest.raises(MorphologyError, match=r"unknown morphology 'plus:cube'; .* \(did you mean 'plus2'\?\)"):
+            parse("plus:cube")
+    with pytest.raises(MorphologyError, match="unknown morphology 'plus2:cube'"):
+        parse("plus2:cube")
+
+
+@pytest.mark.parametrize("name", ["Thomson2", "a:b", "legs.json", "", " x"])
+def test_a_generator_name_that_parse_could_not_reach_is_refused(name):
+    with generators.GENERATORS.scope(), pytest.raises(UserError, match="generator name"):
+        generators.register_generator(name, _two_legs_more)
+
+
+def test_a_generator_name_is_registered_once():
+    with generators.GENERATORS.scope():
+        with pytest.raises(UserError, match=r"generator 'thomson' is already registered, built in "
+                                                             r"\(codesign.morphology.generators\); .* cannot replace it"):
+            generators.register_generator("thomson", _two_legs_more, replace=True)
+        generators.register_generator("plus2", _two_legs_more)
+        with pytest.raises(UserError, match=r"generator 'plus2' is already registered, by "
+                                                             r"\S*test_morphology_generators \(replace=True"):
+            generators.register_generator("plus2", lambda call: parse("cube"))
+        generators.register_generator("plus2", lambda call: parse("cube"), replace=True)  # its own name: allowed
+        assert parse("plus2").name == "cube"
+    assert parse("thomson:20") == thomson(20)
