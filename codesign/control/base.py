@@ -18,7 +18,9 @@ the algorithm that owns it), and of MuJoCo MPC's planners (one interface, many p
 
 :func:`evaluate_agent` runs an agent on held-out episodes and counts its planning steps in the
 results' ``sim_steps``. Plug-ins from outside the package register through the same functions
-(:mod:`codesign.plugins`).
+(:mod:`codesign.plugins`). This module only registers: lookups (:func:`~codesign.control.registry.get_controller`,
+``make_controller``, ``controller_types``) live in :mod:`codesign.control.registry`, which imports the
+built-in controllers first, so that this module never imports the controllers that import it.
 """
 
 from __future__ import annotations
