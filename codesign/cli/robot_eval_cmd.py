@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     import pandas as pd
 
     from codesign.analysis.figures.robot_eval import robot_eval_figure
-    from codesign.control.base import controller_types
+    from codesign.control.registry import controller_types
     from codesign.posthoc.robot_eval import SUMMARY_FILE, protocol, run_robot_eval
 
     check_count("--episodes", args.episodes, "episodes", minimum=2)

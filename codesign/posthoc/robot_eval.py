@@ -33,7 +33,8 @@ from typing import Any
 import numpy as np
 
 from codesign import __version__
-from codesign.control.base import evaluate_agent, make_controller
+from codesign.control.base import evaluate_agent
+from codesign.control.registry import make_controller
 from codesign.environment import numerical_environment
 from codesign.errors import UserError, did_you_mean
 from codesign.morphology import parse
