@@ -26,6 +26,15 @@ from dataclasses import dataclass
 from importlib import metadata
 from typing import Any
 
+# Every module that owns a registry, so that the built-ins are registered before any plug-in runs: a
+# plug-in then cannot take a built-in's name first, and registered() lists every registry.
+import codesign.control.registry  # noqa: F401
+import codesign.morphology.generators  # noqa: F401
+import codesign.sim.metrics  # noqa: F401
+import codesign.sim.tasks  # noqa: F401
+import codesign.study.evaluators  # noqa: F401
+import codesign.study.executors  # noqa: F401
+import codesign.study.search_space  # noqa: F401
 from codesign.errors import UserError
 from codesign.registry import REGISTRIES, loading
 
@@ -71,9 +80,7 @@ def loaded_plugins() -> dict[str, str]:
 
 
 def registered() -> list[Registered]:
-    """Every entry of every registry imported so far, with its origin (plug-ins loaded first).
-
-    A registry exists once the module that owns it is imported; ``codesign plugins`` imports them all."""
+    """Every entry of every registry with its origin, built-ins first (plug-ins loaded first)."""
     load_plugins()
     return [Registered(kind, name, registry.shown_origin(name))
             for kind, registry in REGISTRIES.items() for name in registry.names()]

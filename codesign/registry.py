@@ -157,8 +157,8 @@ class Registry(Generic[T]):
         try:
             return self._entries[name]
         except (KeyError, TypeError):
-            raise UserError(f"{self.kind} {name!r} not found; available: {', '.join(self._entries) or 'none'}"
-                            f"{did_you_mean(name, self._entries)}") from None
+            raise UserError(f"{self.kind} {name!r} not found; available: {', '.join(self.names()) or 'none'}"
+                            f"{did_you_mean(name, self.names())}") from None
 
     __getitem__ = get
 
@@ -167,8 +167,9 @@ class Registry(Generic[T]):
         return self._entries.get(name) if isinstance(name, str) else None
 
     def names(self) -> tuple[str, ...]:
-        """Every registered name, in registration order (built-ins first)."""
-        return tuple(self._entries)
+        """Every registered name: the built-ins, then the others, each in registration order (a plug-in
+        imported before the module that registers the built-ins still comes after them)."""
+        return tuple(sorted(self._entries, key=lambda name: not is_builtin(self._origins[name])))
 
     def origin(self, name: str) -> str:
         """Where ``name`` was registered from: a plug-in, an ``origin=`` given, or a module."""
@@ -189,22 +190,22 @@ class Registry(Generic[T]):
         return {"description": text} if isinstance(text, str) else {}
 
     def items(self) -> tuple[tuple[str, T], ...]:
-        return tuple(self._entries.items())
+        return tuple((name, self._entries[name]) for name in self.names())
 
     def values(self) -> tuple[T, ...]:
-        return tuple(self._entries.values())
+        return tuple(self._entries[name] for name in self.names())
 
     def __contains__(self, name: object) -> bool:
         return isinstance(name, str) and name in self._entries
 
     def __iter__(self) -> Iterator[str]:
-        return iter(tuple(self._entries))
+        return iter(self.names())
 
     def __len__(self) -> int:
         return len(self._entries)
 
     def __repr__(self) -> str:
-        return f"Registry({self.kind!r}: {', '.join(self._entries)})"
+        return f"Registry({self.kind!r}: {', '.join(self.names())})"
 
     @contextlib.contextmanager
     def scope(self) -> Iterator["Registry[T]"]:

@@ -15,15 +15,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    # The command line imports every command's module to build its parser, so what only this command
-    # needs is imported when it runs: each module that owns a registry, so that the list is whole.
-    import codesign.control.registry  # noqa: F401
-    import codesign.morphology.generators  # noqa: F401
-    import codesign.sim.metrics  # noqa: F401
-    import codesign.sim.tasks  # noqa: F401
-    import codesign.study.evaluators  # noqa: F401
-    import codesign.study.executors  # noqa: F401
-    import codesign.study.search_space  # noqa: F401
     from codesign.plugins import describe, loaded_plugins, registered
     from codesign.registry import REGISTRIES
 
