@@ -102,8 +102,8 @@ class Registry(Generic[T]):
 
         ``caller`` is the module that called the public wrapper (:func:`calling_module`; default: the
         module calling this method). ``origin``, if given, names where the entry comes from instead
-        (a test, a script); a plug-in being loaded cannot name another origin, and only the codesign
-        package can name itself. ``check``, if given, runs with the entry in place (for checks that
+        (a test, a script); a plug-in being loaded cannot name another origin, no other code can name a
+        plug-in, and only the codesign package can name itself. ``check``, if given, runs with the entry in place (for checks that
         look the name up, such as a task building its default config); if it raises, the registry is
         left as it was.
         """
@@ -118,6 +118,10 @@ class Registry(Generic[T]):
                 raise UserError(f"{plugin} cannot register {self.kind} {name!r} as coming from {origin!r}")
             if is_builtin(origin) and not is_builtin(caller):
                 raise UserError(f"{caller} cannot register {self.kind} {name!r} as built in ({origin!r})")
+            if plugin is None and origin in _PLUGINS:
+                # Otherwise any module could pass a plug-in's name as its origin and replace its entries.
+                raise UserError(f"{caller} cannot register {self.kind} {name!r} as coming from {origin} (only that "
+                                "plug-in's entry point registers as it)")
         where = plugin or origin or caller
         old = self._entries.get(name)
         if name in self._entries:

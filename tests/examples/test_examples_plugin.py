@@ -123,3 +123,6 @@ def test_the_plugin_docs_page_shows_the_example():
     source = (PLUGIN / "codesign_example_plugin" / "__init__.py").read_text()
     cls = "class ZeroController" + source.split("class ZeroController")[1].split("\n\n\ndef register")[0]
     assert cls.strip() in page
+    # So is its entry point, which registers without replace=True (a plug-in takes no other's name).
+    register = "def register" + source.split("\ndef register")[1]
+    assert register.strip() in page and "replace=True" not in register

@@ -58,4 +58,4 @@ class ZeroController(Controller):
 
 def register() -> None:
     """The entry point: codesign calls it once per process."""
-    register_controller(ZeroController, replace=True)
+    register_controller(ZeroController)
