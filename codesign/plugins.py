@@ -38,7 +38,7 @@ import codesign.study.search_space  # noqa: F401
 from codesign.errors import UserError
 from codesign.registry import REGISTRIES, loading
 
-__all__ = ["ENTRY_POINT_GROUP", "load_plugins", "registered", "Registered", "loaded_plugins", "describe"]
+__all__ = ["ENTRY_POINT_GROUP", "KINDS", "load_plugins", "registered", "Registered", "loaded_plugins", "describe"]
 
 ENTRY_POINT_GROUP = "codesign.plugins"
 
@@ -79,11 +79,16 @@ def loaded_plugins() -> dict[str, str]:
     return dict(_LOADED)
 
 
+#: The order ``codesign plugins`` lists the registries in (any other registry comes after them).
+KINDS = ("controller", "task", "family", "generator", "executor", "evaluator", "task metric")
+
+
 def registered() -> list[Registered]:
-    """Every entry of every registry with its origin, built-ins first (plug-ins loaded first)."""
+    """Every entry of every registry with its origin, by :data:`KINDS`, built-ins first (plug-ins loaded first)."""
     load_plugins()
-    return [Registered(kind, name, registry.shown_origin(name))
-            for kind, registry in REGISTRIES.items() for name in registry.names()]
+    kinds = sorted(REGISTRIES, key=lambda k: KINDS.index(k) if k in KINDS else len(KINDS))
+    return [Registered(kind, name, REGISTRIES[kind].shown_origin(name)) for kind in kinds
+            for name in REGISTRIES[kind].names()]
 
 
 def describe(item: Registered) -> dict[str, Any]:
