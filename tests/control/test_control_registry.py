@@ -60,23 +60,11 @@ class HoldController(Controller):
         return HoldAgent(settings)
 '''
 
-STUDY = """\
-name: onefile
-seed: 1
-search_space: {space}
-n_trials: 2
-sampler: {{type: random}}
-objectives:
-  - {{metric: tracking_error_mps, task: flat, direction: minimize}}
-tasks: [flat]
-task_overrides:
-  flat: {{duration_s: 1.2, metric_start_s: 0.4}}
-controllers:
-  - {{type: onefile, level: 0.5}}
-evaluation: {{episodes: 2}}
-executor: {{type: serial}}
-output: out
-"""
+# studies/quick.yaml made quicker; the new controller is named beside the spec's own (training:) one.
+QUICK = ["--set", "n_trials=2", "--set", "training.sim_steps=2000", "--set", "training.val_episodes=1",
+         "--set", "evaluation.episodes=2", "--set", "executor.type=serial",
+         "--set", "task_overrides={flat: {duration_s: 1.2, metric_start_s: 0.4}}",
+         "--set", "controllers=[{type: cmaes}, {type: onefile, level: 0.5}]"]
 
 
 @pytest.fixture(scope="module")
@@ -107,12 +95,14 @@ def test_a_one_file_controller_is_listed_with_its_origin(site, tmp_path):
 
 
 def test_a_one_file_controller_runs_in_a_quick_study(site, tmp_path):
-    (tmp_path / "study.yaml").write_text(STUDY.format(space=REPO / "search_spaces" / "quick.yaml"))
-    out = _run("-m", "codesign.cli.main", "run", "study.yaml", site=site, cwd=tmp_path)
+    out = _run("-m", "codesign.cli.main", "run", str(REPO / "studies" / "quick.yaml"), "--quiet", "-o", "out", *QUICK,
+               site=site, cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     evals = pd.read_parquet(tmp_path / "out" / "evaluations.parquet")
-    assert len(evals) >= 1 and (evals.controller_type == "onefile").all() and (evals.episodes == 2).all()
-    assert all(json.loads(s) == {"level": 0.5} for s in evals.controller_settings)
+    mine = evals[evals.controller == "onefile"]
+    assert len(mine) >= 1 and set(evals.controller) == {"cmaes", "onefile"}
+    assert (mine.controller_type == "onefile").all() and (mine.episodes == 2).all()
+    assert all(json.loads(s) == {"level": 0.5} for s in mine.controller_settings)
 
 
 def test_a_one_file_controller_passes_the_controller_contract_suite(site, tmp_path):
