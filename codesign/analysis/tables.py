@@ -99,6 +99,39 @@ def analyze(trials: pd.DataFrame, evaluations: pd.DataFrame, *, metrics: Sequenc
         ev = ev.merge(trials[["trial", *extra]], on="trial", how="left", validate="many_to_one")
     if binning.metric not in ev.columns:
         raise UserError(f"bins: no column {binning.metric!r} in trials or evaluations (the quota metric)")
+    front = _front(trials, ev, metrics, maximize, minimize)
+
+    if ev.empty:
+        notes.append("no evaluations (no COMPLETE trials): correlations and redundancy tests are empty")
+    # The Pareto front above shows every design; the statistics describe the sampled population, so
+    # the spec's reference designs (references:) stay out of them.
+    refs = ev[ev["reference"].to_numpy(dtype=bool)]
+    if len(refs):
+        notes.append(f"{refs['trial'].nunique()} reference designs (references:) are on the Pareto front but left "
+                     "out of the correlations, redundancy tests, models and predictor tables")
+    ev = sampled(ev)
+    if metrics and not ev.empty:
+        corr = correlations(ev, metrics, n_boot=n_boot, seed=seed)
+    else:
+        corr = pd.DataFrame(columns=["task", "metric", "group", "n"])
+        if not ev.empty:
+            notes.append("no task metric with finite values: no correlations")
+
+    red, summ = _redundancy(ev, redundancy_metric, binning, alpha, notes)
+
+    effects = leg_effects(ev, redundancy_metric, eta_at=eta_at) if len(ev) else pd.DataFrame(columns=["task"])
+    if len(effects) and effects["note"].notna().any():
+        notes += [f"leg_effects, task {r.task}: {r.note}" for r in effects[effects["note"].notna()].itertuples()]
+    preds = (predictor_table(ev, metrics or [redundancy_metric], seed=seed) if len(ev)
+             else pd.DataFrame(columns=["task", "metric", "group", "proxy"]))
+    tables = {"correlations": corr, "pareto_front": front, "redundancy_tests": red, "bin_summary": summ,
+              "leg_effects": effects, "predictors": preds}
+    return Analysis(tables, notes, binning)
+
+
+def _front(trials: pd.DataFrame, ev: pd.DataFrame, metrics: Sequence[str], maximize: Sequence[str],
+           minimize: Sequence[str]) -> pd.DataFrame:
+    """The ``pareto_front`` table of :func:`analyze`."""
     if maximize or minimize:
         front = pareto_front(trials, maximize=maximize, minimize=minimize)
         keep = [c for c in ("trial", "state", "n_legs", "morphology", "generator", "eta") if c in front.columns]
@@ -120,23 +153,12 @@ def analyze(trials: pd.DataFrame, evaluations: pd.DataFrame, *, metrics: Sequenc
         front = (pd.concat(parts, ignore_index=True).sort_values(["task", "metric", "eta"], kind="stable")
                  .reset_index(drop=True) if parts else pd.DataFrame(columns=_PARETO_COLUMNS))
         front = front.astype({"task": "string", "metric": "string", "morphology": "string"})
+    return front
 
-    if ev.empty:
-        notes.append("no evaluations (no COMPLETE trials): correlations and redundancy tests are empty")
-    # The Pareto front above shows every design; the statistics describe the sampled population, so
-    # the spec's reference designs (references:) stay out of them.
-    refs = ev[ev["reference"].to_numpy(dtype=bool)]
-    if len(refs):
-        notes.append(f"{refs['trial'].nunique()} reference designs (references:) are on the Pareto front but left "
-                     "out of the correlations, redundancy tests, models and predictor tables")
-    ev = sampled(ev)
-    if metrics and not ev.empty:
-        corr = correlations(ev, metrics, n_boot=n_boot, seed=seed)
-    else:
-        corr = pd.DataFrame(columns=["task", "metric", "group", "n"])
-        if not ev.empty:
-            notes.append("no task metric with finite values: no correlations")
 
+def _redundancy(ev: pd.DataFrame, redundancy_metric: str, binning: Binning, alpha: float,
+                notes: list[str]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The ``redundancy_tests`` and ``bin_summary`` tables of :func:`analyze` (notes appended to ``notes``)."""
     tests, summaries = [], []
     for task in sorted(ev["task"].dropna().unique(), key=str):
         sub = ev[(ev["task"] == task).fillna(False).to_numpy(dtype=bool)]
@@ -166,15 +188,7 @@ def analyze(trials: pd.DataFrame, evaluations: pd.DataFrame, *, metrics: Sequenc
     for df in (red, summ):
         for col in ("task", "metric"):
             df[col] = df[col].astype("string")
-
-    effects = leg_effects(ev, redundancy_metric, eta_at=eta_at) if len(ev) else pd.DataFrame(columns=["task"])
-    if len(effects) and effects["note"].notna().any():
-        notes += [f"leg_effects, task {r.task}: {r.note}" for r in effects[effects["note"].notna()].itertuples()]
-    preds = (predictor_table(ev, metrics or [redundancy_metric], seed=seed) if len(ev)
-             else pd.DataFrame(columns=["task", "metric", "group", "proxy"]))
-    tables = {"correlations": corr, "pareto_front": front, "redundancy_tests": red, "bin_summary": summ,
-              "leg_effects": effects, "predictors": preds}
-    return Analysis(tables, notes, binning)
+    return red, summ
 
 
 def write_analysis(analysis: Analysis, output: str | os.PathLike) -> list[Path]:
