@@ -80,6 +80,20 @@ def _quota_fill(df, quotas: Any, ctx) -> dict[str, Any]:
     return {"per_bin": q.per_bin, "range": list(q.range), "metric": q.metric, "bins": fill}
 
 
+def _tables_written(meta: dict[str, Any], trials) -> str | None:
+    """When the tables were last written, from the folder's own records (not the file times, which a
+    copy resets): the later of meta.json's ``updated`` (written with the tables at the end of each
+    part) and the last trial the table holds."""
+    if trials is None:
+        return None
+    times = [t.astimezone(timezone.utc) for t in trials["datetime_complete"].dropna()]
+    try:
+        times.append(datetime.fromisoformat(str(meta.get("updated"))).astimezone(timezone.utc))
+    except ValueError:
+        pass  # no meta.json (or no time in it): the trials alone
+    return max(times).isoformat(timespec="seconds") if times else None
+
+
 def summarise(directory: Path) -> dict[str, Any]:
     """The folder's summary; ``problems`` lists one line per damaged file that could not be worked
     around, ``notes`` the ones read from the journal instead (see :mod:`codesign.results.folder`)."""
@@ -123,8 +137,7 @@ def summarise(directory: Path) -> dict[str, Any]:
         if trials_path.exists() or live is None:
             problems.append(str(exc))
         df = ev = None
-    out["tables_updated"] = (datetime.fromtimestamp(trials_path.stat().st_mtime, timezone.utc).isoformat(timespec="seconds")
-                             if df is not None and trials_path.is_file() else None)
+    out["tables_updated"] = _tables_written(meta, df)
     if df is None:
         out["states"] = live or {}
         return out

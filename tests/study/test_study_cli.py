@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pandas as pd
@@ -118,6 +120,12 @@ def test_fake_run_then_status(tmp_path, capsys):
     saved = summary["simulation_saved"]
     assert saved["pruned_trials"] == states["PRUNED"]
     assert saved["seconds"] == pytest.approx(saved["pruned_trials"] * saved["mean_train_eval_seconds"])
+
+    # A copy (new file times) says when the tables were written, not when they were copied.
+    time.sleep(1.1)
+    shutil.copytree(folder, "copy", copy_function=shutil.copy)  # as cp without -p: new file times
+    assert main(["status", "copy", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["tables_updated"] == summary["tables_updated"] is not None
 
 
 def test_status_of_a_folder_without_a_spec(tmp_path, capsys):
