@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from codesign.fileio import strict_json
-from codesign.results.schema import objective_column, objective_key
+from codesign.results.schema import INTERRUPTED_MESSAGE, TRIAL_STATES, objective_column, objective_key
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -80,6 +80,55 @@ def _quota_fill(df, quotas: Any, ctx) -> dict[str, Any]:
     return {"per_bin": q.per_bin, "range": list(q.range), "metric": q.metric, "bins": fill}
 
 
+def _table_counts(df, live: dict[str, int] | None) -> dict[str, Any]:
+    """Trial states (the journal's when it was read, else the table's), per leg count, prune reasons
+    and the simulation the pruning saved."""
+    out: dict[str, Any] = {}
+    interrupted = df["error"].eq(INTERRUPTED_MESSAGE).fillna(False).astype(bool)
+    table_counts = {s: int((df["state"] == s).sum()) for s in TRIAL_STATES}
+    table_counts["interrupted"] = int(interrupted.sum())
+    out["states"] = live or table_counts
+    out["states_source"] = "journal" if live else "trials.parquet"
+    real = df[~interrupted]
+    per = real.groupby("n_legs")["state"].value_counts().unstack(fill_value=0)
+    out["per_leg_count"] = {int(n): {s: int(row.get(s, 0)) for s in TRIAL_STATES}
+                            for n, row in per.iterrows()}
+    pruned = real[real["state"] == "PRUNED"]
+    from codesign.study.pruning import reason_kind
+
+    reasons = pruned["prune_reason"].fillna("").map(reason_kind)
+    out["prune_reasons"] = {str(k): int(v) for k, v in reasons.value_counts().items()}
+    complete = df[df["state"] == "COMPLETE"]
+    sim = (complete["train_seconds"].fillna(0) + complete["eval_seconds"].fillna(0))
+    mean_sim = float(sim.mean()) if len(complete) and complete["train_seconds"].notna().any() else math.nan
+    out["simulation_saved"] = {
+        "pruned_trials": int(len(pruned)), "mean_train_eval_seconds": mean_sim,
+        "seconds": float(len(pruned) * mean_sim) if math.isfinite(mean_sim) else None,
+    }
+    return out
+
+
+def _objectives_summary(spec: dict[str, Any], complete) -> dict[str, Any]:
+    """The best trial of each objective and the size of the Pareto front of several."""
+    out: dict[str, Any] = {}
+    objectives = [o for o in spec.get("objectives") or [] if isinstance(o, dict) and isinstance(o.get("metric"), str)]
+    best = []
+    for obj in objectives:
+        col = objective_column(objective_key(obj))
+        if col not in complete or complete[col].isna().all():
+            continue
+        i = complete[col].idxmax() if obj.get("direction") == "maximize" else complete[col].idxmin()
+        best.append({"metric": obj["metric"], "task": obj.get("task"), "direction": obj.get("direction"),
+                     "value": float(complete.at[i, col]), "trial": int(complete.at[i, "trial"]),
+                     "n_legs": int(complete.at[i, "n_legs"])})
+    out["best"] = best
+    cols = [objective_column(objective_key(o)) for o in objectives]
+    if len(objectives) > 1 and len(complete) and all(c in complete for c in cols):
+        signs = [-1.0 if o.get("direction") == "maximize" else 1.0 for o in objectives]
+        out["pareto_front_size"] = _pareto_size(complete[cols].to_numpy() * signs)
+    return out
+
+
 def _tables_written(meta: dict[str, Any], trials) -> str | None:
     """When the tables were last written, from the folder's own records (not the file times, which a
     copy resets): the later of meta.json's ``updated`` (written with the tables at the end of each
@@ -101,7 +150,6 @@ def summarise(directory: Path) -> dict[str, Any]:
     from codesign.errors import UserError
     from codesign.results.folder import read_meta, read_spec
     from codesign.results.reader import ALL, load
-    from codesign.results.schema import INTERRUPTED_MESSAGE, TRIAL_STATES
     from codesign.results.store import SPEC_FILE, TRIALS_FILE
 
     if not directory.is_dir():
@@ -141,42 +189,9 @@ def summarise(directory: Path) -> dict[str, Any]:
     if df is None:
         out["states"] = live or {}
         return out
-    interrupted = df["error"].eq(INTERRUPTED_MESSAGE).fillna(False).astype(bool)
-    table_counts = {s: int((df["state"] == s).sum()) for s in TRIAL_STATES}
-    table_counts["interrupted"] = int(interrupted.sum())
-    out["states"] = live or table_counts
-    out["states_source"] = "journal" if live else "trials.parquet"
-    real = df[~interrupted]
-    per = real.groupby("n_legs")["state"].value_counts().unstack(fill_value=0)
-    out["per_leg_count"] = {int(n): {s: int(row.get(s, 0)) for s in TRIAL_STATES}
-                            for n, row in per.iterrows()}
-    pruned = real[real["state"] == "PRUNED"]
-    from codesign.study.pruning import reason_kind
-
-    reasons = pruned["prune_reason"].fillna("").map(reason_kind)
-    out["prune_reasons"] = {str(k): int(v) for k, v in reasons.value_counts().items()}
     complete = df[df["state"] == "COMPLETE"]
-    sim = (complete["train_seconds"].fillna(0) + complete["eval_seconds"].fillna(0))
-    mean_sim = float(sim.mean()) if len(complete) and complete["train_seconds"].notna().any() else math.nan
-    out["simulation_saved"] = {
-        "pruned_trials": int(len(pruned)), "mean_train_eval_seconds": mean_sim,
-        "seconds": float(len(pruned) * mean_sim) if math.isfinite(mean_sim) else None,
-    }
-    objectives = [o for o in spec.get("objectives") or [] if isinstance(o, dict) and isinstance(o.get("metric"), str)]
-    best = []
-    for obj in objectives:
-        col = objective_column(objective_key(obj))
-        if col not in complete or complete[col].isna().all():
-            continue
-        i = complete[col].idxmax() if obj.get("direction") == "maximize" else complete[col].idxmin()
-        best.append({"metric": obj["metric"], "task": obj.get("task"), "direction": obj.get("direction"),
-                     "value": float(complete.at[i, col]), "trial": int(complete.at[i, "trial"]),
-                     "n_legs": int(complete.at[i, "n_legs"])})
-    out["best"] = best
-    cols = [objective_column(objective_key(o)) for o in objectives]
-    if len(objectives) > 1 and len(complete) and all(c in complete for c in cols):
-        signs = [-1.0 if o.get("direction") == "maximize" else 1.0 for o in objectives]
-        out["pareto_front_size"] = _pareto_size(complete[cols].to_numpy() * signs)
+    out.update(_table_counts(df, live))
+    out.update(_objectives_summary(spec, complete))
     surrogate = spec.get("surrogate") if isinstance(spec.get("surrogate"), dict) else {}
     prune = surrogate.get("prune") if isinstance(surrogate.get("prune"), dict) else {}
     quotas = prune.get("quotas")
