@@ -65,6 +65,27 @@ def _fit(x: np.ndarray, y: np.ndarray, g: np.ndarray, smooth: str, df: int):
     return res, design.design_info, inter_p
 
 
+def _eta_points(evaluations: pd.DataFrame, metric: str, eta_at: Sequence[float], value: str, smooth: str, df: int,
+               confidence: float) -> np.ndarray:
+    """:func:`leg_effects`'s arguments checked (one-line :class:`UserError` each); the eta values as an array."""
+    if smooth not in SMOOTHS:
+        raise UserError(f"leg_effects: smooth must be one of {', '.join(SMOOTHS)}, got {smooth!r}")
+    if isinstance(df, bool) or not isinstance(df, (int, np.integer)) or not 3 <= df <= 8:
+        raise UserError(f"leg_effects: df must be an integer in [3, 8], got {df!r}")
+    if not (0.0 < float(confidence) < 1.0):
+        raise UserError(f"leg_effects: confidence must be in (0, 1), got {confidence!r}")
+    for col in (metric, value, "n_legs"):
+        if col not in evaluations.columns:
+            raise UserError(f"leg_effects: no column {col!r}; columns are {', '.join(map(str, evaluations.columns))}")
+    try:
+        at = np.asarray([float(e) for e in eta_at], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise UserError(f"leg_effects: eta values must be numbers, got {eta_at!r}") from None
+    if at.size == 0 or not np.all(np.isfinite(at)):
+        raise UserError(f"leg_effects: need finite eta values, got {eta_at!r}")
+    return at
+
+
 def leg_effects(evaluations: pd.DataFrame, metric: str = "relative_distance_error", *,
                 eta_at: Sequence[float] = ETA_AT, value: str = "eta", smooth: str = "cr", df: int = 4,
                 pairs: Sequence[tuple[int, int]] | None = None, rank: bool = True,
@@ -81,21 +102,7 @@ def leg_effects(evaluations: pd.DataFrame, metric: str = "relative_distance_erro
     import patsy
     from scipy.stats import rankdata, t as student_t
 
-    if smooth not in SMOOTHS:
-        raise UserError(f"leg_effects: smooth must be one of {', '.join(SMOOTHS)}, got {smooth!r}")
-    if isinstance(df, bool) or not isinstance(df, (int, np.integer)) or not 3 <= df <= 8:
-        raise UserError(f"leg_effects: df must be an integer in [3, 8], got {df!r}")
-    if not (0.0 < float(confidence) < 1.0):
-        raise UserError(f"leg_effects: confidence must be in (0, 1), got {confidence!r}")
-    for col in (metric, value, "n_legs"):
-        if col not in evaluations.columns:
-            raise UserError(f"leg_effects: no column {col!r}; columns are {', '.join(map(str, evaluations.columns))}")
-    try:
-        at = np.asarray([float(e) for e in eta_at], dtype=np.float64)
-    except (TypeError, ValueError):
-        raise UserError(f"leg_effects: eta values must be numbers, got {eta_at!r}") from None
-    if at.size == 0 or not np.all(np.isfinite(at)):
-        raise UserError(f"leg_effects: need finite eta values, got {eta_at!r}")
+    at = _eta_points(evaluations, metric, eta_at, value, smooth, df, confidence)
     tasks = sorted(evaluations["task"].dropna().unique(), key=str) if "task" in evaluations.columns else [None]
     rows = []
     for task in tasks:
