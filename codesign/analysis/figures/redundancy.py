@@ -24,6 +24,50 @@ _PROXY_LABELS = {"eta": "η (sampled)", "eta_exact": "η exact", "eta_ellipsoid"
 
 # --- redundancy box plots (Fig. S3) --------------------------------------------------------------------
 
+def _boxes(ax, edges, idx, y, g, all_groups, colors, width):
+    """One box per bin and leg count with its sample count; returns each box's x position and each
+    bin's highest value (where its brackets start)."""
+    pos_of = {}
+    top = {}
+    for b in np.arange(edges.size - 1):
+        for k, grp in enumerate(all_groups):
+            pos = b + (k - (len(all_groups) - 1) / 2) * width
+            pos_of[(int(b), grp)] = pos
+            v = y[(idx == b) & (g == grp)]
+            if v.size == 0:
+                continue
+            # Counts of neighbouring boxes would run together into one long number when
+            # boxes are narrow, so they stand upright there.
+            ax.text(pos, 0.01, f"{int(v.size):d}", transform=ax.get_xaxis_transform(), ha="center",
+                    va="bottom", fontsize=5, color="0.3", rotation=90 if len(all_groups) > 3 else 0)
+            bp = ax.boxplot([v], positions=[pos], widths=width * 0.85, patch_artist=True, manage_ticks=False,
+                            flierprops={"markersize": 1.5, "markeredgewidth": 0.3},
+                            medianprops={"color": "k", "linewidth": 0.8},
+                            boxprops={"linewidth": 0.5}, whiskerprops={"linewidth": 0.5},
+                            capprops={"linewidth": 0.5})
+            for patch in bp["boxes"]:
+                patch.set_facecolor(colors[grp])
+            top[int(b)] = max(top.get(int(b), -np.inf), float(v.max()))
+    return pos_of, top
+
+
+def _brackets(ax, tests, pos_of, top, all_groups, span) -> bool:
+    """Brackets with stars joining pairs of leg counts that differ at p_adj < 0.05; whether any was drawn."""
+    drawn = False
+    for b, rows in tests[tests["p_adj"] < 0.05].groupby("bin"):
+        level = top.get(int(b), 0.0) + 0.05 * span
+        # Neighbouring pairs first, so wider brackets stack above narrower ones.
+        rows = rows.assign(_w=[abs(all_groups.index(int(a)) - all_groups.index(int(c)))
+                               for a, c in zip(rows["group_a"], rows["group_b"])]).sort_values("_w", kind="stable")
+        for _, r in rows.iterrows():
+            drawn = True
+            x0, x1 = pos_of[(int(b), int(r["group_a"]))], pos_of[(int(b), int(r["group_b"]))]
+            ax.plot([x0, x0, x1, x1], [level, level + 0.02 * span, level + 0.02 * span, level], color="k", lw=0.5)
+            ax.text((x0 + x1) / 2, level + 0.02 * span, str(r["stars"]), ha="center", va="bottom", fontsize=6)
+            level += 0.08 * span
+    return drawn
+
+
 def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, metric: str = "relative_distance_error",
                         bins: int = 10, range: tuple[float, float] | None = None, binning: Binning | None = None,
                         formats: Sequence[str] | None = None) -> list[Path]:
@@ -63,41 +107,11 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
                     ax.axvspan(b - 0.5, b + 0.5, color="0.92", zorder=0, lw=0)
                     grey_drawn = True
             width = 0.8 / max(len(all_groups), 1)
-            pos_of = {}
             finite_y = y[(idx >= 0) & np.isfinite(y)]
             span = float(np.ptp(finite_y)) if finite_y.size else 1.0
             span = span if span > 0 else 1.0
-            top = {}
-            for b in np.arange(edges.size - 1):
-                for k, grp in enumerate(all_groups):
-                    pos = b + (k - (len(all_groups) - 1) / 2) * width
-                    pos_of[(int(b), grp)] = pos
-                    v = y[(idx == b) & (g == grp)]
-                    if v.size == 0:
-                        continue
-                    # Counts of neighbouring boxes would run together into one long number when
-                    # boxes are narrow, so they stand upright there.
-                    ax.text(pos, 0.01, f"{int(v.size):d}", transform=ax.get_xaxis_transform(), ha="center",
-                            va="bottom", fontsize=5, color="0.3", rotation=90 if len(all_groups) > 3 else 0)
-                    bp = ax.boxplot([v], positions=[pos], widths=width * 0.85, patch_artist=True, manage_ticks=False,
-                                    flierprops={"markersize": 1.5, "markeredgewidth": 0.3},
-                                    medianprops={"color": "k", "linewidth": 0.8},
-                                    boxprops={"linewidth": 0.5}, whiskerprops={"linewidth": 0.5},
-                                    capprops={"linewidth": 0.5})
-                    for patch in bp["boxes"]:
-                        patch.set_facecolor(colors[grp])
-                    top[int(b)] = max(top.get(int(b), -np.inf), float(v.max()))
-            for b, rows in tests[tests["p_adj"] < 0.05].groupby("bin"):
-                level = top.get(int(b), 0.0) + 0.05 * span
-                # Neighbouring pairs first, so wider brackets stack above narrower ones.
-                rows = rows.assign(_w=[abs(all_groups.index(int(a)) - all_groups.index(int(c)))
-                                       for a, c in zip(rows["group_a"], rows["group_b"])]).sort_values("_w", kind="stable")
-                for _, r in rows.iterrows():
-                    brackets_drawn = True
-                    x0, x1 = pos_of[(int(b), int(r["group_a"]))], pos_of[(int(b), int(r["group_b"]))]
-                    ax.plot([x0, x0, x1, x1], [level, level + 0.02 * span, level + 0.02 * span, level], color="k", lw=0.5)
-                    ax.text((x0 + x1) / 2, level + 0.02 * span, str(r["stars"]), ha="center", va="bottom", fontsize=6)
-                    level += 0.08 * span
+            pos_of, top = _boxes(ax, edges, idx, y, g, all_groups, colors, width)
+            brackets_drawn = _brackets(ax, tests, pos_of, top, all_groups, span) or brackets_drawn
             centres = np.arange(edges.size - 1)
             text = edge_labels(edges)
             ax.set_xticks(centres, [f"{text[b]}–{text[b + 1]}" for b in centres], rotation=30, ha="right")
