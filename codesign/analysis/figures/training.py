@@ -42,6 +42,40 @@ def fitness_label(name: str | None, kind: str = "best training fitness") -> str:
     return f"{kind}:\n{what}{unit}"
 
 
+def _starts(start: pd.DataFrame | None, curves: pd.DataFrame) -> dict:
+    """Task -> trial -> validation score before training (``train_init_val``), where ``start`` has it."""
+    starts: dict = {}
+    if start is not None and {"trial", "task", "train_init_val"} <= set(start.columns):
+        for t, grp in start.groupby("task"):
+            starts[str(t)] = dict(zip(grp["trial"].tolist(), grp["train_init_val"].to_numpy(dtype=float)))
+        if "task" not in curves.columns and len(starts) == 1:
+            starts[None] = next(iter(starts.values()))
+    return starts
+
+
+def _medians(ax, sub: pd.DataFrame, xcol: str, ycol: str, colors: dict, legs: dict, first: dict) -> None:
+    """The thick lines of a learning-curve panel: the median over each leg count's trials (from each
+    run's validation score at 0 physics steps where ``first`` has them)."""
+    if xcol == "generation":
+        for n, color in colors.items():
+            mine = sub[sub["trial"].map(legs) == n]
+            if len(mine):
+                med = mine.groupby("generation")[ycol].median()
+                ax.plot(med.index, med.to_numpy(), lw=1.6, color=color, label=f"{n} legs (median)")
+    elif ycol == "val":
+        for n, color in colors.items():
+            mine = sub[(sub["trial"].map(legs) == n).to_numpy(dtype=bool)]
+            mine = mine[np.isfinite(mine["val"].to_numpy(dtype=np.float64, na_value=np.nan))]
+            if not len(mine):
+                continue
+            med = mine.groupby("generation")[["sim_steps", "val"]].median()
+            xs, ys = med["sim_steps"].to_numpy(dtype=float), med["val"].to_numpy(dtype=float)
+            begun = [v for t, v in first.items() if legs.get(t) == n and np.isfinite(v)]
+            if begun:
+                xs, ys = np.r_[0.0, xs], np.r_[np.median(begun), ys]
+            ax.plot(xs, ys, lw=1.6, color=color)
+
+
 def learning_curves(curves: pd.DataFrame, path: str | os.PathLike, *, trials: pd.DataFrame | None = None,
                     fitness: dict | None = None, val_metric: dict | None = None, start: pd.DataFrame | None = None,
                     formats: Sequence[str] | None = None) -> list[Path]:
@@ -68,12 +102,7 @@ def learning_curves(curves: pd.DataFrame, path: str | os.PathLike, *, trials: pd
     if curves.empty:
         raise UserError("learning_curves: no rows" + (" of COMPLETE trials" if trials is not None else ""))
     fitness, val_metric = fitness or {}, val_metric or {}
-    starts: dict = {}
-    if start is not None and {"trial", "task", "train_init_val"} <= set(start.columns):
-        for t, grp in start.groupby("task"):
-            starts[str(t)] = dict(zip(grp["trial"].tolist(), grp["train_init_val"].to_numpy(dtype=float)))
-        if "task" not in curves.columns and len(starts) == 1:
-            starts[None] = next(iter(starts.values()))
+    starts = _starts(start, curves)
     has_val = ("val" in curves.columns and "sim_steps" in curves.columns
                and np.isfinite(curves["val"].to_numpy(dtype=np.float64, na_value=np.nan)).any())
     panels = ([("sim_steps", "val"), ("generation", "best")] if has_val
@@ -100,24 +129,7 @@ def learning_curves(curves: pd.DataFrame, path: str | os.PathLike, *, trials: pd
                         drew_start = True
                     ax.plot(xs, ys, lw=0.5, alpha=0.4, color=color)
                 any_start = any_start or drew_start
-                if xcol == "generation":
-                    for n, color in colors.items():
-                        mine = sub[sub["trial"].map(legs) == n]
-                        if len(mine):
-                            med = mine.groupby("generation")[ycol].median()
-                            ax.plot(med.index, med.to_numpy(), lw=1.6, color=color, label=f"{n} legs (median)")
-                elif ycol == "val":
-                    for n, color in colors.items():
-                        mine = sub[(sub["trial"].map(legs) == n).to_numpy(dtype=bool)]
-                        mine = mine[np.isfinite(mine["val"].to_numpy(dtype=np.float64, na_value=np.nan))]
-                        if not len(mine):
-                            continue
-                        med = mine.groupby("generation")[["sim_steps", "val"]].median()
-                        xs, ys = med["sim_steps"].to_numpy(dtype=float), med["val"].to_numpy(dtype=float)
-                        begun = [v for t, v in first.items() if legs.get(t) == n and np.isfinite(v)]
-                        if begun:
-                            xs, ys = np.r_[0.0, xs], np.r_[np.median(begun), ys]
-                        ax.plot(xs, ys, lw=1.6, color=color)
+                _medians(ax, sub, xcol, ycol, colors, legs, first)
                 if xcol == "sim_steps":
                     from matplotlib.ticker import EngFormatter
 
