@@ -103,6 +103,8 @@ def _comparable_cell(ev: pd.DataFrame, binning: Binning | None) -> bool:
 _INDEPENDENT = ("fig3a_acceleration_clouds", "fig3b_isotropy_vs_legs", "figS2_ranked_configurations")
 
 
+# Long (99 lines) on purpose: one attempt or skip per figure, in FIGURES order, reads as the list of
+# figures with the condition each needs; split, every piece would take the same five tables.
 def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None = None, *,
               formats: Sequence[str] = FORMATS, n_directions: int = 2048, controller: str | None = None,
               independent: bool = True) -> FiguresReport:
