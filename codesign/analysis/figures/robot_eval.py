@@ -2,7 +2,8 @@
 tasks") from a ``codesign robot-eval`` folder's summary table: (A) displacement under pushes,
 (B) velocity kept against disabled legs, (C) velocity kept against payload, (D) success against
 obstacle height. One colour per leg count, one line style per controller; the paper's 20-leg
-figures are black crosses."""
+figures are black crosses. The passive robot is drawn under pushes only, where the paper gives its
+figure (it hardly moves otherwise, so its retentions are ratios of near-zero speeds)."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ import pandas as pd
 
 from codesign.analysis.style import leg_colors, new_figure, save, style
 from codesign.errors import UserError
+from codesign.posthoc.robot_eval import PASSIVE
 
 __all__ = ["robot_eval_figure", "PANELS"]
 
@@ -26,6 +28,9 @@ PANELS = (("A", ("push",), None, "distance to rest (m)"),
           ("D", ("terrain", "terrain_dense"), "maximum obstacle height (m)", "success rate"))
 
 _MARKERS = ("o", "s", "^", "D")
+
+#: The leg count of the paper's robot study: its figures are drawn beside ours at this count only.
+PAPER_LEGS = 20
 
 _LINESTYLES = ("-", "--", ":", "-.")
 
@@ -42,7 +47,7 @@ def _push_panel(ax, rows: pd.DataFrame, colors: dict[int, str], controllers: Seq
                         for i, n in enumerate(counts)]).T
         ax.bar(x, y, width, yerr=err, color=[colors[n] for n in counts], edgecolor="black",
                hatch=["", "//", "..", "xx"][j % 4], label=controller, capsize=2)
-        paper = [mine["paper"].get(n, np.nan) for n in counts]
+        paper = [mine["paper"].get(n, np.nan) if n == PAPER_LEGS else np.nan for n in counts]
         ax.plot(x, paper, "kx", markersize=7)
     ax.set_xticks(np.arange(len(counts)), [f"{n} legs" for n in counts])
 
@@ -81,6 +86,8 @@ def robot_eval_figure(summary: pd.DataFrame, path: str | os.PathLike, formats: S
         axes = fig.subplots(2, 2)
         for ax, (letter, names, xlabel, ylabel) in zip(axes.flat, PANELS):
             rows = summary[summary["protocol"].isin(names)]
+            if names != ("push",):  # the paper's passive robot is a reference under pushes only
+                rows = rows[rows["controller"] != PASSIVE]
             ax.set_title(f"({letter}) {names[0].replace('_', ' ')}", loc="left")
             ax.set_ylabel(ylabel)
             if rows.empty:
