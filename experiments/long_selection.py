@@ -16,7 +16,7 @@ from scipy.stats import spearmanr
 
 from codesign.results.reader import load, morphology_of
 from codesign.control.pipeline import task_config
-from codesign.control.training import TrainConfig, evaluate, train
+from codesign.control.training import evaluate, train
 from codesign.sim.runner import EpisodeRunner
 from codesign.study.spec import load_spec
 
@@ -27,7 +27,7 @@ audit = pd.read_parquet(f"{R}/audit.parquet")
 audit = audit[audit.n_legs == legs].sort_values("eta")
 spec = load_spec(f"{R}/spec.yaml")
 trials, ev = load(R)
-base = TrainConfig().replace(**spec.training.train_config(0))
+base = spec.training.train_config(0)
 tcfg = task_config("flat", (spec.task_overrides or {}).get("flat"))
 out = []
 for row in audit.itertuples():

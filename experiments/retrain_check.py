@@ -48,7 +48,7 @@ def main(argv: list[str]) -> None:
         scores = {}
         for label, train_seed in (("here", int(ev.train_seed)), ("reseed", reseed(int(ev.train_seed)))):
             start = time.perf_counter()
-            res = evaluate_morphology(morph, [task], training=spec.training.train_config(train_seed),
+            res = evaluate_morphology(morph, [task], controllers=[c.plain() for c in spec.controllers][:1],
                                       train_seed=train_seed, eval_episodes=spec.evaluation.episodes,
                                       eval_seed=int(ev.eval_seed), task_overrides=dict(spec.task_overrides),
                                       nthread=1)[0]

@@ -43,6 +43,10 @@ import numpy as np
 import pandas as pd
 
 from codesign.errors import UserError
+from codesign.results.schema import LEGACY_CONTROLLER
+
+#: The two controllers the conclusion table compares by default: the study's trained policy and the planner.
+DEFAULT_CONTROLLERS = (LEGACY_CONTROLLER, "planner")
 
 __all__ = ["ETA_FIXED", "PAIRS", "common_rows", "conclusions", "verdicts", "markdown", "episode_rows", "mixed_effect",
            "episode_draw_effect"]
@@ -197,7 +201,7 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, commo
         evals = common_rows(evals, names) if common else evals[evals.controller.isin(names)]
     study = root.name
     flag = ("" if common else " --all-rows") + (
-        "" if names is None or tuple(names) == ("cmaes", "planner") else f" --controllers {','.join(names)}")
+        "" if names is None or tuple(names) == DEFAULT_CONTROLLERS else f" --controllers {','.join(names)}")
     rows: list[dict] = []
     for controller in controllers(evals):
         mine = with_designs(trials, evals[evals.controller == controller])
@@ -251,7 +255,7 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, commo
 
 
 def conclusions(redundancy=None, symmetric: str | os.PathLike | None = None, *,
-                n_boot: int = 2000, seed: int = 0, controllers=("cmaes", "planner"), common: bool = True) -> pd.DataFrame:
+                n_boot: int = 2000, seed: int = 0, controllers=DEFAULT_CONTROLLERS, common: bool = True) -> pd.DataFrame:
     """One row per claim, study and controller (module docs); columns ``_COLUMNS``. ``redundancy``:
     one results folder or several. ``controllers``: those compared (None: every one in the folder);
     ``common``: each on the (body, task) pairs all of them scored, else each on all its own rows."""
@@ -268,7 +272,7 @@ def conclusions(redundancy=None, symmetric: str | os.PathLike | None = None, *,
     return pd.DataFrame(rows, columns=_COLUMNS)
 
 
-def verdicts(table: pd.DataFrame, controllers: tuple[str, str] = ("cmaes", "planner")) -> pd.DataFrame:
+def verdicts(table: pd.DataFrame, controllers: tuple[str, str] = DEFAULT_CONTROLLERS) -> pd.DataFrame:
     """One row per claim and study: each controller's estimate, interval and verdict side by side,
     and whether the claim holds under both, only one, or neither."""
     a, b = controllers
@@ -303,7 +307,7 @@ def verdicts(table: pd.DataFrame, controllers: tuple[str, str] = ("cmaes", "plan
     return pd.DataFrame(out)
 
 
-def markdown(table: pd.DataFrame, controllers: tuple[str, str] = ("cmaes", "planner")) -> str:
+def markdown(table: pd.DataFrame, controllers: tuple[str, str] = DEFAULT_CONTROLLERS) -> str:
     """:func:`verdicts` as a Markdown table (estimate [interval], n, verdict per controller)."""
     v = verdicts(table, controllers)
 

@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from codesign.sim.metrics import METRICS
+from codesign.results.schema import LEGACY_CONTROLLER
 from codesign.results.reader import SYMMETRIC_GENERATORS, load, load_learning_curves, morphology_of, sampled, with_designs
 from codesign.analysis.pareto import pareto_front
 from codesign.analysis.stats import (
@@ -1005,7 +1006,7 @@ def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None =
     trials, evaluations = load(results_dir, controller)
     curves = load_learning_curves(results_dir)
     if curves is not None and "controller" in curves and len(evaluations):
-        curves = curves[curves["controller"].fillna("cmaes") == str(evaluations["controller"].iloc[0])]
+        curves = curves[curves["controller"].fillna(LEGACY_CONTROLLER) == str(evaluations["controller"].iloc[0])]
     out = Path(output) if output is not None else Path(results_dir) / "figures"
     report = FiguresReport()
     done = _complete(trials)

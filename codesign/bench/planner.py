@@ -33,7 +33,7 @@ def _run(name: str, settings: dict, morph, task, episodes: int, seed: int) -> di
     agent = controller.learn(morph, task, seed=seed).agent
     res = evaluate_agent(agent, morph, task, episodes=episodes, seed=seed, split="val", nthread=1)
     core = time.process_time() - c0
-    per_body = controller.eval_episodes(32)
+    per_body = controller.eval_episodes(None)
     return {"core_seconds_per_episode": core / episodes, "episodes_per_body": per_body,
             "core_seconds_per_body_task": core / episodes * per_body, "sim_steps_per_episode": res.sim_steps / episodes,
             "tracking_error_mps": float(res.tracking_error_mps.mean())}

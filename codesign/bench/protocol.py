@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"{args.results}: no bodies match the panel (task {args.task}, eta {args.eta}, "
                         f"tracking error above {args.fails_above})")
     variants = [_variant(v) for v in (args.variant or ["study", "current"])]
-    base = TrainConfig(**{k: v for k, v in spec.training.train_config(0).items() if k != "seed"})
+    base = spec.training.train_config(0)
     current = TrainConfig(sim_steps=base.sim_steps, max_wall_s=base.max_wall_s)
     if args.sim_steps is not None:
         base, current = base.replace(sim_steps=args.sim_steps), current.replace(sim_steps=args.sim_steps)

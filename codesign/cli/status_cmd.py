@@ -9,7 +9,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from codesign.results.schema import objective_column, objective_key
+from codesign.results.schema import LEGACY_CONTROLLER, objective_column, objective_key
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -197,7 +197,7 @@ def _training_summary(ev) -> dict[str, Any] | None:
         return None
     controllers = None
     if "controller" in ev:
-        names = ev["controller"].fillna("cmaes")
+        names = ev["controller"].fillna(LEGACY_CONTROLLER)
         controllers = {str(name): {"rows": int(len(g)), "bodies": int(g["trial"].nunique()),
                                    "core_seconds_median": float(g["core_seconds"].median()),
                                    "core_seconds_max": float(g["core_seconds"].max()),

@@ -7,7 +7,20 @@ import json
 import math
 import sys
 
+from codesign.control.base import DEFAULT_EVAL_EPISODES, controller_types, make_controller
+
 _TASK_HELP = "flat, leg_failure, payload, terrain or stabilization"
+
+
+class _EpisodesHelp(str):
+    """The help of ``evaluate --episodes``, made from the registered controllers' declared defaults
+    when help is printed (argparse formats it with ``%``), so that building the parser loads no
+    controller module."""
+
+    def __mod__(self, params: object) -> str:
+        own = [f"{make_controller(n).default_episodes()} for {n}" for n in controller_types()
+               if make_controller(n).default_episodes() is not None]
+        return f"episodes (default: the controller's own{', ' if own else ''}{', '.join(own)}; else {DEFAULT_EVAL_EPISODES})"
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -37,7 +50,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                      "planner-full, ...); a learning one learns first (seed --seed); mpc: planner-full")
     e.add_argument("--task", default="flat", help=_TASK_HELP)
     e.add_argument("--episodes", type=int, default=None,
-                   help="episodes (default: the controller's own, e.g. 8 for planner, 4 for planner-full; else 32)")
+                   help=_EpisodesHelp("episodes (default: the controller's own; else 32)"))
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--split", default="eval", choices=["eval", "val"], help="episode stream (default eval)")
     e.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE",
@@ -169,7 +182,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         name = "planner-full" if args.controller == "mpc" else args.controller
         settings = {**_overrides(args.mpc, "--mpc"), **_overrides(args.setting, "--setting")}
         controller = make_controller(name, **settings)
-        episodes = args.episodes if args.episodes is not None else controller.eval_episodes(32)
+        episodes = controller.eval_episodes(args.episodes)
         if isinstance(episodes, bool) or episodes < 1:
             raise UserError(f"--episodes: expected a positive integer, got {episodes}")
         c0 = time.process_time()

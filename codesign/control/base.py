@@ -35,9 +35,13 @@ import numpy as np
 
 from codesign.errors import UserError, did_you_mean
 
-__all__ = ["Controller", "ControllerSettings", "Agent", "Learned", "Resources", "register_controller",
+__all__ = ["Controller", "ControllerSettings", "Agent", "Learned", "Resources", "DEFAULT_EVAL_EPISODES", "register_controller",
            "controller_types", "get_controller", "make_controller", "controller_origin", "evaluate_agent",
            "read_settings", "write_settings"]
+
+
+#: Held-out episodes a body is scored on where neither the study nor the controller says.
+DEFAULT_EVAL_EPISODES = 32
 
 
 class ControllerSettings:
@@ -159,9 +163,22 @@ class Controller(ABC):
         """CPUs and GPUs one body's run needs (default: one CPU)."""
         return Resources()
 
-    def eval_episodes(self, study_episodes: int) -> int:
-        """Held-out episodes to score a body on (default: the study's)."""
-        return int(study_episodes)
+    def default_episodes(self) -> int | None:
+        """Held-out episodes to score a body on where the study spec sets no ``evaluation.episodes``
+        (None: no default of its own, :data:`DEFAULT_EVAL_EPISODES`)."""
+        return None
+
+    def eval_episodes(self, requested: int | None) -> int:
+        """Held-out episodes to score a body on: ``requested`` (a spec's ``evaluation.episodes``) when
+        given, else :meth:`default_episodes`, else :data:`DEFAULT_EVAL_EPISODES`."""
+        if requested is not None:
+            return int(requested)
+        own = self.default_episodes()
+        return int(own) if own is not None else DEFAULT_EVAL_EPISODES
+
+    def recorded_settings(self) -> dict[str, Any]:
+        """The settings as run, as a result row records them (JSON-ready; default: the settings)."""
+        return self.settings_dict(self.settings)
 
     @abstractmethod
     def learn(self, morphology, task, *, seed: int, sim_steps: int | None = None, nthread: int | None = None,

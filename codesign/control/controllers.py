@@ -1,7 +1,8 @@
 """The built-in controllers (:mod:`codesign.control.base`), registered on import.
 
 - ``cmaes``: per-body CMA-ES training of the shared-leg policy from the packaged prior, the
-  study protocol of :mod:`codesign.control.training` (its settings are :class:`TrainConfig`).
+  study protocol of :mod:`codesign.control.training` (its settings, :class:`CMAESSettings`, are
+  what a study sets of :class:`TrainConfig`; a spec's ``training:`` section is this entry).
 - ``prior``: the packaged prior, zero shot (no simulation spent learning).
 - ``rule``: the hand-written rolling rule (:func:`~codesign.control.training.rule_params`).
 - ``planner``: predictive sampling at study scale (:mod:`codesign.control.planner`) on the
@@ -11,10 +12,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 
@@ -24,11 +26,12 @@ from codesign.control.base import (
 from codesign.control.mpc import MPCConfig
 from codesign.control.planner import Planner, PlannerConfig
 from codesign.control.policy import OBSERVATIONS, FeatureMap, SharedLegPolicy
-from codesign.control.training import TrainConfig, rule_params
+from codesign.control.training import ADAPT, FITNESS, TRAIN_COMMANDS, TrainConfig, rule_params
+from codesign.config import Check, check_seed
 from codesign.errors import UserError
 
-__all__ = ["PolicyAgent", "PlannerAgent", "PlannerSettings", "FullPlannerSettings", "PriorSettings",
-           "CMAESController", "PriorController", "RuleController", "PlannerController", "FullPlannerController"]
+__all__ = ["LEGACY_CONTROLLER", "PolicyAgent", "PlannerAgent", "PlannerSettings", "FullPlannerSettings", "PriorSettings",
+           "CMAESSettings", "CMAESController", "PriorController", "RuleController", "PlannerController", "FullPlannerController"]
 
 
 class PolicyAgent(Agent):
@@ -82,19 +85,84 @@ def _prior_policy(observation: str = "proprio") -> tuple[SharedLegPolicy, np.nda
     return saved.architecture, saved.params
 
 
+#: The one home of the training defaults: :class:`CMAESSettings` reads them from ``TrainConfig``.
+_TRAIN = TrainConfig()
+
+
+def _at_least(low: float):
+    return lambda v: None if v >= low else f"an integer >= {low:g}"
+
+
+def _positive(v: float) -> str | None:
+    return None if v > 0 else "a number > 0"
+
+
+def _fitness(what: str):
+    return lambda v: None if v in FITNESS else f"{what}, one of {', '.join(FITNESS)}"
+
+
+@dataclass(frozen=True)
+class CMAESSettings(ControllerSettings):
+    """What a study sets of :class:`TrainConfig` (a spec's ``training:`` section, or the keys of a
+    ``{type: cmaes}`` entry), the same for every body of the study; the defaults are ``TrainConfig``'s.
+
+    ``sim_steps`` is the budget in physics steps (5 ms), so every body gets the same compute;
+    ``max_wall_s`` is only a safety cap, and a trial that hits it is marked. ``seed`` null: one
+    training seed per trial, derived from the study's.
+    """
+
+    sim_steps: Annotated[int, Check(_at_least(1))] = _TRAIN.sim_steps
+    max_wall_s: Annotated[float, Check(_positive)] = _TRAIN.max_wall_s
+    population: Annotated[int, Check(_at_least(4))] = _TRAIN.population
+    episodes: Annotated[int, Check(_at_least(1))] = _TRAIN.episodes
+    episode_s: Annotated[float, Check(lambda v: None if v > 1 else "a number of seconds > 1")] = _TRAIN.episode_s
+    train_commands: Literal[TRAIN_COMMANDS] = _TRAIN.train_commands
+    sigma0: Annotated[float, Check(_positive)] = _TRAIN.sigma0
+    adapt: Literal[ADAPT] = _TRAIN.adapt
+    branch: Annotated[int, Check(_at_least(0))] = _TRAIN.branch
+    observation: Literal[OBSERVATIONS] = _TRAIN.observation
+    fitness: Annotated[str | None, Check(_fitness("a fitness"))] = _TRAIN.fitness
+    val_episodes: Annotated[int, Check(_at_least(0))] = _TRAIN.val_episodes
+    val_every: Annotated[int, Check(_at_least(1))] = _TRAIN.val_every
+    val_metric: Annotated[str | None, Check(_fitness("a validation metric"))] = _TRAIN.val_metric
+    confirm_episodes: Annotated[int, Check(_at_least(0))] = _TRAIN.confirm_episodes
+    warm_start: bool = _TRAIN.warm_start
+    seed: Annotated[int | None, Check(check_seed)] = None
+
+    def spec_problem(self, where: str) -> tuple[str, str, Any] | None:
+        """(key, expected, got) of a combination a study spec must not hold (checked when it loads)."""
+        if self.branch and self.adapt != "full":
+            return "adapt", f"full ({where}.branch is {self.branch}: the gains searches adapt a linear policy)", self.adapt
+        return None
+
+    def train_config(self, seed: int, nthread: int | None = None) -> TrainConfig:
+        """The ``TrainConfig`` of one body's run (its train seed given)."""
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "seed"}
+        return TrainConfig(**values, seed=int(seed), nthread=nthread)
+
+
+#: The controller a spec's ``training:`` section configures, and the one that ran rows which name
+#: none (results written before controllers were plug-ins): its one home.
+LEGACY_CONTROLLER = "cmaes"
+
+
 @register_controller
 class CMAESController(Controller):
     """Per-body CMA-ES from the packaged prior within ``sim_steps`` (the study protocol)."""
 
-    name = "cmaes"
-    Settings = TrainConfig
+    name = LEGACY_CONTROLLER
+    Settings = CMAESSettings
     learned = True
     description = "per-body CMA-ES training of the shared-leg policy (the study protocol)"
+
+    def recorded_settings(self) -> dict[str, Any]:
+        # The TrainConfig a body runs with (its seed aside), as the study's rows have recorded it.
+        return self.settings_dict(self.settings.train_config(0))
 
     def learn(self, morphology, task, *, seed, sim_steps=None, nthread=None, progress=None, runner=None) -> Learned:
         from codesign.control.training import train
 
-        cfg = self.settings.replace(seed=int(seed), **({"nthread": int(nthread)} if nthread is not None else {}))
+        cfg = self.settings.train_config(int(seed), None if nthread is None else int(nthread))
         if sim_steps is not None:
             cfg = cfg.replace(sim_steps=int(sim_steps), generations=None)
         c0 = time.process_time()
@@ -162,8 +230,9 @@ class RuleController(Controller):
 @dataclass(frozen=True)
 class PlannerSettings(ControllerSettings):
     """The study-scale planner (:class:`~codesign.control.planner.PlannerConfig`'s fields, and
-    ``episodes``: held-out episodes a body is scored on, None for the study's). ``seed`` None:
-    the trial's training seed seeds the perturbations."""
+    ``episodes``: held-out episodes a body is scored on where the study sets no
+    ``evaluation.episodes``, None for the default of every controller). ``seed`` None: the trial's
+    training seed seeds the perturbations."""
 
     samples: int = 24
     horizon_s: float = 1.2
@@ -276,8 +345,8 @@ class PlannerController(Controller):
     Settings = PlannerSettings
     description = "predictive sampling on the nominal model (the prior's and the rule's plans among its candidates)"
 
-    def eval_episodes(self, study_episodes: int) -> int:
-        return int(self.settings.episodes) if self.settings.episodes is not None else int(study_episodes)
+    def default_episodes(self) -> int | None:
+        return self.settings.episodes
 
     def learn(self, morphology, task, *, seed, sim_steps=None, nthread=None, progress=None) -> Learned:
         return Learned(PlannerAgent(self.name, self.settings, seed, nthread))

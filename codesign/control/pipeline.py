@@ -7,8 +7,8 @@ import time
 from collections.abc import Mapping
 from typing import Any, Callable, Sequence
 
+from codesign.control.base import evaluate_agent, make_controller
 from codesign.sim.metrics import METRICS  # per-task metrics every result carries (each with _lo, _hi)
-from codesign.control.training import TrainConfig
 from codesign.errors import UserError
 from codesign.morphology import Morphology
 from codesign.sim.tasks import default_config, task_names
@@ -25,42 +25,33 @@ def evaluate_morphology(
     morphology: Morphology,
     tasks: Sequence[str],
     *,
-    training: TrainConfig | Mapping[str, Any] | None = None,
+    controllers: Sequence[Mapping[str, Any]],
     train_seed: int,
-    eval_episodes: int,
+    eval_episodes: int | None,
     eval_seed: int,
     task_overrides: dict | None = None,
     progress: Callable[[str], None] | None = None,
     nthread: int | None = None,
-    controllers: Sequence[Mapping[str, Any]] | None = None,
 ) -> list[dict]:
     """Score ``morphology`` on each task under each controller (the same budget for every body).
 
-    ``controllers``: ``{"type", "name", "settings"}`` entries (a study's ``controllers:``); None:
-    one ``cmaes`` controller with the ``training`` settings. Returns one dict per task and
+    ``controllers``: ``{"type", "name", "settings"}`` entries (a study's ``controllers:``).
+    ``eval_episodes``: held-out episodes each controller is scored on (None: each controller's own
+    default, :meth:`~codesign.control.base.Controller.eval_episodes`). Returns one dict per task and
     controller, task-major: the metrics and their 95% intervals, episode counts, ``controller``
     (its name), ``controller_type``, ``sim_steps`` (every physics step the controller simulated
     for this body and task: learning, held-out episodes and planning rollouts), ``core_seconds``,
-    ``settings`` and the controller's own ``record`` (CMA-ES's ``train_*`` keys); rows of a
+    ``settings`` (:meth:`~codesign.control.base.Controller.recorded_settings`) and the controller's
+    own ``record`` (CMA-ES's ``train_*`` keys); rows of a
     learning controller also carry its learning ``curve`` and the returned ``policy``. ``nthread`` caps the simulation
     threads (a study worker passes its CPU share).
     """
-    from codesign.control.base import evaluate_agent, make_controller
-
     unknown = [t for t in tasks if t not in task_names()]
     if unknown:
         raise UserError(f"unknown task {unknown[0]!r}; expected one of {', '.join(task_names())}")
     overrides = task_overrides or {}
-    if controllers is None:
-        controllers = [{"type": "cmaes", "name": "cmaes", "settings": _train_settings(training).to_dict()}]
-    made = []
-    for entry in controllers:
-        settings = dict(entry.get("settings") or {})
-        if entry["type"] == "cmaes":
-            settings = _train_settings(settings).to_dict()
-            settings.pop("seed", None)
-            settings.pop("nthread", None)
-        made.append((str(entry.get("name", entry["type"])), make_controller(entry["type"], settings)))
+    made = [(str(entry.get("name", entry["type"])), make_controller(entry["type"], dict(entry.get("settings") or {})))
+            for entry in controllers]
     out = []
     for name in tasks:
         cfg = task_config(name, overrides.get(name))
@@ -71,7 +62,7 @@ def evaluate_morphology(
             learned = controller.learn(morphology, cfg, **kwargs)
             learn_s = time.perf_counter() - t0
             t1, c1 = time.perf_counter(), time.process_time()
-            episodes = controller.eval_episodes(int(eval_episodes))
+            episodes = controller.eval_episodes(None if eval_episodes is None else int(eval_episodes))
             ev = evaluate_agent(learned.agent, morphology, cfg, episodes=episodes, seed=int(eval_seed), nthread=nthread)
             eval_s = time.perf_counter() - t1
             summary = ev.summary()
@@ -84,7 +75,7 @@ def evaluate_morphology(
                        train_seconds=learn_s, eval_seconds=eval_s, train_seed=int(train_seed), eval_seed=int(eval_seed),
                        eval_sim_steps=int(ev.sim_steps), sim_steps=int(learned.sim_steps + ev.sim_steps),
                        core_seconds=float(time.process_time() - c0), eval_core_seconds=float(time.process_time() - c1),
-                       settings=controller.settings_dict(controller.settings),
+                       settings=controller.recorded_settings(),
                        record={**learned.record, **learned.agent.describe(), "per_episode": per_episode_record(ev)})
             if controller.learned:
                 # What the driver keeps beside the row: the learning curve and the artefact to save.
@@ -101,11 +92,3 @@ def per_episode_record(ev) -> dict[str, list]:
         out[key] = [None if not math.isfinite(float(v)) else float(v) for v in values]
     out["diverged"] = [bool(v) for v in ev.diverged]
     return out
-
-
-def _train_settings(training: TrainConfig | Mapping[str, Any] | None) -> TrainConfig:
-    if training is None:
-        return TrainConfig()
-    if isinstance(training, TrainConfig):
-        return training
-    return TrainConfig().replace(**{k: (tuple(v) if k == "hidden" else v) for k, v in training.items()})

@@ -164,7 +164,7 @@ def _run_audit(results_dir: Path, config: AuditConfig | None, progress: Callable
     from codesign.control.pipeline import task_config
     from codesign.control.prior import load_prior
     from codesign.control.policy import SharedLegPolicy
-    from codesign.control.training import TrainConfig, evaluate, rule_params, train
+    from codesign.control.training import evaluate, rule_params, train
     from codesign.results.paths import policy_path
     from codesign.results.store import write_table
     from codesign.sim.runner import EpisodeRunner
@@ -197,7 +197,7 @@ def _run_audit(results_dir: Path, config: AuditConfig | None, progress: Callable
     if len(done) and "config" in done:
         done = _upgrade_rows(done)
         done = done[done.config == key]
-    base = TrainConfig().replace(**spec.training.train_config(0))
+    base = spec.training.train_config(0)
     long_steps = int(round(base.sim_steps * cfg.budget_factor))
     rows = done.to_dict("records") if len(done) else []
     have = {(int(r["trial"]), str(r["task"])) for r in rows}

@@ -2,7 +2,8 @@
 
 :func:`rescore` runs a registered controller on every COMPLETE trial of a results folder (the
 sampled bodies and the reference designs), on each task, on the study's own held-out episodes
-(its ``eval`` seed; the first ``controller.eval_episodes(...)`` of them) with the trial's own
+(its ``eval`` seed; the first ``controller.default_episodes()`` of them where the controller
+declares a default, else as many as the study's rows) with the trial's own
 training seed, and adds one row per body and task to ``rescored.parquet``, merged into
 ``evaluations.parquet`` under the controller's name. The work goes through the study executors
 (:class:`~codesign.study.executors.base.Job`, so a Ray cluster can do it), rows are written after
@@ -27,6 +28,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable
 
+from codesign.control.base import make_controller
 from codesign.errors import UserError, did_you_mean
 
 __all__ = ["ORDERS", "RescoreSummary", "rescore", "rescore_plan"]
@@ -47,8 +49,6 @@ class RescoreSummary:
 
 
 def _entry(name: str, kind: str, settings: dict[str, Any]) -> dict[str, Any]:
-    from codesign.control.base import make_controller
-
     controller = make_controller(kind, settings)
     return {"type": kind, "name": name, "settings": controller.settings_dict(controller.settings)}
 
@@ -158,14 +158,18 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     rescored_path = root / RESCORED_FILE
     table = conform(pq.read_table(rescored_path)) if rescored_path.is_file() else None
     jobs = {}
+    # A controller added to a study scores on its own default count of episodes where it declares
+    # one (the planner's 4: what the committed studies' planner rows rest on), else on the study's.
+    own = make_controller(entry["type"], entry["settings"]).default_episodes()
     for trial_row, rows in todo:
         morph = morphology_of(trial_row)
         first = rows.iloc[0]
+        episodes = int(own) if own is not None else int(first.episodes)
         jobs[int(trial_row.trial)] = (trial_row, Job(
             number=int(trial_row.trial), morphology=morph.to_dict(), tasks=tuple(rows.task.astype(str)),
-            training={}, train_seed=int(first.train_seed), eval_episodes=int(first.episodes),
+            controllers=(entry,), train_seed=int(first.train_seed), eval_episodes=episodes,
             eval_seed=int(first.eval_seed), task_overrides={k: dict(v) for k, v in spec.task_overrides.items()},
-            controllers=(entry,), resources={}))
+            resources={}))
     pending = list(jobs)
     t0, done, written, core = time.perf_counter(), 0, 0, 0.0
     record = {"controller": name, "started": _now(), "updated": _now(), "bodies_done": 0, "bodies_left": len(plan),

@@ -42,6 +42,7 @@ from collections.abc import Mapping, Sequence
 
 import pyarrow as pa
 
+from codesign.control.controllers import LEGACY_CONTROLLER  # the controller of rows that name none
 from codesign.sim.metrics import METRICS as _TASK_METRICS
 
 __all__ = [
@@ -211,8 +212,6 @@ EPISODES_SCHEMA = pa.schema([
 CONTROLLER_COLUMNS = ("controller", "controller_type", "sim_steps", "controller_settings", "controller_record")
 #: Columns of EVALUATIONS_SCHEMA that tables written before workers reported their numerical environment lack.
 ENVIRONMENT_COLUMNS = ("environment",)
-#: The controller of rows that name none.
-LEGACY_CONTROLLER = "cmaes"
 #: Columns of EVALUATIONS_SCHEMA that tables written before the step-budget protocol lack.
 PROTOCOL_COLUMNS = ("observation", "train_generations", "train_sim_steps", "eval_sim_steps", "core_seconds",
                     "train_hit_wall_cap", "train_init", "train_val_metric", "train_init_val", "train_val",

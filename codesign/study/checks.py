@@ -22,6 +22,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from codesign.control.base import DEFAULT_EVAL_EPISODES
 from codesign.limits import MEMORY_FRACTION, available_memory_bytes, batch_bytes, exceeds
 from codesign.config import Context, Raw
 
@@ -50,7 +51,7 @@ def _limit(ctx: Context, key: str, name: str, value: float) -> None:
 def _check_sizes(spec: Any, ctx: Context) -> None:
     tr, ev = spec.training, spec.evaluation
     _limit(ctx, "n_trials", "trials", spec.n_trials)
-    _limit(ctx, "evaluation.episodes", "episodes", ev.episodes)
+    _limit(ctx, "evaluation.episodes", "episodes", ev.episodes or DEFAULT_EVAL_EPISODES)
     _limit(ctx, "training.episodes", "episodes", tr.episodes)
     _limit(ctx, "training.val_episodes", "episodes", tr.val_episodes)
     _limit(ctx, "training.confirm_episodes", "episodes", tr.confirm_episodes)
@@ -89,7 +90,7 @@ def _check_memory(spec: Any, ctx: Context, n_legs: int) -> None:
     batches = {
         "training.population": batch_bytes((tr.population + 1) * tr.episodes, n_legs, _steps(tr.episode_s)),
         "training.val_episodes": batch_bytes(tr.val_episodes + tr.confirm_episodes, n_legs, _steps(longest)),
-        "evaluation.episodes": batch_bytes(ev.episodes, n_legs, _steps(longest)),
+        "evaluation.episodes": batch_bytes(ev.episodes or DEFAULT_EVAL_EPISODES, n_legs, _steps(longest)),
     }
     key, need = max(batches.items(), key=lambda kv: kv[1])
     workers = spec.executor.workers or (os.cpu_count() or 1) if spec.executor.type == "ray" else 1

@@ -55,6 +55,7 @@ from codesign.results.schema import (
     ATTR_TRACEBACK,
     EVALUATION_METRICS,
     INTERRUPTED_MESSAGE,
+    LEGACY_CONTROLLER,
     STUDY_ATTR,
 )
 from codesign.results.folder import read_meta
@@ -71,7 +72,6 @@ from codesign.study.executors import Executor, Job, make_executor
 from codesign.study.executors.base import error_message, full_traceback
 from codesign.study.progress import Counts, Progress
 from codesign.study.pruning import Pruning
-from codesign.config import to_plain
 from codesign.study.spec import StudySpec, derive_seed, make_sampler
 from codesign.study.storage import (
     JOURNAL_FILE,
@@ -459,7 +459,7 @@ class _Driver:
         self.progress.update(self._live_counts(), self.pruning.open_slots())
 
     def _seeds(self, number: int) -> dict[str, int]:
-        train = self.spec.training.seed
+        train = self.spec.train_seed
         return {
             "morphology": derive_seed(self.spec.seed, "morphology", number),
             "train": train if train is not None else derive_seed(self.spec.seed, "train", number),
@@ -528,10 +528,9 @@ class _Driver:
             return
         self.executor.submit(Job(
             number=trial.number, morphology=morph.to_dict(), tasks=tuple(self.spec.tasks),
-            training=self.spec.training.train_config(int(seeds["train"])),
+            controllers=tuple(c.plain() for c in self.spec.controllers),
             train_seed=int(seeds["train"]), eval_episodes=self.spec.evaluation.episodes, eval_seed=int(seeds["eval"]),
             task_overrides=_plain(self.spec.task_overrides),
-            controllers=() if self.spec.legacy_controllers else tuple(c.plain() for c in self.spec.controllers),
             resources=self.resources,
         ))
         self.running[trial.number] = (trial, morph.n_legs, sur)
@@ -585,12 +584,13 @@ class _Driver:
             morph_meta.update(directions=morph.directions.tolist(), fingerprint=morphology_fingerprint(morph))
         default = self.spec.controller().name
         for r in results:
-            controller = get_controller(str(r.get("controller_type", "cmaes")))
+            controller = get_controller(str(r.get("controller_type", LEGACY_CONTROLLER)))
             if not controller.learned:
                 continue
             agent = controller.agent_from_result(r, {
                 "task": r["task"], "trial": trial.number, "study": self.spec.name, "seed": r.get("train_seed"),
-                "morphology": morph_meta, "curve": r.get("curve", []), "controller": r.get("controller", "cmaes")})
+                "morphology": morph_meta, "curve": r.get("curve", []),
+                "controller": r.get("controller", LEGACY_CONTROLLER)})
             name = r.get("controller", default)
             path = policy_path(self.spec.output_dir, trial.number, r["task"], None if name == default else name)
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -649,10 +649,7 @@ def _resources(spec: StudySpec) -> dict[str, float]:
 
     cpus, gpus = 0.0, 0.0
     for c in spec.controllers:
-        settings = c.settings.train_config(0) if c.type == "cmaes" else _plain(to_plain(c.settings))
-        if c.type == "cmaes":
-            settings.pop("seed", None)
-        res = make_controller(c.type, settings).resources()
+        res = make_controller(c.type, c.settings).resources()
         cpus, gpus = max(cpus, res.cpus), max(gpus, res.gpus)
     return {"cpus": cpus, "gpus": gpus}
 

@@ -17,9 +17,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from codesign.control.base import make_controller
 from codesign.sim.metrics import METRICS as _METRICS
 from codesign.errors import UserError
 from codesign.morphology import Morphology
+from codesign.control.controllers import LEGACY_CONTROLLER
 
 __all__ = ["Evaluator", "SimEvaluator", "FakeEvaluator", "RESULT_KEYS", "check_results", "register_evaluator",
            "make_evaluator", "evaluator_names"]
@@ -43,14 +45,14 @@ class Evaluator(ABC):
         """Raise :class:`UserError` when this evaluator cannot run here (checked before anything is written)."""
 
     @abstractmethod
-    def evaluate(self, morphology: Morphology, tasks: Sequence[str], *, training: Mapping[str, Any], train_seed: int,
-                 eval_episodes: int, eval_seed: int, task_overrides: Mapping[str, Any] | None = None,
-                 controllers: Sequence[Mapping[str, Any]] | None = None) -> list[dict[str, Any]]:
+    def evaluate(self, morphology: Morphology, tasks: Sequence[str], *, controllers: Sequence[Mapping[str, Any]],
+                 train_seed: int, eval_episodes: int | None, eval_seed: int,
+                 task_overrides: Mapping[str, Any] | None = None) -> list[dict[str, Any]]:
         """Score ``morphology`` on each task under each controller; raise on failure (the trial FAILs).
 
-        ``controllers``: the study's ``{"type", "name", "settings"}`` entries (None: one ``cmaes``
-        with ``training``, which holds ``codesign.control.TrainConfig`` fields). Returns one dict
-        per task and controller, task-major, each naming its ``controller``.
+        ``controllers``: the study's ``{"type", "name", "settings"}`` entries. ``eval_episodes``:
+        the spec's ``evaluation.episodes`` (None: each controller's default). Returns one dict per
+        task and controller, task-major, each naming its ``controller``.
         """
 
     def describe(self) -> dict[str, Any]:
@@ -76,15 +78,13 @@ class SimEvaluator(Evaluator):
             raise UserError("the simulation evaluator needs MuJoCo (pip install mujoco); use --fake for a dry run "
                             "without simulation")
 
-    def evaluate(self, morphology, tasks, *, training, train_seed, eval_episodes, eval_seed, task_overrides=None,
-                 controllers=None):
+    def evaluate(self, morphology, tasks, *, controllers, train_seed, eval_episodes, eval_seed, task_overrides=None):
         from codesign.control import evaluate_morphology
 
         return evaluate_morphology(
-            morphology, list(tasks), training=dict(training), train_seed=train_seed,
+            morphology, list(tasks), controllers=[dict(c) for c in controllers], train_seed=train_seed,
             eval_episodes=eval_episodes, eval_seed=eval_seed,
             task_overrides=dict(task_overrides or {}), nthread=self.nthread,
-            controllers=None if controllers is None else [dict(c) for c in controllers],
         )
 
 
@@ -124,22 +124,20 @@ class FakeEvaluator(Evaluator):
     def describe(self) -> dict[str, Any]:
         return {**super().describe(), "delay_s": self.delay_s, "fail_n_legs": list(self.fail_n_legs)}
 
-    def evaluate(self, morphology, tasks, *, training, train_seed, eval_episodes, eval_seed, task_overrides=None,
-                 controllers=None):
+    def evaluate(self, morphology, tasks, *, controllers, train_seed, eval_episodes, eval_seed, task_overrides=None):
         from codesign.isotropy import dynamic_isotropy
 
         if morphology.n_legs in self.fail_n_legs:
             raise RuntimeError(f"fake failure for {morphology.n_legs} legs")
         eta = dynamic_isotropy(morphology, n_directions=self.n_directions)
-        entries = list(controllers) if controllers is not None else [{"type": "cmaes", "name": "cmaes"}]
         out = []
         for k, task in enumerate(tasks):
-            for c, entry in enumerate(entries):
-                out.append(self._fake(morphology, task, k, c, entry, eta, training, train_seed, eval_episodes,
-                                      eval_seed))
+            for c, entry in enumerate(controllers):
+                episodes = make_controller(entry["type"], dict(entry.get("settings") or {})).eval_episodes(eval_episodes)
+                out.append(self._fake(morphology, task, k, c, entry, eta, train_seed, episodes, eval_seed))
         return out
 
-    def _fake(self, morphology, task, k, c, entry, eta, training, train_seed, eval_episodes, eval_seed) -> dict:
+    def _fake(self, morphology, task, k, c, entry, eta, train_seed, eval_episodes, eval_seed) -> dict:
         """Made-up scores of one task (index ``k``) and controller (index ``c``); the first controller's
         are what they were before controllers existed, later ones track eta more steeply."""
         start = time.perf_counter()
@@ -168,11 +166,13 @@ class FakeEvaluator(Evaluator):
         result.update(episodes=int(eval_episodes), diverged_episodes=0, train_seconds=seconds / 2,
                       eval_seconds=seconds / 2, train_generations=0, train_seed=int(train_seed),
                       eval_seed=int(eval_seed), train_sim_steps=0, sim_steps=0, core_seconds=seconds,
-                      train_hit_wall_cap=False, observation=str(training.get("observation", "proprio")))
+                      train_hit_wall_cap=False,
+                      observation=str((entry.get("settings") or {}).get("observation", "proprio")))
         return result
 
 
-def check_results(results: Any, tasks: Sequence[str], controllers: Sequence[str] = ("cmaes",)) -> list[dict[str, Any]]:
+def check_results(results: Any, tasks: Sequence[str],
+                  controllers: Sequence[str] = (LEGACY_CONTROLLER,)) -> list[dict[str, Any]]:
     """The evaluator's results as plain JSON-ready dicts, or ValueError saying what is wrong.
 
     One dict per task and controller (``controllers``: their names), task-major; a result that

@@ -22,7 +22,10 @@ from typing import Annotated, Any, Literal
 import numpy as np
 import yaml
 
-from codesign.control.training import FITNESS as TRAIN_FITNESS, TrainConfig
+from codesign.control.base import (
+    DEFAULT_EVAL_EPISODES, ControllerSettings, controller_types, get_controller, make_controller,
+)
+from codesign.control.controllers import LEGACY_CONTROLLER
 from codesign.errors import SpecError, UserError, did_you_mean
 from codesign.isotropy import DEFAULT_DIRECTIONS, SURROGATE_METRICS
 from codesign.sim.metrics import METRICS
@@ -35,7 +38,7 @@ from codesign.study.search_space import SearchSpace
 
 __all__ = [
     "TASK_NAMES", "EVALUATION_METRICS", "OBJECTIVE_METRICS", "SAMPLERS", "StudySpec", "SamplerSpec",
-    "ObjectiveSpec", "SurrogateSpec", "PruneSpec", "QuotaSpec", "TrainingSpec", "EvaluationSpec", "AuditSpec",
+    "ObjectiveSpec", "SurrogateSpec", "PruneSpec", "QuotaSpec", "EvaluationSpec", "AuditSpec",
     "ExecutorSpec", "ControllerSpec", "LEGACY_CONTROLLER", "load_spec", "default_config", "apply_overrides", "make_sampler", "derive_seed",
     "SEED_STREAMS", "SEED_MAX", "REFERENCE_DESIGNS",
 ]
@@ -203,68 +206,20 @@ class SurrogateSpec:
     prune: PruneSpec = field(default_factory=PruneSpec)
 
 
-#: The one home of the training defaults: ``TrainingSpec`` reads them from ``TrainConfig``.
-_TRAIN = TrainConfig()
-
-
-@section
-@dataclass(frozen=True)
-class TrainingSpec:
-    """Settings of the ``cmaes`` controller: per-body training, the same for every body of the study
-    (the spec-side schema of ``codesign.control.training.TrainConfig``, whose defaults these are).
-
-    ``sim_steps`` is the budget in physics steps (5 ms), so every body gets the same compute;
-    ``max_wall_s`` is only a safety cap, and a trial that hits it is marked. ``seed`` null: one
-    training seed per trial, derived from the study's.
-    """
-
-    sim_steps: Annotated[int, Check(_at_least(1))] = _TRAIN.sim_steps
-    max_wall_s: Annotated[float, Check(_positive)] = _TRAIN.max_wall_s
-    population: Annotated[int, Check(_at_least(4))] = _TRAIN.population
-    episodes: Annotated[int, Check(_at_least(1))] = _TRAIN.episodes
-    episode_s: Annotated[float, Check(lambda v: None if v > 1 else "a number of seconds > 1")] = _TRAIN.episode_s
-    train_commands: Literal["box", "eval"] = _TRAIN.train_commands
-    sigma0: Annotated[float, Check(_positive)] = _TRAIN.sigma0
-    adapt: Literal["full", "gains", "gains+rule"] = _TRAIN.adapt
-    branch: Annotated[int, Check(_at_least(0))] = _TRAIN.branch
-    observation: Literal["proprio", "privileged"] = _TRAIN.observation
-    fitness: Annotated[str | None, Check(_one_of(TRAIN_FITNESS, "a fitness"))] = _TRAIN.fitness
-    val_episodes: Annotated[int, Check(_at_least(0))] = _TRAIN.val_episodes
-    val_every: Annotated[int, Check(_at_least(1))] = _TRAIN.val_every
-    val_metric: Annotated[str | None, Check(_one_of(TRAIN_FITNESS, "a validation metric"))] = _TRAIN.val_metric
-    confirm_episodes: Annotated[int, Check(_at_least(0))] = _TRAIN.confirm_episodes
-    warm_start: bool = _TRAIN.warm_start
-    seed: Annotated[int | None, Check(check_seed)] = None
-
-    def train_config(self, seed: int) -> dict:
-        """The ``TrainConfig`` fields of a trial (its train seed given)."""
-        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        out["seed"] = int(seed)
-        return out
-
-
-#: The controller of a spec without ``controllers:``: CMA-ES with the ``training:`` settings.
-LEGACY_CONTROLLER = "cmaes"
-
-
 def _controller_types() -> tuple[str, ...]:
-    from codesign.control.base import controller_types
-
     return controller_types()
 
 
 def _settings_type(kind: str) -> type:
-    """The dataclass a controller's settings are validated as (``cmaes``: :class:`TrainingSpec`)."""
-    from codesign.control.base import get_controller
-
-    return TrainingSpec if kind == LEGACY_CONTROLLER else get_controller(kind).Settings
+    """The dataclass a controller's settings are validated as (its registered ``Settings``)."""
+    return get_controller(kind).Settings
 
 
 @dataclass(frozen=True)
 class ControllerSpec:
     """One entry of ``controllers:``: a registered controller ``type``, an optional ``name`` (default:
     the type; objectives and result rows use it) and the type's settings, validated by its own
-    settings dataclass (``cmaes``: the keys of ``training:``)."""
+    settings dataclass (a ``training:`` section is the settings of a ``cmaes`` entry)."""
 
     type: str
     name: str
@@ -322,7 +277,10 @@ class ControllerSpec:
 @section
 @dataclass(frozen=True)
 class EvaluationSpec:
-    episodes: Annotated[int, Check(_at_least(1))] = 32
+    """Held-out evaluation. ``episodes``: what every controller is scored on (null: each controller's
+    own default, :meth:`~codesign.control.base.Controller.default_episodes`, else 32)."""
+
+    episodes: Annotated[int | None, Check(_at_least(1))] = None
     seed: Annotated[int | None, Check(check_seed)] = None
 
 
@@ -377,8 +335,8 @@ class StudySpec:
     surrogate: SurrogateSpec = field(default_factory=SurrogateSpec)
     tasks: tuple[TaskName, ...] = ("flat",)
     references: tuple[Literal[REFERENCE_DESIGNS], ...] = ()
-    training: TrainingSpec = field(default_factory=TrainingSpec)
-    #: How every body is controlled and scored; empty: one ``cmaes`` controller with ``training``.
+    #: How every body is controlled and scored (empty: one ``cmaes`` controller with its defaults; a
+    #: ``training:`` section is read as that controller's settings, see :func:`load_spec`).
     controllers: tuple[ControllerSpec, ...] = ()
     evaluation: EvaluationSpec = field(default_factory=EvaluationSpec)
     task_overrides: Mapping[str, Any] = field(default_factory=dict)
@@ -406,8 +364,18 @@ class StudySpec:
 
     @property
     def train_seed(self) -> int | None:
-        """The training seed shared by every trial, or ``None`` for one derived per trial."""
-        return self.training.seed
+        """The training seed shared by every trial, or ``None`` for one derived per trial: the ``seed``
+        setting of the study's one learning controller, where it has one."""
+        seeds = [getattr(c.settings, "seed", None) for c in self.controllers if get_controller(c.type).learned
+                 and hasattr(c.settings, "seed")]
+        return seeds[0] if len(seeds) == 1 else None
+
+    @property
+    def training(self) -> ControllerSettings:
+        """What a ``training:`` section spells (the legacy reading): the settings of the study's one
+        ``cmaes`` entry, else that controller's defaults."""
+        mine = [c.settings for c in self.controllers if c.type == LEGACY_CONTROLLER]
+        return mine[0] if len(mine) == 1 else get_controller(LEGACY_CONTROLLER).default_config()
 
     @property
     def eval_seed(self) -> int:
@@ -417,9 +385,9 @@ class StudySpec:
     @property
     def legacy_controllers(self) -> bool:
         """Whether the controllers are those of a spec written before ``controllers:``: one ``cmaes``
-        with the ``training:`` settings (such a spec is written, and hashed, as it was)."""
+        (its settings a ``training:`` section; such a spec is written, and hashed, as it was)."""
         return (len(self.controllers) <= 1 and all(c.type == LEGACY_CONTROLLER and c.name == LEGACY_CONTROLLER
-                                                   and c.settings == self.training for c in self.controllers))
+                                                   for c in self.controllers))
 
     def controller(self, name: str | None = None) -> ControllerSpec:
         """The controller called ``name`` (None: the first, whose scores objectives read by default)."""
@@ -433,12 +401,16 @@ class StudySpec:
     def to_dict(self) -> dict[str, Any]:
         """The resolved spec as plain data (the search space inlined), as written to spec.yaml."""
         out = to_plain(self)
-        # One home for the CMA-ES settings: ``training:`` for a spec of one cmaes controller (as
-        # written before controllers existed), else its entry of ``controllers:``.
+        if self.evaluation.episodes is None and all(
+                make_controller(c.type, c.settings).default_episodes() is None for c in self.controllers):
+            # Every controller scores the default count: written as that count, as specs were before
+            # controllers could declare one, so their design hashes hold.
+            out["evaluation"] = {**out["evaluation"], "episodes": DEFAULT_EVAL_EPISODES}
         if self.legacy_controllers:
-            out.pop("controllers", None)
-        else:
-            out.pop("training", None)
+            # A spec of one cmaes controller is written as it was before controllers existed: its
+            # settings as ``training:``, where ``controllers:`` would be, so its design hash holds.
+            out = {("training" if k == "controllers" else k): (to_plain(self.training) if k == "controllers" else v)
+                   for k, v in out.items()}
         return out
 
     def design_hash(self) -> str:
@@ -472,6 +444,8 @@ def default_config() -> dict[str, Any]:
     for f in dataclasses.fields(StudySpec):
         if not f.metadata.get("yaml", True):
             continue
+        if f.name == "controllers":
+            out["training"] = to_plain(get_controller(LEGACY_CONTROLLER).default_config())  # the legacy spelling
         if f.default is not dataclasses.MISSING:
             out[f.name] = to_plain(f.default)
         elif f.default_factory is not dataclasses.MISSING:
@@ -531,42 +505,61 @@ def load_spec(path: str | Path, overrides: Sequence[str] = ()) -> StudySpec:
     if not isinstance(data, Mapping):
         raise ctx.error("", "a mapping of study keys", data)
     data = apply_overrides(data, overrides, ctx)
+    data, training = _take_training(data, ctx, {item.partition("=")[0].split(".")[0] for item in overrides})
     spec = build(StudySpec, data, "", ctx, source=shown)
     output = Path(spec.output) if spec.output is not None else Path("results") / spec.name
     spec = dataclasses.replace(spec, output_dir=output)
-    spec = _resolve_controllers(spec, ctx, data)
+    spec = _resolve_controllers(spec, ctx, training)
     _check(spec, ctx, data)
     return spec
 
 
-def _resolve_controllers(spec: StudySpec, ctx: Context, raw: Mapping[str, Any]) -> StudySpec:
-    """``controllers`` filled in (a spec without it has one ``cmaes`` with ``training:``), and
-    ``training`` set to the cmaes entry's settings, so that either spelling reads the same."""
+def _take_training(data: Mapping[str, Any], ctx: Context, overridden: set[str]) -> tuple[dict[str, Any], Any]:
+    """The legacy ``training:`` section normalised: ``data`` without it, with the ``controllers:``
+    entry it holds the settings of, and ``(index of that entry, its settings)`` (None: no section).
+
+    A spec without ``controllers:`` gets ``[{type: cmaes}]``; a bare ``{type: cmaes}`` entry takes the
+    section (a spec that adds a planner to a study written with ``training:`` needs no other
+    change). ``training: null`` is no section, and a ``controllers`` list set with ``--set`` that
+    names no cmaes replaces the one the section configured; either way such a spec is switched to
+    other controllers from the command line."""
+    out = dict(data)
+    raw = out.pop("training", None)
+    if raw is None:
+        return out, None
+    settings = build(_settings_type(LEGACY_CONTROLLER), raw, "training", ctx)
+    entries = out.get("controllers")
+    if not entries:
+        out["controllers"] = [{"type": LEGACY_CONTROLLER}]
+        return out, (0, settings)
+    mine = [i for i, e in enumerate(entries) if isinstance(e, Mapping) and e.get("type") == LEGACY_CONTROLLER]
+    if not mine:
+        if "controllers" in overridden:
+            return out, None
+        raise ctx.error("training", f"no training: section (it holds the {LEGACY_CONTROLLER} controller's settings; "
+                        f"with controllers:, add {{type: {LEGACY_CONTROLLER}, ...}} there)", raw)
+    if len(mine) > 1 or set(entries[mine[0]]) - {"type", "name"}:
+        raise ctx.error("training", f"no training: section when a {LEGACY_CONTROLLER} entry of controllers: has "
+                        "settings of its own (give them in one place)", raw)
+    return out, (mine[0], settings)
+
+
+def _resolve_controllers(spec: StudySpec, ctx: Context, training: tuple[int, Any] | None) -> StudySpec:
+    """``controllers`` filled in: the ``training:`` section's settings in the entry it names, and
+    one ``cmaes`` with its defaults where the spec names none."""
+    if training is not None:
+        i, settings = training
+        entry = dataclasses.replace(spec.controllers[i], settings=settings)
+        spec = dataclasses.replace(spec, controllers=spec.controllers[:i] + (entry,) + spec.controllers[i + 1:])
     if not spec.controllers:
-        return dataclasses.replace(spec, controllers=(ControllerSpec(LEGACY_CONTROLLER, LEGACY_CONTROLLER,
-                                                                     spec.training),))
+        default = get_controller(LEGACY_CONTROLLER).default_config()
+        return dataclasses.replace(spec, controllers=(ControllerSpec(LEGACY_CONTROLLER, LEGACY_CONTROLLER, default),))
     names = [c.name for c in spec.controllers]
     for i, name in enumerate(names):
         if name in names[:i]:
             raise ctx.error(f"controllers[{i}].name", "a name no other controller has (give two controllers of one "
                             "type a name each)", name)
-    cmaes = [c for c in spec.controllers if c.type == LEGACY_CONTROLLER]
-    if "training" in raw:
-        if not cmaes:
-            raise ctx.error("training", f"no training: section (it holds the {LEGACY_CONTROLLER} controller's settings; "
-                            f"with controllers:, add {{type: {LEGACY_CONTROLLER}, ...}} there)", raw["training"])
-        entries = [e for e in raw.get("controllers") or () if isinstance(e, Mapping) and e.get("type") == LEGACY_CONTROLLER]
-        if len(cmaes) > 1 or any(set(e) - {"type", "name"} for e in entries):
-            raise ctx.error("training", f"no training: section when a {LEGACY_CONTROLLER} entry of controllers: has "
-                            "settings of its own (give them in one place)", raw["training"])
-        # A bare {type: cmaes} entry takes the training: section (a spec that adds a planner to a
-        # study written with training: needs no other change).
-        i = spec.controllers.index(cmaes[0])
-        entry = dataclasses.replace(cmaes[0], settings=spec.training)
-        return dataclasses.replace(spec, controllers=spec.controllers[:i] + (entry,) + spec.controllers[i + 1:])
-    if len(cmaes) > 1:
-        return spec  # two CMA-ES protocols side by side: ``training`` keeps the defaults; each entry has its own
-    return dataclasses.replace(spec, training=cmaes[0].settings) if cmaes else spec
+    return spec
 
 
 def _check(spec: StudySpec, ctx: Context, raw: Mapping[str, Any]) -> None:
@@ -602,9 +595,12 @@ def _check(spec: StudySpec, ctx: Context, raw: Mapping[str, Any]) -> None:
         seen.add(obj.key)
     if len(spec.tasks) != len(set(spec.tasks)):
         raise ctx.error("tasks", "a list of tasks without repeats", list(spec.tasks))
-    if spec.training.branch and spec.training.adapt != "full":
-        raise ctx.error("training.adapt", f"full (training.branch is {spec.training.branch}: the gains searches "
-                                          "adapt a linear policy)", spec.training.adapt)
+    for i, c in enumerate(spec.controllers):
+        where = "training" if spec.legacy_controllers else f"controllers[{i}]"
+        problem = c.settings.spec_problem(where) if hasattr(c.settings, "spec_problem") else None
+        if problem is not None:
+            key, want, got = problem
+            raise ctx.error(f"{where}.{key}", want, got)
     for task, overrides in spec.task_overrides.items():
         if task not in spec.tasks:
             raise ctx.error(f"task_overrides.{task}", f"one of the study's tasks ({', '.join(spec.tasks)})", task)

@@ -74,19 +74,20 @@ def test_user_errors_are_one_line_with_exit_status_2(argv, message, capsys, tmp_
 
 
 def test_train_with_no_budget_option_runs_the_study_protocol_and_reports_sim_steps(capsys):
-    """``codesign train`` and a study share TrainConfig's defaults (the study's training section restates them)."""
+    """``codesign train`` and a study share TrainConfig's defaults (the cmaes controller's settings,
+    a study's training section, restate them)."""
     import dataclasses
 
+    from codesign.control.controllers import CMAESSettings
     from codesign.control.training import TrainConfig
-    from codesign.study.spec import TrainingSpec
 
-    spec, cfg = TrainingSpec(), TrainConfig()
-    for f in dataclasses.fields(TrainingSpec):
+    spec, cfg = CMAESSettings(), TrainConfig()
+    for f in dataclasses.fields(CMAESSettings):
         if f.name != "seed":  # a study derives one per trial
             assert getattr(spec, f.name) == getattr(cfg, f.name), f.name
     # Every protocol field is settable from a study, except those that would break equal compute
     # (generations), are per-machine (nthread) or need a policy the shipped prior is not (hidden).
-    missing = {f.name for f in dataclasses.fields(TrainConfig)} - {f.name for f in dataclasses.fields(TrainingSpec)}
+    missing = {f.name for f in dataclasses.fields(TrainConfig)} - {f.name for f in dataclasses.fields(CMAESSettings)}
     assert missing == {"generations", "nthread", "hidden"}
 
 

@@ -55,7 +55,8 @@ def test_defaults_fill_every_section(tmp_path):
     assert spec.tasks == ("flat",)
     assert (spec.training.sim_steps, spec.training.warm_start, spec.training.seed) == (500_000, True, None)
     assert (spec.training.observation, spec.training.adapt, spec.training.max_wall_s) == ("proprio", "gains+rule", 600.0)
-    assert (spec.evaluation.episodes, spec.evaluation.seed) == (32, None)
+    assert (spec.evaluation.episodes, spec.evaluation.seed) == (None, None)  # each controller's default
+    assert spec.to_dict()["evaluation"]["episodes"] == 32  # written as the count every controller then scores
     assert (spec.executor.type, spec.executor.address, spec.executor.workers, spec.executor.cpus_per_trial) == ("serial", None, None, 1.0)
     assert spec.storage is None and spec.output_dir == Path("results") / "t"
     assert spec.min_leg_angle_deg == pytest.approx(16.6257, abs=1e-4) == FOOT_CONTACT_ANGLE_DEG
@@ -117,7 +118,7 @@ def test_a_setting_added_later_keeps_old_hashes_at_its_old_value(tmp_path):
     assert plain.design_hash() == hashlib.sha256(json.dumps(design, sort_keys=True).encode()).hexdigest()
     assert load(tmp_path, "", ["training.branch=0"]).design_hash() == plain.design_hash()
     wide = load(tmp_path, "", ["training.branch=16", "training.adapt=full"])
-    assert wide.design_hash() != plain.design_hash() and wide.training.train_config(0)["branch"] == 16
+    assert wide.design_hash() != plain.design_hash() and wide.training.train_config(0).branch == 16
 
 
 def test_derived_seeds_are_stable_and_distinct():

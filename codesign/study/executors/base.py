@@ -27,13 +27,13 @@ class Job:
     number: int
     morphology: dict[str, Any]  # Morphology.to_dict()
     tasks: tuple[str, ...]
-    training: dict[str, Any]  # TrainConfig fields: the study's training protocol
+    #: The study's controllers as ``{"type", "name", "settings"}``.
+    controllers: tuple[dict[str, Any], ...]
     train_seed: int
-    eval_episodes: int
+    #: Held-out episodes per controller: the spec's ``evaluation.episodes`` (None: each controller's default).
+    eval_episodes: int | None
     eval_seed: int
     task_overrides: dict[str, Any] = field(default_factory=dict)
-    #: The study's controllers as ``{"type", "name", "settings"}`` (empty: one cmaes with ``training``).
-    controllers: tuple[dict[str, Any], ...] = ()
     #: What the job's controllers declared they need (``codesign.control.base.Resources``): cpus, gpus.
     resources: dict[str, float] = field(default_factory=dict)
 
@@ -78,13 +78,12 @@ def run_job(evaluator: Evaluator, job: Job, worker: str | None) -> Outcome:
     start = time.perf_counter()
     environment = process_environment()
     try:
-        kwargs = {"controllers": list(job.controllers)} if job.controllers else {}
         results = evaluator.evaluate(
-            morphology_from_dict(job.morphology), job.tasks, training=job.training,
+            morphology_from_dict(job.morphology), job.tasks, controllers=list(job.controllers),
             train_seed=job.train_seed, eval_episodes=job.eval_episodes, eval_seed=job.eval_seed,
-            task_overrides=job.task_overrides, **kwargs,
+            task_overrides=job.task_overrides,
         )
-        names = tuple(c["name"] for c in job.controllers) or ("cmaes",)
+        names = tuple(c["name"] for c in job.controllers)
         return Outcome(job.number, check_results(results, job.tasks, names), None, worker, time.perf_counter() - start,
                        environment=environment)
     except Exception as exc:  # noqa: BLE001 (any failure of one trial is that trial's FAIL, not the study's)
