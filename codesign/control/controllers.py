@@ -31,7 +31,8 @@ from codesign.config import Check, check_seed
 from codesign.errors import UserError
 
 __all__ = ["LEGACY_CONTROLLER", "PolicyAgent", "PlannerAgent", "PlannerSettings", "FullPlannerSettings", "PriorSettings",
-           "CMAESSettings", "CMAESController", "PriorController", "RuleController", "PlannerController", "FullPlannerController"]
+           "CMAESSettings", "CMAESController", "PriorController", "RuleController", "PlannerController", "FullPlannerController",
+           "PassiveSettings", "PassiveController"]
 
 
 class PolicyAgent(Agent):
@@ -370,3 +371,25 @@ class FullPlannerController(PlannerController):
             raise UserError(f"planner-full plans on the episode's model (model: episode), got {self.settings.model!r}; "
                             "use the planner controller for another model")
 
+
+
+@dataclass(frozen=True)
+class PassiveSettings(ControllerSettings):
+    """The passive robot has no settings."""
+
+
+@register_controller
+class PassiveController(Controller):
+    """Every leg held at home: the passive robot, the baseline the paper compares recovery against."""
+
+    name = "passive"
+    Settings = PassiveSettings
+    description = "every leg held at home (the passive robot)"
+
+    def learn(self, morphology, task, *, seed, sim_steps=None, nthread=None, progress=None) -> Learned:
+        architecture = SharedLegPolicy(())
+        return Learned(PolicyAgent(np.zeros(architecture.n_params), architecture, "proprio",
+                                   {"controller": self.name}))
+
+    def load(self, path) -> PolicyAgent:
+        return PolicyAgent.load(path)
