@@ -55,7 +55,6 @@ from codesign.results.schema import (
     ATTR_TRACEBACK,
     EVALUATION_METRICS,
     INTERRUPTED_MESSAGE,
-    LEGACY_CONTROLLER,
     STUDY_ATTR,
 )
 from codesign.results.folder import read_meta
@@ -584,14 +583,14 @@ class _Driver:
             morph_meta.update(directions=morph.directions.tolist(), fingerprint=morphology_fingerprint(morph))
         default = self.spec.controller().name
         for r in results:
-            controller = get_controller(str(r.get("controller_type", LEGACY_CONTROLLER)))
+            # check_results named every row's controller; the spec says which type that name is.
+            name = str(r["controller"])
+            controller = get_controller(self.spec.controller(name).type)
             if not controller.learned:
                 continue
             agent = controller.agent_from_result(r, {
                 "task": r["task"], "trial": trial.number, "study": self.spec.name, "seed": r.get("train_seed"),
-                "morphology": morph_meta, "curve": r.get("curve", []),
-                "controller": r.get("controller", LEGACY_CONTROLLER)})
-            name = r.get("controller", default)
+                "morphology": morph_meta, "curve": r.get("curve", []), "controller": name})
             path = policy_path(self.spec.output_dir, trial.number, r["task"], None if name == default else name)
             path.parent.mkdir(parents=True, exist_ok=True)
             agent.save(path)

@@ -21,7 +21,6 @@ from codesign.control.base import make_controller
 from codesign.sim.metrics import METRICS as _METRICS
 from codesign.errors import UserError
 from codesign.morphology import Morphology
-from codesign.control.controllers import LEGACY_CONTROLLER
 
 __all__ = ["Evaluator", "SimEvaluator", "FakeEvaluator", "RESULT_KEYS", "check_results", "register_evaluator",
            "make_evaluator", "evaluator_names"]
@@ -171,8 +170,7 @@ class FakeEvaluator(Evaluator):
         return result
 
 
-def check_results(results: Any, tasks: Sequence[str],
-                  controllers: Sequence[str] = (LEGACY_CONTROLLER,)) -> list[dict[str, Any]]:
+def check_results(results: Any, tasks: Sequence[str], controllers: Sequence[str]) -> list[dict[str, Any]]:
     """The evaluator's results as plain JSON-ready dicts, or ValueError saying what is wrong.
 
     One dict per task and controller (``controllers``: their names), task-major; a result that
