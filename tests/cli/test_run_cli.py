@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 from codesign.cli.main import main
 from fake_study import write_study_spec
@@ -35,6 +36,31 @@ def test_output_is_the_same_as_set_output(tmp_path, capsys):
     assert capsys.readouterr().out.rstrip().endswith("results in out [FAKE evaluator: made-up numbers, no simulation]")
     assert (tmp_path / "out" / "trials.parquet").is_file()
     assert not (tmp_path / "results").exists()  # the spec's own output was overridden
+
+
+QUICK = Path(__file__).resolve().parents[2] / "studies" / "quick.yaml"
+
+
+def _resolved(capsys, *overrides: str) -> dict:
+    """The spec ``codesign run studies/quick.yaml --check`` prints with each ``--set`` given."""
+    assert main(["run", str(QUICK), "--check", *(a for item in overrides for a in ("--set", item))]) == 0
+    return yaml.safe_load(capsys.readouterr().out)
+
+
+def test_a_spec_with_a_training_section_is_switched_to_other_controllers_from_the_command_line(capsys):
+    as_written = _resolved(capsys)
+    assert as_written["training"]["sim_steps"] == 200_000 and "controllers" not in as_written
+    # A controllers list that names no cmaes replaces the one the training: section configured.
+    other = _resolved(capsys, "controllers=[{type: prior}, {type: planner, samples: 8}]")
+    assert "training" not in other
+    assert [c["type"] for c in other["controllers"]] == ["prior", "planner"] and other["controllers"][1]["samples"] == 8
+    # training=null is no section: the study's one cmaes takes its defaults, or the controllers given.
+    assert _resolved(capsys, "training=null")["training"]["sim_steps"] == 500_000
+    rule = _resolved(capsys, "training=null", "controllers=[{type: rule}]")
+    assert "training" not in rule and [c["type"] for c in rule["controllers"]] == ["rule"]
+    # A bare cmaes entry in the list set still takes the section's settings.
+    kept = _resolved(capsys, "controllers=[{type: cmaes}, {type: prior}]")
+    assert [c["type"] for c in kept["controllers"]] == ["cmaes", "prior"] and kept["controllers"][0]["sim_steps"] == 200_000
 
 
 def _cli(*args: str) -> list[str]:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+import yaml
 
 REPO = Path(__file__).resolve().parents[2]
 PLUGIN = REPO / "examples" / "plugin"
@@ -94,6 +95,15 @@ def test_the_example_plugin_registers_its_controller_and_runs_a_study_under_ray(
                      "description": "example plug-in: every leg's target at zero", "learned": False}]
     assert "example" in data["plugins"]
     _run_study(tmp_path, env)
+
+
+def test_the_quick_study_is_switched_to_the_plugins_controller_from_the_command_line(tmp_path):
+    env = _env(_site_with_plugin(tmp_path / "site"))
+    out = _codesign("run", str(REPO / "studies" / "quick.yaml"), "--check", "--set", "controllers=[{type: example-zero}]",
+                    env=env, cwd=tmp_path, timeout=120)
+    assert out.returncode == 0, out.stderr
+    spec = yaml.safe_load(out.stdout)
+    assert spec["controllers"] == [{"type": "example-zero", "scale": 1.0}] and "training" not in spec
 
 
 def test_a_broken_plugin_is_named_in_one_line(tmp_path):
