@@ -25,7 +25,7 @@ import provenance
 
 from codesign.results.reader import load, morphology_of, sampled, with_designs
 from codesign.control.io import load_policy
-from codesign.control.mpc import MPCConfig, run_mpc
+from codesign.control.base import evaluate_agent, make_controller
 from codesign.control.pipeline import task_config
 from codesign.control.training import evaluate
 from codesign.results.paths import policy_path
@@ -52,8 +52,9 @@ def main(task: str, legs: list[int], etas: list[float], episodes: int) -> None:
             trial = int(row.trial)
             morph = morphology_of(trials[trials.trial == trial].iloc[0])
             t0 = time.perf_counter()
-            mpc = run_mpc(morph, tcfg, episodes=episodes, seed=int(row.eval_seed), split="eval",
-                          config=MPCConfig(nthread=1)).summary()
+            agent = make_controller("planner-full").learn(morph, tcfg, seed=0, nthread=1).agent
+            mpc = evaluate_agent(agent, morph, tcfg, episodes=episodes, seed=int(row.eval_seed), split="eval",
+                                 nthread=1).summary()
             saved = load_policy(policy_path(ROOT, trial, task))
             pol = evaluate(morph, tcfg, saved.params, episodes=episodes, seed=int(row.eval_seed), hidden=saved.hidden,
                            branch=saved.branch, observation=saved.observation,

@@ -53,7 +53,8 @@ import time
 import provenance
 
 from codesign.results.reader import load, morphology_of
-from codesign.control.mpc import MPCConfig, run_mpc
+from codesign.control.base import evaluate_agent, make_controller
+from codesign.control.planner import Planner, PlannerConfig
 from codesign.control.pipeline import task_config
 from codesign.control.prior import load_prior
 from codesign.control.policy import SharedLegPolicy
@@ -70,26 +71,28 @@ spec = load_spec(f"{R}/spec.yaml")
 trials, _ = load(R)
 tcfg = task_config("flat", (spec.task_overrides or {}).get("flat"))
 prior = load_prior(SharedLegPolicy(()))
-planners = {"mpc16": MPCConfig(samples=16, horizon_s=0.6, knots=4, nthread=1),
-            "mpc64": MPCConfig(samples=64, horizon_s=0.6, knots=4, nthread=1),
-            "mpc64_long": MPCConfig(samples=64, horizon_s=1.2, knots=6, nthread=1)}
+# planner-full settings of each variant (threads: one per run unless said otherwise).
+planners = {"mpc16": dict(samples=16, horizon_s=0.6, knots=4),
+            "mpc64": dict(samples=64, horizon_s=0.6, knots=4),
+            "mpc64_long": dict(samples=64, horizon_s=1.2, knots=6)}
+nthread = 1
 if mode == "--converge":
     planners = {"mpc64_long": planners["mpc64_long"],
-                "mpc128_long": MPCConfig(samples=128, horizon_s=1.2, knots=6, nthread=1),
-                "mpc64_2s": MPCConfig(samples=64, horizon_s=2.0, knots=8, nthread=1)}
+                "mpc128_long": dict(samples=128, horizon_s=1.2, knots=6),
+                "mpc64_2s": dict(samples=64, horizon_s=2.0, knots=8)}
 elif mode == "--nominal":
-    planners = {"mpc64_long": MPCConfig(samples=64, horizon_s=1.2, knots=6), "mpc64_long_nominal": None}
+    planners = {"mpc64_long": dict(samples=64, horizon_s=1.2, knots=6), "mpc64_long_nominal": None}
+    nthread = None
 
 
 def run_nominal(morph, episodes):
     """The planner rolling its candidates out on the nominal model instead of the episode's."""
-    from codesign.control.mpc import Planner
     from codesign.sim.runner import EpisodeRunner
     from codesign.sim.tasks import sample_episodes
 
     runner = EpisodeRunner(morph, backend="loop")
     session = runner.start(sample_episodes(tcfg, morph.n_legs, 99, range(episodes), "val"), reward=True)
-    planner = Planner(session, runner, MPCConfig(samples=64, horizon_s=1.2, knots=6))
+    planner = Planner(session, runner, PlannerConfig(samples=64, horizon_s=1.2, knots=6))
     nominal = runner.base_model(0)
     while not session.done:
         own = session.backend.models
@@ -111,8 +114,11 @@ for trial in wanted:
     out["prior_success"] = s["success_rate"]
     for name, cfg in planners.items():
         t0 = time.perf_counter()
-        s = (run_nominal(morph, episodes) if cfg is None else
-             run_mpc(morph, tcfg, episodes=episodes, seed=99, split="val", config=cfg)).summary()
+        if cfg is None:
+            s = run_nominal(morph, episodes).summary()
+        else:
+            agent = make_controller("planner-full", **cfg).learn(morph, tcfg, seed=0, nthread=nthread).agent
+            s = evaluate_agent(agent, morph, tcfg, episodes=episodes, seed=99, split="val", nthread=nthread).summary()
         out[name] = s["tracking_error_mps"]
         out[name + "_success"] = s["success_rate"]
         out[name + "_s"] = round(time.perf_counter() - t0, 1)

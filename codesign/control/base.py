@@ -152,7 +152,7 @@ class Controller(ABC):
                                 f"settings are {', '.join(names)}")
         hints = {f.name: f.type for f in dataclasses.fields(cls.Settings)}
         fixed = {k: tuple(v) if isinstance(v, list) and "tuple" in str(hints[k]) else v for k, v in data.items()}
-        return cls.Settings(**fixed)
+        return dataclasses.replace(cls.default_config(), **fixed)  # unset keys: this controller's defaults
 
     @staticmethod
     def settings_dict(settings: Any) -> dict[str, Any]:

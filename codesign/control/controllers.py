@@ -23,14 +23,13 @@ import numpy as np
 from codesign.control.base import (
     Agent, Controller, ControllerSettings, Learned, read_settings, register_controller, write_settings,
 )
-from codesign.control.mpc import MPCConfig
 from codesign.control.planner import Planner, PlannerConfig
 from codesign.control.policy import OBSERVATIONS, FeatureMap, SharedLegPolicy
 from codesign.control.training import ADAPT, FITNESS, TRAIN_COMMANDS, TrainConfig, rule_params
 from codesign.config import Check, check_seed
 from codesign.errors import UserError
 
-__all__ = ["LEGACY_CONTROLLER", "PolicyAgent", "PlannerAgent", "PlannerSettings", "FullPlannerSettings", "PriorSettings",
+__all__ = ["LEGACY_CONTROLLER", "PolicyAgent", "PlannerAgent", "PlannerSettings", "FULL_PLANNER_DEFAULTS", "PriorSettings",
            "CMAESSettings", "CMAESController", "PriorController", "RuleController", "PlannerController", "FullPlannerController",
            "PassiveSettings", "PassiveController"]
 
@@ -266,28 +265,11 @@ class PlannerSettings(ControllerSettings):
                              nthread=nthread)
 
 
-#: The audit's planner, whose defaults ``planner-full`` has (one home: ``MPCConfig``).
-_AUDIT = MPCConfig()
-
-
-@dataclass(frozen=True)
-class FullPlannerSettings(PlannerSettings):
-    """The audit's yardstick: 64 plans over 1.2 s every control step, on the episode's own model,
-    on the audit's 4 episodes, seeded like the audit (0)."""
-
-    samples: int = _AUDIT.samples
-    horizon_s: float = _AUDIT.horizon_s
-    knots: int = _AUDIT.knots
-    noise: float = _AUDIT.noise
-    replan_every: int = 1
-    rounds: int = 1
-    model: str = "episode"
-    candidates: tuple[str, ...] = ()
-    timestep_s: float | None = None
-    ensemble: int = 1
-    identify: int = 0
-    episodes: int | None = 4
-    seed: int | None = _AUDIT.seed
+#: ``planner-full``'s defaults: the audit's yardstick, :class:`PlannerConfig`'s (64 plans over 1.2 s
+#: every control step, on the episode's own model, seed 0), scored on the audit's 4 episodes.
+FULL_PLANNER_DEFAULTS: dict[str, Any] = {
+    **{f.name: getattr(PlannerConfig(), f.name) for f in fields(PlannerConfig) if f.name != "nthread"},
+    "episodes": 4}
 
 
 class PlannerAgent(Agent):
@@ -362,8 +344,13 @@ class FullPlannerController(PlannerController):
     """The audit's yardstick: it plans on each episode's own model (its physics and failed legs)."""
 
     name = "planner-full"
-    Settings = FullPlannerSettings
+    Settings = PlannerSettings
     description = "predictive sampling on each episode's own model (the audit's yardstick; slow)"
+
+    @classmethod
+    def default_config(cls) -> PlannerSettings:
+        # The planner's settings class; only the defaults are the yardstick's.
+        return PlannerSettings(**FULL_PLANNER_DEFAULTS)
 
     def __init__(self, settings: Any = None, **overrides: Any) -> None:
         super().__init__(settings, **overrides)

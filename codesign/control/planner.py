@@ -167,8 +167,6 @@ class Planner:
     def __init__(self, session, runner, cfg: PlannerConfig, policies: dict | None = None) -> None:
         import mujoco
 
-        if not isinstance(cfg, PlannerConfig) and callable(getattr(cfg, "planner", None)):
-            cfg = cfg.planner()  # an MPCConfig: the audit's planner
         if not hasattr(session.backend, "datas"):
             raise UserError("the planner needs a session on the loop backend (EpisodeRunner(backend='loop'))")
         self._mujoco = mujoco

@@ -12,10 +12,10 @@ each body and audited task computes, on the study's own held-out ``eval`` episod
   budget effect;
 - ``reseed_*``: a policy retrained with the study's own budget and protocol but another training
   seed (``reseed_train_seed``): how much of a body's score is the luck of one training run;
-- ``mpc_*``: the predictive-sampling reference (:mod:`codesign.control.mpc`), on the first
-  ``mpc_episodes`` evaluation episodes, with ``studypol_*`` the study's stored policy on those same
-  episodes (so "beaten by the reference" compares like with like); each row records the planner
-  it used (``mpc_samples``, ``mpc_horizon_s``, ``mpc_knots``; defaults: ``MPCConfig``'s);
+- ``mpc_*``: the predictive-sampling reference (the registered ``planner-full`` controller), on the
+  first ``mpc_episodes`` evaluation episodes, with ``studypol_*`` the study's stored policy on those
+  same episodes (so "beaten by the reference" compares like with like); each row records the
+  planner it used (``mpc_samples``, ``mpc_horizon_s``, ``mpc_knots``; defaults: planner-full's);
 - ``prior_*``: the packaged prior with no training (zero shot), on all the study's episodes;
 - ``rule_*``: the hand-written rolling rule (:func:`codesign.control.training.rule_params`), likewise.
 
@@ -45,7 +45,7 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from codesign.control.mpc import MPCConfig
+from codesign.control.base import Controller, evaluate_agent, make_controller
 from codesign.errors import UserError
 from codesign.posthoc.agreement import spearman, theil_sen
 
@@ -57,6 +57,9 @@ SUMMARY_FILE = "audit_summary.parquet"
 PLANNER_FIELDS = ("mpc_samples", "mpc_horizon_s", "mpc_knots")
 #: Knots of rows written before rows recorded their planner (their key gave plans and horizon only).
 _LEGACY_KNOTS = 4
+#: The controller that makes the ``mpc_*`` reference, and its defaults.
+REFERENCE_PLANNER = "planner-full"
+_PLANNER = make_controller(REFERENCE_PLANNER).settings
 #: Metrics the audit compares, and whether lower is better.
 AUDIT_METRICS = {"tracking_error_mps": True, "relative_distance_error": True, "success_rate": False}
 
@@ -69,9 +72,9 @@ class AuditConfig:
     seed: int = 0
     budget_factor: float = 10.0
     mpc_episodes: int = 4
-    mpc_samples: int = MPCConfig.samples
-    mpc_horizon_s: float = MPCConfig.horizon_s
-    mpc_knots: int = MPCConfig.knots
+    mpc_samples: int = _PLANNER.samples
+    mpc_horizon_s: float = _PLANNER.horizon_s
+    mpc_knots: int = _PLANNER.knots
     tasks: tuple[str, ...] | None = None
     leg_counts: tuple[int, ...] | None = None  # None: every leg count of the study
 
@@ -84,12 +87,12 @@ class AuditConfig:
         if isinstance(self.mpc_episodes, bool) or not isinstance(self.mpc_episodes, int) or self.mpc_episodes < 0:
             raise UserError(f"audit mpc_episodes must be an integer >= 0, got {self.mpc_episodes!r}")
         if self.mpc_episodes:
-            self.planner()  # MPCConfig checks samples, horizon and knots
+            self.planner()  # the planner's settings check samples, horizon and knots
 
     @classmethod
     def given(cls, **fields) -> "AuditConfig":
         """From settings where None means "not given": an unset planner setting (or ``mpc_episodes``)
-        is the default (the planner's own, see ``MPCConfig``)."""
+        is the default (the reference planner's own)."""
         unset = {k for k in (*PLANNER_FIELDS, "mpc_episodes") if fields.get(k) is None}
         return cls(**{k: v for k, v in fields.items() if k not in unset})
 
@@ -100,9 +103,10 @@ class AuditConfig:
 
         return cls.given(**dataclasses.asdict(section))
 
-    def planner(self) -> MPCConfig:
-        """The reference's :class:`~codesign.control.mpc.MPCConfig`."""
-        return MPCConfig(samples=self.mpc_samples, horizon_s=self.mpc_horizon_s, knots=self.mpc_knots, seed=self.seed)
+    def planner(self) -> Controller:
+        """The reference: :data:`REFERENCE_PLANNER` with these settings, seeded with the audit's seed."""
+        return make_controller(REFERENCE_PLANNER, samples=self.mpc_samples, horizon_s=self.mpc_horizon_s,
+                               knots=self.mpc_knots, seed=self.seed)
 
     def planner_columns(self) -> dict:
         """What a row records of the planner that made its ``mpc_*`` columns."""
@@ -160,7 +164,6 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
 def _run_audit(results_dir: Path, config: AuditConfig | None, progress: Callable[[str], None] | None) -> pd.DataFrame:
     from codesign.results.reader import load, morphology_of, sampled, with_designs
     from codesign.control.io import load_policy
-    from codesign.control.mpc import run_mpc
     from codesign.control.pipeline import task_config
     from codesign.control.prior import load_prior
     from codesign.control.policy import SharedLegPolicy
@@ -234,7 +237,8 @@ def _run_audit(results_dir: Path, config: AuditConfig | None, progress: Callable
 
     def mpc_reference(trial: int, task: str, morph, tcfg, eval_seed: int, runner) -> dict:
         """The planner's scores and the study's stored policy's on the same first ``mpc_episodes`` episodes."""
-        mpc = run_mpc(morph, tcfg, episodes=cfg.mpc_episodes, seed=eval_seed, split="eval", config=cfg.planner())
+        agent = cfg.planner().learn(morph, tcfg, seed=cfg.seed).agent
+        mpc = evaluate_agent(agent, morph, tcfg, episodes=cfg.mpc_episodes, seed=eval_seed, split="eval")
         out = {**_metrics(mpc.summary(), "mpc"), **cfg.planner_columns()}
         pol_file = policy_path(root, trial, task)
         if pol_file.is_file():

@@ -249,7 +249,8 @@ class ControllerSpec:
                     want, got = unknown_key(key, names)
                     raise invalid(f"a {kind} setting, {want}", str(key), got)
             try:
-                settings = validate(_settings_type(kind), rest)
+                # Unset keys take the controller's own defaults (planner-full's are not its class's).
+                settings = validate(_settings_type(kind), {**to_plain(get_controller(kind).default_config()), **rest})
             except UserError as exc:
                 raise invalid(f"valid {kind} settings ({exc})", "", Raw(str(rest))) from None
             return cls(kind, name, settings)
@@ -293,8 +294,7 @@ class AuditSpec:
     seed: Annotated[int, Check(check_seed)] = 0
     budget_factor: Annotated[float, Check(lambda v: None if v >= 1 else "a number >= 1")] = 10.0
     mpc_episodes: Annotated[int, Check(_at_least(0))] = 4
-    # None: the planner's own default (codesign.control.mpc.MPCConfig, not imported here: loading a
-    # spec stays light).
+    # None: the planner-full controller's own default (codesign.control.controllers.FULL_PLANNER_DEFAULTS).
     mpc_samples: Annotated[int | None, Check(_at_least(2))] = None
     mpc_horizon_s: Annotated[float | None, Check(_positive)] = None
     mpc_knots: Annotated[int | None, Check(_at_least(2))] = None

@@ -144,12 +144,14 @@ def test_a_controller_from_outside_the_package_registers_like_the_built_ins():
 def test_planner_full_is_the_audit_planner():
     # The yardstick's defaults are the audit's (64 plans over 1.2 s, 6 knots, every step, the
     # episode's own model, seed 0), so calibration compares against the stored audit rows.
-    from codesign.control.mpc import MPCConfig
+    from codesign.control.controllers import PlannerSettings
 
     s = get_controller("planner-full").default_config()
-    m = MPCConfig()
-    assert (s.samples, s.horizon_s, s.knots, s.noise, s.replan_every, s.model, s.candidates, s.seed) == (
-        m.samples, m.horizon_s, m.knots, m.noise, 1, "episode", (), 0)
+    assert (s.samples, s.horizon_s, s.knots, s.noise, s.replan_every, s.rounds, s.model, s.candidates, s.timestep_s,
+            s.episodes, s.seed) == (64, 1.2, 6, 0.5, 1, 1, "episode", (), None, 4, 0)
+    # One settings class serves both planners; planner-full is a set of defaults, which unset keys take.
+    assert type(s) is type(get_controller("planner").default_config()) is PlannerSettings
+    assert make_controller("planner-full", {"samples": 8}).settings == s.__class__(**{**vars(s), "samples": 8})
     with pytest.raises(UserError, match="planner-full plans on the episode's model"):
         make_controller("planner-full", {"model": "nominal"})
 

@@ -1,11 +1,11 @@
-"""The predictive-sampling reference: it moves a small body where a zero policy does not."""
+"""The predictive-sampling reference (planner-full): it moves a small body where a zero policy does not."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from codesign.control.mpc import MPCConfig, run_mpc
+from codesign.control.base import evaluate_agent, make_controller
 from codesign.errors import UserError
 from codesign.morphology import parse
 from codesign.sim.runner import EpisodeRunner
@@ -17,7 +17,8 @@ TASK = default_config("flat").replace(duration_s=2.0, metric_start_s=0.5)
 
 def test_mpc_beats_a_zero_policy_on_a_small_body():
     morph = parse("icosahedron")
-    mpc = run_mpc(morph, TASK, episodes=2, seed=3, config=MPCConfig(samples=8, horizon_s=0.4, nthread=2))
+    agent = make_controller("planner-full", samples=8, horizon_s=0.4).learn(morph, TASK, seed=0).agent
+    mpc = evaluate_agent(agent, morph, TASK, episodes=2, seed=3, nthread=2)
     still = EpisodeRunner(morph, nthread=2).run(sample_episodes(TASK, 12, 3, range(2), "eval"), passive)
     assert mpc.indices.tolist() == still.indices.tolist() == [0, 1]
     assert not mpc.diverged.any()
@@ -25,10 +26,12 @@ def test_mpc_beats_a_zero_policy_on_a_small_body():
     assert np.mean(mpc.tracking_error_mps) < np.mean(still.tracking_error_mps) - 0.2
     along = np.einsum("bi,bi->b", mpc.displacement_m, sample_episodes(TASK, 12, 3, range(2), "eval").command_mps)
     assert (along > 0).all()
+    # Every planning rollout is counted beside the episodes' own steps.
+    assert mpc.planning_sim_steps == agent.sim_steps > 0
 
 
 def test_mpc_settings_are_validated():
-    with pytest.raises(UserError, match="mpc samples must be an integer >= 2, got 1"):
-        MPCConfig(samples=1)
-    with pytest.raises(UserError, match="mpc horizon_s must be a positive number of seconds, got 0"):
-        MPCConfig(horizon_s=0)
+    with pytest.raises(UserError, match="planner samples must be an integer >= 2, got 1"):
+        make_controller("planner-full", samples=1)
+    with pytest.raises(UserError, match="planner horizon_s must be a positive number, got 0"):
+        make_controller("planner-full", horizon_s=0)

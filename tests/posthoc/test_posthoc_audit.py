@@ -138,8 +138,8 @@ def test_rows_made_with_another_planner_get_only_the_planner_redone(tiny_study, 
     kept. Rows from before rows recorded their planner (the config key held it) are read as such."""
     import shutil
 
-    import codesign.control.mpc as mpc
     import codesign.control.training as training
+    import codesign.posthoc.audit as audit
 
     old_cfg = AuditConfig(size=1, seed=0, budget_factor=2, mpc_episodes=1, mpc_samples=4, mpc_horizon_s=0.2,
                           mpc_knots=4)
@@ -155,13 +155,13 @@ def test_rows_made_with_another_planner_get_only_the_planner_redone(tiny_study, 
     assert (same.mpc_knots == 4).all() and (same.mpc_samples == 4).all()
     # Another planner: only the planner runs, once per row.
     plans = []
-    real = mpc.run_mpc
+    real = audit.evaluate_agent
 
-    def spy(*a, config, **k):
-        plans.append((config.samples, config.horizon_s, config.knots))
-        return real(*a, config=config, **k)
+    def spy(agent, *a, **k):
+        plans.append((agent.settings.samples, agent.settings.horizon_s, agent.settings.knots))
+        return real(agent, *a, **k)
 
-    monkeypatch.setattr(mpc, "run_mpc", spy)
+    monkeypatch.setattr(audit, "evaluate_agent", spy)
     new_cfg = AuditConfig(size=1, seed=0, budget_factor=2, mpc_episodes=1, mpc_samples=6, mpc_horizon_s=0.24,
                           mpc_knots=3)
     lines = []
@@ -176,14 +176,16 @@ def test_rows_made_with_another_planner_get_only_the_planner_redone(tiny_study, 
 
 
 def test_a_specs_audit_section_leaves_the_planner_to_its_defaults_unless_it_sets_it():
-    from codesign.control.mpc import MPCConfig
+    from codesign.control.base import make_controller
     from codesign.study.spec import AuditSpec
 
     cfg = AuditConfig.from_spec(AuditSpec(size=2, tasks=("flat",)))
     assert (cfg.size, cfg.tasks) == (2, ("flat",))
-    assert cfg.planner() == MPCConfig(seed=cfg.seed)
-    assert AuditConfig.from_spec(AuditSpec(mpc_knots=5, mpc_samples=8)).planner() == MPCConfig(samples=8, knots=5)
-    with pytest.raises(UserError, match="mpc knots must be an integer >= 2"):
+    assert cfg.planner().name == "planner-full"
+    assert cfg.planner().settings == make_controller("planner-full", seed=cfg.seed).settings
+    assert (AuditConfig.from_spec(AuditSpec(mpc_knots=5, mpc_samples=8)).planner().settings
+            == make_controller("planner-full", samples=8, knots=5).settings)
+    with pytest.raises(UserError, match="planner knots must be an integer >= 2"):
         AuditConfig(mpc_knots=1)
 
 
