@@ -92,6 +92,13 @@ def test_train_with_no_budget_option_runs_the_study_protocol_and_reports_sim_ste
     assert missing == {"generations", "nthread", "hidden"}
 
 
+def test_evaluate_help_states_each_controllers_own_default_episodes(capsys):
+    with pytest.raises(SystemExit):
+        main(["evaluate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "episodes (default: the controller's own, 4 for planner, 4 for planner-full; else 32)" in text
+
+
 def test_evaluate_the_prior_zero_shot_the_rule_and_the_mpc_reference(capsys):
     for argv in (["--policy", "prior"], ["--controller", "rule"],
                  ["--controller", "mpc", "--mpc", "samples=4", "--mpc", "horizon_s=0.2"]):

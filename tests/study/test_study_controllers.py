@@ -133,6 +133,20 @@ def test_a_study_scores_every_body_under_every_controller(tmp_path):
     assert meta["spec_hash"] == spec.design_hash()
 
 
+def test_evaluation_episodes_is_what_every_controller_is_scored_on_and_each_row_records_its_count(tmp_path):
+    # The spec sets it: the planner's own default (4) gives way.
+    spec = load_spec(write_spec(tmp_path, BODY))
+    run_study(spec, FakeEvaluator(), progress=False)
+    evals = pd.read_parquet(spec.output_dir / "evaluations.parquet")
+    assert len(evals) and (evals.episodes == 8).all()
+    # The spec says nothing: each controller its own default, cmaes the default of every controller.
+    quiet = load_spec(write_spec(tmp_path, BODY.replace("evaluation: {episodes: 8}\n", ""), name="q", output="quiet"))
+    assert quiet.evaluation.episodes is None and quiet.to_dict()["evaluation"]["episodes"] is None
+    run_study(quiet, FakeEvaluator(), progress=False)
+    evals = pd.read_parquet(quiet.output_dir / "evaluations.parquet")
+    assert evals.groupby("controller").episodes.unique().apply(list).to_dict() == {"cmaes": [32], "plan": [4]}
+
+
 def test_tables_without_a_controller_column_are_cmaes_rows(tmp_path):
     from codesign.results.reader import load
 
