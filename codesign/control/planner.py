@@ -18,9 +18,10 @@ What the planner knows is :attr:`PlannerConfig.model`:
 - ``"nominal"`` (``planner``): the episode's world (ground, terrain blocks) with the nominal
   physics and every leg working. It never learns an episode's physics draws or which legs failed.
 
-Both see the true state (no sensor noise or delay) and set the actuator targets they plan (the
-action filter is inverted with the step's coefficient), so their metrics are computed exactly
-as a policy's are. Every physics step they roll out is counted in :attr:`Planner.sim_steps`.
+Both see the true state (no sensor noise or delay; a copy of each episode's MuJoCo state,
+:meth:`~codesign.sim.runner.Session.mujoco_state`) and set the actuator targets they plan (the
+session inverts the action filter, :meth:`~codesign.sim.runner.Session.targets_to_actions`), so
+their metrics are computed exactly as a policy's are. Every physics step they roll out is counted in :attr:`Planner.sim_steps`.
 """
 
 from __future__ import annotations
@@ -205,7 +206,6 @@ class Planner:
         self.forget = 0.5 ** (rc.control_dt_s / 1.0)
         self.scratch = [mujoco.MjData(self.models[0]) for _ in range(self.nthread)]  # any member: same sizes
         self.spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        self.nstate = mujoco.mj_stateSize(backend.models[0], self.spec)
         self.v0 = 1 + backend.models[0].nq  # FULLPHYSICS layout: time, qpos, qvel, ...
         self.rng = np.random.default_rng([cfg.seed, 5])
         self.nominal = np.zeros((session.size, cfg.knots, self.n))
@@ -329,10 +329,8 @@ class Planner:
         return np.stack([np.interp(t, self.steps, plan[:, j], right=plan[-1, j]) for j in range(self.n)], axis=1)
 
     def _replan(self, e: int) -> None:
-        mujoco, cfg, h, n = self._mujoco, self.cfg, self.h, self.n
-        backend = self.session.backend
-        state = np.empty(self.nstate)
-        mujoco.mj_getState(backend.models[e], backend.datas[e], state, self.spec)
+        cfg, h, n = self.cfg, self.h, self.n
+        state = self.session.mujoco_state(e)
         extra = self._policy_plans(e, state) if cfg.candidates else []
         if self.made[e] == 0 and extra:
             self.nominal[e] = self._knots_of(extra[0], 0)  # warm start: the first policy's plan
@@ -364,9 +362,8 @@ class Planner:
         """Score every physics hypothesis on the period just simulated and plan on the best so far."""
         from mujoco import rollout
 
-        mujoco, backend = self._mujoco, self.session.backend
-        state = np.empty(self.nstate)
-        mujoco.mj_getState(backend.models[e], backend.datas[e], state, self.spec)
+        backend = self.session.backend
+        state = self.session.mujoco_state(e)
         before = self.last_state[e]
         self.last_state[e] = state
         if before is None:
@@ -402,10 +399,7 @@ class Planner:
 
     def action(self, targets: np.ndarray) -> np.ndarray:
         """(B, n) actions in [-1, 1] that make the filtered command reach ``targets`` this step."""
-        session = self.session
-        alpha = session.alpha[:, session.k:session.k + 1]
-        a_filt = (targets + session.offsets) / self.k_q
-        return np.clip((a_filt - (1.0 - alpha) * session.a_filt) / alpha, -1.0, 1.0)
+        return self.session.targets_to_actions(targets)
 
     def act(self) -> np.ndarray:
         return self.action(self.targets())

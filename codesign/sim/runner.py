@@ -287,6 +287,27 @@ class Session:
     def done(self) -> bool:
         return self.k >= self.n_ctrl
 
+    def targets_to_actions(self, targets: np.ndarray) -> np.ndarray:
+        """(B, n) actions in [-1, 1] whose filtered command reaches ``targets`` (B, n; m) this control
+        step: the action filter inverted with this step's coefficient, so that an agent that plans
+        targets (the planners) need not know the filter."""
+        alpha = self.alpha[:, self.k:self.k + 1]
+        a_filt = (targets + self.offsets) / self.cfg.action_scale_m
+        return np.clip((a_filt - (1.0 - alpha) * self.a_filt) / alpha, -1.0, 1.0)
+
+    def mujoco_state(self, e: int) -> np.ndarray:
+        """A copy of episode ``e``'s full MuJoCo physics state (``mjSTATE_FULLPHYSICS``): the true state
+        a planner starts its rollouts from (loop backend, which keeps one ``MjData`` per episode)."""
+        import mujoco
+
+        if not hasattr(self.backend, "datas"):
+            raise UserError("an episode's MuJoCo state needs a session on the loop backend (EpisodeRunner(backend='loop'))")
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        model, data = self.backend.models[e], self.backend.datas[e]
+        state = np.empty(mujoco.mj_stateSize(model, spec))
+        mujoco.mj_getState(model, data, state, spec)
+        return state
+
     def observe(self) -> Observation:
         """The observation at the current control step (delayed, noisy, as the policy sees it)."""
         k, sub, n = self.k, self.sub, self.n

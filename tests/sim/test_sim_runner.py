@@ -486,3 +486,21 @@ def test_diverged_episodes_get_zero_reward(runner):
     first = session.step(scripted.passive(session.observe()))
     assert first[0] == 0.0 and first[1] != 0.0
     np.testing.assert_array_equal(session.step(scripted.passive(session.observe()))[0], 0.0)
+
+
+def test_a_session_turns_targets_into_actions_and_hands_out_copies_of_the_mujoco_state(loop_runner, runner):
+    task = _task("flat", duration_s=0.4, metric_start_s=0.1)
+    session = loop_runner.start(sample_episodes(task, loop_runner.n, 0, range(2), "eval"))
+    h = loop_runner.config.half_stroke_m
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        targets = rng.uniform(-0.2 * h, 0.2 * h, (session.size, session.n))
+        session.step(session.targets_to_actions(targets))
+        # The filter, inverted with the step's own coefficient, lands the command on the targets.
+        np.testing.assert_allclose(session.backend.ctrl, targets, atol=1e-12)
+    state = session.mujoco_state(1)
+    state[:] = 0.0  # a copy: the episode is untouched
+    assert np.abs(session.mujoco_state(1)).max() > 0
+    batch = runner.start(sample_episodes(task, runner.n, 0, range(1), "eval"))
+    with pytest.raises(UserError, match="loop backend"):
+        batch.mujoco_state(0)
