@@ -66,14 +66,17 @@ class Resources:
 
 
 class Agent(ABC):
-    """What a controller made for one body and one task: it acts in a session.
+    """What a controller made for one body and one task: it acts in a session, of which it is
+    handed a :class:`~codesign.sim.runner.AgentView` (observations and ``targets_to_actions``).
 
     Attributes:
-      backend: the session backend it needs (``"loop"`` where it reads each episode's ``MjData``).
+      backend: the session backend it needs (``"loop"`` where it reads each episode's MuJoCo state).
+      true_state: whether it sees the true state too (a copy of each episode's MuJoCo state, its model).
       sim_steps: physics steps it has simulated itself (planning rollouts), all sessions together.
     """
 
     backend: ClassVar[str] = "batch"
+    true_state: ClassVar[bool] = False
     sim_steps: int = 0
 
     def begin(self, session, runner) -> None:
@@ -265,9 +268,10 @@ def evaluate_agent(agent: Agent, morphology, task, *, episodes: int, seed: int, 
     batch = sample_episodes(task_cfg, morphology.n_legs, seed, range(episodes), split)
     before = agent.sim_steps
     session = runner.start(batch, reward=True)
-    agent.begin(session, runner)
+    view = session.view(agent.true_state)
+    agent.begin(view, runner)
     while not session.done:
-        session.step(agent.act(session))
+        session.step(agent.act(view))
     results = session.results()
     results.planning_sim_steps = int(agent.sim_steps - before)
     results.sim_steps += results.planning_sim_steps

@@ -276,6 +276,7 @@ class PlannerAgent(Agent):
     """Predictive sampling on each session it acts in; its artefact is its settings (JSON)."""
 
     backend = "loop"
+    true_state = True  # it plans from each episode's MuJoCo state
 
     def __init__(self, controller: str, settings: PlannerSettings, seed: int, nthread: int | None = None) -> None:
         self.controller, self.settings, self.seed, self.nthread = controller, settings, int(seed), nthread

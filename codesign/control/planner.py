@@ -168,11 +168,10 @@ class Planner:
     def __init__(self, session, runner, cfg: PlannerConfig, policies: dict | None = None) -> None:
         import mujoco
 
-        if not hasattr(session.backend, "datas"):
+        if not session.keeps_mujoco_state:
             raise UserError("the planner needs a session on the loop backend (EpisodeRunner(backend='loop'))")
         self._mujoco = mujoco
         self.session, self.cfg = session, cfg
-        backend = session.backend
         rc = runner.config
         self.n, self.h, self.k_q = runner.n, rc.half_stroke_m, rc.action_scale_m
         self.sub = cfg.substeps(rc.control_dt_s, rc.timestep_s)  # planning-model steps per control period
@@ -182,7 +181,7 @@ class Planner:
         self.interp = _interp_matrix(self.n_plan, cfg.knots)
         self.nthread = cfg.nthread or runner.nthread
         if cfg.model == "episode":
-            self.models = list(backend.models)
+            self.models = [session.episode_model(e) for e in range(session.size)]
         else:
             # Nominal physics in the episode's own world: one compiled model per distinct world.
             self.models = [runner.world_model(session.episodes, e) for e in range(session.size)]
@@ -206,7 +205,7 @@ class Planner:
         self.forget = 0.5 ** (rc.control_dt_s / 1.0)
         self.scratch = [mujoco.MjData(self.models[0]) for _ in range(self.nthread)]  # any member: same sizes
         self.spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        self.v0 = 1 + backend.models[0].nq  # FULLPHYSICS layout: time, qpos, qvel, ...
+        self.v0 = 1 + session.episode_model(0).nq  # FULLPHYSICS layout: time, qpos, qvel, ...
         self.rng = np.random.default_rng([cfg.seed, 5])
         self.nominal = np.zeros((session.size, cfg.knots, self.n))
         self.weights = 1.0 / (1.0 + np.arange(self.n_plan))  # nearer steps count more: they are surer
@@ -236,7 +235,7 @@ class Planner:
         from codesign.sim.tasks import sample_episodes
 
         mujoco = self._mujoco
-        draws = sample_episodes(session.episodes.task, self.n, int(self.cfg.seed), range(k), "train")
+        draws = sample_episodes(session.task, self.n, int(self.cfg.seed), range(k), "train")
         draws = dataclasses.replace(draws, disabled=np.zeros_like(draws.disabled))
         made: dict[int, list] = {}
         for m in self.models:
@@ -274,9 +273,9 @@ class Planner:
             mujoco.mj_setState(m, d, state, self.spec)
             mujoco.mj_forward(m, d)
         features = FeatureMap(observation)
-        a_prev = np.repeat(session.a_prev[e:e + 1], c, axis=0)
-        a_filt = np.repeat(session.a_filt[e:e + 1], c, axis=0)
-        command = np.repeat(session.episodes.command_mps[e:e + 1], c, axis=0)
+        a_prev = np.repeat(session.previous_action(e)[None], c, axis=0)
+        a_filt = np.repeat(session.filtered_action(e)[None], c, axis=0)
+        command = np.repeat(session.commands[e:e + 1], c, axis=0)
         dirs = session.dirs
         out = np.zeros((c, self.n_plan, n))
         for j in range(self.n_plan):
@@ -312,7 +311,7 @@ class Planner:
         states, _ = rollout.rollout(members * s, self.scratch, state[None], ctrl)
         self.sim_steps += s * k * self.n_plan * self.sub
         v = states[:, :, self.v0:self.v0 + 3].reshape(s * k, self.n_plan, self.sub, 3).mean(axis=2)
-        cmd = self.session.episodes.command_mps[e]
+        cmd = self.session.commands[e]
         err2 = (v[..., 0] - cmd[0]) ** 2 + (v[..., 1] - cmd[1]) ** 2 + 0.1 * v[..., 2] ** 2
         act = plans / self.h
         over = ((act - np.clip(act, -0.5, 0.5)) ** 2).sum(axis=2)
@@ -362,18 +361,17 @@ class Planner:
         """Score every physics hypothesis on the period just simulated and plan on the best so far."""
         from mujoco import rollout
 
-        backend = self.session.backend
         state = self.session.mujoco_state(e)
         before = self.last_state[e]
         self.last_state[e] = state
         if before is None:
             return
         members = self.hypotheses[e]
-        ctrl = np.repeat(np.asarray(backend.ctrl[e], dtype=float)[None, None], self.sub, axis=1)
+        ctrl = np.repeat(self.session.targets_sent(e)[None, None], self.sub, axis=1)
         ctrl = np.repeat(ctrl, len(members), axis=0)
         pred, _ = rollout.rollout(members, self.scratch, before[None], ctrl)
         self.sim_steps += len(members) * self.sub
-        nv = backend.models[e].nv
+        nv = self.session.episode_model(e).nv
         err = ((pred[:, -1, self.v0:self.v0 + nv] - state[self.v0:self.v0 + nv]) ** 2).sum(axis=1)
         self.fit_error[e] = self.forget * self.fit_error[e] + np.where(np.isfinite(err), err, 1e12)
         self.models[e] = members[int(np.argmin(self.fit_error[e]))]

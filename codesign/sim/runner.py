@@ -36,7 +36,7 @@ from codesign.sim.robot import Block, build_spec, mat_to_quat, quat_to_mat, stan
 from codesign.sim.reward import CONTACT_N, REWARD_WEIGHTS, TERMS, combine, reward_terms
 from codesign.sim.tasks import EpisodeBatch, task_definition
 
-__all__ = ["Observation", "EpisodeResults", "EpisodeRunner", "Session", "Policy", "REWARD_WEIGHTS"]
+__all__ = ["Observation", "EpisodeResults", "EpisodeRunner", "Session", "AgentView", "Policy", "REWARD_WEIGHTS"]
 
 _MAX_SPEED = 100.0  # m/s or rad/s: anything faster is a blow-up, not locomotion
 
@@ -210,6 +210,39 @@ class EpisodeRunner:
         return Session(self, episodes, reward, record)
 
 
+class AgentView:
+    """What an agent sees of a running :class:`Session`: nothing it could change, and the true state
+    only where the agent declares it needs it (``Agent.true_state``: the planners).
+
+    Every agent: ``size``, ``n``, ``k`` (the control step), ``done``, ``alive`` (a copy), ``dirs`` (the
+    leg directions), ``task``, ``commands``, :meth:`Session.observe` and
+    :meth:`Session.targets_to_actions`. With the true state also: ``episodes``,
+    ``keeps_mujoco_state``, a copy of an episode's MuJoCo state (:meth:`Session.mujoco_state`),
+    its model (:meth:`Session.episode_model`), the targets it was sent, its previous and filtered
+    actions.
+    """
+
+    OBSERVED = ("size", "n", "k", "done", "dirs", "task", "commands", "observe", "targets_to_actions")
+    TRUE_STATE = ("episodes", "keeps_mujoco_state", "mujoco_state", "episode_model", "targets_sent",
+                  "previous_action", "filtered_action")
+
+    def __init__(self, session: "Session", true_state: bool = False) -> None:
+        self._session, self._true_state = session, bool(true_state)
+
+    @property
+    def alive(self) -> np.ndarray:
+        return self._session.alive.copy()
+
+    def __getattr__(self, name: str):
+        if name.startswith("_"):  # not set yet (a copy being made): no forwarding
+            raise AttributeError(name)
+        if name in self.OBSERVED or (self._true_state and name in self.TRUE_STATE):
+            return getattr(self._session, name)
+        hint = " (the true state: an agent that needs it sets true_state = True)" if name in self.TRUE_STATE else ""
+        raise AttributeError(f"an agent sees no session {name!r}{hint}; it sees "
+                             f"{', '.join(('alive',) + self.OBSERVED + (self.TRUE_STATE if self._true_state else ()))}")
+
+
 class Session:
     """B episodes in progress: ``observe()``, then ``step(actions)``, until ``done``.
 
@@ -294,6 +327,37 @@ class Session:
         alpha = self.alpha[:, self.k:self.k + 1]
         a_filt = (targets + self.offsets) / self.cfg.action_scale_m
         return np.clip((a_filt - (1.0 - alpha) * self.a_filt) / alpha, -1.0, 1.0)
+
+    @property
+    def commands(self) -> np.ndarray:
+        """(B, 2) each episode's commanded velocity, m/s (what the observation's ``command`` holds)."""
+        return self.episodes.command_mps
+
+    @property
+    def keeps_mujoco_state(self) -> bool:
+        """Whether each episode's MuJoCo state can be read (the loop backend keeps one ``MjData`` each)."""
+        return hasattr(self.backend, "datas")
+
+    def episode_model(self, e: int):
+        """Episode ``e``'s own ``MjModel``: its physics draws and disabled legs (true state)."""
+        return self.backend.models[e]
+
+    def targets_sent(self, e: int) -> np.ndarray:
+        """A copy of the actuator targets (m) episode ``e`` was driven with over the last period."""
+        return np.array(self.backend.ctrl[e], dtype=float)
+
+    def previous_action(self, e: int) -> np.ndarray:
+        """A copy of the action episode ``e`` got at the last control step."""
+        return self.a_prev[e].copy()
+
+    def filtered_action(self, e: int) -> np.ndarray:
+        """A copy of episode ``e``'s filtered action: where the next step's filter starts (true state,
+        for an agent that predicts its own closed loop from an episode's state)."""
+        return self.a_filt[e].copy()
+
+    def view(self, true_state: bool = False) -> "AgentView":
+        """What an agent is handed of this session (:class:`AgentView`)."""
+        return AgentView(self, true_state)
 
     def mujoco_state(self, e: int) -> np.ndarray:
         """A copy of episode ``e``'s full MuJoCo physics state (``mjSTATE_FULLPHYSICS``): the true state

@@ -165,3 +165,34 @@ def test_the_planner_beats_the_prior_on_a_body_the_prior_fails_on():
     res = evaluate_agent(planner.learn(cube, task, seed=0).agent, cube, task, episodes=2, seed=1)
     assert np.mean(prior.tracking_error_mps) > 0.7
     assert np.mean(res.tracking_error_mps) < np.mean(prior.tracking_error_mps) - 0.05
+
+
+def test_an_agent_sees_observations_and_the_true_state_only_where_it_declares_it():
+    from codesign.control.base import Agent, evaluate_agent
+
+    seen = {}
+
+    class Peek(Agent):
+        backend = "loop"
+
+        def act(self, session):
+            seen[type(self).true_state] = session
+            obs = session.observe()
+            assert obs.leg_pos.shape == (session.size, session.n) and len(session.alive) == session.size
+            return session.targets_to_actions(np.zeros((session.size, session.n)))
+
+        def save(self, path):
+            return path
+
+    class PeekTrue(Peek):
+        true_state = True
+
+    task = default_config("flat").replace(duration_s=0.2, metric_start_s=0.1)
+    for agent in (Peek(), PeekTrue()):
+        evaluate_agent(agent, parse("octahedron"), task, episodes=1, seed=0, nthread=1)
+    with pytest.raises(AttributeError, match="true_state = True"):
+        seen[False].mujoco_state(0)
+    for hidden in ("backend", "a_filt", "alpha", "offsets", "step"):
+        with pytest.raises(AttributeError, match="an agent sees no session"):
+            getattr(seen[True], hidden)
+    assert seen[True].mujoco_state(0).ndim == 1 and seen[True].filtered_action(0).shape == (6,)
