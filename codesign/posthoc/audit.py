@@ -16,8 +16,10 @@ each body and audited task computes, on the study's own held-out ``eval`` episod
   first ``mpc_episodes`` evaluation episodes, with ``studypol_*`` the study's stored policy on those
   same episodes (so "beaten by the reference" compares like with like); each row records the
   planner it used (``mpc_samples``, ``mpc_horizon_s``, ``mpc_knots``; defaults: planner-full's);
-- ``prior_*``: the packaged prior with no training (zero shot), on all the study's episodes;
-- ``rule_*``: the hand-written rolling rule (:func:`codesign.control.training.rule_params`), likewise.
+- ``prior_*``: the packaged prior with no training (zero shot, the ``prior`` controller), on all
+  the study's episodes;
+- ``rule_*``: the hand-written rolling rule (the ``rule`` controller), likewise; both are scored
+  through the controller registry and ``evaluate_agent``, as the ``mpc_*`` reference is.
 
 Rows are appended to ``audit.parquet`` body by body, so an interrupted audit resumes where it
 stopped; rows written before a reference existed get that reference's columns filled in on the
@@ -167,7 +169,7 @@ def _run_audit(results_dir: Path, config: AuditConfig | None, progress: Callable
     from codesign.control.pipeline import task_config
     from codesign.control.prior import load_prior
     from codesign.control.policy import SharedLegPolicy
-    from codesign.control.training import evaluate, rule_params, train
+    from codesign.control.training import evaluate, train
     from codesign.results.paths import policy_path
     from codesign.results.store import write_table
     from codesign.sim.runner import EpisodeRunner
@@ -206,9 +208,17 @@ def _run_audit(results_dir: Path, config: AuditConfig | None, progress: Callable
     have = {(int(r["trial"]), str(r["task"])) for r in rows}
     on_panel = [(p, t) for p in panel.itertuples() for t in tasks]
     todo = [(p, t) for p, t in on_panel if (int(p.trial), t) not in have]
-    # The zero-shot row is the packaged prior as it ships (a branch would start silent anyway).
+    # The zero-shot row is the packaged prior as it ships (a branch would start silent anyway), where
+    # one ships for the study's policy; the prior and the rule are their registered controllers.
     arch = SharedLegPolicy(tuple(base.hidden))
-    prior = load_prior(arch, base.observation) if base.warm_start else None
+    shipped = base.warm_start and load_prior(arch, base.observation) is not None
+    prior = make_controller("prior", observation=base.observation) if shipped else None
+    rule = make_controller("rule")
+
+    def zero_shot(controller: Controller, morph, tcfg, episodes: int, eval_seed: int, runner) -> dict:
+        """A controller that learns nothing, scored on the study's first ``episodes`` episodes."""
+        agent = controller.learn(morph, tcfg, seed=0).agent
+        return evaluate_agent(agent, morph, tcfg, episodes=episodes, seed=eval_seed, runner=runner).summary()
     t_start = time.perf_counter()
 
     def setting(trial: int, task: str):
@@ -292,12 +302,10 @@ def _run_audit(results_dir: Path, config: AuditConfig | None, progress: Callable
         row.update(retrain("long", morph, tcfg, ev_row, runner))
         row.update(retrain("reseed", morph, tcfg, ev_row, runner))
         if prior is not None:
-            row.update(_metrics(evaluate(morph, tcfg, prior, episodes=episodes, seed=eval_seed, hidden=base.hidden,
-                                         observation=base.observation, runner=runner).summary(), "prior"))
+            row.update(_metrics(zero_shot(prior, morph, tcfg, episodes, eval_seed, runner), "prior"))
         else:
             row.update({f"prior_{m}": math.nan for m in AUDIT_METRICS})
-        row.update(_metrics(evaluate(morph, tcfg, rule_params(), episodes=episodes, seed=eval_seed,
-                                     runner=runner).summary(), "rule"))
+        row.update(_metrics(zero_shot(rule, morph, tcfg, episodes, eval_seed, runner), "rule"))
         if cfg.mpc_episodes:
             row.update(mpc_reference(int(p.trial), task, morph, tcfg, eval_seed, runner))
         row.update(core_seconds=time.process_time() - c0, wall_seconds=time.perf_counter() - t0)
