@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from codesign.config import Context, Raw
-from codesign.control.base import DEFAULT_EVAL_EPISODES
+from codesign.control.base import DEFAULT_EVAL_EPISODES, make_controller
 from codesign.limits import MEMORY_FRACTION, available_memory_bytes, batch_bytes, exceeds
 
 __all__ = ["check_run_values", "check_option_type", "check_storage_url", "check_output", "check_path_length",
@@ -65,19 +65,34 @@ def _limit(ctx: Context, key: str, name: str, value: float) -> None:
         raise ctx.error(key, want, value)
 
 
+#: Controller settings that count episodes, a population or physics steps, and the limit of each.
+_SETTING_LIMITS = {"episodes": "episodes", "val_episodes": "episodes", "confirm_episodes": "episodes",
+                   "population": "population", "sim_steps": "sim_steps"}
+
+
+def _controller_settings(spec: Any) -> list[tuple[str, Any]]:
+    """(key, settings) of each controller: ``training`` for a spec of one cmaes written as such."""
+    return [("training" if spec.legacy_controllers else f"controllers[{i}]", c.settings)
+            for i, c in enumerate(spec.controllers)]
+
+
+def _count(settings: Any, key: str) -> int | float | None:
+    value = getattr(settings, key, None)
+    return value if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+
+
+def _eval_episodes(spec: Any) -> int:
+    """The most held-out episodes any of the study's controllers is scored on."""
+    return max(make_controller(c.type, c.settings).eval_episodes(spec.evaluation.episodes) for c in spec.controllers)
+
+
 def _check_sizes(spec: Any, ctx: Context) -> None:
-    tr, ev = spec.training, spec.evaluation
     _limit(ctx, "n_trials", "trials", spec.n_trials)
-    _limit(ctx, "evaluation.episodes", "episodes", ev.episodes or DEFAULT_EVAL_EPISODES)
-    _limit(ctx, "training.episodes", "episodes", tr.episodes)
-    _limit(ctx, "training.val_episodes", "episodes", tr.val_episodes)
-    _limit(ctx, "training.confirm_episodes", "episodes", tr.confirm_episodes)
-    _limit(ctx, "training.population", "population", tr.population)
-    _limit(ctx, "training.sim_steps", "sim_steps", tr.sim_steps)
-    for i, c in enumerate(spec.controllers):
-        steps = getattr(c.settings, "sim_steps", None)
-        if isinstance(steps, (int, float)) and not isinstance(steps, bool):
-            _limit(ctx, f"controllers[{i}].sim_steps", "sim_steps", steps)
+    _limit(ctx, "evaluation.episodes", "episodes", spec.evaluation.episodes or DEFAULT_EVAL_EPISODES)
+    for where, settings in _controller_settings(spec):
+        for key, name in _SETTING_LIMITS.items():
+            if _count(settings, key) is not None:
+                _limit(ctx, f"{where}.{key}", name, _count(settings, key))
     _limit(ctx, "surrogate.n_directions", "directions", spec.surrogate.n_directions)
     if spec.audit is not None:
         _limit(ctx, "audit.mpc_episodes", "episodes", spec.audit.mpc_episodes)
@@ -199,14 +214,20 @@ def _task_seconds(spec: Any, task: str) -> float:
 
 def _check_memory(spec: Any, ctx: Context, n_legs: int) -> None:
     """One batch of episodes per worker, all at once, against the memory available now."""
-    tr, ev = spec.training, spec.evaluation
     longest = max(_task_seconds(spec, t) for t in spec.tasks)
-    batches = {
-        "training.population": batch_bytes((tr.population + 1) * tr.episodes, n_legs, _steps(tr.episode_s)),
-        "training.val_episodes": batch_bytes(tr.val_episodes + tr.confirm_episodes, n_legs, _steps(longest)),
-        "evaluation.episodes": batch_bytes(ev.episodes or DEFAULT_EVAL_EPISODES, n_legs, _steps(longest)),
-    }
-    key, need = max(batches.items(), key=lambda kv: kv[1])
+    batches: dict[str, tuple[float, Any]] = {}  # key: (bytes of its batch, the key's value)
+    for where, s in _controller_settings(spec):
+        # A learning controller with a population runs (population + 1) x episodes training episodes at
+        # once, and its validation (plus confirmation) episodes at once.
+        if None not in (_count(s, "population"), _count(s, "episodes"), _count(s, "episode_s")):
+            batches[f"{where}.population"] = (batch_bytes((s.population + 1) * s.episodes, n_legs, _steps(s.episode_s)),
+                                              s.population)
+        if _count(s, "val_episodes") is not None:
+            batches[f"{where}.val_episodes"] = (batch_bytes(s.val_episodes + (_count(s, "confirm_episodes") or 0),
+                                                            n_legs, _steps(longest)), s.val_episodes)
+    episodes = _eval_episodes(spec)
+    batches["evaluation.episodes"] = (batch_bytes(episodes, n_legs, _steps(longest)), episodes)
+    key, (need, value) = max(batches.items(), key=lambda kv: kv[1][0])
     workers = spec.executor.workers or (os.cpu_count() or 1) if spec.executor.type == "ray" else 1
     total = need * workers
     have = available_memory_bytes()
@@ -216,7 +237,7 @@ def _check_memory(spec: Any, ctx: Context, n_legs: int) -> None:
     raise ctx.error(key, f"batches that fit in memory: one batch needs about {need / gib:.2g} GiB ({n_legs} legs), "
                          f"x {workers} workers = {total / gib:.3g} GiB, over {MEMORY_FRACTION:.0%} of the "
                          f"{have / gib:.3g} GiB available; lower {key}, the episode length or executor.workers",
-                    getattr(tr, key.split(".")[1]) if key.startswith("training.") else ev.episodes)
+                    value)
 
 
 def check_storage_url(url: str, ctx: Context) -> None:

@@ -24,12 +24,25 @@ def spec(tmp_path, monkeypatch):
     return write_spec(tmp_path, "tasks: [flat]\n")
 
 
+def test_a_study_without_cmaes_is_not_held_to_the_cmaes_defaults(spec, monkeypatch):
+    import codesign.study.checks as checks
+
+    # Only the evaluation batch is left to check: the prior learns nothing, in no population.
+    seen = []
+    monkeypatch.setattr(checks, "batch_bytes", lambda episodes, *a: seen.append(episodes) or 0.0)
+    load_spec(spec, ["controllers=[{type: prior}]", "evaluation.episodes=7"])
+    assert seen == [7]
+
+
 @pytest.mark.parametrize("item,want", [
     ("evaluation.episodes=1000000000", "evaluation.episodes: at most 16384 episodes of one training, validation or "
                                        "evaluation batch (the limit CODESIGN_MAX_EPISODES=16384; raise it with "
                                        "CODESIGN_MAX_EPISODES=N in the environment), got 1000000000"),
     ("surrogate.n_directions=1000000000", "surrogate.n_directions: at most 1000000 sampled directions"),
     ("training.population=100000000", "training.population: at most 4096 CMA-ES population"),
+    ("controllers=[{type: prior}, {type: cmaes, population: 100000000}]",
+     "controllers[1].population: at most 4096 CMA-ES population"),
+    ("controllers=[{type: planner, episodes: 100000000}]", "controllers[0].episodes: at most 16384 episodes"),
     (f"search_space={{leg_counts: [1000], {FAMILY}}}", "search_space: at most 128 legs of one morphology"),
     ("executor.cpus_per_trial=.inf", "executor.cpus_per_trial: a finite number, got .inf"),
     ("executor.cpus_per_trial=1e400", "executor.cpus_per_trial: a finite number, got .inf"),
