@@ -17,7 +17,8 @@ import numpy as np
 import provenance
 
 from codesign.results.reader import load, morphology_of
-from codesign.control.planner import Planner, PlannerConfig
+from codesign.control.controllers import FULL_PLANNER_DEFAULTS
+from codesign.control.planner import Planner, PlannerSettings
 from codesign.control.policy import FeatureMap, SharedLegPolicy
 from codesign.control.training import TrainConfig, evaluate, start_params
 from codesign.sim.runner import EpisodeRunner
@@ -35,7 +36,8 @@ def collect(morph, task, seed, indices, split, student=None, beta=1.0, cfg=None,
     runner = EpisodeRunner(morph, None, backend="loop", nthread=nthread)
     batch = sample_episodes(task, morph.n_legs, seed, indices, split)
     session = runner.start(batch, reward=False)
-    planner = Planner(session, runner, dataclasses.replace(cfg or PlannerConfig(), seed=rng_seed, nthread=nthread))
+    planner = Planner(session, runner, dataclasses.replace(cfg or PlannerSettings(**FULL_PLANNER_DEFAULTS), seed=rng_seed),
+                      nthread=nthread)
     mix = np.random.default_rng([rng_seed, 6])
     fmap = FeatureMap("proprio")
     arch = arch or SharedLegPolicy(())

@@ -54,7 +54,8 @@ import provenance
 
 from codesign.results.reader import load, morphology_of
 from codesign.control.base import evaluate_agent, make_controller
-from codesign.control.planner import Planner, PlannerConfig
+from codesign.control.controllers import FULL_PLANNER_DEFAULTS
+from codesign.control.planner import Planner, PlannerSettings
 from codesign.control.pipeline import task_config
 from codesign.control.prior import load_prior
 from codesign.control.policy import SharedLegPolicy
@@ -92,7 +93,7 @@ def run_nominal(morph, episodes):
 
     runner = EpisodeRunner(morph, backend="loop")
     session = runner.start(sample_episodes(tcfg, morph.n_legs, 99, range(episodes), "val"), reward=True)
-    planner = Planner(session, runner, PlannerConfig(samples=64, horizon_s=1.2, knots=6))
+    planner = Planner(session, runner, PlannerSettings(**{**FULL_PLANNER_DEFAULTS, "samples": 64, "horizon_s": 1.2, "knots": 6}))
     nominal = runner.base_model(0)
     while not session.done:
         own = session.backend.models

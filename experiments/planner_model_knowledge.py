@@ -51,7 +51,7 @@ def run(trial: int, variant: str) -> None:
     batch = sample_episodes(task, morph.n_legs, 99, range(4), "val")
     c0 = time.process_time()
     session = runner.start(batch, reward=True)
-    planner = Planner(session, runner, settings.config(0, 1), policies)
+    planner = Planner(session, runner, settings, policies, seed=0, nthread=1)
     if variant in ("friction-0.45", "episode-friction"):
         # The planning models are the planner's own copies to change: only friction differs.
         for e in range(session.size):

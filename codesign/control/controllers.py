@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -23,7 +23,7 @@ import numpy as np
 from codesign.control.base import (
     Agent, Controller, ControllerSettings, Learned, read_settings, register_controller, write_settings,
 )
-from codesign.control.planner import Planner, PlannerConfig
+from codesign.control.planner import Planner, PlannerSettings
 from codesign.control.policy import OBSERVATIONS, FeatureMap, SharedLegPolicy
 from codesign.control.training import ADAPT, FITNESS, TRAIN_COMMANDS, TrainConfig, rule_params
 from codesign.config import Check, check_seed
@@ -227,49 +227,12 @@ class RuleController(Controller):
         return PolicyAgent.load(path)
 
 
-@dataclass(frozen=True)
-class PlannerSettings(ControllerSettings):
-    """The study-scale planner (:class:`~codesign.control.planner.PlannerConfig`'s fields, and
-    ``episodes``: held-out episodes a body is scored on where the study sets no
-    ``evaluation.episodes``, None for the default of every controller). ``seed`` None: the trial's
-    training seed seeds the perturbations."""
-
-    samples: int = 24
-    horizon_s: float = 1.2
-    knots: int = 6
-    noise: float = 0.5
-    replan_every: int = 2
-    rounds: int = 2
-    shrink: float = 0.5
-    model: str = "nominal"
-    candidates: tuple[str, ...] = ("prior", "rule")
-    timestep_s: float | None = 0.01
-    ensemble: int = 1
-    identify: int = 0
-    episodes: int | None = 4
-    seed: int | None = None
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.candidates, tuple):
-            object.__setattr__(self, "candidates", tuple(self.candidates))
-        if self.episodes is not None and (isinstance(self.episodes, bool) or not isinstance(self.episodes, int)
-                                          or self.episodes < 1):
-            raise UserError(f"planner episodes must be a positive integer or null, got {self.episodes!r}")
-        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0):
-            raise UserError(f"planner seed must be an integer >= 0 or null, got {self.seed!r}")
-        self.config(0)  # PlannerConfig checks the rest
-
-    def config(self, seed: int, nthread: int | None = None) -> PlannerConfig:
-        keep = {f.name for f in fields(PlannerConfig)} - {"seed", "nthread"}
-        return PlannerConfig(**{k: getattr(self, k) for k in keep}, seed=int(self.seed if self.seed is not None else seed),
-                             nthread=nthread)
-
-
-#: ``planner-full``'s defaults: the audit's yardstick, :class:`PlannerConfig`'s (64 plans over 1.2 s
-#: every control step, on the episode's own model, seed 0), scored on the audit's 4 episodes.
+#: ``planner-full``'s defaults, the audit's yardstick: 64 plans over 1.2 s every control step, on
+#: the episode's own model at the robot's step, no policy candidates, seed 0, scored on the audit's
+#: 4 episodes.
 FULL_PLANNER_DEFAULTS: dict[str, Any] = {
-    **{f.name: getattr(PlannerConfig(), f.name) for f in fields(PlannerConfig) if f.name != "nthread"},
-    "episodes": 4}
+    "samples": 64, "horizon_s": 1.2, "knots": 6, "noise": 0.5, "replan_every": 1, "rounds": 1, "shrink": 0.5,
+    "model": "episode", "candidates": (), "timestep_s": None, "ensemble": 1, "identify": 0, "episodes": 4, "seed": 0}
 
 
 class PlannerAgent(Agent):
@@ -309,7 +272,7 @@ class PlannerAgent(Agent):
     def begin(self, session, runner) -> None:
         if self.planner is not None:
             self._picks, self._steps_before = self.picks, self.sim_steps
-        self.planner = Planner(session, runner, self.settings.config(self.seed, self.nthread), self._policies())
+        self.planner = Planner(session, runner, self.settings, self._policies(), seed=self.seed, nthread=self.nthread)
 
     def act(self, session) -> np.ndarray:
         return self.planner.act()

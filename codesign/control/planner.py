@@ -4,14 +4,14 @@ In the style of MuJoCo MPC's predictive sampling. Every ``replan_every`` control
 from each live episode's true current MuJoCo state, candidate target-extension splines over
 ``horizon_s`` are rolled out open loop with ``mujoco.rollout``: the nominal plan (the previous
 best, shifted), Gaussian perturbations of its knots and, optionally, the plans a policy would
-follow (:attr:`PlannerConfig.candidates`: the packaged prior and the rolling rule, each run
+follow (:attr:`PlannerSettings.candidates`: the packaged prior and the rolling rule, each run
 closed loop on the planning model from the current state). Each candidate is scored with the
 task's velocity-tracking reward (Table S3's linear-velocity term, plus its action term); the
 best is followed until the next plan. With ``rounds > 1`` the samples are split into rounds of
 shrinking noise around the round's best so far (as MuJoCo MPC's cross-entropy planner refines
 its elite).
 
-What the planner knows is :attr:`PlannerConfig.model`:
+What the planner knows is :attr:`PlannerSettings.model`:
 
 - ``"episode"`` (the audit's yardstick, ``planner-full``): the episode's own model, with its
   friction, masses, gains, payload and disabled legs;
@@ -32,9 +32,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from codesign.control.base import ControllerSettings
 from codesign.errors import UserError
 
-__all__ = ["PlannerConfig", "Planner", "PLANNER_MODELS", "POLICY_CANDIDATES"]
+__all__ = ["PlannerSettings", "Planner", "PLANNER_MODELS", "POLICY_CANDIDATES"]
 
 PLANNER_MODELS = ("nominal", "episode")
 #: Policies whose own closed-loop plan can join the candidates.
@@ -52,8 +53,11 @@ def _positive(value, what: str) -> None:
 
 
 @dataclass(frozen=True)
-class PlannerConfig:
-    """Predictive-sampling settings.
+class PlannerSettings(ControllerSettings):
+    """Predictive-sampling settings: the ``planner`` controller's, whose defaults these are (24
+    plans over 1.2 s every other control step, in two rounds, on the nominal model with a 10 ms
+    step, the prior's and the rule's plans among the candidates), and ``planner-full``'s, which is
+    a set of other defaults (``codesign.control.controllers.FULL_PLANNER_DEFAULTS``).
 
     Attributes:
       samples: sampled plans per replan, over all rounds (the nominal plan is one of them).
@@ -77,26 +81,34 @@ class PlannerConfig:
         from the state before it with the targets that were sent, and the planner plans on the
         one whose predictions have matched the observed velocities best (errors decay by half
         over about a second). It reads only what it observed; 0: plan on the nominal model.
-      seed: seeds the perturbations.
-      nthread: rollout threads (None: all CPUs).
+      episodes: held-out episodes a body is scored on where the study sets no
+        ``evaluation.episodes`` (None: the default of every controller).
+      seed: seeds the perturbations (None: the seed the planner is given, a trial's training seed).
     """
 
-    samples: int = 64
+    samples: int = 24
     horizon_s: float = 1.2
     knots: int = 6
     noise: float = 0.5
-    replan_every: int = 1
-    rounds: int = 1
+    replan_every: int = 2
+    rounds: int = 2
     shrink: float = 0.5
-    model: str = "episode"
-    candidates: tuple[str, ...] = ()
-    timestep_s: float | None = None
+    model: str = "nominal"
+    candidates: tuple[str, ...] = ("prior", "rule")
+    timestep_s: float | None = 0.01
     ensemble: int = 1
     identify: int = 0
-    seed: int = 0
-    nthread: int | None = None
+    episodes: int | None = 4
+    seed: int | None = None
 
     def __post_init__(self) -> None:
+        if not isinstance(self.candidates, tuple):
+            object.__setattr__(self, "candidates", tuple(self.candidates))
+        if self.episodes is not None and (isinstance(self.episodes, bool) or not isinstance(self.episodes, int)
+                                          or self.episodes < 1):
+            raise UserError(f"planner episodes must be a positive integer or null, got {self.episodes!r}")
+        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0):
+            raise UserError(f"planner seed must be an integer >= 0 or null, got {self.seed!r}")
         _positive_int(self.samples, "samples", 2)
         _positive_int(self.knots, "knots", 2)
         _positive_int(self.replan_every, "replan_every")
@@ -113,8 +125,6 @@ class PlannerConfig:
         for c in self.candidates:
             if c not in POLICY_CANDIDATES:
                 raise UserError(f"planner candidates must be among {', '.join(POLICY_CANDIDATES)}, got {c!r}")
-        if self.nthread is not None:
-            _positive_int(self.nthread, "nthread")
         if self.timestep_s is not None:
             _positive(self.timestep_s, "timestep_s")
         _positive_int(self.ensemble, "ensemble")
@@ -165,13 +175,18 @@ class Planner:
     ``(architecture, params, observation mode)``.
     """
 
-    def __init__(self, session, runner, cfg: PlannerConfig, policies: dict | None = None) -> None:
+    def __init__(self, session, runner, cfg: PlannerSettings, policies: dict | None = None, *, seed: int = 0,
+                 nthread: int | None = None) -> None:
         import mujoco
 
         if not session.keeps_mujoco_state:
             raise UserError("the planner needs a session on the loop backend (EpisodeRunner(backend='loop'))")
         self._mujoco = mujoco
+        if nthread is not None and (isinstance(nthread, bool) or not isinstance(nthread, int) or nthread < 1):
+            raise UserError(f"planner nthread must be an integer >= 1, got {nthread!r}")
         self.session, self.cfg = session, cfg
+        # The settings' own seed, else the one given (a trial's training seed).
+        self.seed = int(cfg.seed if cfg.seed is not None else seed)
         rc = runner.config
         self.n, self.h, self.k_q = runner.n, rc.half_stroke_m, rc.action_scale_m
         self.sub = cfg.substeps(rc.control_dt_s, rc.timestep_s)  # planning-model steps per control period
@@ -179,7 +194,7 @@ class Planner:
         self.alpha_nominal = 0.5 * (rc.filter_alpha[0] + rc.filter_alpha[1])
         self.n_plan = max(2, int(round(cfg.horizon_s / rc.control_dt_s)))
         self.interp = _interp_matrix(self.n_plan, cfg.knots)
-        self.nthread = cfg.nthread or runner.nthread
+        self.nthread = nthread or runner.nthread
         if cfg.model == "episode":
             self.models = [session.episode_model(e) for e in range(session.size)]
         else:
@@ -206,7 +221,7 @@ class Planner:
         self.scratch = [mujoco.MjData(self.models[0]) for _ in range(self.nthread)]  # any member: same sizes
         self.spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         self.v0 = 1 + session.episode_model(0).nq  # FULLPHYSICS layout: time, qpos, qvel, ...
-        self.rng = np.random.default_rng([cfg.seed, 5])
+        self.rng = np.random.default_rng([self.seed, 5])
         self.nominal = np.zeros((session.size, cfg.knots, self.n))
         self.weights = 1.0 / (1.0 + np.arange(self.n_plan))  # nearer steps count more: they are surer
         self.steps = np.arange(self.n_plan)
@@ -235,7 +250,7 @@ class Planner:
         from codesign.sim.tasks import sample_episodes
 
         mujoco = self._mujoco
-        draws = sample_episodes(session.task, self.n, int(self.cfg.seed), range(k), "train")
+        draws = sample_episodes(session.task, self.n, self.seed, range(k), "train")
         draws = dataclasses.replace(draws, disabled=np.zeros_like(draws.disabled))
         made: dict[int, list] = {}
         for m in self.models:

@@ -12,7 +12,6 @@ from codesign.control.base import (
     Agent, Controller, ControllerSettings, Learned, controller_types, evaluate_agent, get_controller, make_controller,
     register_controller,
 )
-from codesign.control.planner import PlannerConfig
 from codesign.errors import UserError
 from codesign.morphology import parse
 from codesign.sim.tasks import default_config
@@ -71,12 +70,9 @@ def test_the_budget_is_counted_and_reported(name):
     assert res.sim_steps == episode_steps + res.planning_sim_steps
     if name.startswith("planner"):
         s = controller.settings
-        cfg = PlannerConfig(samples=s.samples, horizon_s=s.horizon_s, replan_every=s.replan_every,
-                            candidates=s.candidates, timestep_s=s.timestep_s, ensemble=s.ensemble,
-                            model=s.model)
         plans = 2 * -(-30 // s.replan_every)  # episodes x replans (no episode diverged)
         assert not res.diverged.any()
-        assert res.planning_sim_steps == plans * cfg.physics_steps_per_plan(0.04, 0.005)
+        assert res.planning_sim_steps == plans * s.physics_steps_per_plan(0.04, 0.005)
     else:
         assert res.planning_sim_steps == 0
 
