@@ -25,7 +25,8 @@ import provenance
 
 from codesign.results.reader import load, morphology_of, sampled, with_designs
 from codesign.control.io import load_policy
-from codesign.control.base import evaluate_agent, make_controller
+from codesign.control.base import evaluate_agent
+from codesign.control.registry import make_controller
 from codesign.control.pipeline import task_config
 from codesign.control.training import evaluate
 from codesign.results.paths import policy_path

@@ -53,7 +53,8 @@ import time
 import provenance
 
 from codesign.results.reader import load, morphology_of
-from codesign.control.base import evaluate_agent, make_controller
+from codesign.control.base import evaluate_agent
+from codesign.control.registry import make_controller
 from codesign.control.controllers import FULL_PLANNER_DEFAULTS
 from codesign.control.planner import Planner, PlannerSettings
 from codesign.control.pipeline import task_config

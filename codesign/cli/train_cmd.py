@@ -6,7 +6,8 @@ import argparse
 import math
 import sys
 
-from codesign.control.base import DEFAULT_EVAL_EPISODES, controller_types, make_controller
+from codesign.control.base import DEFAULT_EVAL_EPISODES
+from codesign.control.registry import controller_types, make_controller
 from codesign.fileio import strict_json
 
 _TASK_HELP = "flat, leg_failure, payload, terrain or stabilization"
@@ -226,7 +227,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
     if args.controller is not None:
         import time
 
-        from codesign.control.base import evaluate_agent, make_controller
+        from codesign.control.base import evaluate_agent
+        from codesign.control.registry import make_controller
 
         name = "planner-full" if args.controller == "mpc" else args.controller
         settings = {**_overrides(args.mpc, "--mpc"), **_overrides(args.setting, "--setting")}

@@ -7,7 +7,8 @@ import time
 from collections.abc import Mapping
 from typing import Any, Callable, Sequence
 
-from codesign.control.base import evaluate_agent, make_controller
+from codesign.control.base import evaluate_agent
+from codesign.control.registry import make_controller
 from codesign.sim.metrics import METRICS  # per-task metrics every result carries (each with _lo, _hi)
 from codesign.errors import UserError
 from codesign.morphology import Morphology

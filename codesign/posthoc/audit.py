@@ -47,7 +47,8 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from codesign.control.base import Controller, evaluate_agent, make_controller
+from codesign.control.base import Controller, evaluate_agent
+from codesign.control.registry import make_controller
 from codesign.errors import UserError
 from codesign.posthoc.agreement import spearman, theil_sen
 

@@ -28,7 +28,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable
 
-from codesign.control.base import make_controller
+from codesign.control.registry import make_controller
 from codesign.errors import UserError, did_you_mean
 
 __all__ = ["ORDERS", "RescoreSummary", "rescore", "rescore_plan"]
@@ -243,7 +243,7 @@ def _now() -> str:
 
 def _normal(controller: str, text: str) -> str:
     """Recorded settings as the controller reads them now (settings added since take their defaults)."""
-    from codesign.control.base import get_controller
+    from codesign.control.registry import get_controller
 
     cls = get_controller(controller)
     return json.dumps(cls.settings_dict(cls.settings_from(json.loads(text))), sort_keys=True)

@@ -33,7 +33,8 @@ from typing import Any
 import numpy as np
 
 from codesign import __version__
-from codesign.control.base import evaluate_agent, make_controller
+from codesign.control.base import evaluate_agent
+from codesign.control.registry import make_controller
 from codesign.environment import numerical_environment
 from codesign.errors import UserError, did_you_mean
 from codesign.morphology import parse
@@ -42,7 +43,7 @@ from codesign.sim.metrics import mean_interval, rate_interval
 from codesign.sim.tasks import load, sample_episodes
 
 __all__ = ["Protocol", "PROTOCOLS", "protocol", "evaluate_protocol", "summarize_protocol", "retention",
-           "EPISODE_COLUMNS", "run_robot_eval", "EPISODES_FILE", "SUMMARY_FILE", "COSTS_FILE", "SETTINGS_FILE"]
+           "EPISODE_COLUMNS", "run_robot_eval", "headline_table", "HEADLINES", "EPISODES_FILE", "SUMMARY_FILE", "COSTS_FILE", "SETTINGS_FILE"]
 
 EPISODES_FILE = "robot_eval_episodes.parquet"
 SUMMARY_FILE = "robot_eval.parquet"
@@ -219,15 +220,53 @@ def summarize_protocol(rows: Sequence[dict[str, Any]], proto: Protocol) -> list[
     return out
 
 
+#: The paper's headline numbers of its 20-leg robot: (protocol, level, what the row says).
+HEADLINES = (("flat", None, "flat: tracking error at 3 s (m/s)"),
+             ("legs_off", 2, "2 legs disabled: velocity kept"),
+             ("legs_off", 4, "4 legs disabled: velocity kept"),
+             ("payload", 20.0, "20 kg payload: velocity kept"),
+             ("payload", 40.0, "40 kg payload: velocity kept"),
+             ("terrain", 0.10, "obstacles up to 0.10 m: success"),
+             ("terrain_dense", 0.10, "dense obstacles up to 0.10 m: success"),
+             ("push", None, "push: distance to rest (m)"))
+
+
+def headline_table(summary) -> str:
+    """The paper's headline numbers beside ours, as a Markdown table: one row per headline, one
+    column per body and controller (figure and 95% interval), the paper's 20-leg figure first.
+    The passive robot appears only on the push row, where the paper gives its figure."""
+    columns = list(dict.fromkeys(zip(summary["body"], summary["controller"])))
+    head = "| | paper (20 legs) | " + " | ".join(f"{b}, {c}" for b, c in columns) + " |"
+    lines = [head, "|" + "---|" * (len(columns) + 2)]
+    for name, level, text in HEADLINES:
+        rows = summary[(summary["protocol"] == name)
+                       & (summary["level"].isna() if level is None else summary["level"] == float(level))]
+        if rows.empty:
+            continue
+        passive = rows["controller"] == PASSIVE
+        paper = " / ".join(f"{v:.3g}" for v in rows.loc[~passive, "paper"].dropna().unique()) or "-"
+        paper += "".join(f" (passive {v:.3g})" for v in rows.loc[passive, "paper"].dropna().unique())
+        cells = []
+        for body, controller in columns:
+            r = rows[(rows["body"] == body) & (rows["controller"] == controller)]
+            if r.empty or (controller == PASSIVE and name != "push"):
+                cells.append("")
+                continue
+            r = r.iloc[0]
+            cells.append(f"{r['figure']:.3f} [{r['figure_low']:.3f}, {r['figure_high']:.3f}]")
+        if any(cells):
+            lines.append(f"| {text} | {paper} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _same(stored: float, level: Any) -> bool:
     return (level is None and math.isnan(stored)) or (level is not None and stored == float(level))
 
 
 def _write(rows: list[dict[str, Any]], path: Path) -> None:
     import pandas as pd
-    import pyarrow as pa
 
-    write_table(pa.Table.from_pandas(pd.DataFrame(rows), preserve_index=False), path)
+    write_table(pd.DataFrame(rows), path)
 
 
 def _read_rows(path: Path) -> list[dict[str, Any]]:

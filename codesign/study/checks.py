@@ -29,7 +29,8 @@ from pathlib import Path
 from typing import Any
 
 from codesign.config import Context, Raw
-from codesign.control.base import DEFAULT_EVAL_EPISODES, make_controller
+from codesign.control.base import DEFAULT_EVAL_EPISODES
+from codesign.control.registry import make_controller
 from codesign.limits import MEMORY_FRACTION, available_memory_bytes, batch_bytes, exceeds
 
 __all__ = ["check_run_values", "check_option_type", "check_storage_url", "check_output", "check_path_length",
@@ -55,8 +56,9 @@ def check_run_values(spec: Any, ctx: Context) -> None:
     if spec.storage is not None:
         check_storage_url(spec.storage, ctx)
     check_output(spec, ctx)
-    if spec.executor.type == "ray" and spec.executor.address is not None:
-        check_ray_address(spec.executor.address, ctx)
+    address = spec.executor.address
+    if address is not None and (spec.executor.type == "ray" or not address.strip()):
+        check_ray_address(address, ctx)
 
 
 def _limit(ctx: Context, key: str, name: str, value: float) -> None:

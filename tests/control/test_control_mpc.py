@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from codesign.control.base import evaluate_agent, make_controller
+from codesign.control.base import evaluate_agent
+from codesign.control.registry import make_controller
 from codesign.errors import UserError
 from codesign.morphology import parse
 from codesign.sim.runner import EpisodeRunner

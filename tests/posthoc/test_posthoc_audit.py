@@ -176,7 +176,7 @@ def test_rows_made_with_another_planner_get_only_the_planner_redone(tiny_study, 
 
 
 def test_a_specs_audit_section_leaves_the_planner_to_its_defaults_unless_it_sets_it():
-    from codesign.control.base import make_controller
+    from codesign.control.registry import make_controller
     from codesign.study.spec import AuditSpec
 
     cfg = AuditConfig.from_spec(AuditSpec(size=2, tasks=("flat",)))
