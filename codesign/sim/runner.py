@@ -237,7 +237,8 @@ class AgentView:
         if name.startswith("_"):  # not set yet (a copy being made): no forwarding
             raise AttributeError(name)
         if name in self.OBSERVED or (self._true_state and name in self.TRUE_STATE):
-            return getattr(self._session, name)
+            value = getattr(self._session, name)
+            return value.copy() if isinstance(value, np.ndarray) else value  # the session's arrays stay its own
         hint = " (the true state: an agent that needs it sets true_state = True)" if name in self.TRUE_STATE else ""
         raise AttributeError(f"an agent sees no session {name!r}{hint}; it sees "
                              f"{', '.join(('alive',) + self.OBSERVED + (self.TRUE_STATE if self._true_state else ()))}")

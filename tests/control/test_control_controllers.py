@@ -197,3 +197,5 @@ def test_an_agent_sees_observations_and_the_true_state_only_where_it_declares_it
         with pytest.raises(AttributeError, match="an agent sees no session"):
             getattr(seen[True], hidden)
     assert seen[True].mujoco_state(0).ndim == 1 and seen[True].filtered_action(0).shape == (6,)
+    seen[False].commands[:] = 99.0  # a copy: the session's commands stay as drawn
+    assert (seen[False].commands != 99.0).all()
