@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from codesign.fileio import strict_json
-from codesign.results.schema import INTERRUPTED_MESSAGE, TRIAL_STATES, objective_column, objective_key
+from codesign.results.schema import INTERRUPTED_MESSAGE, LEGACY_CONTROLLER, TRIAL_STATES, objective_column, objective_key
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -225,7 +225,7 @@ def _training_summary(ev) -> dict[str, Any] | None:
         return None
     controllers = None
     if "controller" in ev:
-        names = ev["controller"].fillna("cmaes")
+        names = ev["controller"].fillna(LEGACY_CONTROLLER)
         controllers = {str(name): {"rows": int(len(g)), "bodies": int(g["trial"].nunique()),
                                    "core_seconds_median": float(g["core_seconds"].median()),
                                    "core_seconds_max": float(g["core_seconds"].max()),

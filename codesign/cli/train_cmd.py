@@ -6,9 +6,22 @@ import argparse
 import math
 import sys
 
+from codesign.control.base import DEFAULT_EVAL_EPISODES
+from codesign.control.registry import controller_types, make_controller
 from codesign.fileio import strict_json
 
 _TASK_HELP = "flat, leg_failure, payload, terrain or stabilization"
+
+
+class _EpisodesHelp(str):
+    """The help of ``evaluate --episodes``, made from the registered controllers' declared defaults
+    when help is printed (argparse formats it with ``%``), so that building the parser loads no
+    controller module."""
+
+    def __mod__(self, params: object) -> str:
+        own = [f"{make_controller(n).default_episodes()} for {n}" for n in controller_types()
+               if make_controller(n).default_episodes() is not None]
+        return f"episodes (default: the controller's own{', ' if own else ''}{', '.join(own)}; else {DEFAULT_EVAL_EPISODES})"
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -38,7 +51,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                      "planner-full, ...); a learning one learns first (seed --seed); mpc: planner-full")
     e.add_argument("--task", default="flat", help=_TASK_HELP)
     e.add_argument("--episodes", type=int, default=None,
-                   help="episodes (default: the controller's own, e.g. 8 for planner, 4 for planner-full; else 32)")
+                   help=_EpisodesHelp("episodes (default: the controller's own; else 32)"))
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--split", default="eval", choices=["eval", "val"], help="episode stream (default eval)")
     e.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE",
@@ -228,7 +241,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
             raise _controller_failed(name, exc) from exc
         # What the controller took must be what a spec's ``controllers:`` entry would take.
         _check_controller_settings(name, settings)
-        episodes = args.episodes if args.episodes is not None else controller.eval_episodes(32)
+        episodes = controller.eval_episodes(args.episodes)
         check_count("--episodes", episodes, "episodes")
         c0 = time.process_time()
         try:

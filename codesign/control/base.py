@@ -38,8 +38,12 @@ import numpy as np
 from codesign.errors import UserError, did_you_mean
 from codesign.registry import Registry, calling_module
 
-__all__ = ["Controller", "ControllerSettings", "Agent", "Learned", "Resources", "CONTROLLERS", "register_controller",
-           "evaluate_agent", "read_settings", "write_settings"]
+__all__ = ["Controller", "ControllerSettings", "Agent", "Learned", "Resources", "CONTROLLERS", "DEFAULT_EVAL_EPISODES",
+           "register_controller", "evaluate_agent", "read_settings", "write_settings"]
+
+
+#: Held-out episodes a body is scored on where neither the study nor the controller says.
+DEFAULT_EVAL_EPISODES = 32
 
 
 class ControllerSettings:
@@ -64,14 +68,17 @@ class Resources:
 
 
 class Agent(ABC):
-    """What a controller made for one body and one task: it acts in a session.
+    """What a controller made for one body and one task: it acts in a session, of which it is
+    handed a :class:`~codesign.sim.runner.AgentView` (observations and ``targets_to_actions``).
 
     Attributes:
-      backend: the session backend it needs (``"loop"`` where it reads each episode's ``MjData``).
+      backend: the session backend it needs (``"loop"`` where it reads each episode's MuJoCo state).
+      true_state: whether it sees the true state too (a copy of each episode's MuJoCo state, its model).
       sim_steps: physics steps it has simulated itself (planning rollouts), all sessions together.
     """
 
     backend: ClassVar[str] = "batch"
+    true_state: ClassVar[bool] = False
     sim_steps: int = 0
 
     def begin(self, session, runner) -> None:
@@ -150,7 +157,7 @@ class Controller(ABC):
                                 f"settings are {', '.join(names)}")
         hints = {f.name: f.type for f in dataclasses.fields(cls.Settings)}
         fixed = {k: tuple(v) if isinstance(v, list) and "tuple" in str(hints[k]) else v for k, v in data.items()}
-        return cls.Settings(**fixed)
+        return dataclasses.replace(cls.default_config(), **fixed)  # unset keys: this controller's defaults
 
     @staticmethod
     def settings_dict(settings: Any) -> dict[str, Any]:
@@ -161,9 +168,22 @@ class Controller(ABC):
         """CPUs and GPUs one body's run needs (default: one CPU)."""
         return Resources()
 
-    def eval_episodes(self, study_episodes: int) -> int:
-        """Held-out episodes to score a body on (default: the study's)."""
-        return int(study_episodes)
+    def default_episodes(self) -> int | None:
+        """Held-out episodes to score a body on where the study spec sets no ``evaluation.episodes``
+        (None: no default of its own, :data:`DEFAULT_EVAL_EPISODES`)."""
+        return None
+
+    def eval_episodes(self, requested: int | None) -> int:
+        """Held-out episodes to score a body on: ``requested`` (a spec's ``evaluation.episodes``) when
+        given, else :meth:`default_episodes`, else :data:`DEFAULT_EVAL_EPISODES`."""
+        if requested is not None:
+            return int(requested)
+        own = self.default_episodes()
+        return int(own) if own is not None else DEFAULT_EVAL_EPISODES
+
+    def recorded_settings(self) -> dict[str, Any]:
+        """The settings as run, as a result row records them (JSON-ready; default: the settings)."""
+        return self.settings_dict(self.settings)
 
     @abstractmethod
     def learn(self, morphology, task, *, seed: int, sim_steps: int | None = None, nthread: int | None = None,
@@ -220,9 +240,10 @@ def evaluate_agent(agent: Agent, morphology, task, *, episodes: int, seed: int, 
     batch = sample_episodes(task_cfg, morphology.n_legs, seed, range(episodes), split)
     before = agent.sim_steps
     session = runner.start(batch, reward=True)
-    agent.begin(session, runner)
+    view = session.view(agent.true_state)
+    agent.begin(view, runner)
     while not session.done:
-        session.step(agent.act(session))
+        session.step(agent.act(view))
     results = session.results()
     results.planning_sim_steps = int(agent.sim_steps - before)
     results.sim_steps += results.planning_sim_steps

@@ -4,23 +4,24 @@ In the style of MuJoCo MPC's predictive sampling. Every ``replan_every`` control
 from each live episode's true current MuJoCo state, candidate target-extension splines over
 ``horizon_s`` are rolled out open loop with ``mujoco.rollout``: the nominal plan (the previous
 best, shifted), Gaussian perturbations of its knots and, optionally, the plans a policy would
-follow (:attr:`PlannerConfig.candidates`: the packaged prior and the rolling rule, each run
+follow (:attr:`PlannerSettings.candidates`: the packaged prior and the rolling rule, each run
 closed loop on the planning model from the current state). Each candidate is scored with the
 task's velocity-tracking reward (Table S3's linear-velocity term, plus its action term); the
 best is followed until the next plan. With ``rounds > 1`` the samples are split into rounds of
 shrinking noise around the round's best so far (as MuJoCo MPC's cross-entropy planner refines
 its elite).
 
-What the planner knows is :attr:`PlannerConfig.model`:
+What the planner knows is :attr:`PlannerSettings.model`:
 
 - ``"episode"`` (the audit's yardstick, ``planner-full``): the episode's own model, with its
   friction, masses, gains, payload and disabled legs;
 - ``"nominal"`` (``planner``): the episode's world (ground, terrain blocks) with the nominal
   physics and every leg working. It never learns an episode's physics draws or which legs failed.
 
-Both see the true state (no sensor noise or delay) and set the actuator targets they plan (the
-action filter is inverted with the step's coefficient), so their metrics are computed exactly
-as a policy's are. Every physics step they roll out is counted in :attr:`Planner.sim_steps`.
+Both see the true state (no sensor noise or delay; a copy of each episode's MuJoCo state,
+:meth:`~codesign.sim.runner.Session.mujoco_state`) and set the actuator targets they plan (the
+session inverts the action filter, :meth:`~codesign.sim.runner.Session.targets_to_actions`), so
+their metrics are computed exactly as a policy's are. Every physics step they roll out is counted in :attr:`Planner.sim_steps`.
 """
 
 from __future__ import annotations
@@ -31,9 +32,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from codesign.control.base import ControllerSettings
 from codesign.errors import UserError
 
-__all__ = ["PlannerConfig", "Planner", "PLANNER_MODELS", "POLICY_CANDIDATES"]
+__all__ = ["PlannerSettings", "Planner", "PLANNER_MODELS", "POLICY_CANDIDATES"]
 
 PLANNER_MODELS = ("nominal", "episode")
 #: Policies whose own closed-loop plan can join the candidates.
@@ -51,8 +53,11 @@ def _positive(value, what: str) -> None:
 
 
 @dataclass(frozen=True)
-class PlannerConfig:
-    """Predictive-sampling settings.
+class PlannerSettings(ControllerSettings):
+    """Predictive-sampling settings: the ``planner`` controller's, whose defaults these are (24
+    plans over 1.2 s every other control step, in two rounds, on the nominal model with a 10 ms
+    step, the prior's and the rule's plans among the candidates), and ``planner-full``'s, which is
+    a set of other defaults (``codesign.control.controllers.FULL_PLANNER_DEFAULTS``).
 
     Attributes:
       samples: sampled plans per replan, over all rounds (the nominal plan is one of them).
@@ -76,26 +81,34 @@ class PlannerConfig:
         from the state before it with the targets that were sent, and the planner plans on the
         one whose predictions have matched the observed velocities best (errors decay by half
         over about a second). It reads only what it observed; 0: plan on the nominal model.
-      seed: seeds the perturbations.
-      nthread: rollout threads (None: all CPUs).
+      episodes: held-out episodes a body is scored on where the study sets no
+        ``evaluation.episodes`` (None: the default of every controller).
+      seed: seeds the perturbations (None: the seed the planner is given, a trial's training seed).
     """
 
-    samples: int = 64
+    samples: int = 24
     horizon_s: float = 1.2
     knots: int = 6
     noise: float = 0.5
-    replan_every: int = 1
-    rounds: int = 1
+    replan_every: int = 2
+    rounds: int = 2
     shrink: float = 0.5
-    model: str = "episode"
-    candidates: tuple[str, ...] = ()
-    timestep_s: float | None = None
+    model: str = "nominal"
+    candidates: tuple[str, ...] = ("prior", "rule")
+    timestep_s: float | None = 0.01
     ensemble: int = 1
     identify: int = 0
-    seed: int = 0
-    nthread: int | None = None
+    episodes: int | None = 4
+    seed: int | None = None
 
     def __post_init__(self) -> None:
+        if not isinstance(self.candidates, tuple):
+            object.__setattr__(self, "candidates", tuple(self.candidates))
+        if self.episodes is not None and (isinstance(self.episodes, bool) or not isinstance(self.episodes, int)
+                                          or self.episodes < 1):
+            raise UserError(f"planner episodes must be a positive integer or null, got {self.episodes!r}")
+        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0):
+            raise UserError(f"planner seed must be an integer >= 0 or null, got {self.seed!r}")
         _positive_int(self.samples, "samples", 2)
         _positive_int(self.knots, "knots", 2)
         _positive_int(self.replan_every, "replan_every")
@@ -112,8 +125,6 @@ class PlannerConfig:
         for c in self.candidates:
             if c not in POLICY_CANDIDATES:
                 raise UserError(f"planner candidates must be among {', '.join(POLICY_CANDIDATES)}, got {c!r}")
-        if self.nthread is not None:
-            _positive_int(self.nthread, "nthread")
         if self.timestep_s is not None:
             _positive(self.timestep_s, "timestep_s")
         _positive_int(self.ensemble, "ensemble")
@@ -164,16 +175,18 @@ class Planner:
     ``(architecture, params, observation mode)``.
     """
 
-    def __init__(self, session, runner, cfg: PlannerConfig, policies: dict | None = None) -> None:
+    def __init__(self, session, runner, cfg: PlannerSettings, policies: dict | None = None, *, seed: int = 0,
+                 nthread: int | None = None) -> None:
         import mujoco
 
-        if not isinstance(cfg, PlannerConfig) and callable(getattr(cfg, "planner", None)):
-            cfg = cfg.planner()  # an MPCConfig: the audit's planner
-        if not hasattr(session.backend, "datas"):
+        if not session.keeps_mujoco_state:
             raise UserError("the planner needs a session on the loop backend (EpisodeRunner(backend='loop'))")
         self._mujoco = mujoco
+        if nthread is not None and (isinstance(nthread, bool) or not isinstance(nthread, int) or nthread < 1):
+            raise UserError(f"planner nthread must be an integer >= 1, got {nthread!r}")
         self.session, self.cfg = session, cfg
-        backend = session.backend
+        # The settings' own seed, else the one given (a trial's training seed).
+        self.seed = int(cfg.seed if cfg.seed is not None else seed)
         rc = runner.config
         self.n, self.h, self.k_q = runner.n, rc.half_stroke_m, rc.action_scale_m
         self.sub = cfg.substeps(rc.control_dt_s, rc.timestep_s)  # planning-model steps per control period
@@ -181,9 +194,9 @@ class Planner:
         self.alpha_nominal = 0.5 * (rc.filter_alpha[0] + rc.filter_alpha[1])
         self.n_plan = max(2, int(round(cfg.horizon_s / rc.control_dt_s)))
         self.interp = _interp_matrix(self.n_plan, cfg.knots)
-        self.nthread = cfg.nthread or runner.nthread
+        self.nthread = nthread or runner.nthread
         if cfg.model == "episode":
-            self.models = list(backend.models)
+            self.models = [session.episode_model(e) for e in range(session.size)]
         else:
             # Nominal physics in the episode's own world: one compiled model per distinct world.
             self.models = [runner.world_model(session.episodes, e) for e in range(session.size)]
@@ -207,9 +220,8 @@ class Planner:
         self.forget = 0.5 ** (rc.control_dt_s / 1.0)
         self.scratch = [mujoco.MjData(self.models[0]) for _ in range(self.nthread)]  # any member: same sizes
         self.spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        self.nstate = mujoco.mj_stateSize(backend.models[0], self.spec)
-        self.v0 = 1 + backend.models[0].nq  # FULLPHYSICS layout: time, qpos, qvel, ...
-        self.rng = np.random.default_rng([cfg.seed, 5])
+        self.v0 = 1 + session.episode_model(0).nq  # FULLPHYSICS layout: time, qpos, qvel, ...
+        self.rng = np.random.default_rng([self.seed, 5])
         self.nominal = np.zeros((session.size, cfg.knots, self.n))
         self.weights = 1.0 / (1.0 + np.arange(self.n_plan))  # nearer steps count more: they are surer
         self.steps = np.arange(self.n_plan)
@@ -238,7 +250,7 @@ class Planner:
         from codesign.sim.tasks import sample_episodes
 
         mujoco = self._mujoco
-        draws = sample_episodes(session.episodes.task, self.n, int(self.cfg.seed), range(k), "train")
+        draws = sample_episodes(session.task, self.n, self.seed, range(k), "train")
         draws = dataclasses.replace(draws, disabled=np.zeros_like(draws.disabled))
         made: dict[int, list] = {}
         for m in self.models:
@@ -276,9 +288,9 @@ class Planner:
             mujoco.mj_setState(m, d, state, self.spec)
             mujoco.mj_forward(m, d)
         features = FeatureMap(observation)
-        a_prev = np.repeat(session.a_prev[e:e + 1], c, axis=0)
-        a_filt = np.repeat(session.a_filt[e:e + 1], c, axis=0)
-        command = np.repeat(session.episodes.command_mps[e:e + 1], c, axis=0)
+        a_prev = np.repeat(session.previous_action(e)[None], c, axis=0)
+        a_filt = np.repeat(session.filtered_action(e)[None], c, axis=0)
+        command = np.repeat(session.commands[e:e + 1], c, axis=0)
         dirs = session.dirs
         out = np.zeros((c, self.n_plan, n))
         for j in range(self.n_plan):
@@ -314,7 +326,7 @@ class Planner:
         states, _ = rollout.rollout(members * s, self.scratch, state[None], ctrl)
         self.sim_steps += s * k * self.n_plan * self.sub
         v = states[:, :, self.v0:self.v0 + 3].reshape(s * k, self.n_plan, self.sub, 3).mean(axis=2)
-        cmd = self.session.episodes.command_mps[e]
+        cmd = self.session.commands[e]
         err2 = (v[..., 0] - cmd[0]) ** 2 + (v[..., 1] - cmd[1]) ** 2 + 0.1 * v[..., 2] ** 2
         act = plans / self.h
         over = ((act - np.clip(act, -0.5, 0.5)) ** 2).sum(axis=2)
@@ -331,10 +343,8 @@ class Planner:
         return np.stack([np.interp(t, self.steps, plan[:, j], right=plan[-1, j]) for j in range(self.n)], axis=1)
 
     def _replan(self, e: int) -> None:
-        mujoco, cfg, h, n = self._mujoco, self.cfg, self.h, self.n
-        backend = self.session.backend
-        state = np.empty(self.nstate)
-        mujoco.mj_getState(backend.models[e], backend.datas[e], state, self.spec)
+        cfg, h, n = self.cfg, self.h, self.n
+        state = self.session.mujoco_state(e)
         extra = self._policy_plans(e, state) if cfg.candidates else []
         if self.made[e] == 0 and extra:
             self.nominal[e] = self._knots_of(extra[0], 0)  # warm start: the first policy's plan
@@ -366,19 +376,17 @@ class Planner:
         """Score every physics hypothesis on the period just simulated and plan on the best so far."""
         from mujoco import rollout
 
-        mujoco, backend = self._mujoco, self.session.backend
-        state = np.empty(self.nstate)
-        mujoco.mj_getState(backend.models[e], backend.datas[e], state, self.spec)
+        state = self.session.mujoco_state(e)
         before = self.last_state[e]
         self.last_state[e] = state
         if before is None:
             return
         members = self.hypotheses[e]
-        ctrl = np.repeat(np.asarray(backend.ctrl[e], dtype=float)[None, None], self.sub, axis=1)
+        ctrl = np.repeat(self.session.targets_sent(e)[None, None], self.sub, axis=1)
         ctrl = np.repeat(ctrl, len(members), axis=0)
         pred, _ = rollout.rollout(members, self.scratch, before[None], ctrl)
         self.sim_steps += len(members) * self.sub
-        nv = backend.models[e].nv
+        nv = self.session.episode_model(e).nv
         err = ((pred[:, -1, self.v0:self.v0 + nv] - state[self.v0:self.v0 + nv]) ** 2).sum(axis=1)
         self.fit_error[e] = self.forget * self.fit_error[e] + np.where(np.isfinite(err), err, 1e12)
         self.models[e] = members[int(np.argmin(self.fit_error[e]))]
@@ -404,10 +412,7 @@ class Planner:
 
     def action(self, targets: np.ndarray) -> np.ndarray:
         """(B, n) actions in [-1, 1] that make the filtered command reach ``targets`` this step."""
-        session = self.session
-        alpha = session.alpha[:, session.k:session.k + 1]
-        a_filt = (targets + session.offsets) / self.k_q
-        return np.clip((a_filt - (1.0 - alpha) * session.a_filt) / alpha, -1.0, 1.0)
+        return self.session.targets_to_actions(targets)
 
     def act(self) -> np.ndarray:
         return self.action(self.targets())

@@ -14,7 +14,6 @@ import pytest
 from codesign.control.base import Agent, Controller, ControllerSettings, Learned, evaluate_agent, register_controller
 from codesign.control.registry import CONTROLLERS, controller_types, get_controller, make_controller
 from codesign.control.controllers import PolicyAgent
-from codesign.control.planner import PlannerConfig
 from codesign.errors import UserError
 from codesign.morphology import parse
 from codesign.plugins import load_plugins
@@ -79,12 +78,9 @@ def test_the_budget_is_counted_and_reported(name):
     assert res.sim_steps == episode_steps + res.planning_sim_steps
     if controller.name in ("planner", "planner-full"):
         s = controller.settings
-        cfg = PlannerConfig(samples=s.samples, horizon_s=s.horizon_s, replan_every=s.replan_every,
-                            candidates=s.candidates, timestep_s=s.timestep_s, ensemble=s.ensemble,
-                            model=s.model)
         plans = 2 * -(-30 // s.replan_every)  # episodes x replans (no episode diverged)
         assert not res.diverged.any()
-        assert res.planning_sim_steps == plans * cfg.physics_steps_per_plan(0.04, 0.005)
+        assert res.planning_sim_steps == plans * s.physics_steps_per_plan(0.04, 0.005)
     else:
         assert res.planning_sim_steps == 0
 
@@ -149,12 +145,14 @@ def test_a_controller_from_outside_the_package_registers_like_the_built_ins():
 def test_planner_full_is_the_audit_planner():
     # The yardstick's defaults are the audit's (64 plans over 1.2 s, 6 knots, every step, the
     # episode's own model, seed 0), so calibration compares against the stored audit rows.
-    from codesign.control.mpc import MPCConfig
+    from codesign.control.controllers import PlannerSettings
 
     s = get_controller("planner-full").default_config()
-    m = MPCConfig()
-    assert (s.samples, s.horizon_s, s.knots, s.noise, s.replan_every, s.model, s.candidates, s.seed) == (
-        m.samples, m.horizon_s, m.knots, m.noise, 1, "episode", (), 0)
+    assert (s.samples, s.horizon_s, s.knots, s.noise, s.replan_every, s.rounds, s.model, s.candidates, s.timestep_s,
+            s.episodes, s.seed) == (64, 1.2, 6, 0.5, 1, 1, "episode", (), None, 4, 0)
+    # One settings class serves both planners; planner-full is a set of defaults, which unset keys take.
+    assert type(s) is type(get_controller("planner").default_config()) is PlannerSettings
+    assert make_controller("planner-full", {"samples": 8}).settings == s.__class__(**{**vars(s), "samples": 8})
     with pytest.raises(UserError, match="planner-full plans on the episode's model"):
         make_controller("planner-full", {"model": "nominal"})
 
@@ -168,3 +166,36 @@ def test_the_planner_beats_the_prior_on_a_body_the_prior_fails_on():
     res = evaluate_agent(planner.learn(cube, task, seed=0).agent, cube, task, episodes=2, seed=1)
     assert np.mean(prior.tracking_error_mps) > 0.7
     assert np.mean(res.tracking_error_mps) < np.mean(prior.tracking_error_mps) - 0.05
+
+
+def test_an_agent_sees_observations_and_the_true_state_only_where_it_declares_it():
+    from codesign.control.base import Agent, evaluate_agent
+
+    seen = {}
+
+    class Peek(Agent):
+        backend = "loop"
+
+        def act(self, session):
+            seen[type(self).true_state] = session
+            obs = session.observe()
+            assert obs.leg_pos.shape == (session.size, session.n) and len(session.alive) == session.size
+            return session.targets_to_actions(np.zeros((session.size, session.n)))
+
+        def save(self, path):
+            return path
+
+    class PeekTrue(Peek):
+        true_state = True
+
+    task = default_config("flat").replace(duration_s=0.2, metric_start_s=0.1)
+    for agent in (Peek(), PeekTrue()):
+        evaluate_agent(agent, parse("octahedron"), task, episodes=1, seed=0, nthread=1)
+    with pytest.raises(AttributeError, match="true_state = True"):
+        seen[False].mujoco_state(0)
+    for hidden in ("backend", "a_filt", "alpha", "offsets", "step"):
+        with pytest.raises(AttributeError, match="an agent sees no session"):
+            getattr(seen[True], hidden)
+    assert seen[True].mujoco_state(0).ndim == 1 and seen[True].filtered_action(0).shape == (6,)
+    seen[False].commands[:] = 99.0  # a copy: the session's commands stay as drawn
+    assert (seen[False].commands != 99.0).all()

@@ -86,7 +86,7 @@ def test_a_spec_with_several_controllers_round_trips_through_spec_yaml(tmp_path)
 
 @pytest.mark.parametrize("body, message", [
     ("controllers: [{type: planer}]\n",
-     "t.yaml: controllers[0].type: a registered controller type, one of cmaes, prior, rule, planner, planner-full "
+     "t.yaml: controllers[0].type: a registered controller type, one of cmaes, prior, rule, planner, planner-full, passive "
      "(did you mean 'planner'?), got 'planer'"),
     ("controllers: [{type: planner, samples: 1}]\n",
      "t.yaml: controllers[0]: valid settings, got planner samples must be an integer >= 2, got 1"),
@@ -131,6 +131,20 @@ def test_a_study_scores_every_body_under_every_controller(tmp_path):
     assert len(load(spec.output_dir, ALL)[1]) == len(evals)
     meta = json.loads((spec.output_dir / "meta.json").read_text())
     assert meta["spec_hash"] == spec.design_hash()
+
+
+def test_evaluation_episodes_is_what_every_controller_is_scored_on_and_each_row_records_its_count(tmp_path):
+    # The spec sets it: the planner's own default (4) gives way.
+    spec = load_spec(write_spec(tmp_path, BODY))
+    run_study(spec, FakeEvaluator(), progress=False)
+    evals = pd.read_parquet(spec.output_dir / "evaluations.parquet")
+    assert len(evals) and (evals.episodes == 8).all()
+    # The spec says nothing: each controller its own default, cmaes the default of every controller.
+    quiet = load_spec(write_spec(tmp_path, BODY.replace("evaluation: {episodes: 8}\n", ""), name="q", output="quiet"))
+    assert quiet.evaluation.episodes is None and quiet.to_dict()["evaluation"]["episodes"] is None
+    run_study(quiet, FakeEvaluator(), progress=False)
+    evals = pd.read_parquet(quiet.output_dir / "evaluations.parquet")
+    assert evals.groupby("controller").episodes.unique().apply(list).to_dict() == {"cmaes": [32], "plan": [4]}
 
 
 def test_tables_without_a_controller_column_are_cmaes_rows(tmp_path):

@@ -20,6 +20,7 @@ from codesign.analysis.stats import MIN_GROUP_SAMPLES, Binning, _binned, study_b
 from codesign.analysis.style import FORMATS
 from codesign.errors import UserError
 from codesign.results.reader import SYMMETRIC_GENERATORS, load, load_learning_curves, morphology_of, sampled, with_designs
+from codesign.results.schema import LEGACY_CONTROLLER
 
 #: File stem of each figure :func:`write_all` can draw, with the paper figure it follows.
 FIGURES: dict[str, str] = {
@@ -121,7 +122,7 @@ def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None =
     trials, evaluations = load(results_dir, controller)
     curves = load_learning_curves(results_dir)
     if curves is not None and "controller" in curves and len(evaluations):
-        curves = curves[curves["controller"].fillna("cmaes") == str(evaluations["controller"].iloc[0])]
+        curves = curves[curves["controller"].fillna(LEGACY_CONTROLLER) == str(evaluations["controller"].iloc[0])]
     out = Path(output) if output is not None else Path(results_dir) / "figures"
     report = FiguresReport()
     done = _complete(trials)
