@@ -32,6 +32,13 @@ from typing import Annotated, Any, Literal, Union, get_args, get_origin, get_typ
 import yaml
 
 from codesign.errors import SpecError, did_you_mean
+from codesign.errors import UserError
+from codesign.limits import LIMITS
+from pydantic import TypeAdapter
+from pydantic import ValidationError
+from pydantic_core import PydanticCustomError
+from pydantic_core import core_schema
+import stat
 
 __all__ = ["Check", "Context", "YAMLRefusal", "LOADER_ONLY", "NOTHING", "Raw", "RelativeContext", "SEED_MAX", "SECTION_CONFIG", "build", "check_seed",
            "expected", "invalid", "load_yaml_text", "read_yaml", "section", "show", "thaw", "to_plain", "unknown_key",
@@ -118,7 +125,6 @@ def section(cls: type) -> type:
 def invalid(expected: str, key: str = "", value: Any = NOTHING) -> Exception:
     """The error a validator raises: what was ``expected`` at ``key`` below the value being validated
     (``""``: the value itself), and the ``value`` to show (default: the input there)."""
-    from pydantic_core import PydanticCustomError
 
     return PydanticCustomError("codesign", "{expected}", {"expected": expected, "key": key, "value": value})
 
@@ -134,7 +140,6 @@ class Check:
     describe: Callable[[], str] | None = None
 
     def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> Any:
-        from pydantic_core import core_schema
 
         def run(value: Any) -> Any:
             if value is not None:
@@ -195,7 +200,6 @@ class _Loader(yaml.SafeLoader):
     _depth = 0
 
     def compose_node(self, parent: Any, index: Any) -> Any:
-        from codesign.limits import LIMITS
 
         self._depth += 1
         try:
@@ -247,7 +251,6 @@ _Loader.add_constructor(_AMBIGUOUS_TAG, _refuse_ambiguous)
 
 def _check_expanded_size(root: Any) -> None:
     """Refuse a document with more nodes than the limit once aliases are expanded, or a recursive alias."""
-    from codesign.limits import LIMITS
 
     lim = LIMITS["yaml_nodes"]
     top = lim.value
@@ -293,9 +296,7 @@ def load_yaml_text(text: str) -> Any:
 
 def read_yaml(path: Path, ctx: Context) -> Any:
     """Parse one YAML file; syntax errors name the line."""
-    import stat
 
-    from codesign.limits import LIMITS
 
     lim = LIMITS["file_bytes"]
     try:
@@ -325,7 +326,6 @@ def read_yaml(path: Path, ctx: Context) -> Any:
 
 
 def _file_kind(path: Path) -> str:
-    import stat
 
     mode = os.stat(path).st_mode
     return "folder" if stat.S_ISDIR(mode) else "FIFO" if stat.S_ISFIFO(mode) else "device" if \
@@ -348,7 +348,6 @@ def yaml_fields(cls: type) -> list[dataclasses.Field]:
 
 @functools.lru_cache(maxsize=None)
 def _adapter(tp: Any) -> Any:
-    from pydantic import TypeAdapter
 
     return TypeAdapter(tp)
 
@@ -413,7 +412,6 @@ def unknown_key(key: Any, names: list[str]) -> tuple[str, Raw]:
 def build(cls: type, data: Any, path: str, ctx: Context, **extra: Any) -> Any:
     """An instance of section ``cls`` from the mapping ``data`` (``extra``: loader-filled fields),
     frozen; a one-line SpecError naming ``path`` and the key when ``data`` does not validate."""
-    from pydantic import ValidationError
 
     if isinstance(data, Mapping):
         names = [f.name for f in yaml_fields(cls)]
@@ -605,8 +603,6 @@ def read_value(key: str, text: str, flag: str = "--set") -> Any:
     """One command-line ``KEY=VALUE``'s VALUE read as YAML, or a one-line
     :class:`~codesign.errors.SpecError` naming ``flag`` and ``key``: a form YAML 1.1 and 1.2 read
     differently, text YAML cannot parse, or text of which YAML would silently drop a part."""
-    from codesign.errors import SpecError
-
     typed = text.strip()
     if typed[:1] not in ("'", '"') and _DROPPED.search(typed):
         raise SpecError(f"{flag} {key}: a value YAML reads as typed (a '#' starts a comment, '&' an anchor, '!' a "
@@ -623,7 +619,6 @@ def parse_assignments(items, flag: str = "--set") -> dict[str, Any]:
     """``KEY=VALUE`` strings (VALUE read as YAML) as a dict; a malformed one raises a one-line
     :class:`~codesign.errors.UserError` naming ``flag``. The one parser behind every command-line
     ``KEY=VALUE`` option (dotted spec keys go through :func:`codesign.study.spec.apply_overrides`)."""
-    from codesign.errors import UserError
 
     out: dict[str, Any] = {}
     for item in items:

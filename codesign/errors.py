@@ -5,13 +5,13 @@ without a traceback; everything else is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
+import difflib
 
 __all__ = ["UserError", "MorphologyError", "SpecError", "did_you_mean"]
 
 
 def did_you_mean(value: object, choices) -> str:
     """``" (did you mean 'x'?)"`` for the choice closest to ``value``, or ``""`` when none is close."""
-    import difflib
 
     if not isinstance(value, str):
         return ""

@@ -14,6 +14,7 @@ import os
 import tempfile
 from pathlib import Path
 from typing import Iterator
+from codesign.errors import UserError
 
 __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "check_output_file", "strict_json"]
 
@@ -59,7 +60,6 @@ def check_output_file(path: str | Path, flag: str = "--output") -> Path:
     """A file a user named for writing: its folder must exist (a command creates no folders the user did
     not ask for: a typo in ``-o /nonexistent/dir/x.mp4`` is an error, not a new tree) and it must not be a
     folder. A one-line :class:`~codesign.errors.UserError` otherwise."""
-    from codesign.errors import UserError
 
     path = Path(path)
     parent = path.parent

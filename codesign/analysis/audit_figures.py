@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from codesign.fileio import atomic_path
 
 __all__ = ["audit_figure", "eta_figure", "calibration_figure", "write_audit_figures"]
 
@@ -28,7 +29,6 @@ def _save(fig, path: str | os.PathLike, layout: bool = True) -> Path:
     """Write ``fig`` atomically (the format from the suffix) and close it (``layout``: tight first)."""
     import matplotlib.pyplot as plt
 
-    from codesign.fileio import atomic_path
 
     if layout:
         fig.tight_layout()
@@ -168,7 +168,6 @@ def calibration_figure(bodies: pd.DataFrame, path: str | os.PathLike, name: str 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from codesign.fileio import atomic_path
 
     legs = sorted(set(bodies.n_legs.astype(int)))
     fig, axes = plt.subplots(1, len(legs), figsize=(3.6 * len(legs), 3.4), sharey=True, squeeze=False)

@@ -44,6 +44,8 @@ import pandas as pd
 
 from codesign.errors import UserError
 from codesign.results.schema import LEGACY_CONTROLLER
+import json
+import warnings
 
 #: The two controllers the conclusion table compares by default: the study's trained policy and the planner.
 DEFAULT_CONTROLLERS = (LEGACY_CONTROLLER, "planner")
@@ -75,7 +77,6 @@ def episode_rows(evaluations: pd.DataFrame, metric: str = "tracking_error_mps",
     in the study's evaluation stream, ``metric``): from the
     ``per_episode`` record of rows that keep one, else from ``replayed`` (``episodes.parquet``:
     the row's controller's stored artefact replayed on the same episodes, ``codesign episodes``)."""
-    import json
 
     out = []
     columns = ["trial", "task", "n_legs", "eta", "episode", metric]
@@ -99,7 +100,6 @@ def mixed_effect(episodes: pd.DataFrame, metric: str, a: int, b: int, eta: float
                  confidence: float = 0.95) -> dict:
     """The ``a -> b`` legs effect at ``eta`` from ``metric ~ cubic(eta) x C(n_legs) + (1 | body)`` on
     episode-level rows (statsmodels MixedLM, REML): estimate, interval (normal), bodies."""
-    import warnings
 
     import patsy
     import statsmodels.api as sm

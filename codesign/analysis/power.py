@@ -28,6 +28,7 @@ import pandas as pd
 
 from codesign.analysis.stats import ALPHA, Binning, min_p_value, redundancy_tests
 from codesign.errors import UserError
+import yaml
 
 __all__ = ["EXACT_MAX", "POWER", "MAX_PER_GROUP", "noether_n", "mc_power", "sample_size", "power_table",
            "quota_section"]
@@ -179,7 +180,6 @@ def quota_section(table: pd.DataFrame, binning: Binning, *, eta_range: Sequence[
     cell inside ``eta_range`` has ``power``: ``per_bin`` is the largest ``n_per_group`` among those
     cells. Returns the text, that ``per_bin`` (None when no cell could be sized) and notes on the
     cells left out (no estimate, or out of reach)."""
-    import yaml
 
     try:
         lo, hi = (float(v) for v in eta_range)

@@ -28,6 +28,9 @@ from codesign.results.schema import TRIAL_STATES
 from codesign.sim.metrics import METRICS
 from codesign.errors import UserError
 from codesign.results.schema import objective_column, objective_key
+from codesign.control.render import opengl_available
+from codesign.fileio import atomic_write_text
+from codesign.posthoc.render import render_trial
 
 __all__ = ["build_report", "write_report"]
 
@@ -237,8 +240,6 @@ def _audit(results_dir: Path) -> str | None:
 
 def _videos(results_dir: Path, trials: pd.DataFrame, spec: dict, tmp: Path, fps: int, size: tuple[int, int],
             progress: Callable[[str], None] | None) -> str:
-    from codesign.posthoc.render import render_trial
-    from codesign.control.render import opengl_available
     from codesign.results.paths import policy_path
 
     ranked, obj = _ranked(trials, spec)
@@ -331,7 +332,6 @@ def _anchor(title: str) -> str:
 
 def write_report(results_dir: str | os.PathLike, output: str | os.PathLike, **options) -> Path:
     """Write :func:`build_report` to ``output`` (``.html``) atomically."""
-    from codesign.fileio import atomic_write_text
 
     out = Path(output)
     if out.suffix.lower() not in (".html", ".htm"):

@@ -18,6 +18,8 @@ import argparse
 import time
 
 from codesign.fileio import strict_json
+from codesign.errors import UserError
+import numpy as np
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -35,7 +37,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def baseline_eta(directions, force_limits, lattice, chunk: int = 64):
     """The paper's eta, straightforwardly: every direction, every leg, einsum."""
-    import numpy as np
 
     out = np.empty(len(directions))
     for s in range(0, len(directions), chunk):
@@ -46,9 +47,7 @@ def baseline_eta(directions, force_limits, lattice, chunk: int = 64):
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
 
-    from codesign.errors import UserError
     from codesign.isotropy import direction_lattice, dynamic_isotropy_batch
 
     if args.model is not None:
@@ -105,7 +104,6 @@ def random_configurations(mi, n: int, seed: int, keyframe: str | None = None):
     """(n, nq) configurations: each limited hinge or slide joint uniform in its range, unlimited
     ones within +-0.5 (rad or m) of the start; the base and ball joints stay at the start."""
     import mujoco
-    import numpy as np
 
     m = mi.model
     start = mi.configuration(keyframe)
@@ -129,7 +127,6 @@ def random_configurations(mi, n: int, seed: int, keyframe: str | None = None):
 def baseline_model_eta(mi, qs, n_directions: int):
     """eta (sampled, exact) one configuration at a time, written the straightforward way."""
     import mujoco
-    import numpy as np
 
     from codesign.isotropy import ActuationModel, isotropy
 
@@ -160,9 +157,7 @@ def baseline_model_eta(mi, qs, n_directions: int):
 
 
 def run_model(args: argparse.Namespace) -> int:
-    import numpy as np
 
-    from codesign.errors import UserError
     from codesign.sim.model_isotropy import ModelIsotropy
 
     if args.repeat < 1:

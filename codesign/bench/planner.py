@@ -14,6 +14,10 @@ import argparse
 import time
 
 from codesign.fileio import strict_json
+from codesign.config import parse_assignments
+from codesign.control.base import evaluate_agent
+from codesign.errors import UserError
+from codesign.sim.tasks import default_config
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -27,7 +31,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run(name: str, settings: dict, morph, task, episodes: int, seed: int) -> dict:
-    from codesign.control.base import evaluate_agent
     from codesign.control.registry import make_controller
 
     controller = make_controller(name, settings)
@@ -42,10 +45,7 @@ def _run(name: str, settings: dict, morph, task, episodes: int, seed: int) -> di
 
 
 def run(args: argparse.Namespace) -> int:
-    from codesign.config import parse_assignments
-    from codesign.errors import UserError
     from codesign.morphology import parse
-    from codesign.sim.tasks import default_config
 
     if args.episodes < 1:
         raise UserError(f"--episodes must be >= 1, got {args.episodes}")

@@ -16,6 +16,7 @@ import time
 import numpy as np
 
 from codesign.errors import UserError
+from codesign.sim.tasks import sample_episodes
 
 __all__ = ["train_ppo", "ppo_policy", "observation_vector"]
 
@@ -39,7 +40,6 @@ def _make_env(runner, task, n_envs: int, seed: int):
     import gymnasium as gym
     from stable_baselines3.common.vec_env import VecEnv
 
-    from codesign.sim.tasks import sample_episodes
 
     n = runner.n
 

@@ -18,6 +18,10 @@ import argparse
 import math
 
 from codesign.fileio import strict_json
+from codesign.config import parse_assignments
+from codesign.control.policy import SharedLegPolicy
+from codesign.errors import UserError
+import numpy as np
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -39,7 +43,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _variant(text: str) -> tuple[str, dict]:
-    from codesign.config import parse_assignments
 
     if text in ("study", "current"):
         return text, {}
@@ -48,7 +51,6 @@ def _variant(text: str) -> tuple[str, dict]:
 
 def failing_bodies(trials, evaluations, task: str, size: int, eta: tuple[float, float], fails_above: float) -> list[int]:
     """Trial numbers: per leg count, ``size`` bodies spread over eta among those the study failed on."""
-    import numpy as np
 
     ev = evaluations[(evaluations["task"] == task).fillna(False).to_numpy(dtype=bool)]
     ev = ev[(ev["tracking_error_mps"] > fails_above) & (ev["eta"] >= eta[0]) & (ev["eta"] <= eta[1])]
@@ -60,12 +62,9 @@ def failing_bodies(trials, evaluations, task: str, size: int, eta: tuple[float, 
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
 
     from codesign.control.pipeline import task_config
-    from codesign.control.policy import SharedLegPolicy
     from codesign.control.training import TrainConfig, evaluate, start_params, train
-    from codesign.errors import UserError
     from codesign.results.reader import load, morphology_of
     from codesign.sim.runner import EpisodeRunner
     from codesign.study.spec import load_spec

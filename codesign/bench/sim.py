@@ -13,6 +13,10 @@ import argparse
 import time
 
 from codesign.fileio import strict_json
+from codesign.errors import UserError
+from codesign.sim.scripted import roll_toward_command
+from codesign.sim.tasks import default_config, sample_episodes
+import os
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -26,15 +30,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import os
 
     import mujoco
 
-    from codesign.errors import UserError
     from codesign.morphology import parse
     from codesign.sim.runner import EpisodeRunner
-    from codesign.sim.scripted import roll_toward_command
-    from codesign.sim.tasks import default_config, sample_episodes
 
     raw_episodes = args.episodes if args.raw_episodes is None else args.raw_episodes
     if args.episodes < 1 or raw_episodes < 1 or args.repeat < 1:

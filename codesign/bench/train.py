@@ -17,6 +17,12 @@ import math
 import time
 
 from codesign.fileio import strict_json
+from codesign.bench.ppo import ppo_policy
+from codesign.bench.ppo import train_ppo
+from codesign.control.policy import SharedLegPolicy
+from codesign.errors import UserError
+from codesign.sim.scripted import passive
+from codesign.sim.tasks import sample_episodes, task_names
 
 EVAL_OVERRIDES = {
     "payload": {"payload_kg": (20.0, 20.0)},
@@ -36,13 +42,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from codesign.control.pipeline import task_config
-    from codesign.control.policy import SharedLegPolicy
     from codesign.control.training import TrainConfig, evaluate, rule_params, start_params, train
-    from codesign.errors import UserError
     from codesign.morphology import parse
     from codesign.sim.runner import EpisodeRunner
-    from codesign.sim.scripted import passive
-    from codesign.sim.tasks import sample_episodes, task_names
 
     morph = parse(args.spec)
     tasks = [t.strip() for t in args.tasks.split(",") if t.strip()]
@@ -76,7 +78,6 @@ def run(args: argparse.Namespace) -> int:
         if not args.json:
             print(_line(row), flush=True)
     if args.ppo:
-        from codesign.bench.ppo import train_ppo
 
         t0 = time.perf_counter()
         cfg = task_config("flat")
@@ -101,8 +102,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def evaluate_ppo(runner, task, model, episodes: int, seed: int) -> dict:
-    from codesign.bench.ppo import ppo_policy
-    from codesign.sim.tasks import sample_episodes
 
     t0 = time.perf_counter()
     batch = sample_episodes(task, runner.n, seed, range(episodes), "eval")

@@ -7,6 +7,9 @@ import argparse
 import json
 
 from codesign.fileio import strict_json
+from codesign.errors import UserError
+from pathlib import Path
+import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -76,8 +79,6 @@ def _text(name: str, df) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
-    from pathlib import Path
 
     import pandas as pd
 
@@ -100,7 +101,6 @@ def run(args: argparse.Namespace) -> int:
     for name in names:
         mine = evaluations[evaluations["controller"] == name]
         if mine.empty and len(evaluations):
-            from codesign.errors import UserError
 
             raise UserError(f"{args.results_dir}: no rows of controller {name!r}; it has {', '.join(controllers(evaluations))}")
         per[name] = analyze(trials, mine.reset_index(drop=True), metrics=args.metrics,

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from codesign.errors import UserError
+from codesign.sim.metrics import METRICS
+from pathlib import Path
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -29,7 +32,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _legs(text: str | None) -> tuple[int, ...] | None:
-    from codesign.errors import UserError
 
     if text is None:
         return None
@@ -42,8 +44,6 @@ def _legs(text: str | None) -> tuple[int, ...] | None:
 def _compare(args: argparse.Namespace) -> int:
     from codesign.posthoc.calibration import compare_controllers
     from codesign.results.reader import ALL, load
-    from codesign.errors import UserError
-    from codesign.sim.metrics import METRICS
 
     names = [n.strip() for n in args.compare.split(",")]
     if len(names) != 2 or not all(names) or names[0] == names[1]:
@@ -60,7 +60,6 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
 
     if args.compare is not None:
         return _compare(args)

@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+from codesign.config import check_seed
+from codesign.errors import UserError
+from codesign.limits import check_count
 
 # bench target -> (module under codesign.bench, help)
 TARGETS = {
@@ -32,9 +35,6 @@ _SIZES = {"episodes": ("--episodes", "episodes"), "raw_episodes": ("--raw-episod
 
 
 def run(args: argparse.Namespace) -> int:
-    from codesign.config import check_seed
-    from codesign.errors import UserError
-    from codesign.limits import check_count
 
     for attr, (flag, limit) in _SIZES.items():
         if getattr(args, attr, None) is not None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import sys
+from codesign.config import parse_assignments
+from pathlib import Path
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -17,12 +19,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
 
     from codesign.analysis.audit_figures import calibration_figure
     from codesign.posthoc.calibration import calibrate, calibration_table
     from codesign.results.store import write_table
-    from codesign.config import parse_assignments
 
     import pyarrow as pa
 

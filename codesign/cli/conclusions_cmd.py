@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+from codesign.errors import UserError
+from codesign.fileio import atomic_write_text
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -23,8 +25,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from codesign.analysis.conclusions import conclusions, markdown
-    from codesign.errors import UserError
-    from codesign.fileio import atomic_write_text
 
     pair = tuple(c.strip() for c in args.controllers.split(","))
     if len(pair) != 2 or not all(pair):

@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from codesign.errors import UserError
+from wsgiref.simple_server import WSGIRequestHandler, WSGIServer, make_server as wsgi_server
+import yaml
 
 HOST = "127.0.0.1"
 
@@ -26,9 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def study_storage(directory: Path) -> tuple[object, str]:
     """The Optuna storage of the study in ``directory`` and the study's name."""
-    import yaml
 
-    from codesign.errors import UserError
     from codesign.results.store import SPEC_FILE
     from codesign.study.storage import JOURNAL_FILE
 
@@ -59,9 +60,7 @@ def study_storage(directory: Path) -> tuple[object, str]:
 
 def make_server(storage: object, port: int):
     """A WSGI server for optuna-dashboard on ``HOST:port`` (not started)."""
-    from wsgiref.simple_server import WSGIRequestHandler, WSGIServer, make_server as wsgi_server
 
-    from codesign.errors import UserError
 
     try:
         import optuna_dashboard
@@ -83,7 +82,6 @@ def make_server(storage: object, port: int):
 
 
 def run(args: argparse.Namespace) -> int:
-    from codesign.errors import UserError
 
     directory = Path(args.directory)
     storage, name = study_storage(directory)

@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from codesign.fileio import strict_json
+from codesign.posthoc.episodes import replay_episodes
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -21,7 +22,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from codesign.posthoc.episodes import replay_episodes
 
     summary = replay_episodes(args.results, args.controller, tasks=tuple(args.task) if args.task else None,
                               limit=args.limit, progress=lambda m: print(m, file=sys.stderr, flush=True))

@@ -4,6 +4,9 @@ isotropy-gallery MODEL... -o OUT``: the paper's Fig. 2 for any robots."""
 from __future__ import annotations
 
 import argparse
+from codesign.errors import UserError
+from pathlib import Path
+import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -31,12 +34,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
 
     from codesign.analysis.figures import FIGURES, write_all
     from codesign.results.reader import fake_notice
     from codesign.analysis.style import FORMATS
-    from codesign.errors import UserError
 
     if args.directions < 2:
         raise UserError(f"--directions must be >= 2, got {args.directions}")
@@ -50,7 +51,6 @@ def run(args: argparse.Namespace) -> int:
     fake = fake_notice(args.results_dir)
     if fake:
         print(f"codesign figures: warning: {fake}", file=sys.stderr)
-    from pathlib import Path
 
     from codesign.results.reader import ALL, controllers, default_controller, load
 
@@ -73,7 +73,6 @@ GALLERY = "isotropy-gallery"
 
 def _gallery(args: argparse.Namespace) -> int:
     from codesign.analysis.figures import GalleryEntry, isotropy_gallery
-    from codesign.errors import UserError
     from codesign.sim.model_isotropy import is_model_source
 
     models = args.targets[1:]

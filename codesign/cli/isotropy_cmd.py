@@ -8,6 +8,14 @@ import math
 from pathlib import Path
 
 from codesign.fileio import strict_json
+from codesign.control.render import record_episode
+from codesign.errors import UserError
+from codesign.fileio import check_output_file
+from codesign.limits import check_count
+from codesign.limits import check_limit
+import numpy as np
+import sys
+import time
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -54,14 +62,12 @@ def _shipped() -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from codesign.errors import UserError
     from codesign.isotropy import surrogate_report
     from codesign.morphology import parse
     from codesign.sim.model_isotropy import is_model_source
 
     if args.directions < 2:
         raise UserError(f"--directions must be >= 2, got {args.directions}")
-    from codesign.limits import check_limit
 
     check_limit("directions", args.directions, "--directions")
     model_only = [flag for flag, v in (("--keyframe", args.keyframe), ("--qpos", args.qpos), ("--base", args.base),
@@ -119,9 +125,7 @@ def _undefined_directions(doc: dict) -> dict:
 
 
 def _load_npy(path: str, flag: str):
-    import numpy as np
 
-    from codesign.errors import UserError
 
     try:
         array = np.load(path, allow_pickle=False)
@@ -136,7 +140,6 @@ def _load_npy(path: str, flag: str):
 
 
 def _run_model(args: argparse.Namespace) -> int:
-    from codesign.errors import UserError
     from codesign.sim.model_isotropy import ModelIsotropy
 
     base = None if args.base is None else ([] if args.base == ["none"] else args.base)
@@ -159,7 +162,6 @@ def _run_model(args: argparse.Namespace) -> int:
     r = mi.report(q, args.directions)
     doc = {"model": args.spec, "keyframe": args.keyframe, **r.to_dict()}
     if args.check:
-        import numpy as np
 
         from codesign.sim.model_isotropy import forward_dynamics_columns
 
@@ -190,9 +192,6 @@ def _run_model(args: argparse.Namespace) -> int:
 
 
 def _check_outputs(args: argparse.Namespace, out: Path) -> None:
-    from codesign.errors import UserError
-    from codesign.fileio import check_output_file
-    from codesign.limits import check_count
 
     check_count("--instants", args.instants, "frames")
     # The table's and the figure's folders must exist: a command creates no folder the user did not name.
@@ -210,10 +209,7 @@ def _check_outputs(args: argparse.Namespace, out: Path) -> None:
 
 
 def _run_episode(args: argparse.Namespace, model_only: list[str]) -> int:
-    import sys
 
-    from codesign.control.render import record_episode
-    from codesign.errors import UserError
     from codesign.sim.model_isotropy import ModelIsotropy
 
     stray = [f for f in model_only if f not in ("--output", "--figure", "--timestep")]
@@ -233,9 +229,7 @@ def _run_episode(args: argparse.Namespace, model_only: list[str]) -> int:
 
 def _run_trajectory(args: argparse.Namespace, mi, q, dt: float, out: Path) -> int:
     """eta along configurations q (T, nq) taken every dt seconds: Parquet at ``out``, optional figure."""
-    import time
 
-    import numpy as np
     import pyarrow as pa
 
     from codesign.isotropy import direction_lattice

@@ -12,6 +12,7 @@ import argparse
 import contextlib
 import errno
 import importlib
+import logging
 import os
 import re
 import sys
@@ -96,7 +97,6 @@ def _os_error_line(exc: OSError) -> str | None:
 def _stderr_log(level: str):
     """codesign's log records at ``level`` and up on stderr, undone on return, so ``main`` can be
     called in-process (tests, notebooks) without changing anyone's logging for good."""
-    import logging
 
     handler = logging.StreamHandler(sys.stderr)
     handler.setLevel(getattr(logging, level.upper()))

@@ -5,6 +5,10 @@ from __future__ import annotations
 import argparse
 
 from codesign.fileio import strict_json
+from codesign.errors import UserError
+from codesign.fileio import atomic_write_text
+from codesign.fileio import check_output_file
+from pathlib import Path
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -18,10 +22,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
 
-    from codesign.errors import UserError
-    from codesign.fileio import atomic_write_text
     from codesign.morphology import parse
     from codesign.sim.robot import geometry_report, to_xml
 
@@ -30,7 +31,6 @@ def run(args: argparse.Namespace) -> int:
         out = Path(args.output)
         if out.suffix.lower() != ".xml":
             raise UserError(f"--output: expected a .xml file, got {args.output}")
-        from codesign.fileio import check_output_file
 
         check_output_file(out)
         atomic_write_text(out, to_xml(morph))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from codesign.errors import UserError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -32,7 +33,6 @@ def run(args: argparse.Namespace) -> int:
     from codesign.analysis import figures
     from codesign.analysis.stats import PLATEAU_SLOPE_PER_LEG, plateau_onset, symmetric_isotropy
     from codesign.analysis.style import output_paths
-    from codesign.errors import UserError
 
     if args.directions < 2:
         raise UserError(f"--directions must be >= 2, got {args.directions}")

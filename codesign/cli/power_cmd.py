@@ -5,6 +5,11 @@ from __future__ import annotations
 import argparse
 
 from codesign.fileio import strict_json
+from codesign.errors import UserError
+from codesign.fileio import atomic_write_text
+from pathlib import Path
+import json
+import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -37,16 +42,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import json
-    import sys
-    from pathlib import Path
 
     import pandas as pd
 
     from codesign.analysis import load, sampled, with_designs
     from codesign.analysis.power import power_table, quota_section
     from codesign.analysis.stats import Binning, binning_note, study_binning
-    from codesign.errors import UserError
     from codesign.results.reader import fake_notice
 
     for name, v in (("--sims", args.sims), ("--max-n", args.max_n)):
@@ -77,7 +78,6 @@ def run(args: argparse.Namespace) -> int:
     if args.write_quotas:
         quota_text, per_bin, _ = quota_section(table, binning, eta_range=args.eta_range, power=args.power)
         if args.output:
-            from codesign.fileio import atomic_write_text
 
             atomic_write_text(Path(args.output), quota_text)
     if args.json:

@@ -10,6 +10,12 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from codesign.config import check_seed
+from codesign.control.render import check_output, render_episode
+from codesign.errors import UserError
+from codesign.fileio import check_output_file
+from codesign.limits import check_count
+from codesign.posthoc.render import render_trial
 
 _TASK_HELP = "flat, leg_failure, payload, terrain or stabilization"
 
@@ -35,7 +41,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _size(text: str) -> tuple[int, int]:
-    from codesign.errors import UserError
 
     w, sep, h = text.lower().partition("x")
     try:
@@ -51,7 +56,6 @@ _MAX_SIDE = 7680
 
 
 def _bounded(size: tuple[int, int], text: str) -> tuple[int, int]:
-    from codesign.errors import UserError
 
     if not all(16 <= v <= _MAX_SIDE for v in size):
         raise UserError(f"--size: width and height in [16, {_MAX_SIDE}] pixels, got {text!r}")
@@ -63,11 +67,6 @@ def _note(msg: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from codesign.config import check_seed
-    from codesign.control.render import check_output, render_episode
-    from codesign.errors import UserError
-    from codesign.fileio import check_output_file
-    from codesign.limits import check_count
 
     check_count("--frames", args.frames, "frames")
     check_count("--episode", args.episode, "episodes", minimum=0)
@@ -84,7 +83,6 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.policy:
         raise UserError("--policy and --trial exclude each other: --trial uses the policy the study stored")
-    from codesign.posthoc.render import render_trial
 
     shown = render_trial(Path(args.spec), args.trial, args.output, task=args.task, seed=args.seed,
                          episode=args.episode, frames=args.frames, fps=args.fps, size=size, warn=_note)

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from codesign.cli.render_cmd import _size
+from codesign.errors import UserError
+from codesign.fileio import check_output_file
+from pathlib import Path
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -24,15 +28,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
 
     from codesign.analysis.report import write_report
-    from codesign.cli.render_cmd import _size
-    from codesign.errors import UserError
 
     if Path(args.output).suffix.lower() not in (".html", ".htm"):
         raise UserError(f"--output: expected an .html file, got {args.output}")
-    from codesign.fileio import check_output_file
 
     check_output_file(args.output)
     if args.n_directions < 2:

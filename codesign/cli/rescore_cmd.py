@@ -7,6 +7,9 @@ import sys
 from pathlib import Path
 
 from codesign.fileio import strict_json
+from codesign.config import Context
+from codesign.config import parse_assignments
+from codesign.errors import UserError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -27,15 +30,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from codesign.config import parse_assignments
-    from codesign.errors import UserError
     from codesign.posthoc.rescore import rescore
 
     if args.workers < 1:
         raise UserError(f"--workers: a positive integer, got {args.workers}")
     executor = None
     if args.workers > 1 or args.address is not None:
-        from codesign.config import Context
         from codesign.plugins import load_plugins
         from codesign.study.checks import check_ray_address
         from codesign.study.evaluators import SimEvaluator

@@ -15,6 +15,7 @@ import signal
 import sys
 import threading
 from pathlib import Path
+import yaml
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -35,7 +36,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import yaml
 
     from codesign.study.evaluators import make_evaluator
     from codesign.study.progress import format_duration

@@ -10,6 +10,10 @@ from typing import Any
 
 from codesign.fileio import strict_json
 from codesign.results.schema import INTERRUPTED_MESSAGE, LEGACY_CONTROLLER, TRIAL_STATES, objective_column, objective_key
+from codesign.config import Context
+from codesign.config import build
+from codesign.errors import UserError
+import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -32,7 +36,6 @@ def _driver_state(directory: Path) -> str:
 
 def _journal_counts(directory: Path, name: str, problems: list[str]) -> dict[str, int] | None:
     """Live counts from the default journal (the tables may be a few seconds behind)."""
-    from codesign.errors import UserError
     from codesign.results.folder import journal_trials
     from codesign.results.schema import ATTR_INTERRUPTED
 
@@ -60,7 +63,6 @@ def _pareto_size(values) -> int:
 def _quota_fill(df, quotas: Any, ctx) -> dict[str, Any]:
     """Quota slots taken per leg count and bin, counted by the driver's own rules (:class:`Pruning`)
     over the COMPLETE and RUNNING trials, the reference designs left out as the driver leaves them."""
-    from codesign.config import build
     from codesign.study.pruning import Pruning
     from codesign.study.spec import PruneSpec
 
@@ -146,8 +148,6 @@ def _tables_written(meta: dict[str, Any], trials) -> str | None:
 def summarise(directory: Path) -> dict[str, Any]:
     """The folder's summary; ``problems`` lists one line per damaged file that could not be worked
     around, ``notes`` the ones read from the journal instead (see :mod:`codesign.results.folder`)."""
-    from codesign.config import Context
-    from codesign.errors import UserError
     from codesign.results.folder import read_meta, read_spec
     from codesign.results.reader import ALL, load
     from codesign.results.store import SPEC_FILE, TRIALS_FILE
@@ -339,7 +339,6 @@ def _print(s: dict[str, Any]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
 
     summary = summarise(Path(args.directory))
     if args.json:

@@ -9,6 +9,18 @@ import sys
 from codesign.control.base import DEFAULT_EVAL_EPISODES
 from codesign.control.registry import controller_types, make_controller
 from codesign.fileio import strict_json
+from codesign.config import Context, spec_error, validate
+from codesign.config import check_seed
+from codesign.config import parse_assignments
+from codesign.control.base import evaluate_agent
+from codesign.control.prior import load_prior_policy
+from codesign.errors import UserError
+from codesign.limits import check_count
+from codesign.sim.metrics import METRICS
+from pathlib import Path
+from pydantic import ValidationError
+import logging
+import time
 
 _TASK_HELP = "flat, leg_failure, payload, terrain or stabilization"
 
@@ -80,7 +92,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _overrides(items: list[str], flag: str = "--set") -> dict:
-    from codesign.config import parse_assignments
 
     return parse_assignments(items, flag)
 
@@ -91,7 +102,6 @@ def _stderr(msg: str) -> None:
 
 def _summary_table(summary: dict) -> str:
     lines = []
-    from codesign.sim.metrics import METRICS
 
     for key in METRICS:
         v = summary.get(key, math.nan)
@@ -114,8 +124,6 @@ def _train_config(args: argparse.Namespace, defaults: dict | None = None, **fixe
 
 
 def _check_seed(flag: str, value: int | None) -> None:
-    from codesign.config import check_seed
-    from codesign.errors import UserError
 
     if value is not None:
         want = check_seed(value)
@@ -126,11 +134,8 @@ def _check_seed(flag: str, value: int | None) -> None:
 def _check_controller_settings(name: str, settings: dict) -> None:
     """``--setting`` values validated against the controller's settings as a spec's ``controllers:``
     entry is (types, ranges, unknown keys), so the same value gets the same one line."""
-    from pathlib import Path
 
-    from pydantic import ValidationError
 
-    from codesign.config import Context, spec_error, validate
     from codesign.study.spec import ControllerSpec
 
     data = {"type": name, **settings}
@@ -143,7 +148,6 @@ def _check_controller_settings(name: str, settings: dict) -> None:
 
 def _controller_failed(name: str, exc: Exception) -> Exception:
     """One line naming the controller whose code raised (``--log-level debug`` prints the traceback)."""
-    from codesign.errors import UserError
 
     first = (str(exc).strip().splitlines() or [""])[0]
     return UserError(f"controller {name!r} failed: {type(exc).__name__}: {first} "
@@ -154,7 +158,6 @@ def run_train(args: argparse.Namespace) -> int:
     from codesign.control.io import morphology_fingerprint, save_policy
     from codesign.control.pipeline import task_config
     from codesign.control.training import evaluate, train
-    from codesign.limits import check_count
     from codesign.morphology import parse
 
     _check_seed("--seed", args.seed)
@@ -214,8 +217,6 @@ def run_train(args: argparse.Namespace) -> int:
 def run_evaluate(args: argparse.Namespace) -> int:
     from codesign.control.pipeline import task_config
     from codesign.control.training import evaluate
-    from codesign.errors import UserError
-    from codesign.limits import check_count
     from codesign.morphology import parse
 
     _check_seed("--seed", args.seed)
@@ -225,9 +226,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     task = task_config(args.task, _overrides(args.set))
     extra: dict = {}
     if args.controller is not None:
-        import time
 
-        from codesign.control.base import evaluate_agent
         from codesign.control.registry import make_controller
 
         name = "planner-full" if args.controller == "mpc" else args.controller
@@ -261,7 +260,6 @@ def run_evaluate(args: argparse.Namespace) -> int:
     else:
         episodes = args.episodes if args.episodes is not None else 32
         from codesign.control.io import check_policy, load_policy
-        from codesign.control.prior import load_prior_policy
 
         if args.policy == "prior":
             saved = load_prior_policy("proprio")
@@ -292,11 +290,9 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
 def _pool(args: argparse.Namespace):
     """(training bodies, validation bodies): search-space draws (validation ones from other seeds) and Thomson layouts."""
-    import logging
 
     import optuna
 
-    from codesign.errors import UserError
     from codesign.morphology import thomson
     from codesign.study.search_space import load_search_space
     from codesign.study.spec import derive_seed
@@ -337,7 +333,6 @@ def _pool(args: argparse.Namespace):
 def run_train_prior(args: argparse.Namespace) -> int:
     from codesign.control.io import save_policy
     from codesign.control.training import train_prior
-    from codesign.errors import UserError
 
     train_bodies, val_bodies = _pool(args)
     # The prior's budget is its generation count; no wall-clock cap unless asked (--train max_wall_s=S).
@@ -371,7 +366,6 @@ def run_train_prior(args: argparse.Namespace) -> int:
 
 
 def _leg_counts(text: str) -> list[int]:
-    from codesign.errors import UserError
 
     try:
         if "-" in text:

@@ -37,6 +37,9 @@ import numpy as np
 
 from codesign.errors import UserError, did_you_mean
 from codesign.registry import Registry, calling_module
+from codesign import __version__
+from codesign.fileio import atomic_write_bytes
+from codesign.sim.tasks import default_config, sample_episodes
 
 __all__ = ["Controller", "ControllerSettings", "Agent", "Learned", "Resources", "CONTROLLERS", "DEFAULT_EVAL_EPISODES",
            "register_controller", "evaluate_agent", "read_settings", "write_settings"]
@@ -230,7 +233,6 @@ def evaluate_agent(agent: Agent, morphology, task, *, episodes: int, seed: int, 
     step: the episodes' own and the agent's planning rollouts (``planning_sim_steps``).
     """
     from codesign.sim.runner import EpisodeRunner
-    from codesign.sim.tasks import default_config, sample_episodes
 
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise UserError(f"episodes must be a positive integer, got {episodes!r}")
@@ -252,8 +254,6 @@ def evaluate_agent(agent: Agent, morphology, task, *, episodes: int, seed: int, 
 
 def write_settings(path: str | Path, controller: str, settings: Any, extra: dict[str, Any] | None = None) -> Path:
     """An agent artefact that is only settings: ``{"controller", "settings", ...}`` as JSON, atomically."""
-    from codesign import __version__
-    from codesign.fileio import atomic_write_bytes
 
     path = Path(path)
     if path.suffix != ".json":

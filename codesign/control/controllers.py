@@ -28,6 +28,7 @@ from codesign.control.policy import OBSERVATIONS, FeatureMap, SharedLegPolicy
 from codesign.control.training import ADAPT, FITNESS, TRAIN_COMMANDS, TrainConfig, rule_params
 from codesign.config import Check, check_seed
 from codesign.errors import UserError
+from codesign.control.prior import load_prior_policy
 
 __all__ = ["LEGACY_CONTROLLER", "PolicyAgent", "PlannerAgent", "PlannerSettings", "FULL_PLANNER_DEFAULTS", "PriorSettings",
            "CMAESSettings", "CMAESController", "PriorController", "RuleController", "PlannerController", "FullPlannerController",
@@ -77,7 +78,6 @@ class PolicyAgent(Agent):
 
 
 def _prior_policy(observation: str = "proprio") -> tuple[SharedLegPolicy, np.ndarray]:
-    from codesign.control.prior import load_prior_policy
 
     saved = load_prior_policy(observation)
     if saved is None:

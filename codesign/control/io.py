@@ -22,6 +22,7 @@ from codesign.control.policy import SharedLegPolicy
 from codesign.errors import UserError
 from codesign.fileio import atomic_write_bytes
 from codesign.morphology import Morphology
+from codesign import __version__
 
 __all__ = ["FEATURE_VERSION", "SavedPolicy", "save_policy", "load_policy", "check_policy", "morphology_fingerprint"]
 
@@ -53,7 +54,6 @@ class SavedPolicy:
 def save_policy(path: str | Path, params: np.ndarray, hidden: tuple[int, ...], meta: dict[str, Any],
                 branch: int = 0) -> Path:
     """Write atomically (temp file, then rename)."""
-    from codesign import __version__
 
     path = Path(path)
     if path.suffix != ".npz":

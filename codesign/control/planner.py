@@ -34,6 +34,10 @@ import numpy as np
 
 from codesign.control.base import ControllerSettings
 from codesign.errors import UserError
+from codesign.control.policy import FeatureMap
+from codesign.sim.reward import CONTACT_N
+from codesign.sim.tasks import sample_episodes
+import dataclasses
 
 __all__ = ["PlannerSettings", "Planner", "PLANNER_MODELS", "POLICY_CANDIDATES"]
 
@@ -244,10 +248,8 @@ class Planner:
     def _ensembles(self, runner, session, k: int) -> list[list]:
         """Per episode: its nominal planning model and ``k`` copies with physics drawn from the task's
         randomisation (the planner's own ``train``-stream draws, legs all working)."""
-        import dataclasses
 
         from codesign.sim.randomization import apply_physics_draws
-        from codesign.sim.tasks import sample_episodes
 
         mujoco = self._mujoco
         draws = sample_episodes(session.task, self.n, self.seed, range(k), "train")
@@ -270,8 +272,6 @@ class Planner:
         """The (n_plan, n) targets each candidate policy sets, run closed loop on the planning model
         from ``state`` (noise-free observations, the nominal action-filter coefficient). The
         candidates step together, one ``MjData`` each, so the policy is evaluated once per step."""
-        from codesign.control.policy import FeatureMap
-        from codesign.sim.reward import CONTACT_N
         from codesign.sim.robot import quat_to_mat
         from codesign.sim.runner import Observation
 

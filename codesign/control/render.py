@@ -20,6 +20,9 @@ import numpy as np
 
 from codesign.errors import UserError
 from codesign.fileio import atomic_path
+from codesign.control.prior import load_prior_policy
+from codesign.sim.scripted import passive
+from codesign.sim.tasks import sample_episodes
 
 __all__ = ["SUFFIXES", "PRIOR", "RecordedEpisode", "record_episode", "render_episode", "render_frames", "opengl_available", "check_output"]
 
@@ -138,7 +141,6 @@ def _load(policy_path: str | Path):
     from codesign.control.io import load_policy
 
     if str(policy_path) == PRIOR and not Path(policy_path).exists():
-        from codesign.control.prior import load_prior_policy
 
         saved = load_prior_policy("proprio")
         if saved is None:
@@ -169,8 +171,6 @@ def record_episode(spec, *, policy_path: str | Path | None = None, task: str = "
     from codesign.control.training import population_policy
     from codesign.morphology import Morphology, parse
     from codesign.sim.runner import EpisodeRunner
-    from codesign.sim.scripted import passive
-    from codesign.sim.tasks import sample_episodes
 
     morph = spec if isinstance(spec, Morphology) else parse(spec)
     config = task_config(task, task_overrides)

@@ -40,6 +40,7 @@ from codesign.errors import UserError, did_you_mean
 from codesign.morphology import Morphology
 from codesign.sim.config import RobotConfig
 from codesign.sim.tasks import TaskConfig, default_config, sample_episodes, task_definition
+from codesign.control.prior import load_prior
 
 __all__ = ["TrainConfig", "TrainResult", "train", "train_prior", "evaluate", "population_policy", "FITNESS",
            "ADAPT", "score", "rule_params", "start_params", "steps_per_generation",
@@ -335,7 +336,6 @@ def start_params(arch: SharedLegPolicy, cfg: TrainConfig, init_params=None) -> t
     # A branch starts silent, with input weights drawn from the training seed.
     branch_rng = np.random.default_rng(cfg.seed)
     if cfg.warm_start:
-        from codesign.control.prior import load_prior
 
         prior = load_prior(arch, cfg.observation, rng=branch_rng)
         if prior is not None:

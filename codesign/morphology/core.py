@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from codesign.errors import MorphologyError
+from codesign.limits import LIMITS
 
 __all__ = ["Morphology", "DEFAULT_FORCE_LIMIT_N", "MIN_LEGS", "check_leg_limit"]
 
@@ -165,7 +166,6 @@ class Morphology:
 
 def check_leg_limit(n: int, what: str) -> None:
     """Refuse a leg count over the limit before any (n, n) pairwise array is made (thomson:100000 asks for 224 GiB)."""
-    from codesign.limits import LIMITS
 
     lim = LIMITS["legs"]
     if n > lim.value:

@@ -19,6 +19,7 @@ import numpy as np
 from codesign.errors import MorphologyError
 from codesign.fileio import atomic_path, atomic_write_text
 from codesign.morphology.core import DEFAULT_FORCE_LIMIT_N, Morphology, check_leg_limit
+from codesign.limits import LIMITS
 
 __all__ = ["load", "save", "FORMATS"]
 
@@ -44,7 +45,6 @@ def load(path: str | Path) -> Morphology:
         raise MorphologyError(f"{path}: unsupported file type {suffix or '(none)'}; expected one of {', '.join(FORMATS)}")
     if not path.is_file():
         raise MorphologyError(f"{path}: no such file")
-    from codesign.limits import LIMITS
 
     size_limit = LIMITS["file_bytes"]
     try:

@@ -51,6 +51,10 @@ from codesign.control.base import Controller, evaluate_agent
 from codesign.control.registry import make_controller
 from codesign.errors import UserError
 from codesign.posthoc.agreement import spearman, theil_sen
+from codesign.control.policy import SharedLegPolicy
+from codesign.control.prior import load_prior
+import dataclasses
+import json
 
 __all__ = ["AUDIT_FILE", "SUMMARY_FILE", "AuditConfig", "select_panel", "run_audit", "summarize_audit", "write_audit"]
 
@@ -102,7 +106,6 @@ class AuditConfig:
     @classmethod
     def from_spec(cls, section) -> "AuditConfig":
         """From a study spec's ``audit:`` section (:class:`~codesign.study.spec.AuditSpec`, the same fields)."""
-        import dataclasses
 
         return cls.given(**dataclasses.asdict(section))
 
@@ -168,8 +171,6 @@ def _run_audit(results_dir: Path, config: AuditConfig | None, progress: Callable
     from codesign.results.reader import load, morphology_of, sampled, with_designs
     from codesign.control.io import load_policy
     from codesign.control.pipeline import task_config
-    from codesign.control.prior import load_prior
-    from codesign.control.policy import SharedLegPolicy
     from codesign.control.training import evaluate, train
     from codesign.results.paths import policy_path
     from codesign.results.store import write_table
@@ -340,7 +341,6 @@ def write_audit(results_dir: str | os.PathLike, config: AuditConfig | None = Non
 def _check_controller(root: Path) -> None:
     """The audit retrains and re-runs the prior with this installation's controller; it must be the
     one that scored the study (folders from before the record are taken as they are)."""
-    import json
 
     from codesign.results.folder import read_meta
     from codesign.study.evaluators import controller_fingerprint

@@ -28,6 +28,7 @@ import pandas as pd
 
 from codesign.errors import UserError
 from codesign.posthoc.agreement import spearman, theil_sen
+from codesign.control.base import evaluate_agent
 
 __all__ = ["calibrate", "calibration_table", "compare_controllers", "CALIBRATION_COLUMNS"]
 
@@ -57,7 +58,6 @@ def calibrate(results_dir: str | os.PathLike, controller: str = "planner", *, na
 def _calibrate(results_dir: Path, controller: str, name: str | None, settings: dict[str, Any] | None,
                progress: Callable[[str], None] | None) -> pd.DataFrame:
     from codesign.results.reader import load, morphology_of
-    from codesign.control.base import evaluate_agent
     from codesign.control.registry import make_controller
     from codesign.control.pipeline import task_config
     from codesign.results.store import write_table

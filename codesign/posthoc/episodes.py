@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Callable
 
 from codesign.errors import UserError, did_you_mean
+from codesign.control.base import evaluate_agent
 
 __all__ = ["ReplaySummary", "replay_episodes", "replay_plan", "MATCH_RTOL"]
 
@@ -93,7 +94,6 @@ def _replay(root: Path, controller, tasks, limit, progress) -> ReplaySummary:
     import pyarrow as pa
 
     from codesign.results.reader import morphology_of
-    from codesign.control.base import evaluate_agent
     from codesign.control.registry import get_controller
     from codesign.control.pipeline import per_episode_record, task_config
     from codesign.results.paths import policy_path

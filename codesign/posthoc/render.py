@@ -13,6 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from codesign.errors import UserError
+from codesign.control.render import render_episode
+from codesign.sim.tasks import task_names
+import numpy as np
 
 __all__ = ["ReplayedTrial", "trial_policy", "trial_morphology", "trial_eval_seed", "render_trial"]
 
@@ -57,7 +60,6 @@ def trial_policy(results_dir: Path, trial: int, task: str | None) -> tuple[Path,
 
 def trial_morphology(results_dir: Path, trial: int, meta: dict):
     """The morphology of a study trial: its ``trials.parquet`` row (force limits included), else its policy's meta."""
-    import numpy as np
 
     from codesign.morphology import Morphology
     from codesign.results.store import TRIALS_FILE
@@ -117,7 +119,6 @@ def _task_overrides(meta: dict, task: str) -> dict | None:
     # Study-wide overrides are keyed by task; a single training run's are the task's own.
     if isinstance(over.get(task), dict):
         return over[task]
-    from codesign.sim.tasks import task_names
 
     return None if any(k in task_names() for k in over) else over
 
@@ -128,7 +129,6 @@ def render_trial(results_dir: str | os.PathLike, trial: int, output: str | os.Pa
     (default: the study's first task with one); ``render`` goes to
     :func:`~codesign.control.render.render_episode` (``episode``, ``frames``, ``fps``, ``size``)."""
     from codesign.control.io import load_policy
-    from codesign.control.render import render_episode
 
     results_dir = Path(results_dir)
     policy, task = trial_policy(results_dir, int(trial), task)

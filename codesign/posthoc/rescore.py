@@ -30,6 +30,8 @@ from typing import Any, Callable
 
 from codesign.control.registry import make_controller
 from codesign.errors import UserError, did_you_mean
+from codesign.environment import environment_id, numerical_environment, resume_note, worker_note
+import numpy as np
 
 __all__ = ["ORDERS", "RescoreSummary", "rescore", "rescore_plan"]
 
@@ -59,7 +61,6 @@ def rescore_plan(results_dir: str | Path, controller: str, *, name: str | None =
     """What :func:`rescore` would do: (spec, entry, per-trial list of (trial row, study rows to
     score)), only the (trial, task) pairs without a row of ``name``, the trials in ``order``
     (module docs)."""
-    import numpy as np
     import pandas as pd
 
     from codesign.results.reader import ALL, load
@@ -141,7 +142,6 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     import pyarrow.parquet as pq
 
     from codesign.results.reader import morphology_of
-    from codesign.environment import environment_id, numerical_environment, resume_note, worker_note
     from codesign.results.store import (
         EVALUATIONS_FILE, RESCORED_FILE, conform, evaluation_rows, merge_rescored, write_meta, write_table,
     )

@@ -17,6 +17,9 @@ from pathlib import Path
 from typing import Any, Callable
 
 from codesign.errors import UserError
+from codesign.config import Context, read_yaml
+from datetime import datetime
+import yaml
 
 __all__ = ["JOURNAL_FILE", "META_FILE", "SPEC_FILE", "check_journal", "journal_problem", "read_meta", "read_spec",
            "journal_trials", "tables_from_journal", "refuse_outside_links", "refuse_non_files"]
@@ -80,7 +83,6 @@ def record_problem(line: bytes) -> str | None:
 
 
 def _iso(value: Any) -> bool:
-    from datetime import datetime
 
     if not isinstance(value, str):
         return False
@@ -143,9 +145,7 @@ def read_meta(directory: str | Path) -> dict[str, Any]:
 
 def read_spec(directory: str | Path) -> dict[str, Any]:
     """The resolved spec (spec.yaml) of a results folder as plain data; missing or damaged: a UserError."""
-    import yaml
 
-    from codesign.config import Context, read_yaml
 
     path = Path(directory) / SPEC_FILE
     if not path.is_file():

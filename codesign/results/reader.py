@@ -52,6 +52,7 @@ import pandas as pd
 from codesign.errors import UserError, did_you_mean
 from codesign.results.schema import EPISODES_FILE, LEGACY_CONTROLLER, SURROGATE_COLUMNS, TRIAL_STATES
 from codesign.sim.metrics import METRICS
+import logging
 
 __all__ = [
     "STATES", "TRIALS_FILE", "EVALUATIONS_FILE", "LEARNING_CURVES_FILE", "TRIALS_DTYPES", "EVALUATIONS_DTYPES",
@@ -286,7 +287,6 @@ def load(results_dir: str | os.PathLike, controller: str | None = None,
 
 
 def _warn(text: str) -> None:
-    import logging
 
     logging.getLogger("codesign").warning("%s", text)
 

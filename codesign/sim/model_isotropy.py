@@ -40,6 +40,7 @@ from codesign.errors import UserError, did_you_mean
 from codesign.isotropy.actuation import ActuationModel
 from codesign.isotropy.metrics import DEFAULT_DIRECTIONS, direction_lattice
 from codesign.isotropy.zonotope import exact_extrema, sampled_extrema
+import copy
 
 __all__ = [
     "SHIPPED_MODELS", "ModelIsotropy", "ModelReport", "is_model_source", "load_model", "model_isotropy", "resolve_model",
@@ -544,6 +545,5 @@ def _moment_on(m, d, i: int, dofs: np.ndarray) -> np.ndarray:
 
 
 def _copy_model(model):
-    import copy
 
     return copy.deepcopy(model)

@@ -32,6 +32,8 @@ from codesign.config import Context, Raw
 from codesign.control.base import DEFAULT_EVAL_EPISODES
 from codesign.control.registry import make_controller
 from codesign.limits import MEMORY_FRACTION, available_memory_bytes, batch_bytes, exceeds
+from codesign.errors import UserError
+from codesign.sim.tasks import default_config
 
 __all__ = ["check_run_values", "check_option_type", "check_storage_url", "check_output", "check_path_length",
            "check_ray_address", "ray_endpoint", "ray_timeout_s", "NAME_MAX_BYTES", "PATH_MAX_BYTES"]
@@ -151,7 +153,6 @@ def check_path_length(path: str | os.PathLike, ctx: Context, key: str) -> None:
 
 def ray_timeout_s() -> float:
     """Seconds a Ray address has to answer (``CODESIGN_RAY_CONNECT_TIMEOUT_S``, default 10)."""
-    from codesign.errors import UserError
 
     text = os.environ.get(RAY_TIMEOUT_ENV, "").strip()
     if not text:
@@ -207,7 +208,6 @@ def _steps(seconds: float) -> int:
 
 
 def _task_seconds(spec: Any, task: str) -> float:
-    from codesign.sim.tasks import default_config
 
     seconds = float(default_config(task).duration_s)
     override = (spec.task_overrides.get(task) or {}).get("duration_s")

@@ -68,6 +68,7 @@ from codesign.study.storage import (
     open_storage,
     repair_journal_tail,
 )
+from codesign.config import thaw
 
 __all__ = ["run_study", "StudySummary", "JOURNAL_FILE", "LOCK_FILE", "LOG_FILE", "RESULT_FILES", "open_storage",
            "journal_path", "morphology_key", "driver_pid"]
@@ -438,6 +439,5 @@ def _readable(trial: Any, attrs: dict[str, Any]) -> None:
 
 
 def _plain(value: Any) -> Any:
-    from codesign.config import thaw
 
     return thaw(value)

@@ -22,6 +22,8 @@ from codesign.sim.metrics import METRICS as _METRICS
 from codesign.errors import UserError
 from codesign.morphology import Morphology
 from codesign.registry import Registry, calling_module
+from codesign.control import evaluate_morphology
+from codesign.control.prior import PRIOR_FILES, prior_fingerprint
 
 __all__ = ["Evaluator", "SimEvaluator", "FakeEvaluator", "RESULT_KEYS", "check_results", "EVALUATORS",
            "register_evaluator", "make_evaluator", "evaluator_names"]
@@ -79,7 +81,6 @@ class SimEvaluator(Evaluator):
                             "without simulation")
 
     def evaluate(self, morphology, tasks, *, controllers, train_seed, eval_episodes, eval_seed, task_overrides=None):
-        from codesign.control import evaluate_morphology
 
         return evaluate_morphology(
             morphology, list(tasks), controllers=[dict(c) for c in controllers], train_seed=train_seed,
@@ -92,7 +93,6 @@ def controller_fingerprint() -> dict[str, Any]:
     """What fixes the controller a study's scores come from beyond its spec: the feature map's
     version and the packaged priors (see :func:`codesign.control.prior.prior_fingerprint`)."""
     from codesign.control.io import FEATURE_VERSION
-    from codesign.control.prior import PRIOR_FILES, prior_fingerprint
 
     return {"feature_version": FEATURE_VERSION, "priors": {mode: prior_fingerprint(mode) for mode in sorted(PRIOR_FILES)}}
 

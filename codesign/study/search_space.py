@@ -51,6 +51,8 @@ from codesign.config import (
     LOADER_ONLY, NOTHING, SECTION_CONFIG, Check, Context, RelativeContext, build, check_seed, invalid, python_input, read_yaml,
     section, to_plain, unknown_key, validate, yaml_fields,
 )
+from pydantic_core import core_schema
+import os
 
 __all__ = [
     "FOOT_RADIUS_M", "RETRACTED_FOOT_CENTRE_M", "FOOT_CONTACT_ANGLE_DEG", "BASES", "FAMILIES",
@@ -81,7 +83,6 @@ class Range:
 
     @classmethod
     def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
-        from pydantic_core import core_schema
 
         # A plain validator over a separate bounds section: pydantic reuses a class's schema by
         # reference, which would skip a wrapper around this class's own schema the second time.
@@ -142,7 +143,6 @@ class LegCounts:
 
     @classmethod
     def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
-        from pydantic_core import core_schema
 
         def read(value: Any) -> "LegCounts":
             if isinstance(value, (list, tuple)):
@@ -201,7 +201,6 @@ class Family(ABC):
 
     @classmethod
     def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
-        from pydantic_core import core_schema
 
         if source is not Family:
             return handler(source)  # a registered family: its own fields
@@ -516,7 +515,6 @@ class SearchSpace:
 
     @classmethod
     def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
-        from pydantic_core import core_schema
 
         def read(value: Any, inner: Any, info: Any) -> "SearchSpace":
             ctx = (info.context or {}).get("ctx")
@@ -542,7 +540,6 @@ class SearchSpace:
 
 
 def _display(path: Path) -> str:
-    import os
 
     return os.path.normpath(str(path))
 

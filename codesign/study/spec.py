@@ -33,6 +33,9 @@ from codesign.config import (
     thaw, to_plain, unknown_key, validate,
 )
 from codesign.study.search_space import SearchSpace
+from codesign.sim.tasks import TaskConfig, task_names
+from codesign.sim.tasks import default_config as task_defaults
+from pydantic_core import core_schema
 
 __all__ = [
     "TASK_NAMES", "EVALUATION_METRICS", "OBJECTIVE_METRICS", "SAMPLERS", "StudySpec", "SamplerSpec",
@@ -98,13 +101,11 @@ def _executor_types() -> tuple[str, ...]:
 
 
 def _task_names_expected() -> str:
-    from codesign.sim.tasks import task_names
 
     return "one of " + ", ".join(task_names())
 
 
 def _registered_task(value: str) -> str | None:
-    from codesign.sim.tasks import task_names
 
     names = task_names()
     return None if value in names else f"{_task_names_expected()}{did_you_mean(value, list(names))}"
@@ -225,7 +226,6 @@ class ControllerSpec:
 
     @classmethod
     def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
-        from pydantic_core import core_schema
 
         def dispatch(value: Any) -> "ControllerSpec":
             if isinstance(value, ControllerSpec):
@@ -423,12 +423,10 @@ class StudySpec:
 def _check_task_overrides(task: str, overrides: Mapping[str, Any], ctx: Context) -> None:
     """Refuse at load what would fail every trial in the worker: the task's config with the overrides
     applied is validated like a section (unknown keys, types, then the task's own range checks)."""
-    from codesign.sim.tasks import TaskConfig, default_config
-
     where = f"task_overrides.{task}"
     if "name" in overrides:
         raise ctx.error(f"{where}.name", "settings other than the task's name", overrides["name"])
-    data = to_plain(default_config(task))
+    data = to_plain(task_defaults(task))
     for key, value in thaw(overrides).items():
         if key == "randomization" and isinstance(value, Mapping) and isinstance(data.get(key), Mapping):
             value = {**data[key], **value}

@@ -13,6 +13,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 from codesign.errors import UserError
+import contextlib
+import fcntl
+import re
 
 if TYPE_CHECKING:  # annotations only: the spec module imports the checks that import this one
     from codesign.study.spec import StudySpec
@@ -109,7 +112,6 @@ def _no_follow(path: str, flags: int) -> int:
 
 def masked_url(url: str | None) -> str:
     """``url`` with its credentials (``user:password@``, a ``password=`` query value) as ``***``."""
-    import re
 
     if url is None:
         return JOURNAL_FILE
@@ -126,7 +128,6 @@ def driver_pid(directory: str | Path) -> int | None:
 
     Asks the kernel, as the driver's own lock does: a lock file a killed driver left behind holds
     no ``flock``, so it reads as not running whatever pid it names."""
-    import fcntl
 
     path = Path(directory) / LOCK_FILE
     try:
@@ -146,7 +147,6 @@ def driver_pid(directory: str | Path) -> int | None:
 def folder_lock(directory: Path) -> Any:
     """:class:`DriverLock` on ``directory`` when it is a folder, else a no-op (the caller's own
     check then says what is wrong with the path): one writer per results folder."""
-    import contextlib
 
     return DriverLock(directory) if directory.is_dir() else contextlib.nullcontext()
 
@@ -159,7 +159,6 @@ class DriverLock:
         self._fh: Any = None
 
     def __enter__(self) -> "DriverLock":
-        import fcntl
 
         fh = open(self.path, "a+", encoding="utf-8")
         try:

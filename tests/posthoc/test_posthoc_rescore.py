@@ -161,7 +161,7 @@ def test_each_run_is_recorded_in_meta_with_its_environment_and_body_count(study,
     assert entry["controller"] == "prior" and (entry["bodies_done"], entry["bodies_left"]) == (2, bodies - 2)
     assert entry["environment"]["packages"]["numpy"] and entry["started"] <= entry["updated"]
     other = {**entry["environment"], "cpu": "another CPU"}
-    monkeypatch.setattr("codesign.environment.numerical_environment", lambda: other)
+    monkeypatch.setattr("codesign.posthoc.rescore.numerical_environment", lambda: other)
     said = []
     rescore(results_dir=root, controller="prior", executor=SerialExecutor(FakeEvaluator()), progress=said.append)
     assert any("another numerical environment" in s and "cpu: " in s for s in said)
