@@ -244,6 +244,16 @@ class AgentView:
                              f"{', '.join(('alive',) + self.OBSERVED + (self.TRUE_STATE if self._true_state else ()))}")
 
 
+def full_physics_state(model, data) -> np.ndarray:
+    """A copy of ``data``'s full MuJoCo physics state (``mjSTATE_FULLPHYSICS``)."""
+    import mujoco
+
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state, spec)
+    return state
+
+
 class Session:
     """B episodes in progress: ``observe()``, then ``step(actions)``, until ``done``.
 
@@ -363,15 +373,9 @@ class Session:
     def mujoco_state(self, e: int) -> np.ndarray:
         """A copy of episode ``e``'s full MuJoCo physics state (``mjSTATE_FULLPHYSICS``): the true state
         a planner starts its rollouts from (loop backend, which keeps one ``MjData`` per episode)."""
-        import mujoco
-
         if not hasattr(self.backend, "datas"):
             raise UserError("an episode's MuJoCo state needs a session on the loop backend (EpisodeRunner(backend='loop'))")
-        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        model, data = self.backend.models[e], self.backend.datas[e]
-        state = np.empty(mujoco.mj_stateSize(model, spec))
-        mujoco.mj_getState(model, data, state, spec)
-        return state
+        return full_physics_state(self.backend.models[e], self.backend.datas[e])
 
     def observe(self) -> Observation:
         """The observation at the current control step (delayed, noisy, as the policy sees it)."""
