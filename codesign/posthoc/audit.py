@@ -168,13 +168,7 @@ def run_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None,
 
 
 def _run_audit(results_dir: Path, config: AuditConfig | None, progress: Callable[[str], None] | None) -> pd.DataFrame:
-    from codesign.results.reader import load, morphology_of, sampled, with_designs
-    from codesign.control.io import load_policy
-    from codesign.control.pipeline import task_config
-    from codesign.control.training import evaluate, train
-    from codesign.results.paths import policy_path
-    from codesign.results.store import write_table
-    from codesign.sim.runner import EpisodeRunner
+    from codesign.results.reader import load, sampled, with_designs
     from codesign.study.spec import load_spec
 
     cfg = config or AuditConfig()
@@ -204,38 +198,65 @@ def _run_audit(results_dir: Path, config: AuditConfig | None, progress: Callable
     if len(done) and "config" in done:
         done = _upgrade_rows(done)
         done = done[done.config == key]
-    base = spec.training.train_config(0)
-    long_steps = int(round(base.sim_steps * cfg.budget_factor))
     rows = done.to_dict("records") if len(done) else []
     have = {(int(r["trial"]), str(r["task"])) for r in rows}
     on_panel = [(p, t) for p in panel.itertuples() for t in tasks]
     todo = [(p, t) for p, t in on_panel if (int(p.trial), t) not in have]
-    # The zero-shot row is the packaged prior as it ships (a branch would start silent anyway), where
-    # one ships for the study's policy; the prior and the rule are their registered controllers.
-    arch = SharedLegPolicy(tuple(base.hidden))
-    shipped = base.warm_start and load_prior(arch, base.observation) is not None
-    prior = make_controller("prior", observation=base.observation) if shipped else None
-    rule = make_controller("rule")
+    audit = _Audit(root, cfg, spec, trials, evaluations, out_path, progress)
+    audit.refresh(rows, {(int(p.trial), t) for p, t in on_panel})
+    audit.run(rows, todo, key)
+    df = pd.DataFrame(rows)
+    if not todo and not len(df):
+        raise UserError(f"{root}: the audit panel is empty")
+    return df
 
+
+class _Audit:
+    """One audit's references of the panel's bodies: the ``long`` and ``reseed`` retrains, the prior
+    and rule zero-shot, and the planner with the study's stored policy on the planner's episodes."""
+
+    def __init__(self, root: Path, cfg: AuditConfig, spec, trials: pd.DataFrame, evaluations: pd.DataFrame,
+                 out_path: Path, progress: Callable[[str], None] | None) -> None:
+        self.root, self.cfg, self.spec, self.trials, self.evaluations = root, cfg, spec, trials, evaluations
+        self.out_path, self.progress = out_path, progress
+        self.base = base = spec.training.train_config(0)
+        self.long_steps = int(round(base.sim_steps * cfg.budget_factor))
+        self.every = long_val_every(base.val_every, cfg.budget_factor)
+        # The zero-shot row is the packaged prior as it ships (a branch would start silent anyway), where
+        # one ships for the study's policy; the prior and the rule are their registered controllers.
+        arch = SharedLegPolicy(tuple(base.hidden))
+        shipped = base.warm_start and load_prior(arch, base.observation) is not None
+        self.prior = make_controller("prior", observation=base.observation) if shipped else None
+        self.rule = make_controller("rule")
+
+    def _write(self, rows: list[dict]) -> None:
+        from codesign.results.store import write_table
+
+        write_table(_to_arrow(pd.DataFrame(rows)), self.out_path)
+
+    @staticmethod
     def zero_shot(controller: Controller, morph, tcfg, episodes: int, eval_seed: int, runner) -> dict:
         """A controller that learns nothing, scored on the study's first ``episodes`` episodes."""
         agent = controller.learn(morph, tcfg, seed=0).agent
         return evaluate_agent(agent, morph, tcfg, episodes=episodes, seed=eval_seed, runner=runner).summary()
-    t_start = time.perf_counter()
 
-    def setting(trial: int, task: str):
+    def setting(self, trial: int, task: str):
         """The body, the task's config and the study's row for (trial, task)."""
-        morph = morphology_of(trials[trials.trial == trial].iloc[0])
-        ev_row = evaluations[(evaluations.trial == trial) & (evaluations.task == task)].iloc[0]
-        return morph, task_config(task, (spec.task_overrides or {}).get(task)), ev_row
+        from codesign.control.pipeline import task_config
+        from codesign.results.reader import morphology_of
 
-    every = long_val_every(base.val_every, cfg.budget_factor)
+        morph = morphology_of(self.trials[self.trials.trial == trial].iloc[0])
+        ev_row = self.evaluations[(self.evaluations.trial == trial) & (self.evaluations.task == task)].iloc[0]
+        return morph, task_config(task, (self.spec.task_overrides or {}).get(task)), ev_row
 
-    def retrain(name: str, morph, tcfg, ev_row, runner) -> dict:
+    def retrain(self, name: str, morph, tcfg, ev_row, runner) -> dict:
         """The ``long`` (10x budget, study seed) or ``reseed`` (study budget, next seed) reference."""
+        from codesign.control.training import evaluate, train
+
+        base = self.base
         if name == "long":
-            run_cfg = base.replace(sim_steps=long_steps, generations=None, seed=int(ev_row.train_seed),
-                                   max_wall_s=None, val_every=every)
+            run_cfg = base.replace(sim_steps=self.long_steps, generations=None, seed=int(ev_row.train_seed),
+                                   max_wall_s=None, val_every=self.every)
         else:
             run_cfg = base.replace(seed=reseed(int(ev_row.train_seed)))
         result = train(morph, tcfg, run_cfg, runner=runner)
@@ -244,15 +265,20 @@ def _run_audit(results_dir: Path, config: AuditConfig | None, progress: Callable
                            runner=runner).summary()
         out = {**_metrics(summary, name), f"{name}_sim_steps": int(result.sim_steps)}
         if name == "long":
-            return {**out, "long_generations": result.generations, "long_val_every": every}
+            return {**out, "long_generations": result.generations, "long_val_every": self.every}
         return {**out, "reseed_train_seed": run_cfg.seed}
 
-    def mpc_reference(trial: int, task: str, morph, tcfg, eval_seed: int, runner) -> dict:
+    def mpc_reference(self, trial: int, task: str, morph, tcfg, eval_seed: int, runner) -> dict:
         """The planner's scores and the study's stored policy's on the same first ``mpc_episodes`` episodes."""
+        from codesign.control.io import load_policy
+        from codesign.control.training import evaluate
+        from codesign.results.paths import policy_path
+
+        cfg = self.cfg
         agent = cfg.planner().learn(morph, tcfg, seed=cfg.seed).agent
         mpc = evaluate_agent(agent, morph, tcfg, episodes=cfg.mpc_episodes, seed=eval_seed, split="eval")
         out = {**_metrics(mpc.summary(), "mpc"), **cfg.planner_columns()}
-        pol_file = policy_path(root, trial, task)
+        pol_file = policy_path(self.root, trial, task)
         if pol_file.is_file():
             saved = load_policy(pol_file)
             out.update(_metrics(evaluate(morph, tcfg, saved.params, episodes=cfg.mpc_episodes, seed=eval_seed,
@@ -262,67 +288,72 @@ def _run_audit(results_dir: Path, config: AuditConfig | None, progress: Callable
             out.update({f"studypol_{m}": math.nan for m in AUDIT_METRICS})
         return out
 
-    def stale_references(r: dict) -> list[str]:
+    def stale_references(self, r: dict) -> list[str]:
         """References an earlier audit's row lacks, or made with other settings."""
         refs = []
         spacing = r.get("long_val_every")
-        if spacing is None or not np.isfinite(float(spacing)) or int(spacing) != every:
+        if spacing is None or not np.isfinite(float(spacing)) or int(spacing) != self.every:
             refs.append("long")
         if not np.isfinite(float(r.get("reseed_tracking_error_mps", math.nan))):
             refs.append("reseed")
-        if cfg.mpc_episodes and any(_differs(r.get(k), v) for k, v in cfg.planner_columns().items()):
+        if self.cfg.mpc_episodes and any(_differs(r.get(k), v) for k, v in self.cfg.planner_columns().items()):
             refs.append("mpc")
         return refs
 
-    # Rows from an earlier audit: fill in references they lack or made otherwise; keep the rest.
-    panel_keys = {(int(p.trial), t) for p, t in on_panel}
-    stale = [(r, refs) for r in rows if (int(r["trial"]), str(r["task"])) in panel_keys
-             for refs in [stale_references(r)] if refs]
-    for k, (r, refs) in enumerate(stale):
-        t0 = time.perf_counter()
-        morph, tcfg, ev_row = setting(int(r["trial"]), str(r["task"]))
-        runner = EpisodeRunner(morph)
-        for name in refs:
-            r.update(mpc_reference(int(r["trial"]), str(r["task"]), morph, tcfg, int(r["eval_seed"]), runner)
-                     if name == "mpc" else retrain(name, morph, tcfg, ev_row, runner))
-        write_table(_to_arrow(pd.DataFrame(rows)), out_path)
-        if progress is not None:
-            progress(f"audit: {' and '.join(refs)} reference for an earlier row {k + 1}/{len(stale)}: trial "
-                     f"{r['trial']} {r['task']}: tracking error study {r['study_tracking_error_mps']:.3f}, "
-                     + ", ".join(f"{name} {r[f'{name}_tracking_error_mps']:.3f}" for name in refs)
-                     + f" m/s ({time.perf_counter() - t0:.0f} s)")
-    for k, (p, task) in enumerate(todo):
-        t0, c0 = time.perf_counter(), time.process_time()
-        morph, tcfg, ev_row = setting(int(p.trial), task)
-        episodes, eval_seed = int(ev_row.episodes), int(ev_row.eval_seed)
-        runner = EpisodeRunner(morph)
-        row = {"trial": int(p.trial), "task": task, "n_legs": int(p.n_legs), "eta": float(p.eta),
-               "eta_bin": int(p.eta_bin), "config": key, "eval_seed": eval_seed, "eval_episodes": episodes,
-               "study_sim_steps": int(ev_row.get("train_sim_steps", -1)) if pd.notna(ev_row.get("train_sim_steps"))
-               else None}
-        row.update({f"study_{m}": float(ev_row[m]) for m in AUDIT_METRICS})
-        row.update(retrain("long", morph, tcfg, ev_row, runner))
-        row.update(retrain("reseed", morph, tcfg, ev_row, runner))
-        if prior is not None:
-            row.update(_metrics(zero_shot(prior, morph, tcfg, episodes, eval_seed, runner), "prior"))
-        else:
-            row.update({f"prior_{m}": math.nan for m in AUDIT_METRICS})
-        row.update(_metrics(zero_shot(rule, morph, tcfg, episodes, eval_seed, runner), "rule"))
-        if cfg.mpc_episodes:
-            row.update(mpc_reference(int(p.trial), task, morph, tcfg, eval_seed, runner))
-        row.update(core_seconds=time.process_time() - c0, wall_seconds=time.perf_counter() - t0)
-        rows.append(row)
-        write_table(_to_arrow(pd.DataFrame(rows)), out_path)
-        if progress is not None:
-            left = (time.perf_counter() - t_start) / (k + 1) * (len(todo) - k - 1)
-            progress(f"audit {k + 1}/{len(todo)}: trial {p.trial} ({p.n_legs} legs, eta {p.eta:.2f}) {task}: "
-                     f"tracking error study {row['study_tracking_error_mps']:.3f}, {cfg.budget_factor:g}x "
-                     f"{row['long_tracking_error_mps']:.3f}, mpc {row.get('mpc_tracking_error_mps', math.nan):.3f} m/s "
-                     f"({row['wall_seconds']:.0f} s; about {left / 60:.0f} min left)")
-    df = pd.DataFrame(rows)
-    if not todo and not len(df):
-        raise UserError(f"{root}: the audit panel is empty")
-    return df
+    def refresh(self, rows: list[dict], panel_keys: set[tuple[int, str]]) -> None:
+        """Rows from an earlier audit: fill in references they lack or made otherwise; keep the rest."""
+        from codesign.sim.runner import EpisodeRunner
+
+        stale = [(r, refs) for r in rows if (int(r["trial"]), str(r["task"])) in panel_keys
+                 for refs in [self.stale_references(r)] if refs]
+        for k, (r, refs) in enumerate(stale):
+            t0 = time.perf_counter()
+            morph, tcfg, ev_row = self.setting(int(r["trial"]), str(r["task"]))
+            runner = EpisodeRunner(morph)
+            for name in refs:
+                r.update(self.mpc_reference(int(r["trial"]), str(r["task"]), morph, tcfg, int(r["eval_seed"]), runner)
+                         if name == "mpc" else self.retrain(name, morph, tcfg, ev_row, runner))
+            self._write(rows)
+            if self.progress is not None:
+                self.progress(f"audit: {' and '.join(refs)} reference for an earlier row {k + 1}/{len(stale)}: trial "
+                              f"{r['trial']} {r['task']}: tracking error study {r['study_tracking_error_mps']:.3f}, "
+                              + ", ".join(f"{name} {r[f'{name}_tracking_error_mps']:.3f}" for name in refs)
+                              + f" m/s ({time.perf_counter() - t0:.0f} s)")
+
+    def run(self, rows: list[dict], todo: list, key: str) -> None:
+        """Every reference of each (body, task) still to audit, one row each, written as it finishes."""
+        from codesign.sim.runner import EpisodeRunner
+
+        cfg = self.cfg
+        t_start = time.perf_counter()
+        for k, (p, task) in enumerate(todo):
+            t0, c0 = time.perf_counter(), time.process_time()
+            morph, tcfg, ev_row = self.setting(int(p.trial), task)
+            episodes, eval_seed = int(ev_row.episodes), int(ev_row.eval_seed)
+            runner = EpisodeRunner(morph)
+            row = {"trial": int(p.trial), "task": task, "n_legs": int(p.n_legs), "eta": float(p.eta),
+                   "eta_bin": int(p.eta_bin), "config": key, "eval_seed": eval_seed, "eval_episodes": episodes,
+                   "study_sim_steps": int(ev_row.get("train_sim_steps", -1)) if pd.notna(ev_row.get("train_sim_steps"))
+                   else None}
+            row.update({f"study_{m}": float(ev_row[m]) for m in AUDIT_METRICS})
+            row.update(self.retrain("long", morph, tcfg, ev_row, runner))
+            row.update(self.retrain("reseed", morph, tcfg, ev_row, runner))
+            if self.prior is not None:
+                row.update(_metrics(self.zero_shot(self.prior, morph, tcfg, episodes, eval_seed, runner), "prior"))
+            else:
+                row.update({f"prior_{m}": math.nan for m in AUDIT_METRICS})
+            row.update(_metrics(self.zero_shot(self.rule, morph, tcfg, episodes, eval_seed, runner), "rule"))
+            if cfg.mpc_episodes:
+                row.update(self.mpc_reference(int(p.trial), task, morph, tcfg, eval_seed, runner))
+            row.update(core_seconds=time.process_time() - c0, wall_seconds=time.perf_counter() - t0)
+            rows.append(row)
+            self._write(rows)
+            if self.progress is not None:
+                left = (time.perf_counter() - t_start) / (k + 1) * (len(todo) - k - 1)
+                self.progress(f"audit {k + 1}/{len(todo)}: trial {p.trial} ({p.n_legs} legs, eta {p.eta:.2f}) {task}: "
+                              f"tracking error study {row['study_tracking_error_mps']:.3f}, {cfg.budget_factor:g}x "
+                              f"{row['long_tracking_error_mps']:.3f}, mpc {row.get('mpc_tracking_error_mps', math.nan):.3f} m/s "
+                              f"({row['wall_seconds']:.0f} s; about {left / 60:.0f} min left)")
 
 
 def write_audit(results_dir: str | os.PathLike, config: AuditConfig | None = None, *,
