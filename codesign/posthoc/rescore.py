@@ -137,26 +137,11 @@ def rescore(results_dir: str | Path, controller: str, *, name: str | None = None
         return _rescore(root, controller, name, settings, tasks, trials, limit, order, executor, progress)
 
 
-def _rescore(root, controller, name, settings, tasks, trials, limit, order, executor, progress) -> RescoreSummary:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
+def _jobs(spec, entry: dict, todo) -> dict:
+    """Trial -> (its trials row, the Job that scores it with the controller ``entry``)."""
     from codesign.results.reader import morphology_of
-    from codesign.results.store import (
-        EVALUATIONS_FILE, RESCORED_FILE, conform, evaluation_rows, merge_rescored, write_meta, write_table,
-    )
-    from codesign.results.folder import read_meta
-    from codesign.study.evaluators import SimEvaluator
-    from codesign.study.executors import Job, SerialExecutor
+    from codesign.study.executors import Job
 
-    spec, entry, plan = rescore_plan(root, controller, name=name, settings=settings, tasks=tasks, trials=trials,
-                                     order=order)
-    name = entry["name"]
-    todo = plan if limit is None else plan[:limit]
-    owns = executor is None
-    executor = executor or SerialExecutor(SimEvaluator(nthread=1))
-    rescored_path = root / RESCORED_FILE
-    table = conform(pq.read_table(rescored_path)) if rescored_path.is_file() else None
     jobs = {}
     # A controller added to a study scores on its own default count of episodes where it declares
     # one (the planner's 4: what the committed studies' planner rows rest on), else on the study's.
@@ -170,6 +155,40 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
             controllers=(entry,), train_seed=int(first.train_seed), eval_episodes=episodes,
             eval_seed=int(first.eval_seed), task_overrides={k: dict(v) for k, v in spec.task_overrides.items()},
             resources={}))
+    return jobs
+
+
+def _check_outcome(outcome, name: str) -> None:
+    """A failed body, or rows of another controller, stop the rescore (a bug, not a user's error)."""
+    if outcome.error is not None:
+        raise RuntimeError(f"rescoring trial {outcome.number} with {name} failed: {outcome.error}\n"
+                           f"{outcome.traceback or ''}")
+    wrong = [r.get("controller") for r in outcome.results if r.get("controller") != name]
+    if wrong:
+        raise RuntimeError(f"rescoring trial {outcome.number}: the evaluator returned rows of controller "
+                           f"{wrong[0]!r}, asked for {name!r}")
+
+
+def _rescore(root, controller, name, settings, tasks, trials, limit, order, executor, progress) -> RescoreSummary:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from codesign.results.store import (
+        EVALUATIONS_FILE, RESCORED_FILE, conform, evaluation_rows, merge_rescored, write_meta, write_table,
+    )
+    from codesign.results.folder import read_meta
+    from codesign.study.evaluators import SimEvaluator
+    from codesign.study.executors import SerialExecutor
+
+    spec, entry, plan = rescore_plan(root, controller, name=name, settings=settings, tasks=tasks, trials=trials,
+                                     order=order)
+    name = entry["name"]
+    todo = plan if limit is None else plan[:limit]
+    owns = executor is None
+    executor = executor or SerialExecutor(SimEvaluator(nthread=1))
+    rescored_path = root / RESCORED_FILE
+    table = conform(pq.read_table(rescored_path)) if rescored_path.is_file() else None
+    jobs = _jobs(spec, entry, todo)
     pending = list(jobs)
     t0, done, written, core = time.perf_counter(), 0, 0, 0.0
     record = {"controller": name, "started": _now(), "updated": _now(), "bodies_done": 0, "bodies_left": len(plan),
@@ -194,13 +213,7 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
             for outcome in executor.wait(timeout_s=1.0):
                 running.discard(outcome.number)
                 trial_row, job = jobs[outcome.number]
-                if outcome.error is not None:
-                    raise RuntimeError(f"rescoring trial {outcome.number} with {name} failed: {outcome.error}\n"
-                                       f"{outcome.traceback or ''}")
-                wrong = [r.get("controller") for r in outcome.results if r.get("controller") != name]
-                if wrong:
-                    raise RuntimeError(f"rescoring trial {outcome.number}: the evaluator returned rows of controller "
-                                       f"{wrong[0]!r}, asked for {name!r}")
+                _check_outcome(outcome, name)
                 # The settings asked for, where the evaluator records none: the check above that a
                 # name never mixes settings reads them back.
                 env = outcome.environment
