@@ -61,6 +61,28 @@ def failing_bodies(trials, evaluations, task: str, size: int, eta: tuple[float, 
     return picks
 
 
+def _summary(rows: list[dict], variants: list[tuple[str, dict]]) -> list[dict]:
+    """Per variant: medians over the panel's bodies, the gain over zero shot, and on how many bodies
+    its distance error beats the first variant's."""
+    summary = []
+    first = variants[0][0]
+    for name, _ in variants:
+        mine = [r for r in rows if r["variant"] == name]
+        ref = {r["trial"]: r for r in rows if r["variant"] == first}
+        gain = [r["zero_shot_tracking_error_mps"] - r["tracking_error_mps"] for r in mine]
+        summary.append({
+            "variant": name, "bodies": len(mine),
+            "median_tracking_error_mps": float(np.median([r["tracking_error_mps"] for r in mine])),
+            "median_relative_distance_error": float(np.median([r["relative_distance_error"] for r in mine])),
+            "median_success_rate": float(np.median([r["success_rate"] for r in mine])),
+            "median_gain_over_zero_shot_mps": float(np.median(gain)),
+            f"rde_better_than_{first}": int(sum(r["relative_distance_error"] < ref[r["trial"]]["relative_distance_error"]
+                                                for r in mine)),
+            "max_core_seconds": float(max(r["core_seconds"] for r in mine)),
+        })
+    return summary
+
+
 def run(args: argparse.Namespace) -> int:
 
     from codesign.control.pipeline import task_config
@@ -119,22 +141,8 @@ def run(args: argparse.Namespace) -> int:
                       f"tracking {r['tracking_error_mps']:.3f} (zero shot {r['zero_shot_tracking_error_mps']:.3f}) m/s  "
                       f"RDE {r['relative_distance_error']:.3f}  success {r['success_rate']:.3f}  "
                       f"steps {r['train_sim_steps']}  core {r['core_seconds']:.1f} s", flush=True)
-    summary = []
     first = variants[0][0]
-    for name, _ in variants:
-        mine = [r for r in rows if r["variant"] == name]
-        ref = {r["trial"]: r for r in rows if r["variant"] == first}
-        gain = [r["zero_shot_tracking_error_mps"] - r["tracking_error_mps"] for r in mine]
-        summary.append({
-            "variant": name, "bodies": len(mine),
-            "median_tracking_error_mps": float(np.median([r["tracking_error_mps"] for r in mine])),
-            "median_relative_distance_error": float(np.median([r["relative_distance_error"] for r in mine])),
-            "median_success_rate": float(np.median([r["success_rate"] for r in mine])),
-            "median_gain_over_zero_shot_mps": float(np.median(gain)),
-            f"rde_better_than_{first}": int(sum(r["relative_distance_error"] < ref[r["trial"]]["relative_distance_error"]
-                                                for r in mine)),
-            "max_core_seconds": float(max(r["core_seconds"] for r in mine)),
-        })
+    summary = _summary(rows, variants)
     if args.json:
         print(strict_json({"results": args.results, "task": args.task, "split": args.split, "seed": args.seed,
                           "episodes": args.episodes, "trials": picks, "rows": rows, "summary": summary},
