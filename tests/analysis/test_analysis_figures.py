@@ -30,7 +30,8 @@ def _check_file(path):
 @pytest.fixture(scope="module")
 def all_figures(results_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("figures")
-    return out, figures.write_all(results_dir, out)
+    # PNG only and fewer directions: PDF output and the default resolution are tested elsewhere.
+    return out, figures.write_all(results_dir, out, formats=("png",), n_directions=256)
 
 
 def test_write_all_draws_every_figure_the_data_supports(all_figures):
@@ -38,7 +39,7 @@ def test_write_all_draws_every_figure_the_data_supports(all_figures):
     assert report.skipped == []
     names = sorted({p.stem for p in report.written})
     assert names == sorted(figures.FIGURES)
-    assert sorted(p.name for p in out.iterdir()) == sorted(f"{n}.{ext}" for n in figures.FIGURES for ext in ("png", "pdf"))
+    assert sorted(p.name for p in out.iterdir()) == sorted(f"{n}.png" for n in figures.FIGURES)
     for path in report.written:
         _check_file(path)
 

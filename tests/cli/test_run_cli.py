@@ -127,6 +127,7 @@ def test_sigterm_under_ray_has_no_stack_dump(tmp_path):
     assert Path(tmp_path / "out" / "trials.parquet").is_file()
 
 
+@pytest.mark.slow  # starts a local Ray instance (11-19 s on 2 cores); run with -m slow
 def test_sigterm_inside_ray_wait_stops_like_ctrl_c(tmp_path):
     """The driver spends its time in ``ray.wait``. A SIGTERM landing there must unwind as a stop (exit 143
     and the continue line), not as Ray's SystemError and a traceback: run in a child process so the

@@ -134,6 +134,7 @@ def test_a_branch_starts_silent_on_the_prior_and_needs_the_full_search():
         TrainConfig(branch=16)
 
 
+@pytest.mark.slow  # trains for 12 s on 2 cores; run with -m slow
 def test_a_short_branch_run_on_an_asymmetric_body_improves_its_validation_score():
     """The same body as above, with the nonlinear branch and every weight searched (the study default)."""
     morph = parse("perturbed:thomson:12:0.3:1")

@@ -84,6 +84,7 @@ def _run_study(tmp_path: Path, env: dict[str, str]) -> None:
     assert sorted(done.objective_tracking_error_mps) == pytest.approx(sorted(zero.tracking_error_mps))
 
 
+@pytest.mark.slow  # starts a local Ray instance (11-19 s on 2 cores); run with -m slow
 def test_the_example_plugin_registers_its_controller_and_runs_a_study_under_ray(tmp_path):
     pytest.importorskip("ray")
     env = _env(_site_with_plugin(tmp_path / "site"))

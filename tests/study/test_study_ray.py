@@ -44,6 +44,7 @@ class _CrashingEvaluator(FakeEvaluator):
         return super().evaluate(morphology, *args, **kwargs)
 
 
+@pytest.mark.slow  # starts a local Ray instance (11-19 s on 2 cores); run with -m slow
 def test_ray_runs_the_same_study_as_serial_and_survives_a_dead_worker(tmp_path):
     from ray import cloudpickle
 
@@ -153,6 +154,7 @@ def _loopback(hex_address: str) -> bool:
     return (getattr(ip, "ipv4_mapped", None) or ip).is_loopback
 
 
+@pytest.mark.slow  # starts a local Ray instance (11-19 s on 2 cores); run with -m slow
 def test_a_local_ray_instance_listens_on_loopback_only():
     env = {k: v for k, v in os.environ.items() if k not in ("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "RAY_ADDRESS")}
     proc = subprocess.run([sys.executable, "-c", _LISTENERS], capture_output=True, text=True, timeout=180, env=env)
