@@ -90,6 +90,7 @@ def test_analyze_bad_column_is_one_line(study, capsys):
     assert err.count("\n") == 1
 
 
+@pytest.mark.slow  # draws every figure (25 s on 2 cores; write_all's own test draws them too); run with -m slow
 def test_figures_command_lists_what_it_wrote(study, tmp_path, capsys):
     out_dir = tmp_path / "figs"
     assert main(["figures", str(study), "--output", str(out_dir), "--format", "png", "--directions", "128"]) == 0

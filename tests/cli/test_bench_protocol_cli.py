@@ -26,6 +26,7 @@ executor: {type: serial}
 """
 
 
+@pytest.mark.slow  # trains on two bodies (7 s on 2 cores); run with -m slow
 def test_bench_protocol_compares_the_study_protocol_with_a_variant_on_val(tmp_path, capsys):
     (tmp_path / "t.yaml").write_text(BODY + f"output: {tmp_path / 'out'}\n")
     spec = load_spec(tmp_path / "t.yaml")
