@@ -188,3 +188,53 @@ def test_a_local_instance_that_cannot_be_confined_is_refused_before_it_starts():
     assert proc.stdout.startswith("executor.address: null starts a local Ray instance on 127.0.0.1 only, but Ray was "
                                   "imported before codesign could confine it and would listen on ")
     assert proc.stdout.strip().endswith("or start a cluster yourself and give its address False")
+
+
+def _ray_processes_of(driver: int) -> list[int]:
+    """PIDs started with the DRIVER_ENV tag of process ``driver`` (any age)."""
+    from pathlib import Path
+
+    from codesign.study.executors.ray_executor import DRIVER_ENV
+
+    key = f"{DRIVER_ENV}={driver}:".encode()
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if any(item.startswith(key) for item in (entry / "environ").read_bytes().split(b"\0")):
+                    found.append(int(entry.name))
+            except OSError:
+                pass
+    return found
+
+
+@pytest.mark.slow  # two studies on local Ray instances (about 60 s on 2 cores); run with -m slow
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="finds processes through /proc (Linux)")
+def test_no_ray_process_of_a_killed_run_outlives_the_next_runs_start_by_10_s(tmp_path):
+    """Ray's reaper stops most of a local instance when its driver is SIGKILLed, but its agents live
+    on; the next run's executor stops them before it starts its own instance."""
+    import signal
+    import time
+
+    quick = os.path.join(os.path.dirname(__file__), "..", "..", "studies", "quick.yaml")
+    argv = [sys.executable, "-m", "codesign.cli.main", "run", quick, "--quiet", "--set", "executor.type=ray"]
+    first = subprocess.Popen([*argv, "-o", str(tmp_path / "a"), "--set", "n_trials=60"], cwd=tmp_path,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 90
+    while len(_ray_processes_of(first.pid)) < 4 and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert len(_ray_processes_of(first.pid)) >= 4, "the first run's Ray instance did not start"
+    os.kill(first.pid, signal.SIGKILL)
+    first.wait()
+    time.sleep(5)
+    left = _ray_processes_of(first.pid)
+    assert left, "Ray stopped every process of the killed run itself: this test no longer tests anything"
+    second = subprocess.Popen([*argv, "-o", str(tmp_path / "b"), "--set", "n_trials=1"], cwd=tmp_path,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    started = time.monotonic()
+    while _ray_processes_of(first.pid) and time.monotonic() - started < 10:
+        time.sleep(0.2)
+    survivors = _ray_processes_of(first.pid)
+    _, err = second.communicate(timeout=300)
+    assert survivors == [], f"still alive 10 s after the next run started: {survivors}"
+    assert second.returncode == 0, err

@@ -15,14 +15,85 @@ import ipaddress
 import logging
 import math
 import os
+import signal
 import sys
+import time
+from pathlib import Path
 from typing import Any, Callable
 
 from codesign.errors import UserError
 from codesign.study.evaluators import Evaluator
 from codesign.study.executors.base import Executor, Job, Outcome, error_message, full_traceback, run_job
 
-__all__ = ["RayExecutor"]
+__all__ = ["RayExecutor", "reap_orphans", "DRIVER_ENV"]
+
+#: Set in the environment of every process of a local Ray instance a driver starts: ``PID:START``
+#: of that driver. Ray's reaper stops most of an instance when its driver is killed, but not its
+#: agents (DashboardAgent, RuntimeEnvAgent stay alive for good); the next driver finds them by this.
+DRIVER_ENV = "CODESIGN_RAY_DRIVER"
+_PROC = Path("/proc")
+
+
+def _process_tag(pid: int) -> str:
+    """``PID:START`` (START: the process's start time in clock ticks since boot, so a reused PID
+    does not pass for the same process); ``PID:`` where /proc is absent."""
+    try:
+        start = (_PROC / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[19]
+    except (OSError, IndexError):
+        start = ""
+    return f"{pid}:{start}"
+
+
+def _driver_of(pid: int) -> str | None:
+    """The DRIVER_ENV tag process ``pid`` started with, or None (not ours, gone, or unreadable)."""
+    try:
+        environ = (_PROC / str(pid) / "environ").read_bytes()
+    except OSError:
+        return None
+    key = DRIVER_ENV.encode() + b"="
+    for item in environ.split(b"\0"):
+        if item.startswith(key):
+            return item[len(key):].decode(errors="replace")
+    return None
+
+
+def reap_orphans(grace_s: float = 5.0) -> list[int]:
+    """Stop the processes of local Ray instances whose driver is gone (killed, or the machine's
+    earlier session): SIGTERM, then SIGKILL after ``grace_s``. Returns their PIDs. Only this user's
+    processes are read, and only those started with :data:`DRIVER_ENV`; without /proc (not Linux)
+    there is nothing to read and nothing is stopped."""
+    if not _PROC.is_dir():
+        return []
+    me, uid = os.getpid(), os.getuid()
+    orphans = []
+    for entry in _PROC.iterdir():
+        if not entry.name.isdigit() or int(entry.name) == me:
+            continue
+        try:
+            if entry.stat().st_uid != uid:
+                continue
+        except OSError:
+            continue
+        tag = _driver_of(int(entry.name))
+        if tag is None:
+            continue
+        driver = tag.partition(":")[0]
+        if driver.isdigit() and _process_tag(int(driver)) == tag:
+            continue  # its driver still runs: another study's Ray instance
+        orphans.append(int(entry.name))
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        for pid in orphans:
+            try:
+                os.kill(pid, sig)
+            except (ProcessLookupError, PermissionError):
+                pass
+        deadline = time.monotonic() + grace_s
+        while sig == signal.SIGTERM and time.monotonic() < deadline and any(_driver_of(p) for p in orphans):
+            time.sleep(0.1)
+    if orphans:
+        logging.getLogger(__name__).warning("stopped %d processes of a Ray instance whose driver was killed: %s",
+                                            len(orphans), ", ".join(map(str, orphans)))
+    return orphans
 
 
 # Ray decides when it is first imported whether this machine may join a multi-node cluster; if
@@ -104,11 +175,15 @@ class RayExecutor(Executor):
         if self._owns:
             if address is None:
                 _check_loopback(ray)  # before ray.init: nothing has listened yet
+                reap_orphans()
+                os.environ[DRIVER_ENV] = _process_tag(os.getpid())  # inherited by every process Ray starts
             try:
                 ray.init(address="local" if address is None else address, include_dashboard=False,
                          logging_level=logging.WARNING, log_to_driver=False, configure_logging=True)
             except ConnectionError as exc:
                 raise UserError(f"executor.address: a reachable Ray cluster, got {address!r} ({exc})") from None
+            finally:
+                os.environ.pop(DRIVER_ENV, None)  # the instance's processes have it; nothing else we start
             if address is None:
                 try:
                     _check_loopback(ray)
