@@ -19,7 +19,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "level of the protocol on the same evaluation episodes (paired across levels): "
                                    "flat (tracking error at 3 s, commands uniform in [-0.8, 0.8]^2 m/s), legs_off "
                                    "(k = 0..4 legs disabled: velocity kept), payload (0-40 kg: velocity kept), "
-                                   "terrain (obstacles up to 0.02-0.10 m: success rate) and push (distance to rest). "
+                                   "terrain and terrain_dense (obstacles up to 0.02-0.10 m, ours and Isaac Gym's "
+                                   "density: success rate) and push (distance to rest). "
                                    "Writes robot_eval_episodes.parquet, robot_eval.parquet (one row per body, "
                                    "controller, protocol and level, with 95%% intervals and the paper's 20-leg "
                                    "figure), robot_eval_costs.parquet, robot_eval.json, robot_eval.png/.pdf and the "
@@ -28,7 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--controllers", default="prior,passive", metavar="A,B",
                    help="registered controllers, comma-separated (default prior,passive)")
     p.add_argument("--protocols", default=None, metavar="A,B",
-                   help="protocols, comma-separated (default all: flat,legs_off,payload,terrain,push)")
+                   help="protocols, comma-separated (default all: flat,legs_off,payload,terrain,terrain_dense,push)")
     p.add_argument("--episodes", type=int, default=64, metavar="N",
                    help="evaluation episodes per level (default 64)")
     p.add_argument("--seed", type=int, default=0, help="seed of learning and of the evaluation episodes (default 0)")
