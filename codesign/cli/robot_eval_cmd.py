@@ -22,7 +22,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "terrain and terrain_dense (obstacles up to 0.02-0.10 m, ours and Isaac Gym's "
                                    "density: success rate) and push (distance to rest). "
                                    "Writes robot_eval_episodes.parquet, robot_eval.parquet (one row per body, "
-                                   "controller, protocol and level, with 95%% intervals and the paper's 20-leg "
+                                   "controller, protocol and level, with 95% intervals and the paper's 20-leg "
                                    "figure), robot_eval_costs.parquet, robot_eval.json, robot_eval.png/.pdf and the "
                                    "paper's headline numbers beside ours (robot_eval.md) into -o. Running the same command again continues where it stopped.")
     p.add_argument("specs", nargs="+", metavar="SPEC", help="morphology specs (thomson:20, dodecahedron, a file, ...)")
