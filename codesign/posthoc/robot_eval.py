@@ -43,7 +43,7 @@ from codesign.sim.metrics import mean_interval, rate_interval
 from codesign.sim.tasks import load, sample_episodes
 
 __all__ = ["Protocol", "PROTOCOLS", "protocol", "evaluate_protocol", "summarize_protocol", "retention",
-           "EPISODE_COLUMNS", "run_robot_eval", "headline_table", "HEADLINES", "EPISODES_FILE", "SUMMARY_FILE", "COSTS_FILE", "SETTINGS_FILE"]
+           "EPISODE_COLUMNS", "run_robot_eval", "headline_table", "HEADLINES", "shown", "EPISODES_FILE", "SUMMARY_FILE", "COSTS_FILE", "SETTINGS_FILE"]
 
 EPISODES_FILE = "robot_eval_episodes.parquet"
 SUMMARY_FILE = "robot_eval.parquet"
@@ -115,6 +115,12 @@ PROTOCOLS: tuple[Protocol, ...] = (
     Protocol("push", "stabilization", None, (None,), "stabilization_distance_m", False, "stabilization", {None: 1.5},
              "m", {None: 2.13}),
 )
+
+
+def shown(controller: str, name: str) -> bool:
+    """Whether a controller's rows of protocol ``name`` are set beside the paper's: the passive robot
+    only where the paper gives a figure of its own (pushes), as it hardly moves otherwise."""
+    return controller != PASSIVE or bool(protocol(name).paper_passive)
 
 
 def protocol(name: str) -> Protocol:
@@ -249,7 +255,7 @@ def headline_table(summary) -> str:
         cells = []
         for body, controller in columns:
             r = rows[(rows["body"] == body) & (rows["controller"] == controller)]
-            if r.empty or (controller == PASSIVE and name != "push"):
+            if r.empty or not shown(controller, name):
                 cells.append("")
                 continue
             r = r.iloc[0]

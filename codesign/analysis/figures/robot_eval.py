@@ -17,7 +17,7 @@ import pandas as pd
 
 from codesign.analysis.style import leg_colors, new_figure, save, style
 from codesign.errors import UserError
-from codesign.posthoc.robot_eval import PASSIVE
+from codesign.posthoc.robot_eval import shown
 
 __all__ = ["robot_eval_figure", "PANELS"]
 
@@ -86,8 +86,7 @@ def robot_eval_figure(summary: pd.DataFrame, path: str | os.PathLike, formats: S
         axes = fig.subplots(2, 2)
         for ax, (letter, names, xlabel, ylabel) in zip(axes.flat, PANELS):
             rows = summary[summary["protocol"].isin(names)]
-            if names != ("push",):  # the paper's passive robot is a reference under pushes only
-                rows = rows[rows["controller"] != PASSIVE]
+            rows = rows[[shown(c, p) for c, p in zip(rows["controller"], rows["protocol"])]]
             ax.set_title(f"({letter}) {names[0].replace('_', ' ')}", loc="left")
             ax.set_ylabel(ylabel)
             if rows.empty:
