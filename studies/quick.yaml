@@ -16,6 +16,7 @@ training:
   sim_steps: 200000   # a smoke test: less than the studies (500000), the same for every body
 evaluation:
   episodes: 16
+  draw: per_body  # each body plays failure scenarios of its own (the default)
 executor:
   type: ray
   workers: 2

@@ -28,6 +28,8 @@ training:
   sim_steps: 500000   # physics steps per body and task: the same compute for every body
 evaluation:
   episodes: 32
+  # Drawn before per-body episodes existed: every body of a leg count plays the same episodes.
+  draw: shared
 executor:
   type: ray
   workers: 2

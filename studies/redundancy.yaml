@@ -23,5 +23,6 @@ training:
   sim_steps: 500000   # physics steps per body and task: the same compute for every body
 evaluation:
   episodes: 64
+  draw: per_body  # each body plays failure scenarios of its own (the default)
 executor:
   type: ray

@@ -19,6 +19,8 @@ training:
   adapt: gains        # the protocol its committed results were made with (the default is now gains+rule)
 evaluation:
   episodes: 64
+  # Drawn before per-body episodes existed: every body of a leg count plays the same episodes.
+  draw: shared
 executor:
   type: ray
 audit:

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
 from codesign.analysis import load
 from codesign.results.schema import (
+    DRAW_COLUMNS,
     ENVIRONMENT_COLUMNS,
     EVALUATIONS_SCHEMA,
     LEARNING_CURVES_SCHEMA,
@@ -33,9 +35,11 @@ def test_committed_tables_have_the_schema(folder):
     # Folders from before the step-budget protocol (wall-clock budgets) keep their schema; new ones
     # carry the protocol columns. Either is whole: no folder mixes the two.
     # A folder last written before workers reported their numerical environment lacks that column only.
+    # One last written before evaluation draws were recorded lacks eval_draw (its rows: shared).
     legacy = schema == LEGACY_EVALUATIONS_SCHEMA
-    before_environment = pa.schema([f for f in EVALUATIONS_SCHEMA if f.name not in ENVIRONMENT_COLUMNS])
-    assert legacy or schema in (EVALUATIONS_SCHEMA, before_environment)
+    before_draw = pa.schema([f for f in EVALUATIONS_SCHEMA if f.name not in DRAW_COLUMNS])
+    before_environment = pa.schema([f for f in before_draw if f.name not in ENVIRONMENT_COLUMNS])
+    assert legacy or schema in (EVALUATIONS_SCHEMA, before_draw, before_environment)
     curves = folder / "learning_curves.parquet"
     if curves.is_file():
         assert pq.read_schema(curves).remove_metadata() == (LEGACY_LEARNING_CURVES_SCHEMA if legacy
@@ -98,3 +102,55 @@ def test_status_of_v2_counts_full_quotas_and_shows_the_audits_eta_check():
     for n in ("12", "20", "32"):
         assert audit[n]["eta_spearman_study_tracking_error_mps"] < -0.5
         assert audit[n]["eta_spearman_mpc_tracking_error_mps"] < -0.5
+
+
+@pytest.mark.skipif(not FOLDERS, reason="no results folders in this checkout")
+@pytest.mark.parametrize("folder", [p for p in FOLDERS if (p / "meta.json").is_file()
+                                    and "spec_hash" in (p / "meta.json").read_text()], ids=lambda p: p.name)
+def test_committed_studies_load_with_the_shared_draw_they_were_made_with(folder):
+    """Every committed study was drawn before per-body episodes existed: its stored spec, meta.json and
+    rows say shared."""
+    import json
+
+    from codesign.results.reader import row_draw
+    from codesign.results.store import conform
+    from codesign.study.spec import load_spec
+
+    import yaml
+
+    meta = json.loads((folder / "meta.json").read_text())
+    stored = yaml.safe_load((folder / "spec.yaml").read_text())
+    assert stored["evaluation"]["draw"] == "shared" and meta["evaluation_draw"] == "shared"
+    if pq.read_schema(folder / "evaluations.parquet").remove_metadata() != LEGACY_EVALUATIONS_SCHEMA:
+        # (A wall-clock-budget folder's spec has keys this version no longer reads.)
+        spec = load_spec(folder / "spec.yaml")
+        assert spec.evaluation.draw == "shared"
+    rows = conform(pq.read_table(folder / "evaluations.parquet")).to_pandas()
+    assert {row_draw(r) for r in rows.itertuples()} == {"shared"}
+
+
+@pytest.mark.skipif(not (RESULTS / "redundancy-small-v2" / "episodes.parquet").is_file(), reason="no v2 episodes")
+def test_a_shared_draw_replays_the_committed_episodes_bit_for_bit():
+    """The episodes a shared study plays are those it played before draws existed: a v2 body's saved
+    policy, replayed on its row's stream, repeats the stored per-episode scores exactly."""
+    import pandas as pd
+
+    from codesign.control.io import load_policy
+    from codesign.control.pipeline import task_config
+    from codesign.control.training import evaluate
+    from codesign.results.reader import morphology_of
+    from codesign.study.spec import load_spec
+
+    root = RESULTS / "redundancy-small-v2"
+    trials = pd.read_parquet(root / "trials.parquet")
+    stored = pd.read_parquet(root / "episodes.parquet")
+    row = pd.read_parquet(root / "evaluations.parquet").query("controller == 'cmaes' and task == 'leg_failure'")
+    row = row[row.n_legs == 12].iloc[0]
+    saved = load_policy(root / "policies" / f"trial-{int(row.trial):05d}-leg_failure.npz")
+    overrides = load_spec(root / "spec.yaml").task_overrides.get("leg_failure")
+    again = evaluate(morphology_of(trials[trials.trial == row.trial].iloc[0]), task_config("leg_failure", overrides),
+                     saved.params,
+                     episodes=4, seed=int(row.eval_seed), hidden=saved.hidden, branch=saved.branch,
+                     observation=saved.observation, draw="shared", nthread=1)
+    want = stored[(stored.trial == row.trial) & (stored.task == "leg_failure")].sort_values("episode").head(4)
+    np.testing.assert_array_equal(again.tracking_error_mps, want.tracking_error_mps.to_numpy())

@@ -66,6 +66,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help=_EpisodesHelp("episodes (default: the controller's own; else 32)"))
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--split", default="eval", choices=["eval", "val"], help="episode stream (default eval)")
+    e.add_argument("--draw", default="per_body", choices=["per_body", "shared"],
+                   help="the body's own episodes (per_body, a study's default) or those every body shares (shared)")
     e.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE",
                    help="controller setting, e.g. samples=32 or horizon_s=0.8 (repeatable)")
     e.add_argument("--mpc", action="append", default=[], metavar="KEY=VALUE", help="same as --setting (older name)")
@@ -215,7 +217,7 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
-    from codesign.control.pipeline import task_config
+    from codesign.control.pipeline import per_episode_record, task_config
     from codesign.control.training import evaluate
     from codesign.morphology import parse
 
@@ -245,7 +247,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
         c0 = time.process_time()
         try:
             learned = controller.learn(morph, task, seed=args.seed, progress=None if args.json else _stderr)
-            ev = evaluate_agent(learned.agent, morph, task, episodes=episodes, seed=args.seed, split=args.split)
+            ev = evaluate_agent(learned.agent, morph, task, episodes=episodes, seed=args.seed, split=args.split,
+                                draw=args.draw)
         except UserError:
             raise
         except Exception as exc:  # noqa: BLE001 (a controller's own code, a plug-in's say: named in one line)
@@ -272,15 +275,16 @@ def run_evaluate(args: argparse.Namespace) -> int:
                 _stderr(f"codesign evaluate: note: {args.policy}: {note}")
             who = args.policy
         ev = evaluate(morph, task, saved.params, episodes=episodes, seed=args.seed, hidden=saved.hidden,
-                      branch=saved.branch, observation=saved.observation, split=args.split)
+                      branch=saved.branch, observation=saved.observation, split=args.split, draw=args.draw)
         sim_steps = int(ev.sim_steps)
     summary = ev.summary()
-    seeds = {"split": args.split, "seed": args.seed, "episodes": [0, episodes]}
+    seeds = {"split": args.split, "seed": args.seed, "episodes": [0, episodes], "draw": args.draw}
     if args.json:
         print(strict_json({"task": args.task, "controller": who, "eval_seeds": seeds, "sim_steps": sim_steps,
-                          **extra, **summary}))
+                          **extra, **summary, "per_episode": per_episode_record(ev)}))
     else:
-        print(f"{morph.name} on {args.task}, {who} (split {args.split}, seed {args.seed}, episodes 0-{episodes - 1}):")
+        print(f"{morph.name} on {args.task}, {who} (split {args.split}, seed {args.seed}, {args.draw} draw, "
+              f"episodes 0-{episodes - 1}):")
         print(_summary_table(summary))
         if extra:
             print(f"{sim_steps} physics steps ({extra['learn_sim_steps']} learning, {extra['planning_sim_steps']} "

@@ -39,7 +39,7 @@ from codesign.errors import UserError, did_you_mean
 from codesign.registry import Registry, calling_module
 from codesign import __version__
 from codesign.fileio import atomic_write_bytes
-from codesign.sim.tasks import default_config, sample_episodes
+from codesign.sim.tasks import EVAL_DRAWS, body_stream, default_config, sample_episodes
 
 __all__ = ["Controller", "ControllerSettings", "Agent", "Learned", "Resources", "CONTROLLERS", "DEFAULT_EVAL_EPISODES",
            "register_controller", "evaluate_agent", "read_settings", "write_settings"]
@@ -226,8 +226,10 @@ def register_controller(cls: type[Controller], *, replace: bool = False, origin:
 
 
 def evaluate_agent(agent: Agent, morphology, task, *, episodes: int, seed: int, split: str = "eval",
-                   runner=None, nthread: int | None = None, robot=None):
-    """Run ``agent`` on episodes ``0..episodes-1`` of the ``split`` stream of ``seed``.
+                   runner=None, nthread: int | None = None, robot=None, draw: str = "shared"):
+    """Run ``agent`` on episodes ``0..episodes-1`` of the ``split`` stream of ``seed``: the stream
+    every body shares (``draw="shared"``) or the body's own (``"per_body"``,
+    :func:`~codesign.sim.tasks.body_stream`).
 
     Returns :class:`~codesign.sim.runner.EpisodeResults` whose ``sim_steps`` counts every physics
     step: the episodes' own and the agent's planning rollouts (``planning_sim_steps``).
@@ -236,10 +238,13 @@ def evaluate_agent(agent: Agent, morphology, task, *, episodes: int, seed: int, 
 
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise UserError(f"episodes must be a positive integer, got {episodes!r}")
+    if draw not in EVAL_DRAWS:
+        raise UserError(f"draw must be one of {', '.join(EVAL_DRAWS)}, got {draw!r}")
     task_cfg = default_config(task) if isinstance(task, str) else task
     if runner is None or runner.backend != agent.backend:
         runner = EpisodeRunner(morphology, robot, nthread=nthread, backend=agent.backend)
-    batch = sample_episodes(task_cfg, morphology.n_legs, seed, range(episodes), split)
+    body = body_stream(morphology) if draw == "per_body" else ()
+    batch = sample_episodes(task_cfg, morphology.n_legs, seed, range(episodes), split, body)
     before = agent.sim_steps
     session = runner.start(batch, reward=True)
     view = session.view(agent.true_state)

@@ -7,6 +7,8 @@ import time
 from collections.abc import Mapping
 from typing import Any, Callable, Sequence
 
+import numpy as np
+
 from codesign.control.base import evaluate_agent
 from codesign.control.registry import make_controller
 from codesign.sim.metrics import METRICS  # per-task metrics every result carries (each with _lo, _hi)
@@ -30,6 +32,7 @@ def evaluate_morphology(
     train_seed: int,
     eval_episodes: int | None,
     eval_seed: int,
+    eval_draw: str = "shared",
     task_overrides: dict | None = None,
     progress: Callable[[str], None] | None = None,
     nthread: int | None = None,
@@ -38,7 +41,9 @@ def evaluate_morphology(
 
     ``controllers``: ``{"type", "name", "settings"}`` entries (a study's ``controllers:``).
     ``eval_episodes``: held-out episodes each controller is scored on (None: each controller's own
-    default, :meth:`~codesign.control.base.Controller.eval_episodes`). Returns one dict per task and
+    default, :meth:`~codesign.control.base.Controller.eval_episodes`); ``eval_draw``: whether they are
+    the episodes every body shares or this body's own (:data:`~codesign.sim.tasks.EVAL_DRAWS`,
+    recorded in each dict). Returns one dict per task and
     controller, task-major: the metrics and their 95% intervals, episode counts, ``controller``
     (its name), ``controller_type``, ``sim_steps`` (every physics step the controller simulated
     for this body and task: learning, held-out episodes and planning rollouts), ``core_seconds``,
@@ -64,7 +69,8 @@ def evaluate_morphology(
             learn_s = time.perf_counter() - t0
             t1, c1 = time.perf_counter(), time.process_time()
             episodes = controller.eval_episodes(None if eval_episodes is None else int(eval_episodes))
-            ev = evaluate_agent(learned.agent, morphology, cfg, episodes=episodes, seed=int(eval_seed), nthread=nthread)
+            ev = evaluate_agent(learned.agent, morphology, cfg, episodes=episodes, seed=int(eval_seed), nthread=nthread,
+                                draw=eval_draw)
             eval_s = time.perf_counter() - t1
             summary = ev.summary()
             row: dict[str, Any] = {"task": name, "controller": label, "controller_type": controller.name}
@@ -74,7 +80,7 @@ def evaluate_morphology(
                     row[key + suffix] = float(value) if value is not None else math.nan
             row.update(episodes=int(summary["episodes"]), diverged_episodes=int(summary["diverged_episodes"]),
                        train_seconds=learn_s, eval_seconds=eval_s, train_seed=int(train_seed), eval_seed=int(eval_seed),
-                       eval_sim_steps=int(ev.sim_steps), sim_steps=int(learned.sim_steps + ev.sim_steps),
+                       eval_draw=ev.draw, eval_sim_steps=int(ev.sim_steps), sim_steps=int(learned.sim_steps + ev.sim_steps),
                        core_seconds=float(time.process_time() - c0), eval_core_seconds=float(time.process_time() - c1),
                        settings=controller.recorded_settings(),
                        record={**learned.record, **learned.agent.describe(), "per_episode": per_episode_record(ev)})
@@ -87,9 +93,12 @@ def evaluate_morphology(
 
 def per_episode_record(ev) -> dict[str, list]:
     """Each held-out episode's metrics (NaN as None), so that models with a per-body random effect
-    can be fitted to episode-level rows later; in episode order."""
-    out = {}
+    can be fitted to episode-level rows later, and the legs it disabled (``disabled_legs``, leg
+    indices: its failure scenario); in episode order."""
+    out: dict[str, list] = {}
     for key, values in ev.per_episode().items():
         out[key] = [None if not math.isfinite(float(v)) else float(v) for v in values]
     out["diverged"] = [bool(v) for v in ev.diverged]
+    if ev.disabled is not None:
+        out["disabled_legs"] = [[int(i) for i in np.flatnonzero(row)] for row in ev.disabled]
     return out

@@ -39,7 +39,7 @@ from codesign.control.policy import N_HARMONICS, N_MODULATORS, N_OWN, OBSERVATIO
 from codesign.errors import UserError, did_you_mean
 from codesign.morphology import Morphology
 from codesign.sim.config import RobotConfig
-from codesign.sim.tasks import TaskConfig, default_config, sample_episodes, task_definition
+from codesign.sim.tasks import EVAL_DRAWS, TaskConfig, body_stream, default_config, sample_episodes, task_definition
 from codesign.control.prior import load_prior
 
 __all__ = ["TrainConfig", "TrainResult", "train", "train_prior", "evaluate", "population_policy", "FITNESS",
@@ -469,8 +469,9 @@ def _cma_loop(result: TrainResult, n_gen: int, z0: np.ndarray, to_params, run_po
 
 def evaluate(morphology: Morphology, task: str | TaskConfig, params: np.ndarray, *, episodes: int = 32, seed: int = 0,
              hidden: tuple[int, ...] = (), observation: str = "proprio", robot: RobotConfig | None = None,
-             nthread: int | None = None, runner=None, split: str = "eval", branch: int = 0):
-    """Evaluation on episodes ``0..episodes-1`` of the ``split`` stream of ``seed`` (``"eval"``: held out).
+             nthread: int | None = None, runner=None, split: str = "eval", branch: int = 0, draw: str = "shared"):
+    """Evaluation on episodes ``0..episodes-1`` of the ``split`` stream of ``seed`` (``"eval"``: held out),
+    the stream every body shares or, with ``draw="per_body"``, the body's own.
 
     Returns the :class:`~codesign.sim.runner.EpisodeResults`; ``.summary()`` gives means and
     95% intervals.
@@ -481,8 +482,11 @@ def evaluate(morphology: Morphology, task: str | TaskConfig, params: np.ndarray,
         raise UserError(f"episodes must be a positive integer, got {episodes!r}")
     task_cfg = _resolve_task(task)
     arch = SharedLegPolicy(tuple(hidden), branch)
+    if draw not in EVAL_DRAWS:
+        raise UserError(f"draw must be one of {', '.join(EVAL_DRAWS)}, got {draw!r}")
     runner = runner or EpisodeRunner(morphology, robot, nthread=nthread)
-    batch = sample_episodes(task_cfg, morphology.n_legs, seed, range(episodes), split)
+    body = body_stream(morphology) if draw == "per_body" else ()
+    batch = sample_episodes(task_cfg, morphology.n_legs, seed, range(episodes), split, body)
     return runner.run(batch, population_policy(arch, np.asarray(params, dtype=float)[None], episodes, observation),
                       reward=True)
 

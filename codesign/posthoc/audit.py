@@ -53,6 +53,7 @@ from codesign.errors import UserError
 from codesign.posthoc.agreement import spearman, theil_sen
 from codesign.control.policy import SharedLegPolicy
 from codesign.control.prior import load_prior
+from codesign.results.reader import row_draw
 import dataclasses
 import json
 
@@ -235,10 +236,12 @@ class _Audit:
         write_table(_to_arrow(pd.DataFrame(rows)), self.out_path)
 
     @staticmethod
-    def zero_shot(controller: Controller, morph, tcfg, episodes: int, eval_seed: int, runner) -> dict:
-        """A controller that learns nothing, scored on the study's first ``episodes`` episodes."""
+    def zero_shot(controller: Controller, morph, tcfg, episodes: int, eval_seed: int, runner, draw: str) -> dict:
+        """A controller that learns nothing, scored on the study's first ``episodes`` episodes (drawn as
+        the study row's were: ``draw``)."""
         agent = controller.learn(morph, tcfg, seed=0).agent
-        return evaluate_agent(agent, morph, tcfg, episodes=episodes, seed=eval_seed, runner=runner).summary()
+        return evaluate_agent(agent, morph, tcfg, episodes=episodes, seed=eval_seed, runner=runner,
+                              draw=draw).summary()
 
     def setting(self, trial: int, task: str):
         """The body, the task's config and the study's row for (trial, task)."""
@@ -261,14 +264,14 @@ class _Audit:
             run_cfg = base.replace(seed=reseed(int(ev_row.train_seed)))
         result = train(morph, tcfg, run_cfg, runner=runner)
         summary = evaluate(morph, tcfg, result.params, episodes=int(ev_row.episodes), seed=int(ev_row.eval_seed),
-                           hidden=base.hidden, branch=base.branch, observation=base.observation,
+                           draw=row_draw(ev_row), hidden=base.hidden, branch=base.branch, observation=base.observation,
                            runner=runner).summary()
         out = {**_metrics(summary, name), f"{name}_sim_steps": int(result.sim_steps)}
         if name == "long":
             return {**out, "long_generations": result.generations, "long_val_every": self.every}
         return {**out, "reseed_train_seed": run_cfg.seed}
 
-    def mpc_reference(self, trial: int, task: str, morph, tcfg, eval_seed: int, runner) -> dict:
+    def mpc_reference(self, trial: int, task: str, morph, tcfg, eval_seed: int, runner, draw: str) -> dict:
         """The planner's scores and the study's stored policy's on the same first ``mpc_episodes`` episodes."""
         from codesign.control.io import load_policy
         from codesign.control.training import evaluate
@@ -276,12 +279,12 @@ class _Audit:
 
         cfg = self.cfg
         agent = cfg.planner().learn(morph, tcfg, seed=cfg.seed).agent
-        mpc = evaluate_agent(agent, morph, tcfg, episodes=cfg.mpc_episodes, seed=eval_seed, split="eval")
+        mpc = evaluate_agent(agent, morph, tcfg, episodes=cfg.mpc_episodes, seed=eval_seed, split="eval", draw=draw)
         out = {**_metrics(mpc.summary(), "mpc"), **cfg.planner_columns()}
         pol_file = policy_path(self.root, trial, task)
         if pol_file.is_file():
             saved = load_policy(pol_file)
-            out.update(_metrics(evaluate(morph, tcfg, saved.params, episodes=cfg.mpc_episodes, seed=eval_seed,
+            out.update(_metrics(evaluate(morph, tcfg, saved.params, episodes=cfg.mpc_episodes, seed=eval_seed, draw=draw,
                                          hidden=saved.hidden, branch=saved.branch, observation=saved.observation,
                                          runner=runner).summary(), "studypol"))
         else:
@@ -311,7 +314,8 @@ class _Audit:
             morph, tcfg, ev_row = self.setting(int(r["trial"]), str(r["task"]))
             runner = EpisodeRunner(morph)
             for name in refs:
-                r.update(self.mpc_reference(int(r["trial"]), str(r["task"]), morph, tcfg, int(r["eval_seed"]), runner)
+                r.update(self.mpc_reference(int(r["trial"]), str(r["task"]), morph, tcfg, int(r["eval_seed"]), runner,
+                                            row_draw(ev_row))
                          if name == "mpc" else self.retrain(name, morph, tcfg, ev_row, runner))
             self._write(rows)
             if self.progress is not None:
@@ -329,22 +333,22 @@ class _Audit:
         for k, (p, task) in enumerate(todo):
             t0, c0 = time.perf_counter(), time.process_time()
             morph, tcfg, ev_row = self.setting(int(p.trial), task)
-            episodes, eval_seed = int(ev_row.episodes), int(ev_row.eval_seed)
+            episodes, eval_seed, draw = int(ev_row.episodes), int(ev_row.eval_seed), row_draw(ev_row)
             runner = EpisodeRunner(morph)
             row = {"trial": int(p.trial), "task": task, "n_legs": int(p.n_legs), "eta": float(p.eta),
-                   "eta_bin": int(p.eta_bin), "config": key, "eval_seed": eval_seed, "eval_episodes": episodes,
+                   "eta_bin": int(p.eta_bin), "config": key, "eval_seed": eval_seed, "eval_draw": draw, "eval_episodes": episodes,
                    "study_sim_steps": int(ev_row.get("train_sim_steps", -1)) if pd.notna(ev_row.get("train_sim_steps"))
                    else None}
             row.update({f"study_{m}": float(ev_row[m]) for m in AUDIT_METRICS})
             row.update(self.retrain("long", morph, tcfg, ev_row, runner))
             row.update(self.retrain("reseed", morph, tcfg, ev_row, runner))
             if self.prior is not None:
-                row.update(_metrics(self.zero_shot(self.prior, morph, tcfg, episodes, eval_seed, runner), "prior"))
+                row.update(_metrics(self.zero_shot(self.prior, morph, tcfg, episodes, eval_seed, runner, draw), "prior"))
             else:
                 row.update({f"prior_{m}": math.nan for m in AUDIT_METRICS})
-            row.update(_metrics(self.zero_shot(self.rule, morph, tcfg, episodes, eval_seed, runner), "rule"))
+            row.update(_metrics(self.zero_shot(self.rule, morph, tcfg, episodes, eval_seed, runner, draw), "rule"))
             if cfg.mpc_episodes:
-                row.update(self.mpc_reference(int(p.trial), task, morph, tcfg, eval_seed, runner))
+                row.update(self.mpc_reference(int(p.trial), task, morph, tcfg, eval_seed, runner, draw))
             row.update(core_seconds=time.process_time() - c0, wall_seconds=time.perf_counter() - t0)
             rows.append(row)
             self._write(rows)

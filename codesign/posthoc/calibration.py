@@ -57,7 +57,7 @@ def calibrate(results_dir: str | os.PathLike, controller: str = "planner", *, na
 
 def _calibrate(results_dir: Path, controller: str, name: str | None, settings: dict[str, Any] | None,
                progress: Callable[[str], None] | None) -> pd.DataFrame:
-    from codesign.results.reader import load, morphology_of
+    from codesign.results.reader import load, morphology_of, row_draw
     from codesign.control.registry import make_controller
     from codesign.control.pipeline import task_config
     from codesign.results.store import write_table
@@ -92,15 +92,16 @@ def _calibrate(results_dir: Path, controller: str, name: str | None, settings: d
         morph = morphology_of(trials[trials.trial == r.trial].iloc[0])
         tcfg = task_config(str(r.task), (spec.task_overrides or {}).get(str(r.task)))
         episodes = _audit_episodes(r.config)
-        seed = int(r.eval_seed)
+        seed, draw = int(r.eval_seed), row_draw(r)  # the audit row's episodes, drawn as its study row's were
         c0 = time.process_time()
         learned = ctrl.learn(morph, tcfg, seed=seed)
-        res = evaluate_agent(learned.agent, morph, tcfg, episodes=episodes, seed=seed)
+        res = evaluate_agent(learned.agent, morph, tcfg, episodes=episodes, seed=seed, draw=draw)
         core = time.process_time() - c0
-        base = evaluate_agent(prior.learn(morph, tcfg, seed=seed).agent, morph, tcfg, episodes=episodes, seed=seed)
+        base = evaluate_agent(prior.learn(morph, tcfg, seed=seed).agent, morph, tcfg, episodes=episodes, seed=seed,
+                              draw=draw)
         summary, prior_summary = res.summary(), base.summary()
         rows.append({"trial": int(r.trial), "task": str(r.task), "n_legs": int(r.n_legs), "eta": float(r.eta),
-                     "episodes": episodes, "eval_seed": seed, "controller": name, "settings": now,
+                     "episodes": episodes, "eval_seed": seed, "eval_draw": draw, "controller": name, "settings": now,
                      "tracking_error_mps": float(summary["tracking_error_mps"]),
                      "relative_distance_error": float(summary["relative_distance_error"]),
                      "success_rate": float(summary["success_rate"]),

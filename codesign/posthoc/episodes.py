@@ -93,7 +93,7 @@ def replay_episodes(results_dir: str | Path, controller: str | None = None, *, t
 def _replay(root: Path, controller, tasks, limit, progress) -> ReplaySummary:
     import pyarrow as pa
 
-    from codesign.results.reader import morphology_of
+    from codesign.results.reader import morphology_of, row_draw
     from codesign.control.registry import get_controller
     from codesign.control.pipeline import per_episode_record, task_config
     from codesign.results.paths import policy_path
@@ -124,7 +124,7 @@ def _replay(root: Path, controller, tasks, limit, progress) -> ReplaySummary:
                                 "policies writes one per body and task)")
             agent = cls().load(path)
             ev = evaluate_agent(agent, morph, task_config(r.task, spec.task_overrides.get(r.task)),
-                                episodes=int(r.episodes), seed=int(r.eval_seed), nthread=1)
+                                episodes=int(r.episodes), seed=int(r.eval_seed), nthread=1, draw=row_draw(r))
             summary = ev.summary()
             for key in _CHECKED:
                 stored, again = float(getattr(r, key)), float(summary[key])

@@ -139,7 +139,7 @@ def rescore(results_dir: str | Path, controller: str, *, name: str | None = None
 
 def _jobs(spec, entry: dict, todo) -> dict:
     """Trial -> (its trials row, the Job that scores it with the controller ``entry``)."""
-    from codesign.results.reader import morphology_of
+    from codesign.results.reader import morphology_of, row_draw
     from codesign.study.executors import Job
 
     jobs = {}
@@ -154,7 +154,7 @@ def _jobs(spec, entry: dict, todo) -> dict:
             number=int(trial_row.trial), morphology=morph.to_dict(), tasks=tuple(rows.task.astype(str)),
             controllers=(entry,), train_seed=int(first.train_seed), eval_episodes=episodes,
             eval_seed=int(first.eval_seed), task_overrides={k: dict(v) for k, v in spec.task_overrides.items()},
-            resources={}))
+            eval_draw=row_draw(first), resources={}))
     return jobs
 
 

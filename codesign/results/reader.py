@@ -55,6 +55,7 @@ from codesign.sim.metrics import METRICS
 import logging
 
 __all__ = [
+    "row_draw",
     "STATES", "TRIALS_FILE", "EVALUATIONS_FILE", "LEARNING_CURVES_FILE", "TRIALS_DTYPES", "EVALUATIONS_DTYPES",
     "LEARNING_CURVES_DTYPES", "SYMMETRIC_GENERATORS", "load", "load_learning_curves", "morphology_of",
     "with_designs", "sampled", "default_controller", "controllers", "ALL", "load_episodes",
@@ -356,6 +357,15 @@ def load_episodes(results_dir: str | os.PathLike) -> pd.DataFrame | None:
         raise UserError(f"{path}: no column {missing[0]!r} (expected the columns of EPISODES_SCHEMA)")
     _unique(df, ["trial", "task", "controller", "episode"], path)
     return df.sort_values(["trial", "task", "controller", "episode"], kind="stable").reset_index(drop=True)
+
+
+def row_draw(row) -> str:
+    """How an evaluations row's held-out episodes were drawn (``eval_draw``; a row written before
+    draws were recorded, where the column is missing or null: ``"shared"``), so that whatever replays
+    or re-scores the row plays its episodes."""
+    get = row.get if hasattr(row, "get") else (lambda k, d=None: getattr(row, k, d))
+    value = get("eval_draw")
+    return "shared" if value is None or pd.isna(value) else str(value)
 
 
 def morphology_of(row) -> "object":

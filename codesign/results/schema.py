@@ -190,6 +190,10 @@ EVALUATIONS_SCHEMA = pa.schema([
     # The numerical environment that computed the row (codesign.environment.environment_id; meta.json
     # ``environments`` maps it to its record); null for rows written before workers reported it.
     pa.field("environment", pa.string()),
+    # How the row's held-out episodes were drawn across bodies (codesign.sim.tasks.EVAL_DRAWS): "shared"
+    # (every body of a leg count plays the same episodes; every row written before draws existed) or
+    # "per_body" (the body's own stream).
+    pa.field("eval_draw", pa.string()),
 ])
 #: ``episodes.parquet``: one row per body, task, controller and held-out episode, for controllers
 #: whose evaluation rows do not keep their episodes (``codesign episodes`` replays their stored
@@ -212,6 +216,8 @@ EPISODES_SCHEMA = pa.schema([
 CONTROLLER_COLUMNS = ("controller", "controller_type", "sim_steps", "controller_settings", "controller_record")
 #: Columns of EVALUATIONS_SCHEMA that tables written before workers reported their numerical environment lack.
 ENVIRONMENT_COLUMNS = ("environment",)
+#: Columns of EVALUATIONS_SCHEMA that tables written before evaluation draws were recorded lack (their rows: shared).
+DRAW_COLUMNS = ("eval_draw",)
 #: Columns of EVALUATIONS_SCHEMA that tables written before the step-budget protocol lack.
 PROTOCOL_COLUMNS = ("observation", "train_generations", "train_sim_steps", "eval_sim_steps", "core_seconds",
                     "train_hit_wall_cap", "train_init", "train_val_metric", "train_init_val", "train_val",
@@ -219,6 +225,6 @@ PROTOCOL_COLUMNS = ("observation", "train_generations", "train_sim_steps", "eval
 #: The schemas of results folders written with wall-clock training budgets (codesign 0.1.0 before the
 #: step-budget protocol, e.g. ``results/redundancy-small-v1``): readable, kept for comparison.
 LEGACY_EVALUATIONS_SCHEMA = pa.schema([f for f in EVALUATIONS_SCHEMA
-                                       if f.name not in PROTOCOL_COLUMNS + CONTROLLER_COLUMNS + ENVIRONMENT_COLUMNS])
+                                       if f.name not in PROTOCOL_COLUMNS + CONTROLLER_COLUMNS + ENVIRONMENT_COLUMNS + DRAW_COLUMNS])
 LEGACY_LEARNING_CURVES_SCHEMA = pa.schema([f for f in LEARNING_CURVES_SCHEMA
                                            if f.name not in ("policy", "val", "sim_steps", "controller")])

@@ -188,6 +188,7 @@ def evaluations_table(trials: Sequence[Any]) -> pa.Table:
             "train_init_val": _float(rec("train_init_val")), "train_val": _float(rec("train_val")),
             "train_chosen_generation": _int(rec("train_chosen_generation")),
             "environment": (t.user_attrs.get(ATTR_RUN) or {}).get("environment"),
+            "eval_draw": r.get("eval_draw", "shared"),  # a result made before draws were recorded: shared
         })
         row.update(_controller_columns(r))
         rows.append(row)
@@ -225,6 +226,7 @@ def evaluation_rows(trial: int, n_legs: int | None, eta: float | None, eta_exact
                 row[f"{m}{suffix}"] = _float(r.get(f"{m}{suffix}"))
         row.update({k: r.get(k) for k in ("episodes", "diverged_episodes", "train_seed", "eval_seed",
                                           "eval_sim_steps", "environment")})
+        row["eval_draw"] = r.get("eval_draw", "shared")
         row.update({k: _float(r.get(k)) for k in ("train_seconds", "eval_seconds", "core_seconds")})
         row.update(_controller_columns(r))
         rows.append(row)
@@ -269,6 +271,8 @@ def conform(table: pa.Table) -> pa.Table:
             cols.append(table.column(f.name).cast(f.type))
         elif f.name in ("controller", "controller_type"):
             cols.append(pa.array([LEGACY_CONTROLLER] * n, f.type))
+        elif f.name == "eval_draw":
+            cols.append(pa.array(["shared"] * n, f.type))  # every row before draws were recorded
         else:
             cols.append(pa.nulls(n, f.type))
     return pa.Table.from_arrays(cols, schema=EVALUATIONS_SCHEMA)

@@ -104,6 +104,10 @@ class EpisodeResults:
     reward_terms: dict | None = field(default=None, repr=False)
     #: Of ``sim_steps``, those a controller simulated itself while acting (planning rollouts).
     planning_sim_steps: int = 0
+    #: (B, n) the legs each episode disabled (its failure scenario).
+    disabled: np.ndarray | None = field(default=None, repr=False)
+    #: How the episodes were drawn across bodies (codesign.sim.tasks.EVAL_DRAWS).
+    draw: str = "shared"
 
     def per_episode(self) -> dict[str, np.ndarray]:
         return {
@@ -548,7 +552,7 @@ class Session:
             distance_m=dist, displacement_m=disp, positive_work_j=self.work.copy(), returns=returns,
             diverged=~alive.copy(), reasons=list(self.reasons), steps=n_ctrl, sim_steps=self.sim_steps,
             trajectories=None if traj is None else {**traj, "positions": positions, "vel_xy": self.vel_xy},
-            reward_terms=terms,
+            reward_terms=terms, disabled=episodes.disabled.copy(), draw=episodes.draw,
         )
 
 

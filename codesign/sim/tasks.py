@@ -19,6 +19,7 @@ package (``examples/custom_task_and_family.py``); :func:`load` builds a config b
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from dataclasses import dataclass, field
 from collections.abc import Mapping
@@ -34,6 +35,8 @@ from codesign.sim.reward import TERMS as REWARD_TERMS
 __all__ = [
     "TASK_NAMES",
     "SPLITS",
+    "EVAL_DRAWS",
+    "body_stream",
     "TaskDefinition",
     "TASKS",
     "register_task",
@@ -52,6 +55,11 @@ SPLITS = ("train", "val", "eval")
 #: How evaluation commands are drawn (``TaskConfig.eval_command``).
 EVAL_COMMANDS = ("heading", "box")
 _SPLIT_CODE = {"train": 101, "eval": 202, "val": 303}
+#: How a study's held-out episodes are drawn across its bodies (``evaluation.draw``): ``shared``, every
+#: body of a leg count plays the same episodes (paired comparisons on flat ground); ``per_body``, each
+#: body's episodes come from a stream keyed by the body too (its own failure scenarios, rotations and
+#: physics draws).
+EVAL_DRAWS = ("shared", "per_body")
 
 
 @dataclass(frozen=True)
@@ -349,12 +357,21 @@ del _definition
 TASK_NAMES = task_names()
 
 
-def episode_rng(task: str, split: str, seed: int, index: int) -> np.random.Generator:
-    """The generator of one episode (initial conditions, then per-step noise)."""
+def body_stream(morphology) -> tuple[int, ...]:
+    """The extra key of a body's own episode stream (``per_body`` draws): four 32-bit words of the
+    SHA-256 of its fingerprint (:meth:`~codesign.morphology.Morphology.key`: its leg directions and
+    force limits, whatever their order), so the same body gets the same episodes in any study or run."""
+    digest = hashlib.sha256(morphology.key()).digest()
+    return tuple(int.from_bytes(digest[i:i + 4], "little") for i in range(0, 16, 4))
+
+
+def episode_rng(task: str, split: str, seed: int, index: int, body: tuple[int, ...] = ()) -> np.random.Generator:
+    """The generator of one episode (initial conditions, then per-step noise); ``body``
+    (:func:`body_stream`) keys a body's own stream, ``()`` the stream every body shares."""
     if split not in SPLITS:
         raise UserError(f"unknown split {split!r}; expected one of {', '.join(SPLITS)}")
     code = task_definition(task).code
-    return np.random.default_rng(np.random.SeedSequence([code, _SPLIT_CODE[split], int(seed), int(index)]))
+    return np.random.default_rng(np.random.SeedSequence([code, _SPLIT_CODE[split], int(seed), int(index), *body]))
 
 
 @dataclass(frozen=True, eq=False)
@@ -370,7 +387,8 @@ class EpisodeBatch:
     (B,), ``core_com_m`` (B, 3), ``link_mass_scale`` (B, n + 1) (core first), ``joint_offset_m``,
     ``motor_strength``, ``pd_scale`` (B, n), ``obs_delay_s`` (B,). ``noise_seeds`` (B,) seed
     each episode's per-step draws (filter alpha, sensor noise), so an episode repeated in a
-    batch (one copy per candidate policy) sees the same noise in every copy.
+    batch (one copy per candidate policy) sees the same noise in every copy. ``body``: the body's
+    stream key (:func:`body_stream`) for ``per_body`` draws, ``()`` for the shared stream.
     """
 
     task: TaskConfig
@@ -396,6 +414,12 @@ class EpisodeBatch:
     pd_scale: np.ndarray
     obs_delay_s: np.ndarray
     noise_seeds: np.ndarray
+    body: tuple[int, ...] = ()
+
+    @property
+    def draw(self) -> str:
+        """``"per_body"`` or ``"shared"`` (:data:`EVAL_DRAWS`)."""
+        return "per_body" if self.body else "shared"
 
     @property
     def size(self) -> int:
@@ -435,8 +459,10 @@ def _uniform(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
     return float(rng.uniform(lo, hi)) if hi > lo else float(lo)
 
 
-def sample_episodes(task: TaskConfig, n_legs: int, seed: int, indices, split: str = "eval") -> EpisodeBatch:
-    """Draw the episodes ``indices`` (ints) of ``(task, split, seed)`` for an ``n_legs`` robot."""
+def sample_episodes(task: TaskConfig, n_legs: int, seed: int, indices, split: str = "eval",
+                    body: tuple[int, ...] = ()) -> EpisodeBatch:
+    """Draw the episodes ``indices`` (ints) of ``(task, split, seed)`` for an ``n_legs`` robot, from the
+    stream every body shares or, with ``body`` (:func:`body_stream`), from that body's own."""
     idx = np.atleast_1d(np.asarray(indices, dtype=np.int64))
     if idx.ndim != 1 or len(idx) == 0:
         raise UserError("indices must be a non-empty 1-D sequence of episode numbers")
@@ -446,7 +472,7 @@ def sample_episodes(task: TaskConfig, n_legs: int, seed: int, indices, split: st
         "blocks", "friction", "core_mass_delta_kg", "core_com_m", "link_mass_scale", "joint_offset_m",
         "motor_strength", "pd_scale", "obs_delay_s", "noise_seeds")}
     for i in idx:
-        rng = episode_rng(task.name, split, seed, int(i))
+        rng = episode_rng(task.name, split, seed, int(i), tuple(body))
         rot = _random_rotation(rng) if task.random_orientation else np.eye(3)
         if not task.is_locomotion:
             cmd = np.zeros(2)
@@ -497,7 +523,7 @@ def sample_episodes(task: TaskConfig, n_legs: int, seed: int, indices, split: st
             cols["disabled"][-1][rng.choice(n_legs, task.legs_disabled, replace=False)] = True
     arrays = {k: np.array(v) for k, v in cols.items() if k != "blocks"}
     return EpisodeBatch(task=task, split=split, seed=int(seed), indices=idx, n_legs=n_legs,
-                        blocks=tuple(cols["blocks"]), **arrays)
+                        blocks=tuple(cols["blocks"]), body=tuple(int(w) for w in body), **arrays)
 
 
 def _blocks(task: TaskConfig, rng: np.random.Generator, cmd: np.ndarray) -> tuple:

@@ -110,6 +110,9 @@ def run_study(spec: StudySpec, evaluator: Evaluator, *, executor: Executor | Non
         raise TypeError(f"evaluator must be an Evaluator, got {type(evaluator).__name__}")
     if spec.needs_simulation:
         evaluator.check_available()
+    if spec.evaluation.draw != "shared" and not evaluator.takes_draw():
+        raise UserError(f"evaluation.draw: {spec.evaluation.draw} needs an evaluator that takes eval_draw; "
+                        f"evaluator {evaluator.name!r} does not (set evaluation.draw: shared)")
     return _Driver(spec, evaluator, executor, Progress(spec.name, spec.n_trials, stream, progress), write_interval_s,
                    stream if stream is not None else sys.stderr).run()
 
@@ -302,7 +305,7 @@ class _Driver:
             number=trial.number, morphology=morph.to_dict(), tasks=tuple(self.spec.tasks),
             controllers=tuple(c.plain() for c in self.spec.controllers),
             train_seed=int(seeds["train"]), eval_episodes=self.spec.evaluation.episodes, eval_seed=int(seeds["eval"]),
-            task_overrides=_plain(self.spec.task_overrides),
+            task_overrides=_plain(self.spec.task_overrides), eval_draw=self.spec.evaluation.draw,
             resources=self.resources,
         ))
         self.running[trial.number] = (trial, morph.n_legs, sur)

@@ -9,6 +9,7 @@ the leg count, and every output made with it says ``evaluator: fake``.
 from __future__ import annotations
 
 import importlib.util
+import inspect
 import math
 import time
 from abc import ABC, abstractmethod
@@ -49,13 +50,20 @@ class Evaluator(ABC):
     @abstractmethod
     def evaluate(self, morphology: Morphology, tasks: Sequence[str], *, controllers: Sequence[Mapping[str, Any]],
                  train_seed: int, eval_episodes: int | None, eval_seed: int,
-                 task_overrides: Mapping[str, Any] | None = None) -> list[dict[str, Any]]:
+                 task_overrides: Mapping[str, Any] | None = None, eval_draw: str = "shared") -> list[dict[str, Any]]:
         """Score ``morphology`` on each task under each controller; raise on failure (the trial FAILs).
 
         ``controllers``: the study's ``{"type", "name", "settings"}`` entries. ``eval_episodes``:
-        the spec's ``evaluation.episodes`` (None: each controller's default). Returns one dict per
-        task and controller, task-major, each naming its ``controller``.
+        the spec's ``evaluation.episodes`` (None: each controller's default). ``eval_draw``: the
+        spec's ``evaluation.draw``; it is passed only when it is not ``"shared"``, so an evaluator
+        written before draws existed still runs shared studies (:meth:`takes_draw`). Returns one
+        dict per task and controller, task-major, each naming its ``controller``.
         """
+
+    def takes_draw(self) -> bool:
+        """Whether :meth:`evaluate` takes ``eval_draw`` (a ``per_body`` study needs it)."""
+        params = inspect.signature(self.evaluate).parameters
+        return "eval_draw" in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
 
     def describe(self) -> dict[str, Any]:
         """What to record about this evaluator with the results."""
@@ -80,11 +88,11 @@ class SimEvaluator(Evaluator):
             raise UserError("the simulation evaluator needs MuJoCo (pip install mujoco); use --fake for a dry run "
                             "without simulation")
 
-    def evaluate(self, morphology, tasks, *, controllers, train_seed, eval_episodes, eval_seed, task_overrides=None):
-
+    def evaluate(self, morphology, tasks, *, controllers, train_seed, eval_episodes, eval_seed, task_overrides=None,
+                 eval_draw="shared"):
         return evaluate_morphology(
             morphology, list(tasks), controllers=[dict(c) for c in controllers], train_seed=train_seed,
-            eval_episodes=eval_episodes, eval_seed=eval_seed,
+            eval_episodes=eval_episodes, eval_seed=eval_seed, eval_draw=eval_draw,
             task_overrides=dict(task_overrides or {}), nthread=self.nthread,
         )
 
@@ -124,7 +132,9 @@ class FakeEvaluator(Evaluator):
     def describe(self) -> dict[str, Any]:
         return {**super().describe(), "delay_s": self.delay_s, "fail_n_legs": list(self.fail_n_legs)}
 
-    def evaluate(self, morphology, tasks, *, controllers, train_seed, eval_episodes, eval_seed, task_overrides=None):
+    def evaluate(self, morphology, tasks, *, controllers, train_seed, eval_episodes, eval_seed, task_overrides=None,
+                 eval_draw="shared"):
+        # Made-up scores have no episodes to draw: the draw is only recorded.
         from codesign.isotropy import dynamic_isotropy
 
         if morphology.n_legs in self.fail_n_legs:
@@ -134,7 +144,8 @@ class FakeEvaluator(Evaluator):
         for k, task in enumerate(tasks):
             for c, entry in enumerate(controllers):
                 episodes = make_controller(entry["type"], dict(entry.get("settings") or {})).eval_episodes(eval_episodes)
-                out.append(self._fake(morphology, task, k, c, entry, eta, train_seed, episodes, eval_seed))
+                out.append({**self._fake(morphology, task, k, c, entry, eta, train_seed, episodes, eval_seed),
+                            "eval_draw": eval_draw})
         return out
 
     def _fake(self, morphology, task, k, c, entry, eta, train_seed, eval_episodes, eval_seed) -> dict:

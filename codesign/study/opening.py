@@ -101,9 +101,16 @@ def open_study(spec: StudySpec, evaluator: Evaluator, note: Note) -> tuple[Any, 
             raise UserError(f"{where}: the study was run with the {attrs.get('evaluator')} evaluator, not "
                             f"{evaluator.name}; use another output folder")
         if attrs.get("design_hash") != mine["design_hash"]:
-            changed = ", ".join(_differences(attrs.get("spec", {}), mine["spec"])) or "?"
+            old_spec = attrs.get("spec", {})
+            changed = ", ".join(_differences(old_spec, mine["spec"])) or "?"
+            hint = ""
+            if "draw" not in (old_spec.get("evaluation") or {}) and spec.evaluation.draw != "shared":
+                # Studies made before per-body draws were all shared; their specs say nothing of it.
+                hint = ("; it was made before evaluation.draw existed, when every draw was shared: add "
+                        "evaluation: {draw: shared} to its spec to continue it")
             raise UserError(f"{where}: the study was started with a different spec (changed: {changed}); only "
-                            "n_trials, executor, storage, output and audit may change on resume; use another name or output")
+                            "n_trials, executor, storage, output and audit may change on resume; use another name or "
+                            f"output{hint}")
         if results:
             _check_tables_match(spec, evaluator, study, note)
     return study, storage

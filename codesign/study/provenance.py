@@ -88,6 +88,7 @@ class Provenance:
             "updated": now, "study_name": self.spec.name, "spec_hash": self.spec.design_hash(),
             "codesign_version": __version__, "optuna_version": optuna.__version__, "python": platform.python_version(),
             "evaluator": self.evaluator.describe(), "storage": masked_url(self.spec.storage),
+            "evaluation_draw": self.spec.evaluation.draw,
         })
         meta["environments"] = {**(meta.get("environments") or {}), **self.environments}
         if run is not None:

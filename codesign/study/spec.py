@@ -68,7 +68,8 @@ SEED_STREAMS = {"sampler": 0, "morphology": 1, "train": 2, "eval": 3, "rescore":
 _RUN_ONLY_KEYS = ("n_trials", "executor", "storage", "output", "audit")
 # Settings added after studies were committed, with the value that reproduces those studies: left
 # out of the design hash at that value, so the studies' recorded hashes still match their specs.
-_LATER_KEYS = {"training": {"branch": 0}}
+# ``evaluation.draw: shared`` is how every study before it was drawn: their hashes stay as they were.
+_LATER_KEYS = {"training": {"branch": 0}, "evaluation": {"draw": "shared"}}
 
 
 def derive_seed(root: int, stream: str, *keys: int) -> int:
@@ -277,10 +278,14 @@ class ControllerSpec:
 @dataclass(frozen=True)
 class EvaluationSpec:
     """Held-out evaluation. ``episodes``: what every controller is scored on (null: each controller's
-    own default, :meth:`~codesign.control.base.Controller.default_episodes`, else 32)."""
+    own default, :meth:`~codesign.control.base.Controller.default_episodes`, else 32). ``draw``
+    (:data:`~codesign.sim.tasks.EVAL_DRAWS`): ``per_body``, each body plays episodes of its own
+    (failure scenarios, starting rotations, physics draws); ``shared``, every body of a leg count
+    plays the same ones (how studies were drawn before ``draw`` existed)."""
 
     episodes: Annotated[int | None, Check(_at_least(1))] = None
     seed: Annotated[int | None, Check(check_seed)] = None
+    draw: Literal["per_body", "shared"] = "per_body"
 
 
 @section

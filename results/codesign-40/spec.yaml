@@ -68,6 +68,7 @@ training:
 evaluation:
   episodes: 16
   seed: null
+  draw: shared
 task_overrides: {}
 executor:
   type: ray

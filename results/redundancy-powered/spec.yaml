@@ -96,6 +96,7 @@ training:
 evaluation:
   episodes: 32
   seed: null
+  draw: shared
 task_overrides:
   leg_failure:
     duration_s: 5.0

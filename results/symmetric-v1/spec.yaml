@@ -52,6 +52,7 @@ training:
 evaluation:
   episodes: 64
   seed: null
+  draw: shared
 task_overrides:
   leg_failure:
     duration_s: 5.0

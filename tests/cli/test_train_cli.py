@@ -42,7 +42,8 @@ def test_evaluate_prints_metrics_with_intervals(policy_file, capsys):
     out = json.loads(capsys.readouterr().out)
     for key in ("tracking_error_mps", "relative_distance_error", "success_rate", "cot"):
         assert key in out and f"{key}_lo" in out and f"{key}_hi" in out
-    assert out["episodes"] == 3 and out["eval_seeds"] == {"split": "eval", "seed": 9, "episodes": [0, 3]}
+    assert out["episodes"] == 3 and out["eval_seeds"] == {"split": "eval", "seed": 9, "episodes": [0, 3], "draw": "per_body"}
+    assert len(out["per_episode"]["tracking_error_mps"]) == 3 and out["per_episode"]["disabled_legs"] == [[], [], []]
     assert 0.0 <= out["success_rate"] <= 1.0
 
 

@@ -18,7 +18,7 @@ from codesign.control.training import (
 from codesign.errors import UserError
 from codesign.morphology import parse
 from codesign.sim.runner import EpisodeRunner
-from codesign.sim.tasks import default_config, sample_episodes
+from codesign.sim.tasks import body_stream, default_config, sample_episodes
 
 TASK = default_config("flat").replace(duration_s=2.0, metric_start_s=0.5)
 
@@ -65,14 +65,16 @@ def test_training_validation_and_evaluation_use_their_own_streams(runner, monkey
     seen = []
     real = training.sample_episodes
 
-    def spy(task, n, seed, indices, split="eval"):
-        seen.append((split, seed, tuple(indices)))
-        return real(task, n, seed, indices, split)
+    def spy(task, n, seed, indices, split="eval", body=()):
+        seen.append((split, seed, tuple(indices)) + ((body,) if body else ()))
+        return real(task, n, seed, indices, split, body)
 
     monkeypatch.setattr(training, "sample_episodes", spy)
     result = train(runner.morphology, TASK, _tiny(seed=4), runner=runner)
     evaluate(runner.morphology, TASK, result.params, episodes=3, seed=4, runner=runner)
     assert seen == [("val", 4, (0, 1)), ("train", 4, (0, 1)), ("train", 4, (2, 3)), ("eval", 4, (0, 1, 2))]
+    evaluate(runner.morphology, TASK, result.params, episodes=2, seed=4, runner=runner, draw="per_body")
+    assert seen[-1] == ("eval", 4, (0, 1), body_stream(runner.morphology))  # held out, and the body's own
 
 
 def test_the_returned_policy_is_the_best_validation_checkpoint(runner):

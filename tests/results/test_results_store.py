@@ -35,7 +35,7 @@ EVALUATION_COLUMNS = (["trial", "task", "controller", "n_legs", "eta", "eta_exac
                          "observation", "train_generations", "train_sim_steps", "eval_sim_steps", "core_seconds",
                          "train_hit_wall_cap", "train_init", "train_val_metric", "train_init_val", "train_val",
                          "train_chosen_generation", "controller_type", "sim_steps", "controller_settings",
-                         "controller_record", "environment"])
+                         "controller_record", "environment", "eval_draw"])
 PARAMS = {"n_legs": "int", "perturbed_scale_rad": "float", "family": "str"}
 OBJECTIVES = ["success_rate", "n_legs"]
 

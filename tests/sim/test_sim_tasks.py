@@ -16,6 +16,7 @@ from codesign.sim.tasks import (
     DomainRandomization,
     EpisodeBatch,
     TaskConfig,
+    body_stream,
     default_config,
     episode_rng,
     sample_episodes,
@@ -23,7 +24,7 @@ from codesign.sim.tasks import (
 
 N = 20
 ARRAY_FIELDS = [f.name for f in dataclasses.fields(EpisodeBatch)
-                if f.name not in ("task", "split", "seed", "n_legs", "blocks")]
+                if f.name not in ("task", "split", "seed", "n_legs", "blocks", "body")]
 
 
 def _raises(message: str):
@@ -334,3 +335,51 @@ def test_disabled_randomization_is_nominal():
     np.testing.assert_array_equal(ep.motor_strength, 1.0)
     np.testing.assert_array_equal(ep.pd_scale, 1.0)
     np.testing.assert_array_equal(ep.obs_delay_s, 0.0)
+
+
+# -- per-body draws -----------------------------------------------------------------------
+
+def _bodies(n_legs: int, count: int = 2):
+    """Bodies of one family: leg i points about the same way in each (as in the committed studies)."""
+    from codesign.morphology import fibonacci, perturbed
+
+    return [perturbed(fibonacci(n_legs), 0.1, seed=s) for s in range(count)]
+
+
+def test_two_bodies_of_one_leg_count_get_scenarios_of_their_own_and_a_rerun_the_same_ones():
+    task = default_config("leg_failure")
+    a, b = _bodies(20)
+    ea, eb = (sample_episodes(task, 20, 7, range(32), "eval", body_stream(m)) for m in (a, b))
+    assert ea.draw == eb.draw == "per_body"
+    # Each episode's failed legs (and its starting rotation) are the body's own: no episode pairs up.
+    assert not any(np.array_equal(x, y) and x.any() for x, y in zip(ea.disabled, eb.disabled))
+    assert not np.allclose(ea.rotation, eb.rotation)
+    assert 0.05 < ea.disabled.mean() < 0.20  # the task's 10% per leg, whatever the stream
+    _assert_same_episodes(ea, sample_episodes(task, 20, 7, range(32), "eval", body_stream(a)))
+    # A body's stream is its fingerprint's: the same legs listed in another order give the same key.
+    assert body_stream(a) == body_stream(type(a)(a.directions[::-1], a.force_limits[::-1]))
+
+
+def test_per_body_draws_do_not_nest_across_leg_counts():
+    task = default_config("leg_failure")
+    (small,), (large,) = _bodies(12, 1), _bodies(20, 1)
+    shared_12, shared_20 = (sample_episodes(task, n, 7, range(32)) for n in (12, 20))
+    # The shared stream nests: the first 12 legs of a 20-leg body fail as a 12-leg body's do.
+    np.testing.assert_array_equal(shared_12.disabled, shared_20.disabled[:, :12])
+    own_12 = sample_episodes(task, 12, 7, range(32), body=body_stream(small))
+    own_20 = sample_episodes(task, 20, 7, range(32), body=body_stream(large))
+    assert not np.array_equal(own_12.disabled, own_20.disabled[:, :12])
+
+
+def test_the_shared_draw_is_the_stream_without_a_body():
+    task = default_config("leg_failure")
+    batch = sample_episodes(task, N, 3, range(4))
+    assert batch.draw == "shared" and batch.body == ()
+    rng = np.random.default_rng(np.random.SeedSequence([task_code("leg_failure"), 202, 3, 0]))
+    np.testing.assert_array_equal(episode_rng("leg_failure", "eval", 3, 0).random(4), rng.random(4))
+
+
+def task_code(name: str) -> int:
+    from codesign.sim.tasks import task_definition
+
+    return task_definition(name).code

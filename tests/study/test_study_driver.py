@@ -483,3 +483,45 @@ def test_each_row_names_the_environment_of_the_worker_that_computed_it(tmp_path)
         assert env == (other if trial % 2 else here) == trials[trial]
     said = [line for line in notes.getvalue().splitlines() if "another numerical environment" in line]
     assert len(said) == 1 and "node-2" in said[0] and "cpu: " in said[0] and other in said[0]
+
+
+def test_rows_and_meta_record_how_the_episodes_were_drawn(tmp_path):
+    spec, _ = run(sub(tmp_path, "own"), overrides=["n_trials=3"])
+    assert spec.evaluation.draw == "per_body"  # the default for a new study
+    _, evaluations = tables(spec)
+    assert set(evaluations["eval_draw"]) == {"per_body"}
+    assert json.loads((spec.output_dir / "meta.json").read_text())["evaluation_draw"] == "per_body"
+    shared, _ = run(sub(tmp_path, "shared"), overrides=["n_trials=3", "evaluation.draw=shared"])
+    assert set(tables(shared)[1]["eval_draw"]) == {"shared"}
+    assert json.loads((shared.output_dir / "meta.json").read_text())["evaluation_draw"] == "shared"
+    assert shared.design_hash() != spec.design_hash()
+
+
+def test_a_study_made_before_draws_existed_continues_only_as_shared_and_says_how(tmp_path):
+    spec, _ = run(tmp_path, overrides=["n_trials=2", "evaluation.draw=shared"])
+    study = optuna.load_study(study_name=spec.name, storage=open_storage(spec))
+    attrs = study.user_attrs["codesign"]
+    del attrs["spec"]["evaluation"]["draw"]  # what a study made before the key existed recorded
+    study.set_user_attr("codesign", attrs)
+    with pytest.raises(UserError) as info:
+        run(tmp_path, overrides=["n_trials=3"])
+    assert "changed: evaluation.draw" in str(info.value)
+    assert str(info.value).endswith("add evaluation: {draw: shared} to its spec to continue it")
+    _, summary = run(tmp_path, overrides=["n_trials=3", "evaluation.draw=shared"])
+    assert summary.told == 1
+
+
+def test_a_per_body_study_needs_an_evaluator_that_takes_the_draw(tmp_path):
+    class Old(FakeEvaluator):
+        name = "old"
+
+        def evaluate(self, morphology, tasks, *, controllers, train_seed, eval_episodes, eval_seed,
+                     task_overrides=None):
+            return super().evaluate(morphology, tasks, controllers=controllers, train_seed=train_seed,
+                                    eval_episodes=eval_episodes, eval_seed=eval_seed, task_overrides=task_overrides)
+
+    with pytest.raises(UserError, match=r"^evaluation.draw: per_body needs an evaluator that takes eval_draw; "
+                                        r"evaluator 'old' does not \(set evaluation.draw: shared\)$"):
+        run(sub(tmp_path, "a"), overrides=["n_trials=2"], evaluator=Old())
+    spec, _ = run(sub(tmp_path, "b"), overrides=["n_trials=2", "evaluation.draw=shared"], evaluator=Old())
+    assert set(tables(spec)[1]["eval_draw"]) == {"shared"}

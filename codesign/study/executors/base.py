@@ -34,6 +34,8 @@ class Job:
     eval_episodes: int | None
     eval_seed: int
     task_overrides: dict[str, Any] = field(default_factory=dict)
+    #: The spec's ``evaluation.draw`` (codesign.sim.tasks.EVAL_DRAWS).
+    eval_draw: str = "shared"
     #: What the job's controllers declared they need (``codesign.control.base.Resources``): cpus, gpus.
     resources: dict[str, float] = field(default_factory=dict)
 
@@ -81,7 +83,7 @@ def run_job(evaluator: Evaluator, job: Job, worker: str | None) -> Outcome:
         results = evaluator.evaluate(
             morphology_from_dict(job.morphology), job.tasks, controllers=list(job.controllers),
             train_seed=job.train_seed, eval_episodes=job.eval_episodes, eval_seed=job.eval_seed,
-            task_overrides=job.task_overrides,
+            task_overrides=job.task_overrides, **({} if job.eval_draw == "shared" else {"eval_draw": job.eval_draw}),
         )
         names = tuple(c["name"] for c in job.controllers)
         return Outcome(job.number, check_results(results, job.tasks, names), None, worker, time.perf_counter() - start,
