@@ -15,6 +15,7 @@ TARGETS = {
     "sim": ("sim", "batched closed-loop evaluator against a raw single-thread mj_step loop"),
     "train": ("train", "CMA-ES training per task (and PPO at equal wall time with --ppo)"),
     "planner": ("planner", "the study-scale planner's cost per body and task, against planner-full on the same episodes"),
+    "estimation": ("estimation", "the sensing planner's leg-failure flags and friction estimates against each episode's truth"),
     "protocol": ("protocol", "training protocol variants compared body by body on a panel of a results folder"),
 }
 

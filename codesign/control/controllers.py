@@ -281,7 +281,10 @@ class PlannerAgent(Agent):
         return write_settings(path, self.controller, self.settings, {"seed": self.seed})
 
     def describe(self) -> dict[str, Any]:
-        return {"seed": self.seed, "plans_from": self.picks}
+        out: dict[str, Any] = {"seed": self.seed, "plans_from": self.picks}
+        if self.planner is not None and self.planner.estimator is not None:
+            out["estimates"] = self.planner.estimator.record()  # of its last session, episode by episode
+        return out
 
 
 @register_controller

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from codesign.control.base import ControllerSettings
+from codesign.control.estimation import Estimator, check_estimates
 from codesign.errors import UserError
 from codesign.control.policy import FeatureMap
 from codesign.sim.reward import CONTACT_N
@@ -85,6 +86,9 @@ class PlannerSettings(ControllerSettings):
         from the state before it with the targets that were sent, and the planner plans on the
         one whose predictions have matched the observed velocities best (errors decay by half
         over about a second). It reads only what it observed; 0: plan on the nominal model.
+      estimate: with the nominal model, what to infer online from the measured states and the
+        targets sent (:mod:`codesign.control.estimation`: ``legs``, ``friction``, ``payload``) and
+        plan with; empty: the nominal model throughout.
       episodes: held-out episodes a body is scored on where the study sets no
         ``evaluation.episodes`` (None: the default of every controller).
       seed: seeds the perturbations (None: the seed the planner is given, a trial's training seed).
@@ -102,12 +106,19 @@ class PlannerSettings(ControllerSettings):
     timestep_s: float | None = 0.01
     ensemble: int = 1
     identify: int = 0
+    estimate: tuple[str, ...] = ()
     episodes: int | None = 4
     seed: int | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.candidates, tuple):
             object.__setattr__(self, "candidates", tuple(self.candidates))
+        if isinstance(self.estimate, str):
+            raise UserError(f"planner estimate must be a list of quantities, got {self.estimate!r}")
+        object.__setattr__(self, "estimate", check_estimates(self.estimate))
+        if self.estimate and (self.model != "nominal" or self.ensemble > 1 or self.identify):
+            raise UserError("planner estimate needs model: nominal, ensemble: 1 and identify: 0 (it edits the one "
+                            "model it plans on)")
         if self.episodes is not None and (isinstance(self.episodes, bool) or not isinstance(self.episodes, int)
                                           or self.episodes < 1):
             raise UserError(f"planner episodes must be a positive integer or null, got {self.episodes!r}")
@@ -204,6 +215,7 @@ class Planner:
         else:
             # Nominal physics in the episode's own world: one compiled model per distinct world.
             self.models = [runner.world_model(session.episodes, e) for e in range(session.size)]
+        fine = list(self.models)  # the robot's own physics step: what the estimator predicts with
         if cfg.timestep_s is not None and not math.isclose(cfg.timestep_s, rc.timestep_s):
             coarse: dict[int, object] = {}
             for m in self.models:
@@ -218,6 +230,11 @@ class Planner:
         if cfg.ensemble > 1:
             self.ensembles = self._ensembles(runner, session, cfg.ensemble - 1)
         self.hypotheses = self._ensembles(runner, session, cfg.identify) if cfg.identify else None
+        self.estimator = (Estimator(self.models, session, cfg.estimate, self.sub, self.dt, predict_models=fine,
+                                    predict_sub=rc.substeps) if cfg.estimate else None)
+        if self.estimator is not None:
+            self.models = [self.estimator.model(e) for e in range(session.size)]
+            self.ensembles = [[m] for m in self.models]
         self.fit_error = np.zeros((session.size, cfg.identify + 1))
         self.last_state: list[np.ndarray | None] = [None] * session.size
         # Errors halve over about a second of control steps: old evidence fades as the body turns.
@@ -401,6 +418,12 @@ class Planner:
                 continue
             if self.hypotheses is not None:
                 self._identify(e)
+            if self.estimator is not None:
+                before = self.estimator.sim_steps
+                if self.estimator.update(e):
+                    self.models[e] = self.estimator.model(e)
+                    self.ensembles[e] = [self.models[e]]
+                self.sim_steps += self.estimator.sim_steps - before
             if self.since[e] >= self.cfg.replan_every:
                 self._replan(e)
                 self.made[e] += 1

@@ -108,6 +108,10 @@ class EpisodeResults:
     disabled: np.ndarray | None = field(default=None, repr=False)
     #: How the episodes were drawn across bodies (codesign.sim.tasks.EVAL_DRAWS).
     draw: str = "shared"
+    #: (B,) each episode's ground friction (NaN: the model's nominal one) and payload, kg: the truth
+    #: an agent's estimates are measured against.
+    friction: np.ndarray | None = field(default=None, repr=False)
+    payload_kg: np.ndarray | None = field(default=None, repr=False)
 
     def per_episode(self) -> dict[str, np.ndarray]:
         return {
@@ -553,6 +557,7 @@ class Session:
             diverged=~alive.copy(), reasons=list(self.reasons), steps=n_ctrl, sim_steps=self.sim_steps,
             trajectories=None if traj is None else {**traj, "positions": positions, "vel_xy": self.vel_xy},
             reward_terms=terms, disabled=episodes.disabled.copy(), draw=episodes.draw,
+            friction=episodes.friction.copy(), payload_kg=episodes.payload_kg.copy(),
         )
 
 

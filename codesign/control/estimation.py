@@ -1,0 +1,241 @@
+"""What the sensing planner infers of an episode from what the robot observed (``estimate:``).
+
+Every control step, from the state measured one control period earlier and the targets that were
+sent over that period, each hypothesis predicts the state measured now on the planning model;
+nothing else is read (never the episode's draws). What is estimated (:data:`ESTIMATES`):
+
+- ``legs``: a leg that does not follow its targets. Two predictions per step: the current estimate
+  (flagged legs disabled) and the same model with every unflagged leg disabled. A step counts as
+  evidence that a leg failed where the "disabled" prediction explains its measured extension and
+  speed well (squared error, in units of :attr:`Estimator.Q_SCALE_M` and
+  :attr:`Estimator.QD_SCALE_MPS`, below :attr:`Estimator.FIT`) and better than the "working" one;
+  the evidence is the gap between the two errors, fading by :attr:`Estimator.DECAY` a step (a
+  working leg that stalls for a moment against the ground is not a failed one), and a leg whose
+  evidence passes the threshold is flagged and planned as disabled from then on (flags are never
+  withdrawn: a failed actuator does not come back). Predictions use the robot's own physics step,
+  whatever step the planner plans with.
+- ``friction``: the ground's sliding friction, from a bank of candidate values over the task's
+  randomisation range (the nominal value among them); the candidate whose predictions of the
+  core's velocity have matched best (errors halve over about a second) is planned on.
+- ``payload``: the mass added to the core, from a bank over the task's payload range, the same way.
+
+Estimates are kept per episode (:meth:`Estimator.record`) so their errors against the episode's
+truth can be measured.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+
+from codesign.errors import UserError
+
+__all__ = ["ESTIMATES", "Estimator"]
+
+ESTIMATES = ("legs", "friction", "payload")
+_CORE = 1  # body 0 is the world
+
+#: Candidates in each physics bank (friction, payload).
+BANK_SIZE = 8
+
+
+def check_estimates(values) -> tuple[str, ...]:
+    """``values`` as a tuple of known estimates (a UserError naming the first unknown one)."""
+    out = tuple(values)
+    for v in out:
+        if v not in ESTIMATES:
+            raise UserError(f"planner estimate must be among {', '.join(ESTIMATES)}, got {v!r}")
+    if len(set(out)) != len(out):
+        raise UserError(f"planner estimate lists a quantity twice: {list(out)}")
+    return out
+
+
+class Estimator:
+    """Per-episode estimates of a running session, applied to the episode's planning model.
+
+    Args:
+      models: (B,) each episode's nominal planning model (the estimator edits private copies).
+      session: the running :class:`~codesign.sim.runner.Session` (loop backend).
+      estimate: what to estimate (:data:`ESTIMATES`).
+      sub: planning-model physics steps per control period.
+      control_dt_s: the control period, s.
+      predict_models, predict_sub: the models (and their physics steps per control period) the
+        hypotheses predict with: the robot's own physics step where the planner plans with a
+        coarser one (None: ``models`` and ``sub``).
+      threshold: evidence (squared-error gap, in units of the noise scales, fading by
+        :attr:`DECAY` a step) that flags a leg; chosen on ``val`` episodes (REPRODUCTION.md).
+      threshold: evidence (summed squared-error advantage, in units of the noise scales) that
+        flags a leg.
+    """
+
+    #: Scales of a leg's prediction error (m, m/s) below which it is noise, not evidence.
+    Q_SCALE_M = 2e-3
+    QD_SCALE_MPS = 5e-2
+    #: A step is evidence of failure only where the "disabled" prediction fits the leg within this.
+    FIT = 2.0
+    #: Evidence kept from one control step to the next.
+    DECAY = 0.2
+
+    def __init__(self, models: list, session, estimate: tuple[str, ...], sub: int, control_dt_s: float, *,
+                 predict_models: list | None = None, predict_sub: int | None = None, threshold: float = 100.0,
+                 forget_per_step: float = 0.5 ** (0.04 / 1.0)) -> None:
+        import mujoco
+
+        self._mujoco = mujoco
+        self.session, self.estimate, self.sub, self.dt = session, estimate, sub, float(control_dt_s)
+        self.threshold, self.forget = float(threshold), float(forget_per_step)
+        self.size, self.n = session.size, session.n
+        m0 = models[0]
+        self.nq, self.nv = m0.nq, m0.nv
+        self.v0 = 1 + m0.nq  # FULLPHYSICS layout: time, qpos, qvel, ...
+        self.base = [copy.copy(m) for m in models]  # nominal physics, every leg working: what is planned on
+        self.fine = [copy.copy(m) for m in (predict_models or models)]  # ... and what predicts
+        self.psub = int(predict_sub or sub)
+        self._banks: dict[tuple, list] = {}
+        task = session.task
+        dr = task.randomization
+        nominal_mu = float(m0.geom_friction[0, 0])
+        if "friction" in estimate and dr.enabled and dr.friction[1] > dr.friction[0]:
+            bank = np.linspace(dr.friction[0], dr.friction[1], BANK_SIZE - 1)
+            self.frictions = np.unique(np.append(bank, nominal_mu))
+        else:
+            self.frictions = np.array([nominal_mu])
+        lo, hi = task.payload_kg
+        if "payload" in estimate and hi > 0:
+            self.payloads = np.unique(np.append(np.linspace(lo, hi, BANK_SIZE - 1), 0.0))
+        else:
+            self.payloads = np.array([0.0])
+        self.flagged = np.zeros((self.size, self.n), dtype=bool)
+        self.flagged_at_s = np.full((self.size, self.n), math.nan)
+        self.evidence = np.zeros((self.size, self.n))
+        self.mu_error = np.zeros((self.size, len(self.frictions)))
+        self.pay_error = np.zeros((self.size, len(self.payloads)))
+        self.mu_index = np.full(self.size, int(np.argmin(np.abs(self.frictions - nominal_mu))))
+        self.pay_index = np.full(self.size, int(np.argmin(np.abs(self.payloads))))
+        self.last_state: list[np.ndarray | None] = [None] * self.size
+        self.current = [self._model(e, self.flagged[e], self.frictions[self.mu_index[e]],
+                                    self.payloads[self.pay_index[e]]) for e in range(self.size)]
+        self.scratch = mujoco.MjData(self.fine[0])
+        self.sim_steps = 0
+
+    # -- models ----------------------------------------------------------------------------
+    def _model(self, e: int, disabled: np.ndarray, mu: float, payload_kg: float, *, predict: bool = False):
+        """Episode ``e``'s planning model (``predict``: its predicting one) with ``disabled`` legs, ground
+        friction ``mu`` and ``payload_kg``."""
+        m = copy.copy((self.fine if predict else self.base)[e])
+        m.actuator_forcerange[disabled] = 0.0
+        m.geom_friction[:, 0] = mu
+        if payload_kg:
+            m.body_mass[_CORE] += payload_kg
+            # Masses changed: the derived constants must follow (without it the edit does nothing).
+            self._mujoco.mj_setConst(m, self._mujoco.MjData(m))
+        return m
+
+    def model(self, e: int):
+        """The model episode ``e`` is planned on now."""
+        return self.current[e]
+
+    # -- one control step ------------------------------------------------------------------
+    def update(self, e: int) -> bool:
+        """Read episode ``e``'s new measured state; True when its planning model changed."""
+        from mujoco import rollout
+
+        state = self.session.mujoco_state(e)
+        before, self.last_state[e] = self.last_state[e], state
+        if before is None:
+            return False
+        free = ~self.flagged[e]
+        legs = "legs" in self.estimate and free.any()
+        hyps = self._cached(e, "hypotheses", legs)
+        mu_models = self._cached(e, "friction")
+        pay_models = self._cached(e, "payload")
+        members = hyps + mu_models + pay_models
+        ctrl = np.repeat(self.session.targets_sent(e)[None, None], self.psub, axis=1)
+        ctrl = np.repeat(ctrl, len(members), axis=0)
+        pred, _ = rollout.rollout(members, [self.scratch], before[None], ctrl)
+        self.sim_steps += len(members) * self.psub
+        last = pred[:, -1]
+        changed = False
+        if legs:
+            changed |= self._legs(e, state, last[0], last[1], free)
+        k = len(hyps)
+        if mu_models:
+            changed |= self._bank(e, state, last[k:k + len(mu_models)], "friction")
+        k += len(mu_models)
+        if pay_models:
+            changed |= self._bank(e, state, last[k:k + len(pay_models)], "payload")
+        if changed:
+            self.current[e] = self._model(e, self.flagged[e], self.frictions[self.mu_index[e]],
+                                          self.payloads[self.pay_index[e]])
+        return changed
+
+    def _legs(self, e: int, state, working, failed, free) -> bool:
+        """Accumulate each free leg's evidence that it is disabled; flag those past the threshold."""
+        q, qd = slice(1 + 7, 1 + 7 + self.n), slice(self.v0 + 6, self.v0 + 6 + self.n)
+
+        def err(pred):
+            return ((pred[q] - state[q]) / self.Q_SCALE_M) ** 2 + ((pred[qd] - state[qd]) / self.QD_SCALE_MPS) ** 2
+
+        e_work, e_fail = err(working), err(failed)
+        if not (np.all(np.isfinite(e_work)) and np.all(np.isfinite(e_fail))):
+            return False
+        # A leg at rest at its target says nothing (the two predictions agree: no gap); a step the
+        # "disabled" prediction does not fit either only counts against failure.
+        gap = e_work - e_fail
+        advantage = np.where(free, np.where(e_fail < self.FIT, gap, np.minimum(gap, 0.0)), 0.0)
+        self.evidence[e] = np.maximum(0.0, self.DECAY * self.evidence[e] + advantage)
+        new = free & (self.evidence[e] > self.threshold)
+        if not new.any():
+            return False
+        self.flagged[e] |= new
+        self.flagged_at_s[e, new] = self.session.k * self.dt
+        return True
+
+    def _cached(self, e: int, what: str, legs: bool = False) -> list:
+        """The predicting models of episode ``e`` for ``what`` (``hypotheses``: the current estimate and,
+        with ``legs``, every free leg disabled; ``friction`` or ``payload``: that bank), rebuilt only
+        when the estimate they rest on changed."""
+        mu, pay = self.frictions[self.mu_index[e]], self.payloads[self.pay_index[e]]
+        key = (e, what, legs, self.flagged[e].tobytes(), float(mu), float(pay))
+        if key in self._banks:
+            return self._banks[key]
+        self._banks = {k: v for k, v in self._banks.items() if k[:2] != (e, what)}  # the old estimate's
+        if what == "hypotheses":
+            out = [self._model(e, self.flagged[e], mu, pay, predict=True)]
+            if legs:
+                out.append(self._model(e, np.ones(self.n, bool), mu, pay, predict=True))
+        else:
+            values = self.frictions if what == "friction" else self.payloads
+            out = [] if len(values) < 2 else [
+                self._model(e, self.flagged[e], v, pay, predict=True) if what == "friction" else
+                self._model(e, self.flagged[e], mu, v, predict=True) for v in values]
+        self._banks[key] = out
+        return out
+
+    def _bank(self, e: int, state, preds, what: str) -> bool:
+        """Score a bank's predictions of the core's velocity; True when the best candidate changed."""
+        v = slice(self.v0, self.v0 + 6)
+        err = ((preds[:, v] - state[v]) ** 2).sum(axis=1)
+        err = np.where(np.isfinite(err), err, 1e12)
+        errors = self.mu_error if what == "friction" else self.pay_error
+        index = self.mu_index if what == "friction" else self.pay_index
+        errors[e] = self.forget * errors[e] + err
+        best = int(np.argmin(errors[e]))
+        if best == index[e]:
+            return False
+        index[e] = best
+        return True
+
+    # -- what was estimated ----------------------------------------------------------------
+    def record(self) -> dict[str, list]:
+        """Per episode: the legs flagged (indices) and when (s), the friction and payload planned on."""
+        out: dict[str, list] = {"flagged_legs": [[int(i) for i in np.flatnonzero(f)] for f in self.flagged],
+                                "flagged_at_s": [[float(t) for t in row[f]] for row, f in
+                                                 zip(self.flagged_at_s, self.flagged)]}
+        if "friction" in self.estimate:
+            out["estimated_friction"] = [float(self.frictions[i]) for i in self.mu_index]
+        if "payload" in self.estimate:
+            out["estimated_payload_kg"] = [float(self.payloads[i]) for i in self.pay_index]
+        return out

@@ -1,0 +1,64 @@
+"""The sensing planner's estimates (codesign.control.estimation): from measured states and sent targets only."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from codesign.control.registry import make_controller
+from codesign.errors import UserError
+from codesign.morphology import parse
+from codesign.sim.runner import EpisodeRunner
+from codesign.sim.tasks import default_config, sample_episodes
+
+SMALL = {"samples": 8, "horizon_s": 0.4, "knots": 3}
+
+
+def _run(morph, batch, settings, *, at_step=None, leg=None):
+    """Run a sensing planner on ``batch``; at control step ``at_step`` leg ``leg`` of episode 0 fails."""
+    runner = EpisodeRunner(morph, backend="loop", nthread=1)
+    agent = make_controller("planner", **settings).learn(morph, batch.task, seed=0).agent
+    session = runner.start(batch)
+    view = session.view(agent.true_state)
+    agent.begin(view, runner)
+    while not session.done:
+        if session.k == at_step:
+            session.episode_model(0).actuator_forcerange[leg] = 0.0  # the motor gives out
+        session.step(agent.act(view))
+    return agent.planner.estimator, session
+
+
+def test_a_leg_that_fails_mid_episode_is_flagged_soon_after_and_no_healthy_leg_is():
+    morph = parse("icosahedron")
+    task = default_config("flat").replace(duration_s=2.0, metric_start_s=0.5)
+    batch = sample_episodes(task, morph.n_legs, 3, range(2), "val")
+    est, _ = _run(morph, batch, {**SMALL, "estimate": ["legs"]}, at_step=25, leg=4)
+    assert est.flagged[0].tolist() == [i == 4 for i in range(morph.n_legs)]
+    assert 1.0 < est.flagged_at_s[0, 4] <= 1.0 + 0.2 + 1e-9  # failed at 1.0 s (control step 25)
+    assert not est.flagged[1].any()  # the other episode kept every leg
+    rec = est.record()
+    assert rec["flagged_legs"] == [[4], []] and math.isclose(rec["flagged_at_s"][0][0], est.flagged_at_s[0, 4])
+
+
+def test_the_friction_estimate_moves_toward_the_episodes_friction():
+    morph = parse("icosahedron")
+    task = default_config("flat").replace(duration_s=2.0, metric_start_s=0.5)
+    batch = sample_episodes(task, morph.n_legs, 3, range(2), "val")
+    batch = dataclasses.replace(batch, friction=np.array([0.12, 0.75]))
+    est, _ = _run(morph, batch, {**SMALL, "estimate": ["friction"]})
+    got = est.record()["estimated_friction"]
+    nominal = 0.7
+    assert abs(got[0] - 0.12) < abs(nominal - 0.12) / 2  # it left the nominal value for the icy episode
+    assert abs(got[1] - 0.75) < 0.2
+
+
+def test_estimate_settings_are_checked():
+    with pytest.raises(UserError, match="planner estimate must be among legs, friction, payload, got 'mass'"):
+        make_controller("planner", estimate=["mass"])
+    with pytest.raises(UserError, match="planner estimate needs model: nominal"):
+        make_controller("planner", estimate=["legs"], ensemble=2)
+    with pytest.raises(UserError, match="planner estimate must be a list of quantities, got 'legs'"):
+        make_controller("planner", estimate="legs")
