@@ -14,6 +14,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--controller", default="planner", metavar="TYPE", help="a registered controller (default planner)")
     p.add_argument("--name", default=None, help="what its files are called (default: the type)")
     p.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE", help="controller setting (repeatable)")
+    p.add_argument("--task", action="append", default=None, dest="tasks",
+                   help="task to calibrate on (repeatable; default the audit panel's); on a task the audit did not "
+                        "run, planner-full is run on the same episodes as the yardstick")
+    p.add_argument("--seeds", type=int, default=1, help="controller seeds per body: their spread is the noise floor "
+                                                         "(default 1)")
+    p.add_argument("--limit", type=int, default=None, help="at most this many new rows this run (resumable)")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
     p.set_defaults(func=run)
 
@@ -28,9 +34,17 @@ def run(args: argparse.Namespace) -> int:
 
     name = args.name or args.controller
     root = Path(args.results)
+    from codesign.results.reader import load
+    from codesign.limits import check_count
+
+    check_count("--seeds", args.seeds, "episodes")
+    if args.limit is not None:
+        check_count("--limit", args.limit, "episodes")
     bodies = calibrate(root, args.controller, name=name, settings=parse_assignments(args.setting, "--setting"),
-                       progress=lambda m: print(m, file=sys.stderr, flush=True))
-    table = calibration_table(bodies)
+                       progress=lambda m: print(m, file=sys.stderr, flush=True), tasks=args.tasks, seeds=args.seeds,
+                       limit=args.limit)
+    _, evaluations = load(root)
+    table = calibration_table(bodies, evaluations[evaluations.controller == name])
     out = root / f"calibration_{name}.parquet"
     write_table(pa.Table.from_pandas(table, preserve_index=False), out)
     fig = calibration_figure(bodies, root / "figures" / f"calibration_{name}.png", name)

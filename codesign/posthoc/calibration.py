@@ -34,7 +34,8 @@ __all__ = ["calibrate", "calibration_table", "compare_controllers", "CALIBRATION
 
 #: Columns of ``calibration_<name>.parquet``, one row per task and leg count.
 CALIBRATION_COLUMNS = ("task", "n_legs", "bodies", "spearman", "median_gap_mps", "slope", "slope_full",
-                       "median_gain_over_prior_mps", "not_worse_than_prior", "median_core_seconds")
+                       "median_gain_over_prior_mps", "not_worse_than_prior", "median_core_seconds", "seeds",
+                       "seed_spread_mps", "study_median_abs_diff_mps")
 _EPISODES = re.compile(r"(?:^|,)mpc=(\d+)(?:,|$)")
 
 
@@ -46,22 +47,70 @@ def _audit_episodes(config: str) -> int:
 
 
 def calibrate(results_dir: str | os.PathLike, controller: str = "planner", *, name: str | None = None,
-              settings: dict[str, Any] | None = None, progress: Callable[[str], None] | None = None) -> pd.DataFrame:
-    """Run ``controller`` on the audit panel of ``results_dir`` (module docs); returns the per-body rows."""
+              settings: dict[str, Any] | None = None, progress: Callable[[str], None] | None = None,
+              tasks: tuple[str, ...] | None = None, seeds: int = 1, limit: int | None = None) -> pd.DataFrame:
+    """Run ``controller`` on the audit panel of ``results_dir`` (module docs); returns the per-body rows.
+
+    ``tasks``: the tasks to calibrate on (None: the audit panel's). On a task the audit did not run
+    (leg failure, say), the panel's bodies play the same count of their study rows' episodes and
+    ``planner-full`` with the audit's settings and seed is run on them as the yardstick
+    (``full_source``: ``calibration``; ``audit`` where the audit's own scores are used).
+    ``seeds``: planner seeds per body (``controller_seed`` 0, 1, ...: the controller learns with
+    the episodes' seed plus that), so :func:`calibration_table` can give the seed-to-seed spread
+    the gaps are read against. ``limit``: at most this many new (body, task, seed) rows this call.
+    """
     from codesign.study.storage import folder_lock
 
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise UserError(f"seeds must be an integer >= 1, got {seeds!r}")
     root = Path(results_dir)
     with folder_lock(root):  # one writer per folder
-        return _calibrate(root, controller, name, settings, progress)
+        return _calibrate(root, controller, name, settings, progress, tasks, seeds, limit)
+
+
+def _panel(audit: pd.DataFrame, evaluations: pd.DataFrame, tasks: tuple[str, ...] | None) -> list[dict]:
+    """(trial, task) cells to calibrate: the audit's rows, and for a task it did not run, the panel's
+    bodies on that task with their study row's seed and draw and the audit's episode count."""
+    from codesign.results.reader import row_draw
+
+    have = set(audit.task.astype(str))
+    wanted = tuple(tasks) if tasks else tuple(sorted(have))
+    cells = []
+    bodies = audit.drop_duplicates("trial")
+    for task in wanted:
+        if task in have:
+            for r in audit[audit.task == task].itertuples():
+                if math.isfinite(float(r.mpc_tracking_error_mps)):
+                    cells.append({"trial": int(r.trial), "task": task, "n_legs": int(r.n_legs), "eta": float(r.eta),
+                                  "episodes": _audit_episodes(r.config), "eval_seed": int(r.eval_seed),
+                                  "eval_draw": row_draw(r), "full": float(r.mpc_tracking_error_mps),
+                                  "full_samples": int(r.mpc_samples) if hasattr(r, "mpc_samples") else None})
+            continue
+        rows = evaluations[evaluations.task == task]
+        if rows.empty:
+            raise UserError(f"no study rows of task {task!r} to calibrate on (have {', '.join(sorted(have))})")
+        for b in bodies.itertuples():
+            row = rows[rows.trial == b.trial]
+            if row.empty:
+                continue
+            row = row.iloc[0]
+            cells.append({"trial": int(b.trial), "task": task, "n_legs": int(b.n_legs), "eta": float(b.eta),
+                          "episodes": _audit_episodes(b.config), "eval_seed": int(row.eval_seed),
+                          "eval_draw": row_draw(row), "full": None,
+                          "full_samples": int(b.mpc_samples) if hasattr(b, "mpc_samples") else None,
+                          "full_horizon_s": float(b.mpc_horizon_s) if hasattr(b, "mpc_horizon_s") else None,
+                          "full_knots": int(b.mpc_knots) if hasattr(b, "mpc_knots") else None})
+    return cells
 
 
 def _calibrate(results_dir: Path, controller: str, name: str | None, settings: dict[str, Any] | None,
-               progress: Callable[[str], None] | None) -> pd.DataFrame:
-    from codesign.results.reader import load, morphology_of, row_draw
+               progress: Callable[[str], None] | None, tasks: tuple[str, ...] | None = None, seeds: int = 1,
+               limit: int | None = None) -> pd.DataFrame:
+    from codesign.results.reader import load, morphology_of
     from codesign.control.registry import make_controller
     from codesign.control.pipeline import task_config
     from codesign.results.store import write_table
-    from codesign.study.spec import load_spec
+    from codesign.study.spec import AuditSpec, load_spec
 
     import pyarrow as pa
 
@@ -74,7 +123,7 @@ def _calibrate(results_dir: Path, controller: str, name: str | None, settings: d
     if "mpc_tracking_error_mps" not in audit or not np.isfinite(audit.mpc_tracking_error_mps.astype(float)).any():
         raise UserError(f"{audit_file}: no planner-full (mpc_*) scores to calibrate against")
     spec = load_spec(root / "spec.yaml")
-    trials, _ = load(root)
+    trials, evaluations = load(root)
     ctrl = make_controller(controller, settings or {})
     prior = make_controller("prior")
     out_path = root / f"calibration_{name}_bodies.parquet"
@@ -84,56 +133,99 @@ def _calibrate(results_dir: Path, controller: str, name: str | None, settings: d
                       for t in done.settings} != {now}:
         raise UserError(f"{out_path}: made with other {controller} settings; move it away or give another --name")
     rows = done.to_dict("records") if len(done) else []
-    have = {(int(r["trial"]), str(r["task"])) for r in rows}
-    todo = [r for r in audit.itertuples() if (int(r.trial), str(r.task)) not in have
-            and math.isfinite(float(r.mpc_tracking_error_mps))]
+    for r in rows:  # rows written before seeds and sources were recorded: seed 0, the audit's yardstick
+        r.setdefault("controller_seed", 0)
+        r.setdefault("full_source", "audit")
+    have = {(int(r["trial"]), str(r["task"]), int(r["controller_seed"])) for r in rows}
+    cells = _panel(audit, evaluations, tasks)
+    todo = [(c, j) for c in cells for j in range(seeds) if (c["trial"], c["task"], j) not in have]
+    todo = todo if limit is None else todo[:limit]
+    full_cache = {(int(r["trial"]), str(r["task"])): float(r["full_tracking_error_mps"]) for r in rows}
     t0 = time.perf_counter()
-    for k, r in enumerate(todo):
-        morph = morphology_of(trials[trials.trial == r.trial].iloc[0])
-        tcfg = task_config(str(r.task), (spec.task_overrides or {}).get(str(r.task)))
-        episodes = _audit_episodes(r.config)
-        seed, draw = int(r.eval_seed), row_draw(r)  # the audit row's episodes, drawn as its study row's were
+    for k, (cell, j) in enumerate(todo):
+        morph = morphology_of(trials[trials.trial == cell["trial"]].iloc[0])
+        tcfg = task_config(cell["task"], (spec.task_overrides or {}).get(cell["task"]))
+        episodes, seed, draw = cell["episodes"], cell["eval_seed"], cell["eval_draw"]
         c0 = time.process_time()
-        learned = ctrl.learn(morph, tcfg, seed=seed)
+        learned = ctrl.learn(morph, tcfg, seed=seed + j)
         res = evaluate_agent(learned.agent, morph, tcfg, episodes=episodes, seed=seed, draw=draw)
         core = time.process_time() - c0
         base = evaluate_agent(prior.learn(morph, tcfg, seed=seed).agent, morph, tcfg, episodes=episodes, seed=seed,
                               draw=draw)
+        full, source = cell["full"], "audit"
+        if full is None:
+            source = "calibration"
+            full = full_cache.get((cell["trial"], cell["task"]))
+            if full is None:
+                # The audit's reference planner, with the settings its own rows record.
+                given = {"samples": cell["full_samples"], "horizon_s": cell["full_horizon_s"],
+                         "knots": cell["full_knots"]}
+                audit_seed = (spec.audit or AuditSpec()).seed  # the audit's own seed, as its mpc_* rows used
+                yardstick = make_controller("planner-full", seed=int(audit_seed),
+                                            **{k: v for k, v in given.items() if v is not None})
+                full = float(evaluate_agent(yardstick.learn(morph, tcfg, seed=seed).agent, morph, tcfg,
+                                            episodes=episodes, seed=seed, draw=draw).tracking_error_mps.mean())
+                full_cache[(cell["trial"], cell["task"])] = full
         summary, prior_summary = res.summary(), base.summary()
-        rows.append({"trial": int(r.trial), "task": str(r.task), "n_legs": int(r.n_legs), "eta": float(r.eta),
+        rows.append({"trial": cell["trial"], "task": cell["task"], "n_legs": cell["n_legs"], "eta": cell["eta"],
                      "episodes": episodes, "eval_seed": seed, "eval_draw": draw, "controller": name, "settings": now,
-                     "tracking_error_mps": float(summary["tracking_error_mps"]),
+                     "controller_seed": j, "tracking_error_mps": float(summary["tracking_error_mps"]),
                      "relative_distance_error": float(summary["relative_distance_error"]),
                      "success_rate": float(summary["success_rate"]),
-                     "full_tracking_error_mps": float(r.mpc_tracking_error_mps),
+                     "full_tracking_error_mps": full, "full_source": source,
                      "prior_tracking_error_mps": float(prior_summary["tracking_error_mps"]),
                      "sim_steps": int(learned.sim_steps + res.sim_steps), "core_seconds": core,
-                     "full_samples": int(r.mpc_samples) if hasattr(r, "mpc_samples") else None})
+                     "full_samples": cell["full_samples"],
+                     "per_episode_tracking_error_mps": [float(v) for v in res.tracking_error_mps]})
         write_table(pa.Table.from_pandas(pd.DataFrame(rows), preserve_index=False), out_path)
         if progress is not None:
             last = rows[-1]
             left = (time.perf_counter() - t0) / (k + 1) * (len(todo) - k - 1)
-            progress(f"calibrate {name} {k + 1}/{len(todo)}: trial {r.trial} ({r.n_legs} legs, eta {r.eta:.2f}) "
-                     f"{r.task}: {last['tracking_error_mps']:.3f} m/s, planner-full {last['full_tracking_error_mps']:.3f}, "
-                     f"prior {last['prior_tracking_error_mps']:.3f} ({core:.0f} core-s; about {left / 60:.0f} min left)")
+            progress(f"calibrate {name} {k + 1}/{len(todo)}: trial {cell['trial']} ({cell['n_legs']} legs, eta "
+                     f"{cell['eta']:.2f}) {cell['task']} seed {j}: {last['tracking_error_mps']:.3f} m/s, planner-full "
+                     f"{full:.3f}, prior {last['prior_tracking_error_mps']:.3f} ({core:.0f} core-s; about "
+                     f"{left / 60:.0f} min left)")
     if not rows:
         raise UserError(f"{audit_file}: the audit panel is empty")
     return pd.DataFrame(rows)
 
 
-def calibration_table(bodies: pd.DataFrame) -> pd.DataFrame:
-    """Per task and leg count (and all leg counts, ``n_legs`` 0): the columns of :data:`CALIBRATION_COLUMNS`."""
+def calibration_table(bodies: pd.DataFrame, study: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Per task and leg count (and all leg counts, ``n_legs`` 0): the columns of :data:`CALIBRATION_COLUMNS`.
+
+    A body's score is its mean over the controller's seeds; ``seed_spread_mps`` is the median over
+    bodies of its seeds' standard deviation (NaN with one seed): the noise floor of every gap.
+    ``study``: the study's own rows of the same controller (``evaluations.parquet``); where they
+    were scored on the same episodes, ``study_median_abs_diff_mps`` is the median of
+    |calibration seed 0 - study row| over those bodies.
+    """
+    bodies = bodies.copy()
+    if "controller_seed" not in bodies:
+        bodies["controller_seed"] = 0
+    per_body = (bodies.groupby(["task", "n_legs", "trial"], sort=True)
+                .agg(eta=("eta", "first"), te=("tracking_error_mps", "mean"), sd=("tracking_error_mps", "std"),
+                     seeds=("controller_seed", "nunique"), full=("full_tracking_error_mps", "first"),
+                     prior=("prior_tracking_error_mps", "first"), core=("core_seconds", "median")).reset_index())
+    seed0 = bodies[bodies.controller_seed == 0].set_index(["task", "trial"])
     out = []
-    groups = [((task, int(n)), g) for (task, n), g in bodies.groupby(["task", "n_legs"], sort=True)]
-    groups += [((task, 0), g) for task, g in bodies.groupby("task", sort=True)]
+    groups = [((task, int(n)), g) for (task, n), g in per_body.groupby(["task", "n_legs"], sort=True)]
+    groups += [((task, 0), g) for task, g in per_body.groupby("task", sort=True)]
     for (task, n), g in groups:
-        te, full, prior = (g[c].to_numpy(float) for c in ("tracking_error_mps", "full_tracking_error_mps",
-                                                          "prior_tracking_error_mps"))
+        te, full, prior = (g[c].to_numpy(float) for c in ("te", "full", "prior"))
+        agree = math.nan
+        if study is not None and len(study):
+            s = study[study.task == task].set_index("trial")
+            diffs = [abs(float(seed0.loc[(task, t), "tracking_error_mps"]) - float(s.loc[t, "tracking_error_mps"]))
+                     for t in g.trial if (task, t) in seed0.index and t in s.index
+                     and int(s.loc[t, "episodes"]) == int(seed0.loc[(task, t), "episodes"])]
+            agree = float(np.median(diffs)) if diffs else math.nan
         out.append({"task": task, "n_legs": n, "bodies": len(g), "spearman": spearman(te, full),
                     "median_gap_mps": float(np.nanmedian(te - full)), "slope": theil_sen(g.eta, te),
                     "slope_full": theil_sen(g.eta, full), "median_gain_over_prior_mps": float(np.nanmedian(prior - te)),
                     "not_worse_than_prior": float(np.mean(te <= prior + 1e-12)),
-                    "median_core_seconds": float(np.nanmedian(g.core_seconds))})
+                    "median_core_seconds": float(np.nanmedian(g.core)), "seeds": int(g.seeds.max()),
+                    "seed_spread_mps": float(np.nanmedian(g.sd)) if g.seeds.max() > 1 else math.nan,
+                    "study_median_abs_diff_mps": agree})
     return pd.DataFrame(out, columns=list(CALIBRATION_COLUMNS))
 
 

@@ -27,12 +27,13 @@ BODY = """\
 seed: 3
 n_trials: 6
 surrogate: {prune: {eta_min: 0.0, min_leg_angle_deg: 0}}
-tasks: [flat]
+tasks: [flat, leg_failure]
 objectives: [{metric: tracking_error_mps, direction: minimize}]
 training: {sim_steps: 3000}
 evaluation: {episodes: 2}
 task_overrides:
   flat: {duration_s: 1.5, metric_start_s: 0.5}
+  leg_failure: {duration_s: 1.0, metric_start_s: 0.5}
 """
 
 
@@ -45,7 +46,8 @@ def folder(tmp_path):
     panel = evals.drop_duplicates("trial").head(3)
     audit = pd.DataFrame({"trial": panel.trial.to_numpy(), "task": "flat", "n_legs": panel.n_legs.to_numpy(),
                           "eta": panel.eta.to_numpy(), "eval_seed": panel.eval_seed.to_numpy(),
-                          "config": "long=10x,mpc=1", "mpc_tracking_error_mps": [0.1, 0.2, math.nan]})
+                          "config": "long=10x,mpc=1", "mpc_tracking_error_mps": [0.1, 0.2, math.nan],
+                          "mpc_samples": 4, "mpc_horizon_s": 0.2, "mpc_knots": 2})
     audit.to_parquet(spec.output_dir / "audit.parquet")
     return spec.output_dir
 
@@ -84,7 +86,7 @@ def test_without_an_audit_or_with_another_writer_it_refuses(folder, tmp_path):
 
 def test_the_table_per_leg_count_and_overall():
     bodies = pd.DataFrame({
-        "task": "flat", "n_legs": [12, 12, 12, 20, 20, 20], "eta": [0.5, 0.6, 0.7, 0.5, 0.6, 0.7],
+        "task": "flat", "trial": range(6), "n_legs": [12, 12, 12, 20, 20, 20], "eta": [0.5, 0.6, 0.7, 0.5, 0.6, 0.7],
         "tracking_error_mps": [0.9, 0.8, 0.7, 0.5, 0.4, 0.3],
         "full_tracking_error_mps": [0.8, 0.7, 0.6, 0.5, 0.4, 0.3],
         "prior_tracking_error_mps": [1.0, 0.9, 0.6, 0.5, 0.5, 0.5], "core_seconds": 1.0})
@@ -93,6 +95,31 @@ def test_the_table_per_leg_count_and_overall():
     assert table.loc[12, "median_gap_mps"] == pytest.approx(0.1) and table.loc[20, "median_gap_mps"] == pytest.approx(0)
     assert table.loc[12, "spearman"] == pytest.approx(1.0) and table.loc[12, "slope"] == pytest.approx(-1.0)
     assert table.loc[12, "not_worse_than_prior"] == pytest.approx(2 / 3) and table.loc[0, "bodies"] == 6
+
+
+def test_seeds_give_the_noise_floor_and_study_rows_are_compared_on_the_same_episodes():
+    base = {"task": "flat", "n_legs": 12, "eta": [0.5, 0.5, 0.6, 0.6], "trial": [0, 0, 1, 1], "episodes": 4,
+            "controller_seed": [0, 1, 0, 1], "tracking_error_mps": [0.50, 0.60, 0.40, 0.40],
+            "full_tracking_error_mps": [0.3, 0.3, 0.2, 0.2], "prior_tracking_error_mps": 0.9, "core_seconds": 1.0}
+    study = pd.DataFrame({"trial": [0, 1], "task": "flat", "episodes": [4, 32], "tracking_error_mps": [0.45, 0.1]})
+    row = calibration_table(pd.DataFrame(base), study).set_index("n_legs").loc[12]
+    assert row.seeds == 2 and row.seed_spread_mps == pytest.approx(np.median([np.std([0.5, 0.6], ddof=1), 0.0]))
+    assert row.median_gap_mps == pytest.approx(np.median([0.55 - 0.3, 0.4 - 0.2]))  # seed means
+    assert row.study_median_abs_diff_mps == pytest.approx(0.05)  # trial 1's study row has other episodes
+
+
+def test_a_task_the_audit_did_not_run_gets_planner_full_on_the_same_episodes(folder):
+    rows = calibrate(folder, "prior", tasks=("leg_failure",), seeds=2)
+    assert set(rows.task) == {"leg_failure"} and len(rows) == 6 and set(rows.controller_seed) == {0, 1}
+    assert rows.full_source.eq("calibration").all() and np.isfinite(rows.full_tracking_error_mps).all()
+    assert (rows.groupby("trial").full_tracking_error_mps.nunique() == 1).all()  # one yardstick run per body
+    evals = pd.read_parquet(folder / "evaluations.parquet").query("task == 'leg_failure'").set_index("trial")
+    assert all(int(evals.loc[t, "eval_seed"]) == s for t, s in zip(rows.trial, rows.eval_seed))
+    said = []
+    again = calibrate(folder, "prior", tasks=("leg_failure",), seeds=2, progress=said.append)
+    assert said == [] and len(again) == len(rows)  # nothing left to do
+    with pytest.raises(UserError, match="no study rows of task 'terrain'"):
+        calibrate(folder, "prior", tasks=("terrain",))
 
 
 def test_compare_controllers_reads_two_controllers_rows_of_the_same_bodies():
