@@ -25,6 +25,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "then scores a uniform sample first)")
     p.add_argument("--workers", type=int, default=1, help="bodies at once: more than 1 runs them on local Ray workers")
     p.add_argument("--address", default=None, help="a Ray cluster to run the bodies on")
+    p.add_argument("--draw", choices=("per_body", "shared"), default=None,
+                   help="held-out episodes of each body's own or those every body shares (default: each study row's)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=run)
 
@@ -49,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         summary = rescore(args.results, args.controller, name=args.name, settings=parse_assignments(args.setting, "--setting"),
                           tasks=tuple(args.task) if args.task else None, limit=args.limit, order=args.order, executor=executor,
-                          progress=lambda m: print(m, file=sys.stderr, flush=True))
+                          progress=lambda m: print(m, file=sys.stderr, flush=True), draw=args.draw)
     finally:
         if executor is not None:
             executor.close()

@@ -132,6 +132,9 @@ class Controller(ABC):
     Settings: ClassVar[type]
     learned: ClassVar[bool] = False
     description: ClassVar[str] = ""
+    #: Settings added after rows recorded their settings, each with the value those rows ran with
+    #: (:meth:`settings_from` fills it in where a record lacks it, whatever the default is now).
+    LATER_SETTINGS: ClassVar[dict[str, Any]] = {}
 
     def __init__(self, settings: Any = None, **overrides: Any) -> None:
         if settings is None:
@@ -152,8 +155,11 @@ class Controller(ABC):
 
     @classmethod
     def settings_from(cls, data: dict[str, Any]) -> Any:
-        """Settings from plain data (unknown keys refused with a close match)."""
+        """Settings from plain data (unknown keys refused with a close match); a key of
+        :attr:`LATER_SETTINGS` that ``data`` lacks takes the value that reproduces what was recorded
+        before the key existed, other unset keys the defaults."""
         names = [f.name for f in dataclasses.fields(cls.Settings)]
+        data = {**cls.LATER_SETTINGS, **data}
         for key in data:
             if key not in names:
                 raise UserError(f"controller {cls.name!r}: unknown setting {key!r}{did_you_mean(str(key), names)}; "

@@ -294,6 +294,7 @@ class PlannerController(Controller):
     name = "planner"
     Settings = PlannerSettings
     description = "predictive sampling on the nominal model (the prior's and the rule's plans among its candidates)"
+    LATER_SETTINGS = {"estimate": ()}  # every planner row before estimation existed planned on the nominal model
 
     def default_episodes(self) -> int | None:
         return self.settings.episodes

@@ -121,11 +121,13 @@ def rescore_plan(results_dir: str | Path, controller: str, *, name: str | None =
 def rescore(results_dir: str | Path, controller: str, *, name: str | None = None,
             settings: dict[str, Any] | None = None, tasks: tuple[str, ...] | None = None,
             trials: tuple[int, ...] | None = None, limit: int | None = None, order: str = "trial", executor=None,
-            progress: Callable[[str], None] | None = None) -> RescoreSummary:
+            progress: Callable[[str], None] | None = None, draw: str | None = None) -> RescoreSummary:
     """Add ``controller``'s rows (under ``name``, default its type) for every body of the study in
     ``results_dir`` that lacks them (module docs). ``limit``: at most this many bodies this run, taken
     in ``order`` ("trial", or "random": one permutation fixed by the spec's seed).
-    ``executor``: where the bodies run (default: one at a time in this process)."""
+    ``executor``: where the bodies run (default: one at a time in this process). ``draw``: the
+    held-out episodes' draw (``per_body`` or ``shared``; None: each study row's own), recorded in
+    every row; one name never mixes draws."""
     from codesign.study.storage import folder_lock
 
     if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 1):
@@ -134,10 +136,10 @@ def rescore(results_dir: str | Path, controller: str, *, name: str | None = None
     # One writer per folder: two rescoring runs (or one and codesign run) would each rewrite the
     # tables from their own copy and drop the other's rows.
     with folder_lock(root):
-        return _rescore(root, controller, name, settings, tasks, trials, limit, order, executor, progress)
+        return _rescore(root, controller, name, settings, tasks, trials, limit, order, executor, progress, draw)
 
 
-def _jobs(spec, entry: dict, todo) -> dict:
+def _jobs(spec, entry: dict, todo, draw: str | None = None) -> dict:
     """Trial -> (its trials row, the Job that scores it with the controller ``entry``)."""
     from codesign.results.reader import morphology_of, row_draw
     from codesign.study.executors import Job
@@ -154,7 +156,7 @@ def _jobs(spec, entry: dict, todo) -> dict:
             number=int(trial_row.trial), morphology=morph.to_dict(), tasks=tuple(rows.task.astype(str)),
             controllers=(entry,), train_seed=int(first.train_seed), eval_episodes=episodes,
             eval_seed=int(first.eval_seed), task_overrides={k: dict(v) for k, v in spec.task_overrides.items()},
-            eval_draw=row_draw(first), resources={}))
+            eval_draw=draw or row_draw(first), resources={}))
     return jobs
 
 
@@ -169,7 +171,29 @@ def _check_outcome(outcome, name: str) -> None:
                            f"{wrong[0]!r}, asked for {name!r}")
 
 
-def _rescore(root, controller, name, settings, tasks, trials, limit, order, executor, progress) -> RescoreSummary:
+def _check_draw(root: Path, name: str, draw: str | None) -> None:
+    """Refuse a draw other than the one ``name``'s rescored rows were made with (or an unknown one)."""
+    import pandas as pd
+
+    from codesign.results.reader import row_draw
+    from codesign.results.store import RESCORED_FILE
+    from codesign.sim.tasks import EVAL_DRAWS
+
+    if draw is not None and draw not in EVAL_DRAWS:
+        raise UserError(f"draw must be one of {', '.join(EVAL_DRAWS)}, got {draw!r}")
+    path = root / RESCORED_FILE
+    if draw is None or not path.is_file():
+        return
+    mine = pd.read_parquet(path)
+    mine = mine[mine.controller == name]
+    made = {row_draw(r) for r in mine.itertuples()}
+    if made and made != {draw}:
+        raise UserError(f"{path}: controller {name!r} was rescored with the {sorted(made)[0]} draw; a name never mixes "
+                        "draws: give these another --name")
+
+
+def _rescore(root, controller, name, settings, tasks, trials, limit, order, executor, progress,
+             draw=None) -> RescoreSummary:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -188,7 +212,8 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     executor = executor or SerialExecutor(SimEvaluator(nthread=1))
     rescored_path = root / RESCORED_FILE
     table = conform(pq.read_table(rescored_path)) if rescored_path.is_file() else None
-    jobs = _jobs(spec, entry, todo)
+    _check_draw(root, name, draw)
+    jobs = _jobs(spec, entry, todo, draw)
     pending = list(jobs)
     t0, done, written, core = time.perf_counter(), 0, 0, 0.0
     record = {"controller": name, "started": _now(), "updated": _now(), "bodies_done": 0, "bodies_left": len(plan),

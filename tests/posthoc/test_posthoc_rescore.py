@@ -134,6 +134,17 @@ def test_a_name_is_never_reused_with_other_settings(study):
     assert set(_rows(root).controller) == {"cmaes", "planner", "planner-16"}
 
 
+def test_a_rescoring_on_per_body_draws_records_them_and_never_mixes_draws_under_one_name(study):
+    root = study.output_dir
+    assert set(_rows(root).eval_draw) == {"per_body"}  # the fixture study's own (the default)
+    _fake(results_dir=root, controller="prior", draw="shared", limit=1)
+    assert set(_rows(root, "prior").eval_draw) == {"shared"}
+    with pytest.raises(UserError, match="was rescored with the shared draw; a name never mixes draws"):
+        _fake(results_dir=root, controller="prior", draw="per_body")
+    _fake(results_dir=root, controller="prior", name="prior-own", draw="per_body", limit=1)
+    assert set(_rows(root, "prior-own").eval_draw) == {"per_body"}
+
+
 def test_not_a_results_folder(tmp_path):
     with pytest.raises(UserError, match="not a results folder"):
         rescore_plan(tmp_path, "prior")
