@@ -94,11 +94,17 @@ def evaluate_morphology(
 def per_episode_record(ev) -> dict[str, list]:
     """Each held-out episode's metrics (NaN as None), so that models with a per-body random effect
     can be fitted to episode-level rows later, and the legs it disabled (``disabled_legs``, leg
-    indices: its failure scenario); in episode order."""
+    indices: its failure scenario) and, where the task draws them, its ground friction and payload
+    (the truth an estimating controller's ``estimates`` are measured against); in episode order."""
     out: dict[str, list] = {}
     for key, values in ev.per_episode().items():
         out[key] = [None if not math.isfinite(float(v)) else float(v) for v in values]
     out["diverged"] = [bool(v) for v in ev.diverged]
     if ev.disabled is not None:
         out["disabled_legs"] = [[int(i) for i in np.flatnonzero(row)] for row in ev.disabled]
+    # The physics an estimating controller is measured against, where the task draws it.
+    if ev.friction is not None and np.isfinite(ev.friction).any():
+        out["friction"] = [None if not math.isfinite(float(v)) else float(v) for v in ev.friction]
+    if ev.payload_kg is not None and (ev.payload_kg > 0).any():
+        out["payload_kg"] = [float(v) for v in ev.payload_kg]
     return out

@@ -119,3 +119,20 @@ def test_evaluate_the_prior_zero_shot_the_rule_and_the_mpc_reference(capsys):
     assert main(["evaluate", "octahedron", "--controller", "planer"]) == 2
     err = capsys.readouterr().err
     assert "controller 'planer' not found; available: cmaes" in err and "(did you mean 'planner'?)" in err
+
+
+def test_evaluate_reports_each_episodes_failed_flagged_legs_and_friction_estimate(capsys):
+    capsys.readouterr()
+    rc = main(["evaluate", "icosahedron", "--controller", "planner", "--setting", "samples=4",
+               "--setting", "horizon_s=0.2", "--setting", "knots=2", "--setting", "estimate=[legs, friction]",
+               "--task", "leg_failure", "--episodes", "3", "--set", "duration_s=1.0", "--set", "metric_start_s=0.5",
+               "--set", "leg_failure_prob=0.3", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    per, est = out["per_episode"], out["record"]["estimates"]
+    assert len(per["disabled_legs"]) == len(est["flagged_legs"]) == len(est["flagged_at_s"]) == 3
+    assert sum(map(len, per["disabled_legs"])) > 0  # a 30% failure rate on 12 legs fails some
+    for flagged, times in zip(est["flagged_legs"], est["flagged_at_s"]):
+        assert len(flagged) == len(times) and all(0.0 < t <= 1.0 for t in times)
+    assert len(est["estimated_friction"]) == len(per["friction"]) == 3
+    assert all(0.1 <= v <= 0.8 for v in per["friction"])  # the task's randomisation range
