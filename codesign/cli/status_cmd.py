@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from datetime import datetime, timezone
 from pathlib import Path
@@ -32,6 +33,29 @@ def _driver_state(directory: Path) -> str:
     if pid is None:
         return "not running (stale lock)" if (directory / LOCK_FILE).is_file() else "not running"
     return f"running (pid {pid if pid >= 0 else '?'})"
+
+
+def _time_left(directory: Path) -> dict[str, Any] | None:
+    """The running driver's own latest estimate (``progress.json``), aged to now; None when it wrote none."""
+    from codesign.study.progress import PROGRESS_FILE
+    from codesign.study.storage import driver_pid
+
+    path = directory / PROGRESS_FILE
+    if driver_pid(directory) is None or not path.is_file():
+        return None
+    try:
+        est = json.loads(path.read_text(encoding="utf-8"))
+        at = datetime.fromisoformat(str(est["updated"])).astimezone(timezone.utc)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None  # written by rename, so only a foreign file is unreadable: no estimate rather than a wrong one
+    if not isinstance(est, dict):
+        return None
+    age = max((datetime.now(timezone.utc) - at).total_seconds(), 0.0)
+    left = est.get("left_s")
+    left = max(float(left) - age, 0.0) if isinstance(left, (int, float)) and math.isfinite(left) else None
+    return {"seconds": left, "bound": bool(est.get("bound")), "source": est.get("source"),
+            "ledger_rows": est.get("ledger_rows"), "estimated_at": at.isoformat(timespec="seconds"),
+            "age_s": round(age, 1)}
 
 
 def _journal_counts(directory: Path, name: str, problems: list[str]) -> dict[str, int] | None:
@@ -174,7 +198,8 @@ def summarise(directory: Path) -> dict[str, Any]:
     evaluator = meta.get("evaluator") if isinstance(meta.get("evaluator"), dict) else {}
     out: dict[str, Any] = {
         "name": name, "directory": str(directory), "evaluator": evaluator.get("name", "?"),
-        "driver": _driver_state(directory), "n_trials": spec.get("n_trials"), "updated": meta.get("updated"),
+        "driver": _driver_state(directory), "time_left": _time_left(directory), "n_trials": spec.get("n_trials"),
+        "updated": meta.get("updated"),
         "problems": problems, "notes": notes,
     }
     trials_path = directory / TRIALS_FILE
@@ -275,6 +300,15 @@ def _print(s: dict[str, Any]) -> None:
     print(f"{s['name']} ({s['directory']}), evaluator {s['evaluator']}{fake}")
     print(f"  driver: {s['driver']}; tables written {s.get('tables_updated') or '-'}; "
           f"last trial told {s.get('last_trial_told') or '-'}")
+    left = s.get("time_left")
+    if left is not None:
+        if left["seconds"] is None:
+            text = "unknown (no body finished yet, no earlier rows to go by)"
+        else:
+            text = f"{'more than ' if left['bound'] else 'about '}{format_duration(left['seconds'])}"
+            if left["source"] == "ledger":
+                text += f" (from {left['ledger_rows']} earlier rows)"
+        print(f"  time left: {text}; the driver's estimate at {left['estimated_at']}, {left['age_s']:.0f} s ago")
     st = s.get("states") or {}
     finished = st.get("COMPLETE", 0) + st.get("PRUNED", 0) + st.get("FAIL", 0) - st.get("interrupted", 0)
     print(f"  trials: {finished} finished of n_trials {s.get('n_trials')}: COMPLETE {st.get('COMPLETE', 0)}, "

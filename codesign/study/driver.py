@@ -23,6 +23,7 @@ import contextlib
 import hashlib
 import logging
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -35,6 +36,7 @@ import numpy as np
 from codesign import __version__
 from codesign.environment import numerical_environment
 from codesign.errors import UserError
+from codesign.fileio import atomic_write_text, strict_json
 from codesign.isotropy import surrogate_report
 from codesign.morphology import Morphology
 from codesign.results.schema import (
@@ -53,7 +55,8 @@ from codesign.results.store import ResultStore
 from codesign.study.evaluators import Evaluator
 from codesign.study.executors import Executor, Job, make_executor
 from codesign.study.executors.base import error_message, full_traceback
-from codesign.study.progress import Counts, Progress
+from codesign.study.ledger import body_seconds, contention, read_ledger
+from codesign.study.progress import PROGRESS_FILE, Counts, Progress
 from codesign.study.opening import LOG_FILE, RESULT_FILES, enqueue_references, open_study, recover, refuse_links
 from codesign.study.provenance import Provenance
 from codesign.study.pruning import Pruning
@@ -74,6 +77,8 @@ __all__ = ["run_study", "StudySummary", "JOURNAL_FILE", "LOCK_FILE", "LOG_FILE",
            "journal_path", "morphology_key", "driver_pid"]
 
 logger = logging.getLogger(__name__)
+#: Seconds between two writes of ``progress.json``.
+PROGRESS_INTERVAL_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -131,6 +136,7 @@ class _Driver:
         self.running: dict[int, tuple[Any, int, dict[str, float]]] = {}
         self.cache: dict[str, dict[str, float]] = {}
         self.told = 0
+        self._published = -math.inf
         self.pending_references = 0
         self.study: Any = None
         self.storage: Any = None
@@ -171,6 +177,7 @@ class _Driver:
                 stopped = "interrupted"  # unless the loop returns: a signal or an error ends this part
                 try:
                     recover(self.spec, self.study, self.storage, self.counts, self.pruning, self.progress.costs)
+                    self._read_ledger()
                     self.pending_references = enqueue_references(self.spec, self.study)
                     n_existing = len(self.study.get_trials(deepcopy=False))
                     seed = derive_seed(self.spec.seed, "sampler") if self.spec.sampler.type == "qmc" else \
@@ -181,6 +188,8 @@ class _Driver:
                 finally:
                     self.store.write(self.study.get_trials(deepcopy=False))
                     self.progress.close(self.counts, self.pruning.open_slots())
+                    # The estimate is for a running study: a finished folder keeps only its results.
+                    (self.spec.output_dir / PROGRESS_FILE).unlink(missing_ok=True)
                     # Every part of a study run in parts is recorded, an interrupted one too.
                     wall = time.monotonic() - start
                     logger.info("study %s: %s after %.1f s; told %d (%s)", self.spec.name, stopped, wall, self.told,
@@ -193,6 +202,35 @@ class _Driver:
             if self.owns_executor and self.executor is not None:
                 self.executor.close()
         return StudySummary(self.spec.output_dir, self.counts, stopped, self.told, wall, self.evaluator.name)
+
+    def _read_ledger(self) -> None:
+        """What a body costs before this run has finished one: the cost ledger of earlier rows."""
+        if not self.spec.needs_simulation:
+            return
+        ledger = read_ledger(self.spec.output_dir)
+        costs = self.progress.costs
+        slow = contention(self._capacity())
+        core = body_seconds(ledger, self.spec)
+        costs.ledger, costs.ledger_rows = {n: v * slow for n, v in core.items()}, len(ledger)
+        costs.leg_counts = tuple(self.space.leg_count_values())
+        if core:
+            logger.info("study %s: cost ledger of %d earlier rows (%s): %s core-s per body by leg count, x %.2f for "
+                        "the load on this machine", self.spec.name, len(ledger), ", ".join(ledger.sources),
+                        ", ".join(f"{n}: {v:.1f}" for n, v in sorted(core.items())), slow)
+
+    def _publish(self, force: bool = False) -> None:
+        """The progress line's time left in ``progress.json``, for ``codesign status`` (at most every
+        few seconds; removed when the run ends)."""
+        now = time.monotonic()
+        if not force and now - self._published < PROGRESS_INTERVAL_S:
+            return
+        self._published = now
+        est = self.progress.estimate(self._live_counts(), self.pruning.open_slots())
+        est.update(updated=datetime.now(timezone.utc).isoformat(timespec="seconds"), pid=os.getpid())
+        try:
+            atomic_write_text(self.spec.output_dir / PROGRESS_FILE, strict_json(est) + "\n")
+        except OSError as exc:  # a full disk: the estimate is not worth stopping the study for
+            logger.debug("progress.json not written: %s", exc)
 
     def _note(self, text: str) -> None:
         print(f"codesign: {text}", file=self.notes, flush=True)
@@ -221,6 +259,7 @@ class _Driver:
                 self._finish(outcome)
                 self._after_tell()
             self.progress.update(self._live_counts(), self.pruning.open_slots())
+            self._publish()
 
     def _live_counts(self) -> Counts:
         self.counts.running = len(self.running)
@@ -229,6 +268,7 @@ class _Driver:
     def _after_tell(self) -> None:
         self.store.maybe_write(lambda: self.study.get_trials(deepcopy=False))
         self.progress.update(self._live_counts(), self.pruning.open_slots())
+        self._publish()
 
     def _seeds(self, number: int) -> dict[str, int]:
         train = self.spec.train_seed
@@ -291,12 +331,12 @@ class _Driver:
             self.told += 1
             self.progress.costs.pruned(time.perf_counter() - asked)
             return
-        self.progress.costs.submitted()
+        self.progress.costs.submitted(trial.number, morph.n_legs)
         if reference is None:
             self.pruning.admit(trial.number, key, morph.n_legs, sur)
         if not self.spec.needs_simulation:
             self._complete(trial, morph.n_legs, sur, [])
-            self.progress.costs.body(time.perf_counter() - asked)
+            self.progress.costs.body(time.perf_counter() - asked, trial.number)
             return
         self.executor.submit(Job(
             number=trial.number, morphology=morph.to_dict(), tasks=tuple(self.spec.tasks),
@@ -311,7 +351,9 @@ class _Driver:
         trial, n_legs, sur = self.running.pop(outcome.number)
         results = outcome.results or []
         if outcome.error is None:
-            self.progress.costs.body(float(outcome.wall_seconds))
+            self.progress.costs.body(float(outcome.wall_seconds), outcome.number)
+        else:
+            self.progress.costs.ended(outcome.number)
         trial.set_user_attr(ATTR_RUN, {
             "worker": outcome.worker, "wall_seconds": outcome.wall_seconds,
             "train_seconds": sum(float(r["train_seconds"]) for r in results) if results else None,

@@ -6,14 +6,19 @@ printed every ``interval_s`` seconds, so logs stay readable.
 
 from __future__ import annotations
 
+import heapq
 import math
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import TextIO
+from dataclasses import dataclass, field
+from typing import Any, TextIO
 
-__all__ = ["Costs", "Counts", "Progress", "format_duration"]
+__all__ = ["Costs", "Counts", "Progress", "format_duration", "PROGRESS_FILE"]
+
+#: The running driver's latest estimate in its results folder (:meth:`Progress.estimate` as JSON,
+#: with ``updated`` and ``pid``), read by ``codesign status``; removed when the run ends.
+PROGRESS_FILE = "progress.json"
 
 
 @dataclass
@@ -33,12 +38,15 @@ class Counts:
 
 @dataclass
 class Costs:
-    """What the work left costs, as measured by the driver: wall seconds per simulated body (a job's
-    run on a worker) and per pruned trial (the surrogate, in the driver), and how many bodies run at once.
+    """What the work left costs: wall seconds per simulated body (a job's run on a worker, measured
+    by the driver, or before any has finished the cost ledger's estimate, :mod:`codesign.study.ledger`)
+    and per pruned trial (the surrogate, in the driver), and how many bodies run at once.
 
-    With quotas the study ends when every slot is full, so the time left is the open slots times the
-    cost per body (divided among the workers) plus the trials still to prune on the way; counting
-    ``n_trials`` instead would count thousands of trials that are pruned in milliseconds."""
+    With quotas the study ends when every slot is full, so the bodies left are the open slots plus the
+    trials still to prune on the way; counting ``n_trials`` instead would count thousands of trials
+    that are pruned in milliseconds. Without quotas the trials left are split into bodies and prunes
+    at the prune ratio seen so far. The bodies are then laid on the workers one after another (the
+    running ones first, with what is left of them), and the time left is when the last one ends."""
 
     capacity: int = 1
     body_seconds: float = 0.0
@@ -47,47 +55,124 @@ class Costs:
     prunes: int = 0
     admitted: int = 0
     first_submit: float | None = None
+    #: Expected seconds of one body per leg count from the cost ledger, and how many rows it came from;
+    #: ``leg_counts`` the search space's (a leg count the ledger lacks leaves it unused).
+    ledger: dict[int, float] = field(default_factory=dict)
+    ledger_rows: int = 0
+    leg_counts: tuple[int, ...] = ()
+    #: Sampled trials still to ask before every quota is full (the driver sets it to its pruning's
+    #: :meth:`~codesign.study.pruning.Pruning.trials_to_fill`).
+    to_fill: Callable[[], tuple[float, bool]] | None = None
+    _started: dict[int, tuple[float, int | None]] = field(default_factory=dict)
 
-    def body(self, seconds: float) -> None:
+    def body(self, seconds: float, number: int | None = None) -> None:
+        self._started.pop(number, None)
         if math.isfinite(seconds) and seconds >= 0:
             self.body_seconds += seconds
             self.bodies += 1
+
+    def ended(self, number: int) -> None:
+        """A body that ended without a cost to count (its trial failed)."""
+        self._started.pop(number, None)
 
     def pruned(self, seconds: float) -> None:
         self.prune_seconds += seconds
         self.prunes += 1
 
-    def submitted(self) -> None:
+    def submitted(self, number: int | None = None, n_legs: int | None = None) -> None:
         self.admitted += 1
+        now = time.monotonic()
         if self.first_submit is None:
-            self.first_submit = time.monotonic()
+            self.first_submit = now
+        if number is not None:
+            self._started[number] = (now, n_legs)
 
-    #: Sampled trials still to ask before every quota is full (the driver sets it to its pruning's
-    #: :meth:`~codesign.study.pruning.Pruning.trials_to_fill`).
-    to_fill: Callable[[], tuple[float, bool]] | None = None
+    def _ledger_body(self, n_legs: int | None = None) -> float | None:
+        """The ledger's seconds of a body (of ``n_legs``, else the mean over the space's leg counts)."""
+        if n_legs is not None and n_legs in self.ledger:
+            return self.ledger[n_legs]
+        counts = self.leg_counts or tuple(self.ledger)
+        if not counts or any(n not in self.ledger for n in counts):
+            return None
+        return sum(self.ledger[n] for n in counts) / len(counts)
 
-    def left(self, open_slots: int, trials_left: int, running: int) -> tuple[float, bool]:
-        """(seconds left, whether it is only a lower bound: no body has finished yet, or a quota cell
-        has not been hit yet)."""
-        trials_left = max(trials_left, 0)
-        need, unsure = self.to_fill() if self.to_fill is not None else (math.inf, True)
-        if not math.isfinite(need):  # nothing asked yet: the prune ratio so far, else n_trials bounds it
-            ratio = self.prunes / self.admitted if self.admitted else 0.0
-            need = open_slots * (1.0 + ratio) if self.admitted else trials_left
-        to_ask = min(need, trials_left)
-        fill = min(open_slots, to_ask) * (to_ask / need if need else 1.0)
-        to_prune = max(to_ask - fill, 0.0)
-        per_prune = self.prune_seconds / self.prunes if self.prunes else 0.0
+    @property
+    def source(self) -> str | None:
+        """Where the cost per body comes from: ``measured`` (bodies of this study), ``ledger`` (earlier
+        rows only) or None (unknown)."""
         if self.bodies:
-            per_body, bound = self.body_seconds / self.bodies, unsure
-        elif self.first_submit is not None:
-            per_body, bound = time.monotonic() - self.first_submit, True  # the first body takes at least this long
-        else:
-            return math.inf, False
-        # The running bodies are about half done; the new ones share the workers.
-        bodies = fill + 0.5 * running
-        return bodies * per_body / max(self.capacity, 1) + to_prune * per_prune, bound
+            return "measured"
+        return "ledger" if self._ledger_body() is not None else None
 
+    def per_body(self) -> float | None:
+        """Seconds of one body: the measured mean, the ledger's estimate counted as one more body while
+        few have finished; None when neither is known."""
+        prior = self._ledger_body()
+        if self.bodies:
+            if prior is None:
+                return self.body_seconds / self.bodies
+            return (self.body_seconds + prior) / (self.bodies + 1)
+        return prior
+
+    def left(self, open_slots: int | None, trials_left: int, running: int) -> tuple[float, bool]:
+        """(seconds left, whether it is only a lower bound: a quota cell has not been hit yet);
+        ``inf`` when it is unknown (no body has finished and the ledger has no estimate)."""
+        trials_left = max(trials_left, 0)
+        if open_slots is None:
+            seen = self.prunes + self.admitted
+            ratio = self.prunes / seen if seen else 0.0
+            fill, to_prune, unsure = trials_left * (1.0 - ratio), trials_left * ratio, False
+        else:
+            need, unsure = self.to_fill() if self.to_fill is not None else (math.inf, True)
+            if not math.isfinite(need):  # nothing asked yet: the prune ratio so far, else n_trials bounds it
+                ratio = self.prunes / self.admitted if self.admitted else 0.0
+                need = open_slots * (1.0 + ratio) if self.admitted else trials_left
+            to_ask = min(need, trials_left)
+            fill = min(open_slots, to_ask) * (to_ask / need if need else 1.0)
+            to_prune = max(to_ask - fill, 0.0)
+        per_body = self.per_body()
+        if per_body is None:
+            return math.inf, False
+        if not self.bodies:
+            # Only the ledger to go by: a body running longer than it said shows this machine slower
+            # than the ledger's, by at least that much; the figure is then a lower bound.
+            over = self._overrun()
+            per_body, unsure = per_body * over, unsure or over > 1.0
+        per_prune = self.prune_seconds / self.prunes if self.prunes else 0.0
+        return self._makespan(per_body, running, fill) + to_prune * per_prune, unsure
+
+    def _overrun(self) -> float:
+        """The longest a running body has run, as a multiple of its ledger figure (at least 1)."""
+        now, over = time.monotonic(), 1.0
+        for start, n_legs in self._started.values():
+            expected = self._ledger_body(n_legs)
+            if expected:
+                over = max(over, (now - start) / expected)
+        return over
+
+    def _makespan(self, per_body: float, running: int, new: float) -> float:
+        """When the last body ends: the running ones finish what is left of them (a body is expected to
+        take ``per_body``, or its leg count's ledger figure scaled like the measured mean; one past it
+        is given a tenth more), then each new body goes to the first free worker."""
+        now = time.monotonic()
+        prior = self._ledger_body()
+        slots = []
+        for start, n_legs in list(self._started.values())[:running]:
+            expected = per_body
+            own = self._ledger_body(n_legs)
+            if own is not None and prior:
+                expected = per_body * own / prior  # a 32-leg body costs more than a 12-leg one
+            slots.append(max(expected - (now - start), 0.1 * expected))
+        slots += [0.5 * per_body] * max(running - len(slots), 0)  # untracked: about half done
+        capacity = max(self.capacity, 1)
+        slots += [0.0] * max(capacity - len(slots), 0)
+        n_new = int(round(new))
+        if n_new > 100_000:  # a long queue: the work shared among the workers
+            return (sum(slots) + n_new * per_body) / len(slots)
+        heapq.heapify(slots)
+        for _ in range(n_new):
+            heapq.heappush(slots, heapq.heappop(slots) + per_body)
+        return max(slots) if slots else 0.0
 
 def format_duration(seconds: float) -> str:
     if not math.isfinite(seconds):
@@ -127,25 +212,33 @@ class Progress:
         #: Filled by the driver; without measurements the estimate falls back to the trial rate.
         self.costs = Costs()
 
+    def estimate(self, counts: Counts, open_slots: int | None = None) -> dict[str, Any]:
+        """The time left as the line shows it: ``left_s`` (None: unknown), ``bound`` (only a lower
+        bound), ``source`` (``measured``, ``ledger`` or None) and what it was computed from."""
+        elapsed = max(time.monotonic() - self._start, 1e-9)
+        trials_left = self.n_trials - counts.finished - counts.running
+        left, bound = self.costs.left(open_slots, trials_left, counts.running)
+        return {"left_s": left if math.isfinite(left) else None, "bound": bool(bound), "source": self.costs.source,
+                "ledger_rows": self.costs.ledger_rows, "elapsed_s": elapsed, "finished": counts.finished,
+                "running": counts.running, "n_trials": self.n_trials, "open_quota_slots": open_slots}
+
     def line(self, counts: Counts, open_slots: int | None = None) -> str:
         if self._start_counts is None:
             self._start_counts = Counts(**vars(counts))
-        elapsed = max(time.monotonic() - self._start, 1e-9)
+        est = self.estimate(counts, open_slots)
+        elapsed = est["elapsed_s"]
         done_now = counts.finished - self._start_counts.finished
         rate = done_now / elapsed * 60.0
-        bound = False
-        if open_slots is not None:
-            trials_left = self.n_trials - counts.finished - counts.running
-            left, bound = self.costs.left(open_slots, trials_left, counts.running)
-            if not math.isfinite(left) and done_now:
-                left = trials_left / (done_now / elapsed)
-            slots = f", {open_slots} quota slots open"
+        slots = f", {open_slots} quota slots open" if open_slots is not None else ""
+        if est["left_s"] is None:
+            left = "unknown (no body finished yet, no earlier rows to go by)"
         else:
-            left = (self.n_trials - counts.finished) / (done_now / elapsed) if done_now else math.inf
-            slots = ""
+            left = f"{'>' if est['bound'] else '~'}{format_duration(est['left_s'])}"
+            if est["source"] == "ledger":
+                left += f" (from {est['ledger_rows']} earlier rows)"
         return (f"{self.name}: {counts.finished}/{self.n_trials} finished (complete {counts.complete}, "
                 f"pruned {counts.pruned}, failed {counts.failed}), {counts.running} running{slots} | "
-                f"{rate:.1f} trials/min | elapsed {format_duration(elapsed)}, left {'>' if bound else '~'}{format_duration(left)}")
+                f"{rate:.1f} trials/min | elapsed {format_duration(elapsed)}, left {left}")
 
     def update(self, counts: Counts, open_slots: int | None = None, force: bool = False) -> None:
         if not self.enabled:

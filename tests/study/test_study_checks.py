@@ -119,15 +119,61 @@ def test_time_left_counts_quota_slots_not_n_trials():
     costs.to_fill = lambda: (1535 * 9.0, False)
     left, bound = costs.left(open_slots=1535, trials_left=20000 - 100, running=2)
     assert not bound
-    bodies = (1535 + 1) * 75.0 / 2
-    assert left == pytest.approx(bodies + (1535 * 9 - 1535) * 0.002)
+    # The two running bodies are about half done (37.5 s each); then 768 and 767 bodies on the two workers.
+    assert left == pytest.approx(37.5 + 768 * 75.0 + (1535 * 9 - 1535) * 0.002)
     assert 15 * 3600 < left < 17 * 3600  # about 16 h, not the ~500 h that counting n_trials gave
 
 
-def test_time_left_is_a_lower_bound_before_any_body_finishes():
+def test_time_left_is_unknown_before_any_body_finishes_without_a_ledger():
     p = Progress("s", 100, stream=io.StringIO())
-    p.costs.submitted()
+    p.costs.submitted(0, 12)
     line = p.line(Counts(running=1), open_slots=10)
-    assert "left >" in line
+    assert "left unknown" in line
+    assert p.estimate(Counts(running=1), open_slots=10)["left_s"] is None
     p2 = Progress("s", 100, stream=io.StringIO())
     assert p2.costs.left(10, 100, 0) == (math.inf, False)
+    assert "left unknown" in p2.line(Counts(), open_slots=None)  # no quotas: no guess from the trial rate either
+
+
+def test_time_left_from_the_ledger_before_the_first_body_and_measured_after():
+    # 12 trials, no quotas, two workers; the ledger says 12-leg bodies cost 10 s and 20-leg ones 20 s.
+    costs = Costs(capacity=2, ledger={12: 10.0, 20: 20.0}, ledger_rows=8, leg_counts=(12, 20))
+    costs.pruned(0.001)
+    costs.submitted(1, 12)
+    costs.submitted(2, 20)
+    assert costs.source == "ledger"
+    left, bound = costs.left(None, trials_left=12 - 1 - 2, running=2)
+    # One trial in three pruned so far: 6 of the 9 left are bodies at 15 s (the mean over the space's leg
+    # counts), 3 prunes at 1 ms; the running ones take their leg count's figure: 10 s and 20 s.
+    # Workers free at 10 and 20 s, then each body of 15 s to the first free one: 10+15*3=55, 20+15*3=65.
+    assert not bound
+    assert left == pytest.approx(65.0 + 3 * 0.001, abs=0.05)
+    # Once bodies finish, the measured mean takes over, with the ledger counted as one more body.
+    costs.body(30.0, 1)
+    costs.body(30.0, 2)
+    assert costs.source == "measured"
+    assert costs.per_body() == pytest.approx((30.0 + 30.0 + 15.0) / 3)
+    # A leg count the ledger lacks leaves it unused: unknown until a body finishes.
+    partial = Costs(capacity=2, ledger={12: 10.0}, ledger_rows=4, leg_counts=(12, 20))
+    partial.submitted(1, 12)
+    assert partial.source is None and partial.left(None, 5, 1) == (math.inf, False)
+
+
+def test_a_running_body_counts_what_is_left_of_it(monkeypatch):
+    clock = [1000.0]
+    monkeypatch.setattr("codesign.study.progress.time.monotonic", lambda: clock[0])
+    costs = Costs(capacity=1, ledger={12: 40.0}, ledger_rows=2, leg_counts=(12,))
+    costs.submitted(7, 12)
+    clock[0] += 30.0
+    assert costs.left(None, 0, 1)[0] == pytest.approx(10.0)  # 40 s expected, 30 s done
+    assert costs.left(None, 0, 1)[1] is False
+    # Past the ledger's figure: this machine is slower than the ledger's by at least that much, so every
+    # body is expected to take as long (a tenth of it left for the running one) and the figure is a bound.
+    clock[0] += 100.0
+    assert costs.left(None, 0, 1) == (pytest.approx(13.0), True)
+    assert costs.left(None, 2, 1) == (pytest.approx(13.0 + 130.0 * 2), True)
+    # Once a body of this run has been measured, a long one is only given a tenth more.
+    costs.body(40.0, 7)
+    costs.submitted(8, 12)
+    clock[0] += 100.0
+    assert costs.left(None, 0, 1) == (pytest.approx(4.0), False)
