@@ -3,6 +3,11 @@
 Every writer in the package goes through :func:`atomic_path` (write to a temporary file in the
 same folder, then ``os.replace``). The result gets the usual ``0666 & ~umask`` permissions,
 not the ``0600`` of a bare temporary file.
+
+No writer creates a folder the user did not name: :func:`atomic_path` needs the file's folder to
+exist, a folder named for output may be created only inside an existing one
+(:func:`check_output_folder`), and a folder a command keeps inside the one it was pointed at
+(``figures/``, ``analysis/``, ``policies/``) is made by :func:`owned_folder`, never its parents.
 """
 
 from __future__ import annotations
@@ -16,7 +21,8 @@ from pathlib import Path
 from typing import Iterator
 from codesign.errors import UserError
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "check_output_file", "strict_json"]
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "check_output_file", "check_output_folder",
+           "owned_folder", "strict_json"]
 
 
 def _umask() -> int:
@@ -33,7 +39,9 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     format by extension still do. On any exception it is removed and ``path`` is untouched.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    if not path.parent.is_dir():
+        what = "is a file" if path.parent.exists() else "does not exist"
+        raise UserError(f"{path}: a file in an existing folder ({path.parent} {what}; create the folder first)")
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix or path.suffix or ".tmp")
     os.close(fd)
     tmp_path = Path(tmp)
@@ -70,6 +78,36 @@ def check_output_file(path: str | Path, flag: str = "--output") -> Path:
         raise UserError(f"{flag}: a file, got the folder {path}")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise UserError(f"{flag}: a file in a folder you can write, got {path} ({parent} is not writable)")
+    return path
+
+
+def check_output_folder(path: str | Path, flag: str = "--output") -> Path:
+    """A folder a user named for a command's output: it may be created, but only inside an existing
+    folder, and it must not be a file. A one-line :class:`~codesign.errors.UserError` otherwise."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UserError(f"{flag}: a folder, got the file {path}")
+    parent = path.parent
+    if not parent.is_dir():
+        what = "is a file" if parent.exists() else "does not exist"
+        raise UserError(f"{flag}: a folder inside an existing folder, got {path} ({parent} {what}; create the folder "
+                        "first)")
+    return path
+
+
+def owned_folder(path: str | Path) -> Path:
+    """Make a folder a command keeps inside the one it was pointed at (``DIR/figures``, ``DIR/analysis``,
+    ``DIR/policies``), never its parents: a missing ``DIR`` is a one-line :class:`UserError`."""
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise UserError(f"{path.parent}: an existing folder, got no such folder (nothing is created above "
+                        f"{path.name}/)")
+    if path.exists() and not path.is_dir():
+        raise UserError(f"{path}: a folder, got a file")
+    try:
+        path.mkdir(exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"{path}: a folder that can be created ({exc.strerror or exc})") from None
     return path
 
 

@@ -306,9 +306,35 @@ def _edge_cases() -> list[Case]:
     c.append(Case("command:isotropy --trajectory complex.npy", "command",
                   ("isotropy", "m.xml", "--trajectory", "q.npy", "-o", "q.parquet"),
                   setup=lambda box: (_model_xml(box), _npy_at(box, "q.npy", "np.ones((3, 7)) * (1 + 1j)"))))
+    c += _containment_cases()
     c.append(Case("command:isotropy --trajectory -o missing/q.parquet", "command",
                   ("isotropy", "m.xml", "--trajectory", "q.npy", "-o", "missing/q.parquet"),
                   setup=lambda box: (_model_xml(box), _npy_at(box, "q.npy", "np.zeros((3, 7))"))))
+    return c
+
+
+def _results(box: Path) -> None:
+    """A small committed results folder as ``res`` (38 rows): what figures, analyze and power read."""
+    shutil.copytree(ROOT / "results" / "codesign-40", box / "res")
+
+
+def _containment_cases() -> list[Case]:
+    """No command creates a parent folder its user did not name: ``-o a/b/c`` with no ``a/b`` is refused."""
+    c: list[Case] = []
+    for argv in [("figures", "res", "-o", "missing/deeper/figs"),
+                 ("analyze", "res", "--output", "missing/deeper/tables"),
+                 ("power", "res", "--write-quotas", "-o", "missing/deeper/q.yaml"),
+                 ("figures", "isotropy-gallery", "cube", "-o", "missing/deeper/g.png"),
+                 ("plot", "cloud", "cube", "-o", "missing/deeper/c.png"),
+                 ("plot", "eta-legs", "-o", "missing/deeper/e.png"),
+                 ("train", "cube", "-o", "missing/deeper/p.npz"),
+                 ("conclusions", "--redundancy", "res", "-o", "missing/deeper/c.md"),
+                 ("run", "studies/quick.yaml", "--check", "-o", "missing/deeper/out"),
+                 ("run", "studies/quick.yaml", "--check", "--set", "output=missing/deeper/out")]:
+        c.append(Case(f"contain:{' '.join(argv)[:60]}", "command", argv, setup=_results))
+    # A named output folder inside an existing one is fine (made by the run, not by --check).
+    c.append(Case("contain-ok:run --check -o newdir", "command", ("run", "studies/quick.yaml", "--check", "-o", "newdir"),
+                  expect="ok"))
     return c
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from codesign.fileio import atomic_path
+from codesign.fileio import atomic_path, owned_folder
 
 __all__ = ["audit_figure", "eta_figure", "calibration_figure", "write_audit_figures"]
 
@@ -18,6 +18,7 @@ __all__ = ["audit_figure", "eta_figure", "calibration_figure", "write_audit_figu
 def write_audit_figures(audit: pd.DataFrame, results_dir: str | os.PathLike) -> list[Path]:
     """One pair of figures per audited task: ``figures/audit_<task>.png`` and ``figures/audit_<task>_eta.png``."""
     root = Path(results_dir)
+    owned_folder(root / "figures")
     out = []
     for task in sorted(set(audit.task)):
         out.append(audit_figure(audit[audit.task == task], root / "figures" / f"audit_{task}.png"))
@@ -33,7 +34,6 @@ def _save(fig, path: str | os.PathLike, layout: bool = True) -> Path:
     if layout:
         fig.tight_layout()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=150, format=path.suffix.lstrip(".") or "png")
     plt.close(fig)
@@ -187,7 +187,6 @@ def calibration_figure(bodies: pd.DataFrame, path: str | os.PathLike, name: str 
                  "per body)", fontsize=10)
     fig.tight_layout(rect=(0, 0.1, 1, 0.95))
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=130, format="png")
     plt.close(fig)

@@ -126,7 +126,9 @@ def save(fig, path: str | os.PathLike, formats: Sequence[str] | None = None) -> 
     """Write ``fig`` to every output path atomically (temporary file, then ``os.replace``)."""
     written = []
     for target in output_paths(path, formats):
-        target.parent.mkdir(parents=True, exist_ok=True)
+        if not target.parent.is_dir():  # a command creates no folder its user did not name
+            raise UserError(f"{target}: a file in an existing folder ({target.parent} does not exist; create the "
+                            "folder first)")
         fmt = target.suffix.lstrip(".").lower()
         tmp = target.with_name(f".{target.stem}.{os.getpid()}.tmp.{fmt}")
         # No timestamps in the files, so regenerating a figure from the same tables gives the same PDF.

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from codesign.fileio import strict_json
+from codesign.fileio import check_output_folder, owned_folder, strict_json
 from codesign.errors import UserError
 from pathlib import Path
 import sys
@@ -82,6 +82,9 @@ def run(args: argparse.Namespace) -> int:
 
     import pandas as pd
 
+    if args.output and not args.no_write:  # before any work: a folder may be made only inside an existing one
+        check_output_folder(args.output)
+
     from codesign.analysis import analyze, load, write_analysis
     from codesign.analysis.models import ETA_AT
     from codesign.analysis.stats import study_binning
@@ -118,7 +121,11 @@ def run(args: argparse.Namespace) -> int:
     bins_line = binning.describe() + (" (the study's quota bins)" if binning.source == "quotas" else "")
     written = []
     if not args.no_write:
-        out = Path(args.output) if args.output else Path(args.results_dir) / ANALYSIS_DIR
+        if args.output:
+            out = check_output_folder(args.output)
+            out.mkdir(exist_ok=True)
+        else:
+            out = owned_folder(Path(args.results_dir) / ANALYSIS_DIR)
         written = [str(p) for p in write_analysis(analysis, out)]
     if args.json:
         tables = {name: json.loads(analysis.tables[name].to_json(orient="records")) for name in TABLES}

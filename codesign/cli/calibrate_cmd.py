@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from codesign.config import parse_assignments
+from codesign.fileio import owned_folder
 from pathlib import Path
 
 
@@ -33,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     table = calibration_table(bodies)
     out = root / f"calibration_{name}.parquet"
     write_table(pa.Table.from_pandas(table, preserve_index=False), out)
-    fig = calibration_figure(bodies, root / "figures" / f"calibration_{name}.png", name)
+    fig = calibration_figure(bodies, owned_folder(root / "figures") / f"calibration_{name}.png", name)
     if args.json:
         print(table.to_json(orient="records"))
     else:

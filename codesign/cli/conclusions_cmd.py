@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 from codesign.errors import UserError
-from codesign.fileio import atomic_write_text
+from codesign.fileio import atomic_write_text, check_output_file
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -26,6 +26,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from codesign.analysis.conclusions import conclusions, markdown
 
+    if args.output:
+        check_output_file(args.output, "-o")
     pair = tuple(c.strip() for c in args.controllers.split(","))
     if len(pair) != 2 or not all(pair):
         raise UserError(f"--controllers: two names A,B, got {args.controllers!r}")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 from codesign.errors import UserError
+from codesign.fileio import check_output_file, check_output_folder, owned_folder
 from pathlib import Path
 import sys
 
@@ -48,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
     if args.columns is not None:
         raise UserError(f"--columns applies to {GALLERY}")
     args.results_dir = args.targets[0]
+    if args.output:  # before any work: a folder may be made only inside an existing one
+        check_output_folder(args.output, "-o")
     fake = fake_notice(args.results_dir)
     if fake:
         print(f"codesign figures: warning: {fake}", file=sys.stderr)
@@ -57,6 +60,11 @@ def run(args: argparse.Namespace) -> int:
     first = default_controller(args.results_dir)
     names = controllers(load(args.results_dir, ALL)[1]) if args.controller == ALL else [args.controller]
     out = Path(args.output) if args.output else Path(args.results_dir) / "figures"
+    # Made here, so that each further controller's figures go in a folder of their own inside it.
+    if args.output:
+        out.mkdir(exist_ok=True)
+    else:
+        owned_folder(out)
     for name in names:
         report = write_all(args.results_dir, out if name == first else out / name, formats=tuple(args.formats or FORMATS),
                            n_directions=args.directions, controller=name,
@@ -82,6 +90,7 @@ def _gallery(args: argparse.Namespace) -> int:
         raise UserError(f"{GALLERY}: -o OUT.png (or .pdf, or a stem for both) is required")
     if args.columns is not None and args.columns < 1:
         raise UserError(f"--columns must be >= 1, got {args.columns}")
+    check_output_file(args.output, "-o")
     entries = []
     for text in models:
         source, sep, key = text.rpartition("@")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 from codesign.errors import UserError
+from codesign.fileio import check_output_file
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -37,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
     if args.directions < 2:
         raise UserError(f"--directions must be >= 2, got {args.directions}")
     output_paths(args.output, None)  # reject a bad suffix before any work
+    check_output_file(args.output, "-o")  # and a folder that does not exist
     if args.figure == "cloud":
         if args.columns is not None and args.columns < 1:
             raise UserError(f"--columns must be >= 1, got {args.columns}")

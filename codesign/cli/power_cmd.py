@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from codesign.fileio import strict_json
+from codesign.fileio import atomic_write_text, check_output_file, strict_json
 from codesign.errors import UserError
-from codesign.fileio import atomic_write_text
 from pathlib import Path
 import json
 import sys
@@ -55,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(f"{name} must be a positive integer, got {v}")
     if args.output and not args.write_quotas:
         raise UserError("-o/--output is the file for --write-quotas; add --write-quotas")
+    if args.output:
+        check_output_file(args.output, "-o")
     trials, evaluations = load(args.results_dir, args.controller)
     controller = str(evaluations["controller"].iloc[0]) if len(evaluations) and "controller" in evaluations else "-"
     fake = fake_notice(args.results_dir)

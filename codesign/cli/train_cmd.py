@@ -8,7 +8,7 @@ import sys
 
 from codesign.control.base import DEFAULT_EVAL_EPISODES
 from codesign.control.registry import controller_types, make_controller
-from codesign.fileio import strict_json
+from codesign.fileio import check_output_file, strict_json
 from codesign.config import Context, spec_error, validate
 from codesign.config import check_seed
 from codesign.config import parse_assignments
@@ -163,6 +163,7 @@ def run_train(args: argparse.Namespace) -> int:
     _check_seed("--seed", args.seed)
     _check_seed("--eval-seed", args.eval_seed)
     check_count("--eval-episodes", args.eval_episodes, "episodes")
+    check_output_file(args.output, "-o")  # before training, not after
     if args.sim_steps is not None:
         check_count("--sim-steps", args.sim_steps, "sim_steps")
     if args.generations is not None:
@@ -334,6 +335,7 @@ def run_train_prior(args: argparse.Namespace) -> int:
     from codesign.control.io import save_policy
     from codesign.control.training import train_prior
 
+    check_output_file(args.output, "-o")  # before training, not after
     train_bodies, val_bodies = _pool(args)
     # The prior's budget is its generation count; no wall-clock cap unless asked (--train max_wall_s=S).
     cfg = _train_config(args, {"max_wall_s": None}, generations=args.generations, seed=args.seed, sigma0=args.sigma0,

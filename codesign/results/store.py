@@ -320,7 +320,7 @@ class ResultStore:
         trials_schema(self.param_types, self.objective_metrics)  # fail early on bad kinds
         self._last_write = -math.inf
         self._last_cost = 0.0
-        self.directory.mkdir(parents=True, exist_ok=True)
+        self.directory.mkdir(exist_ok=True)  # the results folder itself; never a folder above it
 
     def write(self, trials: Sequence[Any]) -> None:
         """Rebuild and write both tables from these Optuna trials."""

@@ -6,8 +6,9 @@ fail on later, refused while nothing is written.
   the machine has;
 - the storage URL: a scheme SQLAlchemy has a dialect for, and a database that can be reached
   (an SQLite file's folder exists; a server's host and port answer), without connecting to write;
-- the output folder: not an existing file, creatable and writable, and a relative ``output`` may
-  not climb out of the working directory with ``..``;
+- the output folder: not an existing file, inside an existing folder (a named ``output`` is created,
+  not the folders above it), writable, and a relative ``output`` may not climb out of the working
+  directory with ``..``;
 - sampler options by the type of the constructor's parameter (``n_startup_trials: abc`` would
   otherwise fail every trial at run time), and counts (``n_*``) that are not negative;
 - names and paths no file system takes (over 255 bytes a component, 4096 a path), before anything
@@ -36,7 +37,8 @@ from codesign.errors import UserError
 from codesign.sim.tasks import default_config
 
 __all__ = ["check_run_values", "check_option_type", "check_storage_url", "check_output", "check_path_length",
-           "check_ray_address", "ray_endpoint", "ray_timeout_s", "NAME_MAX_BYTES", "PATH_MAX_BYTES"]
+           "check_ray_address", "ray_endpoint", "ray_timeout_s", "NAME_MAX_BYTES", "PATH_MAX_BYTES",
+           "output_parent_to_make"]
 
 #: The policy's control step (``codesign.sim.config.RobotConfig.control_dt_s``), restated so that a
 #: spec validates without MuJoCo.
@@ -290,6 +292,17 @@ def check_storage_url(url: str, ctx: Context) -> None:
                                    f"({exc.strerror or type(exc).__name__})", shown) from None
 
 
+def _results_root(out: Path) -> bool:
+    """``out`` is ``X/results/<name>`` with ``X`` an existing folder: run may make ``results/`` there."""
+    return out.parent.name == "results" and out.parent.parent.is_dir()
+
+
+def output_parent_to_make(spec: Any) -> Path | None:
+    """The one folder above a study's output that ``run`` may make: its results root (``results/``)."""
+    out = Path(spec.output_dir)
+    return out.parent if not out.parent.is_dir() and _results_root(out) else None
+
+
 def check_output(spec: Any, ctx: Context) -> None:
     """The results folder can be made and written, and is not an existing file."""
     out = Path(spec.output_dir)
@@ -301,6 +314,12 @@ def check_output(spec: Any, ctx: Context) -> None:
                                       "with '..'; give an absolute path to write elsewhere)", spec.output)
     if out.exists() and not out.is_dir():
         raise ctx.error("output", "a results folder, not an existing file", str(out))
+    if spec.output is not None and not out.parent.is_dir() and not _results_root(out):
+        # A named output is made, not the folders above it, but for a results root (``.../results/<name>``,
+        # as the default results/<name>) whose own parent exists.
+        what = "is a file" if out.parent.exists() else "does not exist"
+        raise ctx.error("output", f"a folder inside an existing folder ({out.parent} {what}; create it first)",
+                        spec.output)
     probe = out
     while not probe.exists():
         if probe.parent == probe:

@@ -36,7 +36,7 @@ import numpy as np
 from codesign import __version__
 from codesign.environment import numerical_environment
 from codesign.errors import UserError
-from codesign.fileio import atomic_write_text, strict_json
+from codesign.fileio import atomic_write_text, owned_folder, strict_json
 from codesign.isotropy import surrogate_report
 from codesign.morphology import Morphology
 from codesign.results.schema import (
@@ -55,6 +55,7 @@ from codesign.results.store import ResultStore
 from codesign.study.evaluators import Evaluator
 from codesign.study.executors import Executor, Job, make_executor
 from codesign.study.executors.base import error_message, full_traceback
+from codesign.study.checks import output_parent_to_make
 from codesign.study.ledger import body_seconds, contention, read_ledger
 from codesign.study.progress import PROGRESS_FILE, Counts, Progress
 from codesign.study.opening import LOG_FILE, RESULT_FILES, enqueue_references, open_study, recover, refuse_links
@@ -155,7 +156,10 @@ class _Driver:
         self.progress.costs.capacity = self._capacity()
         self.progress.costs.to_fill = self.pruning.trials_to_fill
         try:
-            self.spec.output_dir.mkdir(parents=True, exist_ok=True)
+            root = output_parent_to_make(self.spec)
+            if root is not None:  # results/ of .../results/<name>: run owns the results root too
+                root.mkdir(exist_ok=True)
+            owned_folder(self.spec.output_dir)  # any other parent must exist (checked at load)
             refuse_links(self.spec.output_dir)
             with DriverLock(self.spec.output_dir), contextlib.ExitStack() as log:
                 if self.spec.storage is None:
@@ -209,14 +213,17 @@ class _Driver:
             return
         ledger = read_ledger(self.spec.output_dir)
         costs = self.progress.costs
-        slow = contention(self._capacity())
+        # The load now, with this run's workers added (they are not running yet), is a floor for the
+        # load later, which counts them.
+        floor = contention(self._capacity())
         core = body_seconds(ledger, self.spec)
-        costs.ledger, costs.ledger_rows = {n: v * slow for n, v in core.items()}, len(ledger)
+        costs.ledger, costs.ledger_rows = core, len(ledger)
+        costs.slowdown = lambda: max(floor, contention(0))
         costs.leg_counts = tuple(self.space.leg_count_values())
         if core:
             logger.info("study %s: cost ledger of %d earlier rows (%s): %s core-s per body by leg count, x %.2f for "
                         "the load on this machine", self.spec.name, len(ledger), ", ".join(ledger.sources),
-                        ", ".join(f"{n}: {v:.1f}" for n, v in sorted(core.items())), slow)
+                        ", ".join(f"{n}: {v:.1f}" for n, v in sorted(core.items())), floor)
 
     def _publish(self, force: bool = False) -> None:
         """The progress line's time left in ``progress.json``, for ``codesign status`` (at most every
@@ -392,7 +399,7 @@ class _Driver:
                 "task": r["task"], "trial": trial.number, "study": self.spec.name, "seed": r.get("train_seed"),
                 "morphology": morph_meta, "curve": r.get("curve", []), "controller": name})
             path = policy_path(self.spec.output_dir, trial.number, r["task"], None if name == default else name)
-            path.parent.mkdir(parents=True, exist_ok=True)
+            owned_folder(path.parent)
             agent.save(path)
 
     def _complete(self, trial: Any, n_legs: int, sur: dict[str, float], results: list[dict[str, Any]]) -> None:

@@ -60,6 +60,9 @@ class Costs:
     ledger: dict[int, float] = field(default_factory=dict)
     ledger_rows: int = 0
     leg_counts: tuple[int, ...] = ()
+    #: How many times slower than the ledger's core-seconds a body runs on this machine now (the driver
+    #: sets it to the load, :func:`codesign.study.ledger.contention`); None: as fast.
+    slowdown: Callable[[], float] | None = None
     #: Sampled trials still to ask before every quota is full (the driver sets it to its pruning's
     #: :meth:`~codesign.study.pruning.Pruning.trials_to_fill`).
     to_fill: Callable[[], tuple[float, bool]] | None = None
@@ -89,12 +92,13 @@ class Costs:
 
     def _ledger_body(self, n_legs: int | None = None) -> float | None:
         """The ledger's seconds of a body (of ``n_legs``, else the mean over the space's leg counts)."""
+        slow = self.slowdown() if self.slowdown is not None else 1.0
         if n_legs is not None and n_legs in self.ledger:
-            return self.ledger[n_legs]
+            return self.ledger[n_legs] * slow
         counts = self.leg_counts or tuple(self.ledger)
         if not counts or any(n not in self.ledger for n in counts):
             return None
-        return sum(self.ledger[n] for n in counts) / len(counts)
+        return slow * sum(self.ledger[n] for n in counts) / len(counts)
 
     @property
     def source(self) -> str | None:

@@ -155,6 +155,7 @@ def test_learning_curves(results_dir, tmp_path):
 
 def test_write_table_is_atomic_and_round_trips(tmp_path):
     df = pd.DataFrame({"a": [1, 2], "b": pd.array(["x", None], dtype="string"), "c": [0.5, np.nan]})
+    (tmp_path / "sub").mkdir()
     out = write_table(df, tmp_path / "sub" / "t.parquet")
     assert out == tmp_path / "sub" / "t.parquet"
     assert [p.name for p in (tmp_path / "sub").iterdir()] == ["t.parquet"]

@@ -19,6 +19,7 @@ from codesign.analysis.figures.training import _training_names, learning_curves
 from codesign.analysis.stats import MIN_GROUP_SAMPLES, Binning, _binned, study_binning
 from codesign.analysis.style import FORMATS
 from codesign.errors import UserError
+from codesign.fileio import check_output_folder, owned_folder
 from codesign.results.reader import SYMMETRIC_GENERATORS, load, load_learning_curves, morphology_of, sampled, with_designs
 from codesign.results.schema import LEGACY_CONTROLLER
 
@@ -123,7 +124,9 @@ def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None =
     curves = load_learning_curves(results_dir)
     if curves is not None and "controller" in curves and len(evaluations):
         curves = curves[curves["controller"].fillna(LEGACY_CONTROLLER) == str(evaluations["controller"].iloc[0])]
-    out = Path(output) if output is not None else Path(results_dir) / "figures"
+    # -o names a folder that may be made inside an existing one; the default is the folder's own figures/.
+    out = check_output_folder(output, "-o") if output is not None else owned_folder(Path(results_dir) / "figures")
+    out.mkdir(exist_ok=True)
     report = FiguresReport()
     done = _complete(trials)
     evaluations = evaluations[evaluations["trial"].isin(done["trial"]).to_numpy(dtype=bool)]
