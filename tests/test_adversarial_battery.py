@@ -34,7 +34,12 @@ def test_the_battery_covers_every_category_of_bad_input():
                                                    "address", "command"}
 
 
-@pytest.mark.parametrize("case", IN_PROCESS, ids=[c.id for c in IN_PROCESS])
+#: Inputs that start a real Ray probe (``ray.init`` in a process of its own, a few seconds): ``-m slow``.
+PROBES = {"address:--address 127.0.0.1:9"}
+
+
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if c.id in PROBES else c for c in IN_PROCESS],
+                         ids=[c.id for c in IN_PROCESS])
 def test_spec_inputs_are_refused_in_one_line(case, tmp_path, monkeypatch, capsys):
     battery.sandbox(tmp_path, case)
     monkeypatch.chdir(tmp_path)

@@ -13,19 +13,26 @@ fail on later, refused while nothing is written.
   otherwise fail every trial at run time), and counts (``n_*``) that are not negative;
 - names and paths no file system takes (over 255 bytes a component, 4096 a path), before anything
   is created;
-- a Ray address that answers within ``CODESIGN_RAY_CONNECT_TIMEOUT_S`` seconds (default 10; an
-  empty address is refused), a storage whose driver imports, and no in-memory SQLite (a study
+- a Ray address that ``ray.init`` connects to within ``executor.connect_timeout_s`` seconds
+  (default 10; ``CODESIGN_RAY_CONNECT_TIMEOUT_S`` overrides it), tried in a process of its own that
+  is killed when the time is up; an empty address is refused, a storage whose driver imports, and no in-memory SQLite (a study
   kept there could never be continued);
 - prune thresholds that some body can pass (``eta_min: 2`` would prune every candidate).
 """
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import math
 import os
+import signal
 import socket
+import subprocess
+import sys
 import tempfile
+import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -62,7 +69,7 @@ def check_run_values(spec: Any, ctx: Context) -> None:
     check_output(spec, ctx)
     address = spec.executor.address
     if address is not None and (spec.executor.type == "ray" or not address.strip()):
-        check_ray_address(address, ctx)
+        check_ray_address(address, ctx, spec.executor.connect_timeout_s)
 
 
 def _limit(ctx: Context, key: str, name: str, value: float) -> None:
@@ -153,12 +160,14 @@ def check_path_length(path: str | os.PathLike, ctx: Context, key: str) -> None:
                             Raw(f"a name of {len(part)} bytes"))
 
 
-def ray_timeout_s() -> float:
-    """Seconds a Ray address has to answer (``CODESIGN_RAY_CONNECT_TIMEOUT_S``, default 10)."""
+def ray_timeout_s(setting: float | None = None) -> float:
+    """Seconds a Ray address has to answer: ``CODESIGN_RAY_CONNECT_TIMEOUT_S`` where set (for commands
+    without a spec, such as ``rescore --address``), else the spec's ``executor.connect_timeout_s``,
+    else 10."""
 
     text = os.environ.get(RAY_TIMEOUT_ENV, "").strip()
     if not text:
-        return RAY_TIMEOUT_DEFAULT_S
+        return RAY_TIMEOUT_DEFAULT_S if setting is None else float(setting)
     try:
         value = float(text)
     except ValueError:
@@ -184,25 +193,69 @@ def ray_endpoint(address: str) -> tuple[str, int] | None:
     return host, int(port)
 
 
-def check_ray_address(address: str, ctx: Context) -> None:
-    """A Ray address that answers within the timeout: ``ray.init`` would otherwise retry for minutes."""
+#: The probe: Ray's public API only, in a process of its own that is killed when time is up (a
+#: ``ray.init`` that finds no cluster retries for minutes). It says when Ray is imported, so that the
+#: timeout counts the connection, not the import.
+_RAY_PROBE = ("import sys\nimport ray\nprint('imported', flush=True)\n"
+              "ray.init(address=sys.argv[1], logging_level='ERROR', log_to_driver=False)\n"
+              "ray.shutdown()\nprint('connected', flush=True)\n")
+#: Seconds the probe may take to import Ray before its timeout starts.
+_RAY_IMPORT_S = 60.0
+
+
+def _probe_ray(address: str, timeout: float) -> str | None:
+    """None when ``ray.init(address)`` connects and ``ray.shutdown()`` returns within ``timeout`` seconds
+    of Ray's import; else why not, in a few words."""
+    with tempfile.TemporaryFile(mode="w+") as errors:  # a file, not a pipe: Ray's retries may log a lot
+        proc = subprocess.Popen([sys.executable, "-c", _RAY_PROBE, address], stdin=subprocess.DEVNULL,
+                                stdout=subprocess.PIPE, stderr=errors, text=True, start_new_session=True)
+        lines: list[str] = []
+        reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+        reader.start()
+        try:
+            deadline = time.monotonic() + _RAY_IMPORT_S
+            while "imported\n" not in lines and proc.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+            if "imported\n" not in lines and proc.poll() is None:
+                raise subprocess.TimeoutExpired(proc.args, _RAY_IMPORT_S)
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            # The whole session: a probe that got as far as starting Ray's own processes takes them along.
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+            return "none answered"
+        finally:
+            reader.join(timeout=1.0)
+            if proc.stdout is not None:
+                proc.stdout.close()
+        errors.seek(0)
+        err = errors.read()
+    if proc.returncode == 0 and "connected\n" in lines:
+        return None
+    if "imported\n" not in lines:
+        return "Ray is not installed here (pip install ray)" if "No module named 'ray'" in err else \
+            "Ray could not be imported"
+    last = [line.strip() for line in err.splitlines() if line.strip()]
+    return f"ray.init failed: {last[-1][:200]}" if last else f"ray.init failed (exit {proc.returncode})"
+
+
+def check_ray_address(address: str, ctx: Context, timeout_s: float | None = None) -> None:
+    """A Ray cluster at ``address`` that ``ray.init`` connects to within the timeout
+    (:func:`ray_timeout_s`); a TCP port that merely accepts connections proves nothing."""
     if not isinstance(address, str) or not address.strip():
         raise ctx.error("executor.address", "a Ray cluster address (host:port, ray://host:port or auto), or null for "
                                             "a local instance", address)
     text = address.strip()
-    endpoint = ray_endpoint(text)
-    if endpoint is None:
-        if text in ("auto", "local"):
-            return
+    if text == "local":
+        return  # a new local instance: nothing to reach
+    if text != "auto" and ray_endpoint(text) is None:
         raise ctx.error("executor.address", "a Ray cluster address: host:port, ray://host:port or auto", address)
-    timeout = ray_timeout_s()
-    try:
-        with socket.create_connection(endpoint, timeout=timeout):
-            pass
-    except OSError as exc:
-        raise ctx.error("executor.address", f"a Ray cluster that answers within {timeout:g} s ({RAY_TIMEOUT_ENV}) at "
-                                            f"{endpoint[0]}:{endpoint[1]} ({exc.strerror or type(exc).__name__})",
-                        address) from None
+    timeout = ray_timeout_s(timeout_s)
+    why = _probe_ray(text, timeout)
+    if why is not None:
+        raise ctx.error("executor.address", f"a Ray cluster that ray.init connects to within {timeout:g} s "
+                                            f"(executor.connect_timeout_s or {RAY_TIMEOUT_ENV}): {why}", address)
 
 
 def _steps(seconds: float) -> int:

@@ -308,6 +308,8 @@ class ExecutorSpec:
     address: str | None = None
     workers: Annotated[int | None, Check(_at_least(1))] = None
     cpus_per_trial: Annotated[float, Check(_positive)] = 1.0
+    #: Seconds ``address`` has to answer ``ray.init`` (null: 10, or ``CODESIGN_RAY_CONNECT_TIMEOUT_S``).
+    connect_timeout_s: Annotated[float | None, Check(_positive)] = None
 
 
 #: Reference designs a study can add (``references:``): for each leg count of its search space, the

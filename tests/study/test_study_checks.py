@@ -177,3 +177,63 @@ def test_a_running_body_counts_what_is_left_of_it(monkeypatch):
     costs.submitted(8, 12)
     clock[0] += 100.0
     assert costs.left(None, 0, 1) == (pytest.approx(4.0), False)
+
+
+@pytest.mark.parametrize("probe, want", [
+    ("print('imported', flush=True)\nimport time\ntime.sleep(60)\n", "none answered"),
+    ("print('imported', flush=True)\nraise ConnectionError('no GCS at that address')\n",
+     "ray.init failed: ConnectionError: no GCS at that address"),
+    ("raise ImportError('broken ray')\n", "Ray could not be imported"),
+])
+def test_a_ray_address_is_proven_by_ray_init_within_the_timeout(probe, want, monkeypatch):
+    """The probe is Ray's own ray.init in a process of its own, killed when time is up (here a stand-in
+    script, so that no Ray is imported): a TCP port that accepts connections proves nothing."""
+    import time
+
+    import codesign.study.checks as checks
+    from codesign.config import Context
+
+    monkeypatch.setattr(checks, "_RAY_PROBE", probe)
+    start = time.monotonic()
+    with pytest.raises(SpecError) as err:
+        checks.check_ray_address("127.0.0.1:9", Context("s.yaml", None), timeout_s=1.0)
+    assert time.monotonic() - start < 5.0
+    assert want in str(err.value) and "within 1 s" in str(err.value)
+    monkeypatch.setattr(checks, "_RAY_PROBE", "print('imported')\nprint('connected')\n")
+    checks.check_ray_address("127.0.0.1:9", Context("s.yaml", None), timeout_s=1.0)  # it answered: no error
+
+
+def test_a_probe_past_its_timeout_is_killed_with_its_children(monkeypatch, tmp_path):
+    import time
+
+    import codesign.study.checks as checks
+    from codesign.config import Context
+
+    pids = tmp_path / "pids"
+    # The probe starts a child of its own (as ray.init may) and both hang.
+    monkeypatch.setattr(checks, "_RAY_PROBE", (
+        "import os, subprocess, sys, time\n"
+        f"child = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])\n"
+        f"open({str(pids)!r}, 'w').write(f'{{os.getpid()}} {{child.pid}}')\n"
+        "print('imported', flush=True)\ntime.sleep(60)\n"))
+    with pytest.raises(SpecError, match="none answered"):
+        checks.check_ray_address("127.0.0.1:9", Context("s.yaml", None), timeout_s=1.0)
+    time.sleep(0.5)
+    for pid in map(int, pids.read_text().split()):
+        try:
+            state = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0]
+        except FileNotFoundError:
+            continue  # gone
+        assert state == "Z", (pid, state)  # dead, waiting for init to reap it (a container's init may not)
+
+
+@pytest.mark.slow
+def test_an_address_where_nothing_answers_is_refused_within_the_timeout(spec):
+    """127.0.0.1:9: on machines that accept any TCP connection, only ray.init tells; Ray's own retries
+    would go on for minutes."""
+    import time
+
+    start = time.monotonic()
+    with pytest.raises(SpecError, match="executor.address: a Ray cluster that ray.init connects to within 2 s"):
+        load_spec(spec, ["executor.type=ray", "executor.address=127.0.0.1:9", "executor.connect_timeout_s=2"])
+    assert time.monotonic() - start < 2 + 20  # the timeout plus Ray's import on a loaded 2-core machine
