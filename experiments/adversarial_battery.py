@@ -45,6 +45,7 @@ class Case:
     expect: str = "refuse"  # or "ok": a documented form that must work
     setup: Callable[[Path], None] | None = None
     env: tuple[tuple[str, str], ...] = ()
+    says: str = ""  # a refusal's error line must contain this (what a newcomer needs to read there)
 
 
 def _check(*sets: str) -> tuple[str, ...]:
@@ -307,6 +308,17 @@ def _edge_cases() -> list[Case]:
                   ("isotropy", "m.xml", "--trajectory", "q.npy", "-o", "q.parquet"),
                   setup=lambda box: (_model_xml(box), _npy_at(box, "q.npy", "np.ones((3, 7)) * (1 + 1j)"))))
     c += _containment_cases()
+    # Newcomer items: the model forms in the morphology error, MuJoCo's whole error without its WARNING
+    # lines (a WARNING line would be a second line on stderr), the spec-relative search space.
+    c.append(Case("command:isotropy gymnasium:Ant-v5", "command", ("isotropy", "gymnasium:Ant-v5"),
+                  says="or a MuJoCo model: dm_control:quadruped, dm_control:humanoid, gymnasium:ant"))
+    c.append(Case("command:isotropy garbage.mjb", "command", ("isotropy", "g.mjb"), setup=_write("g.mjb", "garbage"),
+                  says="(MuJoCo warned: Model file has an incomplete header)"))
+    c.append(Case("command:isotropy broken.xml", "command", ("isotropy", "b.xml"), says="Line number=4",
+                  setup=_write("b.xml", "<mujoco>\n<worldbody>\n<body>\n<geom size='1'\n</body></worldbody></mujoco>\n")))
+    c.append(Case("yaml:search space relative to the spec", "yaml", ("run", "copied/elsewhere/t.yaml", "--check"),
+                  setup=_write("copied/elsewhere/t.yaml", "name: t\nsearch_space: ../search_spaces/quick.yaml\n"),
+                  says="a relative path is read from the spec's folder (copied/elsewhere)"))
     c.append(Case("command:isotropy --trajectory -o missing/q.parquet", "command",
                   ("isotropy", "m.xml", "--trajectory", "q.npy", "-o", "missing/q.parquet"),
                   setup=lambda box: (_model_xml(box), _npy_at(box, "q.npy", "np.zeros((3, 7))"))))
@@ -384,6 +396,8 @@ def judge(case: Case, rc: int, stderr: str, wrote: list[str]) -> tuple[bool, str
     errors = [line for line in lines if ": error: " in line]
     if len(errors) != 1 or not errors[0].startswith(f"codesign {case.argv[0]}: error: "):
         return False, f"{len(errors)} error lines"
+    if case.says and case.says not in errors[0]:
+        return False, f"the error line does not say {case.says!r}"
     if wrote:
         return False, f"wrote {wrote[:3]}"
     return True, ""

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from codesign.fileio import strict_json
 from codesign.control.render import record_episode
-from codesign.errors import UserError
+from codesign.errors import MorphologyError, UserError, did_you_mean
 from codesign.fileio import check_output_file
 from codesign.limits import check_count
 from codesign.limits import check_limit
@@ -64,7 +64,7 @@ def _shipped() -> list[str]:
 def run(args: argparse.Namespace) -> int:
     from codesign.isotropy import surrogate_report
     from codesign.morphology import parse
-    from codesign.sim.model_isotropy import is_model_source
+    from codesign.sim.model_isotropy import SHIPPED_MODELS, is_model_source, model_forms
 
     if args.directions < 2:
         raise UserError(f"--directions must be >= 2, got {args.directions}")
@@ -88,7 +88,15 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"{model_only[0]} applies to MuJoCo models (.xml, .mjb or a shipped name), not to {args.spec!r}")
     kind = args.kind or "bilateral"
     args.kind = kind
-    report = surrogate_report(parse(args.spec), n_directions=args.directions, mvee=not args.no_mvee, kind=kind)
+    try:
+        morph = parse(args.spec)
+    except MorphologyError as exc:
+        if not str(exc).startswith("unknown morphology"):
+            raise
+        # This command takes MuJoCo models too: a mistyped model name is told the model forms.
+        raise UserError(f"{exc}; or a MuJoCo model: {model_forms()}"
+                        f"{did_you_mean(str(args.spec).lower(), SHIPPED_MODELS)}") from None
+    report = surrogate_report(morph, n_directions=args.directions, mvee=not args.no_mvee, kind=kind)
     if args.json:
         print(strict_json(report))
         return 0

@@ -31,6 +31,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -70,6 +71,12 @@ def _mj():
     import mujoco
 
     return mujoco
+
+
+def model_forms() -> str:
+    """The MuJoCo model forms a command that also takes models accepts, for its error messages."""
+    return (f"{', '.join(SHIPPED_MODELS)}, {ROBOT_DESCRIPTIONS_PREFIX}NAME (pip install 'codesign[robots]'), "
+            "or an MJCF .xml or compiled .mjb file")
 
 
 def is_model_source(source) -> bool:
@@ -130,13 +137,38 @@ def load_model(source):
     if isinstance(source, mujoco.MjModel):
         return source
     path = resolve_model(source)
+    # MuJoCo's warnings go through its C callback (printed as WARNING lines on stdout by default):
+    # taken here, they join a load error's one line, and are passed on only when the model loads.
+    warnings: list[str] = []
+    before = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(warnings.append)
     try:
         if path.suffix.lower() == ".mjb":
-            return mujoco.MjModel.from_binary_path(str(path))
-        return mujoco.MjModel.from_xml_path(str(path))
-    except ValueError as exc:  # MuJoCo's compile and load errors
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise UserError(f"{source}: MuJoCo cannot load it: {first}") from None
+            model = mujoco.MjModel.from_binary_path(str(path))
+        else:
+            model = mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as exc:  # MuJoCo's compile and load errors, whole: the line number is on a later line
+        text = _one_line(str(exc)) or type(exc).__name__
+        said = f" (MuJoCo warned: {'; '.join(w.strip() for w in warnings)})" if warnings else ""
+        raise UserError(f"{source}: MuJoCo cannot load it: {text}{said}") from None
+    finally:
+        mujoco.set_mju_user_warning(before)
+    for text in warnings:
+        if before is not None:
+            before(text)
+        else:
+            print(f"WARNING: {text}", file=sys.stderr)
+    return model
+
+
+def _one_line(text: str) -> str:
+    """A multi-line MuJoCo message on one line: ``"XML parse error 6:\\nLine number=4"`` -> ``"XML parse
+    error 6: Line number=4"``, other lines joined by ``;``."""
+    out = ""
+    for line in (part.strip() for part in text.splitlines()):
+        if line:
+            out = line if not out else f"{out} {line}" if out.endswith(":") else f"{out}; {line}"
+    return out
 
 
 def _name(mujoco, model, objtype, i: int, fallback: str) -> str:

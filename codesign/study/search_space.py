@@ -521,7 +521,12 @@ class SearchSpace:
             if isinstance(value, str) and ctx is not None:
                 target = ctx.base_dir / value
                 if not target.is_file():
-                    raise invalid("an existing search-space file (relative to the spec)", value=_display(target))
+                    if Path(value).is_absolute():
+                        raise invalid("an existing search-space file", value=value)
+                    # A relative path is the spec's, not the working directory's: say so, and where it led.
+                    raise invalid(f"an existing search-space file; a relative path is read from the spec's folder "
+                                  f"({_display(ctx.base_dir)}), and {os.path.abspath(_display(target))} does not "
+                                  "exist", value=value)
                 return load_search_space(target, display=_display(target))
             if not isinstance(value, Mapping):
                 raise invalid(cls.yaml_expected)

@@ -89,8 +89,19 @@ def test_options(capsys, tmp_path):
 
 
 def test_unknown_spec(capsys):
+    from codesign.sim.model_isotropy import model_forms
+
     err = _one_line_error(capsys, ["isotropy", "sphere"])
-    assert err == f"codesign isotropy: error: unknown morphology 'sphere'; accepted: {ACCEPTED_SPECS}"
+    # isotropy takes MuJoCo models too: the model forms are listed beside the morphology SPECs.
+    assert err == (f"codesign isotropy: error: unknown morphology 'sphere'; accepted: {ACCEPTED_SPECS}; or a MuJoCo "
+                   f"model: {model_forms()}")
+
+
+def test_a_mistyped_model_name_is_told_the_model_forms(capsys):
+    err = _one_line_error(capsys, ["isotropy", "gymnasium:Ant-v5"])
+    for form in ("gymnasium:ant", "dm_control:quadruped", "robot_descriptions:NAME", "MJCF .xml", ".mjb"):
+        assert form in err
+    assert err.endswith("(did you mean 'gymnasium:ant'?)")
 
 
 def test_missing_file(capsys, tmp_path):

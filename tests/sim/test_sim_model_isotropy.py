@@ -325,6 +325,25 @@ def test_model_sources(tmp_path):
         ModelIsotropy(bad)
 
 
+def test_mujocos_load_error_is_whole_and_its_warnings_are_not_printed(tmp_path, capfd):
+    """MuJoCo's message is kept whole (its line number is on its second line), on one line; a garbage .mjb
+    prints no WARNING line of MuJoCo's C callback before the error, its warning joins the error instead."""
+    broken = tmp_path / "broken.xml"
+    broken.write_text("<mujoco>\n<worldbody>\n<body>\n<geom size='1'\n</body></worldbody></mujoco>\n")
+    with pytest.raises(UserError) as err:
+        ModelIsotropy(broken)
+    assert "\n" not in str(err.value) and "XML parse error 6: " in str(err.value) and "Line number=4" in str(err.value)
+    garbage = tmp_path / "garbage.mjb"
+    garbage.write_bytes(b"garbage")
+    with pytest.raises(UserError) as err:
+        ModelIsotropy(garbage)
+    assert str(err.value) == (f"{garbage}: MuJoCo cannot load it: mj_loadModel: failed to load from mjb "
+                              "(MuJoCo warned: Model file has an incomplete header)")
+    out, errors = capfd.readouterr()
+    assert "WARNING" not in out + errors
+    assert mujoco.get_mju_user_warning() is None  # MuJoCo's own handler is back
+
+
 def test_robot_descriptions_names(monkeypatch):
     pytest.importorskip("robot_descriptions")
     with pytest.raises(UserError, match="robot_descriptions has no description 'no_such_robot'"):
