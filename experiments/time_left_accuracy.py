@@ -95,11 +95,17 @@ def main(argv: list[str]) -> int:
     out = Path(argv[0])
     out.mkdir(exist_ok=True)  # the experiment's own output folder, named by its user (its parent must exist)
     command = argv[2:]
+    # The code that runs is the code at the start (a commit made during the run is not it).
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True,
+                           text=True).stdout.strip()
+    commit += " (with uncommitted changes)" if dirty else ""
+    load = os.getloadavg()[0]
     lines, wall, rc = run(command)
     rows = table(lines, wall)
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     md = [f"commit {commit}; command: codesign {' '.join(command)}; exit {rc}; "
-          f"wall {wall:.1f} s; {len(lines)} progress lines", "",
+          f"wall {wall:.1f} s; {len(lines)} progress lines; load average at the start {load:.1f}, at the end "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs", "",
           "| at (% of wall) | at (s) | true time left (s) | shown | shown / true |", "|---|---|---|---|---|"]
     md += [f"| {r['fraction']:.0%} | {r['at_s']} | {r['true_left_s']} | {r['shown']} | "
            f"{'-' if r['ratio'] is None else r['ratio']} |" for r in rows]

@@ -131,6 +131,7 @@ class Costs:
             if not math.isfinite(need):  # nothing asked yet: the prune ratio so far, else n_trials bounds it
                 ratio = self.prunes / self.admitted if self.admitted else 0.0
                 need = open_slots * (1.0 + ratio) if self.admitted else trials_left
+            need = max(need, open_slots)  # every open slot takes one trial at least
             to_ask = min(need, trials_left)
             fill = min(open_slots, to_ask) * (to_ask / need if need else 1.0)
             to_prune = max(to_ask - fill, 0.0)
