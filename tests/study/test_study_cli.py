@@ -149,3 +149,33 @@ def test_status_counts_rows_per_numerical_environment_and_the_unrecorded_ones():
     rows = pd.DataFrame({"environment": pd.array(["b" * 12, None, "a" * 12, "b" * 12], dtype="string")})
     assert _environments(rows) == {"a" * 12: 1, "b" * 12: 2, "unrecorded": 1}
     assert _environments(pd.DataFrame({"trial": [1, 2]})) == {"unrecorded": 2}  # a table from before the column
+
+
+def test_status_shows_the_running_drivers_time_left(tmp_path, capsys):
+    """codesign status on a running study: the driver's own estimate (progress.json), aged to now."""
+    from datetime import datetime, timedelta, timezone
+
+    from codesign.study.progress import PROGRESS_FILE
+    from codesign.study.storage import DriverLock
+
+    write_spec(tmp_path, BODY, output=None)
+    assert main(["run", "t.yaml", "--fake", "--quiet"]) == 0
+    capsys.readouterr()
+    folder = Path("results/t-fake")
+    assert not (folder / PROGRESS_FILE).exists()  # a finished run leaves no estimate behind
+    at = (datetime.now(timezone.utc) - timedelta(seconds=5)).isoformat(timespec="seconds")
+    (folder / PROGRESS_FILE).write_text(json.dumps({"left_s": 65.0, "bound": False, "source": "ledger",
+                                                    "ledger_rows": 12, "updated": at}))
+    with DriverLock(folder):  # as a running driver holds it
+        assert main(["status", str(folder)]) == 0
+        line = next(s for s in capsys.readouterr().out.splitlines() if s.startswith("  time left: "))
+        assert line.startswith("  time left: about 1m0") and "(from 12 earlier rows)" in line
+        assert main(["status", str(folder), "--json"]) == 0
+        left = json.loads(capsys.readouterr().out)["time_left"]
+        assert 55 <= left["seconds"] <= 61 and left["source"] == "ledger"
+        (folder / PROGRESS_FILE).write_text(json.dumps({"left_s": None, "bound": False, "source": None, "updated": at}))
+        assert main(["status", str(folder)]) == 0
+        assert "  time left: unknown (no body finished yet, no earlier rows to go by)" in capsys.readouterr().out
+    # Once the driver is gone, a left-over estimate is not shown.
+    assert main(["status", str(folder)]) == 0
+    assert "time left" not in capsys.readouterr().out
