@@ -109,6 +109,13 @@ def main(argv: list[str]) -> int:
           "| at (% of wall) | at (s) | true time left (s) | shown | shown / true |", "|---|---|---|---|---|"]
     md += [f"| {r['fraction']:.0%} | {r['at_s']} | {r['true_left_s']} | {r['shown']} | "
            f"{'-' if r['ratio'] is None else r['ratio']} |" for r in rows]
+    if lines:
+        first = lines[0]
+        true = wall - first["t"]
+        shown = "unknown" if first["left"] is None else f"{first['kind']}{first['left']:.0f} s"
+        ratio = "-" if first["left"] is None else f"{first['left'] / true:.2f}"
+        md.append(f"| first line | {first['t']:.1f} | {true:.1f} | {shown}"
+                  f"{' (ledger)' if first['ledger_rows'] and first['left'] is not None else ''} | {ratio} |")
     (out / "lines.json").write_text(json.dumps({"wall_s": wall, "rc": rc, "lines": lines}, indent=1) + "\n")
     (out / "accuracy.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
