@@ -66,6 +66,7 @@ def write_policies(results_dir: Path, tasks=("flat",), trials=None) -> list[Path
         done = done[done["trial"].isin(trials)]
     arch = SharedLegPolicy(())
     rng = np.random.default_rng(0)
+    (results_dir / "policies").mkdir(exist_ok=True)  # as the driver makes it (no writer makes folders)
     out = []
     for row in done.itertuples():
         meta = {"morphology": {"name": row.morphology, "spec": row.morphology, "n_legs": int(row.n_legs),
