@@ -24,6 +24,9 @@ def _in_tmp(tmp_path, monkeypatch):
 
 def test_output_is_the_same_as_set_output(tmp_path, capsys):
     spec = write_study_spec(tmp_path, n_trials=4)
+    assert main(["run", str(spec), "--check", "-o", "elsewhere/x"]) == 2  # no elsewhere/: run makes only x
+    assert "elsewhere does not exist" in capsys.readouterr().err
+    (tmp_path / "elsewhere").mkdir()
     assert main(["run", str(spec), "--check", "-o", "elsewhere/x"]) == 0
     by_o = capsys.readouterr().out
     assert main(["run", str(spec), "--check", "--set", "output=elsewhere/x"]) == 0
