@@ -22,7 +22,7 @@ guess.
 
 Core-seconds are CPU time on a core of its own; the driver divides the CPUs among what runs on
 the machine when it starts (:func:`contention`), since a loaded machine gives each worker less.
-How close this comes is measured in REPRODUCTION.md ("Time left, measured").
+How close this comes is measured in REPRODUCTION.md ("The time left, measured").
 """
 
 from __future__ import annotations
