@@ -209,8 +209,8 @@ class _Driver:
 
     def _read_ledger(self) -> None:
         """What a body costs before this run has finished one: the cost ledger of earlier rows."""
-        if not self.spec.needs_simulation:
-            return
+        if not self.spec.needs_simulation or self.evaluator.name == "fake":
+            return  # nothing simulated, or made-up numbers in no time: no earlier row says what they cost
         ledger = read_ledger(self.spec.output_dir)
         costs = self.progress.costs
         # The load now, with this run's workers added (they are not running yet), is a floor for the
