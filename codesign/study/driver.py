@@ -23,6 +23,7 @@ import contextlib
 import hashlib
 import logging
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -35,6 +36,7 @@ import numpy as np
 from codesign import __version__
 from codesign.environment import numerical_environment
 from codesign.errors import UserError
+from codesign.fileio import atomic_write_text, owned_folder, strict_json
 from codesign.isotropy import surrogate_report
 from codesign.morphology import Morphology
 from codesign.results.schema import (
@@ -53,7 +55,9 @@ from codesign.results.store import ResultStore
 from codesign.study.evaluators import Evaluator
 from codesign.study.executors import Executor, Job, make_executor
 from codesign.study.executors.base import error_message, full_traceback
-from codesign.study.progress import Counts, Progress
+from codesign.study.checks import output_parent_to_make
+from codesign.study.ledger import body_seconds, contention, read_ledger
+from codesign.study.progress import PROGRESS_FILE, Counts, Progress
 from codesign.study.opening import LOG_FILE, RESULT_FILES, enqueue_references, open_study, recover, refuse_links
 from codesign.study.provenance import Provenance
 from codesign.study.pruning import Pruning
@@ -74,6 +78,8 @@ __all__ = ["run_study", "StudySummary", "JOURNAL_FILE", "LOCK_FILE", "LOG_FILE",
            "journal_path", "morphology_key", "driver_pid"]
 
 logger = logging.getLogger(__name__)
+#: Seconds between two writes of ``progress.json``.
+PROGRESS_INTERVAL_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -134,6 +140,7 @@ class _Driver:
         self.running: dict[int, tuple[Any, int, dict[str, float]]] = {}
         self.cache: dict[str, dict[str, float]] = {}
         self.told = 0
+        self._published = -math.inf
         self.pending_references = 0
         self.study: Any = None
         self.storage: Any = None
@@ -152,7 +159,10 @@ class _Driver:
         self.progress.costs.capacity = self._capacity()
         self.progress.costs.to_fill = self.pruning.trials_to_fill
         try:
-            self.spec.output_dir.mkdir(parents=True, exist_ok=True)
+            root = output_parent_to_make(self.spec)
+            if root is not None:  # results/ of .../results/<name>: run owns the results root too
+                root.mkdir(exist_ok=True)
+            owned_folder(self.spec.output_dir)  # any other parent must exist (checked at load)
             refuse_links(self.spec.output_dir)
             with DriverLock(self.spec.output_dir), contextlib.ExitStack() as log:
                 if self.spec.storage is None:
@@ -174,6 +184,7 @@ class _Driver:
                 stopped = "interrupted"  # unless the loop returns: a signal or an error ends this part
                 try:
                     recover(self.spec, self.study, self.storage, self.counts, self.pruning, self.progress.costs)
+                    self._read_ledger()
                     self.pending_references = enqueue_references(self.spec, self.study)
                     n_existing = len(self.study.get_trials(deepcopy=False))
                     seed = derive_seed(self.spec.seed, "sampler") if self.spec.sampler.type == "qmc" else \
@@ -184,6 +195,8 @@ class _Driver:
                 finally:
                     self.store.write(self.study.get_trials(deepcopy=False))
                     self.progress.close(self.counts, self.pruning.open_slots())
+                    # The estimate is for a running study: a finished folder keeps only its results.
+                    (self.spec.output_dir / PROGRESS_FILE).unlink(missing_ok=True)
                     # Every part of a study run in parts is recorded, an interrupted one too.
                     wall = time.monotonic() - start
                     logger.info("study %s: %s after %.1f s; told %d (%s)", self.spec.name, stopped, wall, self.told,
@@ -196,6 +209,38 @@ class _Driver:
             if self.owns_executor and self.executor is not None:
                 self.executor.close()
         return StudySummary(self.spec.output_dir, self.counts, stopped, self.told, wall, self.evaluator.name)
+
+    def _read_ledger(self) -> None:
+        """What a body costs before this run has finished one: the cost ledger of earlier rows."""
+        if not self.spec.needs_simulation or self.evaluator.name == "fake":
+            return  # nothing simulated, or made-up numbers in no time: no earlier row says what they cost
+        ledger = read_ledger(self.spec.output_dir)
+        costs = self.progress.costs
+        # The load now, with this run's workers added (they are not running yet), is a floor for the
+        # load later, which counts them.
+        floor = contention(self._capacity())
+        core = body_seconds(ledger, self.spec)
+        costs.ledger, costs.ledger_rows = core, len(ledger)
+        costs.slowdown = lambda: max(floor, contention(0))
+        costs.leg_counts = tuple(self.space.leg_count_values())
+        if core:
+            logger.info("study %s: cost ledger of %d earlier rows (%s): %s core-s per body by leg count, x %.2f for "
+                        "the load on this machine", self.spec.name, len(ledger), ", ".join(ledger.sources),
+                        ", ".join(f"{n}: {v:.1f}" for n, v in sorted(core.items())), floor)
+
+    def _publish(self, force: bool = False) -> None:
+        """The progress line's time left in ``progress.json``, for ``codesign status`` (at most every
+        few seconds; removed when the run ends)."""
+        now = time.monotonic()
+        if not force and now - self._published < PROGRESS_INTERVAL_S:
+            return
+        self._published = now
+        est = self.progress.estimate(self._live_counts(), self.pruning.open_slots())
+        est.update(updated=datetime.now(timezone.utc).isoformat(timespec="seconds"), pid=os.getpid())
+        try:
+            atomic_write_text(self.spec.output_dir / PROGRESS_FILE, strict_json(est) + "\n")
+        except OSError as exc:  # a full disk: the estimate is not worth stopping the study for
+            logger.debug("progress.json not written: %s", exc)
 
     def _note(self, text: str) -> None:
         print(f"codesign: {text}", file=self.notes, flush=True)
@@ -224,6 +269,7 @@ class _Driver:
                 self._finish(outcome)
                 self._after_tell()
             self.progress.update(self._live_counts(), self.pruning.open_slots())
+            self._publish()
 
     def _live_counts(self) -> Counts:
         self.counts.running = len(self.running)
@@ -232,6 +278,7 @@ class _Driver:
     def _after_tell(self) -> None:
         self.store.maybe_write(lambda: self.study.get_trials(deepcopy=False))
         self.progress.update(self._live_counts(), self.pruning.open_slots())
+        self._publish()
 
     def _seeds(self, number: int) -> dict[str, int]:
         train = self.spec.train_seed
@@ -294,12 +341,12 @@ class _Driver:
             self.told += 1
             self.progress.costs.pruned(time.perf_counter() - asked)
             return
-        self.progress.costs.submitted()
+        self.progress.costs.submitted(trial.number, morph.n_legs)
         if reference is None:
             self.pruning.admit(trial.number, key, morph.n_legs, sur)
         if not self.spec.needs_simulation:
             self._complete(trial, morph.n_legs, sur, [])
-            self.progress.costs.body(time.perf_counter() - asked)
+            self.progress.costs.body(time.perf_counter() - asked, trial.number)
             return
         self.executor.submit(Job(
             number=trial.number, morphology=morph.to_dict(), tasks=tuple(self.spec.tasks),
@@ -314,7 +361,9 @@ class _Driver:
         trial, n_legs, sur = self.running.pop(outcome.number)
         results = outcome.results or []
         if outcome.error is None:
-            self.progress.costs.body(float(outcome.wall_seconds))
+            self.progress.costs.body(float(outcome.wall_seconds), outcome.number)
+        else:
+            self.progress.costs.ended(outcome.number)
         trial.set_user_attr(ATTR_RUN, {
             "worker": outcome.worker, "wall_seconds": outcome.wall_seconds,
             "train_seconds": sum(float(r["train_seconds"]) for r in results) if results else None,
@@ -353,7 +402,7 @@ class _Driver:
                 "task": r["task"], "trial": trial.number, "study": self.spec.name, "seed": r.get("train_seed"),
                 "morphology": morph_meta, "curve": r.get("curve", []), "controller": name})
             path = policy_path(self.spec.output_dir, trial.number, r["task"], None if name == default else name)
-            path.parent.mkdir(parents=True, exist_ok=True)
+            owned_folder(path.parent)
             agent.save(path)
 
     def _complete(self, trial: Any, n_legs: int, sur: dict[str, float], results: list[dict[str, Any]]) -> None:
