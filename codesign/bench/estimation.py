@@ -15,10 +15,14 @@ from __future__ import annotations
 import argparse
 import time
 
+import numpy as np
+
 from codesign.config import parse_assignments
 from codesign.control.base import evaluate_agent
+from codesign.control.registry import make_controller
 from codesign.errors import UserError
 from codesign.fileio import strict_json
+from codesign.morphology import fibonacci, perturbed
 from codesign.sim.tasks import default_config
 
 
@@ -34,10 +38,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _one_body(morph, task, settings: dict, episodes: int, seed: int, within_s: float) -> dict:
-    import numpy as np
-
-    from codesign.control.registry import make_controller
-
     c0 = time.process_time()
     agent = make_controller("planner", settings).learn(morph, task, seed=seed).agent
     res = evaluate_agent(agent, morph, task, episodes=episodes, seed=seed, split="val", nthread=1, draw="per_body")
@@ -61,10 +61,6 @@ def _one_body(morph, task, settings: dict, episodes: int, seed: int, within_s: f
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from codesign.morphology import fibonacci, perturbed
-
     for flag, value in (("--bodies", args.bodies), ("--episodes", args.episodes)):
         if value < 1:
             raise UserError(f"{flag} must be >= 1, got {value}")

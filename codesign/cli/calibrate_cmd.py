@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from codesign.config import parse_assignments
+from codesign.limits import check_count
 from codesign.fileio import owned_folder
 from pathlib import Path
 
@@ -36,7 +37,6 @@ def run(args: argparse.Namespace) -> int:
     name = args.name or args.controller
     root = Path(args.results)
     from codesign.results.reader import load
-    from codesign.limits import check_count
 
     check_count("--seeds", args.seeds, "episodes")
     if args.limit is not None:

@@ -30,6 +30,7 @@ from typing import Any, Callable
 
 from codesign.control.registry import make_controller
 from codesign.errors import UserError, did_you_mean
+from codesign.sim.tasks import EVAL_DRAWS
 from codesign.environment import environment_id, numerical_environment, resume_note, worker_note
 import numpy as np
 
@@ -177,7 +178,6 @@ def _check_draw(root: Path, name: str, draw: str | None) -> None:
 
     from codesign.results.reader import row_draw
     from codesign.results.store import RESCORED_FILE
-    from codesign.sim.tasks import EVAL_DRAWS
 
     if draw is not None and draw not in EVAL_DRAWS:
         raise UserError(f"draw must be one of {', '.join(EVAL_DRAWS)}, got {draw!r}")
