@@ -232,7 +232,8 @@ class RuleController(Controller):
 #: 4 episodes.
 FULL_PLANNER_DEFAULTS: dict[str, Any] = {
     "samples": 64, "horizon_s": 1.2, "knots": 6, "noise": 0.5, "replan_every": 1, "rounds": 1, "shrink": 0.5,
-    "model": "episode", "candidates": (), "timestep_s": None, "ensemble": 1, "identify": 0, "episodes": 4, "seed": 0}
+    "model": "episode", "candidates": (), "timestep_s": None, "ensemble": 1, "identify": 0, "estimate": (),
+    "episodes": 4, "seed": 0}
 
 
 class PlannerAgent(Agent):
@@ -289,11 +290,13 @@ class PlannerAgent(Agent):
 
 @register_controller
 class PlannerController(Controller):
-    """Predictive sampling on the nominal model, cheap enough to score every body of a study."""
+    """Predictive sampling on the nominal model with what it senses (failed legs, friction), cheap
+    enough to score every body of a study; ``estimate: []`` is the nominal planner."""
 
     name = "planner"
     Settings = PlannerSettings
-    description = "predictive sampling on the nominal model (the prior's and the rule's plans among its candidates)"
+    description = ("predictive sampling on the nominal model with the legs and friction it senses (the prior's and "
+                   "the rule's plans among its candidates)")
     LATER_SETTINGS = {"estimate": ()}  # every planner row before estimation existed planned on the nominal model
 
     def default_episodes(self) -> int | None:

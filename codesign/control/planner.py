@@ -61,8 +61,9 @@ def _positive(value, what: str) -> None:
 class PlannerSettings(ControllerSettings):
     """Predictive-sampling settings: the ``planner`` controller's, whose defaults these are (24
     plans over 1.2 s every other control step, in two rounds, on the nominal model with a 10 ms
-    step, the prior's and the rule's plans among the candidates), and ``planner-full``'s, which is
-    a set of other defaults (``codesign.control.controllers.FULL_PLANNER_DEFAULTS``).
+    step and the legs and friction it estimates, the prior's and the rule's plans among the
+    candidates), and ``planner-full``'s, which is a set of other defaults
+    (``codesign.control.controllers.FULL_PLANNER_DEFAULTS``).
 
     Attributes:
       samples: sampled plans per replan, over all rounds (the nominal plan is one of them).
@@ -106,7 +107,7 @@ class PlannerSettings(ControllerSettings):
     timestep_s: float | None = 0.01
     ensemble: int = 1
     identify: int = 0
-    estimate: tuple[str, ...] = ()
+    estimate: tuple[str, ...] = ("legs", "friction")
     episodes: int | None = 4
     seed: int | None = None
 
@@ -118,7 +119,7 @@ class PlannerSettings(ControllerSettings):
         object.__setattr__(self, "estimate", check_estimates(self.estimate))
         if self.estimate and (self.model != "nominal" or self.ensemble > 1 or self.identify):
             raise UserError("planner estimate needs model: nominal, ensemble: 1 and identify: 0 (it edits the one "
-                            "model it plans on)")
+                            "model it plans on); set estimate: [] for the planner that plans on the nominal model")
         if self.episodes is not None and (isinstance(self.episodes, bool) or not isinstance(self.episodes, int)
                                           or self.episodes < 1):
             raise UserError(f"planner episodes must be a positive integer or null, got {self.episodes!r}")

@@ -80,7 +80,12 @@ def test_the_budget_is_counted_and_reported(name):
         s = controller.settings
         plans = 2 * -(-30 // s.replan_every)  # episodes x replans (no episode diverged)
         assert not res.diverged.any()
-        assert res.planning_sim_steps == plans * s.physics_steps_per_plan(0.04, 0.005)
+        # With estimation, each control step after the first also predicts its hypotheses one period.
+        est = learned.agent.planner.estimator
+        sensed = 0 if est is None else est.sim_steps
+        assert (est is None) == (not s.estimate)
+        assert 0 <= sensed <= 2 * 29 * (2 + 2 * 8) * 8
+        assert res.planning_sim_steps == plans * s.physics_steps_per_plan(0.04, 0.005) + sensed
     else:
         assert res.planning_sim_steps == 0
 

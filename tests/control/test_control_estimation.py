@@ -62,3 +62,13 @@ def test_estimate_settings_are_checked():
         make_controller("planner", estimate=["legs"], ensemble=2)
     with pytest.raises(UserError, match="planner estimate must be a list of quantities, got 'legs'"):
         make_controller("planner", estimate="legs")
+
+
+def test_the_planner_senses_by_default_and_rows_recorded_before_read_as_the_nominal_planner():
+    from codesign.control.registry import get_controller
+
+    planner = get_controller("planner")
+    assert make_controller("planner").settings.estimate == ("legs", "friction")
+    assert planner.settings_from({}).estimate == ()  # a record without the key: the planner it was then
+    assert planner.settings_from({"estimate": ["legs"]}).estimate == ("legs",)
+    assert make_controller("planner-full").settings.estimate == ()  # the yardstick knows the episode
