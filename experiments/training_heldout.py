@@ -9,7 +9,7 @@ with each score; and, over all bodies, how often and by how much the returned ch
 validation score beats the start's (what training reports, on the episodes it chose on).
 
 Usage: python experiments/training_heldout.py [RESULTS_DIR ...]
-  (default results/redundancy-small-v2 results/redundancy-powered)
+  (default results/redundancy-small-v2 results/redundancy-powered results/symmetric)
 """
 from __future__ import annotations
 
@@ -54,23 +54,32 @@ def report(root: Path) -> None:
     ev = sampled(with_designs(trials, evaluations))  # the study's sampled bodies, references left out
     ev = ev[np.isfinite(ev["train_init_val"].to_numpy(dtype=float)) & ev["eta"].notna()]
     print("validation score (higher is better) of the returned checkpoint against the start, per task and leg count:")
+    few = []
     for (task, legs), grp in ev.groupby(["task", "n_legs"]):
+        if len(grp) < 3:  # the symmetric study has one body per leg count: no rank correlation to give
+            few.append(grp)
+            continue
         up = grp["train_val"] - grp["train_init_val"]
         rho0 = stats.spearmanr(grp["eta"], grp["train_init_val"]).statistic
         rho1 = stats.spearmanr(grp["eta"], grp["train_val"]).statistic
         print(f"  {task} {legs} legs: improved in {(up > 0).mean():.0%} of {len(grp)} runs, median gain "
               f"{up.median():+.3f}; Spearman(eta, val score) start {rho0:+.2f}, returned {rho1:+.2f}")
+    if few:
+        pooled = pd.concat(few)
+        up = pooled["train_val"] - pooled["train_init_val"]
+        print(f"  {len(few)} task and leg count groups of fewer than 3 runs, pooled: improved in {(up > 0).mean():.0%} "
+              f"of {len(pooled)} runs, median gain {up.median():+.3f}")
     chosen = evaluations["train_chosen_generation"].dropna().astype(int)
     counts = chosen.value_counts().sort_index()
     test = stats.chisquare(counts.to_numpy())
     print(f"returned checkpoint (generation: runs), all {len(chosen)} body-task runs: {counts.to_dict()}; "
-          f"chi-square against uniform over the {len(counts)} candidates: {test.statistic:.2f}, p = {test.pvalue:.2f}")
+          f"chi-square against uniform over the {len(counts)} candidates: {test.statistic:.2f}, p = {test.pvalue:.3f}")
     for task, grp in evaluations.groupby("task"):
         c = grp["train_chosen_generation"].dropna().astype(int).value_counts().sort_index()
-        print(f"  {task}: {c.to_dict()}, p = {stats.chisquare(c.to_numpy()).pvalue:.2f}")
+        print(f"  {task}: {c.to_dict()}, p = {stats.chisquare(c.to_numpy()).pvalue:.3f}")
 
 
 if __name__ == "__main__":
     provenance.announce()
-    for folder in sys.argv[1:] or ["results/redundancy-small-v2", "results/redundancy-powered"]:
+    for folder in sys.argv[1:] or ["results/redundancy-small-v2", "results/redundancy-powered", "results/symmetric"]:
         report(Path(folder))
