@@ -75,7 +75,8 @@ def report(root: Path) -> None:
     print(f"returned checkpoint (generation: runs), all {len(chosen)} body-task runs: {counts.to_dict()}; "
           f"chi-square against uniform over the {len(counts)} candidates: {test.statistic:.2f}, p = {test.pvalue:.3f}")
     for task, grp in evaluations.groupby("task"):
-        c = grp["train_chosen_generation"].dropna().astype(int).value_counts().sort_index()
+        # Every candidate counts, a never-chosen one as 0: dropping it would test fewer categories.
+        c = grp["train_chosen_generation"].dropna().astype(int).value_counts().reindex(counts.index, fill_value=0)
         print(f"  {task}: {c.to_dict()}, p = {stats.chisquare(c.to_numpy()).pvalue:.3f}")
 
 
