@@ -79,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         cols = [c for c in ("task", "n_legs", "bodies", "spearman_long_tracking_error_mps",
                             "median_gap_long_tracking_error_mps", "beaten_by_long_tracking_error_mps",
-                            "spearman_reseed_tracking_error_mps", "spearman_mpc_tracking_error_mps", "beaten_by_mpc_tracking_error_mps",
+                            "spearman_reseed_tracking_error_mps", "spearman_mpc_tracking_error_mps",
+                            "spearman_same_episodes_mpc_tracking_error_mps", "beaten_by_mpc_tracking_error_mps",
                             "spearman_long_relative_distance_error") if c in summary]
         print(summary[cols].to_string(index=False, float_format=lambda v: f"{v:.3f}"))
         print(f"wrote {root / AUDIT_FILE}, {root / SUMMARY_FILE} and figures/audit_<task>.png")

@@ -261,7 +261,8 @@ def _audit_summary(directory: Path) -> list[dict[str, Any]] | None:
         return None
     keep = ("task", "n_legs", "bodies", "spearman_long_tracking_error_mps", "median_gap_long_tracking_error_mps",
             "beaten_by_long_tracking_error_mps", "spearman_reseed_tracking_error_mps", "spearman_mpc_tracking_error_mps",
-            "beaten_by_mpc_tracking_error_mps", "eta_spearman_study_tracking_error_mps", "eta_spearman_mpc_tracking_error_mps")
+            "spearman_same_episodes_mpc_tracking_error_mps", "beaten_by_mpc_tracking_error_mps",
+            "eta_spearman_study_tracking_error_mps", "eta_spearman_mpc_tracking_error_mps")
     from codesign.results.reader import _read
 
     df = _read(path)

@@ -26,8 +26,9 @@ stopped; rows written before a reference existed get that reference's columns fi
 next run (the other references are not recomputed), and so do rows whose ``long_*`` reference was
 made with other validation spacing or whose ``mpc_*`` reference was made with another planner.
 :func:`summarize_audit` gives, per task and leg count, the Spearman correlation between the
-study's score and each reference, the median gap and how often the reference beats
-the study's controller; :func:`audit_figure` draws it. It also asks whether the study's relation
+study's score and each reference (for the MPC also on its own episodes,
+``spearman_same_episodes_mpc_<metric>``: the study's policy on those, ``studypol_*``), the median
+gap and how often the reference beats the study's controller (for the MPC both on its episodes); :func:`audit_figure` draws it. It also asks whether the study's relation
 between isotropy and performance is the body's or the controller's: the Spearman correlation of
 eta with each score (``eta_spearman_<source>_<metric>``) and its Theil-Sen slope per unit eta
 (``eta_slope_<source>_<metric>``), for the study and for every reference; :func:`eta_figure`
@@ -450,6 +451,10 @@ def summarize_audit(audit: pd.DataFrame) -> pd.DataFrame:
                 r = g[col].to_numpy(float)
                 s = g[f"{base}_{m}"].to_numpy(float) if f"{base}_{m}" in g else study
                 row[f"spearman_{ref}_{m}"] = spearman(study, r)
+                if base != "study" and f"{base}_{m}" in g:
+                    # The MPC plays only the first few episodes: spearman_mpc_* ranks the study's score on
+                    # all its episodes against it, this one the study's policy on the MPC's own episodes.
+                    row[f"spearman_same_episodes_{ref}_{m}"] = spearman(s, r)
                 gap = (s - r) if lower else (r - s)
                 ok = np.isfinite(gap)
                 row[f"median_gap_{ref}_{m}"] = float(np.median(gap[ok])) if ok.any() else math.nan

@@ -242,7 +242,27 @@ def test_summary_asks_whether_the_eta_trend_is_the_bodies_or_the_controllers(tmp
     assert row["eta_spearman_study_tracking_error_mps"] == -1.0 and row["eta_spearman_mpc_tracking_error_mps"] == -1.0
     assert abs(row["eta_slope_mpc_tracking_error_mps"] - (-0.8)) < 1e-9
     assert np.isnan(row["eta_spearman_long_tracking_error_mps"])  # constant: no rank correlation
+    assert row["spearman_same_episodes_mpc_tracking_error_mps"] == 1.0
     assert eta_figure(rows, tmp_path / "eta.png").stat().st_size > 1000
+
+
+def test_the_mpc_is_ranked_against_the_study_on_its_own_episodes_too():
+    """The MPC plays the first few episodes: spearman_mpc_* ranks the study's all-episode score against
+    it, spearman_same_episodes_mpc_* the study's policy on those same episodes (studypol_*), which the
+    median gap uses too."""
+    import numpy as np
+    import pandas as pd
+
+    eta = np.linspace(0.3, 0.9, 4)
+    rows = pd.DataFrame({"trial": range(4), "task": "flat", "n_legs": 12, "eta": eta,
+                         "study_tracking_error_mps": [0.8, 0.7, 0.6, 0.5],
+                         "studypol_tracking_error_mps": [0.5, 0.6, 0.7, 0.8],
+                         "mpc_tracking_error_mps": [0.4, 0.5, 0.6, 0.7]})
+    row = summarize_audit(rows).iloc[0]
+    assert row["spearman_mpc_tracking_error_mps"] == -1.0
+    assert row["spearman_same_episodes_mpc_tracking_error_mps"] == 1.0
+    assert abs(row["median_gap_mpc_tracking_error_mps"] - 0.1) < 1e-12
+    assert "spearman_same_episodes_long_tracking_error_mps" not in row
 
 
 def test_audit_figures_say_how_many_episodes_and_join_no_bodies(tmp_path, monkeypatch):
