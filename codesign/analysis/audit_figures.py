@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -15,13 +16,15 @@ from codesign.fileio import atomic_path
 __all__ = ["audit_figure", "eta_figure", "calibration_figure", "write_audit_figures"]
 
 
-def write_audit_figures(audit: pd.DataFrame, results_dir: str | os.PathLike) -> list[Path]:
-    """One pair of figures per audited task: ``figures/audit_<task>.png`` and ``figures/audit_<task>_eta.png``."""
+def write_audit_figures(audit: pd.DataFrame, results_dir: str | os.PathLike,
+                        planner: tuple[int, float] | None = None) -> list[Path]:
+    """One pair of figures per audited task: ``figures/audit_<task>.png`` and ``figures/audit_<task>_eta.png``.
+    ``planner``: this version's MPC reference (plans, horizon s); rows made with another say so."""
     root = Path(results_dir)
     out = []
     for task in sorted(set(audit.task)):
-        out.append(audit_figure(audit[audit.task == task], root / "figures" / f"audit_{task}.png"))
-        out.append(eta_figure(audit[audit.task == task], root / "figures" / f"audit_{task}_eta.png"))
+        out.append(audit_figure(audit[audit.task == task], root / "figures" / f"audit_{task}.png", planner=planner))
+        out.append(eta_figure(audit[audit.task == task], root / "figures" / f"audit_{task}_eta.png", planner=planner))
     return out
 
 
@@ -40,15 +43,6 @@ def _save(fig, path: str | os.PathLike, layout: bool = True) -> Path:
     return path
 
 
-def _mpc_label(audit: pd.DataFrame) -> str:
-    """``MPC`` with its planner (``64 plans, 1.2 s``) when every row used the same one."""
-    cols = ["mpc_samples", "mpc_horizon_s"]
-    if not set(cols) <= set(audit) or len(audit[cols].drop_duplicates()) != 1:
-        return "MPC"
-    samples, horizon = audit[cols].iloc[0]
-    return f"MPC ({int(samples)} plans, {float(horizon):g} s)" if np.isfinite(samples) else "MPC"
-
-
 def _figure_episodes(audit: pd.DataFrame) -> tuple[str, str]:
     """("32 episodes", "4 episodes"): how many eval episodes the study-wide references and the MPC
     columns were scored on (``eval_episodes``; the ``mpc=N`` of the ``config`` key), for labels."""
@@ -64,21 +58,39 @@ def _figure_episodes(audit: pd.DataFrame) -> tuple[str, str]:
     return full, one(mpc) if mpc else "its episodes"
 
 
-def _figure_planner(audit: pd.DataFrame) -> str:
-    """The MPC label, from the planner columns or, for rows made before they existed, from the
-    ``mpc=EPISODESxPLANS@HORIZON`` part of the config key."""
-    name = _mpc_label(audit)
-    if name != "MPC" or "config" not in audit:
-        return name
+def _planner_of(audit: pd.DataFrame) -> tuple[int, float] | None:
+    """(plans, horizon s) of the MPC columns when every row used the same planner: from the planner
+    columns or, for rows made before they existed, from the ``mpc=EPISODESxPLANS@HORIZON`` part of
+    the config key."""
+    cols = ["mpc_samples", "mpc_horizon_s"]
+    if set(cols) <= set(audit) and len(audit[cols].drop_duplicates()) == 1:
+        samples, horizon = audit[cols].iloc[0]
+        return (int(samples), float(horizon)) if np.isfinite(samples) else None
+    if "config" not in audit:
+        return None
     keys = {re.search(r"mpc=\d+x(\d+)@([\d.]+)", str(k)) for k in audit["config"]}
     keys = {(m.group(1), m.group(2)) if m else None for m in keys}
     if len(keys) == 1 and None not in keys:
         plans, horizon = keys.pop()
-        return f"MPC ({plans} plans, {float(horizon):g} s)"
+        return int(plans), float(horizon)
+    return None
+
+
+def _figure_planner(audit: pd.DataFrame, planner: tuple[int, float] | None = None) -> str:
+    """``MPC (64 plans, 1.2 s)``; ``planner`` is this version's reference: rows made with another get
+    the planner they were made with and today's, so that an audit kept from an earlier version says so."""
+    used = _planner_of(audit)
+    if used is None:
+        return "MPC"
+    name = f"MPC ({used[0]} plans, {used[1]:g} s)"
+    if planner is not None and (int(planner[0]), float(planner[1])) != used:
+        name += (f": the planner of the audit's time, not this version's planner-full ({int(planner[0])} plans, "
+                 f"{float(planner[1]):g} s)")
     return name
 
 
-def eta_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tracking_error_mps") -> Path:
+def eta_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tracking_error_mps",
+               planner: tuple[int, float] | None = None) -> Path:
     """The audited bodies' scores against eta, coloured by leg count: the study's controller and the
     MPC reference on the same first few eval episodes (filled and open circles), and the study's
     controller on all its eval episodes (crosses); each body is a marker, no lines join bodies. If the
@@ -113,17 +125,21 @@ def eta_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "trac
         names.append(f"study's controller, {few} (the MPC's)")
     if has_mpc:
         handles.append(Line2D([], [], ls="", marker="o", ms=4.5, color="0.3", mfc="white"))
-        names.append(f"{_figure_planner(audit)}, {few}")
+        names.append(f"{_figure_planner(audit, planner)}, {few}")
     ax.set_xlabel("dynamic isotropy η (–)")
     ax.set_ylabel(axis_label(metric))
+    names = [textwrap.fill(t, 44, break_on_hyphens=False) for t in names]  # a long planner name would push the legend off
     fig.legend(handles, names, fontsize=6, frameon=False, ncol=2, loc="lower center")
     fig.tight_layout(rect=(0, 0.16, 1, 1))
     return _save(fig, path, layout=False)
 
 
-def audit_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tracking_error_mps") -> Path:
-    """Study score against each reference, one panel per reference, coloured by leg count; each
-    axis says how many eval episodes its scores are on (the MPC panel compares both on the MPC's)."""
+def audit_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tracking_error_mps",
+                 planner: tuple[int, float] | None = None) -> Path:
+    """Study score against each reference, one panel per reference, coloured by leg count. Every
+    panel's x is the same: the study's controller on all its eval episodes. The MPC plays only the
+    first few, so its panel also draws the study's controller on those same episodes (crosses, joined
+    to the body's MPC score by a thin line): the matched comparison is read vertically."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -133,28 +149,38 @@ def audit_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tr
     from codesign.analysis.style import leg_colors
 
     full, few = _figure_episodes(audit)
+    mpc_name = _figure_planner(audit, planner)
     refs = [(r, label) for r, label in (("long", "retrained, 10x budget"), ("reseed", "retrained, another seed"),
-                                         ("mpc", f"{_figure_planner(audit)} reference"), ("prior", "prior, zero shot"))
+                                         ("mpc", mpc_name.replace("MPC", "MPC reference", 1)), ("prior", "prior, zero shot"))
             if f"{r}_{metric}" in audit and audit[f"{r}_{metric}"].notna().any()]
-    fig, axes = plt.subplots(1, len(refs), figsize=(3.4 * len(refs), 3.5), squeeze=False)
+    fig, axes = plt.subplots(1, len(refs), figsize=(3.4 * len(refs), 3.7), squeeze=False)
     colors = leg_colors(sorted(int(n) for n in audit["n_legs"].unique()))
+    matched = f"studypol_{metric}" in audit and audit[f"studypol_{metric}"].notna().any()
+    x = f"study_{metric}"
     for ax, (ref, label) in zip(axes[0], refs):
-        x_col = "studypol" if ref == "mpc" and f"studypol_{metric}" in audit else "study"
-        episodes = few if ref == "mpc" else full
+        both = ref == "mpc" and matched
         for n, g in audit.groupby("n_legs"):
-            ax.scatter(g[f"{x_col}_{metric}"], g[f"{ref}_{metric}"], s=22, color=colors.get(int(n)), label=f"{n} legs")
-        vals = pd.concat([audit[f"{x_col}_{metric}"], audit[f"{ref}_{metric}"]]).dropna()
+            c = colors.get(int(n))
+            if both:
+                for _, r in g.iterrows():  # one body: its study score and its MPC score on the same episodes
+                    ax.plot([r[x], r[x]], [r[f"studypol_{metric}"], r[f"mpc_{metric}"]], color=c, lw=0.6, alpha=0.5)
+                ax.scatter(g[x], g[f"studypol_{metric}"], s=22, marker="x", color=c, linewidths=0.9)
+            ax.scatter(g[x], g[f"{ref}_{metric}"], s=22, color=c, label=f"{n} legs")
+        cols = [x, f"{ref}_{metric}"] + ([f"studypol_{metric}"] if both else [])
+        vals = pd.concat([audit[col] for col in cols]).dropna()
         if len(vals):
             lo, hi = float(vals.min()), float(vals.max())
             ax.plot([lo, hi], [lo, hi], color="0.6", lw=0.8, ls="--")
-        ax.set_xlabel(f"study's controller, {axis_label(metric)}\non {episodes}"
-                      + (" (the MPC's)" if x_col == "studypol" else ""))
-        ax.set_ylabel(f"{axis_label(metric)}, {episodes}")
-        ax.set_title(label, fontsize=9)
+        ax.set_xlabel(f"study's controller, {axis_label(metric)}\non {full}")
+        ax.set_ylabel(f"{axis_label(metric)}, {few if ref == 'mpc' else full}")
+        ax.set_title(textwrap.fill(label, 48, break_on_hyphens=False), fontsize=8 if len(label) > 48 else 9)
     handles, names = axes[0][0].get_legend_handles_labels()
     # One legend for the whole row (every panel has the same colours), with the diagonal's meaning.
     handles.append(plt.Line2D([], [], color="0.6", lw=0.8, ls="--"))
     names.append("y = x (reference scores the same)")
+    if matched and any(r == "mpc" for r, _ in refs):
+        handles.append(plt.Line2D([], [], ls="", marker="x", ms=5, mew=0.9, color="0.3"))
+        names.append(f"MPC panel: study's controller on the MPC's {few} (dots: the MPC on them)")
     fig.legend(handles, names, fontsize=7, frameon=False, ncol=len(names), loc="lower center")
     fig.tight_layout(rect=(0, 0.08, 1, 1))
     return _save(fig, path, layout=False)

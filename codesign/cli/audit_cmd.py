@@ -27,6 +27,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="no simulation: compare two controllers' rows of the study (e.g. cmaes,planner) per task and "
                    "leg count: Spearman, median difference B - A, how often B is better, each one's slope in eta")
     p.add_argument("--metric", default="tracking_error_mps", help="metric for --compare (default tracking_error_mps)")
+    p.add_argument("--figures-only", action="store_true",
+                   help="no simulation: redraw figures/audit_<task>*.png from the stored audit.parquet")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=run)
 
@@ -59,6 +61,19 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _figures_only(root: Path, planner: tuple[int, float]) -> int:
+    from codesign.analysis.audit_figures import write_audit_figures
+    from codesign.posthoc.audit import AUDIT_FILE
+    from codesign.results.reader import _read
+
+    path = root / AUDIT_FILE
+    if not path.is_file():
+        raise UserError(f"--figures-only: no {AUDIT_FILE} in {root}: run the audit first")
+    for fig in write_audit_figures(_read(path), root, planner=planner):
+        print(f"wrote {fig}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
 
     if args.compare is not None:
@@ -67,12 +82,16 @@ def run(args: argparse.Namespace) -> int:
     from codesign.analysis.audit_figures import write_audit_figures
     from codesign.posthoc.audit import AUDIT_FILE, SUMMARY_FILE, AuditConfig, write_audit
 
+    default = AuditConfig()
+    planner = (default.mpc_samples, default.mpc_horizon_s)
+    if args.figures_only:
+        return _figures_only(Path(args.results), planner)
     cfg = AuditConfig.given(size=args.size, seed=args.seed, budget_factor=args.budget_factor,
                             mpc_episodes=args.mpc_episodes, mpc_samples=args.mpc_samples,
                             mpc_horizon_s=args.mpc_horizon_s, mpc_knots=args.mpc_knots,
                             tasks=tuple(args.task) if args.task else None, leg_counts=_legs(args.legs))
     df, summary = write_audit(args.results, cfg, progress=lambda m: print(m, file=sys.stderr, flush=True))
-    write_audit_figures(df, args.results)
+    write_audit_figures(df, args.results, planner=planner)
     root = Path(args.results)
     if args.json:
         print(summary.to_json(orient="records"))

@@ -115,7 +115,7 @@ def _audit(spec) -> None:
 
     cfg = AuditConfig.from_spec(spec.audit)
     df, _ = write_audit(spec.output_dir, cfg, progress=lambda m: print(m, file=sys.stderr, flush=True))
-    write_audit_figures(df, spec.output_dir)
+    write_audit_figures(df, spec.output_dir, planner=(AuditConfig().mpc_samples, AuditConfig().mpc_horizon_s))
     print(f"{spec.name}: audit of {df.trial.nunique()} bodies written to {spec.output_dir / 'audit.parquet'}")
 
 

@@ -285,14 +285,48 @@ def test_audit_figures_say_how_many_episodes_and_join_no_bodies(tmp_path, monkey
     audit_figures.eta_figure(rows, tmp_path / "e.png")
     panels, eta_fig = drawn
     long_ax, mpc_ax = panels.axes
+    # One x for every panel: the study's controller on all its episodes; the MPC's y on its own 4.
     assert long_ax.get_xlabel().endswith("on 32 episodes") and long_ax.get_ylabel().endswith("32 episodes")
-    assert mpc_ax.get_xlabel().endswith("on 4 episodes (the MPC's)") and mpc_ax.get_ylabel().endswith("4 episodes")
-    assert mpc_ax.get_title() == "MPC (16 plans, 0.6 s) reference"
+    assert mpc_ax.get_xlabel() == long_ax.get_xlabel() and mpc_ax.get_ylabel().endswith("4 episodes")
+    assert mpc_ax.get_title() == "MPC reference (16 plans, 0.6 s)"
+    # ... and the study's controller on those same 4 episodes, a cross above or below each MPC dot.
+    crosses = [c for c in mpc_ax.collections if c.get_offsets().shape[0] and c.get_paths()
+               and len(c.get_paths()[0].vertices) == 4]
+    assert sorted(np.concatenate([c.get_offsets()[:, 1] for c in crosses]).round(6)) == sorted(
+        rows.studypol_tracking_error_mps.round(6))
+    assert any("study's controller on the MPC's 4 episodes" in t.get_text() for t in panels.legends[0].get_texts())
     assert all(ax.get_legend() is None for ax in panels.axes) and len(panels.legends) == 1
     assert [t.get_text() for t in panels.legends[0].get_texts()][:3] == ["12 legs", "20 legs", "32 legs"]
     names = [t.get_text() for t in eta_fig.legends[0].get_texts()]
     assert "study's controller, 32 episodes" in names and "MPC (16 plans, 0.6 s), 4 episodes" in names
     assert all(line.get_linestyle() == "None" for line in eta_fig.axes[0].lines)  # bodies are not joined
+
+
+def test_an_audit_made_with_another_planner_than_todays_says_so(tmp_path, monkeypatch):
+    """A kept audit whose MPC columns came from an earlier planner (the powered study's part 1: 16
+    plans over 0.6 s) names it and today's planner-full in the panel title and the eta legend."""
+    import numpy as np
+    import pandas as pd
+
+    import codesign.analysis.audit_figures as audit_figures
+
+    drawn = []
+    real = audit_figures._save
+    monkeypatch.setattr(audit_figures, "_save", lambda fig, path, **kw: (drawn.append(fig), real(fig, path, **kw))[1])
+    eta = np.linspace(0.3, 0.9, 4)
+    rows = pd.DataFrame({"trial": range(4), "task": "flat", "n_legs": 12, "eta": eta, "eval_episodes": 32,
+                         "config": "size=4,seed=0,factor=10,mpc=4x16@0.6,legs=all",
+                         "study_tracking_error_mps": 0.9 - 0.8 * eta, "mpc_tracking_error_mps": 0.7 - 0.8 * eta,
+                         "studypol_tracking_error_mps": 0.9 - 0.8 * eta})
+    audit_figures.write_audit_figures(rows, tmp_path, planner=(64, 1.2))
+    panels, eta_fig = drawn
+    title = panels.axes[0].get_title().replace("\n", " ")
+    assert title.startswith("MPC reference (16 plans, 0.6 s): the planner of the audit's time")
+    assert "not this version's planner-full (64 plans, 1.2 s)" in title
+    assert any("planner-full (64 plans, 1.2 s)" in t.get_text() for t in eta_fig.legends[0].get_texts())
+    drawn.clear()
+    audit_figures.write_audit_figures(rows, tmp_path, planner=(16, 0.6))
+    assert drawn[0].axes[0].get_title() == "MPC reference (16 plans, 0.6 s)"
 
 
 def test_an_audit_refuses_a_folder_another_process_writes(tiny_study):
