@@ -186,9 +186,18 @@ def audit_figure(audit: pd.DataFrame, path: str | os.PathLike, metric: str = "tr
     return _save(fig, path, layout=False)
 
 
-def calibration_figure(bodies: pd.DataFrame, path: str | os.PathLike, name: str = "planner") -> Path:
+def _controller_of(bodies: pd.DataFrame, name: str) -> str:
+    kinds = set(bodies["controller"].astype(str)) if "controller" in bodies else set()
+    return kinds.pop() if len(kinds) == 1 else name
+
+
+def calibration_figure(bodies: pd.DataFrame, path: str | os.PathLike, name: str = "planner",
+                       study: pd.DataFrame | None = None) -> Path:
     """Tracking error against eta per leg count: the controller, planner-full and the prior, per body
-    (markers, not lines: each point is another body), on the same episodes."""
+    (markers, not lines: each point is another body), on the same episodes, all from the calibration's
+    own run. ``study``: the study's own rows of the same controller, settings and episodes (``trial``,
+    ``tracking_error_mps``), another run of it, drawn beside (crosses) so that the two can be told
+    apart; None or empty: the title says the study's rows are not drawn."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -196,22 +205,30 @@ def calibration_figure(bodies: pd.DataFrame, path: str | os.PathLike, name: str 
 
 
     legs = sorted(set(bodies.n_legs.astype(int)))
-    fig, axes = plt.subplots(1, len(legs), figsize=(3.6 * len(legs), 3.4), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(1, len(legs), figsize=(3.6 * len(legs), 3.6), sharey=True, squeeze=False)
     episodes = sorted(set(bodies.episodes.astype(int)))
+    drawn = study is not None and len(study) > 0
     for ax, n in zip(axes[0], legs):
         g = bodies[bodies.n_legs == n].sort_values("eta")
         ax.plot(g.eta, g.full_tracking_error_mps, "s", color="0.35", label="planner-full (episode's model)")
-        ax.plot(g.eta, g.tracking_error_mps, "o", color="tab:blue", label=f"{name} (nominal model)")
+        ax.plot(g.eta, g.tracking_error_mps, "o", color="tab:blue", label=f"{name} (nominal model), calibration run")
+        if drawn:
+            s = g[["trial", "eta"]].merge(study[["trial", "tracking_error_mps"]], on="trial")
+            ax.plot(s.eta, s.tracking_error_mps, "x", color="tab:blue", ms=6, mew=1.1,
+                    label=f"{name}, the study's rows (another run)")
         ax.plot(g.eta, g.prior_tracking_error_mps, "^", color="tab:orange", mfc="none", label="prior, zero shot")
         ax.set_title(f"{n} legs ({len(g)} bodies)")
         ax.set_xlabel("dynamic isotropy eta")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("tracking error, m/s (lower is better)")
     handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=3, frameon=False)
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), frameon=False, fontsize=8)
+    which = ("dots: the calibration's own run; crosses: the study's rows of the same settings and episodes"
+             if drawn else f"the calibration's own run; the study has no {_controller_of(bodies, name)} rows of these "
+             "settings and episodes to draw beside it")
     fig.suptitle(f"{name} against planner-full on the audit panel ({'/'.join(map(str, episodes))} held-out episodes "
-                 "per body)", fontsize=10)
-    fig.tight_layout(rect=(0, 0.1, 1, 0.95))
+                 f"per body)\n{which}", fontsize=9)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.93))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path, suffix=".png") as tmp:

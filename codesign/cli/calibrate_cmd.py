@@ -3,9 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from codesign.config import parse_assignments
+from codesign.errors import UserError
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -14,26 +20,62 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--controller", default="planner", metavar="TYPE", help="a registered controller (default planner)")
     p.add_argument("--name", default=None, help="what its files are called (default: the type)")
     p.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE", help="controller setting (repeatable)")
+    p.add_argument("--figures-only", action="store_true", help="no simulation: redraw figures/calibration_NAME.png "
+                   "from the stored calibration_NAME_bodies.parquet")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
     p.set_defaults(func=run)
+
+
+def _same_settings(a: str, b: str) -> bool:
+    try:
+        return json.loads(a) == json.loads(b)
+    except (TypeError, ValueError):
+        return False
+
+
+def study_rows(root: Path, bodies: pd.DataFrame) -> pd.DataFrame:
+    """The study's own rows of the calibrated controller on the calibration's bodies, task, episodes,
+    eval seed and settings (``trial``, ``tracking_error_mps``); empty when the study has none (another
+    setting was calibrated, or the controller never re-scored the study)."""
+    import pandas as pd
+
+    from codesign.results.reader import ALL, load
+
+    _, ev = load(root, ALL, notes=lambda m: None)
+    keep = []
+    for _, b in bodies.iterrows():
+        r = ev[(ev.trial == b.trial) & (ev.task == b.task) & (ev.controller_type.astype(str) == str(b.controller))
+               & (ev.episodes == b.episodes) & (ev.eval_seed == b.eval_seed)]
+        r = r[[_same_settings(v, b.settings) for v in r.controller_settings]]
+        if len(r) == 1:
+            keep.append({"trial": int(b.trial), "tracking_error_mps": float(r.tracking_error_mps.iloc[0])})
+    return pd.DataFrame(keep, columns=["trial", "tracking_error_mps"])
 
 
 def run(args: argparse.Namespace) -> int:
 
     from codesign.analysis.audit_figures import calibration_figure
     from codesign.posthoc.calibration import calibrate, calibration_table
+    from codesign.results.reader import _read
     from codesign.results.store import write_table
 
     import pyarrow as pa
 
     name = args.name or args.controller
     root = Path(args.results)
+    if args.figures_only:
+        path = root / f"calibration_{name}_bodies.parquet"
+        if not path.is_file():
+            raise UserError(f"--figures-only: no {path.name} in {root}: run codesign calibrate first")
+        bodies = _read(path)
+        print(f"wrote {calibration_figure(bodies, root / 'figures' / f'calibration_{name}.png', name, study_rows(root, bodies))}")
+        return 0
     bodies = calibrate(root, args.controller, name=name, settings=parse_assignments(args.setting, "--setting"),
                        progress=lambda m: print(m, file=sys.stderr, flush=True))
     table = calibration_table(bodies)
     out = root / f"calibration_{name}.parquet"
     write_table(pa.Table.from_pandas(table, preserve_index=False), out)
-    fig = calibration_figure(bodies, root / "figures" / f"calibration_{name}.png", name)
+    fig = calibration_figure(bodies, root / "figures" / f"calibration_{name}.png", name, study_rows(root, bodies))
     if args.json:
         print(table.to_json(orient="records"))
     else:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -338,3 +339,50 @@ def test_an_audit_refuses_a_folder_another_process_writes(tiny_study):
             run_audit(tiny_study, AuditConfig(size=1))
     after = (tiny_study / AUDIT_FILE).read_bytes() if (tiny_study / AUDIT_FILE).exists() else None
     assert after == before
+
+
+def test_the_calibration_figure_tells_its_own_run_from_the_studys_rows(tmp_path, monkeypatch):
+    """The calibration re-runs the controller: its dots are that run; the study's own rows of the same
+    settings and episodes are another run, drawn as crosses and named so; without them the title says
+    none are drawn."""
+    import numpy as np
+    import pandas as pd
+
+    import matplotlib.figure
+
+    import codesign.analysis.audit_figures as audit_figures
+
+    drawn = []
+    real = matplotlib.figure.Figure.savefig
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", lambda fig, *a, **k: (drawn.append(fig), real(fig, *a, **k))[1])
+    eta = np.linspace(0.3, 0.9, 4)
+    bodies = pd.DataFrame({"trial": range(4), "task": "flat", "n_legs": [12, 12, 20, 20], "eta": eta, "episodes": 4,
+                           "controller": "planner", "tracking_error_mps": 0.8 - 0.5 * eta,
+                           "full_tracking_error_mps": 0.6 - 0.5 * eta, "prior_tracking_error_mps": 0.85 - 0.5 * eta})
+    study = pd.DataFrame({"trial": [0, 1, 3], "tracking_error_mps": [0.7, 0.6, 0.3]})
+    audit_figures.calibration_figure(bodies, tmp_path / "c.png", "planner", study)
+    fig = drawn[-1]
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "planner, the study's rows (another run)" in labels and "planner (nominal model), calibration run" in labels
+    crosses = [line for ax in fig.axes for line in ax.lines if line.get_marker() == "x"]
+    assert sorted(np.concatenate([line.get_ydata() for line in crosses])) == [0.3, 0.6, 0.7]
+    assert "crosses: the study's rows" in fig._suptitle.get_text()
+    audit_figures.calibration_figure(bodies, tmp_path / "c.png", "planner-rounds1", None)
+    fig = drawn[-1]
+    assert "the study has no planner rows of these settings" in fig._suptitle.get_text()
+    assert not [line for ax in fig.axes for line in ax.lines if line.get_marker() == "x"]
+
+
+@pytest.mark.skipif(not (Path(__file__).parents[2] / "results" / "redundancy-small-v2"
+                         / "calibration_planner_bodies.parquet").is_file(), reason="no v2 calibration")
+def test_the_v2_calibration_finds_the_studys_planner_rows_of_its_settings_only():
+    """The study's planner rows match the calibration's settings and episodes on all 24 panel bodies;
+    the one-round calibration's settings match none of them."""
+    import pandas as pd
+
+    from codesign.cli.calibrate_cmd import study_rows
+
+    root = Path(__file__).parents[2] / "results" / "redundancy-small-v2"
+    rows = study_rows(root, pd.read_parquet(root / "calibration_planner_bodies.parquet"))
+    assert len(rows) == 24
+    assert study_rows(root, pd.read_parquet(root / "calibration_planner-rounds1_bodies.parquet")).empty
