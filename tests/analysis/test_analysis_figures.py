@@ -366,3 +366,11 @@ def test_predictor_bars_label_each_panel_within_its_height(captured, results_dir
     assert [ax.get_ylabel() for ax in fig.axes][:2] == ["|Spearman ρ|\nwith the metric (–)",
                                                        "cross-validated R²\nof a monotone fit (–)"]
     _labels_fit_their_panels(fig)
+
+
+def test_isotropy_against_legs_starts_its_y_axis_at_zero(captured, tmp_path):
+    """Fig. 3B's eta runs 0.58-0.97: an axis cut at the lowest value would exaggerate the plateau."""
+    table = pd.DataFrame({"n_legs": [6, 8, 10, 12, 14], "eta": [0.58, 0.80, 0.82, 0.85, 0.86]})
+    figures.isotropy_vs_legs(tmp_path / "b.png", table)
+    (fig,) = captured
+    assert fig.axes[0].get_ylim() == (0.0, 1.0)

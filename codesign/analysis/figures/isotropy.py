@@ -55,6 +55,8 @@ def isotropy_vs_legs(path: str | os.PathLike, table: pd.DataFrame | None = None,
         ax.set_xlabel(label("n_legs"))
         ax.set_ylabel(label("eta"))
         ax.set_xticks(n[:: max(1, len(n) // 10)])
+        # From 0: a y axis cut at the lowest layout's eta (0.58) makes the plateau look steeper than it is.
+        ax.set_ylim(0, 1)
         ax.legend(loc="lower right")
         return save(fig, path, formats)
 
