@@ -374,3 +374,30 @@ def test_isotropy_against_legs_starts_its_y_axis_at_zero(captured, tmp_path):
     figures.isotropy_vs_legs(tmp_path / "b.png", table)
     (fig,) = captured
     assert fig.axes[0].get_ylim() == (0.0, 1.0)
+
+
+def test_metrics_against_legs_name_only_what_they_draw_and_leave_out_bars_on_few_episodes(captured, tmp_path):
+    """Fig. 4 of the symmetric study: one design per leg count. On 64 episodes each point has its
+    stored 95% interval and the caption says only that; on the planner's 4 the intervals would cover
+    the panels, so no bar is drawn and each panel's title gives their sizes."""
+    legs = np.arange(6, 20, 2)
+    base = pd.DataFrame({"task": "flat", "n_legs": legs, "tracking_error_mps": 0.8 - 0.04 * (legs - 6)})
+    wide = base.assign(tracking_error_mps_lo=base.tracking_error_mps - 0.4, tracking_error_mps_hi=base.tracking_error_mps + 0.4)
+    figures.metrics_vs_legs(wide.assign(episodes=64), tmp_path / "m64.png", metrics=["tracking_error_mps"])
+    figures.metrics_vs_legs(wide.assign(episodes=4), tmp_path / "m4.png", metrics=["tracking_error_mps"])
+    many, few = captured
+    for fig in (many, few):
+        assert "several" not in fig._suptitle.get_text() and "IQR" not in fig._suptitle.get_text()
+    assert "stored 95% interval" in many._suptitle.get_text() and many.axes[0].get_title() == ""
+    assert "no bar" in few._suptitle.get_text()
+    assert few.axes[0].get_title().replace("\n", " ") == "95% intervals not drawn; half-widths: median 0.4, largest 0.4"
+
+    def bar_heights(fig):
+        segs = [s for c in fig.axes[0].collections for s in c.get_segments()]
+        return [abs(s[1][1] - s[0][1]) for s in segs]
+
+    assert max(bar_heights(few), default=0.0) == 0.0 and min(bar_heights(many)) > 0.5
+    # Several designs at a leg count: median and IQR, and the caption says that instead.
+    figures.metrics_vs_legs(pd.concat([base, base.assign(tracking_error_mps=base.tracking_error_mps + 0.1)]),
+                            tmp_path / "m2.png", metrics=["tracking_error_mps"])
+    assert captured[2]._suptitle.get_text().startswith("several designs per point: their median and IQR")

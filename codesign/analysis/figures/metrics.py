@@ -19,13 +19,21 @@ from codesign.sim.metrics import TASK_METRICS
 
 # --- task metrics against leg count (Fig. 4) ------------------------------------------------------------
 
+#: Fewest episodes per score for which a design's stored 95% interval is drawn as a bar. On 4 episodes
+#: (the planner's) the t interval is 1.6 sd wide each side and clipped to the metric's range: bars that
+#: cover most of each panel and hide the lines they belong to.
+MIN_BAR_EPISODES = 8
+
+
 def metrics_vs_legs(evaluations: pd.DataFrame, path: str | os.PathLike, *, metrics: Sequence[str] | None = None,
                     formats: Sequence[str] | None = None) -> list[Path]:
     """Each task metric against leg count, one line per task, for the symmetric designs.
 
     Where a (task, leg count) has one evaluation the error bar is its stored 95% interval
-    (``<metric>_lo``/``_hi``, clipped to the metric's bounds); where it has several, the point is
-    the median and the bar the IQR. The caption names the controller and the episodes per score.
+    (``<metric>_lo``/``_hi``, clipped to the metric's bounds), drawn only when the score rests on at
+    least :data:`MIN_BAR_EPISODES` episodes (otherwise the panel's title gives the intervals' median
+    and largest half-width instead); where it has several, the point is the median and the bar the IQR. The
+    caption names only the cases drawn, the controller and the episodes per score.
     """
     for col in ("n_legs",):
         if col not in evaluations.columns:
@@ -34,10 +42,12 @@ def metrics_vs_legs(evaluations: pd.DataFrame, path: str | os.PathLike, *, metri
         raise UserError("metrics_vs_legs: no evaluations")
     metrics = _metrics_in(evaluations, metrics)
     tasks = _tasks(evaluations)
+    kinds: set[str] = set()
     with style():
         fig = new_figure(2.5 * len(metrics) + 1.4, 2.7)
         for j, metric in enumerate(metrics):
             ax = fig.add_subplot(1, len(metrics), j + 1)
+            hidden = []  # half-widths of the single-design intervals not drawn
             for k, task in enumerate(tasks):
                 sub = _task_rows(evaluations, task)
                 xs, ys, lo, hi = [], [], [], []
@@ -54,8 +64,17 @@ def metrics_vs_legs(evaluations: pd.DataFrame, path: str | os.PathLike, *, metri
                         if metric in TASK_METRICS:
                             low, high = TASK_METRICS[metric].bounds
                             lo_v, hi_v = max(lo_v, low), min(hi_v, high)  # NaN stays NaN
+                        episodes = grp["episodes"].to_numpy(dtype=float, na_value=np.nan)[i] if "episodes" in grp else np.nan
+                        if np.isfinite(episodes) and episodes < MIN_BAR_EPISODES:
+                            if np.isfinite(lo_v) and np.isfinite(hi_v):
+                                hidden.append((hi_v - lo_v) / 2)
+                            lo_v = hi_v = np.nan
+                            kinds.add("single, hidden")
+                        else:
+                            kinds.add("single")
                     else:
                         lo_v, y, hi_v = np.percentile(v[ok], [25, 50, 75])
+                        kinds.add("several")
                     xs.append(float(n_legs))
                     ys.append(y)
                     lo.append(y - lo_v if np.isfinite(lo_v) else 0.0)
@@ -63,14 +82,24 @@ def metrics_vs_legs(evaluations: pd.DataFrame, path: str | os.PathLike, *, metri
                 if xs:
                     ax.errorbar(xs, ys, yerr=[np.maximum(lo, 0), np.maximum(hi, 0)], fmt="o-", capsize=2,
                                 color=_TASK_COLORS[k % len(_TASK_COLORS)], label=str(task) if task is not None else None)
+            if hidden:
+                ax.set_title(f"95% intervals not drawn; half-widths:\nmedian {np.median(hidden):.2g}, "
+                             f"largest {np.max(hidden):.2g}", fontsize=7)
             ax.set_xlabel(label("n_legs"))
             ax.set_ylabel(label(metric))
         if tasks != [None]:
             # Beside the panels, not over one: the bars of a failing task reach every corner.
             fig.legend(*fig.axes[0].get_legend_handles_labels(), title="task", loc="outside right center")
-        fig.suptitle(_score_caption(evaluations, "one design per point: its mean and stored 95% interval over its "
-                                                  "episodes (clipped to the metric's range); several: median and IQR"),
-                     fontsize=8)
+        what = []
+        if "single" in kinds:
+            what.append("one design per point: its mean and stored 95% interval over its episodes (clipped to the "
+                        "metric's range)")
+        if "single, hidden" in kinds:
+            what.append(f"one design per point: its mean over its episodes (no bar: on fewer than {MIN_BAR_EPISODES} "
+                        "episodes a 95% interval can span the panel; the titles give their sizes)")
+        if "several" in kinds:
+            what.append("several designs per point: their median and IQR")
+        fig.suptitle(_score_caption(evaluations, "; ".join(what)), fontsize=8)
         return save(fig, path, formats)
 
 
