@@ -401,3 +401,24 @@ def test_metrics_against_legs_name_only_what_they_draw_and_leave_out_bars_on_few
     figures.metrics_vs_legs(pd.concat([base, base.assign(tracking_error_mps=base.tracking_error_mps + 0.1)]),
                             tmp_path / "m2.png", metrics=["tracking_error_mps"])
     assert captured[2]._suptitle.get_text().startswith("several designs per point: their median and IQR")
+
+
+def test_redundancy_boxplots_draw_no_tests_on_a_few_shared_episodes_and_say_why(captured, tmp_path):
+    """The planner's Fig. S3: every body played the same 4 episodes, so its bodies are not independent
+    samples: no brackets, no grey bins, and the caption says why. On 32 shared episodes the brackets
+    stay and the caption says that the bodies share them; on episodes of every body's own it says
+    nothing of the kind."""
+    rng = np.random.default_rng(0)
+    df = pd.DataFrame({"task": "flat", "n_legs": np.repeat([12, 20], 40), "eta": rng.uniform(0.5, 0.8, 80),
+                       "relative_distance_error": np.r_[rng.normal(0.7, 0.05, 40), rng.normal(0.3, 0.05, 40)],
+                       "eval_seed": 7})
+    figures.redundancy_boxplots(df.assign(episodes=4), tmp_path / "p.png", bins=2)
+    figures.redundancy_boxplots(df.assign(episodes=32), tmp_path / "c.png", bins=2)
+    figures.redundancy_boxplots(df.assign(episodes=4, eval_draw="per_body"), tmp_path / "b.png", bins=2)
+    planner, cmaes, own = captured
+    caption = planner._suptitle.get_text().replace("\n", " ")
+    assert "No tests drawn: every body played the same 4 held-out episodes" in caption and "Brackets" not in caption
+    assert not [t for t in planner.axes[0].texts if "*" in t.get_text()]
+    assert "Brackets" in cmaes._suptitle.get_text() and [t for t in cmaes.axes[0].texts if "*" in t.get_text()]
+    assert "share their 32 held-out episodes" in cmaes._suptitle.get_text().replace("\n", " ")
+    assert "share" not in own._suptitle.get_text() and "Brackets" in own._suptitle.get_text()

@@ -68,6 +68,27 @@ def _brackets(ax, tests, pos_of, top, all_groups, span) -> bool:
     return drawn
 
 
+#: Fewest held-out episodes per score for which Fig. S3 draws its between-leg-count tests when every
+#: body plays the same episodes. The test takes the bodies as independent samples; on a shared draw
+#: they are not (each episode's command, physics and failed legs move every body's score alike), and
+#: on the planner's 4 episodes that common part is large: counting it widens the planner's leg-count
+#: intervals up to 8-fold (REPRODUCTION, "episodes as a random draw").
+MIN_TEST_EPISODES = 8
+
+
+def _shared_draw(evaluations: pd.DataFrame) -> tuple[bool, int | None]:
+    """(whether every body of a task played the same held-out episodes, fewest episodes per score)."""
+    draws = evaluations["eval_draw"].fillna("shared") if "eval_draw" in evaluations else pd.Series("shared",
+                                                                                                   evaluations.index)
+    shared = bool((draws.astype(str) == "shared").all())
+    if shared and "eval_seed" in evaluations:
+        seeds = (evaluations.groupby("task")["eval_seed"].nunique() if "task" in evaluations
+                 else pd.Series([evaluations["eval_seed"].nunique()]))
+        shared = bool((seeds <= 1).all())
+    episodes = evaluations["episodes"].dropna() if "episodes" in evaluations else pd.Series(dtype=float)
+    return shared, (int(episodes.min()) if len(episodes) else None)
+
+
 def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, metric: str = "relative_distance_error",
                         bins: int = 10, range: tuple[float, float] | None = None, binning: Binning | None = None,
                         formats: Sequence[str] | None = None) -> list[Path]:
@@ -79,7 +100,10 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
     its stars; unmarked pairs were not significant or had too few samples. Grey bins are cells in
     which no pair can reach p_adj < 0.05 at its counts (the caption mentions them only when one is
     drawn). Bin labels give the edges with as many decimals as they need (0.505, not 0.51).
-    ``binning`` (e.g. the study's quota bins) replaces ``bins`` and ``range``.
+    ``binning`` (e.g. the study's quota bins) replaces ``bins`` and ``range``. Where every body played
+    the same held-out episodes (``eval_draw`` shared, one ``eval_seed`` per task) the test's
+    independence does not hold: on fewer than :data:`MIN_TEST_EPISODES` episodes per score no brackets
+    are drawn, on more the caption says that the bodies share their episodes; either way it says why.
     """
     panels = []
     for task in _tasks(evaluations):
@@ -94,6 +118,8 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
 
     n_bins = binning.bins if binning is not None else bins
     grey_drawn = brackets_drawn = False
+    shared, episodes = _shared_draw(evaluations)
+    no_tests = shared and episodes is not None and episodes < MIN_TEST_EPISODES
     with style():
         fig = new_figure(max(6.0, 0.75 * n_bins + 0.25 * n_bins * max(len(all_groups) - 3, 0) + 1.0),
                          2.6 * len(panels) + 0.4)
@@ -103,7 +129,7 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
                                                binning)
             tests = redundancy_tests(sub, metric, bins=bins, range=range, binning=binning)
             for b, rows in tests.groupby("bin"):
-                if not rows["attainable"].any():
+                if not no_tests and not rows["attainable"].any():
                     ax.axvspan(b - 0.5, b + 0.5, color="0.92", zorder=0, lw=0)
                     grey_drawn = True
             width = 0.8 / max(len(all_groups), 1)
@@ -111,7 +137,8 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
             span = float(np.ptp(finite_y)) if finite_y.size else 1.0
             span = span if span > 0 else 1.0
             pos_of, top = _boxes(ax, edges, idx, y, g, all_groups, colors, width)
-            brackets_drawn = _brackets(ax, tests, pos_of, top, all_groups, span) or brackets_drawn
+            if not no_tests:
+                brackets_drawn = _brackets(ax, tests, pos_of, top, all_groups, span) or brackets_drawn
             centres = np.arange(edges.size - 1)
             text = edge_labels(edges)
             ax.set_xticks(centres, [f"{text[b]}–{text[b + 1]}" for b in centres], rotation=30, ha="right")
@@ -124,9 +151,18 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
                 ax.set_title(str(task))
         # No-break spaces keep each star with its p when the caption wraps.
         test = "Bonferroni-adjusted Mann–Whitney U between leg counts"
-        caption = "Numbers: robots per box. " + (
-            f"Brackets: {test} (*\u00a0p<0.05, **\u00a0p<0.01, ***\u00a0p<0.001)." if brackets_drawn
-            else f"No pair differs at p<0.05 ({test}).")
+        if no_tests:
+            caption = ("Numbers: robots per box. No tests drawn: every body played the same "
+                       f"{episodes} held-out episodes, so the bodies of a bin are not independent samples and "
+                       f"a {test} would overstate the evidence (the conclusion table's 'episodes as a random "
+                       "draw' rows count the draw).")
+        else:
+            caption = "Numbers: robots per box. " + (
+                f"Brackets: {test} (*\u00a0p<0.05, **\u00a0p<0.01, ***\u00a0p<0.001)." if brackets_drawn
+                else f"No pair differs at p<0.05 ({test}).")
+            if shared and episodes is not None:
+                caption += (f" The bodies share their {episodes} held-out episodes (one draw per study), which "
+                            "the test takes as independent.")
         if grey_drawn:
             caption += " Grey: no pair can reach p<0.05 at its counts."
         caption = _score_caption(evaluations, caption.rstrip(".")) + "."
