@@ -268,7 +268,7 @@ def test_leg_effects_name_the_metric_say_which_way_is_better_and_mark_thin_data(
     df = pd.DataFrame({"task": "flat", "n_legs": np.r_[np.full(dense.size, 12), np.full(sparse.size, 20)],
                        "eta": np.r_[dense, sparse]})
     df["relative_distance_error"] = 1.0 - df["eta"] - 0.1 * (df["n_legs"] == 20) + rng.normal(0, 0.03, len(df))
-    figures.leg_effect_curves(df, tmp_path / "le.png")
+    figures.leg_effect_curves(df, tmp_path / "le.png", metric="relative_distance_error")
     (fig,) = captured
     ylabels = [ax.get_ylabel() for ax in fig.axes]
     assert all("_" not in y for y in ylabels), ylabels  # no raw column names
@@ -422,3 +422,29 @@ def test_redundancy_boxplots_draw_no_tests_on_a_few_shared_episodes_and_say_why(
     assert "Brackets" in cmaes._suptitle.get_text() and [t for t in cmaes.axes[0].texts if "*" in t.get_text()]
     assert "share their 32 held-out episodes" in cmaes._suptitle.get_text().replace("\n", " ")
     assert "share" not in own._suptitle.get_text() and "Brackets" in own._suptitle.get_text()
+
+
+def test_leg_effects_read_like_the_conclusion_table_and_key_only_what_they_draw(captured, tmp_path):
+    """By default the figure fits the conclusion table's model (tracking error, cubic in eta, OLS/HC3)
+    and marks its eta point; with every eta well covered no thin or extrapolated stretch is drawn and
+    the legend has no key for them; on a shared draw the caption says the bands count bodies only."""
+    from codesign.analysis.conclusions import ETA_FIXED
+    from codesign.analysis.models import leg_effects
+
+    rng = np.random.default_rng(3)
+    n = 150
+    df = pd.DataFrame({"task": "flat", "n_legs": np.repeat([12, 20], n), "eta": np.tile(np.linspace(0.4, 0.9, n), 2),
+                       "episodes": 4, "eval_seed": 5})
+    df["tracking_error_mps"] = 0.9 - 0.6 * df["eta"] - 0.05 * (df["n_legs"] == 20) + rng.normal(0, 0.02, len(df))
+    figures.leg_effect_curves(df, tmp_path / "le.png")
+    (fig,) = captured
+    keys = _legend_texts(fig)
+    assert not any(k.startswith("thin") or k.startswith("extrapolated") for k in keys), keys
+    assert f"η {ETA_FIXED:g}: the conclusion table's point" in keys
+    caption = fig._suptitle.get_text().replace("\n", " ")
+    assert caption.startswith("tracking error ~ cubic(η)") and "bands count the robots only" in caption
+    # The drawn OLS curve is the conclusion table's estimate at its eta.
+    line = next(ln for ln in fig.axes[0].lines if ln.get_label() == "20 vs 12 legs")
+    x, y = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+    want = leg_effects(df, "tracking_error_mps", eta_at=(ETA_FIXED,), smooth="poly3", pairs=[(12, 20)], rank=False)
+    assert abs(np.interp(ETA_FIXED, x, y) - float(want.effect.iloc[0])) < 2e-3

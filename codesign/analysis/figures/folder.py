@@ -31,7 +31,8 @@ FIGURES: dict[str, str] = {
     "figS2_ranked_configurations": "Fig. S2: configurations ranked by eta and by Thomson energy",
     "figS3_redundancy": "Fig. S3: relative distance error per isotropy bin and leg count",
     "learning_curves": "training curves (validation score against physics steps, or best training fitness)",
-    "fig_leg_effects": "effect of more legs on the redundancy metric against eta, by model (OLS and rank, HC3 95%)",
+    "fig_leg_effects": "effect of more legs on tracking error against eta, the conclusion table's cubic model (OLS and "
+                       "rank, HC3 95%)",
     "fig_predictors": "which isotropy proxy predicts the redundancy metric, per leg count",
 }
 
@@ -199,7 +200,8 @@ def write_all(results_dir: str | os.PathLike, output: str | os.PathLike | None =
                                                              val_metric=val, start=evaluations, formats=formats))
 
     if len(rde) and rde["n_legs"].nunique() >= 2:
-        attempt("fig_leg_effects", lambda p: leg_effect_curves(rde, p, formats=formats))
+        # Tracking error, as the conclusion table reads the leg-count effect (the function's default).
+        attempt("fig_leg_effects", lambda p: leg_effect_curves(sampled(ev), p, formats=formats))
         attempt("fig_predictors", lambda p: predictor_comparison(rde, p, formats=formats))
     else:
         for name in ("fig_leg_effects", "fig_predictors"):

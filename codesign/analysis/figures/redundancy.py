@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from codesign.analysis.figures._common import _TASK_COLORS, _score_caption, _task_rows, _tasks
+from codesign.analysis.conclusions import ETA_FIXED
 from codesign.analysis.models import leg_effects
 from codesign.analysis.predictors import predictor_table
 from codesign.analysis.stats import Binning, _binned, redundancy_tests
@@ -191,15 +192,20 @@ THIN_ROBOTS = 5
 THIN_HALF_WIDTH = 0.025
 
 
-def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, metric: str = "relative_distance_error",
-                      n_points: int = 41, formats: Sequence[str] | None = None) -> list[Path]:
+def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, metric: str = "tracking_error_mps",
+                      smooth: str = "poly3", n_points: int = 41, mark_eta: float | None = ETA_FIXED,
+                      formats: Sequence[str] | None = None) -> list[Path]:
     """Effect of more legs on ``metric`` against eta (:func:`~codesign.analysis.models.leg_effects`),
     one row per task, one column per model (OLS, rank), a line and 95% band per pair of leg counts.
 
-    Solid where both leg counts have at least :data:`THIN_ROBOTS` robots within
-    :data:`THIN_HALF_WIDTH` of that eta, dashed where one has fewer (thin data), dotted where the
-    eta lies outside the observed range of either leg count (extrapolated, no band). Each panel
-    says which side of zero means that the extra legs help."""
+    The defaults are the conclusion table's model (``codesign.analysis.conclusions``: tracking error
+    ~ cubic(eta) x C(n_legs), OLS with HC3 errors), so that the figure and the table's leg-count rows
+    can be read together; ``mark_eta`` (the table's eta point) is marked. Solid where both leg counts
+    have at least :data:`THIN_ROBOTS` robots within :data:`THIN_HALF_WIDTH` of that eta, dashed where
+    one has fewer (thin data), dotted where the eta lies outside the observed range of either leg
+    count (extrapolated, no band); the legend keys only the styles drawn. Each panel says which side
+    of zero means that the extra legs help. The bands count the bodies only; where every body played
+    the same held-out episodes the caption says so (the draw of episodes is left out of them)."""
     if "eta" not in evaluations.columns or evaluations.empty:
         raise UserError("leg_effect_curves: no evaluations with eta")
     eta = evaluations["eta"].to_numpy(dtype=np.float64, na_value=np.nan)
@@ -207,7 +213,7 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
     if eta.size == 0:
         raise UserError("leg_effect_curves: no finite eta")
     grid = np.linspace(eta.min(), eta.max(), int(n_points))
-    table = leg_effects(evaluations, metric, eta_at=grid)
+    table = leg_effects(evaluations, metric, eta_at=grid, smooth=smooth)
     table = table[table["eta"].notna()]
     if table.empty:
         raise UserError(f"leg_effect_curves: no task with two leg counts of enough robots for {metric!r}")
@@ -218,8 +224,9 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
     what = label(metric)
     bare = what[:-4] if what.endswith(" (–)") else what
     helps = "below 0" if METRIC_GOALS.get(metric, "min") == "min" else "above 0"
+    any_thin = any_ex = marked = False
     with style():
-        fig = new_figure(3.0 * len(models) + 0.4, 2.4 * len(tasks) + 0.7)
+        fig = new_figure(3.0 * len(models) + 0.4, 2.4 * len(tasks) + 0.9)
         for i, task in enumerate(tasks):
             rows = _task_rows(evaluations, task)
             rows = rows[np.isfinite(rows[metric].to_numpy(dtype=float, na_value=np.nan))]
@@ -234,6 +241,7 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
                     ex = t["extrapolated"].to_numpy(bool)
                     thin = ~ex & _thin(rows, x, (a, b))
                     ok = ~ex & ~thin
+                    any_thin, any_ex = any_thin or bool(thin.any()), any_ex or bool(ex.any())
                     ax.fill_between(x, t["lo"].to_numpy(float), t["hi"].to_numpy(float), where=~ex, color=color,
                                     alpha=0.2, lw=0)
                     # Each style's stretch keeps its neighbour's end point, so the curve has no gaps.
@@ -241,6 +249,9 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
                     ax.plot(x, np.where(_grow(thin), e, np.nan), "--", color=color, lw=1.0)
                     ax.plot(x, np.where(_grow(ex), e, np.nan), ":", color=color, lw=0.8)
                 ax.axhline(0.0, color="0.3", lw=0.6)
+                if mark_eta is not None and grid.min() <= mark_eta <= grid.max():
+                    ax.axvline(mark_eta, color="0.5", lw=0.6, ls=(0, (1, 2)))
+                    marked = True
                 ax.text(0.02, 0.03 if helps == "below 0" else 0.97, f"{helps}: more legs better",
                         transform=ax.transAxes, ha="left", va="bottom" if helps == "below 0" else "top",
                         fontsize=6, color="0.3")
@@ -253,11 +264,26 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
         handles, labels_ = fig.axes[0].get_legend_handles_labels()
         from matplotlib.lines import Line2D
 
-        handles += [Line2D([], [], color="0.3", ls="--", lw=1.0), Line2D([], [], color="0.3", ls=":", lw=0.8)]
-        labels_ += [f"thin: < {THIN_ROBOTS} robots of a leg count within ±{THIN_HALF_WIDTH:g} η",
-                    "extrapolated: outside a leg count's η range"]
+        # Keys only for what some panel draws: a key for a style never drawn reads as missing data.
+        if any_thin:
+            handles.append(Line2D([], [], color="0.3", ls="--", lw=1.0))
+            labels_.append(f"thin: < {THIN_ROBOTS} robots of a leg count within ±{THIN_HALF_WIDTH:g} η")
+        if any_ex:
+            handles.append(Line2D([], [], color="0.3", ls=":", lw=0.8))
+            labels_.append("extrapolated: outside a leg count's η range")
+        if marked:
+            handles.append(Line2D([], [], color="0.5", lw=0.6, ls=(0, (1, 2))))
+            labels_.append(f"η {mark_eta:g}: the conclusion table's point")
         fig.legend(handles, labels_, loc="outside lower center", ncol=min(len(labels_), 3))
-        fig.suptitle(_score_caption(evaluations, "fitted per leg count, difference of the curves"), fontsize=8)
+        fit = "cubic" if smooth == "poly3" else "natural cubic spline"
+        caption = f"{what.rsplit(' (', 1)[0]} ~ {fit}(η) × leg count, OLS per robot, difference of the fitted curves"
+        shared, episodes = _shared_draw(evaluations)
+        if shared and episodes is not None:
+            caption += (f"; bands count the robots only: every robot played the same {episodes} held-out "
+                        "episodes, whose draw they leave out (the conclusion table's 'episodes as a random draw' "
+                        "rows count it)")
+        fig.suptitle(textwrap.fill(_score_caption(evaluations, caption), width=max(40, int(fig.get_figwidth() * 16))),
+                     fontsize=7)
         return save(fig, path, formats)
 
 
