@@ -222,9 +222,10 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
     pair_colors = dict(zip(sorted({(int(a), int(b)) for a, b in zip(table["group_a"], table["group_b"])}),
                            _TASK_COLORS))
     what = label(metric)
-    bare = what[:-4] if what.endswith(" (–)") else what
+    bare = what.rsplit(" (", 1)[0]  # without its unit: a rank fraction has none
     helps = "below 0" if METRIC_GOALS.get(metric, "min") == "min" else "above 0"
     any_thin = any_ex = marked = False
+    mark_style = (0, (5, 2, 1, 2))  # dash-dot: the extrapolated stretches are dotted
     with style():
         fig = new_figure(3.0 * len(models) + 0.4, 2.4 * len(tasks) + 0.9)
         for i, task in enumerate(tasks):
@@ -250,7 +251,7 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
                     ax.plot(x, np.where(_grow(ex), e, np.nan), ":", color=color, lw=0.8)
                 ax.axhline(0.0, color="0.3", lw=0.6)
                 if mark_eta is not None and grid.min() <= mark_eta <= grid.max():
-                    ax.axvline(mark_eta, color="0.5", lw=0.6, ls=(0, (1, 2)))
+                    ax.axvline(mark_eta, color="0.5", lw=0.7, ls=mark_style)
                     marked = True
                 ax.text(0.02, 0.03 if helps == "below 0" else 0.97, f"{helps}: more legs better",
                         transform=ax.transAxes, ha="left", va="bottom" if helps == "below 0" else "top",
@@ -272,11 +273,11 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
             handles.append(Line2D([], [], color="0.3", ls=":", lw=0.8))
             labels_.append("extrapolated: outside a leg count's η range")
         if marked:
-            handles.append(Line2D([], [], color="0.5", lw=0.6, ls=(0, (1, 2))))
+            handles.append(Line2D([], [], color="0.5", lw=0.7, ls=mark_style))
             labels_.append(f"η {mark_eta:g}: the conclusion table's point")
         fig.legend(handles, labels_, loc="outside lower center", ncol=min(len(labels_), 3))
         fit = "cubic" if smooth == "poly3" else "natural cubic spline"
-        caption = f"{what.rsplit(' (', 1)[0]} ~ {fit}(η) × leg count, OLS per robot, difference of the fitted curves"
+        caption = f"{bare} ~ {fit}(η) × leg count, OLS per robot, difference of the fitted curves"
         shared, episodes = _shared_draw(evaluations)
         if shared and episodes is not None:
             caption += (f"; bands count the robots only: every robot played the same {episodes} held-out "
