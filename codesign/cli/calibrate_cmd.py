@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from codesign.config import parse_assignments
-from codesign.limits import check_count
+from codesign.errors import UserError
 from codesign.fileio import owned_folder
+from codesign.limits import check_count
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -22,20 +28,58 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=int, default=1, help="controller seeds per body: their spread is the noise floor "
                                                          "(default 1)")
     p.add_argument("--limit", type=int, default=None, help="at most this many new rows this run (resumable)")
+    p.add_argument("--figures-only", action="store_true", help="no simulation: redraw figures/calibration_NAME.png "
+                   "from the stored calibration_NAME_bodies.parquet")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
     p.set_defaults(func=run)
+
+
+def _same_settings(a: str, b: str) -> bool:
+    try:
+        return json.loads(a) == json.loads(b)
+    except (TypeError, ValueError):
+        return False
+
+
+def study_rows(root: Path, bodies: pd.DataFrame) -> pd.DataFrame:
+    """The study's own rows of the calibrated controller on the calibration's bodies, task, episodes,
+    eval seed and settings (``trial``, ``tracking_error_mps``); empty when the study has none (another
+    setting was calibrated, or the controller never re-scored the study)."""
+    import pandas as pd
+
+    from codesign.results.reader import ALL, load
+
+    _, ev = load(root, ALL, notes=lambda m: None)
+    keep = []
+    for _, b in bodies.iterrows():
+        r = ev[(ev.trial == b.trial) & (ev.task == b.task) & (ev.controller_type.astype(str) == str(b.controller))
+               & (ev.episodes == b.episodes) & (ev.eval_seed == b.eval_seed)]
+        r = r[[_same_settings(v, b.settings) for v in r.controller_settings]]
+        if len(r) == 1:
+            keep.append({"trial": int(b.trial), "tracking_error_mps": float(r.tracking_error_mps.iloc[0])})
+    return pd.DataFrame(keep, columns=["trial", "tracking_error_mps"])
 
 
 def run(args: argparse.Namespace) -> int:
 
     from codesign.analysis.audit_figures import calibration_figure
     from codesign.posthoc.calibration import calibrate, calibration_table
+    from codesign.results.reader import _read
     from codesign.results.store import write_table
 
     import pyarrow as pa
 
     name = args.name or args.controller
     root = Path(args.results)
+    if args.figures_only:
+        path = root / f"calibration_{name}_bodies.parquet"
+        if not path.is_file():
+            raise UserError(f"--figures-only: no {path.name} in {root}: run codesign calibrate first")
+        bodies = _read(path)
+        fig = calibration_figure(bodies, owned_folder(root / 'figures') / f'calibration_{name}.png', name,
+                                 study_rows(root, bodies))
+        print(f"wrote {fig}")
+        return 0
     from codesign.results.reader import load
 
     check_count("--seeds", args.seeds, "episodes")
@@ -48,7 +92,8 @@ def run(args: argparse.Namespace) -> int:
     table = calibration_table(bodies, evaluations[evaluations.controller == name])
     out = root / f"calibration_{name}.parquet"
     write_table(pa.Table.from_pandas(table, preserve_index=False), out)
-    fig = calibration_figure(bodies, owned_folder(root / "figures") / f"calibration_{name}.png", name)
+    fig = calibration_figure(bodies, owned_folder(root / "figures") / f"calibration_{name}.png", name,
+                             study_rows(root, bodies))
     if args.json:
         print(table.to_json(orient="records"))
     else:

@@ -268,7 +268,7 @@ def test_leg_effects_name_the_metric_say_which_way_is_better_and_mark_thin_data(
     df = pd.DataFrame({"task": "flat", "n_legs": np.r_[np.full(dense.size, 12), np.full(sparse.size, 20)],
                        "eta": np.r_[dense, sparse]})
     df["relative_distance_error"] = 1.0 - df["eta"] - 0.1 * (df["n_legs"] == 20) + rng.normal(0, 0.03, len(df))
-    figures.leg_effect_curves(df, tmp_path / "le.png")
+    figures.leg_effect_curves(df, tmp_path / "le.png", metric="relative_distance_error")
     (fig,) = captured
     ylabels = [ax.get_ylabel() for ax in fig.axes]
     assert all("_" not in y for y in ylabels), ylabels  # no raw column names
@@ -366,3 +366,85 @@ def test_predictor_bars_label_each_panel_within_its_height(captured, results_dir
     assert [ax.get_ylabel() for ax in fig.axes][:2] == ["|Spearman ρ|\nwith the metric (–)",
                                                        "cross-validated R²\nof a monotone fit (–)"]
     _labels_fit_their_panels(fig)
+
+
+def test_isotropy_against_legs_starts_its_y_axis_at_zero(captured, tmp_path):
+    """Fig. 3B's eta runs 0.58-0.97: an axis cut at the lowest value would exaggerate the plateau."""
+    table = pd.DataFrame({"n_legs": [6, 8, 10, 12, 14], "eta": [0.58, 0.80, 0.82, 0.85, 0.86]})
+    figures.isotropy_vs_legs(tmp_path / "b.png", table)
+    (fig,) = captured
+    assert fig.axes[0].get_ylim() == (0.0, 1.0)
+
+
+def test_metrics_against_legs_name_only_what_they_draw_and_leave_out_bars_on_few_episodes(captured, tmp_path):
+    """Fig. 4 of the symmetric study: one design per leg count. On 64 episodes each point has its
+    stored 95% interval and the caption says only that; on the planner's 4 the intervals would cover
+    the panels, so no bar is drawn and each panel's title gives their sizes."""
+    legs = np.arange(6, 20, 2)
+    base = pd.DataFrame({"task": "flat", "n_legs": legs, "tracking_error_mps": 0.8 - 0.04 * (legs - 6)})
+    wide = base.assign(tracking_error_mps_lo=base.tracking_error_mps - 0.4, tracking_error_mps_hi=base.tracking_error_mps + 0.4)
+    figures.metrics_vs_legs(wide.assign(episodes=64), tmp_path / "m64.png", metrics=["tracking_error_mps"])
+    figures.metrics_vs_legs(wide.assign(episodes=4), tmp_path / "m4.png", metrics=["tracking_error_mps"])
+    many, few = captured
+    for fig in (many, few):
+        assert "several" not in fig._suptitle.get_text() and "IQR" not in fig._suptitle.get_text()
+    assert "stored 95% interval" in many._suptitle.get_text() and many.axes[0].get_title() == ""
+    assert "no bar" in few._suptitle.get_text()
+    assert few.axes[0].get_title().replace("\n", " ") == "95% intervals not drawn; half-widths: median 0.4, largest 0.4"
+
+    def bar_heights(fig):
+        segs = [s for c in fig.axes[0].collections for s in c.get_segments()]
+        return [abs(s[1][1] - s[0][1]) for s in segs]
+
+    assert max(bar_heights(few), default=0.0) == 0.0 and min(bar_heights(many)) > 0.5
+    # Several designs at a leg count: median and IQR, and the caption says that instead.
+    figures.metrics_vs_legs(pd.concat([base, base.assign(tracking_error_mps=base.tracking_error_mps + 0.1)]),
+                            tmp_path / "m2.png", metrics=["tracking_error_mps"])
+    assert captured[2]._suptitle.get_text().startswith("several designs per point: their median and IQR")
+
+
+def test_redundancy_boxplots_draw_no_tests_on_a_few_shared_episodes_and_say_why(captured, tmp_path):
+    """The planner's Fig. S3: every body played the same 4 episodes, so its bodies are not independent
+    samples: no brackets, no grey bins, and the caption says why. On 32 shared episodes the brackets
+    stay and the caption says that the bodies share them; on episodes of every body's own it says
+    nothing of the kind."""
+    rng = np.random.default_rng(0)
+    df = pd.DataFrame({"task": "flat", "n_legs": np.repeat([12, 20], 40), "eta": rng.uniform(0.5, 0.8, 80),
+                       "relative_distance_error": np.r_[rng.normal(0.7, 0.05, 40), rng.normal(0.3, 0.05, 40)],
+                       "eval_seed": 7})
+    figures.redundancy_boxplots(df.assign(episodes=4), tmp_path / "p.png", bins=2)
+    figures.redundancy_boxplots(df.assign(episodes=32), tmp_path / "c.png", bins=2)
+    figures.redundancy_boxplots(df.assign(episodes=4, eval_draw="per_body"), tmp_path / "b.png", bins=2)
+    planner, cmaes, own = captured
+    caption = planner._suptitle.get_text().replace("\n", " ")
+    assert "No tests drawn: every body played the same 4 held-out episodes" in caption and "Brackets" not in caption
+    assert not [t for t in planner.axes[0].texts if "*" in t.get_text()]
+    assert "Brackets" in cmaes._suptitle.get_text() and [t for t in cmaes.axes[0].texts if "*" in t.get_text()]
+    assert "share their 32 held-out episodes" in cmaes._suptitle.get_text().replace("\n", " ")
+    assert "share" not in own._suptitle.get_text() and "Brackets" in own._suptitle.get_text()
+
+
+def test_leg_effects_read_like_the_conclusion_table_and_key_only_what_they_draw(captured, tmp_path):
+    """By default the figure fits the conclusion table's model (tracking error, cubic in eta, OLS/HC3)
+    and marks its eta point; with every eta well covered no thin or extrapolated stretch is drawn and
+    the legend has no key for them; on a shared draw the caption says the bands count bodies only."""
+    from codesign.analysis.conclusions import ETA_FIXED
+    from codesign.analysis.models import leg_effects
+
+    rng = np.random.default_rng(3)
+    n = 150
+    df = pd.DataFrame({"task": "flat", "n_legs": np.repeat([12, 20], n), "eta": np.tile(np.linspace(0.4, 0.9, n), 2),
+                       "episodes": 4, "eval_seed": 5})
+    df["tracking_error_mps"] = 0.9 - 0.6 * df["eta"] - 0.05 * (df["n_legs"] == 20) + rng.normal(0, 0.02, len(df))
+    figures.leg_effect_curves(df, tmp_path / "le.png")
+    (fig,) = captured
+    keys = _legend_texts(fig)
+    assert not any(k.startswith("thin") or k.startswith("extrapolated") for k in keys), keys
+    assert f"η {ETA_FIXED:g}: the conclusion table's point" in keys
+    caption = fig._suptitle.get_text().replace("\n", " ")
+    assert caption.startswith("tracking error ~ cubic(η)") and "bands count the robots only" in caption
+    # The drawn OLS curve is the conclusion table's estimate at its eta.
+    line = next(ln for ln in fig.axes[0].lines if ln.get_label() == "20 vs 12 legs")
+    x, y = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+    want = leg_effects(df, "tracking_error_mps", eta_at=(ETA_FIXED,), smooth="poly3", pairs=[(12, 20)], rank=False)
+    assert abs(np.interp(ETA_FIXED, x, y) - float(want.effect.iloc[0])) < 2e-3

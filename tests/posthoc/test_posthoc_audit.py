@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -242,7 +243,27 @@ def test_summary_asks_whether_the_eta_trend_is_the_bodies_or_the_controllers(tmp
     assert row["eta_spearman_study_tracking_error_mps"] == -1.0 and row["eta_spearman_mpc_tracking_error_mps"] == -1.0
     assert abs(row["eta_slope_mpc_tracking_error_mps"] - (-0.8)) < 1e-9
     assert np.isnan(row["eta_spearman_long_tracking_error_mps"])  # constant: no rank correlation
+    assert row["spearman_same_episodes_mpc_tracking_error_mps"] == 1.0
     assert eta_figure(rows, tmp_path / "eta.png").stat().st_size > 1000
+
+
+def test_the_mpc_is_ranked_against_the_study_on_its_own_episodes_too():
+    """The MPC plays the first few episodes: spearman_mpc_* ranks the study's all-episode score against
+    it, spearman_same_episodes_mpc_* the study's policy on those same episodes (studypol_*), which the
+    median gap uses too."""
+    import numpy as np
+    import pandas as pd
+
+    eta = np.linspace(0.3, 0.9, 4)
+    rows = pd.DataFrame({"trial": range(4), "task": "flat", "n_legs": 12, "eta": eta,
+                         "study_tracking_error_mps": [0.8, 0.7, 0.6, 0.5],
+                         "studypol_tracking_error_mps": [0.5, 0.6, 0.7, 0.8],
+                         "mpc_tracking_error_mps": [0.4, 0.5, 0.6, 0.7]})
+    row = summarize_audit(rows).iloc[0]
+    assert row["spearman_mpc_tracking_error_mps"] == -1.0
+    assert row["spearman_same_episodes_mpc_tracking_error_mps"] == 1.0
+    assert abs(row["median_gap_mpc_tracking_error_mps"] - 0.1) < 1e-12
+    assert "spearman_same_episodes_long_tracking_error_mps" not in row
 
 
 def test_audit_figures_say_how_many_episodes_and_join_no_bodies(tmp_path, monkeypatch):
@@ -265,14 +286,48 @@ def test_audit_figures_say_how_many_episodes_and_join_no_bodies(tmp_path, monkey
     audit_figures.eta_figure(rows, tmp_path / "e.png")
     panels, eta_fig = drawn
     long_ax, mpc_ax = panels.axes
+    # One x for every panel: the study's controller on all its episodes; the MPC's y on its own 4.
     assert long_ax.get_xlabel().endswith("on 32 episodes") and long_ax.get_ylabel().endswith("32 episodes")
-    assert mpc_ax.get_xlabel().endswith("on 4 episodes (the MPC's)") and mpc_ax.get_ylabel().endswith("4 episodes")
-    assert mpc_ax.get_title() == "MPC (16 plans, 0.6 s) reference"
+    assert mpc_ax.get_xlabel() == long_ax.get_xlabel() and mpc_ax.get_ylabel().endswith("4 episodes")
+    assert mpc_ax.get_title() == "MPC reference (16 plans, 0.6 s)"
+    # ... and the study's controller on those same 4 episodes, a cross above or below each MPC dot.
+    crosses = [c for c in mpc_ax.collections if c.get_offsets().shape[0] and c.get_paths()
+               and len(c.get_paths()[0].vertices) == 4]
+    assert sorted(np.concatenate([c.get_offsets()[:, 1] for c in crosses]).round(6)) == sorted(
+        rows.studypol_tracking_error_mps.round(6))
+    assert any("study's controller on the MPC's 4 episodes" in t.get_text() for t in panels.legends[0].get_texts())
     assert all(ax.get_legend() is None for ax in panels.axes) and len(panels.legends) == 1
     assert [t.get_text() for t in panels.legends[0].get_texts()][:3] == ["12 legs", "20 legs", "32 legs"]
     names = [t.get_text() for t in eta_fig.legends[0].get_texts()]
     assert "study's controller, 32 episodes" in names and "MPC (16 plans, 0.6 s), 4 episodes" in names
     assert all(line.get_linestyle() == "None" for line in eta_fig.axes[0].lines)  # bodies are not joined
+
+
+def test_an_audit_made_with_another_planner_than_todays_says_so(tmp_path, monkeypatch):
+    """A kept audit whose MPC columns came from an earlier planner (the powered study's part 1: 16
+    plans over 0.6 s) names it and today's planner-full in the panel title and the eta legend."""
+    import numpy as np
+    import pandas as pd
+
+    import codesign.analysis.audit_figures as audit_figures
+
+    drawn = []
+    real = audit_figures._save
+    monkeypatch.setattr(audit_figures, "_save", lambda fig, path, **kw: (drawn.append(fig), real(fig, path, **kw))[1])
+    eta = np.linspace(0.3, 0.9, 4)
+    rows = pd.DataFrame({"trial": range(4), "task": "flat", "n_legs": 12, "eta": eta, "eval_episodes": 32,
+                         "config": "size=4,seed=0,factor=10,mpc=4x16@0.6,legs=all",
+                         "study_tracking_error_mps": 0.9 - 0.8 * eta, "mpc_tracking_error_mps": 0.7 - 0.8 * eta,
+                         "studypol_tracking_error_mps": 0.9 - 0.8 * eta})
+    audit_figures.write_audit_figures(rows, tmp_path, planner=(64, 1.2))
+    panels, eta_fig = drawn
+    title = panels.axes[0].get_title().replace("\n", " ")
+    assert title.startswith("MPC reference (16 plans, 0.6 s): the planner of the audit's time")
+    assert "not this version's planner-full (64 plans, 1.2 s)" in title
+    assert any("planner-full (64 plans, 1.2 s)" in t.get_text() for t in eta_fig.legends[0].get_texts())
+    drawn.clear()
+    audit_figures.write_audit_figures(rows, tmp_path, planner=(16, 0.6))
+    assert drawn[0].axes[0].get_title() == "MPC reference (16 plans, 0.6 s)"
 
 
 def test_an_audit_refuses_a_folder_another_process_writes(tiny_study):
@@ -284,3 +339,50 @@ def test_an_audit_refuses_a_folder_another_process_writes(tiny_study):
             run_audit(tiny_study, AuditConfig(size=1))
     after = (tiny_study / AUDIT_FILE).read_bytes() if (tiny_study / AUDIT_FILE).exists() else None
     assert after == before
+
+
+def test_the_calibration_figure_tells_its_own_run_from_the_studys_rows(tmp_path, monkeypatch):
+    """The calibration re-runs the controller: its dots are that run; the study's own rows of the same
+    settings and episodes are another run, drawn as crosses and named so; without them the title says
+    none are drawn."""
+    import numpy as np
+    import pandas as pd
+
+    import matplotlib.figure
+
+    import codesign.analysis.audit_figures as audit_figures
+
+    drawn = []
+    real = matplotlib.figure.Figure.savefig
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", lambda fig, *a, **k: (drawn.append(fig), real(fig, *a, **k))[1])
+    eta = np.linspace(0.3, 0.9, 4)
+    bodies = pd.DataFrame({"trial": range(4), "task": "flat", "n_legs": [12, 12, 20, 20], "eta": eta, "episodes": 4,
+                           "controller": "planner", "tracking_error_mps": 0.8 - 0.5 * eta,
+                           "full_tracking_error_mps": 0.6 - 0.5 * eta, "prior_tracking_error_mps": 0.85 - 0.5 * eta})
+    study = pd.DataFrame({"trial": [0, 1, 3], "tracking_error_mps": [0.7, 0.6, 0.3]})
+    audit_figures.calibration_figure(bodies, tmp_path / "c.png", "planner", study)
+    fig = drawn[-1]
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "planner, the study's rows (another run)" in labels and "planner (nominal model), calibration run" in labels
+    crosses = [line for ax in fig.axes for line in ax.lines if line.get_marker() == "x"]
+    assert sorted(np.concatenate([line.get_ydata() for line in crosses])) == [0.3, 0.6, 0.7]
+    assert "crosses: the study's rows" in fig._suptitle.get_text()
+    audit_figures.calibration_figure(bodies, tmp_path / "c.png", "planner-rounds1", None)
+    fig = drawn[-1]
+    assert "the study has no planner rows of these settings" in fig._suptitle.get_text()
+    assert not [line for ax in fig.axes for line in ax.lines if line.get_marker() == "x"]
+
+
+@pytest.mark.skipif(not (Path(__file__).parents[2] / "results" / "redundancy-small-v2"
+                         / "calibration_planner_bodies.parquet").is_file(), reason="no v2 calibration")
+def test_the_v2_calibration_finds_the_studys_planner_rows_of_its_settings_only():
+    """The study's planner rows match the calibration's settings and episodes on all 24 panel bodies;
+    the one-round calibration's settings match none of them."""
+    import pandas as pd
+
+    from codesign.cli.calibrate_cmd import study_rows
+
+    root = Path(__file__).parents[2] / "results" / "redundancy-small-v2"
+    rows = study_rows(root, pd.read_parquet(root / "calibration_planner_bodies.parquet"))
+    assert len(rows) == 24
+    assert study_rows(root, pd.read_parquet(root / "calibration_planner-rounds1_bodies.parquet")).empty

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from codesign.analysis.figures._common import _TASK_COLORS, _score_caption, _task_rows, _tasks
+from codesign.analysis.conclusions import ETA_FIXED
 from codesign.analysis.models import leg_effects
 from codesign.analysis.predictors import predictor_table
 from codesign.analysis.stats import Binning, _binned, redundancy_tests
@@ -68,6 +69,27 @@ def _brackets(ax, tests, pos_of, top, all_groups, span) -> bool:
     return drawn
 
 
+#: Fewest held-out episodes per score for which Fig. S3 draws its between-leg-count tests when every
+#: body plays the same episodes. The test takes the bodies as independent samples; on a shared draw
+#: they are not (each episode's command, physics and failed legs move every body's score alike), and
+#: on the planner's 4 episodes that common part is large: counting it widens the planner's leg-count
+#: intervals up to 8-fold (REPRODUCTION, "episodes as a random draw").
+MIN_TEST_EPISODES = 8
+
+
+def _shared_draw(evaluations: pd.DataFrame) -> tuple[bool, int | None]:
+    """(whether every body of a task played the same held-out episodes, fewest episodes per score)."""
+    draws = evaluations["eval_draw"].fillna("shared") if "eval_draw" in evaluations else pd.Series("shared",
+                                                                                                   evaluations.index)
+    shared = bool((draws.astype(str) == "shared").all())
+    if shared and "eval_seed" in evaluations:
+        seeds = (evaluations.groupby("task")["eval_seed"].nunique() if "task" in evaluations
+                 else pd.Series([evaluations["eval_seed"].nunique()]))
+        shared = bool((seeds <= 1).all())
+    episodes = evaluations["episodes"].dropna() if "episodes" in evaluations else pd.Series(dtype=float)
+    return shared, (int(episodes.min()) if len(episodes) else None)
+
+
 def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, metric: str = "relative_distance_error",
                         bins: int = 10, range: tuple[float, float] | None = None, binning: Binning | None = None,
                         formats: Sequence[str] | None = None) -> list[Path]:
@@ -79,7 +101,10 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
     its stars; unmarked pairs were not significant or had too few samples. Grey bins are cells in
     which no pair can reach p_adj < 0.05 at its counts (the caption mentions them only when one is
     drawn). Bin labels give the edges with as many decimals as they need (0.505, not 0.51).
-    ``binning`` (e.g. the study's quota bins) replaces ``bins`` and ``range``.
+    ``binning`` (e.g. the study's quota bins) replaces ``bins`` and ``range``. Where every body played
+    the same held-out episodes (``eval_draw`` shared, one ``eval_seed`` per task) the test's
+    independence does not hold: on fewer than :data:`MIN_TEST_EPISODES` episodes per score no brackets
+    are drawn, on more the caption says that the bodies share their episodes; either way it says why.
     """
     panels = []
     for task in _tasks(evaluations):
@@ -94,6 +119,8 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
 
     n_bins = binning.bins if binning is not None else bins
     grey_drawn = brackets_drawn = False
+    shared, episodes = _shared_draw(evaluations)
+    no_tests = shared and episodes is not None and episodes < MIN_TEST_EPISODES
     with style():
         fig = new_figure(max(6.0, 0.75 * n_bins + 0.25 * n_bins * max(len(all_groups) - 3, 0) + 1.0),
                          2.6 * len(panels) + 0.4)
@@ -103,7 +130,7 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
                                                binning)
             tests = redundancy_tests(sub, metric, bins=bins, range=range, binning=binning)
             for b, rows in tests.groupby("bin"):
-                if not rows["attainable"].any():
+                if not no_tests and not rows["attainable"].any():
                     ax.axvspan(b - 0.5, b + 0.5, color="0.92", zorder=0, lw=0)
                     grey_drawn = True
             width = 0.8 / max(len(all_groups), 1)
@@ -111,7 +138,8 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
             span = float(np.ptp(finite_y)) if finite_y.size else 1.0
             span = span if span > 0 else 1.0
             pos_of, top = _boxes(ax, edges, idx, y, g, all_groups, colors, width)
-            brackets_drawn = _brackets(ax, tests, pos_of, top, all_groups, span) or brackets_drawn
+            if not no_tests:
+                brackets_drawn = _brackets(ax, tests, pos_of, top, all_groups, span) or brackets_drawn
             centres = np.arange(edges.size - 1)
             text = edge_labels(edges)
             ax.set_xticks(centres, [f"{text[b]}–{text[b + 1]}" for b in centres], rotation=30, ha="right")
@@ -124,9 +152,18 @@ def redundancy_boxplots(evaluations: pd.DataFrame, path: str | os.PathLike, *, m
                 ax.set_title(str(task))
         # No-break spaces keep each star with its p when the caption wraps.
         test = "Bonferroni-adjusted Mann–Whitney U between leg counts"
-        caption = "Numbers: robots per box. " + (
-            f"Brackets: {test} (*\u00a0p<0.05, **\u00a0p<0.01, ***\u00a0p<0.001)." if brackets_drawn
-            else f"No pair differs at p<0.05 ({test}).")
+        if no_tests:
+            caption = ("Numbers: robots per box. No tests drawn: every body played the same "
+                       f"{episodes} held-out episodes, so the bodies of a bin are not independent samples and "
+                       f"a {test} would overstate the evidence (the conclusion table's 'episodes as a random "
+                       "draw' rows count the draw).")
+        else:
+            caption = "Numbers: robots per box. " + (
+                f"Brackets: {test} (*\u00a0p<0.05, **\u00a0p<0.01, ***\u00a0p<0.001)." if brackets_drawn
+                else f"No pair differs at p<0.05 ({test}).")
+            if shared and episodes is not None:
+                caption += (f" The bodies share their {episodes} held-out episodes (one draw per study), which "
+                            "the test takes as independent.")
         if grey_drawn:
             caption += " Grey: no pair can reach p<0.05 at its counts."
         caption = _score_caption(evaluations, caption.rstrip(".")) + "."
@@ -155,15 +192,20 @@ THIN_ROBOTS = 5
 THIN_HALF_WIDTH = 0.025
 
 
-def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, metric: str = "relative_distance_error",
-                      n_points: int = 41, formats: Sequence[str] | None = None) -> list[Path]:
+def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, metric: str = "tracking_error_mps",
+                      smooth: str = "poly3", n_points: int = 41, mark_eta: float | None = ETA_FIXED,
+                      formats: Sequence[str] | None = None) -> list[Path]:
     """Effect of more legs on ``metric`` against eta (:func:`~codesign.analysis.models.leg_effects`),
     one row per task, one column per model (OLS, rank), a line and 95% band per pair of leg counts.
 
-    Solid where both leg counts have at least :data:`THIN_ROBOTS` robots within
-    :data:`THIN_HALF_WIDTH` of that eta, dashed where one has fewer (thin data), dotted where the
-    eta lies outside the observed range of either leg count (extrapolated, no band). Each panel
-    says which side of zero means that the extra legs help."""
+    The defaults are the conclusion table's model (``codesign.analysis.conclusions``: tracking error
+    ~ cubic(eta) x C(n_legs), OLS with HC3 errors), so that the figure and the table's leg-count rows
+    can be read together; ``mark_eta`` (the table's eta point) is marked. Solid where both leg counts
+    have at least :data:`THIN_ROBOTS` robots within :data:`THIN_HALF_WIDTH` of that eta, dashed where
+    one has fewer (thin data), dotted where the eta lies outside the observed range of either leg
+    count (extrapolated, no band); the legend keys only the styles drawn. Each panel says which side
+    of zero means that the extra legs help. The bands count the bodies only; where every body played
+    the same held-out episodes the caption says so (the draw of episodes is left out of them)."""
     if "eta" not in evaluations.columns or evaluations.empty:
         raise UserError("leg_effect_curves: no evaluations with eta")
     eta = evaluations["eta"].to_numpy(dtype=np.float64, na_value=np.nan)
@@ -171,7 +213,7 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
     if eta.size == 0:
         raise UserError("leg_effect_curves: no finite eta")
     grid = np.linspace(eta.min(), eta.max(), int(n_points))
-    table = leg_effects(evaluations, metric, eta_at=grid)
+    table = leg_effects(evaluations, metric, eta_at=grid, smooth=smooth)
     table = table[table["eta"].notna()]
     if table.empty:
         raise UserError(f"leg_effect_curves: no task with two leg counts of enough robots for {metric!r}")
@@ -180,10 +222,12 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
     pair_colors = dict(zip(sorted({(int(a), int(b)) for a, b in zip(table["group_a"], table["group_b"])}),
                            _TASK_COLORS))
     what = label(metric)
-    bare = what[:-4] if what.endswith(" (–)") else what
+    bare = what.rsplit(" (", 1)[0]  # without its unit: a rank fraction has none
     helps = "below 0" if METRIC_GOALS.get(metric, "min") == "min" else "above 0"
+    any_thin = any_ex = marked = False
+    mark_style = (0, (5, 2, 1, 2))  # dash-dot: the extrapolated stretches are dotted
     with style():
-        fig = new_figure(3.0 * len(models) + 0.4, 2.4 * len(tasks) + 0.7)
+        fig = new_figure(3.0 * len(models) + 0.4, 2.4 * len(tasks) + 0.9)
         for i, task in enumerate(tasks):
             rows = _task_rows(evaluations, task)
             rows = rows[np.isfinite(rows[metric].to_numpy(dtype=float, na_value=np.nan))]
@@ -198,6 +242,7 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
                     ex = t["extrapolated"].to_numpy(bool)
                     thin = ~ex & _thin(rows, x, (a, b))
                     ok = ~ex & ~thin
+                    any_thin, any_ex = any_thin or bool(thin.any()), any_ex or bool(ex.any())
                     ax.fill_between(x, t["lo"].to_numpy(float), t["hi"].to_numpy(float), where=~ex, color=color,
                                     alpha=0.2, lw=0)
                     # Each style's stretch keeps its neighbour's end point, so the curve has no gaps.
@@ -205,6 +250,9 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
                     ax.plot(x, np.where(_grow(thin), e, np.nan), "--", color=color, lw=1.0)
                     ax.plot(x, np.where(_grow(ex), e, np.nan), ":", color=color, lw=0.8)
                 ax.axhline(0.0, color="0.3", lw=0.6)
+                if mark_eta is not None and grid.min() <= mark_eta <= grid.max():
+                    ax.axvline(mark_eta, color="0.5", lw=0.7, ls=mark_style)
+                    marked = True
                 ax.text(0.02, 0.03 if helps == "below 0" else 0.97, f"{helps}: more legs better",
                         transform=ax.transAxes, ha="left", va="bottom" if helps == "below 0" else "top",
                         fontsize=6, color="0.3")
@@ -217,11 +265,26 @@ def leg_effect_curves(evaluations: pd.DataFrame, path: str | os.PathLike, *, met
         handles, labels_ = fig.axes[0].get_legend_handles_labels()
         from matplotlib.lines import Line2D
 
-        handles += [Line2D([], [], color="0.3", ls="--", lw=1.0), Line2D([], [], color="0.3", ls=":", lw=0.8)]
-        labels_ += [f"thin: < {THIN_ROBOTS} robots of a leg count within ±{THIN_HALF_WIDTH:g} η",
-                    "extrapolated: outside a leg count's η range"]
+        # Keys only for what some panel draws: a key for a style never drawn reads as missing data.
+        if any_thin:
+            handles.append(Line2D([], [], color="0.3", ls="--", lw=1.0))
+            labels_.append(f"thin: < {THIN_ROBOTS} robots of a leg count within ±{THIN_HALF_WIDTH:g} η")
+        if any_ex:
+            handles.append(Line2D([], [], color="0.3", ls=":", lw=0.8))
+            labels_.append("extrapolated: outside a leg count's η range")
+        if marked:
+            handles.append(Line2D([], [], color="0.5", lw=0.7, ls=mark_style))
+            labels_.append(f"η {mark_eta:g}: the conclusion table's point")
         fig.legend(handles, labels_, loc="outside lower center", ncol=min(len(labels_), 3))
-        fig.suptitle(_score_caption(evaluations, "fitted per leg count, difference of the curves"), fontsize=8)
+        fit = "cubic" if smooth == "poly3" else "natural cubic spline"
+        caption = f"{bare} ~ {fit}(η) × leg count, OLS per robot, difference of the fitted curves"
+        shared, episodes = _shared_draw(evaluations)
+        if shared and episodes is not None:
+            caption += (f"; bands count the robots only: every robot played the same {episodes} held-out "
+                        "episodes, whose draw they leave out (the conclusion table's 'episodes as a random draw' "
+                        "rows count it)")
+        fig.suptitle(textwrap.fill(_score_caption(evaluations, caption), width=max(40, int(fig.get_figwidth() * 16))),
+                     fontsize=7)
         return save(fig, path, formats)
 
 
