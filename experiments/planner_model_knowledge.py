@@ -45,8 +45,9 @@ def run(trial: int, variant: str) -> None:
     task = default_config("flat")
     arch = SharedLegPolicy(())
     policies = {"prior": (arch, load_prior(arch, "proprio"), "proprio"), "rule": (arch, rule_params(), "proprio")}
-    # One annealing round, the default when this was run (experiments/output/planner_model_knowledge.log).
-    settings = PlannerSettings(**{"rounds": 1, **VARIANTS[variant]})
+    # One annealing round and no estimation, the defaults when this was run
+    # (experiments/output/planner_model_knowledge.log).
+    settings = PlannerSettings(**{"rounds": 1, "estimate": (), **VARIANTS[variant]})
     runner = EpisodeRunner(morph, backend="loop", nthread=1)
     batch = sample_episodes(task, morph.n_legs, 99, range(4), "val")
     c0 = time.process_time()

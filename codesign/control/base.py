@@ -133,7 +133,7 @@ class Controller(ABC):
     learned: ClassVar[bool] = False
     description: ClassVar[str] = ""
     #: Settings added after rows recorded their settings, each with the value those rows ran with
-    #: (:meth:`settings_from` fills it in where a record lacks it, whatever the default is now).
+    #: (:meth:`recorded_settings_from` fills it in where a record lacks it, whatever the default is now).
     LATER_SETTINGS: ClassVar[dict[str, Any]] = {}
 
     def __init__(self, settings: Any = None, **overrides: Any) -> None:
@@ -155,11 +155,8 @@ class Controller(ABC):
 
     @classmethod
     def settings_from(cls, data: dict[str, Any]) -> Any:
-        """Settings from plain data (unknown keys refused with a close match); a key of
-        :attr:`LATER_SETTINGS` that ``data`` lacks takes the value that reproduces what was recorded
-        before the key existed, other unset keys the defaults."""
+        """Settings from plain data (unknown keys refused with a close match; unset keys: the defaults)."""
         names = [f.name for f in dataclasses.fields(cls.Settings)]
-        data = {**cls.LATER_SETTINGS, **data}
         for key in data:
             if key not in names:
                 raise UserError(f"controller {cls.name!r}: unknown setting {key!r}{did_you_mean(str(key), names)}; "
@@ -167,6 +164,13 @@ class Controller(ABC):
         hints = {f.name: f.type for f in dataclasses.fields(cls.Settings)}
         fixed = {k: tuple(v) if isinstance(v, list) and "tuple" in str(hints[k]) else v for k, v in data.items()}
         return dataclasses.replace(cls.default_config(), **fixed)  # unset keys: this controller's defaults
+
+    @classmethod
+    def recorded_settings_from(cls, data: dict[str, Any]) -> Any:
+        """The settings a row or an artefact recorded: as :meth:`settings_from`, except that a key of
+        :attr:`LATER_SETTINGS` the record lacks takes the value it ran with before the key existed
+        (not today's default)."""
+        return cls.settings_from({**cls.LATER_SETTINGS, **data})
 
     @staticmethod
     def settings_dict(settings: Any) -> dict[str, Any]:
@@ -286,5 +290,5 @@ def read_settings(path: str | Path, controller: type[Controller]) -> tuple[Any, 
     if not isinstance(data, dict) or data.get("controller") != controller.name:
         got = data.get("controller") if isinstance(data, dict) else type(data).__name__
         raise UserError(f"{path}: an artefact of controller {controller.name!r}, got {got!r}")
-    return controller.settings_from(data.get("settings") or {}), data
+    return controller.recorded_settings_from(data.get("settings") or {}), data
 

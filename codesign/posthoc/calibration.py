@@ -129,7 +129,7 @@ def _calibrate(results_dir: Path, controller: str, name: str | None, settings: d
     out_path = root / f"calibration_{name}_bodies.parquet"
     done = pd.read_parquet(out_path) if out_path.is_file() else pd.DataFrame()
     now = json.dumps(ctrl.settings_dict(ctrl.settings), sort_keys=True)
-    if len(done) and {json.dumps(ctrl.settings_dict(ctrl.settings_from(json.loads(t))), sort_keys=True)
+    if len(done) and {json.dumps(ctrl.settings_dict(ctrl.recorded_settings_from(json.loads(t))), sort_keys=True)
                       for t in done.settings} != {now}:
         raise UserError(f"{out_path}: made with other {controller} settings; move it away or give another --name")
     rows = done.to_dict("records") if len(done) else []

@@ -284,7 +284,7 @@ def _normal(controller: str, text: str) -> str:
     from codesign.control.registry import get_controller
 
     cls = get_controller(controller)
-    return json.dumps(cls.settings_dict(cls.settings_from(json.loads(text))), sort_keys=True)
+    return json.dumps(cls.settings_dict(cls.recorded_settings_from(json.loads(text))), sort_keys=True)
 
 
 def _num(value: Any) -> float | None:

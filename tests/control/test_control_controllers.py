@@ -30,7 +30,8 @@ SMALL = {
                         "val_every": 1, "max_wall_s": None}),
     "planner": ("planner", {"samples": 4, "horizon_s": 0.2, "replan_every": 3, "episodes": 2}),
     "planner-ensemble": ("planner", {"samples": 4, "horizon_s": 0.2, "replan_every": 3, "episodes": 2, "ensemble": 3,
-                                     "timestep_s": None}),
+                                     "timestep_s": None, "estimate": []}),
+    "planner-nominal": ("planner", {"samples": 4, "horizon_s": 0.2, "replan_every": 3, "episodes": 2, "estimate": []}),
     "planner-full": ("planner-full", {"samples": 4, "horizon_s": 0.2, "episodes": 2}),
 }
 

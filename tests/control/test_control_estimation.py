@@ -69,6 +69,8 @@ def test_the_planner_senses_by_default_and_rows_recorded_before_read_as_the_nomi
 
     planner = get_controller("planner")
     assert make_controller("planner").settings.estimate == ("legs", "friction")
-    assert planner.settings_from({}).estimate == ()  # a record without the key: the planner it was then
-    assert planner.settings_from({"estimate": ["legs"]}).estimate == ("legs",)
+    assert make_controller("planner", {}).settings.estimate == ("legs", "friction")  # a user's empty settings
+    assert planner.settings_from({}).estimate == ("legs", "friction")
+    assert planner.recorded_settings_from({}).estimate == ()  # a record without the key: the planner it was then
+    assert planner.recorded_settings_from({"estimate": ["legs"]}).estimate == ("legs",)
     assert make_controller("planner-full").settings.estimate == ()  # the yardstick knows the episode
