@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 import codesign.control.controllers  # noqa: F401 (registers the built-in controllers)
+import codesign.control.student  # noqa: F401 (registers the student, after the built-ins above)
 from codesign.control.base import CONTROLLERS, Controller, register_controller
 
 __all__ = ["CONTROLLERS", "register_controller", "controller_types", "get_controller", "make_controller",
