@@ -60,9 +60,9 @@ BODY_SEED = 3434
 #: Training bodies per search space (24 in all; the redundancy space is the panel's).
 SPACES = (("redundancy.yaml", 12), ("codesign.yaml", 8), ("quick.yaml", 2), ("symmetric.yaml", 2))
 ROUNDS, EPISODES = 3, 8
-#: Sized so that the labels fit about 60 min on 2 shared cores at the 0.5-1.4 core-s per label
+#: Sized so that the labels fit about 60 min on 2 shared cores (about 1 core free) at the 0.5-1.4 core-s per label
 #: measured before the run (12-32 legs, on this shared machine).
-DURATION_S, LABEL_EVERY, REPEAT_EVERY = 2.4, 5, 20
+DURATION_S, LABEL_EVERY, REPEAT_EVERY = 2.4, 8, 20
 EPOCHS = 30
 REPLAN_CHOICES = (1, 2, 4)
 VAL_EPISODES = 8

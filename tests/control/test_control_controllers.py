@@ -14,6 +14,7 @@ import pytest
 from codesign.control.base import Agent, Controller, ControllerSettings, Learned, evaluate_agent, register_controller
 from codesign.control.registry import CONTROLLERS, controller_types, get_controller, make_controller
 from codesign.control.controllers import PolicyAgent
+from codesign.control.student import StudentAgent
 from codesign.errors import UserError
 from codesign.morphology import parse
 from codesign.plugins import load_plugins
@@ -32,11 +33,17 @@ SMALL = {
     "planner-ensemble": ("planner", {"samples": 4, "horizon_s": 0.2, "replan_every": 3, "episodes": 2, "ensemble": 3,
                                      "timestep_s": None}),
     "planner-full": ("planner-full", {"samples": 4, "horizon_s": 0.2, "episodes": 2}),
+    # A seeded untrained network: the packaged student ships only once a pilot passes its gate.
+    "student": ("student", {"weights": "random", "replan_every": 2}),
 }
+#: Controllers that run on a library of an extra (pip install codesign[learn]): skipped without it.
+NEEDS = {"student": "torch"}
 
 
 def small(name: str) -> Controller:
     kind, settings = SMALL.get(name, (name, {}))
+    if kind in NEEDS:
+        pytest.importorskip(NEEDS[kind])
     return make_controller(kind, settings)
 
 
@@ -89,7 +96,7 @@ def test_the_budget_is_counted_and_reported(name):
 def test_the_artefact_reloads_to_identical_actions(name, tmp_path):
     controller = small(name)
     agent = controller.learn(MORPH, TASK, seed=3).agent
-    path = agent.save(tmp_path / ("agent.npz" if isinstance(agent, PolicyAgent) else "agent.json"))
+    path = agent.save(tmp_path / ("agent.npz" if isinstance(agent, (PolicyAgent, StudentAgent)) else "agent.json"))
     again = controller.load(path)
     a = evaluate_agent(agent, MORPH, TASK, episodes=2, seed=7)
     b = evaluate_agent(again, MORPH, TASK, episodes=2, seed=7)
