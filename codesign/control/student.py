@@ -27,6 +27,7 @@ where it is used. Training (expert iteration against the planner) is :mod:`codes
 
 from __future__ import annotations
 
+import io
 import json
 from dataclasses import asdict, dataclass
 from importlib import resources
@@ -149,8 +150,6 @@ def random_weights(arch: StudentArch, seed: int) -> dict[str, np.ndarray]:
 def save_weights(path: str | Path, weights: dict[str, np.ndarray], arch: StudentArch,
                  meta: dict[str, Any] | None = None) -> Path:
     """Write the network's tensors and architecture to ``path`` (``.npz``), atomically."""
-    import io
-
     path = Path(path)
     if path.suffix != ".npz":
         raise UserError(f"{path}: student weights are an .npz file")
