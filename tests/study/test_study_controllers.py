@@ -86,7 +86,7 @@ def test_a_spec_with_several_controllers_round_trips_through_spec_yaml(tmp_path)
 
 @pytest.mark.parametrize("body, message", [
     ("controllers: [{type: planer}]\n",
-     "t.yaml: controllers[0].type: a registered controller type, one of cmaes, prior, rule, planner, planner-full, passive "
+     "t.yaml: controllers[0].type: a registered controller type, one of cmaes, prior, rule, planner, planner-full, passive, student "
      "(did you mean 'planner'?), got 'planer'"),
     ("controllers: [{type: planner, samples: 1}]\n",
      "t.yaml: controllers[0]: valid settings, got planner samples must be an integer >= 2, got 1"),
