@@ -152,6 +152,9 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--rounds", type=int, default=ROUNDS, help="stop after this many rounds (a partial run; resumable)")
+    ap.add_argument("--score", action="store_true",
+                    help="score the last round's student even when --rounds stops before 3 (a deviation from the "
+                         "pilot's protocol; the report says how many rounds ran)")
     ap.add_argument("--smoke", action="store_true", help="a minutes-long check of the whole pipeline (not the pilot)")
     args = ap.parse_args()
     global DURATION_S, EPISODES, EPOCHS, VAL_EPISODES
@@ -220,7 +223,8 @@ def main() -> None:
         report["rounds"].append(row)
         print(json.dumps(row), flush=True)
         weights_path = next_path
-    if args.rounds < ROUNDS:
+    report["rounds_run"] = min(args.rounds, ROUNDS)
+    if args.rounds < ROUNDS and not args.score:
         return
 
     # replan_every on val episodes of the training bodies (5 s flat episodes, the task's own).
@@ -257,8 +261,11 @@ def main() -> None:
     gap = df.student_tracking_error_mps - df.full_tracking_error_mps
     per_legs = {int(n): _spearman(g.student_tracking_error_mps, g.full_tracking_error_mps)
                 for n, g in df.groupby("n_legs")}
+    # Context, not the gate: how the prior ranks the same bodies.
+    prior_legs = {int(n): _spearman(g.prior_tracking_error_mps, g.full_tracking_error_mps)
+                  for n, g in df.groupby("n_legs")}
     better = int((df.student_tracking_error_mps < df.prior_tracking_error_mps).sum())
-    verdict = {"spearman_per_leg_count": per_legs, "median_gap_mps": float(np.median(gap)),
+    verdict = {"spearman_per_leg_count": per_legs, "prior_spearman_per_leg_count": prior_legs, "median_gap_mps": float(np.median(gap)),
                "median_gap_per_leg_count": {int(n): float(np.median(g.student_tracking_error_mps
                                                                      - g.full_tracking_error_mps))
                                             for n, g in df.groupby("n_legs")},
