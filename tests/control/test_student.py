@@ -105,7 +105,7 @@ def test_the_teachers_centre_is_the_students_chunk():
     morph = parse("octahedron")
     runner = EpisodeRunner(morph, nthread=1, backend="loop")
     session = runner.start(sample_episodes(TASK, 6, 0, range(1), "train"))
-    cfg = PlannerSettings(samples=4, horizon_s=0.4, knots=3, model="episode", candidates=(), timestep_s=None,
+    cfg = PlannerSettings(samples=4, horizon_s=0.4, knots=3, model="episode", candidates=(), timestep_s=None, estimate=(),
                           rounds=1, replan_every=1)
     planner = WarmPlanner(session.view(True), runner, cfg, seed=0)
     chunk = np.full((4, 6), 0.02)
@@ -130,7 +130,7 @@ def test_a_tiny_expert_iteration_lowers_the_training_loss(tmp_path):
 
     arch = StudentArch(history=2, chunk=3, width=16, layers=1, heads=2)
     morph = parse("octahedron")
-    teacher = PlannerSettings(samples=4, horizon_s=0.2, knots=2, model="episode", candidates=(), timestep_s=None,
+    teacher = PlannerSettings(samples=4, horizon_s=0.2, knots=2, model="episode", candidates=(), timestep_s=None, estimate=(),
                               rounds=1, replan_every=1)
     weights = random_weights(arch, 0)
     labels = collect(morph, TASK, 0, range(2), student=StudentAgent(weights, arch), arch=arch, teacher=teacher,
