@@ -191,6 +191,21 @@ def _controller_of(bodies: pd.DataFrame, name: str) -> str:
     return kinds.pop() if len(kinds) == 1 else name
 
 
+def _model_words(bodies: pd.DataFrame) -> str:
+    """What the calibrated planner planned on, from its recorded settings (a record before estimation
+    existed planned on the nominal model)."""
+    import json
+
+    try:
+        settings = json.loads(str(bodies["settings"].iloc[0])) if "settings" in bodies else {}
+    except ValueError:
+        settings = {}
+    if settings.get("model", "nominal") != "nominal":
+        return f"{settings['model']}'s model"
+    sensed = settings.get("estimate") or []
+    return "nominal model" + (f", estimating {', '.join(sensed)}" if sensed else "")
+
+
 def calibration_figure(bodies: pd.DataFrame, path: str | os.PathLike, name: str = "planner",
                        study: pd.DataFrame | None = None) -> Path:
     """Tracking error against eta per leg count: the controller, planner-full and the prior, per body
@@ -211,7 +226,7 @@ def calibration_figure(bodies: pd.DataFrame, path: str | os.PathLike, name: str 
     for ax, n in zip(axes[0], legs):
         g = bodies[bodies.n_legs == n].sort_values("eta")
         ax.plot(g.eta, g.full_tracking_error_mps, "s", color="0.35", label="planner-full (episode's model)")
-        ax.plot(g.eta, g.tracking_error_mps, "o", color="tab:blue", label=f"{name} (nominal model), calibration run")
+        ax.plot(g.eta, g.tracking_error_mps, "o", color="tab:blue", label=f"{name} ({_model_words(bodies)}), calibration run")
         if drawn:
             s = g[["trial", "eta"]].merge(study[["trial", "tracking_error_mps"]], on="trial")
             ax.plot(s.eta, s.tracking_error_mps, "x", color="tab:blue", ms=6, mew=1.1,
