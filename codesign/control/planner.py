@@ -16,7 +16,9 @@ What the planner knows is :attr:`PlannerSettings.model`:
 - ``"episode"`` (the audit's yardstick, ``planner-full``): the episode's own model, with its
   friction, masses, gains, payload and disabled legs;
 - ``"nominal"`` (``planner``): the episode's world (ground, terrain blocks) with the nominal
-  physics and every leg working. It never learns an episode's physics draws or which legs failed.
+  physics and every leg working, edited by what :attr:`PlannerSettings.estimate` infers from the
+  measured states and the targets sent (failed legs, friction, payload;
+  :mod:`codesign.control.estimation`); never the episode's own draws.
 
 Both see the true state (no sensor noise or delay; a copy of each episode's MuJoCo state,
 :meth:`~codesign.sim.runner.Session.mujoco_state`) and set the actuator targets they plan (the
