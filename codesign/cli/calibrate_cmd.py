@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
                                  study_rows(root, bodies))
         print(f"wrote {fig}")
         return 0
-    from codesign.results.reader import load
+    from codesign.results.reader import ALL, load
 
     check_count("--seeds", args.seeds, "episodes")
     if args.limit is not None:
@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     bodies = calibrate(root, args.controller, name=name, settings=parse_assignments(args.setting, "--setting"),
                        progress=lambda m: print(m, file=sys.stderr, flush=True), tasks=args.tasks, seeds=args.seeds,
                        limit=args.limit)
-    _, evaluations = load(root)
+    _, evaluations = load(root, ALL, notes=lambda m: None)  # rescored controllers' rows too
     table = calibration_table(bodies, evaluations[evaluations.controller == name])
     out = root / f"calibration_{name}.parquet"
     write_table(pa.Table.from_pandas(table, preserve_index=False), out)
