@@ -232,7 +232,8 @@ def calibration_figure(bodies: pd.DataFrame, path: str | os.PathLike, name: str 
             ax.plot(s.eta, s.tracking_error_mps, "x", color="tab:blue", ms=6, mew=1.1,
                     label=f"{name}, the study's rows (another run)")
         ax.plot(g.eta, g.prior_tracking_error_mps, "^", color="tab:orange", mfc="none", label="prior, zero shot")
-        ax.set_title(f"{n} legs ({len(g)} bodies)")
+        seeds = int(g.controller_seed.nunique()) if "controller_seed" in g else 1
+        ax.set_title(f"{n} legs ({g.trial.nunique()} bodies" + (f", up to {seeds} seeds each)" if seeds > 1 else ")"))
         ax.set_xlabel("dynamic isotropy eta")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("tracking error, m/s (lower is better)")
