@@ -3,6 +3,7 @@ against eta) and the calibration's (a controller against planner-full per leg co
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -194,8 +195,6 @@ def _controller_of(bodies: pd.DataFrame, name: str) -> str:
 def _model_words(bodies: pd.DataFrame) -> str:
     """What the calibrated planner planned on, from its recorded settings (a record before estimation
     existed planned on the nominal model)."""
-    import json
-
     try:
         settings = json.loads(str(bodies["settings"].iloc[0])) if "settings" in bodies else {}
     except ValueError:

@@ -8,7 +8,7 @@ import re
 import numpy as np
 import pytest
 
-from codesign.errors import MorphologyError
+from codesign.errors import MorphologyError, UserError
 from codesign.morphology import Morphology, load, perturbed, polyhedron, random_directions, save, thomson
 
 
@@ -158,9 +158,13 @@ def test_save_unsupported_suffix(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_save_creates_parent_folders(tmp_path):
-    path = save(CUSTOM, tmp_path / "a" / "b" / "m.json")
-    assert load(path) == CUSTOM
+def test_save_creates_no_folder_the_caller_did_not_make(tmp_path):
+    """Containment (docs/guarantees.md): a missing folder is refused in one line, nothing is made."""
+    with pytest.raises(UserError, match="create the folder first"):
+        save(CUSTOM, tmp_path / "a" / "b" / "m.json")
+    assert not (tmp_path / "a").exists()
+    (tmp_path / "a" / "b").mkdir(parents=True)
+    assert load(save(CUSTOM, tmp_path / "a" / "b" / "m.json")) == CUSTOM
 
 
 @pytest.mark.parametrize("suffix", [".json", ".npy", ".csv"])

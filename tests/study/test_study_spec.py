@@ -65,7 +65,8 @@ def test_defaults_fill_every_section(tmp_path):
 def test_default_config_lists_every_key_with_its_default():
     cfg = default_config()
     assert ", ".join(cfg) == KEYS
-    assert cfg["executor"] == {"type": "ray", "address": None, "workers": None, "cpus_per_trial": 1.0}
+    assert cfg["executor"] == {"type": "ray", "address": None, "workers": None, "cpus_per_trial": 1.0,
+                               "connect_timeout_s": None}
     assert cfg["surrogate"]["prune"] == {"eta_min": None, "eta_exact_min": None, "min_leg_angle_deg": None,
                                          "duplicates": True, "quotas": None}
 
