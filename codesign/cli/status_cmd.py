@@ -295,7 +295,7 @@ def _audit_summary(directory: Path) -> list[dict[str, Any]] | None:
 
 
 def _print(s: dict[str, Any]) -> None:
-    from codesign.study.progress import format_duration
+    from codesign.study.progress import format_duration, time_left_text
 
     fake = "  [FAKE evaluator: made-up numbers]" if s["evaluator"] == "fake" else ""
     print(f"{s['name']} ({s['directory']}), evaluator {s['evaluator']}{fake}")
@@ -303,12 +303,8 @@ def _print(s: dict[str, Any]) -> None:
           f"last trial told {s.get('last_trial_told') or '-'}")
     left = s.get("time_left")
     if left is not None:
-        if left["seconds"] is None:
-            text = "unknown (no body finished yet, no earlier rows to go by)"
-        else:
-            text = f"{'more than ' if left['bound'] else 'about '}{format_duration(left['seconds'])}"
-            if left["source"] == "ledger":
-                text += f" (from {left['ledger_rows']} earlier rows)"
+        text = time_left_text(left["seconds"], left["bound"], left["source"], left.get("ledger_rows"),
+                              ("about ", "more than "))
         print(f"  time left: {text}; the driver's estimate at {left['estimated_at']}, {left['age_s']:.0f} s ago")
     st = s.get("states") or {}
     finished = st.get("COMPLETE", 0) + st.get("PRUNED", 0) + st.get("FAIL", 0) - st.get("interrupted", 0)

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, TextIO
 
-__all__ = ["Costs", "Counts", "Progress", "format_duration", "PROGRESS_FILE"]
+__all__ = ["Costs", "Counts", "Progress", "format_duration", "time_left_text", "PROGRESS_FILE"]
 
 #: The running driver's latest estimate in its results folder (:meth:`Progress.estimate` as JSON,
 #: with ``updated`` and ``pid``), read by ``codesign status``; removed when the run ends.
@@ -179,6 +179,18 @@ class Costs:
             heapq.heappush(slots, heapq.heappop(slots) + per_body)
         return max(slots) if slots else 0.0
 
+def time_left_text(seconds: float | None, bound: bool, source: str, ledger_rows: int | None,
+                   marks: tuple[str, str] = ("~", ">")) -> str:
+    """The time left as the progress line and ``codesign status`` say it: ``marks`` (about, at least)
+    before the duration, where the figure came from, or why there is none."""
+    if seconds is None:
+        return "unknown (no body finished yet, no earlier rows to go by)"
+    text = f"{marks[1] if bound else marks[0]}{format_duration(seconds)}"
+    if source == "ledger":
+        text += f" (from {ledger_rows} earlier rows)"
+    return text
+
+
 def format_duration(seconds: float) -> str:
     if not math.isfinite(seconds):
         return "?"
@@ -235,12 +247,7 @@ class Progress:
         done_now = counts.finished - self._start_counts.finished
         rate = done_now / elapsed * 60.0
         slots = f", {open_slots} quota slots open" if open_slots is not None else ""
-        if est["left_s"] is None:
-            left = "unknown (no body finished yet, no earlier rows to go by)"
-        else:
-            left = f"{'>' if est['bound'] else '~'}{format_duration(est['left_s'])}"
-            if est["source"] == "ledger":
-                left += f" (from {est['ledger_rows']} earlier rows)"
+        left = time_left_text(est["left_s"], est["bound"], est["source"], est.get("ledger_rows"))
         return (f"{self.name}: {counts.finished}/{self.n_trials} finished (complete {counts.complete}, "
                 f"pruned {counts.pruned}, failed {counts.failed}), {counts.running} running{slots} | "
                 f"{rate:.1f} trials/min | elapsed {format_duration(elapsed)}, left {left}")
