@@ -15,7 +15,12 @@ from codesign.errors import UserError
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("rescore", help="add another controller's scores to a finished study (resumable, in parts)")
     p.add_argument("results", metavar="RESULTS_DIR")
-    p.add_argument("--controller", required=True, metavar="TYPE", help="a registered controller (codesign plugins)")
+    p.add_argument("--controller", default=None, metavar="TYPE", help="a registered controller (codesign plugins)")
+    p.add_argument("--saved", default=None, metavar="NAME",
+                   help="evaluate this study controller's saved policies again (on --draw, --episodes) instead of "
+                        "learning: no retraining; rows named NAME-replay unless --name")
+    p.add_argument("--episodes", type=int, default=None,
+                   help="held-out episodes per body (default: the controller's own count, else the study's)")
     p.add_argument("--name", default=None, help="the name its rows get (default: the type)")
     p.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE", help="controller setting (repeatable)")
     p.add_argument("--task", action="append", default=None, help="only this task (repeatable; default: the study's)")
@@ -51,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         summary = rescore(args.results, args.controller, name=args.name, settings=parse_assignments(args.setting, "--setting"),
                           tasks=tuple(args.task) if args.task else None, limit=args.limit, order=args.order, executor=executor,
-                          progress=lambda m: print(m, file=sys.stderr, flush=True), draw=args.draw)
+                          progress=lambda m: print(m, file=sys.stderr, flush=True), draw=args.draw,
+                          episodes=args.episodes, saved=args.saved)
     finally:
         if executor is not None:
             executor.close()

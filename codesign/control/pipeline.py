@@ -9,7 +9,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from codesign.control.base import evaluate_agent
+from codesign.control.base import Learned, evaluate_agent
 from codesign.control.registry import make_controller
 from codesign.sim.metrics import METRICS  # per-task metrics every result carries (each with _lo, _hi)
 from codesign.errors import UserError
@@ -39,7 +39,9 @@ def evaluate_morphology(
 ) -> list[dict]:
     """Score ``morphology`` on each task under each controller (the same budget for every body).
 
-    ``controllers``: ``{"type", "name", "settings"}`` entries (a study's ``controllers:``).
+    ``controllers``: ``{"type", "name", "settings"}`` entries (a study's ``controllers:``); an entry
+    with ``artefacts`` (task -> what :func:`_replayed` reads) evaluates those saved agents instead of
+    learning (a rescore of a study's saved policies on other episodes).
     ``eval_episodes``: held-out episodes each controller is scored on (None: each controller's own
     default, :meth:`~codesign.control.base.Controller.eval_episodes`); ``eval_draw``: whether they are
     the episodes every body shares or this body's own (:data:`~codesign.sim.tasks.EVAL_DRAWS`,
@@ -58,14 +60,19 @@ def evaluate_morphology(
     overrides = task_overrides or {}
     made = [(str(entry.get("name", entry["type"])), make_controller(entry["type"], dict(entry.get("settings") or {})))
             for entry in controllers]
+    entry_of = {str(entry.get("name", entry["type"])): entry for entry in controllers}
     out = []
     for name in tasks:
         cfg = task_config(name, overrides.get(name))
         for label, controller in made:
             say = (lambda msg, n=name, c=label: progress(f"{n} [{c}]: {msg}")) if progress else None
             t0, c0 = time.perf_counter(), time.process_time()
-            kwargs = {"seed": int(train_seed), "nthread": nthread, "progress": say}
-            learned = controller.learn(morphology, cfg, **kwargs)
+            saved = (entry_of[label].get("artefacts") or {}).get(name)
+            if saved is not None:
+                learned = _replayed(controller, saved)
+            else:
+                kwargs = {"seed": int(train_seed), "nthread": nthread, "progress": say}
+                learned = controller.learn(morphology, cfg, **kwargs)
             learn_s = time.perf_counter() - t0
             t1, c1 = time.perf_counter(), time.process_time()
             episodes = controller.eval_episodes(None if eval_episodes is None else int(eval_episodes))
@@ -78,17 +85,33 @@ def evaluate_morphology(
                 for suffix in ("", "_lo", "_hi"):
                     value = summary.get(key + suffix, math.nan)
                     row[key + suffix] = float(value) if value is not None else math.nan
+            eval_core = float(time.process_time() - c1)
+            # A replayed artefact's row states what its policy cost when it was learnt (steps and
+            # core-seconds, as the study row did) plus this evaluation: the row means what a study row means.
+            train_s = learn_s if saved is None else float(saved.get("train_seconds") or 0.0)
+            core = float(time.process_time() - c0) if saved is None else learned.core_seconds + eval_core
             row.update(episodes=int(summary["episodes"]), diverged_episodes=int(summary["diverged_episodes"]),
-                       train_seconds=learn_s, eval_seconds=eval_s, train_seed=int(train_seed), eval_seed=int(eval_seed),
+                       train_seconds=train_s, eval_seconds=eval_s, train_seed=int(train_seed), eval_seed=int(eval_seed),
                        eval_draw=ev.draw, eval_sim_steps=int(ev.sim_steps), sim_steps=int(learned.sim_steps + ev.sim_steps),
-                       core_seconds=float(time.process_time() - c0), eval_core_seconds=float(time.process_time() - c1),
+                       core_seconds=core, eval_core_seconds=eval_core,
                        settings=controller.recorded_settings(),
                        record={**learned.record, **learned.agent.describe(), "per_episode": per_episode_record(ev)})
-            if controller.learned:
+            if controller.learned and saved is None:
                 # What the driver keeps beside the row: the learning curve and the artefact to save.
                 row.update(curve=list(learned.curve), policy=learned.agent.payload())
             out.append(row)
     return out
+
+
+def _replayed(controller, saved: Mapping[str, Any]):
+    """The :class:`~codesign.control.base.Learned` of an artefact saved by an earlier run: ``saved``
+    holds its ``policy`` (the agent's payload), the physics steps and core-seconds its learning cost
+    (``train_sim_steps``, ``train_core_seconds``) and the earlier run's ``record``."""
+    if not controller.learned:
+        raise UserError(f"controller {controller.name!r} saves no artefact to replay")
+    agent = controller.agent_from_result({"policy": saved["policy"]}, {})
+    record = {**dict(saved.get("record") or {}), "replayed_from": str(saved.get("source", ""))}
+    return Learned(agent, int(saved.get("train_sim_steps") or 0), float(saved.get("train_core_seconds") or 0.0), record)
 
 
 def per_episode_record(ev) -> dict[str, list]:

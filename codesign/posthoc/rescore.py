@@ -12,6 +12,10 @@ every body, and a rerun does only what is missing: it resumes after a kill and c
 is recorded in ``meta.json`` (``rescores``: controller, times, bodies done, numerical environment),
 updated after every body, so a killed run is recorded too.
 
+``saved`` evaluates a study controller's saved artefacts (``policies/``) again, on another draw or
+count of episodes, instead of learning anew: the trained policies of a study made on shared draws
+scored on each body's own scenarios, with no retraining.
+
 A run in parts that stops short leaves a subset of the bodies scored. In trial order that subset
 follows the sampler's drift over the study; ``order="random"`` takes the bodies in one fixed
 permutation drawn from the spec's seed (stream ``"rescore"``), so every part so far is a uniform
@@ -56,12 +60,14 @@ def _entry(name: str, kind: str, settings: dict[str, Any]) -> dict[str, Any]:
     return {"type": kind, "name": name, "settings": controller.settings_dict(controller.settings)}
 
 
-def rescore_plan(results_dir: str | Path, controller: str, *, name: str | None = None,
+def rescore_plan(results_dir: str | Path, controller: str | None, *, name: str | None = None,
                  settings: dict[str, Any] | None = None, tasks: tuple[str, ...] | None = None,
-                 trials: tuple[int, ...] | None = None, order: str = "trial"):
+                 trials: tuple[int, ...] | None = None, order: str = "trial", saved: str | None = None,
+                 episodes: int | None = None):
     """What :func:`rescore` would do: (spec, entry, per-trial list of (trial row, study rows to
     score)), only the (trial, task) pairs without a row of ``name``, the trials in ``order``
-    (module docs)."""
+    (module docs). With ``saved`` (a study controller's name) the entry is that controller's and the
+    rows are its own: what :func:`rescore` replays."""
     import pandas as pd
 
     from codesign.results.reader import ALL, load
@@ -75,13 +81,33 @@ def rescore_plan(results_dir: str | Path, controller: str, *, name: str | None =
     if not spec_file.is_file():
         raise UserError(f"{root}: not a results folder (no spec.yaml)")
     spec = load_spec(spec_file)
+    source = spec.controller()
+    if saved is not None:
+        source = next((c for c in spec.controllers if c.name == saved), None)
+        if source is None:
+            names = [c.name for c in spec.controllers]
+            raise UserError(f"{spec_file}: the study has no controller {saved!r} whose artefacts could be replayed"
+                            f"{did_you_mean(saved, names)}; its controllers are {', '.join(names)}")
+        if settings:
+            raise UserError(f"{root}: a replay of {saved!r}'s saved artefacts runs them with the study's settings; "
+                            "drop --setting")
+        if controller is not None and controller != source.type:
+            raise UserError(f"{root}: controller {saved!r} is of type {source.type!r}, not {controller!r}")
+        controller, settings = source.type, source.plain()["settings"]
+        if not make_controller(controller, settings).learned:
+            raise UserError(f"{root}: controller {saved!r} ({controller}) saves no artefact to replay")
+        name = name or f"{saved}-replay"
+    if controller is None:
+        raise UserError("rescore needs a controller type (--controller) or a study controller's saved artefacts (--saved)")
+    if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1):
+        raise UserError(f"episodes must be a positive integer, got {episodes!r}")
     name = name or controller
     entry = _entry(name, controller, dict(settings or {}))
     if name in [c.name for c in spec.controllers]:
         raise UserError(f"{root}: the study runs a controller named {name!r} itself; give the rescoring another "
                         "name (--name)")
     trials_df, evals = load(root, ALL)
-    study = evals[evals.controller == spec.controller().name]
+    study = evals[evals.controller == source.name]
     if study.empty:
         raise UserError(f"{root}: no completed trials to rescore")
     want_tasks = tasks or tuple(spec.tasks)
@@ -96,10 +122,17 @@ def rescore_plan(results_dir: str | Path, controller: str, *, name: str | None =
         mine = extra[extra.controller == name]
         if len(mine):
             recorded = {_normal(controller, s) for s in mine.controller_settings.dropna()}
-            now = json.dumps(entry["settings"], sort_keys=True)
+            now = json.dumps(make_controller(controller, entry["settings"]).recorded_settings(), sort_keys=True)
             if recorded and recorded != {now}:
                 raise UserError(f"{rescored}: controller {name!r} was run with other settings ({sorted(recorded)[0]}); "
                                 "a study never mixes settings under one name: give these another --name")
+            counts = {int(n) for n in mine.episodes.dropna()}
+            count = _episodes(entry, episodes)
+            want = {int(n) for n in study.episodes.dropna()} if count is None else {count}
+            if counts and counts != want:
+                raise UserError(f"{rescored}: controller {name!r} was scored on {sorted(counts)[0]} episodes per body, "
+                                f"asked for {sorted(want)[0]}; one name never mixes episode counts: give these another "
+                                f"--name (or --episodes {sorted(counts)[0]} to continue)")
         done = pd.concat([done, mine[["trial", "task", "controller"]]], ignore_index=True)
     have = set(zip(done.trial.astype(int), done.task.astype(str)))
     groups = dict(list(study.groupby("trial", sort=True)))
@@ -122,13 +155,19 @@ def rescore_plan(results_dir: str | Path, controller: str, *, name: str | None =
 def rescore(results_dir: str | Path, controller: str, *, name: str | None = None,
             settings: dict[str, Any] | None = None, tasks: tuple[str, ...] | None = None,
             trials: tuple[int, ...] | None = None, limit: int | None = None, order: str = "trial", executor=None,
-            progress: Callable[[str], None] | None = None, draw: str | None = None) -> RescoreSummary:
+            progress: Callable[[str], None] | None = None, draw: str | None = None, episodes: int | None = None,
+            saved: str | None = None) -> RescoreSummary:
     """Add ``controller``'s rows (under ``name``, default its type) for every body of the study in
     ``results_dir`` that lacks them (module docs). ``limit``: at most this many bodies this run, taken
     in ``order`` ("trial", or "random": one permutation fixed by the spec's seed).
     ``executor``: where the bodies run (default: one at a time in this process). ``draw``: the
     held-out episodes' draw (``per_body`` or ``shared``; None: each study row's own), recorded in
-    every row; one name never mixes draws."""
+    every row; one name never mixes draws. ``episodes``: held-out episodes per body (default: the
+    controller's own count where it declares one, else the study's); one name never mixes counts.
+    ``saved``: the name of a study controller whose saved artefacts are evaluated again (on ``draw``,
+    ``episodes``) instead of learning anew; ``controller`` may then be None (the type is the study's),
+    the rows are named ``saved``-replay unless ``name`` says otherwise, and each keeps what its policy's
+    learning cost (physics steps, core-seconds) as the study's row did, plus this evaluation."""
     from codesign.study.storage import folder_lock
 
     if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 1):
@@ -137,25 +176,74 @@ def rescore(results_dir: str | Path, controller: str, *, name: str | None = None
     # One writer per folder: two rescoring runs (or one and codesign run) would each rewrite the
     # tables from their own copy and drop the other's rows.
     with folder_lock(root):
-        return _rescore(root, controller, name, settings, tasks, trials, limit, order, executor, progress, draw)
+        return _rescore(root, controller, name, settings, tasks, trials, limit, order, executor, progress, draw,
+                        episodes, saved)
 
 
-def _jobs(spec, entry: dict, todo, draw: str | None = None) -> dict:
-    """Trial -> (its trials row, the Job that scores it with the controller ``entry``)."""
+def _episodes(entry: dict, episodes: int | None) -> int | None:
+    """Held-out episodes per body: those asked for, else the controller's own default where it
+    declares one (the planner's 4: what the committed studies' planner rows rest on), else None
+    (the study's count, row by row)."""
+    if episodes is not None:
+        return int(episodes)
+    own = make_controller(entry["type"], entry["settings"]).default_episodes()
+    return None if own is None else int(own)
+
+
+def _artefacts(root: Path, source: str, first: str, trial: int, rows) -> dict[str, dict]:
+    """Task -> the saved agent of study controller ``source`` for ``trial`` and what its learning
+    cost, as its study row recorded them (what :func:`codesign.control.pipeline.evaluate_morphology`
+    replays)."""
+    from codesign.control.registry import get_controller
+    from codesign.results.paths import policy_path
+
+    out = {}
+    for r in rows.itertuples():
+        path = policy_path(root, trial, r.task, None if source == first else source)
+        if not path.is_file():
+            raise UserError(f"{path}: no saved artefact for trial {trial}, task {r.task} (a study that keeps policies "
+                            "writes one per body and task)")
+        cls = get_controller(str(r.controller_type))
+        record = json.loads(r.controller_record) if isinstance(r.controller_record, str) else {}
+        record.pop("per_episode", None)
+        # The learning run's own columns (CMA-ES's train_*), which older rows keep outside the record.
+        record.update({k: _plain(getattr(r, k)) for k in _TRAIN_COLUMNS if k not in record and _plain(getattr(r, k, None))
+                       is not None})
+        core, train, ev = _num(r.core_seconds), _num(r.train_seconds), _num(r.eval_seconds)
+        eval_core = _num(getattr(r, "eval_core_seconds", None))
+        if eval_core is not None and core is not None:
+            train_core = core - eval_core
+        else:  # rows written before eval_core_seconds: the wall-time share of learning
+            train_core = (core or 0.0) * (train or 0.0) / max((train or 0.0) + (ev or 0.0), 1e-12)
+        steps = _num(getattr(r, "train_sim_steps", None))
+        if steps is None:  # rows that record only the total
+            steps = float(r.sim_steps) - float(r.eval_sim_steps)
+        out[str(r.task)] = {"policy": cls().load(path).payload(), "source": str(path.relative_to(root)),
+                            "train_sim_steps": int(steps),
+                            "train_seconds": train or 0.0, "train_core_seconds": max(train_core, 0.0), "record": record}
+    return out
+
+
+def _jobs(spec, entry: dict, todo, draw: str | None = None, episodes: int | None = None,
+          saved: tuple[Path, str] | None = None) -> dict:
+    """Trial -> (its trials row, the Job that scores it with the controller ``entry``); ``saved``:
+    (results folder, study controller) whose artefacts the jobs replay instead of learning."""
     from codesign.results.reader import morphology_of, row_draw
     from codesign.study.executors import Job
 
     jobs = {}
-    # A controller added to a study scores on its own default count of episodes where it declares
-    # one (the planner's 4: what the committed studies' planner rows rest on), else on the study's.
-    own = make_controller(entry["type"], entry["settings"]).default_episodes()
+    count = _episodes(entry, episodes)
     for trial_row, rows in todo:
         morph = morphology_of(trial_row)
         first = rows.iloc[0]
-        episodes = int(own) if own is not None else int(first.episodes)
+        n = count if count is not None else int(first.episodes)
+        job_entry = entry
+        if saved is not None:
+            job_entry = {**entry, "artefacts": _artefacts(saved[0], saved[1], spec.controller().name,
+                                                          int(trial_row.trial), rows)}
         jobs[int(trial_row.trial)] = (trial_row, Job(
             number=int(trial_row.trial), morphology=morph.to_dict(), tasks=tuple(rows.task.astype(str)),
-            controllers=(entry,), train_seed=int(first.train_seed), eval_episodes=episodes,
+            controllers=(job_entry,), train_seed=int(first.train_seed), eval_episodes=n,
             eval_seed=int(first.eval_seed), task_overrides={k: dict(v) for k, v in spec.task_overrides.items()},
             eval_draw=draw or row_draw(first), resources={}))
     return jobs
@@ -193,7 +281,7 @@ def _check_draw(root: Path, name: str, draw: str | None) -> None:
 
 
 def _rescore(root, controller, name, settings, tasks, trials, limit, order, executor, progress,
-             draw=None) -> RescoreSummary:
+             draw=None, episodes=None, saved=None) -> RescoreSummary:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -205,7 +293,7 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     from codesign.study.executors import SerialExecutor
 
     spec, entry, plan = rescore_plan(root, controller, name=name, settings=settings, tasks=tasks, trials=trials,
-                                     order=order)
+                                     order=order, saved=saved, episodes=episodes)
     name = entry["name"]
     todo = plan if limit is None else plan[:limit]
     owns = executor is None
@@ -213,7 +301,7 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     rescored_path = root / RESCORED_FILE
     table = conform(pq.read_table(rescored_path)) if rescored_path.is_file() else None
     _check_draw(root, name, draw)
-    jobs = _jobs(spec, entry, todo, draw)
+    jobs = _jobs(spec, entry, todo, draw, episodes, None if saved is None else (root, saved))
     pending = list(jobs)
     t0, done, written, core = time.perf_counter(), 0, 0, 0.0
     record = {"controller": name, "started": _now(), "updated": _now(), "bodies_done": 0, "bodies_left": len(plan),
@@ -261,18 +349,34 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
                 record.update(updated=_now(), bodies_done=done, bodies_left=len(plan) - done)
                 write_meta(root, meta)  # the same dict: only this run's entry changed
                 written += new.num_rows
-                core += sum(float(r["core_seconds"]) for r in outcome.results)
+                # This run's cost: a replay's row also counts what its policy's learning once cost.
+                spent = [float(r["eval_core_seconds"] if saved is not None else r["core_seconds"]) for r in outcome.results]
+                core += sum(spent)
                 if progress is not None:
                     left = (time.perf_counter() - t0) / done * (len(todo) - done)
                     scores = ", ".join(f"{r['task']} {r['tracking_error_mps']:.3f} m/s" for r in results)
                     progress(f"rescore {name}: {done}/{len(todo)} bodies (trial {outcome.number}, "
                              f"{int(trial_row.n_legs)} legs): {scores}; "
-                             f"{sum(float(r['core_seconds']) for r in outcome.results):.0f} core-s; "
+                             f"{sum(spent):.0f} core-s; "
                              f"about {left / 60:.0f} min left")
     finally:
         if owns:
             executor.close()
     return RescoreSummary(name, done, len(plan) - done, written, core, time.perf_counter() - t0)
+
+
+#: The columns of a study row that describe how its artefact was learnt (kept by a replay's row).
+_TRAIN_COLUMNS = ("train_generations", "train_sim_steps", "train_hit_wall_cap", "train_init", "train_val_metric",
+                  "train_init_val", "train_val", "train_chosen_generation")
+
+
+def _plain(value: Any) -> Any:
+    """A table cell as JSON-ready data; None for a missing one."""
+    import pandas as pd
+
+    if value is None or (np.ndim(value) == 0 and pd.isna(value)):
+        return None
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def _now() -> str:
@@ -284,7 +388,13 @@ def _normal(controller: str, text: str) -> str:
     from codesign.control.registry import get_controller
 
     cls = get_controller(controller)
-    return json.dumps(cls.settings_dict(cls.recorded_settings_from(json.loads(text))), sort_keys=True)
+    data = json.loads(text)
+    try:
+        settings = cls.recorded_settings_from(data)
+    except UserError:
+        # Recorded in the controller's own form (CMA-ES records the TrainConfig it ran): compared as is.
+        return json.dumps(data, sort_keys=True)
+    return json.dumps(make_controller(controller, cls.settings_dict(settings)).recorded_settings(), sort_keys=True)
 
 
 def _num(value: Any) -> float | None:

@@ -172,27 +172,35 @@ def evaluations_table(trials: Sequence[Any]) -> pa.Table:
             "trial": t.number, "task": r["task"], "n_legs": _int(morph.get("n_legs")),
             "eta": _float(sur.get("eta")), "eta_exact": _float(sur.get("eta_exact")),
         }
-        for m in EVALUATION_METRICS:
-            for suffix in ("", "_lo", "_hi"):
-                row[f"{m}{suffix}"] = _float(r.get(f"{m}{suffix}"))
-        rec = _record(r)
-        row.update({
-            "episodes": _int(r.get("episodes")), "diverged_episodes": _int(r.get("diverged_episodes")),
-            "train_seconds": _float(r.get("train_seconds")), "eval_seconds": _float(r.get("eval_seconds")),
-            "train_seed": _int(r.get("train_seed")), "eval_seed": _int(r.get("eval_seed")),
-            "observation": rec("observation"), "train_generations": _int(rec("train_generations")),
-            "train_sim_steps": _int(rec("train_sim_steps")), "eval_sim_steps": _int(r.get("eval_sim_steps")),
-            "core_seconds": _float(r.get("core_seconds")),
-            "train_hit_wall_cap": None if rec("train_hit_wall_cap") is None else bool(rec("train_hit_wall_cap")),
-            "train_init": rec("train_init"), "train_val_metric": rec("train_val_metric"),
-            "train_init_val": _float(rec("train_init_val")), "train_val": _float(rec("train_val")),
-            "train_chosen_generation": _int(rec("train_chosen_generation")),
-            "environment": (t.user_attrs.get(ATTR_RUN) or {}).get("environment"),
-            "eval_draw": r.get("eval_draw", "shared"),  # a result made before draws were recorded: shared
-        })
-        row.update(_controller_columns(r))
+        row.update(_result_columns(r))
+        row["environment"] = (t.user_attrs.get(ATTR_RUN) or {}).get("environment")
         rows.append(row)
     return pa.Table.from_pylist(rows, schema=EVALUATIONS_SCHEMA)
+
+
+def _result_columns(r: Mapping[str, Any]) -> dict[str, Any]:
+    """The columns of :data:`EVALUATIONS_SCHEMA` that one result dict fills (all but the body's and
+    the environment), for a study's rows and a rescore's alike."""
+    row: dict[str, Any] = {}
+    for m in EVALUATION_METRICS:
+        for suffix in ("", "_lo", "_hi"):
+            row[f"{m}{suffix}"] = _float(r.get(f"{m}{suffix}"))
+    rec = _record(r)
+    row.update({
+        "episodes": _int(r.get("episodes")), "diverged_episodes": _int(r.get("diverged_episodes")),
+        "train_seconds": _float(r.get("train_seconds")), "eval_seconds": _float(r.get("eval_seconds")),
+        "train_seed": _int(r.get("train_seed")), "eval_seed": _int(r.get("eval_seed")),
+        "observation": rec("observation"), "train_generations": _int(rec("train_generations")),
+        "train_sim_steps": _int(rec("train_sim_steps")), "eval_sim_steps": _int(r.get("eval_sim_steps")),
+        "core_seconds": _float(r.get("core_seconds")),
+        "train_hit_wall_cap": None if rec("train_hit_wall_cap") is None else bool(rec("train_hit_wall_cap")),
+        "train_init": rec("train_init"), "train_val_metric": rec("train_val_metric"),
+        "train_init_val": _float(rec("train_init_val")), "train_val": _float(rec("train_val")),
+        "train_chosen_generation": _int(rec("train_chosen_generation")),
+        "eval_draw": r.get("eval_draw", "shared"),  # a result made before draws were recorded: shared
+    })
+    row.update(_controller_columns(r))
+    return row
 
 
 def _record(r: Mapping[str, Any]) -> Callable[[str], Any]:
@@ -221,14 +229,8 @@ def evaluation_rows(trial: int, n_legs: int | None, eta: float | None, eta_exact
     for r in results:
         row: dict[str, Any] = {"trial": int(trial), "task": r["task"], "n_legs": _int(n_legs), "eta": _float(eta),
                                "eta_exact": _float(eta_exact)}
-        for m in EVALUATION_METRICS:
-            for suffix in ("", "_lo", "_hi"):
-                row[f"{m}{suffix}"] = _float(r.get(f"{m}{suffix}"))
-        row.update({k: r.get(k) for k in ("episodes", "diverged_episodes", "train_seed", "eval_seed",
-                                          "eval_sim_steps", "environment")})
-        row["eval_draw"] = r.get("eval_draw", "shared")
-        row.update({k: _float(r.get(k)) for k in ("train_seconds", "eval_seconds", "core_seconds")})
-        row.update(_controller_columns(r))
+        row.update(_result_columns(r))
+        row["environment"] = r.get("environment")
         rows.append(row)
     return pa.Table.from_pylist(rows, schema=EVALUATIONS_SCHEMA)
 

@@ -207,3 +207,94 @@ def test_a_folder_another_process_writes_is_refused_and_left_alone(study):
         with pytest.raises(UserError, match="is writing this results folder"):
             replay_episodes(root)
     assert (root / "evaluations.parquet").read_bytes() == before and not (root / "rescored.parquet").exists()
+
+
+# A study that keeps its trained policies (short episodes through its task overrides, as in
+# test_posthoc_episodes): what a replay of saved artefacts reads.
+SAVED = """\
+seed: 11
+n_trials: 3
+tasks: [flat, leg_failure]
+objectives: [{metric: tracking_error_mps, task: flat, direction: minimize}]
+training: {sim_steps: 3000, val_episodes: 1, val_every: 1}
+evaluation: {episodes: 3, draw: shared}
+task_overrides: {flat: {duration_s: 1.5, metric_start_s: 0.5}, leg_failure: {duration_s: 1.5, metric_start_s: 0.5}}
+"""
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    from codesign.study.evaluators import SimEvaluator
+
+    spec = load_spec(write_spec(tmp_path_factory.mktemp("saved"), SAVED))
+    run_study(spec, SimEvaluator(nthread=1), progress=False)
+    return spec.output_dir
+
+
+@pytest.fixture
+def saved_study(trained, tmp_path):
+    import shutil
+
+    shutil.copytree(trained, tmp_path / "r")
+    return tmp_path / "r"
+
+
+def _never_learn(monkeypatch):
+    from codesign.control.controllers import CMAESController
+
+    def learn(*args, **kwargs):
+        raise AssertionError("a replay of saved policies trained a policy")
+
+    monkeypatch.setattr(CMAESController, "learn", learn)
+
+
+def test_saved_policies_replayed_on_their_own_draw_are_the_study_rows(saved_study, monkeypatch):
+    """The slow reference: on the study's draw and count the replay is the study's evaluation, row
+    for row, and its rows state the policy's learning cost as the study's did (no training)."""
+    _never_learn(monkeypatch)
+    summary = rescore(saved_study, None, saved="cmaes", name="again")
+    study, mine = _rows(saved_study, "cmaes"), _rows(saved_study, "again")
+    assert summary.bodies_left == 0 and summary.rows_written == len(mine) == len(study)
+    key = ["trial", "task"]
+    a, b = study.sort_values(key).reset_index(drop=True), mine.sort_values(key).reset_index(drop=True)
+    for col in ("tracking_error_mps", "relative_distance_error", "success_rate", "cot", "tracking_error_mps_hi",
+                "episodes", "eval_sim_steps", "sim_steps", "train_sim_steps", "train_generations", "train_val",
+                "train_seconds", "eval_draw", "controller_type", "controller_settings"):
+        pd.testing.assert_series_equal(a[col], b[col], check_names=False, rtol=1e-9)
+    assert (b.core_seconds >= a.core_seconds - a.eval_seconds).all()  # the learning's share is counted
+
+
+def test_saved_policies_on_each_body_s_own_scenarios_with_more_episodes(saved_study, monkeypatch):
+    import json
+
+    _never_learn(monkeypatch)
+    rescore(saved_study, None, saved="cmaes", name="cmaes-own", draw="per_body", episodes=5, tasks=("leg_failure",))
+    mine = _rows(saved_study, "cmaes-own")
+    assert set(mine.task) == {"leg_failure"} and set(mine.eval_draw) == {"per_body"} and set(mine.episodes) == {5}
+    disabled = [tuple(map(tuple, json.loads(r)["per_episode"]["disabled_legs"])) for r in mine.controller_record]
+    assert all(len(d) == 5 for d in disabled) and len(set(disabled)) == len(disabled)  # scenarios of each body's own
+    assert all(json.loads(r)["replayed_from"].startswith("policies/trial-") for r in mine.controller_record)
+    # One name never mixes counts (nor draws): continuing asks for the same.
+    with pytest.raises(UserError, match="was scored on 5 episodes per body, asked for 3"):
+        rescore(saved_study, None, saved="cmaes", name="cmaes-own", draw="per_body")
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"saved": "planner"}, "the study has no controller 'planner' whose artefacts could be replayed"),
+    ({"saved": "cmaes", "settings": {"popsize": 4}}, "runs them with the study's settings; drop --setting"),
+    ({"saved": "cmaes", "controller": "prior"}, "is of type 'cmaes', not 'prior'"),
+    ({"saved": "cmaes", "episodes": 0}, "episodes must be a positive integer, got 0"),
+    ({}, "rescore needs a controller type (--controller) or a study controller's saved artefacts (--saved)"),
+])
+def test_replays_that_cannot_be_honoured_are_refused_in_one_line(saved_study, kwargs, message):
+    before = (saved_study / "evaluations.parquet").read_bytes()
+    with pytest.raises(UserError) as err:
+        rescore(saved_study, kwargs.pop("controller", None), **kwargs)
+    assert message in str(err.value) and "\n" not in str(err.value)
+    assert (saved_study / "evaluations.parquet").read_bytes() == before
+
+
+def test_a_replay_without_its_artefacts_names_the_missing_file(saved_study):
+    next((saved_study / "policies").glob("*.npz")).unlink()
+    with pytest.raises(UserError, match="no saved artefact for trial"):
+        rescore(saved_study, None, saved="cmaes")
