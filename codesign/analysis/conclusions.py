@@ -20,6 +20,18 @@ its 95% interval, the bodies it rests on and whether the interval supports the p
   spread of the K per-episode effects gives the episode draw's standard error, sd / sqrt(K), added
   to the body-level one (in quadrature; the body x episode part is counted in both, so the interval
   is conservative), with a t interval on Satterthwaite's degrees of freedom;
+  rows on per-body draws (``evaluation.draw: per_body``, or a rescore with ``--draw per_body``) do
+  not get this row: each body's episodes are a draw of their own, which the body-level interval
+  already counts;
+- the leg-count effects on payload and terrain too, where a study has those tasks;
+- **the advantage shrinks near the extreme** (flat ground and payload): the change of the same
+  effect from :data:`ETA_FIXED` to :data:`ETA_HIGH` (and to :data:`ETA_EXTREME` for
+  :data:`EXTREME_PAIRS`) in one fit
+  (:func:`~codesign.analysis.models.effect_change`); positive (less gain from the extra legs near
+  the extreme) is the paper's direction;
+- **terrain** (where a study has terrain and flat rows): the leg-count effect on terrain minus flat
+  ground's, fitted to each body's paired difference (positive: leg count matters less on terrain),
+  and eta's Spearman with terrain success per leg count;
 - **the symmetric trend** (a study of symmetric layouts): Spearman's rho between leg count and
   flat tracking error; the paper's direction is negative.
 
@@ -50,11 +62,23 @@ import warnings
 #: The two controllers the conclusion table compares by default: the study's trained policy and the planner.
 DEFAULT_CONTROLLERS = (LEGACY_CONTROLLER, "planner")
 
-__all__ = ["ETA_FIXED", "PAIRS", "common_rows", "conclusions", "verdicts", "markdown", "episode_rows", "mixed_effect",
+__all__ = ["ETA_FIXED", "ETA_HIGH", "ETA_EXTREME", "EXTREME_PAIRS", "LEG_TASKS", "NEAR_EXTREME_TASKS", "PAIRS", "common_rows", "conclusions", "verdicts", "markdown", "episode_rows", "mixed_effect",
            "episode_draw_effect"]
 
 #: Where the leg-count effects are read: the centre of the powered study's quota range [0.505, 0.845].
 ETA_FIXED = 0.675
+#: "Near the extreme" for the paper's claim that the advantage of more legs shrinks there: the
+#: highest eta inside every leg count's range in both redundancy studies (12-leg bodies reach 0.85
+#: at most), fixed before any effect there was computed.
+ETA_HIGH = 0.80
+#: The paper's own upper end of the mid-range ("0.5 <~ eta <~ 0.9"), read for the pairs whose bodies
+#: reach it (:data:`EXTREME_PAIRS`: no 12-leg body does); added after ETA_HIGH's rows were first seen.
+ETA_EXTREME = 0.90
+EXTREME_PAIRS = ((20, 32),)
+#: Tasks whose leg-count effects at ETA_FIXED the table reads, where a study has them.
+LEG_TASKS = ("flat", "leg_failure", "payload", "terrain")
+#: Tasks of the paper's "more legs help in the mid-range, less near the extreme" (flat and payload).
+NEAR_EXTREME_TASKS = ("flat", "payload")
 PAIRS = ((12, 20), (20, 32))
 #: The paper's sign for each metric's association with eta (or with leg count).
 _SIGN = {"tracking_error_mps": -1, "relative_distance_error": -1, "cot": -1, "success_rate": +1}
@@ -191,8 +215,8 @@ def _leg_row(a: int, b: int, r: dict, *, study: str, task: str, controller: str,
 
 
 def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, common: bool = True) -> list[dict]:
-    from codesign.results.reader import ALL, controllers, load, load_episodes, sampled, with_designs
-    from codesign.analysis.models import leg_effects
+    from codesign.results.reader import ALL, controllers, load, load_episodes, row_draw, sampled, with_designs
+    from codesign.analysis.models import effect_change, leg_effects
     from codesign.analysis.stats import correlations
 
     trials, evals = load(root, ALL)
@@ -228,12 +252,15 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, commo
                              "hi": r.spearman_hi, "n": int(r.n), "verdict": _verdict(r.spearman_lo, r.spearman_hi,
                                                                                    _SIGN[metric]),
                              "command": f"codesign conclusions --redundancy {root}{flag}"})
-        for task in ("flat", "leg_failure"):
+        command = f"codesign conclusions --redundancy {root}{flag}"
+        for task in LEG_TASKS:
             sub = pop[pop.task == task]
             if sub.empty:
                 continue
-            where = {"study": study, "task": task, "controller": controller,
-                     "command": f"codesign conclusions --redundancy {root}{flag}"}
+            where = {"study": study, "task": task, "controller": controller, "command": command}
+            # Per-body draws make every body's episodes a draw of their own: the body-level
+            # intervals count it already, and episode i of two bodies is not one scenario.
+            shared = set(sub.apply(row_draw, axis=1)) == {"shared"}
 
             eff = leg_effects(sub, "tracking_error_mps", eta_at=(ETA_FIXED,), smooth="poly3", pairs=PAIRS, rank=False)
             episodes = episode_rows(sub, replayed=mine_replayed)  # one set of episode rows for every pair
@@ -248,9 +275,63 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, commo
                 if len(episodes):
                     rows.append(_leg_row(a, b, mixed_effect(episodes, "tracking_error_mps", a, b), **where,
                                          how=", mixed model on episodes"))
-                    rows.append(_leg_row(a, b, episode_draw_effect(episodes, "tracking_error_mps", a, b,
-                                                                   effect=r["effect"], se=r["se"]), **where,
-                                         how=", episodes as a random draw"))
+                    if shared:
+                        rows.append(_leg_row(a, b, episode_draw_effect(episodes, "tracking_error_mps", a, b,
+                                                                       effect=r["effect"], se=r["se"]), **where,
+                                             how=", episodes as a random draw"))
+            if task in NEAR_EXTREME_TASKS:
+                for a, b in PAIRS:
+                    rows.append(_change_row(a, b, ETA_HIGH, effect_change(sub, "tracking_error_mps", a, b, ETA_FIXED,
+                                                                          ETA_HIGH), **where))
+                for a, b in EXTREME_PAIRS:
+                    rows.append(_change_row(a, b, ETA_EXTREME, effect_change(sub, "tracking_error_mps", a, b,
+                                                                             ETA_FIXED, ETA_EXTREME), **where))
+        rows += _terrain_rows(pop, n_boot=n_boot, seed=seed, study=study, controller=controller, command=command)
+    return rows
+
+
+def _change_row(a: int, b: int, high: float, r: dict, *, study: str, task: str, controller: str,
+                command: str) -> dict:
+    """The paper's "the advantage shrinks near the extreme": effect(high) - effect(ETA_FIXED) of
+    ``a -> b`` legs on tracking error; positive (the extra legs' error reduction smaller) supports it."""
+    beyond = " (extrapolated)" if r["extrapolated"] else ""
+    return {"claim": f"{a} -> {b} legs: effect at eta {high:g} minus at {ETA_FIXED:g} (benefit smaller near the "
+                     f"extreme), {task.replace('_', ' ')}{beyond}", "study": study, "task": task,
+            "metric": "tracking_error_mps", "controller": controller, "estimate": r["change"], "lo": r["lo"],
+            "hi": r["hi"], "n": r["n"], "verdict": _verdict(r["lo"], r["hi"], +1), "command": command}
+
+
+def _terrain_rows(pop: pd.DataFrame, *, n_boot: int, seed: int, study: str, controller: str, command: str) -> list[dict]:
+    """The paper's terrain claims, where a study has terrain and flat rows of the same bodies: the
+    leg-count effect on terrain against flat ground's (the effect fitted to each body's terrain minus
+    flat error: OLS is linear in the response, so this is the difference of the two effects, with the
+    bodies' pairing counted; positive = leg count matters less on terrain), and eta's Spearman with
+    terrain success per leg count."""
+    from codesign.analysis.models import leg_effects
+    from codesign.analysis.stats import correlations
+
+    terrain, flat = pop[pop.task == "terrain"], pop[pop.task == "flat"]
+    if terrain.empty:
+        return []
+    rows = []
+    where = {"study": study, "task": "terrain", "controller": controller, "command": command}
+    both = terrain.merge(flat[["trial", "tracking_error_mps"]], on="trial", suffixes=("", "_flat"))
+    if len(both):
+        diff = both.assign(tracking_error_mps=both.tracking_error_mps - both.tracking_error_mps_flat)
+        eff = leg_effects(diff, "tracking_error_mps", eta_at=(ETA_FIXED,), smooth="poly3", pairs=PAIRS, rank=False)
+        for a, b in PAIRS:
+            hit = eff[(eff.group_a == a) & (eff.group_b == b) & eff.eta.notna()]
+            est, lo, hi = (math.nan,) * 3 if hit.empty else (hit.effect.iloc[0], hit.lo.iloc[0], hit.hi.iloc[0])
+            n = 0 if hit.empty else int(hit.n_a.iloc[0] + hit.n_b.iloc[0])
+            rows.append({**where, "claim": f"{a} -> {b} legs at equal eta ({ETA_FIXED:g}): terrain's effect minus flat "
+                                           "ground's (leg count matters less on terrain)",
+                         "metric": "tracking_error_mps", "estimate": est, "lo": lo, "hi": hi, "n": n,
+                         "verdict": _verdict(lo, hi, +1)})
+    corr = correlations(terrain, "success_rate", n_boot=n_boot, seed=seed, split=None)
+    for r in corr[corr.group != "all"].itertuples():
+        rows.append({**where, "claim": f"higher eta, higher success_rate on terrain ({r.group} legs)",
+                     "metric": "success_rate", "estimate": r.spearman_rho, "lo": r.spearman_lo, "hi": r.spearman_hi,
+                     "n": int(r.n), "verdict": _verdict(r.spearman_lo, r.spearman_hi, +1)})
     return rows
 
 

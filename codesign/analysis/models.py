@@ -26,7 +26,7 @@ import pandas as pd
 
 from codesign.errors import UserError
 
-__all__ = ["ETA_AT", "SMOOTHS", "leg_effects"]
+__all__ = ["ETA_AT", "SMOOTHS", "leg_effects", "effect_change"]
 
 #: Default eta values of the effect table (the paper's mid range and its ends).
 ETA_AT = (0.5, 0.6, 0.7, 0.75, 0.8, 0.85, 0.9)
@@ -155,3 +155,38 @@ def leg_effects(evaluations: pd.DataFrame, metric: str = "relative_distance_erro
                        "group_a": "Int64", "group_b": "Int64", "n": "Int64", "n_a": "Int64", "n_b": "Int64",
                        "note": "string", "eta": "float64", "effect": "float64", "se": "float64", "lo": "float64",
                        "hi": "float64", "p": "float64", "interaction_p": "float64"})
+
+
+def effect_change(evaluations: pd.DataFrame, metric: str, a: int, b: int, low: float, high: float, *,
+                  value: str = "eta", smooth: str = "poly3", df: int = 4, confidence: float = 0.95) -> dict:
+    """How the ``a -> b`` legs effect on ``metric`` changes from eta ``low`` to eta ``high``, in the
+    model of :func:`leg_effects` (one task's rows): ``change`` = effect(high) - effect(low), with its
+    HC3 standard error from the one fit (the two effects' covariance counted) and a t interval.
+    Returns ``effect_low``, ``effect_high``, ``change``, ``se``, ``lo``, ``hi``, ``n`` robots of the
+    pair and ``extrapolated`` (either eta outside either group's range); NaN where a group has fewer
+    than :data:`MIN_PER_GROUP` robots."""
+    import patsy
+    from scipy.stats import t as student_t
+
+    at = _eta_points(evaluations, metric, (low, high), value, smooth, df, confidence)
+    x = evaluations[value].to_numpy(dtype=np.float64, na_value=np.nan)
+    y = evaluations[metric].to_numpy(dtype=np.float64, na_value=np.nan)
+    g = evaluations["n_legs"].to_numpy()
+    ok = np.isfinite(x) & np.isfinite(y) & np.isin(g, [a, b])
+    x, y, g = x[ok], y[ok], g[ok].astype(np.int64)
+    nan = {"effect_low": np.nan, "effect_high": np.nan, "change": np.nan, "se": np.nan, "lo": np.nan, "hi": np.nan,
+           "n": int(y.size), "extrapolated": False}
+    if min(int((g == a).sum()), int((g == b).sum())) < MIN_PER_GROUP:
+        return nan
+    res, info, _ = _fit(x, y, g, smooth, df)
+    da = np.asarray(patsy.build_design_matrices([info], pd.DataFrame({"x": at, "g": a}))[0])
+    db = np.asarray(patsy.build_design_matrices([info], pd.DataFrame({"x": at, "g": b}))[0])
+    contrast = db - da  # row k: the effect at at[k]
+    beta, cov = np.asarray(res.params), np.asarray(res.cov_params())
+    c = contrast[1] - contrast[0]
+    est, se = float(c @ beta), float(np.sqrt(c @ cov @ c))
+    half = float(student_t.ppf(0.5 + confidence / 2, res.df_resid)) * se
+    ra, rb = x[g == a], x[g == b]
+    return {"effect_low": float(contrast[0] @ beta), "effect_high": float(contrast[1] @ beta), "change": est,
+            "se": se, "lo": est - half, "hi": est + half, "n": int(y.size),
+            "extrapolated": bool(at.min() < max(ra.min(), rb.min()) or at.max() > min(ra.max(), rb.max()))}

@@ -19,11 +19,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--saved", default=None, metavar="NAME",
                    help="evaluate this study controller's saved policies again (on --draw, --episodes) instead of "
                         "learning: no retraining; rows named NAME-replay unless --name")
+    p.add_argument("--like", default=None, metavar="NAME",
+                   help="learn anew with this study controller's type and settings (e.g. on a task the study did not "
+                        "run); rows named NAME-again unless --name")
     p.add_argument("--episodes", type=int, default=None,
                    help="held-out episodes per body (default: the controller's own count, else the study's)")
     p.add_argument("--name", default=None, help="the name its rows get (default: the type)")
     p.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE", help="controller setting (repeatable)")
-    p.add_argument("--task", action="append", default=None, help="only this task (repeatable; default: the study's)")
+    p.add_argument("--task", action="append", default=None,
+                   help="only this task (repeatable; default: the study's); a registered task the study did not run "
+                        "adds it")
     p.add_argument("--limit", type=int, default=None, help="at most this many bodies in this run")
     p.add_argument("--order", choices=("trial", "random"), default="trial",
                    help="which bodies first: trial order, or one permutation fixed by the spec's seed (a run in parts "
@@ -57,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         summary = rescore(args.results, args.controller, name=args.name, settings=parse_assignments(args.setting, "--setting"),
                           tasks=tuple(args.task) if args.task else None, limit=args.limit, order=args.order, executor=executor,
                           progress=lambda m: print(m, file=sys.stderr, flush=True), draw=args.draw,
-                          episodes=args.episodes, saved=args.saved)
+                          episodes=args.episodes, saved=args.saved, like=args.like)
     finally:
         if executor is not None:
             executor.close()

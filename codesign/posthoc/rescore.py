@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import re
 import time
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -34,13 +36,16 @@ from typing import Any, Callable
 
 from codesign.control.registry import make_controller
 from codesign.errors import UserError, did_you_mean
-from codesign.sim.tasks import EVAL_DRAWS
+from codesign.fileio import owned_folder
+from codesign.sim.tasks import EVAL_DRAWS, task_names
 from codesign.environment import environment_id, numerical_environment, resume_note, worker_note
 import numpy as np
 
 __all__ = ["ORDERS", "RescoreSummary", "rescore", "rescore_plan"]
 
 ORDERS = ("trial", "random")
+#: What a rescoring's name may be made of (it names rows, a lock file and saved artefacts).
+_NAME = re.compile(r"[A-Za-z0-9._-]+")
 
 
 @dataclass(frozen=True)
@@ -63,11 +68,12 @@ def _entry(name: str, kind: str, settings: dict[str, Any]) -> dict[str, Any]:
 def rescore_plan(results_dir: str | Path, controller: str | None, *, name: str | None = None,
                  settings: dict[str, Any] | None = None, tasks: tuple[str, ...] | None = None,
                  trials: tuple[int, ...] | None = None, order: str = "trial", saved: str | None = None,
-                 episodes: int | None = None):
-    """What :func:`rescore` would do: (spec, entry, per-trial list of (trial row, study rows to
-    score)), only the (trial, task) pairs without a row of ``name``, the trials in ``order``
-    (module docs). With ``saved`` (a study controller's name) the entry is that controller's and the
-    rows are its own: what :func:`rescore` replays."""
+                 episodes: int | None = None, like: str | None = None):
+    """What :func:`rescore` would do: (spec, entry, per-trial list of (trial row, rows to score: one
+    per task, the study's row of that body and task, or of its first task for a task the study did
+    not run)), only the (trial, task) pairs without a row of ``name``, the trials in ``order``
+    (module docs). With ``saved`` or ``like`` (a study controller's name) the entry is that
+    controller's type and settings and the rows its own."""
     import pandas as pd
 
     from codesign.results.reader import ALL, load
@@ -82,23 +88,29 @@ def rescore_plan(results_dir: str | Path, controller: str | None, *, name: str |
         raise UserError(f"{root}: not a results folder (no spec.yaml)")
     spec = load_spec(spec_file)
     source = spec.controller()
-    if saved is not None:
-        source = next((c for c in spec.controllers if c.name == saved), None)
+    if saved is not None and like is not None:
+        raise UserError(f"{root}: --saved replays a study controller's policies and --like learns anew with its "
+                        "settings; give one")
+    study_name = saved if saved is not None else like
+    if study_name is not None:
+        what = "whose artefacts could be replayed" if saved is not None else "whose settings could be used"
+        source = next((c for c in spec.controllers if c.name == study_name), None)
         if source is None:
             names = [c.name for c in spec.controllers]
-            raise UserError(f"{spec_file}: the study has no controller {saved!r} whose artefacts could be replayed"
-                            f"{did_you_mean(saved, names)}; its controllers are {', '.join(names)}")
+            raise UserError(f"{spec_file}: the study has no controller {study_name!r} {what}"
+                            f"{did_you_mean(study_name, names)}; its controllers are {', '.join(names)}")
         if settings:
-            raise UserError(f"{root}: a replay of {saved!r}'s saved artefacts runs them with the study's settings; "
-                            "drop --setting")
+            raise UserError(f"{root}: --{'saved' if saved is not None else 'like'} {study_name} runs with the study's "
+                            "settings of that controller; drop --setting")
         if controller is not None and controller != source.type:
-            raise UserError(f"{root}: controller {saved!r} is of type {source.type!r}, not {controller!r}")
+            raise UserError(f"{root}: controller {study_name!r} is of type {source.type!r}, not {controller!r}")
         controller, settings = source.type, source.plain()["settings"]
-        if not make_controller(controller, settings).learned:
+        if saved is not None and not make_controller(controller, settings).learned:
             raise UserError(f"{root}: controller {saved!r} ({controller}) saves no artefact to replay")
-        name = name or f"{saved}-replay"
+        name = name or (f"{saved}-replay" if saved is not None else f"{like}-again")
     if controller is None:
-        raise UserError("rescore needs a controller type (--controller) or a study controller's saved artefacts (--saved)")
+        raise UserError("rescore needs a controller type (--controller), a study controller's saved artefacts (--saved) "
+                        "or its settings (--like)")
     if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1):
         raise UserError(f"episodes must be a positive integer, got {episodes!r}")
     name = name or controller
@@ -110,11 +122,15 @@ def rescore_plan(results_dir: str | Path, controller: str | None, *, name: str |
     study = evals[evals.controller == source.name]
     if study.empty:
         raise UserError(f"{root}: no completed trials to rescore")
-    want_tasks = tasks or tuple(spec.tasks)
-    bad = [t for t in want_tasks if t not in spec.tasks]
+    want_tasks = tuple(dict.fromkeys(tasks or spec.tasks))
+    bad = [t for t in want_tasks if t not in task_names()]
     if bad:
-        raise UserError(f"{root}: the study has no task {bad[0]!r}{did_you_mean(bad[0], list(spec.tasks))}; its tasks "
-                        f"are {', '.join(spec.tasks)}")
+        raise UserError(f"{root}: no task {bad[0]!r}{did_you_mean(bad[0], list(task_names()))}; the registered tasks "
+                        f"are {', '.join(task_names())}")
+    new = [t for t in want_tasks if t not in spec.tasks]
+    if new and saved is not None:
+        raise UserError(f"{root}: the study did not run task {new[0]!r}, so {saved!r} saved no policy for it; learn "
+                        f"one with --like {saved}")
     done = evals[evals.controller == name]
     rescored = root / RESCORED_FILE
     if rescored.is_file():
@@ -146,17 +162,25 @@ def rescore_plan(results_dir: str | Path, controller: str | None, *, name: str |
         if trials is not None and trial not in trials:
             continue
         rows = groups[trial]
-        rows = rows[rows.task.isin(want_tasks) & ~rows.task.map(lambda t, k=trial: (k, str(t)) in have)]
-        if len(rows):
-            plan.append((trials_df[trials_df.trial == trial].iloc[0], rows))
+        by_task = {str(r.task): r for _, r in rows.iterrows()}
+        # A task the study did not run takes the body's seeds and episode count from its first row.
+        todo = [by_task[t] if t in by_task else rows.iloc[0].copy().rename(None).pipe(_with_task, t)
+                for t in want_tasks if (trial, t) not in have]
+        if todo:
+            plan.append((trials_df[trials_df.trial == trial].iloc[0], pd.DataFrame(todo).reset_index(drop=True)))
     return spec, entry, plan
+
+
+def _with_task(row, task: str):
+    row["task"] = task
+    return row
 
 
 def rescore(results_dir: str | Path, controller: str, *, name: str | None = None,
             settings: dict[str, Any] | None = None, tasks: tuple[str, ...] | None = None,
             trials: tuple[int, ...] | None = None, limit: int | None = None, order: str = "trial", executor=None,
             progress: Callable[[str], None] | None = None, draw: str | None = None, episodes: int | None = None,
-            saved: str | None = None) -> RescoreSummary:
+            saved: str | None = None, like: str | None = None) -> RescoreSummary:
     """Add ``controller``'s rows (under ``name``, default its type) for every body of the study in
     ``results_dir`` that lacks them (module docs). ``limit``: at most this many bodies this run, taken
     in ``order`` ("trial", or "random": one permutation fixed by the spec's seed).
@@ -167,17 +191,27 @@ def rescore(results_dir: str | Path, controller: str, *, name: str | None = None
     ``saved``: the name of a study controller whose saved artefacts are evaluated again (on ``draw``,
     ``episodes``) instead of learning anew; ``controller`` may then be None (the type is the study's),
     the rows are named ``saved``-replay unless ``name`` says otherwise, and each keeps what its policy's
-    learning cost (physics steps, core-seconds) as the study's row did, plus this evaluation."""
-    from codesign.study.storage import folder_lock
+    learning cost (physics steps, core-seconds) as the study's row did, plus this evaluation.
+    ``like``: the name of a study controller whose type and settings learn anew (e.g. the study's
+    trained controller on a task the study did not run; rows named ``like``-again unless ``name``).
+    ``tasks`` may name registered tasks the study did not run: each body is then scored on them with
+    its own seeds, the study's task overrides and the task's defaults."""
+    from codesign.study.storage import DriverLock
 
     if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 1):
         raise UserError(f"limit must be a positive integer, got {limit!r}")
     root = Path(results_dir)
-    # One writer per folder: two rescoring runs (or one and codesign run) would each rewrite the
-    # tables from their own copy and drop the other's rows.
-    with folder_lock(root):
+    own = name or (f"{saved}-replay" if saved is not None else f"{like}-again" if like is not None else controller)
+    if own is not None and not _NAME.fullmatch(str(own)):
+        raise UserError(f"rescore: a name of letters, digits, '.', '_' or '-', got {own!r}")
+    if not root.is_dir():
+        raise UserError(f"{root}: not a results folder (no spec.yaml)")
+    # One run per name (two would score the same bodies); runs of different names share the folder,
+    # each writing under a brief hold of its lock that re-reads the tables (_rescore), and a study
+    # driver or a replay, which hold the folder throughout, refuse them and are refused by them.
+    with DriverLock(root, file=f"rescore-{own or 'unnamed'}.lock"):
         return _rescore(root, controller, name, settings, tasks, trials, limit, order, executor, progress, draw,
-                        episodes, saved)
+                        episodes, saved, like)
 
 
 def _episodes(entry: dict, episodes: int | None) -> int | None:
@@ -249,6 +283,31 @@ def _jobs(spec, entry: dict, todo, draw: str | None = None, episodes: int | None
     return jobs
 
 
+def _save_learned(root: Path, spec, trial_row, name: str, kind: str, results) -> None:
+    """The artefact each result learnt (a ``learned`` controller's ``policy``), saved beside the
+    study's own (``policies/trial-NNNNN-TASK-NAME.npz``), so that a later rescore can replay it."""
+    if not any(r.get("policy") for r in results):
+        return
+    from codesign.control.io import morphology_fingerprint
+    from codesign.control.registry import get_controller
+    from codesign.results.paths import policy_path
+    from codesign.results.reader import morphology_of
+
+    morph = morphology_of(trial_row)
+    meta_morph = {"name": morph.name, "n_legs": int(morph.n_legs), "directions": morph.directions.tolist(),
+                  "fingerprint": morphology_fingerprint(morph)}
+    cls = get_controller(kind)
+    for r in results:
+        if not r.get("policy"):
+            continue
+        agent = cls.agent_from_result(r, {"task": r["task"], "trial": int(trial_row.trial), "study": spec.name,
+                                          "seed": r.get("train_seed"), "morphology": meta_morph,
+                                          "curve": r.get("curve", []), "controller": name})
+        path = policy_path(root, int(trial_row.trial), r["task"], name)
+        owned_folder(path.parent)
+        agent.save(path)
+
+
 def _check_outcome(outcome, name: str) -> None:
     """A failed body, or rows of another controller, stop the rescore (a bug, not a user's error)."""
     if outcome.error is not None:
@@ -281,7 +340,7 @@ def _check_draw(root: Path, name: str, draw: str | None) -> None:
 
 
 def _rescore(root, controller, name, settings, tasks, trials, limit, order, executor, progress,
-             draw=None, episodes=None, saved=None) -> RescoreSummary:
+             draw=None, episodes=None, saved=None, like=None) -> RescoreSummary:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -291,31 +350,41 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     from codesign.results.folder import read_meta
     from codesign.study.evaluators import SimEvaluator
     from codesign.study.executors import SerialExecutor
+    from codesign.study.storage import DriverLock
 
-    spec, entry, plan = rescore_plan(root, controller, name=name, settings=settings, tasks=tasks, trials=trials,
-                                     order=order, saved=saved, episodes=episodes)
+    with DriverLock(root, brief=True):
+        spec, entry, plan = rescore_plan(root, controller, name=name, settings=settings, tasks=tasks, trials=trials,
+                                         order=order, saved=saved, episodes=episodes, like=like)
+        _check_draw(root, name or entry["name"], draw)
     name = entry["name"]
     todo = plan if limit is None else plan[:limit]
     owns = executor is None
     executor = executor or SerialExecutor(SimEvaluator(nthread=1))
     rescored_path = root / RESCORED_FILE
-    table = conform(pq.read_table(rescored_path)) if rescored_path.is_file() else None
-    _check_draw(root, name, draw)
     jobs = _jobs(spec, entry, todo, draw, episodes, None if saved is None else (root, saved))
     pending = list(jobs)
     t0, done, written, core = time.perf_counter(), 0, 0, 0.0
     record = {"controller": name, "started": _now(), "updated": _now(), "bodies_done": 0, "bodies_left": len(plan),
               "environment": numerical_environment()}
     environments = {environment_id(record["environment"]): record["environment"]}
-    meta = read_meta(root)
-    meta["environments"] = {**(meta.get("environments") or {}), **environments}
-    earlier = [r for r in meta.get("rescores") or [] if isinstance(r, dict) and r.get("controller") == name]
+    run_key = (name, record["started"], os.getpid())
+
+    def save_meta() -> None:
+        """This run's entry and environments into meta.json as it is now (other runs write it too)."""
+        meta = read_meta(root)
+        meta["environments"] = {**(meta.get("environments") or {}), **environments}
+        runs = [r for r in meta.get("rescores") or [] if not (isinstance(r, dict) and (
+            r.get("controller"), r.get("started"), r.get("pid")) == run_key)]
+        meta["rescores"] = [*runs, {**record, "pid": run_key[2]}]
+        write_meta(root, meta)
+
+    earlier = [r for r in read_meta(root).get("rescores") or [] if isinstance(r, dict) and r.get("controller") == name]
     text = resume_note(earlier, record["environment"])
     if text and progress is not None:
         progress(f"note: {name}: {text}")
     if todo:
-        meta.setdefault("rescores", []).append(record)
-        write_meta(root, meta)
+        with DriverLock(root, brief=True):
+            save_meta()
     running: set[int] = set()
     try:
         while pending or running:
@@ -332,22 +401,26 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
                 env = outcome.environment
                 if env is not None and env[0] not in environments:
                     environments[env[0]] = env[1]
-                    meta["environments"] = {**(meta.get("environments") or {}), env[0]: env[1]}
                     if progress is not None:
                         progress(f"note: {name}: {worker_note(outcome.number, outcome.worker, record['environment'], *env)}")
+                _save_learned(root, spec, trial_row, name, entry["type"], outcome.results)
                 results = [{**r, "settings": r.get("settings") or entry["settings"],
                             "environment": None if env is None else env[0]} for r in outcome.results]
                 new = evaluation_rows(int(trial_row.trial), int(trial_row.n_legs), _num(trial_row.eta),
                                       _num(trial_row.get("eta_exact")), results)
-                table = new if table is None else pa.concat_tables([table, new])
-                write_table(table, rescored_path)
-                study_rows = conform(pq.read_table(root / EVALUATIONS_FILE))
-                keep = [i for i, c in enumerate(study_rows.column("controller").to_pylist())
-                        if c not in set(table.column("controller").to_pylist())]
-                write_table(merge_rescored(study_rows.take(pa.array(keep, pa.int64())), root), root / EVALUATIONS_FILE)
                 done += 1
                 record.update(updated=_now(), bodies_done=done, bodies_left=len(plan) - done)
-                write_meta(root, meta)  # the same dict: only this run's entry changed
+                with DriverLock(root, brief=True):
+                    # The tables as they are now: another name's run may have added rows since.
+                    table = conform(pq.read_table(rescored_path)) if rescored_path.is_file() else None
+                    table = new if table is None else pa.concat_tables([table, new])
+                    write_table(table, rescored_path)
+                    study_rows = conform(pq.read_table(root / EVALUATIONS_FILE))
+                    keep = [i for i, c in enumerate(study_rows.column("controller").to_pylist())
+                            if c not in set(table.column("controller").to_pylist())]
+                    write_table(merge_rescored(study_rows.take(pa.array(keep, pa.int64())), root),
+                                root / EVALUATIONS_FILE)
+                    save_meta()
                 written += new.num_rows
                 # This run's cost: a replay's row also counts what its policy's learning once cost.
                 spent = [float(r["eval_core_seconds"] if saved is not None else r["core_seconds"]) for r in outcome.results]

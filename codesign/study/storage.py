@@ -16,6 +16,7 @@ from codesign.errors import UserError
 import contextlib
 import fcntl
 import re
+import time
 
 if TYPE_CHECKING:  # annotations only: the spec module imports the checks that import this one
     from codesign.study.spec import StudySpec
@@ -138,8 +139,10 @@ def driver_pid(directory: str | Path) -> int | None:
         try:
             fcntl.flock(fh.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
         except BlockingIOError:
-            text = fh.read().strip()
-            return int(text) if text.isdigit() else -1
+            words = fh.read().split()
+            if words[1:2] == [BRIEF]:
+                return None  # one table write of a rescoring, not a driver
+            return int(words[0]) if words and words[0].isdigit() else -1
         fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
         return None
 
@@ -151,27 +154,52 @@ def folder_lock(directory: Path) -> Any:
     return DriverLock(directory) if directory.is_dir() else contextlib.nullcontext()
 
 
-class DriverLock:
-    """An exclusive ``flock`` on ``driver.lock``; the kernel drops it when the process dies, even by SIGKILL."""
+#: What a brief holder of a folder's lock writes after its pid: one write of a rescoring run that
+#: others of its kind wait for (:data:`BRIEF_WAIT_S`), where any other holder is refused at once.
+BRIEF = "brief"
+#: How long a brief lock waits for another brief holder, seconds (a table write takes well under 1 s).
+BRIEF_WAIT_S = 60.0
 
-    def __init__(self, directory: Path) -> None:
-        self.path = directory / LOCK_FILE
+
+class DriverLock:
+    """An exclusive ``flock`` on ``driver.lock`` (or ``file``); the kernel drops it when the process
+    dies, even by SIGKILL. ``brief``: a short hold (one table write of a rescoring). Whoever finds a
+    brief holder waits for it (up to :data:`BRIEF_WAIT_S`); a long holder (a study driver, a replay)
+    refuses everyone at once: rescorings of different names can then share a folder. Because the file is
+    removed on release, a lock taken on a file that was meanwhile removed is retaken on the new one."""
+
+    def __init__(self, directory: Path, *, file: str = LOCK_FILE, brief: bool = False) -> None:
+        self.path = directory / file
+        self.brief = brief
         self._fh: Any = None
 
     def __enter__(self) -> "DriverLock":
-
-        fh = open(self.path, "a+", encoding="utf-8")
-        try:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            fh.seek(0)
-            pid = fh.read().strip() or "?"
-            fh.close()
-            raise UserError(f"{self.path.parent}: another codesign process (pid {pid}) is writing this results "
-                            "folder (codesign run, rescore or episodes); wait for it to finish or stop it first") from None
+        deadline = time.monotonic() + BRIEF_WAIT_S
+        while True:
+            fh = open(self.path, "a+", encoding="utf-8")
+            try:
+                fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                fh.seek(0)
+                holder = fh.read().split()
+                fh.close()
+                if holder[1:2] == [BRIEF] and time.monotonic() < deadline:
+                    time.sleep(0.05)
+                    continue
+                pid = holder[0] if holder else "?"
+                raise UserError(f"{self.path.parent}: another codesign process (pid {pid}) is writing this results "
+                                "folder (codesign run, rescore or episodes); wait for it to finish or stop it "
+                                "first") from None
+            try:
+                same = os.fstat(fh.fileno()).st_ino == os.stat(self.path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            fh.close()  # the holder before us removed this file: lock the one now at the path
         fh.seek(0)
         fh.truncate()
-        fh.write(f"{os.getpid()}\n")
+        fh.write(f"{os.getpid()}{' ' + BRIEF if self.brief else ''}\n")
         fh.flush()
         self._fh = fh
         return self

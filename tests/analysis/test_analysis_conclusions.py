@@ -209,3 +209,62 @@ def test_the_episode_draw_widens_the_interval_by_the_spread_of_per_episode_effec
     assert np.isnan(episode_draw_effect(ragged, "tracking_error_mps", 12, 20, effect=h.effect, se=h.se)["lo"])
     one = mixed[mixed.episode == 0]
     assert np.isnan(episode_draw_effect(one, "tracking_error_mps", 12, 20, effect=h.effect, se=h.se)["lo"])
+
+
+def test_per_body_draws_get_no_episode_draw_row_and_shared_draws_do(study, tmp_path):
+    """With scenarios of each body's own the body-level interval already counts the draw; the
+    "episodes as a random draw" row is only for a study whose bodies share their episodes."""
+    import shutil
+
+    evals = pd.read_parquet(study / "evaluations.parquet")
+    assert set(evals.eval_draw) == {"per_body"}  # a new spec's default
+    rng = np.random.default_rng(0)
+    # Each row keeps its 8 episodes (the fake evaluator keeps none): its mean plus noise.
+    evals["controller_record"] = [json.dumps({"per_episode": {"tracking_error_mps": list(m + rng.normal(0, 0.02, 8))}})
+                                  for m in evals.tracking_error_mps]
+    tables = {}
+    for draw in ("per_body", "shared"):
+        root = tmp_path / draw
+        shutil.copytree(study, root)
+        evals.assign(eval_draw=draw).to_parquet(root / "evaluations.parquet")
+        tables[draw] = conclusions(redundancy=root, n_boot=100)
+    for draw, table in tables.items():
+        assert table.claim.str.contains("mixed model on episodes").any()
+        assert table.claim.str.contains("episodes as a random draw").any() == (draw == "shared")
+
+
+def test_the_near_extreme_and_terrain_claims_read_known_effects(tmp_path):
+    """Terrain errors made from flat ones plus a known leg-count shift: the terrain-minus-flat row
+    reads that shift exactly (paired bodies), and the near-extreme rows are the change of the flat
+    effect between the two eta points of one fit."""
+    from analysis_results_factory import write_results
+
+    from codesign.analysis.conclusions import ETA_EXTREME, ETA_HIGH
+    from codesign.analysis.models import effect_change
+
+    root = write_results(tmp_path / "r", tasks=("flat", "terrain"))
+    evals = pd.read_parquet(root / "evaluations.parquet")
+    flat = evals[evals.task == "flat"].set_index("trial").tracking_error_mps
+    terrain = evals.task == "terrain"
+    evals.loc[terrain, "tracking_error_mps"] = (evals.loc[terrain, "trial"].map(flat).to_numpy()
+                                                + evals.loc[terrain, "n_legs"].map({12: 0.0, 20: 0.1, 32: 0.1}).to_numpy())
+    evals.to_parquet(root / "evaluations.parquet")
+    table = conclusions(redundancy=root, n_boot=100, controllers=None).set_index("claim")
+    diff = table.loc[f"12 -> 20 legs at equal eta ({ETA_FIXED:g}): terrain's effect minus flat ground's (leg count "
+                     "matters less on terrain)"]
+    assert abs(diff.estimate - 0.1) < 1e-9 and diff.verdict == "supports"
+    same = table.loc[f"20 -> 32 legs at equal eta ({ETA_FIXED:g}): terrain's effect minus flat ground's (leg count "
+                     "matters less on terrain)"]
+    assert abs(same.estimate) < 1e-9 and same.verdict == "inconclusive"
+    assert table.loc["higher eta, higher success_rate on terrain (32 legs)"].verdict == "supports"
+    near = table.loc[f"12 -> 20 legs: effect at eta {ETA_HIGH:g} minus at {ETA_FIXED:g} (benefit smaller near the "
+                     "extreme), flat"]
+    from codesign.results.reader import ALL, load, sampled, with_designs
+
+    trials, ev = load(root, ALL)
+    pop = sampled(with_designs(trials, ev))
+    r = effect_change(pop[pop.task == "flat"], "tracking_error_mps", 12, 20, ETA_FIXED, ETA_HIGH)
+    assert near.estimate == r["change"] and near.lo < near.estimate < near.hi
+    # No 12-leg body reaches the paper's upper end of the mid-range: only 20 -> 32 is read there.
+    assert not table.index.str.startswith(f"12 -> 20 legs: effect at eta {ETA_EXTREME:g}").any()
+    assert table.index.str.startswith(f"20 -> 32 legs: effect at eta {ETA_EXTREME:g}").any()

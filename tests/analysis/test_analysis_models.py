@@ -55,3 +55,27 @@ def test_interaction_test_tells_a_shift_from_curves_that_differ():
     steep.loc[is32, "err"] -= 0.5 * (steep.loc[is32, "eta"] - 0.6)
     p = leg_effects(steep, "err", rank=False)["interaction_p"].iloc[0]
     assert 0 < p < 1e-6
+
+
+def test_effect_change_recovers_a_benefit_that_shrinks_with_eta():
+    """20 legs are 0.2 m/s better at eta 0.675 and 0.075 better at 0.8 (a shift linear in eta):
+    the change is +0.125, the difference of leg_effects' two effects, with the fit's own interval."""
+    from codesign.analysis.models import effect_change, leg_effects
+
+    rng = np.random.default_rng(1)
+    rows = []
+    for legs in (12, 20):
+        for eta in rng.uniform(0.45, 0.9, 60):
+            shift = (-0.2 + 1.0 * (eta - 0.675)) if legs == 20 else 0.0
+            rows.append({"task": "flat", "n_legs": legs, "eta": eta,
+                         "tracking_error_mps": 0.9 - 0.8 * eta + shift + rng.normal(0, 0.02)})
+    df = pd.DataFrame(rows)
+    r = effect_change(df, "tracking_error_mps", 12, 20, 0.675, 0.8)
+    assert r["lo"] < 0.125 < r["hi"] and r["lo"] > 0 and abs(r["change"] - 0.125) < 0.03 and not r["extrapolated"]
+    eff = leg_effects(df, "tracking_error_mps", eta_at=(0.675, 0.8), smooth="poly3", pairs=[(12, 20)], rank=False)
+    e = eff[eff.eta.notna()].set_index("eta").effect
+    assert r["effect_low"] == pytest.approx(e[0.675]) and r["effect_high"] == pytest.approx(e[0.8])
+    assert r["change"] == pytest.approx(e[0.8] - e[0.675])
+    # A point beyond a group's range is flagged; too few robots give no estimate.
+    assert effect_change(df, "tracking_error_mps", 12, 20, 0.675, 0.95)["extrapolated"]
+    assert np.isnan(effect_change(df.iloc[::10], "tracking_error_mps", 12, 20, 0.675, 0.8)["change"])

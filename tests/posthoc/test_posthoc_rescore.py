@@ -110,7 +110,10 @@ def test_the_rows_survive_the_study_writing_its_tables_again(study, tmp_path):
 
 @pytest.mark.parametrize("kwargs, message", [
     ({"controller": "cmaes"}, "the study runs a controller named 'cmaes' itself"),
-    ({"controller": "prior", "tasks": ("payload",)}, "the study has no task 'payload'"),
+    ({"controller": "prior", "tasks": ("payloa",)}, "no task 'payloa' (did you mean 'payload'?)"),
+    ({"like": "cmaes", "saved": "cmaes"}, "give one"),
+    ({"like": "cmaes", "settings": {"population": 4}}, "--like cmaes runs with the study's settings"),
+    ({"saved": "cmaes", "tasks": ("payload",)}, "did not run task 'payload', so 'cmaes' saved no policy for it"),
     ({"controller": "prior", "order": "shuffle"}, "order must be one of trial, random, got 'shuffle'"),
     ({"controller": "prior", "limit": 0}, "limit must be a positive integer, got 0"),
     ({"controller": "planer"}, "did you mean 'planner'"),
@@ -119,9 +122,32 @@ def test_requests_that_cannot_be_honoured_are_refused_in_one_line(study, kwargs,
     root = study.output_dir
     before = (root / "evaluations.parquet").read_bytes()
     with pytest.raises(UserError) as err:
-        _fake(results_dir=root, **kwargs)
+        _fake(results_dir=root, controller=kwargs.pop("controller", None), **kwargs)
     assert message in str(err.value) and "\n" not in str(err.value)
     assert (root / "evaluations.parquet").read_bytes() == before and not (root / "rescored.parquet").exists()
+
+
+def test_a_task_the_study_did_not_run_is_added_with_the_study_controller_s_settings(study):
+    """--like: the study's trained controller learns anew on a new task, each body with its own
+    training and evaluation seeds; the study's rows stay as they were."""
+    import json
+
+    root = study.output_dir
+    before = _rows(root, "cmaes")
+    summary = _fake(results_dir=root, controller=None, like="cmaes", tasks=("payload", "flat"), name="cmaes-more")
+    mine = _rows(root, "cmaes-more")
+    assert summary.bodies_left == 0 and set(mine.task) == {"payload", "flat"}
+    assert len(mine) == 2 * before.trial.nunique() and set(mine.controller_type) == {"cmaes"}
+    seeds = before.drop_duplicates("trial").set_index("trial")[["train_seed", "eval_seed"]]
+    got = mine.set_index("trial")[["train_seed", "eval_seed"]]
+    pd.testing.assert_frame_equal(got.groupby(level=0).first().sort_index(), seeds.sort_index(), check_dtype=False)
+    from codesign.control.registry import make_controller
+
+    ran = {json.dumps(json.loads(s), sort_keys=True) for s in mine.controller_settings}
+    own = make_controller("cmaes", study.controller().plain()["settings"])
+    assert ran == {json.dumps(own.settings_dict(own.settings), sort_keys=True)}
+    pd.testing.assert_frame_equal(_rows(root, "cmaes").reset_index(drop=True), before.reset_index(drop=True))
+    assert rescore_plan(root, None, like="cmaes", tasks=("payload",), name="cmaes-more")[2] == []
 
 
 def test_a_name_is_never_reused_with_other_settings(study):
@@ -281,10 +307,10 @@ def test_saved_policies_on_each_body_s_own_scenarios_with_more_episodes(saved_st
 
 @pytest.mark.parametrize("kwargs, message", [
     ({"saved": "planner"}, "the study has no controller 'planner' whose artefacts could be replayed"),
-    ({"saved": "cmaes", "settings": {"popsize": 4}}, "runs them with the study's settings; drop --setting"),
+    ({"saved": "cmaes", "settings": {"popsize": 4}}, "--saved cmaes runs with the study's settings of that controller"),
     ({"saved": "cmaes", "controller": "prior"}, "is of type 'cmaes', not 'prior'"),
     ({"saved": "cmaes", "episodes": 0}, "episodes must be a positive integer, got 0"),
-    ({}, "rescore needs a controller type (--controller) or a study controller's saved artefacts (--saved)"),
+    ({}, "rescore needs a controller type (--controller), a study controller's saved artefacts (--saved) or its"),
 ])
 def test_replays_that_cannot_be_honoured_are_refused_in_one_line(saved_study, kwargs, message):
     before = (saved_study / "evaluations.parquet").read_bytes()
@@ -298,3 +324,63 @@ def test_a_replay_without_its_artefacts_names_the_missing_file(saved_study):
     next((saved_study / "policies").glob("*.npz")).unlink()
     with pytest.raises(UserError, match="no saved artefact for trial"):
         rescore(saved_study, None, saved="cmaes")
+
+
+def test_a_policy_learnt_on_a_new_task_is_saved_and_is_the_one_scored(saved_study):
+    from codesign.control.base import evaluate_agent
+    from codesign.control.pipeline import task_config
+    from codesign.control.registry import get_controller
+    from codesign.results.paths import policy_path
+    from codesign.results.reader import ALL, load, morphology_of
+
+    rescore(saved_study, None, like="cmaes", name="cmaes-more", tasks=("payload",), limit=1, episodes=2)
+    row = _rows(saved_study, "cmaes-more").iloc[0]
+    assert row.task == "payload" and row.episodes == 2 and row.train_sim_steps > 0
+    path = policy_path(saved_study, int(row.trial), "payload", "cmaes-more")
+    agent = get_controller("cmaes")().load(path)
+    trials, _ = load(saved_study, ALL)
+    morph = morphology_of(trials[trials.trial == row.trial].iloc[0])
+    again = evaluate_agent(agent, morph, task_config("payload"), episodes=2, seed=int(row.eval_seed), nthread=1,
+                           draw=row.eval_draw).summary()
+    assert again["tracking_error_mps"] == pytest.approx(row.tracking_error_mps, rel=1e-9)
+
+
+def test_rescorings_of_two_names_share_a_folder_and_keep_each_other_s_rows(study):
+    """Each body's rows are written under a brief hold of the folder that re-reads the tables: two
+    runs at once (as a planner and a trained controller would be) lose none of each other's rows."""
+    import json
+    import threading
+
+    root = study.output_dir
+    bodies = _rows(root).trial.nunique()
+    errors = []
+
+    def run(name):
+        try:
+            rescore(root, "prior", name=name, executor=SerialExecutor(FakeEvaluator(delay_s=0.02)))
+        except Exception as exc:  # noqa: BLE001 - reported by the assertion below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=run, args=(n,)) for n in ("prior-a", "prior-b")]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    rows = _rows(root)
+    for name in ("prior-a", "prior-b"):
+        assert len(rows[rows.controller == name]) == 2 * bodies
+        assert len(pd.read_parquet(root / "rescored.parquet").query("controller == @name")) == 2 * bodies
+    runs = json.loads((root / "meta.json").read_text())["rescores"]
+    assert sorted((r["controller"], r["bodies_done"]) for r in runs) == [("prior-a", bodies), ("prior-b", bodies)]
+    assert not list(root.glob("rescore-*.lock"))
+
+
+def test_a_second_run_of_one_name_is_refused_while_the_first_runs(study):
+    from codesign.study.storage import DriverLock
+
+    root = study.output_dir
+    with DriverLock(root, file="rescore-prior.lock"):
+        with pytest.raises(UserError, match="another codesign process"):
+            _fake(results_dir=root, controller="prior")
+    assert not (root / "rescored.parquet").exists()

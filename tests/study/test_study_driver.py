@@ -424,6 +424,42 @@ def test_driver_pid_asks_the_kernel_not_the_lock_file(tmp_path):
     with DriverLock(tmp_path):
         assert driver_pid(tmp_path) == os.getpid()
     assert driver_pid(tmp_path) is None
+    # A rescoring's brief hold of the folder (one table write) is no driver.
+    with DriverLock(tmp_path, brief=True):
+        assert driver_pid(tmp_path) is None
+
+
+def test_a_long_holder_refuses_at_once_and_a_brief_one_is_waited_for(tmp_path, monkeypatch):
+    import threading
+    import time
+
+    from codesign.study import storage
+    from codesign.study.storage import driver_pid
+
+    with DriverLock(tmp_path):
+        t0 = time.monotonic()
+        with pytest.raises(UserError, match=r"another codesign process \(pid \d+\)"):
+            with DriverLock(tmp_path, brief=True):
+                pass
+        assert time.monotonic() - t0 < 1.0
+    held = threading.Event()
+
+    def hold():
+        with DriverLock(tmp_path, brief=True):
+            held.set()
+            time.sleep(0.3)
+
+    t = threading.Thread(target=hold)
+    t.start()
+    held.wait()
+    with DriverLock(tmp_path):  # waits for the brief holder, then holds the folder itself
+        assert driver_pid(tmp_path) == os.getpid()
+    t.join()
+    monkeypatch.setattr(storage, "BRIEF_WAIT_S", 0.1)
+    with DriverLock(tmp_path, brief=True):
+        with pytest.raises(UserError, match="another codesign process"):
+            with DriverLock(tmp_path):  # waited its 0.1 s, then refused
+                pass
 
 
 def test_each_part_records_its_numerical_environment_and_a_change_is_said(tmp_path, monkeypatch):
