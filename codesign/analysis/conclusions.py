@@ -20,9 +20,9 @@ its 95% interval, the bodies it rests on and whether the interval supports the p
   spread of the K per-episode effects gives the episode draw's standard error, sd / sqrt(K), added
   to the body-level one (in quadrature; the body x episode part is counted in both, so the interval
   is conservative), with a t interval on Satterthwaite's degrees of freedom;
-  rows on per-body draws (``evaluation.draw: per_body``, or a rescore with ``--draw per_body``) do
-  not get this row: each body's episodes are a draw of their own, which the body-level interval
-  already counts;
+  for rows on per-body draws (``evaluation.draw: per_body``, or a rescore with ``--draw per_body``)
+  this row says :data:`NOT_NEEDED`: each body's episodes are a draw of their own, which the
+  body-level interval already counts;
 - the leg-count effects on payload and terrain too, where a study has those tasks;
 - **the advantage shrinks near the extreme** (flat ground and payload): the change of the same
   effect from :data:`ETA_FIXED` to :data:`ETA_HIGH` (and to :data:`ETA_EXTREME` for
@@ -75,6 +75,8 @@ ETA_HIGH = 0.80
 #: reach it (:data:`EXTREME_PAIRS`: no 12-leg body does); added after ETA_HIGH's rows were first seen.
 ETA_EXTREME = 0.90
 EXTREME_PAIRS = ((20, 32),)
+#: The verdict of the "episodes as a random draw" row of rows on per-body draws (module docs).
+NOT_NEEDED = "not needed (per-body draws)"
 #: Tasks whose leg-count effects at ETA_FIXED the table reads, where a study has them.
 LEG_TASKS = ("flat", "leg_failure", "payload", "terrain")
 #: Tasks of the paper's "more legs help in the mid-range, less near the extreme" (flat and payload).
@@ -275,10 +277,13 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, commo
                 if len(episodes):
                     rows.append(_leg_row(a, b, mixed_effect(episodes, "tracking_error_mps", a, b), **where,
                                          how=", mixed model on episodes"))
-                    if shared:
-                        rows.append(_leg_row(a, b, episode_draw_effect(episodes, "tracking_error_mps", a, b,
-                                                                       effect=r["effect"], se=r["se"]), **where,
-                                             how=", episodes as a random draw"))
+                    draw = episode_draw_effect(episodes, "tracking_error_mps", a, b, effect=r["effect"],
+                                               se=r["se"]) if shared else None
+                    row = _leg_row(a, b, draw or {"effect": math.nan, "lo": math.nan, "hi": math.nan, "n": r["n"]},
+                                   **where, how=", episodes as a random draw")
+                    if draw is None:
+                        row["verdict"] = NOT_NEEDED
+                    rows.append(row)
             if task in NEAR_EXTREME_TASKS:
                 for a, b in PAIRS:
                     rows.append(_change_row(a, b, ETA_HIGH, effect_change(sub, "tracking_error_mps", a, b, ETA_FIXED,
@@ -370,8 +375,10 @@ def verdicts(table: pd.DataFrame, controllers: tuple[str, str] = DEFAULT_CONTROL
                 row.update({f"{c}_estimate": h.estimate, f"{c}_lo": h.lo, f"{c}_hi": h.hi, f"{c}_n": int(h.n),
                             f"{c}_verdict": h.verdict})
         va, vb = row[f"{a}_verdict"], row[f"{b}_verdict"]
-        missing = ("not scored", "no data")
-        if va in missing and vb in missing:
+        missing = ("not scored", "no data", NOT_NEEDED)
+        if va == vb == NOT_NEEDED:
+            row["holds"] = NOT_NEEDED
+        elif va in missing and vb in missing:
             row["holds"] = "not scored"
         elif va in missing or vb in missing:
             row["holds"] = f"only {a} scored" if vb in missing else f"only {b} scored"

@@ -211,26 +211,30 @@ def test_the_episode_draw_widens_the_interval_by_the_spread_of_per_episode_effec
     assert np.isnan(episode_draw_effect(one, "tracking_error_mps", 12, 20, effect=h.effect, se=h.se)["lo"])
 
 
-def test_per_body_draws_get_no_episode_draw_row_and_shared_draws_do(study, tmp_path):
+def test_per_body_draws_get_no_episode_draw_row_and_shared_draws_do(tmp_path):
     """With scenarios of each body's own the body-level interval already counts the draw; the
-    "episodes as a random draw" row is only for a study whose bodies share their episodes."""
-    import shutil
+    "episodes as a random draw" row is computed only for a study whose bodies share their episodes."""
+    from analysis_results_factory import write_results
 
-    evals = pd.read_parquet(study / "evaluations.parquet")
-    assert set(evals.eval_draw) == {"per_body"}  # a new spec's default
+    from codesign.analysis.conclusions import NOT_NEEDED
+
     rng = np.random.default_rng(0)
-    # Each row keeps its 8 episodes (the fake evaluator keeps none): its mean plus noise.
-    evals["controller_record"] = [json.dumps({"per_episode": {"tracking_error_mps": list(m + rng.normal(0, 0.02, 8))}})
-                                  for m in evals.tracking_error_mps]
     tables = {}
     for draw in ("per_body", "shared"):
-        root = tmp_path / draw
-        shutil.copytree(study, root)
+        root = write_results(tmp_path / draw, per_count=20)
+        evals = pd.read_parquet(root / "evaluations.parquet")
+        # Each row keeps its 8 episodes (the factory keeps none): its mean plus noise.
+        evals["controller_record"] = [json.dumps({"per_episode": {"tracking_error_mps": list(m + rng.normal(0, 0.02, 8))}})
+                                      for m in evals.tracking_error_mps]
         evals.assign(eval_draw=draw).to_parquet(root / "evaluations.parquet")
-        tables[draw] = conclusions(redundancy=root, n_boot=100)
+        tables[draw] = conclusions(redundancy=root, n_boot=100, controllers=None)
     for draw, table in tables.items():
-        assert table.claim.str.contains("mixed model on episodes").any()
-        assert table.claim.str.contains("episodes as a random draw").any() == (draw == "shared")
+        assert table[table.claim.str.contains("mixed model on episodes")].estimate.notna().any()
+        rows = table[table.claim.str.contains("episodes as a random draw")]
+        assert len(rows) and (rows.verdict == NOT_NEEDED).all() == (draw == "per_body")
+        assert rows.estimate.isna().all() == (draw == "per_body")
+    v = verdicts(tables["per_body"], ("cmaes", "cmaes"))
+    assert set(v[v.claim.str.contains("episodes as a random draw")].holds) == {NOT_NEEDED}
 
 
 def test_the_near_extreme_and_terrain_claims_read_known_effects(tmp_path):
