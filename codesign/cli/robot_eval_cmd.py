@@ -81,6 +81,6 @@ def run(args: argparse.Namespace) -> int:
     summary = pd.read_parquet(out / SUMMARY_FILE)
     written = robot_eval_figure(summary, out / "robot_eval")
     atomic_write_text(out / "robot_eval.md", headline_table(summary))
-    print(f"{out / SUMMARY_FILE}: {len(summary)} rows; figure {', '.join(str(w) for w in written)}; "
-          f"headline table {out / 'robot_eval.md'}")
+    figure = f"figure {', '.join(str(w) for w in written)}" if written else "no figure (flat ground has no panel)"
+    print(f"{out / SUMMARY_FILE}: {len(summary)} rows; {figure}; headline table {out / 'robot_eval.md'}")
     return 0

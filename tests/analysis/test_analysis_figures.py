@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import os
 import shutil
+from pathlib import Path
 import subprocess
 import sys
 
@@ -448,3 +449,22 @@ def test_leg_effects_read_like_the_conclusion_table_and_key_only_what_they_draw(
     x, y = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
     want = leg_effects(df, "tracking_error_mps", eta_at=(ETA_FIXED,), smooth="poly3", pairs=[(12, 20)], rank=False)
     assert abs(np.interp(ETA_FIXED, x, y) - float(want.effect.iloc[0])) < 2e-3
+
+
+@pytest.mark.parametrize("protocols, panels", [(("legs_off",), 1), (("legs_off", "payload"), 2),
+                                               (("legs_off", "payload", "push"), 3), (("flat",), 0)])
+def test_the_robot_eval_figure_draws_the_panels_of_the_protocols_run(monkeypatch, tmp_path, protocols, panels):
+    """A folder of one protocol draws one panel, not three empty ones beside it."""
+    from codesign.analysis.figures import robot_eval as fig_mod
+
+    drawn = []
+    monkeypatch.setattr(fig_mod, "save", lambda fig, path, formats=None: drawn.append(fig) or [Path(path)])
+    rows = [{"protocol": p, "controller": "cmaes", "n_legs": n, "level": float(level), "figure": 0.5,
+             "figure_low": 0.4, "figure_high": 0.6, "paper": float("nan")}
+            for p in protocols for n in (12, 20) for level in ((0,) if p == "push" else (0, 1, 2))]
+    written = fig_mod.robot_eval_figure(pd.DataFrame(rows), tmp_path / "f")
+    assert len(written) == (1 if panels else 0)
+    if panels:
+        visible = [ax for ax in drawn[0].axes if ax.get_visible()]
+        assert len(visible) == panels
+        assert all(ax.get_title(loc="left") for ax in visible)

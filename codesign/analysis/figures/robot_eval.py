@@ -73,7 +73,8 @@ def robot_eval_figure(summary: pd.DataFrame, path: str | os.PathLike, formats: S
                       ) -> list[Path]:
     """Draw the four panels from ``summary`` (the ``robot_eval.parquet`` table) into ``path``.
 
-    Returns the files written. A protocol missing from the table leaves its panel saying so."""
+    Returns the files written (none where no protocol has a panel). Only the panels of protocols in the table are drawn (one, two side
+    by side, else the paper's two by two), so a folder of one protocol shows no empty panels."""
     needed = {"protocol", "controller", "n_legs", "level", "figure", "figure_low", "figure_high", "paper"}
     missing = needed - set(summary.columns)
     if missing:
@@ -81,17 +82,23 @@ def robot_eval_figure(summary: pd.DataFrame, path: str | os.PathLike, formats: S
     if summary.empty:
         raise UserError("robot-eval summary: no rows to draw")
     colors = leg_colors(summary["n_legs"].unique())
+    panels = []
+    for panel in PANELS:
+        rows = summary[summary["protocol"].isin(panel[1])]
+        rows = rows[[shown(c, p) for c, p in zip(rows["controller"], rows["protocol"])]]
+        if not rows.empty:
+            panels.append((panel, rows))
+    if not panels:
+        return []  # flat ground alone: the paper draws no panel of it (its figure is in the table)
+    shape = {1: (1, 1), 2: (1, 2)}.get(len(panels), (2, 2))
     with style():
-        fig = new_figure(10.0, 7.5)
-        axes = fig.subplots(2, 2)
-        for ax, (letter, names, xlabel, ylabel) in zip(axes.flat, PANELS):
-            rows = summary[summary["protocol"].isin(names)]
-            rows = rows[[shown(c, p) for c, p in zip(rows["controller"], rows["protocol"])]]
+        fig = new_figure(5.0 * shape[1], 3.75 * shape[0])
+        axes = np.atleast_1d(fig.subplots(*shape)).ravel()
+        for ax in axes[len(panels):]:
+            ax.set_visible(False)  # three panels on a two by two grid
+        for ax, ((letter, names, xlabel, ylabel), rows) in zip(axes, panels):
             ax.set_title(f"({letter}) {names[0].replace('_', ' ')}", loc="left")
             ax.set_ylabel(ylabel)
-            if rows.empty:
-                ax.text(0.5, 0.5, "not run", ha="center", va="center", transform=ax.transAxes)
-                continue
             controllers = list(dict.fromkeys(rows["controller"]))
             if names == ("push",):
                 _push_panel(ax, rows, colors, controllers)
