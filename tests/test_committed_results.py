@@ -126,7 +126,10 @@ def test_committed_studies_load_with_the_shared_draw_they_were_made_with(folder)
         spec = load_spec(folder / "spec.yaml")
         assert spec.evaluation.draw == "shared"
     rows = conform(pq.read_table(folder / "evaluations.parquet")).to_pandas()
-    assert {row_draw(r) for r in rows.itertuples()} == {"shared"}
+    draws = {c: {row_draw(r) for r in g.itertuples()} for c, g in rows.groupby("controller")}
+    # The study's own rows and the planner's first rescoring: shared; a later rescoring on each
+    # body's own scenarios is per_body throughout (a name never mixes draws).
+    assert all(d == ({"per_body"} if c.endswith("per-body") else {"shared"}) for c, d in draws.items())
 
 
 @pytest.mark.skipif(not (RESULTS / "redundancy-small-v2" / "episodes.parquet").is_file(), reason="no v2 episodes")

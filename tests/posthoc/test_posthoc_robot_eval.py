@@ -104,11 +104,16 @@ def test_the_command_line_writes_the_figure(tmp_path, capsys):
     out = tmp_path / "eval"
     assert main(["robot-eval", "thomson:12", "--controllers", "passive", "--protocols", "flat", "--episodes", "2",
                  "-o", str(out), "--quiet"]) == 0
+    assert "robot_eval.parquet: 1 rows; no figure (flat ground has no panel)" in capsys.readouterr().out
+    assert not (out / "robot_eval.png").exists()
+    assert main(["robot-eval", "thomson:12", "--controllers", "passive", "--protocols", "flat,push", "--episodes", "2",
+                 "-o", str(out), "--quiet"]) == 0
     assert (out / "robot_eval.png").stat().st_size > 0 and (out / "robot_eval.pdf").exists()
-    assert "robot_eval.parquet: 1 rows" in capsys.readouterr().out
+    assert "robot_eval.parquet: 2 rows; figure" in capsys.readouterr().out
     table = (out / "robot_eval.md").read_text().splitlines()
     assert table[0] == "| | paper (20 legs) | thomson:12, passive |"
-    assert len(table) == 2  # the passive robot has no flat headline: the paper gives it on pushes only
+    # The passive robot has no flat headline: the paper gives it on pushes only.
+    assert len(table) == 3 and table[2].startswith("| push: distance to rest (m) |")
 
 
 @pytest.mark.parametrize("argv, message", [
