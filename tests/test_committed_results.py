@@ -157,3 +157,29 @@ def test_a_shared_draw_replays_the_committed_episodes_bit_for_bit():
                      observation=saved.observation, draw="shared", nthread=1)
     want = stored[(stored.trial == row.trial) & (stored.task == "leg_failure")].sort_values("episode").head(4)
     np.testing.assert_array_equal(again.tracking_error_mps, want.tracking_error_mps.to_numpy())
+
+
+@pytest.mark.slow
+def test_a_committed_planner_row_is_reproduced_bit_for_bit_from_its_seed():
+    """The study-scale planner is deterministic given the row's training seed: a v2 body's planner
+    row (12 legs, flat, 4 shared episodes) comes back episode for episode. So a calibration that
+    differs from the study's rows differs by its planner seed (calibrate seeds with eval_seed + j)."""
+    import json
+
+    from codesign.control.pipeline import evaluate_morphology
+    from codesign.results.reader import ALL, morphology_of
+    from codesign.results.reader import load as load_all
+    from codesign.study.spec import load_spec
+
+    root = RESULTS / "redundancy-small-v2"
+    trials, evals = load_all(root, ALL)
+    row = evals[(evals.controller == "planner") & (evals.task == "flat") & (evals.trial == 2)].iloc[0]
+    settings = {**json.loads(row.controller_settings), "estimate": []}  # recorded before estimation existed
+    spec = load_spec(root / "spec.yaml")
+    (out,) = evaluate_morphology(morphology_of(trials[trials.trial == 2].iloc[0]), ["flat"],
+                                 controllers=[{"type": "planner", "name": "planner", "settings": settings}],
+                                 train_seed=int(row.train_seed), eval_episodes=int(row.episodes),
+                                 eval_seed=int(row.eval_seed), eval_draw="shared",
+                                 task_overrides={k: dict(v) for k, v in spec.task_overrides.items()}, nthread=1)
+    stored = json.loads(row.controller_record)["per_episode"]["tracking_error_mps"]
+    assert out["record"]["per_episode"]["tracking_error_mps"] == stored
