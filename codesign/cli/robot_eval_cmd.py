@@ -23,7 +23,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "density: success rate) and push (distance to rest). "
                                    "Writes robot_eval_episodes.parquet, robot_eval.parquet (one row per body, "
                                    "controller, protocol and level, with 95% intervals and the paper's 20-leg "
-                                   "figure), robot_eval_costs.parquet, robot_eval.json, robot_eval.png/.pdf and the "
+                                   "figure), robot_eval_costs.parquet, robot_eval_curves.parquet (learning curves), "
+                                   "robot_eval.json, robot_eval.png/.pdf (the panels of the protocols run) and the "
                                    "paper's headline numbers beside ours (robot_eval.md) into -o. Running the same command again continues where it stopped.")
     p.add_argument("specs", nargs="+", metavar="SPEC", help="morphology specs (thomson:20, dodecahedron, a file, ...)")
     p.add_argument("--controllers", default="prior,passive", metavar="A,B",

@@ -42,12 +42,15 @@ from codesign.results.store import write_table, write_text
 from codesign.sim.metrics import mean_interval, rate_interval
 from codesign.sim.tasks import load, sample_episodes
 
-__all__ = ["Protocol", "PROTOCOLS", "protocol", "evaluate_protocol", "summarize_protocol", "retention",
+__all__ = ["CURVES_FILE", "Protocol", "PROTOCOLS", "protocol", "evaluate_protocol", "summarize_protocol", "retention",
            "EPISODE_COLUMNS", "run_robot_eval", "headline_table", "HEADLINES", "shown", "EPISODES_FILE", "SUMMARY_FILE", "COSTS_FILE", "SETTINGS_FILE"]
 
 EPISODES_FILE = "robot_eval_episodes.parquet"
 SUMMARY_FILE = "robot_eval.parquet"
 COSTS_FILE = "robot_eval_costs.parquet"
+#: The learning curve of each (body, controller, protocol): the controller's own rows (CMA-ES: one
+#: per generation), as a study keeps them in learning_curves.parquet.
+CURVES_FILE = "robot_eval_curves.parquet"
 SETTINGS_FILE = "robot_eval.json"
 
 #: The controller whose rows are compared with the paper's passive robot.
@@ -147,8 +150,9 @@ def evaluate_protocol(morphology, proto: Protocol, controller: str, *, episodes:
     """Learn ``controller`` on the protocol's training task, then run every level's ``episodes``
     evaluation episodes of ``seed``.
 
-    Returns the per-episode rows (:data:`EPISODE_COLUMNS`) and what learning and scoring cost
-    (``learn_sim_steps``, ``learn_core_seconds``, ``eval_sim_steps``, ``eval_core_seconds``).
+    Returns the per-episode rows (:data:`EPISODE_COLUMNS`), what learning and scoring cost
+    (``learn_sim_steps``, ``learn_core_seconds``, ``eval_sim_steps``, ``eval_core_seconds``) and the
+    learning curve (the controller's rows; none for a controller that does not learn).
     """
     t0 = time.process_time()
     learned = make_controller(controller, settings or {}).learn(morphology, proto.learn_config(), seed=seed,
@@ -173,7 +177,7 @@ def evaluate_protocol(morphology, proto: Protocol, controller: str, *, episodes:
         if progress is not None:
             progress(f"{controller} {proto.name} {'' if level is None else f'{proto.key}={level} '}done")
     cost["eval_core_seconds"] = time.process_time() - t1
-    return rows, cost
+    return rows, cost, [{"controller": controller, "protocol": proto.name, **c} for c in learned.curve]
 
 
 def retention(values: np.ndarray, reference: np.ndarray, confidence: float = 0.95) -> tuple[float, float, float]:
@@ -287,6 +291,7 @@ def run_robot_eval(bodies: Sequence[str], controllers: Sequence[str], out: str |
     """Every body (a morphology SPEC) under every protocol and controller, into folder ``out``.
 
     Writes :data:`EPISODES_FILE` (one row per body, controller, protocol, level and episode),
+    :data:`CURVES_FILE` (each learning controller's curve per body and protocol),
     :data:`SUMMARY_FILE` (:func:`summarize_protocol` per body), :data:`COSTS_FILE` (physics steps
     and core-seconds per body, controller and protocol) and :data:`SETTINGS_FILE` (what was asked,
     the package version and the machine). A unit (body, controller, protocol) is written as it
@@ -315,17 +320,21 @@ def run_robot_eval(bodies: Sequence[str], controllers: Sequence[str], out: str |
                            "environment": numerical_environment()}, indent=2, sort_keys=True) + "\n", settings_path)
     episode_rows = _read_rows(out / EPISODES_FILE)
     cost_rows = _read_rows(out / COSTS_FILE)
+    curve_rows = _read_rows(out / CURVES_FILE)
     done = {(r["body"], r["controller"], r["protocol"]) for r in cost_rows}
     for spec, morphology in morphologies.items():
         for controller in controllers:
             for proto in chosen:
                 if (spec, controller, proto.name) in done:
                     continue
-                rows, cost = evaluate_protocol(morphology, proto, controller, episodes=episodes, seed=seed,
-                                               sim_steps=sim_steps, progress=progress)
+                rows, cost, curve = evaluate_protocol(morphology, proto, controller, episodes=episodes, seed=seed,
+                                                      sim_steps=sim_steps, progress=progress)
                 meta = {"body": spec, "n_legs": morphology.n_legs}
                 episode_rows += [{**meta, **r} for r in rows]
                 cost_rows.append({**meta, "controller": controller, "protocol": proto.name, **cost})
+                if curve:
+                    curve_rows += [{**meta, **c} for c in curve]
+                    _write(curve_rows, out / CURVES_FILE)
                 _write(episode_rows, out / EPISODES_FILE)
                 _write(cost_rows, out / COSTS_FILE)  # last: a unit counts as done once its episodes are on disk
                 if progress is not None:

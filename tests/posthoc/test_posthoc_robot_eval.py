@@ -143,3 +143,15 @@ def test_the_headline_table_puts_the_paper_beside_each_body():
     assert lines[0] == "| | paper (20 legs) | thomson:20, cmaes | thomson:20, passive |"
     assert lines[2] == "| 2 legs disabled: velocity kept | 0.95 | 0.800 [0.750, 0.850] |  |"
     assert lines[3] == "| push: distance to rest (m) | 1.5 (passive 2.13) | 0.600 [0.500, 0.700] | 0.900 [0.800, 1.000] |"
+
+
+def test_a_learning_controller_s_curve_is_kept_per_body_and_protocol(tmp_path):
+    from codesign.posthoc.robot_eval import CURVES_FILE
+
+    out = tmp_path / "eval"
+    run_robot_eval(["thomson:12"], ["passive"], out, episodes=2, seed=1, protocols=["flat"], sim_steps=3000)
+    assert not (out / CURVES_FILE).exists()  # nothing learnt, nothing to keep
+    run_robot_eval(["thomson:12"], ["passive", "cmaes"], out, episodes=2, seed=1, protocols=["flat"], sim_steps=3000)
+    curves = pd.read_parquet(out / CURVES_FILE)
+    assert set(curves.controller) == {"cmaes"} and set(curves.protocol) == {"flat"} and set(curves.body) == {"thomson:12"}
+    assert {"generation", "best"} <= set(curves.columns) and len(curves) >= 1
