@@ -130,6 +130,10 @@ class Binning:
         return f"{self.bins} bins of {self.metric} over {where}"
 
 
+#: The paper's Fig. S3 binning: 10 equal-width isotropy bins over its sampled range 0.25-0.93.
+PAPER_BINNING = Binning(metric="eta", bins=10, range=(0.25, 0.93), source="options")
+
+
 def study_binning(results_dir) -> Binning | None:
     """The quota bins of the study in ``results_dir`` (``spec.yaml``: ``surrogate.prune.quotas``),
     or None when the folder has no spec or the spec no quotas."""

@@ -17,7 +17,7 @@ from codesign.analysis.pareto import pareto_front
 from codesign.analysis.models import ETA_AT, leg_effects
 from codesign.analysis.predictors import PROXIES, predictor_table
 from codesign.analysis.stats import (
-    ALPHA, Binning, bin_edges, bin_summary, binning_note, correlations, redundancy_tests,
+    ALPHA, PAPER_BINNING, Binning, bin_edges, bin_summary, binning_note, correlations, redundancy_tests,
 )
 from codesign.analysis.style import METRIC_GOALS
 from codesign.errors import UserError
@@ -27,7 +27,8 @@ __all__ = ["ANALYSIS_DIR", "TABLES", "Analysis", "analyze", "write_analysis"]
 #: Folder under the results folder that ``codesign analyze`` writes to.
 ANALYSIS_DIR = "analysis"
 #: Table names, in print order; each is stored as ``<name>.parquet``.
-TABLES = ("correlations", "pareto_front", "redundancy_tests", "bin_summary", "leg_effects", "predictors")
+TABLES = ("correlations", "pareto_front", "redundancy_tests", "bin_summary", "redundancy_tests_paper_bins",
+          "bin_summary_paper_bins", "leg_effects", "predictors")
 
 _PARETO_COLUMNS = ["task", "metric", "trial", "n_legs", "morphology", "symmetric", "eta", "value"]
 
@@ -66,6 +67,8 @@ def analyze(trials: pd.DataFrame, evaluations: pd.DataFrame, *, metrics: Sequenc
       ``objective_success_rate`` and ``n_legs``), the non-dominated trials; otherwise, per task and
       metric, the designs on the front of (maximise eta, best direction of the metric), columns
       ``task, metric, trial, n_legs, morphology, symmetric, eta, value``.
+    - ``redundancy_tests_paper_bins`` and ``bin_summary_paper_bins``: the same in the paper's
+      Fig. S3 bins (:data:`~codesign.analysis.stats.PAPER_BINNING`), whatever the study's.
     - ``redundancy_tests`` and ``bin_summary``: per task, for ``redundancy_metric``, with a ``task``
       column first (:func:`~codesign.analysis.stats.redundancy_tests`, ``bin_summary``). The bins
       are the study's quota bins ``quotas`` (:func:`~codesign.analysis.stats.study_binning`) unless
@@ -118,6 +121,10 @@ def analyze(trials: pd.DataFrame, evaluations: pd.DataFrame, *, metrics: Sequenc
             notes.append("no task metric with finite values: no correlations")
 
     red, summ = _redundancy(ev, redundancy_metric, binning, alpha, notes)
+    # Beside the study's bins, the paper's own (Fig. S3), so that the two can be read together.
+    paper_notes: list[str] = []
+    red_paper, summ_paper = _redundancy(ev, redundancy_metric, PAPER_BINNING, alpha, paper_notes)
+    notes += [f"paper's bins ({PAPER_BINNING.describe()}): {n}" for n in paper_notes if n not in notes]
 
     effects = leg_effects(ev, redundancy_metric, eta_at=eta_at) if len(ev) else pd.DataFrame(columns=["task"])
     if len(effects) and effects["note"].notna().any():
@@ -125,6 +132,7 @@ def analyze(trials: pd.DataFrame, evaluations: pd.DataFrame, *, metrics: Sequenc
     preds = (predictor_table(ev, metrics or [redundancy_metric], seed=seed) if len(ev)
              else pd.DataFrame(columns=["task", "metric", "group", "proxy"]))
     tables = {"correlations": corr, "pareto_front": front, "redundancy_tests": red, "bin_summary": summ,
+              "redundancy_tests_paper_bins": red_paper, "bin_summary_paper_bins": summ_paper,
               "leg_effects": effects, "predictors": preds}
     return Analysis(tables, notes, binning)
 

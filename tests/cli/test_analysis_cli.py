@@ -45,8 +45,9 @@ def test_analyze_prints_and_writes_tables(study, capsys):
         assert header in out
     assert out.splitlines()[0].startswith(f"{study}: ") and "COMPLETE" in out.splitlines()[0]
     written = sorted(p.name for p in (study / "analysis").iterdir())
-    assert written == ["bin_summary.parquet", "correlations.parquet", "leg_effects.parquet", "pareto_front.parquet",
-                       "predictors.parquet", "redundancy_tests.parquet"]
+    assert written == ["bin_summary.parquet", "bin_summary_paper_bins.parquet", "correlations.parquet",
+                       "leg_effects.parquet", "pareto_front.parquet", "predictors.parquet", "redundancy_tests.parquet",
+                       "redundancy_tests_paper_bins.parquet"]
     corr = pd.read_parquet(study / "analysis" / "correlations.parquet")
     assert set(corr["task"]) == {"flat", "leg_failure"} and set(corr["group"]) == {"12", "20", "32", "all"}
     tests = pd.read_parquet(study / "analysis" / "redundancy_tests.parquet")
@@ -59,11 +60,16 @@ def test_analyze_json_matches_written_tables(study, tmp_path, capsys):
     out_dir = tmp_path / "tables"
     assert main(["analyze", str(study), "--json", "--boot", "50", "--bins", "4", "--output", str(out_dir)]) == 0
     doc = json.loads(capsys.readouterr().out)
-    names = ("correlations", "pareto_front", "redundancy_tests", "bin_summary", "leg_effects", "predictors")
+    names = ("correlations", "pareto_front", "redundancy_tests", "bin_summary", "redundancy_tests_paper_bins",
+             "bin_summary_paper_bins", "leg_effects", "predictors")
     assert set(doc["tables"]) == set(names)
     assert doc["written"] == [str(out_dir / f"{n}.parquet") for n in names]
     red = pd.read_parquet(out_dir / "redundancy_tests.parquet")
     assert len(doc["tables"]["redundancy_tests"]) == len(red) == 2 * 4 * 3
+    # The paper's 10 bins over [0.25, 0.93] beside the 4 asked for.
+    paper = pd.read_parquet(out_dir / "redundancy_tests_paper_bins.parquet")
+    assert len(paper) == 2 * 10 * 3 and paper.bin_low.min() == pytest.approx(0.25)
+    assert paper.bin_high.max() == pytest.approx(0.93)
     first = doc["tables"]["redundancy_tests"][0]
     assert first["bin"] == 0 and first["task"] == "flat" and (first["p"] is None or 0 <= first["p"] <= 1)
 
