@@ -367,15 +367,21 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     record = {"controller": name, "started": _now(), "updated": _now(), "bodies_done": 0, "bodies_left": len(plan),
               "environment": numerical_environment()}
     environments = {environment_id(record["environment"]): record["environment"]}
-    run_key = (name, record["started"], os.getpid())
+    # Which entry of meta.json is this run's: two runs of one process can start within a second.
+    run_id = f"{os.getpid()}-{time.time_ns()}"
 
     def save_meta() -> None:
         """This run's entry and environments into meta.json as it is now (other runs write it too)."""
         meta = read_meta(root)
         meta["environments"] = {**(meta.get("environments") or {}), **environments}
-        runs = [r for r in meta.get("rescores") or [] if not (isinstance(r, dict) and (
-            r.get("controller"), r.get("started"), r.get("pid")) == run_key)]
-        meta["rescores"] = [*runs, {**record, "pid": run_key[2]}]
+        runs = list(meta.get("rescores") or [])
+        mine = {**record, "run": run_id}
+        at = next((i for i, r in enumerate(runs) if isinstance(r, dict) and r.get("run") == run_id), None)
+        if at is None:
+            runs.append(mine)
+        else:
+            runs[at] = mine  # in place: the entries stay in the order the runs started
+        meta["rescores"] = runs
         write_meta(root, meta)
 
     earlier = [r for r in read_meta(root).get("rescores") or [] if isinstance(r, dict) and r.get("controller") == name]
