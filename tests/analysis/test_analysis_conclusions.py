@@ -64,6 +64,7 @@ def test_analyze_runs_per_controller_with_a_controller_column(study, capsys):
     assert "no rows of controller 'planer'" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_figures_run_per_controller_and_draw_controller_free_figures_once(study, tmp_path, capsys):
     out = tmp_path / "figs"
     assert main(["figures", str(study), "-o", str(out), "--format", "png", "--directions", "64"]) == 0

@@ -35,6 +35,7 @@ def all_figures(results_dir, tmp_path_factory):
     return out, figures.write_all(results_dir, out, formats=("png",), n_directions=256)
 
 
+@pytest.mark.slow
 def test_write_all_draws_every_figure_the_data_supports(all_figures):
     out, report = all_figures
     assert report.skipped == []
@@ -45,6 +46,7 @@ def test_write_all_draws_every_figure_the_data_supports(all_figures):
         _check_file(path)
 
 
+@pytest.mark.slow
 def test_write_all_skips_with_reasons(results_dir, tmp_path):
     root = tmp_path / "study"
     shutil.copytree(results_dir, root)

@@ -42,6 +42,7 @@ def report(study, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_report_is_one_file_with_no_external_references(report):
     assert [p.name for p in report.parent.iterdir()] == ["report.html"]
     text = report.read_text(encoding="utf-8")
@@ -55,6 +56,7 @@ def test_report_is_one_file_with_no_external_references(report):
     assert anchors <= set(re.findall(r'id="([^"]+)"', text))
 
 
+@pytest.mark.slow
 def test_report_embeds_figures_videos_tables_and_provenance(report, study):
     from PIL import Image
 
@@ -73,6 +75,7 @@ def test_report_embeds_figures_videos_tables_and_provenance(report, study):
         assert needle in text, needle
 
 
+@pytest.mark.slow
 def test_report_without_policies_names_the_missing_files(study, tmp_path):
     from codesign.analysis.report import build_report
 
@@ -83,6 +86,7 @@ def test_report_without_policies_names_the_missing_files(study, tmp_path):
     assert f"{bare}/policies/trial-" in text
 
 
+@pytest.mark.slow
 def test_report_includes_the_audit_where_there_is_one(study, tmp_path):
     import pandas as pd
 

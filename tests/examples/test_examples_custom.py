@@ -13,6 +13,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 
 
+@pytest.mark.slow
 def test_custom_task_and_family_example_runs_a_study(tmp_path):
     proc = subprocess.run([sys.executable, str(REPO / "examples" / "custom_task_and_family.py"), str(tmp_path)],
                           capture_output=True, text=True, timeout=300)
