@@ -163,17 +163,17 @@ def rescore_plan(results_dir: str | Path, controller: str | None, *, name: str |
             continue
         rows = groups[trial]
         by_task = {str(r.task): r for _, r in rows.iterrows()}
-        # A task the study did not run takes the body's seeds and episode count from its first row.
-        todo = [by_task[t] if t in by_task else rows.iloc[0].copy().rename(None).pipe(_with_task, t)
-                for t in want_tasks if (trial, t) not in have]
+        todo = []
+        for t in want_tasks:
+            if (trial, t) in have:
+                continue
+            if t not in by_task:  # a task the study did not run: the body's seeds and count from its first row
+                by_task[t] = rows.iloc[0].copy()
+                by_task[t]["task"] = t
+            todo.append(by_task[t])
         if todo:
             plan.append((trials_df[trials_df.trial == trial].iloc[0], pd.DataFrame(todo).reset_index(drop=True)))
     return spec, entry, plan
-
-
-def _with_task(row, task: str):
-    row["task"] = task
-    return row
 
 
 def rescore(results_dir: str | Path, controller: str, *, name: str | None = None,

@@ -183,7 +183,8 @@ class DriverLock:
                 fh.seek(0)
                 holder = fh.read().split()
                 fh.close()
-                if holder[1:2] == [BRIEF] and time.monotonic() < deadline:
+                # An empty file: its holder has the lock and is writing its pid this moment.
+                if (not holder or holder[1:2] == [BRIEF]) and time.monotonic() < deadline:
                     time.sleep(0.05)
                     continue
                 pid = holder[0] if holder else "?"
