@@ -6,7 +6,9 @@ seeds from ``--seed``) each play ``--episodes`` leg-failure ``val`` episodes of 
 [legs, friction]`` (``--setting`` changes any planner setting). The table gives, per leg count:
 the failed legs and the share flagged within ``--within-s`` of the start (and at all), the share
 of working legs ever flagged, the median absolute error of the friction planned on at the end
-against the episode's, and the core-seconds per simulated second, estimation included. The
+against the episode's, with ``com`` in ``estimate`` the median distance of the centre-of-mass
+estimate from the episode's (beside the nominal model's, the offset itself), and the core-seconds
+per simulated second, estimation included. The
 planner's estimation physics steps are counted beside its planning ones.
 """
 
@@ -46,7 +48,7 @@ def _one_body(morph, task, settings: dict, episodes: int, seed: int, within_s: f
     if rec is None:
         raise UserError("bench estimation: the planner estimates nothing; give --setting 'estimate=[legs, friction]'")
     out = {"failed": 0, "flagged_in_time": 0, "flagged_ever": 0, "working": 0, "false_flags": 0,
-           "friction_errors": [], "core_seconds": core, "sim_s": episodes * task.duration_s}
+           "friction_errors": [], "com_errors_m": [], "com_offsets_m": [], "core_seconds": core, "sim_s": episodes * task.duration_s}
     for e in range(episodes):
         failed = set(np.flatnonzero(res.disabled[e]).tolist())
         flags = dict(zip(rec["flagged_legs"][e], rec["flagged_at_s"][e]))
@@ -57,6 +59,10 @@ def _one_body(morph, task, settings: dict, episodes: int, seed: int, within_s: f
         out["false_flags"] += sum(1 for i in flags if i not in failed)
         if "estimated_friction" in rec and np.isfinite(res.friction[e]):
             out["friction_errors"].append(abs(rec["estimated_friction"][e] - float(res.friction[e])))
+        if "estimated_com_m" in rec:
+            truth = res.core_com_m[e]
+            out["com_errors_m"].append(float(np.linalg.norm(np.asarray(rec["estimated_com_m"][e]) - truth)))
+            out["com_offsets_m"].append(float(np.linalg.norm(truth)))
     return out
 
 
@@ -84,17 +90,21 @@ def run(args: argparse.Namespace) -> int:
                "share_flagged_ever": total["flagged_ever"] / total["failed"] if total["failed"] else None,
                "share_working_flagged": total["false_flags"] / total["working"],
                "median_friction_error": float(np.median(total["friction_errors"])) if total["friction_errors"] else None,
+               "median_com_error_m": float(np.median(total["com_errors_m"])) if total["com_errors_m"] else None,
+               "median_com_offset_m": float(np.median(total["com_offsets_m"])) if total["com_offsets_m"] else None,
                "core_seconds_per_sim_s": total["core_seconds"] / total["sim_s"]}
         rows.append(row)
         if not args.json:
             def pct(v):
                 return "n/a" if v is None else f"{100 * v:.1f}%"
 
-            fr = row["median_friction_error"]
+            fr, com = row["median_friction_error"], row["median_com_error_m"]
+            com_text = ("" if com is None else f"centre of mass error median {100 * com:.1f} cm "
+                        f"(offset {100 * row['median_com_offset_m']:.1f} cm), ")
             print(f"{n} legs, {row['episodes']} episodes: failed legs flagged within {args.within_s:g} s "
                   f"{pct(row['share_flagged_in_time'])} ({row['failed_legs']} failed; {pct(row['share_flagged_ever'])} "
                   f"ever), working legs flagged {pct(row['share_working_flagged'])} of {row['working_legs']}, "
-                  f"friction error median {'n/a' if fr is None else f'{fr:.3f}'}, "
+                  f"friction error median {'n/a' if fr is None else f'{fr:.3f}'}, {com_text}"
                   f"{row['core_seconds_per_sim_s']:.1f} core-s per simulated s", flush=True)
     if args.json:
         print(strict_json(rows))

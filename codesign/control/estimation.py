@@ -17,7 +17,15 @@ nothing else is read (never the episode's draws). What is estimated (:data:`ESTI
 - ``friction``: the ground's sliding friction, from a bank of candidate values over the task's
   randomisation range (the nominal value among them); the candidate whose predictions of the
   core's velocity have matched best (errors halve over about a second) is planned on.
-- ``payload``: the mass added to the core, from a bank over the task's payload range, the same way.
+- ``com``: where the core's centre of mass sits (m, core frame), by recursive least squares on the
+  core's velocity: three predictions with the estimate moved :attr:`Estimator.COM_STEP_M` along each
+  axis give the prediction's sensitivity to it, the measured-minus-predicted velocity the
+  innovation; the prior is the task's randomisation box (centred on the nominal model, a uniform's
+  spread), weighed against the running residual's size, and the estimate stays in the box. The
+  planning models move only when the estimate moved by :attr:`Estimator.COM_STEP_M` (each move
+  rebuilds them).
+- ``payload``: the mass added to the core, from a bank over the task's payload range, the same way
+  as friction.
 
 Estimates are kept per episode (:meth:`Estimator.record`) so their errors against the episode's
 truth can be measured.
@@ -34,7 +42,7 @@ from codesign.errors import UserError
 
 __all__ = ["ESTIMATES", "Estimator"]
 
-ESTIMATES = ("legs", "friction", "payload")
+ESTIMATES = ("legs", "friction", "com", "payload")
 _CORE = 1  # body 0 is the world
 
 #: Candidates in each physics bank (friction, payload).
@@ -66,8 +74,8 @@ class Estimator:
         coarser one (None: ``models`` and ``sub``).
       threshold: evidence (squared-error gap, in units of the noise scales, fading by
         :attr:`DECAY` a step) that flags a leg; chosen on ``val`` episodes (REPRODUCTION.md).
-      threshold: evidence (summed squared-error advantage, in units of the noise scales) that
-        flags a leg.
+      forget_per_step: what a bank's and the centre of mass's evidence keeps from one control step
+        to the next.
     """
 
     #: Scales of a leg's prediction error (m, m/s) below which it is noise, not evidence.
@@ -77,6 +85,8 @@ class Estimator:
     FIT = 2.0
     #: Evidence kept from one control step to the next.
     DECAY = 0.2
+    #: The centre of mass's finite-difference step and the move that rebuilds the planning models, m.
+    COM_STEP_M = 5e-3
 
     def __init__(self, models: list, session, estimate: tuple[str, ...], sub: int, control_dt_s: float, *,
                  predict_models: list | None = None, predict_sub: int | None = None, threshold: float = 100.0,
@@ -107,6 +117,14 @@ class Estimator:
             self.payloads = np.unique(np.append(np.linspace(lo, hi, BANK_SIZE - 1), 0.0))
         else:
             self.payloads = np.array([0.0])
+        # The centre of mass: the box it is drawn in (with a payload, the payload's offset widens it).
+        box = (dr.core_com_m if dr.enabled else 0.0) + (task.payload_offset_m if hi > 0 else 0.0)
+        self.com_box_m = float(box) if "com" in estimate else 0.0
+        self.com = np.zeros((self.size, 3))  # what the planning models use
+        self.com_fit = np.zeros((self.size, 3))  # the least-squares estimate
+        self.com_info = np.zeros((self.size, 3, 3))  # sum of J'J, faded
+        self.com_rhs = np.zeros((self.size, 3))  # sum of J'z, faded
+        self.com_noise = np.zeros((self.size, 2))  # faded sum of squared residuals per component, weight
         self.flagged = np.zeros((self.size, self.n), dtype=bool)
         self.flagged_at_s = np.full((self.size, self.n), math.nan)
         self.evidence = np.zeros((self.size, self.n))
@@ -115,21 +133,27 @@ class Estimator:
         self.mu_index = np.full(self.size, int(np.argmin(np.abs(self.frictions - nominal_mu))))
         self.pay_index = np.full(self.size, int(np.argmin(np.abs(self.payloads))))
         self.last_state: list[np.ndarray | None] = [None] * self.size
-        self.current = [self._model(e, self.flagged[e], self.frictions[self.mu_index[e]],
-                                    self.payloads[self.pay_index[e]]) for e in range(self.size)]
+        self.current = [self._model(e, self.flagged[e], *self._physics(e)) for e in range(self.size)]
         self.scratch = mujoco.MjData(self.fine[0])
         self.sim_steps = 0
 
     # -- models ----------------------------------------------------------------------------
-    def _model(self, e: int, disabled: np.ndarray, mu: float, payload_kg: float, *, predict: bool = False):
+    def _physics(self, e: int) -> tuple[float, float, np.ndarray]:
+        """Episode ``e``'s current estimates: friction, payload (kg) and centre-of-mass offset (m)."""
+        return float(self.frictions[self.mu_index[e]]), float(self.payloads[self.pay_index[e]]), self.com[e]
+
+    def _model(self, e: int, disabled: np.ndarray, mu: float, payload_kg: float, com_m: np.ndarray, *,
+               predict: bool = False):
         """Episode ``e``'s planning model (``predict``: its predicting one) with ``disabled`` legs, ground
-        friction ``mu`` and ``payload_kg``."""
+        friction ``mu``, ``payload_kg`` and the core's centre of mass moved by ``com_m``."""
         m = copy.copy((self.fine if predict else self.base)[e])
         m.actuator_forcerange[disabled] = 0.0
         m.geom_friction[:, 0] = mu
-        if payload_kg:
+        if payload_kg or np.any(com_m):
             m.body_mass[_CORE] += payload_kg
-            # Masses changed: the derived constants must follow (without it the edit does nothing).
+            m.body_ipos[_CORE] = m.body_ipos[_CORE] + com_m
+            # Masses or their place changed: the derived constants must follow (without it the edit
+            # does nothing).
             self._mujoco.mj_setConst(m, self._mujoco.MjData(m))
         return m
 
@@ -151,7 +175,8 @@ class Estimator:
         hyps = self._cached(e, "hypotheses", legs)
         mu_models = self._cached(e, "friction")
         pay_models = self._cached(e, "payload")
-        members = hyps + mu_models + pay_models
+        com_models = self._cached(e, "com")
+        members = hyps + mu_models + pay_models + com_models
         ctrl = np.repeat(self.session.targets_sent(e)[None, None], self.psub, axis=1)
         ctrl = np.repeat(ctrl, len(members), axis=0)
         pred, _ = rollout.rollout(members, [self.scratch], before[None], ctrl)
@@ -166,9 +191,11 @@ class Estimator:
         k += len(mu_models)
         if pay_models:
             changed |= self._bank(e, state, last[k:k + len(pay_models)], "payload")
+        k += len(pay_models)
+        if com_models:
+            changed |= self._com(e, state, last[0], last[k:k + len(com_models)])
         if changed:
-            self.current[e] = self._model(e, self.flagged[e], self.frictions[self.mu_index[e]],
-                                          self.payloads[self.pay_index[e]])
+            self.current[e] = self._model(e, self.flagged[e], *self._physics(e))
         return changed
 
     def _legs(self, e: int, state, working, failed, free) -> bool:
@@ -195,22 +222,26 @@ class Estimator:
 
     def _cached(self, e: int, what: str, legs: bool = False) -> list:
         """The predicting models of episode ``e`` for ``what`` (``hypotheses``: the current estimate and,
-        with ``legs``, every free leg disabled; ``friction`` or ``payload``: that bank), rebuilt only
-        when the estimate they rest on changed."""
-        mu, pay = self.frictions[self.mu_index[e]], self.payloads[self.pay_index[e]]
-        key = (e, what, legs, self.flagged[e].tobytes(), float(mu), float(pay))
+        with ``legs``, every free leg disabled; ``friction`` or ``payload``: that bank; ``com``: the
+        centre of mass moved along each axis), rebuilt only when the estimate they rest on changed."""
+        mu, pay, com = self._physics(e)
+        key = (e, what, legs, self.flagged[e].tobytes(), mu, pay, com.tobytes())
         if key in self._banks:
             return self._banks[key]
         self._banks = {k: v for k, v in self._banks.items() if k[:2] != (e, what)}  # the old estimate's
         if what == "hypotheses":
-            out = [self._model(e, self.flagged[e], mu, pay, predict=True)]
+            out = [self._model(e, self.flagged[e], mu, pay, com, predict=True)]
             if legs:
-                out.append(self._model(e, np.ones(self.n, bool), mu, pay, predict=True))
+                out.append(self._model(e, np.ones(self.n, bool), mu, pay, com, predict=True))
+        elif what == "com":
+            out = [] if not self.com_box_m else [
+                self._model(e, self.flagged[e], mu, pay, com + self.COM_STEP_M * axis, predict=True)
+                for axis in np.eye(3)]
         else:
             values = self.frictions if what == "friction" else self.payloads
             out = [] if len(values) < 2 else [
-                self._model(e, self.flagged[e], v, pay, predict=True) if what == "friction" else
-                self._model(e, self.flagged[e], mu, v, predict=True) for v in values]
+                self._model(e, self.flagged[e], v, pay, com, predict=True) if what == "friction" else
+                self._model(e, self.flagged[e], mu, v, com, predict=True) for v in values]
         self._banks[key] = out
         return out
 
@@ -228,14 +259,42 @@ class Estimator:
         index[e] = best
         return True
 
+    def _com(self, e: int, state, pred, moved) -> bool:
+        """One least-squares step of the centre of mass from the core's velocity; True when the
+        planning models move (the estimate left the one they use by :attr:`COM_STEP_M`)."""
+        v = slice(self.v0, self.v0 + 6)
+        jac = (moved[:, v] - pred[v]).T / self.COM_STEP_M  # (6, 3): velocity per metre of offset
+        innovation = state[v] - pred[v]
+        if not (np.all(np.isfinite(jac)) and np.all(np.isfinite(innovation))):
+            return False
+        used = self.com[e]
+        # Linearised about the offset in use: measured velocity ~ pred + J (com - used).
+        residual = innovation - jac @ (self.com_fit[e] - used)
+        f = self.forget
+        self.com_info[e] = f * self.com_info[e] + jac.T @ jac
+        self.com_rhs[e] = f * self.com_rhs[e] + jac.T @ (innovation + jac @ used)
+        self.com_noise[e] = f * self.com_noise[e] + (float(residual @ residual) / len(residual), 1.0)
+        noise_var = max(self.com_noise[e, 0] / self.com_noise[e, 1], 1e-12)  # never a singular solve
+        prior_var = self.com_box_m ** 2 / 3.0  # a uniform on [-box, box] per axis
+        ridge = noise_var / prior_var * np.eye(3)
+        self.com_fit[e] = np.clip(np.linalg.solve(self.com_info[e] + ridge, self.com_rhs[e]),
+                                  -self.com_box_m, self.com_box_m)
+        if np.max(np.abs(self.com_fit[e] - used)) < self.COM_STEP_M:
+            return False
+        self.com[e] = self.com_fit[e].copy()
+        return True
+
     # -- what was estimated ----------------------------------------------------------------
     def record(self) -> dict[str, list]:
-        """Per episode: the legs flagged (indices) and when (s), the friction and payload planned on."""
+        """Per episode: the legs flagged (indices) and when (s), the friction and payload planned on and
+        the centre of mass's last estimate (m)."""
         out: dict[str, list] = {"flagged_legs": [[int(i) for i in np.flatnonzero(f)] for f in self.flagged],
                                 "flagged_at_s": [[float(t) for t in row[f]] for row, f in
                                                  zip(self.flagged_at_s, self.flagged)]}
         if "friction" in self.estimate:
             out["estimated_friction"] = [float(self.frictions[i]) for i in self.mu_index]
+        if "com" in self.estimate:
+            out["estimated_com_m"] = [[float(x) for x in row] for row in self.com_fit]
         if "payload" in self.estimate:
             out["estimated_payload_kg"] = [float(self.payloads[i]) for i in self.pay_index]
         return out

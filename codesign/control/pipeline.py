@@ -117,8 +117,8 @@ def _replayed(controller, saved: Mapping[str, Any]):
 def per_episode_record(ev) -> dict[str, list]:
     """Each held-out episode's metrics (NaN as None), so that models with a per-body random effect
     can be fitted to episode-level rows later, and the legs it disabled (``disabled_legs``, leg
-    indices: its failure scenario) and, where the task draws them, its ground friction and payload
-    (the truth an estimating controller's ``estimates`` are measured against); in episode order."""
+    indices: its failure scenario) and, where the task draws them, its ground friction, payload and
+    the core's centre-of-mass offset (the truth an estimating controller's ``estimates`` are measured against); in episode order."""
     out: dict[str, list] = {}
     for key, values in ev.per_episode().items():
         out[key] = [None if not math.isfinite(float(v)) else float(v) for v in values]
@@ -130,4 +130,6 @@ def per_episode_record(ev) -> dict[str, list]:
         out["friction"] = [None if not math.isfinite(float(v)) else float(v) for v in ev.friction]
     if ev.payload_kg is not None and (ev.payload_kg > 0).any():
         out["payload_kg"] = [float(v) for v in ev.payload_kg]
+    if ev.core_com_m is not None and np.any(ev.core_com_m != 0):
+        out["core_com_m"] = [[float(x) for x in row] for row in ev.core_com_m]
     return out

@@ -17,7 +17,7 @@ What the planner knows is :attr:`PlannerSettings.model`:
   friction, masses, gains, payload and disabled legs;
 - ``"nominal"`` (``planner``): the episode's world (ground, terrain blocks) with the nominal
   physics and every leg working, edited by what :attr:`PlannerSettings.estimate` infers from the
-  measured states and the targets sent (failed legs, friction, payload;
+  measured states and the targets sent (failed legs, friction, the core's centre of mass, payload;
   :mod:`codesign.control.estimation`); never the episode's own draws.
 
 Both see the true state (no sensor noise or delay; a copy of each episode's MuJoCo state,
@@ -90,7 +90,7 @@ class PlannerSettings(ControllerSettings):
         one whose predictions have matched the observed velocities best (errors decay by half
         over about a second). It reads only what it observed; 0: plan on the nominal model.
       estimate: with the nominal model, what to infer online from the measured states and the
-        targets sent (:mod:`codesign.control.estimation`: ``legs``, ``friction``, ``payload``) and
+        targets sent (:mod:`codesign.control.estimation`: ``legs``, ``friction``, ``com``, ``payload``) and
         plan with; empty: the nominal model throughout.
       episodes: held-out episodes a body is scored on where the study sets no
         ``evaluation.episodes`` (None: the default of every controller).

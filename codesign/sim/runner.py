@@ -112,6 +112,9 @@ class EpisodeResults:
     #: an agent's estimates are measured against.
     friction: np.ndarray | None = field(default=None, repr=False)
     payload_kg: np.ndarray | None = field(default=None, repr=False)
+    #: (B, 3) where each episode's core centre of mass sits against the nominal model's, m (core
+    #: frame; with a payload, the core and payload together), as simulated.
+    core_com_m: np.ndarray | None = field(default=None, repr=False)
 
     def per_episode(self) -> dict[str, np.ndarray]:
         return {
@@ -279,6 +282,8 @@ class Session:
         backend = BACKENDS[runner.backend](models, runner.nthread)
         self.backend = backend
         self.total_mass = np.array([float(m.body_mass.sum()) for m in models])
+        nominal_com = runner.base_model(0).body_ipos[1]
+        self.core_com_m = np.array([m.body_ipos[1] - nominal_com for m in models])
         self.n_ctrl = n_ctrl = int(round(task.duration_s / cfg.control_dt_s))
         sub = self.sub = cfg.substeps
         self.dirs = runner.morphology.directions
@@ -558,6 +563,7 @@ class Session:
             trajectories=None if traj is None else {**traj, "positions": positions, "vel_xy": self.vel_xy},
             reward_terms=terms, disabled=episodes.disabled.copy(), draw=episodes.draw,
             friction=episodes.friction.copy(), payload_kg=episodes.payload_kg.copy(),
+            core_com_m=self.core_com_m.copy(),
         )
 
 

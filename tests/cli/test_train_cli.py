@@ -124,7 +124,7 @@ def test_evaluate_the_prior_zero_shot_the_rule_and_the_mpc_reference(capsys):
 def test_evaluate_reports_each_episodes_failed_flagged_legs_and_friction_estimate(capsys):
     capsys.readouterr()
     rc = main(["evaluate", "icosahedron", "--controller", "planner", "--setting", "samples=4",
-               "--setting", "horizon_s=0.2", "--setting", "knots=2", "--setting", "estimate=[legs, friction]",
+               "--setting", "horizon_s=0.2", "--setting", "knots=2", "--setting", "estimate=[legs, friction, com]",
                "--task", "leg_failure", "--episodes", "3", "--set", "duration_s=1.0", "--set", "metric_start_s=0.5",
                "--set", "leg_failure_prob=0.3", "--json"])
     assert rc == 0
@@ -136,3 +136,6 @@ def test_evaluate_reports_each_episodes_failed_flagged_legs_and_friction_estimat
         assert len(flagged) == len(times) and all(0.0 < t <= 1.0 for t in times)
     assert len(est["estimated_friction"]) == len(per["friction"]) == 3
     assert all(0.1 <= v <= 0.8 for v in per["friction"])  # the task's randomisation range
+    assert len(est["estimated_com_m"]) == len(per["core_com_m"]) == 3  # and the centre of mass, m
+    for row in est["estimated_com_m"] + per["core_com_m"]:
+        assert len(row) == 3 and all(abs(x) <= 0.05 + 1e-12 for x in row)

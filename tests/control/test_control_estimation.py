@@ -55,8 +55,25 @@ def test_the_friction_estimate_moves_toward_the_episodes_friction():
     assert abs(got[1] - 0.75) < 0.2
 
 
+def test_the_centre_of_mass_estimate_moves_toward_the_episodes_offset():
+    morph = parse("icosahedron")
+    task = default_config("flat").replace(duration_s=2.0, metric_start_s=0.5)
+    batch = sample_episodes(task, morph.n_legs, 3, range(2, 4), "val")
+    truth = np.array([[-0.04, 0.0, 0.03], [0.0, 0.045, -0.04]])
+    batch = dataclasses.replace(batch, core_com_m=truth)
+    est, session = _run(morph, batch, {**SMALL, "estimate": ["com"]})
+    np.testing.assert_allclose(session.results().core_com_m, truth, atol=1e-12)  # the truth is what ran
+    got = np.array(est.record()["estimated_com_m"])
+    assert np.all(np.abs(got) <= task.randomization.core_com_m + 1e-12)  # it stays in the drawn box
+    # Each episode's estimate is far nearer its own offset than the nominal model (and the other's).
+    err = np.linalg.norm(got - truth, axis=1)
+    assert np.all(err < 0.3 * np.linalg.norm(truth, axis=1)), err
+    assert np.all(err < np.linalg.norm(got - truth[::-1], axis=1))
+    assert est.record()["flagged_legs"] == [[], []]  # nothing else was estimated
+
+
 def test_estimate_settings_are_checked():
-    with pytest.raises(UserError, match="planner estimate must be among legs, friction, payload, got 'mass'"):
+    with pytest.raises(UserError, match="planner estimate must be among legs, friction, com, payload, got 'mass'"):
         make_controller("planner", estimate=["mass"])
     with pytest.raises(UserError, match="planner estimate needs model: nominal"):
         make_controller("planner", estimate=["legs"], ensemble=2)
