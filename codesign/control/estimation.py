@@ -8,7 +8,8 @@ nothing else is read (never the episode's draws). What is estimated (:data:`ESTI
   (flagged legs disabled) and the same model with every unflagged leg disabled. A step counts as
   evidence that a leg failed where the "disabled" prediction explains its measured extension and
   speed well (squared error, in units of :attr:`Estimator.Q_SCALE_M` and
-  :attr:`Estimator.QD_SCALE_MPS`, below :attr:`Estimator.FIT`) and better than the "working" one;
+  :attr:`Estimator.QD_SCALE_MPS`, below :attr:`Estimator.FIT`, or below ``fit_ratio`` times the
+  "working" prediction's error) and better than the "working" one;
   the evidence is the gap between the two errors, fading by :attr:`Estimator.DECAY` a step (a
   working leg that stalls for a moment against the ground is not a failed one), and a leg whose
   evidence passes the threshold is flagged and planned as disabled from then on (flags are never
@@ -74,6 +75,9 @@ class Estimator:
         coarser one (None: ``models`` and ``sub``).
       threshold: evidence (squared-error gap, in units of the noise scales, fading by
         :attr:`DECAY` a step) that flags a leg; chosen on ``val`` episodes (REPRODUCTION.md).
+      fit_ratio: a step is evidence also where the "disabled" prediction's error is below this
+        fraction of the "working" one's (0: only below :attr:`FIT`): a failed leg that moves fast
+        (one that gives way under the core) is not predicted within :attr:`FIT` either.
       forget_per_step: what a bank's and the centre of mass's evidence keeps from one control step
         to the next.
     """
@@ -90,12 +94,13 @@ class Estimator:
 
     def __init__(self, models: list, session, estimate: tuple[str, ...], sub: int, control_dt_s: float, *,
                  predict_models: list | None = None, predict_sub: int | None = None, threshold: float = 100.0,
+                 fit_ratio: float = 0.0,
                  forget_per_step: float = 0.5 ** (0.04 / 1.0)) -> None:
         import mujoco
 
         self._mujoco = mujoco
         self.session, self.estimate, self.sub, self.dt = session, estimate, sub, float(control_dt_s)
-        self.threshold, self.forget = float(threshold), float(forget_per_step)
+        self.threshold, self.forget, self.fit_ratio = float(threshold), float(forget_per_step), float(fit_ratio)
         self.size, self.n = session.size, session.n
         m0 = models[0]
         self.nq, self.nv = m0.nq, m0.nv
@@ -211,7 +216,8 @@ class Estimator:
         # A leg at rest at its target says nothing (the two predictions agree: no gap); a step the
         # "disabled" prediction does not fit either only counts against failure.
         gap = e_work - e_fail
-        advantage = np.where(free, np.where(e_fail < self.FIT, gap, np.minimum(gap, 0.0)), 0.0)
+        fits = (e_fail < self.FIT) | (e_fail < self.fit_ratio * e_work)
+        advantage = np.where(free, np.where(fits, gap, np.minimum(gap, 0.0)), 0.0)
         self.evidence[e] = np.maximum(0.0, self.DECAY * self.evidence[e] + advantage)
         new = free & (self.evidence[e] > self.threshold)
         if not new.any():

@@ -47,6 +47,8 @@ __all__ = ["PlannerSettings", "Planner", "PLANNER_MODELS", "POLICY_CANDIDATES"]
 PLANNER_MODELS = ("nominal", "episode")
 #: Policies whose own closed-loop plan can join the candidates.
 POLICY_CANDIDATES = ("prior", "rule")
+#: How long a start probe (``probe_m``) lasts, s: the legs' detection deadline.
+PROBE_S = 0.1
 
 
 def _positive_int(value, what: str, low: int = 1) -> None:
@@ -92,6 +94,12 @@ class PlannerSettings(ControllerSettings):
       estimate: with the nominal model, what to infer online from the measured states and the
         targets sent (:mod:`codesign.control.estimation`: ``legs``, ``friction``, ``com``, ``payload``) and
         plan with; empty: the nominal model throughout.
+      legs_fit_ratio: with ``legs`` estimated, a control step is evidence that a leg failed also
+        where the disabled-leg prediction's error is below this fraction of the working one's (0:
+        only where it is within the noise scales; :class:`~codesign.control.estimation.Estimator`).
+      probe_m: with ``legs`` estimated, every leg's target is moved out by this much (m, within the
+        stroke) over an episode's first :data:`PROBE_S`: a leg resting at its target looks the same
+        failed or working, one sent out that does not move has failed; 0: no probe.
       episodes: held-out episodes a body is scored on where the study sets no
         ``evaluation.episodes`` (None: the default of every controller).
       seed: seeds the perturbations (None: the seed the planner is given, a trial's training seed).
@@ -110,6 +118,8 @@ class PlannerSettings(ControllerSettings):
     ensemble: int = 1
     identify: int = 0
     estimate: tuple[str, ...] = ("legs", "friction")
+    legs_fit_ratio: float = 0.0
+    probe_m: float = 0.0
     episodes: int | None = 4
     seed: int | None = None
 
@@ -122,6 +132,14 @@ class PlannerSettings(ControllerSettings):
         if self.estimate and (self.model != "nominal" or self.ensemble > 1 or self.identify):
             raise UserError("planner estimate needs model: nominal, ensemble: 1 and identify: 0 (it edits the one "
                             "model it plans on); set estimate: [] for the planner that plans on the nominal model")
+        if isinstance(self.probe_m, bool) or not (isinstance(self.probe_m, (int, float)) and
+                                                   math.isfinite(self.probe_m) and self.probe_m >= 0):
+            raise UserError(f"planner probe_m must be a number >= 0 (m), got {self.probe_m!r}")
+        if isinstance(self.legs_fit_ratio, bool) or not (isinstance(self.legs_fit_ratio, (int, float)) and
+                                                          0 <= self.legs_fit_ratio < 1):
+            raise UserError(f"planner legs_fit_ratio must be a number in [0, 1), got {self.legs_fit_ratio!r}")
+        if self.probe_m and "legs" not in self.estimate:
+            raise UserError("planner probe_m needs 'legs' in estimate (the probe is there to tell failed legs)")
         if self.episodes is not None and (isinstance(self.episodes, bool) or not isinstance(self.episodes, int)
                                           or self.episodes < 1):
             raise UserError(f"planner episodes must be a positive integer or null, got {self.episodes!r}")
@@ -234,7 +252,8 @@ class Planner:
             self.ensembles = self._ensembles(runner, session, cfg.ensemble - 1)
         self.hypotheses = self._ensembles(runner, session, cfg.identify) if cfg.identify else None
         self.estimator = (Estimator(self.models, session, cfg.estimate, self.sub, self.dt, predict_models=fine,
-                                    predict_sub=rc.substeps) if cfg.estimate else None)
+                                    predict_sub=rc.substeps, fit_ratio=cfg.legs_fit_ratio)
+                          if cfg.estimate else None)
         if self.estimator is not None:
             self.models = [self.estimator.model(e) for e in range(session.size)]
             self.ensembles = [[m] for m in self.models]
@@ -432,6 +451,8 @@ class Planner:
                 self.made[e] += 1
             out[e] = self.current[e, min(self.since[e], self.n_plan - 1)]
             self.since[e] += 1
+        if self.cfg.probe_m and session.k * self.dt < PROBE_S - 1e-9:
+            out = np.clip(out + self.cfg.probe_m, -self.h, self.h) * session.alive[:, None]
         return out
 
     plan = targets  # the audit planner's older name for the same step
