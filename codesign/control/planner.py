@@ -97,9 +97,10 @@ class PlannerSettings(ControllerSettings):
       legs_fit_ratio: with ``legs`` estimated, a control step is evidence that a leg failed also
         where the disabled-leg prediction's error is below this fraction of the working one's (0:
         only where it is within the noise scales; :class:`~codesign.control.estimation.Estimator`).
-      probe_m: with ``legs`` estimated, every leg's target is moved out by this much (m, within the
-        stroke) over an episode's first :data:`PROBE_S`: a leg resting at its target looks the same
-        failed or working, one sent out that does not move has failed; 0: no probe.
+      probe_m: with ``legs`` estimated, over an episode's first :data:`PROBE_S` every leg's target is
+        at least this far (m, within the stroke) from the extension measured, on the side the plan
+        moves it to (out where the plan keeps it): a leg resting at its target looks the same failed
+        or working, one sent away that does not move has failed; 0: no probe.
       episodes: held-out episodes a body is scored on where the study sets no
         ``evaluation.episodes`` (None: the default of every controller).
       seed: seeds the perturbations (None: the seed the planner is given, a trial's training seed).
@@ -452,7 +453,18 @@ class Planner:
             out[e] = self.current[e, min(self.since[e], self.n_plan - 1)]
             self.since[e] += 1
         if self.cfg.probe_m and session.k * self.dt < PROBE_S - 1e-9:
-            out = np.clip(out + self.cfg.probe_m, -self.h, self.h) * session.alive[:, None]
+            out = self._probe(out)
+        return out
+
+    def _probe(self, targets: np.ndarray) -> np.ndarray:
+        """``targets`` (B, n; m) moved to at least ``probe_m`` from each leg's measured extension."""
+        session, p = self.session, self.cfg.probe_m
+        out = targets.copy()
+        for e in np.flatnonzero(session.alive):
+            q = session.mujoco_state(e)[1 + 7:1 + 7 + self.n]  # FULLPHYSICS: time, then qpos
+            step = targets[e] - q
+            side = np.where(step < 0, -1.0, 1.0)
+            out[e] = np.clip(q + side * np.maximum(np.abs(step), p), -self.h, self.h)
         return out
 
     plan = targets  # the audit planner's older name for the same step
