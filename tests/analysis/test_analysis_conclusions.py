@@ -94,8 +94,13 @@ def test_power_reads_the_controller_asked_for(study, capsys):
     assert json.loads(capsys.readouterr().out)["controller"] == "cmaes"  # the study's first
 
 
-def test_the_conclusion_table_has_both_controllers_and_a_verdict_per_claim(study):
-    table = conclusions(redundancy=study, n_boot=200)
+@pytest.fixture(scope="module")
+def table(study) -> pd.DataFrame:
+    """The study's conclusion table (200 bootstrap draws), computed once for the tests that read it."""
+    return conclusions(redundancy=study, n_boot=200)
+
+
+def test_the_conclusion_table_has_both_controllers_and_a_verdict_per_claim(table):
     assert set(table.controller) == {"cmaes", "planner"}
     claims = set(table.claim)
     assert f"12 -> 20 legs at equal eta ({ETA_FIXED:g}), flat" in claims
@@ -110,11 +115,11 @@ def test_the_conclusion_table_has_both_controllers_and_a_verdict_per_claim(study
     assert text.startswith("| claim | study | cmaes | planner | holds |") and "under both" in text
 
 
-def test_the_conclusions_command_regenerates_the_table(study, tmp_path, capsys):
+def test_the_conclusions_command_regenerates_the_table(study, table, tmp_path, capsys):
     out = tmp_path / "table.md"
     assert main(["conclusions", "--redundancy", str(study), "--boot", "200", "-o", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert out.read_text() == printed == markdown(conclusions(redundancy=study, n_boot=200))
+    assert out.read_text() == printed == markdown(table)
 
 
 def test_controllers_are_compared_on_the_bodies_both_scored(study, tmp_path):
@@ -215,17 +220,21 @@ def test_the_episode_draw_widens_the_interval_by_the_spread_of_per_episode_effec
 def test_per_body_draws_get_no_episode_draw_row_and_shared_draws_do(tmp_path):
     """With scenarios of each body's own the body-level interval already counts the draw; the
     "episodes as a random draw" row is computed only for a study whose bodies share their episodes."""
+    import shutil
+
     from analysis_results_factory import write_results
 
     from codesign.analysis.conclusions import NOT_NEEDED
 
     rng = np.random.default_rng(0)
     tables = {}
+    made = write_results(tmp_path / "made", per_count=20)
     for draw in ("per_body", "shared"):
-        root = write_results(tmp_path / draw, per_count=20)
+        root = shutil.copytree(made, tmp_path / draw)  # the same bodies under either draw
         evals = pd.read_parquet(root / "evaluations.parquet")
-        # Each row keeps its 8 episodes (the factory keeps none): its mean plus noise.
-        evals["controller_record"] = [json.dumps({"per_episode": {"tracking_error_mps": list(m + rng.normal(0, 0.02, 8))}})
+        # Each row keeps 3 episodes (the factory keeps none; the per-episode fits, one per episode,
+        # are what costs): its mean plus noise.
+        evals["controller_record"] = [json.dumps({"per_episode": {"tracking_error_mps": list(m + rng.normal(0, 0.02, 3))}})
                                       for m in evals.tracking_error_mps]
         evals.assign(eval_draw=draw).to_parquet(root / "evaluations.parquet")
         tables[draw] = conclusions(redundancy=root, n_boot=100, controllers=None)

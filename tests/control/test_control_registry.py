@@ -62,6 +62,7 @@ class HoldController(Controller):
 
 # studies/quick.yaml made quicker; the new controller is named beside the spec's own (training:) one.
 QUICK = ["--set", "n_trials=2", "--set", "training.sim_steps=2000", "--set", "training.val_episodes=1",
+         "--set", "training.population=4", "--set", "training.episodes=1", "--set", "training.episode_s=1.2",
          "--set", "evaluation.episodes=2", "--set", "executor.type=serial",
          "--set", "task_overrides={flat: {duration_s: 1.2, metric_start_s: 0.4}}",
          "--set", "controllers=[{type: cmaes}, {type: onefile, level: 0.5}]"]

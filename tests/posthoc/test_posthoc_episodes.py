@@ -10,7 +10,7 @@ import pytest
 
 from codesign.errors import UserError
 from codesign.study.driver import run_study
-from codesign.study.evaluators import FakeEvaluator, SimEvaluator
+from codesign.study.evaluators import FakeEvaluator
 from codesign.posthoc.episodes import replay_episodes, replay_plan
 from codesign.study.spec import load_spec
 
@@ -18,7 +18,8 @@ from study_fixtures import write_spec
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
 
-# Short episodes through the study's task overrides: a replay that ignored them would not match.
+# A fake study of this shape saves no policies (test_refusals); the replays read the session's
+# trained study (tests/posthoc/conftest.py), whose episodes are as short.
 BODY = """\
 seed: 11
 n_trials: 3
@@ -30,19 +31,12 @@ task_overrides: {flat: {duration_s: 1.5, metric_start_s: 0.5}, leg_failure: {dur
 """
 
 
-@pytest.fixture(scope="module")
-def study(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("replay")
-    spec = load_spec(write_spec(tmp, BODY))
-    run_study(spec, SimEvaluator(nthread=1), progress=False)
-    return spec.output_dir
-
-
 @pytest.fixture
-def folder(study, tmp_path):
+def folder(trained_study, tmp_path):
+    """A copy of the session's trained study (tests/posthoc/conftest.py)."""
     import shutil
 
-    shutil.copytree(study, tmp_path / "r")
+    shutil.copytree(trained_study, tmp_path / "r")
     return tmp_path / "r"
 
 

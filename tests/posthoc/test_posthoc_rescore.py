@@ -235,33 +235,12 @@ def test_a_folder_another_process_writes_is_refused_and_left_alone(study):
     assert (root / "evaluations.parquet").read_bytes() == before and not (root / "rescored.parquet").exists()
 
 
-# A study that keeps its trained policies (short episodes through its task overrides, as in
-# test_posthoc_episodes): what a replay of saved artefacts reads.
-SAVED = """\
-seed: 11
-n_trials: 3
-tasks: [flat, leg_failure]
-objectives: [{metric: tracking_error_mps, task: flat, direction: minimize}]
-training: {sim_steps: 3000, val_episodes: 1, val_every: 1}
-evaluation: {episodes: 3, draw: shared}
-task_overrides: {flat: {duration_s: 1.5, metric_start_s: 0.5}, leg_failure: {duration_s: 1.5, metric_start_s: 0.5}}
-"""
-
-
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-    from codesign.study.evaluators import SimEvaluator
-
-    spec = load_spec(write_spec(tmp_path_factory.mktemp("saved"), SAVED))
-    run_study(spec, SimEvaluator(nthread=1), progress=False)
-    return spec.output_dir
-
-
 @pytest.fixture
-def saved_study(trained, tmp_path):
+def saved_study(trained_study, tmp_path):
+    """A copy of the session's trained study, which keeps its policies (tests/posthoc/conftest.py)."""
     import shutil
 
-    shutil.copytree(trained, tmp_path / "r")
+    shutil.copytree(trained_study, tmp_path / "r")
     return tmp_path / "r"
 
 

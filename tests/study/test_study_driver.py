@@ -290,7 +290,9 @@ def test_resume_after_sigkill_redoes_the_interrupted_trial_once(tmp_path):
 
 
 def test_a_killed_part_counts_its_own_trials_not_those_its_recovery_failed(tmp_path):
-    path = write_spec(tmp_path, BODY.replace("n_trials: 12", "n_trials: 60"))
+    # Room for two killed parts of three evaluations each (and the trials pruned between them), and
+    # little more: the last, whole part runs what is left.
+    path = write_spec(tmp_path, BODY.replace("n_trials: 12", "n_trials: 24"))
     spec = load_spec(path)
     script = tmp_path / "killer.py"
     script.write_text(KILLER)
