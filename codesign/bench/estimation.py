@@ -2,8 +2,8 @@
 
 For each leg count, ``--bodies`` bodies of the Fibonacci family (perturbed by ``--scale-rad``,
 seeds from ``--seed``) each play ``--episodes`` leg-failure ``val`` episodes of their own
-(``per_body`` draws; never ``eval``), ``--duration-s`` long, under the planner with ``estimate:
-[legs, friction]`` (``--setting`` changes any planner setting). The table gives, per leg count:
+(``per_body`` draws; never ``eval``), ``--duration-s`` long, under the planner with its defaults
+(``--setting`` changes any planner setting). The table gives, per leg count:
 the failed legs and the share flagged within ``--within-s`` of the start (and at all), the share
 of working legs ever flagged, the median absolute error of the friction planned on at the end
 against the episode's, with ``com`` in ``estimate`` the median distance of the centre-of-mass
@@ -46,7 +46,7 @@ def _one_body(morph, task, settings: dict, episodes: int, seed: int, within_s: f
     core = time.process_time() - c0
     rec = agent.describe().get("estimates")
     if rec is None:
-        raise UserError("bench estimation: the planner estimates nothing; give --setting 'estimate=[legs, friction]'")
+        raise UserError("bench estimation: the planner estimates nothing; give --setting 'estimate=[legs, friction, com]'")
     out = {"failed": 0, "flagged_in_time": 0, "flagged_ever": 0, "working": 0, "false_flags": 0,
            "friction_errors": [], "com_errors_m": [], "com_offsets_m": [], "core_seconds": core, "sim_s": episodes * task.duration_s}
     for e in range(episodes):
@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(f"{flag} must be >= 1, got {value}")
     if not args.duration_s > 0 or not args.within_s > 0:
         raise UserError("--duration-s and --within-s must be positive")
-    settings = {"estimate": ["legs", "friction"], **parse_assignments(args.setting, "--setting")}
+    settings = parse_assignments(args.setting, "--setting")
     task = default_config("leg_failure")
     task = task.replace(duration_s=args.duration_s, metric_start_s=min(task.metric_start_s, args.duration_s / 2))
     rows = []

@@ -233,7 +233,7 @@ class RuleController(Controller):
 FULL_PLANNER_DEFAULTS: dict[str, Any] = {
     "samples": 64, "horizon_s": 1.2, "knots": 6, "noise": 0.5, "replan_every": 1, "rounds": 1, "shrink": 0.5,
     "model": "episode", "candidates": (), "timestep_s": None, "ensemble": 1, "identify": 0, "estimate": (),
-    "episodes": 4, "seed": 0}
+    "legs_fit_ratio": 0.0, "probe_m": 0.0, "episodes": 4, "seed": 0}
 
 
 class PlannerAgent(Agent):
@@ -297,7 +297,9 @@ class PlannerController(Controller):
     Settings = PlannerSettings
     description = ("predictive sampling on the nominal model with the legs and friction it senses (the prior's and "
                    "the rule's plans among its candidates)")
-    LATER_SETTINGS = {"estimate": ()}  # every planner row before estimation existed planned on the nominal model
+    # How planner rows recorded before each key existed ran: on the nominal model before estimation,
+    # and without the relative fit or the start probe before those.
+    LATER_SETTINGS = {"estimate": (), "legs_fit_ratio": 0.0, "probe_m": 0.0}
 
     def default_episodes(self) -> int | None:
         return self.settings.episodes

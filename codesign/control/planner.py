@@ -65,8 +65,9 @@ def _positive(value, what: str) -> None:
 class PlannerSettings(ControllerSettings):
     """Predictive-sampling settings: the ``planner`` controller's, whose defaults these are (24
     plans over 1.2 s every other control step, in two rounds, on the nominal model with a 10 ms
-    step and the legs and friction it estimates, the prior's and the rule's plans among the
-    candidates), and ``planner-full``'s, which is a set of other defaults
+    step and the legs, friction and centre of mass it estimates, legs probed at the start, the
+    prior's and the rule's plans among the candidates; chosen on ``val`` episodes, REPRODUCTION.md),
+    and ``planner-full``'s, which is a set of other defaults
     (``codesign.control.controllers.FULL_PLANNER_DEFAULTS``).
 
     Attributes:
@@ -96,7 +97,8 @@ class PlannerSettings(ControllerSettings):
         plan with; empty: the nominal model throughout.
       legs_fit_ratio: with ``legs`` estimated, a control step is evidence that a leg failed also
         where the disabled-leg prediction's error is below this fraction of the working one's (0:
-        only where it is within the noise scales; :class:`~codesign.control.estimation.Estimator`).
+        only where it is within the noise scales; :class:`~codesign.control.estimation.Estimator`);
+        without ``legs`` in ``estimate`` it is 0, whatever is set, and so is ``probe_m``.
       probe_m: with ``legs`` estimated, over an episode's first :data:`PROBE_S` every leg's target is
         at least this far (m, within the stroke) from the extension measured, on the side the plan
         moves it to (out where the plan keeps it): a leg resting at its target looks the same failed
@@ -118,9 +120,9 @@ class PlannerSettings(ControllerSettings):
     timestep_s: float | None = 0.01
     ensemble: int = 1
     identify: int = 0
-    estimate: tuple[str, ...] = ("legs", "friction")
-    legs_fit_ratio: float = 0.0
-    probe_m: float = 0.0
+    estimate: tuple[str, ...] = ("legs", "friction", "com")
+    legs_fit_ratio: float = 0.02
+    probe_m: float = 0.04
     episodes: int | None = 4
     seed: int | None = None
 
@@ -139,8 +141,9 @@ class PlannerSettings(ControllerSettings):
         if isinstance(self.legs_fit_ratio, bool) or not (isinstance(self.legs_fit_ratio, (int, float)) and
                                                           0 <= self.legs_fit_ratio < 1):
             raise UserError(f"planner legs_fit_ratio must be a number in [0, 1), got {self.legs_fit_ratio!r}")
-        if self.probe_m and "legs" not in self.estimate:
-            raise UserError("planner probe_m needs 'legs' in estimate (the probe is there to tell failed legs)")
+        if "legs" not in self.estimate:  # no leg detector: nothing to probe for or to fit
+            object.__setattr__(self, "probe_m", 0.0)
+            object.__setattr__(self, "legs_fit_ratio", 0.0)
         if self.episodes is not None and (isinstance(self.episodes, bool) or not isinstance(self.episodes, int)
                                           or self.episodes < 1):
             raise UserError(f"planner episodes must be a positive integer or null, got {self.episodes!r}")

@@ -11,7 +11,7 @@ from codesign.cli.main import main
 def test_the_table_measures_flags_friction_and_the_centre_of_mass(capsys):
     rc = main(["bench", "estimation", "--legs", "12", "--bodies", "1", "--episodes", "2", "--duration-s", "0.3",
                "--setting", "samples=4", "--setting", "horizon_s=0.2", "--setting", "knots=2",
-               "--setting", "estimate=[legs, friction, com]", "--json"])
+               "--json"])  # the planner's defaults: legs, friction and the centre of mass
     assert rc == 0
     (row,) = json.loads(capsys.readouterr().out)
     assert row["n_legs"] == 12 and row["episodes"] == 2 and row["working_legs"] + row["failed_legs"] == 24
@@ -24,7 +24,8 @@ def test_the_table_measures_flags_friction_and_the_centre_of_mass(capsys):
 
 def test_without_com_the_table_leaves_its_error_out(capsys):
     rc = main(["bench", "estimation", "--legs", "12", "--bodies", "1", "--episodes", "1", "--duration-s", "0.2",
-               "--setting", "samples=4", "--setting", "horizon_s=0.2", "--setting", "knots=2", "--json"])
+               "--setting", "samples=4", "--setting", "horizon_s=0.2", "--setting", "knots=2",
+               "--setting", "estimate=[legs, friction]", "--json"])
     assert rc == 0
     (row,) = json.loads(capsys.readouterr().out)
     assert row["median_com_error_m"] is None and row["median_com_offset_m"] is None

@@ -55,6 +55,45 @@ def test_the_friction_estimate_moves_toward_the_episodes_friction():
     assert abs(got[1] - 0.75) < 0.2
 
 
+def test_with_a_start_probe_a_failed_leg_is_flagged_within_0_1_s_whether_it_rests_on_top_or_bears_load():
+    morph = parse("icosahedron")
+    task = default_config("flat").replace(duration_s=0.3, metric_start_s=0.1)
+    batch = sample_episodes(task, morph.n_legs, 3, range(2), "val")
+    world_z = np.einsum("bij,nj->bni", batch.rotation, morph.directions)[:, :, 2]
+    top, bottom = int(np.argmax(world_z[0])), int(np.argmin(world_z[1]))
+    disabled = np.zeros_like(batch.disabled)
+    disabled[0, top] = disabled[1, bottom] = True
+    batch = dataclasses.replace(batch, disabled=disabled)
+    settings = {**SMALL, "estimate": ["legs"], "legs_fit_ratio": 0.05, "probe_m": 0.04}
+    est, _ = _run(morph, batch, settings)
+    rec = est.record()
+    assert rec["flagged_legs"] == [[top], [bottom]]  # never a working leg
+    assert max(t for times in rec["flagged_at_s"] for t in times) <= 0.1 + 1e-9
+    # The loaded leg is missed in that time without the probe and the relative fit.
+    est, _ = _run(morph, batch, {**settings, "legs_fit_ratio": 0.0, "probe_m": 0.0})
+    assert bottom not in est.record()["flagged_legs"][1] or est.flagged_at_s[1, bottom] > 0.1
+
+
+def test_the_probe_sends_every_leg_at_least_its_distance_from_where_it_is():
+    morph = parse("icosahedron")
+    task = default_config("flat").replace(duration_s=0.2, metric_start_s=0.1)
+    batch = sample_episodes(task, morph.n_legs, 3, range(1), "val")
+    runner = EpisodeRunner(morph, backend="loop", nthread=1)
+    agent = make_controller("planner", **SMALL, probe_m=0.03).learn(morph, task, seed=0).agent
+    session = runner.start(batch)
+    view = session.view(agent.true_state)
+    agent.begin(view, runner)
+    moved = []
+    while not session.done:
+        q = session.mujoco_state(0)[1 + 7:1 + 7 + morph.n_legs]
+        targets = agent.planner.targets()
+        moved.append(np.abs(targets[0] - q).min())
+        session.step(agent.planner.action(targets))
+    half = agent.planner.h
+    assert all(m >= 0.03 - 1e-12 for m in moved[:3])  # 0, 0.04 and 0.08 s: before 0.1 s
+    assert np.all(np.abs(targets) <= half)
+
+
 def test_the_centre_of_mass_estimate_moves_toward_the_episodes_offset():
     morph = parse("icosahedron")
     task = default_config("flat").replace(duration_s=2.0, metric_start_s=0.5)
@@ -79,15 +118,26 @@ def test_estimate_settings_are_checked():
         make_controller("planner", estimate=["legs"], ensemble=2)
     with pytest.raises(UserError, match="planner estimate must be a list of quantities, got 'legs'"):
         make_controller("planner", estimate="legs")
+    with pytest.raises(UserError, match=r"planner probe_m must be a number >= 0 \(m\), got -0.01"):
+        make_controller("planner", probe_m=-0.01)
+    with pytest.raises(UserError, match=r"planner legs_fit_ratio must be a number in \[0, 1\), got 1.5"):
+        make_controller("planner", legs_fit_ratio=1.5)
 
 
 def test_the_planner_senses_by_default_and_rows_recorded_before_read_as_the_nominal_planner():
     from codesign.control.registry import get_controller
 
     planner = get_controller("planner")
-    assert make_controller("planner").settings.estimate == ("legs", "friction")
-    assert make_controller("planner", {}).settings.estimate == ("legs", "friction")  # a user's empty settings
-    assert planner.settings_from({}).estimate == ("legs", "friction")
+    sensing = ("legs", "friction", "com")
+    assert make_controller("planner").settings.estimate == sensing
+    assert make_controller("planner", {}).settings.estimate == sensing  # a user's empty settings
+    assert planner.settings_from({}).estimate == sensing
+    assert (planner.settings_from({}).probe_m, planner.settings_from({}).legs_fit_ratio) == (0.04, 0.02)
+    # Rows recorded before the probe and the relative fit existed read as the detector they ran.
+    old = planner.recorded_settings_from({"estimate": ["legs", "friction"]})
+    assert (old.estimate, old.probe_m, old.legs_fit_ratio) == (("legs", "friction"), 0.0, 0.0)
+    nominal = make_controller("planner", estimate=[]).settings  # no detector: nothing to probe for
+    assert (nominal.probe_m, nominal.legs_fit_ratio) == (0.0, 0.0)
     assert planner.recorded_settings_from({}).estimate == ()  # a record without the key: the planner it was then
     assert planner.recorded_settings_from({"estimate": ["legs"]}).estimate == ("legs",)
     assert make_controller("planner-full").settings.estimate == ()  # the yardstick knows the episode
