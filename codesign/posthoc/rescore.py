@@ -45,7 +45,7 @@ __all__ = ["ORDERS", "RescoreSummary", "rescore", "rescore_plan"]
 
 ORDERS = ("trial", "random")
 #: What a rescoring's name may be made of (it names rows, a lock file and saved artefacts).
-_NAME = re.compile(r"[A-Za-z0-9._-]+")
+RUN_NAME = re.compile(r"[A-Za-z0-9._-]+")
 
 
 @dataclass(frozen=True)
@@ -202,7 +202,7 @@ def rescore(results_dir: str | Path, controller: str, *, name: str | None = None
         raise UserError(f"limit must be a positive integer, got {limit!r}")
     root = Path(results_dir)
     own = name or (f"{saved}-replay" if saved is not None else f"{like}-again" if like is not None else controller)
-    if own is not None and not _NAME.fullmatch(str(own)):
+    if own is not None and not RUN_NAME.fullmatch(str(own)):
         raise UserError(f"rescore: a name of letters, digits, '.', '_' or '-', got {own!r}")
     if not root.is_dir():
         raise UserError(f"{root}: not a results folder (no spec.yaml)")

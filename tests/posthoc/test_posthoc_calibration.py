@@ -74,11 +74,20 @@ def test_one_name_never_mixes_settings(folder):
     assert pd.read_parquet(path).equals(rows)
 
 
-def test_without_an_audit_or_with_another_writer_it_refuses(folder, tmp_path):
-    with DriverLock(folder):
+def test_a_second_run_of_one_name_or_no_audit_is_refused_and_other_writers_of_the_folder_are_not(folder):
+    with DriverLock(folder, file="calibrate-prior.lock"):  # a calibration of that name is running
         with pytest.raises(UserError, match="is writing this results folder"):
             calibrate(folder, "prior")
     assert not (folder / "calibration_prior_bodies.parquet").exists()
+    with pytest.raises(UserError, match="calibrate: a name of letters, digits"):
+        calibrate(folder, "prior", name="../x")
+    # It writes only its own files: a study driver or a rescoring's table write may hold the folder
+    # meanwhile (a calibration once held it for an hour and made a rescoring give up its write).
+    with DriverLock(folder):
+        assert len(calibrate(folder, "prior")) == 2
+    with DriverLock(folder, file="calibrate-prior.lock"):
+        with DriverLock(folder, brief=True):
+            pass
     (folder / "audit.parquet").unlink()
     with pytest.raises(UserError, match="no audit.parquet"):
         calibrate(folder, "prior")
