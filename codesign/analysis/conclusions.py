@@ -77,6 +77,8 @@ ETA_EXTREME = 0.90
 EXTREME_PAIRS = ((20, 32),)
 #: The verdict of the "episodes as a random draw" row of rows on per-body draws (module docs).
 NOT_NEEDED = "not needed (per-body draws)"
+#: A mixed model whose fixed effects the bodies do not determine (a singular fit): no estimate.
+NOT_ESTIMABLE = "not estimable (singular fit)"
 #: Tasks whose leg-count effects at ETA_FIXED the table reads, where a study has them.
 LEG_TASKS = ("flat", "leg_failure", "payload", "terrain")
 #: Tasks of the paper's "more legs help in the mid-range, less near the extreme" (flat and payload).
@@ -140,11 +142,17 @@ def mixed_effect(episodes: pd.DataFrame, metric: str, a: int, b: int, eta: float
     sub["y"] = sub[metric]
     y, design = patsy.dmatrices("y ~ (x + I(x ** 2) + I(x ** 3)) * C(g)", sub, return_type="dataframe")
     info = design.design_info
+    singular = {"effect": math.nan, "lo": math.nan, "hi": math.nan, "n": int(sub.trial.nunique()), "singular": True}
+    if np.linalg.matrix_rank(design.to_numpy()) < design.shape[1]:
+        return singular  # the bodies' etas do not pin the cubic (too few distinct values in a leg count)
     with warnings.catch_warnings():
         # A body variance at its boundary (zero) is a fit, not an error: the fixed effects stand.
         warnings.simplefilter("ignore", sm.tools.sm_exceptions.ConvergenceWarning)
         warnings.simplefilter("ignore", sm.tools.sm_exceptions.SingularMatrixWarning)
-        res = sm.MixedLM(y.to_numpy()[:, 0], design.to_numpy(), groups=sub["trial"].to_numpy()).fit(reml=True)
+        try:
+            res = sm.MixedLM(y.to_numpy()[:, 0], design.to_numpy(), groups=sub["trial"].to_numpy()).fit(reml=True)
+        except np.linalg.LinAlgError:  # a full-rank design whose fit still went singular
+            return singular
     rows = [np.asarray(patsy.build_design_matrices([info], pd.DataFrame({"x": [0.0], "g": [k]}))[0])[0] for k in (a, b)]
     c = rows[1] - rows[0]
     k = len(c)
@@ -210,10 +218,12 @@ def common_rows(evals: pd.DataFrame, names) -> pd.DataFrame:
 
 def _leg_row(a: int, b: int, r: dict, *, study: str, task: str, controller: str, command: str,
              how: str = "") -> dict:
-    """A conclusion row for ``a -> b`` legs at ETA_FIXED from an estimate ``r`` (effect, lo, hi, n)."""
+    """A conclusion row for ``a -> b`` legs at ETA_FIXED from an estimate ``r`` (effect, lo, hi, n; with
+    ``singular``, a fit the bodies could not determine)."""
+    verdict = NOT_ESTIMABLE if r.get("singular") else _verdict(r["lo"], r["hi"], -1)
     return {"claim": f"{a} -> {b} legs at equal eta ({ETA_FIXED:g}), {task.replace('_', ' ')}{how}", "study": study,
             "task": task, "metric": "tracking_error_mps", "controller": controller, "estimate": r["effect"],
-            "lo": r["lo"], "hi": r["hi"], "n": r["n"], "verdict": _verdict(r["lo"], r["hi"], -1), "command": command}
+            "lo": r["lo"], "hi": r["hi"], "n": r["n"], "verdict": verdict, "command": command}
 
 
 def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, common: bool = True) -> list[dict]:
@@ -375,7 +385,7 @@ def verdicts(table: pd.DataFrame, controllers: tuple[str, str] = DEFAULT_CONTROL
                 row.update({f"{c}_estimate": h.estimate, f"{c}_lo": h.lo, f"{c}_hi": h.hi, f"{c}_n": int(h.n),
                             f"{c}_verdict": h.verdict})
         va, vb = row[f"{a}_verdict"], row[f"{b}_verdict"]
-        missing = ("not scored", "no data", NOT_NEEDED)
+        missing = ("not scored", "no data", NOT_NEEDED, NOT_ESTIMABLE)
         if va == vb == NOT_NEEDED:
             row["holds"] = NOT_NEEDED
         elif va in missing and vb in missing:

@@ -163,6 +163,15 @@ def test_the_mixed_model_recovers_a_known_leg_effect():
     # Too few bodies per leg count: no estimate rather than a wild one.
     few = pd.DataFrame(rows[: 4 * 5] + rows[80: 80 + 4 * 5])
     assert np.isnan(mixed_effect(few, "tracking_error_mps", 12, 20)["effect"])
+    # Bodies whose etas do not pin the cubic (one eta per leg count): a singular fit is no estimate
+    # and its row says so, where it once stopped the whole table with a traceback.
+    flat = pd.DataFrame(rows).assign(eta=lambda d: np.where(d.n_legs == 12, 0.6, 0.7))
+    m = mixed_effect(flat, "tracking_error_mps", 12, 20)
+    assert m["singular"] and np.isnan(m["effect"]) and m["n"] == 40
+    from codesign.analysis.conclusions import NOT_ESTIMABLE, _leg_row
+
+    row = _leg_row(12, 20, m, study="s", task="flat", controller="c", command="x")
+    assert row["verdict"] == NOT_ESTIMABLE
 
 
 def _episode_study(per_episode_shift, bodies=20, seed=0):
