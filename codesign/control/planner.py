@@ -460,11 +460,12 @@ class Planner:
         return out
 
     def _probe(self, targets: np.ndarray) -> np.ndarray:
-        """``targets`` (B, n; m) moved to at least ``probe_m`` from each leg's measured extension."""
-        session, p = self.session, self.cfg.probe_m
+        """``targets`` (B, n; m) moved to at least ``probe_m`` from each leg's measured extension (the
+        state the estimator read this step: a probe needs ``legs`` estimated)."""
+        p = self.cfg.probe_m
         out = targets.copy()
-        for e in np.flatnonzero(session.alive):
-            q = session.mujoco_state(e)[1 + 7:1 + 7 + self.n]  # FULLPHYSICS: time, then qpos
+        for e in np.flatnonzero(self.session.alive):
+            q = self.estimator.last_state[e][1 + 7:1 + 7 + self.n]  # FULLPHYSICS: time, then qpos
             step = targets[e] - q
             side = np.where(step < 0, -1.0, 1.0)
             out[e] = np.clip(q + side * np.maximum(np.abs(step), p), -self.h, self.h)

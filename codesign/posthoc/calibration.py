@@ -15,7 +15,6 @@ study's ``evaluations.parquet`` (no simulation).
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
@@ -29,7 +28,7 @@ import pandas as pd
 
 from codesign.errors import UserError
 from codesign.posthoc.agreement import spearman, theil_sen
-from codesign.posthoc.rescore import RUN_NAME
+from codesign.posthoc.rescore import check_run_name
 from codesign.control.base import evaluate_agent
 
 __all__ = ["calibrate", "calibration_table", "compare_controllers", "CALIBRATION_COLUMNS"]
@@ -61,19 +60,17 @@ def calibrate(results_dir: str | os.PathLike, controller: str = "planner", *, na
     the episodes' seed plus that), so :func:`calibration_table` can give the seed-to-seed spread
     the gaps are read against. ``limit``: at most this many new (body, task, seed) rows this call.
     """
-    from codesign.study.storage import DriverLock
+    from codesign.study.storage import folder_lock
 
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise UserError(f"seeds must be an integer >= 1, got {seeds!r}")
     own = name or controller
-    if not RUN_NAME.fullmatch(str(own)):
-        raise UserError(f"calibrate: a name of letters, digits, '.', '_' or '-', got {own!r}")
+    check_run_name(own, "calibrate")
     root = Path(results_dir)
     # One run per name; it writes only its own calibration_NAME files, so it holds no lock on the
     # folder and a study driver or rescoring may write the folder's tables meanwhile (their writes are
     # atomic: what it reads is one version or the next).
-    lock = DriverLock(root, file=f"calibrate-{own}.lock") if root.is_dir() else contextlib.nullcontext()
-    with lock:
+    with folder_lock(root, file=f"calibrate-{own}.lock"):
         return _calibrate(root, controller, name, settings, progress, tasks, seeds, limit)
 
 

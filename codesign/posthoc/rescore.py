@@ -41,11 +41,17 @@ from codesign.sim.tasks import EVAL_DRAWS, task_names
 from codesign.environment import environment_id, numerical_environment, resume_note, worker_note
 import numpy as np
 
-__all__ = ["ORDERS", "RescoreSummary", "rescore", "rescore_plan"]
+__all__ = ["ORDERS", "RUN_NAME", "RescoreSummary", "check_run_name", "rescore", "rescore_plan"]
 
 ORDERS = ("trial", "random")
 #: What a rescoring's name may be made of (it names rows, a lock file and saved artefacts).
 RUN_NAME = re.compile(r"[A-Za-z0-9._-]+")
+
+
+def check_run_name(name: str, command: str) -> None:
+    """A UserError unless ``name`` (of a rescoring or calibration run) is made of :data:`RUN_NAME`."""
+    if not RUN_NAME.fullmatch(str(name)):
+        raise UserError(f"{command}: a name of letters, digits, '.', '_' or '-', got {name!r}")
 
 
 @dataclass(frozen=True)
@@ -202,8 +208,8 @@ def rescore(results_dir: str | Path, controller: str, *, name: str | None = None
         raise UserError(f"limit must be a positive integer, got {limit!r}")
     root = Path(results_dir)
     own = name or (f"{saved}-replay" if saved is not None else f"{like}-again" if like is not None else controller)
-    if own is not None and not RUN_NAME.fullmatch(str(own)):
-        raise UserError(f"rescore: a name of letters, digits, '.', '_' or '-', got {own!r}")
+    if own is not None:
+        check_run_name(own, "rescore")
     if not root.is_dir():
         raise UserError(f"{root}: not a results folder (no spec.yaml)")
     # One run per name (two would score the same bodies); runs of different names share the folder,

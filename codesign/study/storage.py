@@ -147,11 +147,12 @@ def driver_pid(directory: str | Path) -> int | None:
         return None
 
 
-def folder_lock(directory: Path) -> Any:
-    """:class:`DriverLock` on ``directory`` when it is a folder, else a no-op (the caller's own
-    check then says what is wrong with the path): one writer per results folder."""
+def folder_lock(directory: Path, file: str = LOCK_FILE) -> Any:
+    """:class:`DriverLock` on ``directory`` (on ``file``) when it is a folder, else a no-op (the
+    caller's own check then says what is wrong with the path): one writer per results folder, or
+    per name with a file of that name's own."""
 
-    return DriverLock(directory) if directory.is_dir() else contextlib.nullcontext()
+    return DriverLock(directory, file=file) if directory.is_dir() else contextlib.nullcontext()
 
 
 #: What a brief holder of a folder's lock writes after its pid: one write of a rescoring run that
