@@ -130,8 +130,9 @@ def mixed_effect(episodes: pd.DataFrame, metric: str, a: int, b: int, eta: float
     episode-level rows (statsmodels MixedLM, REML): estimate, interval (normal), bodies."""
 
     import patsy
-    import statsmodels.api as sm
     from scipy.stats import norm
+    from statsmodels.regression.mixed_linear_model import MixedLM
+    from statsmodels.tools.sm_exceptions import ConvergenceWarning, SingularMatrixWarning
 
     sub = episodes[episodes.n_legs.isin([a, b])].copy()
     bodies = sub.groupby("n_legs").trial.nunique()
@@ -147,10 +148,10 @@ def mixed_effect(episodes: pd.DataFrame, metric: str, a: int, b: int, eta: float
         return singular  # the bodies' etas do not pin the cubic (too few distinct values in a leg count)
     with warnings.catch_warnings():
         # A body variance at its boundary (zero) is a fit, not an error: the fixed effects stand.
-        warnings.simplefilter("ignore", sm.tools.sm_exceptions.ConvergenceWarning)
-        warnings.simplefilter("ignore", sm.tools.sm_exceptions.SingularMatrixWarning)
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        warnings.simplefilter("ignore", SingularMatrixWarning)
         try:
-            res = sm.MixedLM(y.to_numpy()[:, 0], design.to_numpy(), groups=sub["trial"].to_numpy()).fit(reml=True)
+            res = MixedLM(y.to_numpy()[:, 0], design.to_numpy(), groups=sub["trial"].to_numpy()).fit(reml=True)
         except np.linalg.LinAlgError:  # a full-rank design whose fit still went singular
             return singular
     rows = [np.asarray(patsy.build_design_matrices([info], pd.DataFrame({"x": [0.0], "g": [k]}))[0])[0] for k in (a, b)]

@@ -47,11 +47,11 @@ def _formula(smooth: str, df: int) -> str:
 
 def _fit(x: np.ndarray, y: np.ndarray, g: np.ndarray, smooth: str, df: int):
     import patsy
-    import statsmodels.api as sm
+    from statsmodels.regression.linear_model import OLS
 
     data = pd.DataFrame({"x": x, "g": g})
     design = patsy.dmatrix(_formula(smooth, df), data, return_type="dataframe")
-    res = sm.OLS(y, design.to_numpy()).fit(cov_type="HC3")
+    res = OLS(y, design.to_numpy()).fit(cov_type="HC3")
     inter_p = np.nan
     if any(":" in c for c in design.columns):
         # A nested-model F test (the curves differ only by a shift, against a curve per leg count).
@@ -59,8 +59,8 @@ def _fit(x: np.ndarray, y: np.ndarray, g: np.ndarray, smooth: str, df: int):
         # spline per group and a few robots near the ends of each eta range its covariance is
         # close to singular and it reported p-values of 1e-77 and 0.
         main = patsy.dmatrix(_formula(smooth, df).replace(" * ", " + "), data, return_type="dataframe")
-        full_plain = sm.OLS(y, design.to_numpy()).fit()
-        main_plain = sm.OLS(y, main.to_numpy()).fit()
+        full_plain = OLS(y, design.to_numpy()).fit()
+        main_plain = OLS(y, main.to_numpy()).fit()
         inter_p = float(full_plain.compare_f_test(main_plain)[1])
     return res, design.design_info, inter_p
 

@@ -302,8 +302,44 @@ def bin_summary(df: pd.DataFrame, metric: str, by: str = "n_legs", value: str = 
     return pd.DataFrame(rows, columns=cols).astype({"bin": "int64", "n": "int64"})
 
 
+#: Pair-sign entries a :func:`kendall_tau_b` chunk holds at once (bounds its memory at about 64 MB).
+_TAU_CHUNK_PAIRS = 8_000_000
+#: Above this many pairs a row, scipy's O(n log n) per row is the quicker (about n = 150).
+_TAU_MAX_PAIRS = 11_000
+
+
+def kendall_tau_b(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """(B,) Kendall's tau-b of each row pair of ``x`` and ``y`` (B, n), as ``scipy.stats.kendalltau``
+    gives it (NaN where a row is constant).
+
+    Over the pairs i < j, with s = sign(x_i - x_j) and t = sign(y_i - y_j), tau-b is
+    sum(s t) / sqrt(sum(s^2) sum(t^2)): concordant minus discordant pairs over the geometric mean
+    of the pairs untied in each variable. One vectorised pass over many bootstrap resamples instead
+    of one scipy call each, for rows of up to about 150 values; longer rows go to scipy row by row
+    (tests/analysis/test_analysis_stats.py checks both against scipy).
+    """
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if x.shape != y.shape or x.ndim != 2:
+        raise ValueError(f"kendall_tau_b: x and y must have one shape (B, n), got {x.shape} and {y.shape}")
+    b, n = x.shape
+    if n * (n - 1) // 2 > _TAU_MAX_PAIRS:
+        from scipy.stats import kendalltau
+
+        return np.array([kendalltau(x[k], y[k]).statistic for k in range(b)], dtype=np.float64)
+    iu, ju = np.triu_indices(n, k=1)
+    out = np.full(b, np.nan)
+    step = max(1, _TAU_CHUNK_PAIRS // max(1, iu.size))
+    for lo in range(0, b, step):
+        s = np.sign(x[lo:lo + step, iu] - x[lo:lo + step, ju])
+        t = np.sign(y[lo:lo + step, iu] - y[lo:lo + step, ju])
+        den = np.sqrt((s * s).sum(axis=1) * (t * t).sum(axis=1))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out[lo:lo + step] = np.where(den > 0, (s * t).sum(axis=1) / den, np.nan)
+    return out
+
+
 def _bootstrap(x: np.ndarray, y: np.ndarray, n_boot: int, confidence: float, rng: np.random.Generator):
-    from scipy.stats import kendalltau, rankdata
+    from scipy.stats import rankdata
 
     n = x.size
     idx = rng.integers(0, n, size=(n_boot, n))
@@ -314,7 +350,7 @@ def _bootstrap(x: np.ndarray, y: np.ndarray, n_boot: int, confidence: float, rng
     den = np.sqrt((rx * rx).sum(axis=1) * (ry * ry).sum(axis=1))
     with np.errstate(invalid="ignore", divide="ignore"):
         rho = np.where(den > 0, (rx * ry).sum(axis=1) / den, np.nan)
-    tau = np.array([kendalltau(xs[b], ys[b]).statistic for b in np.arange(n_boot)], dtype=np.float64)
+    tau = kendall_tau_b(xs, ys)
     q = [50.0 * (1.0 - confidence), 50.0 * (1.0 + confidence)]
 
     def interval(v: np.ndarray) -> tuple[float, float]:

@@ -11,6 +11,7 @@ from codesign.analysis import (
     assign_bins, bin_edges, bin_summary, correlations, plateau_onset, redundancy_tests, stars, symmetric_isotropy,
 )
 from codesign.errors import UserError
+from codesign.analysis.stats import kendall_tau_b
 
 # --- bins -------------------------------------------------------------------------------------------------
 
@@ -210,6 +211,20 @@ def test_correlations_match_scipy_and_intervals_cover():
     assert (err["spearman_hi"] < -0.6).all()  # strong negative relation, interval well away from 0
     noise = out[out.metric == "noise"]
     assert ((noise["spearman_lo"] < 0) & (noise["spearman_hi"] > 0)).all()
+
+
+@pytest.mark.parametrize("n", [3, 40, 160])
+def test_vectorised_kendall_tau_b_is_scipy_s_on_rows_with_ties_and_constant_rows(n):
+    """Both paths (pair signs up to about 150 values, scipy beyond) against scipy row by row."""
+    rng = np.random.default_rng(n)
+    x = rng.integers(0, 5, size=(30, n)).astype(float)  # bootstrap-like: many ties
+    y = 0.5 * x + rng.normal(size=(30, n))
+    y[:, : n // 2] = np.round(y[:, : n // 2])
+    x[0] = 2.0  # a constant row: no untied pair
+    got = kendall_tau_b(x, y)
+    want = np.array([scipy.stats.kendalltau(a, b).statistic for a, b in zip(x, y)])
+    assert np.isnan(got[0]) and np.isnan(want[0])
+    np.testing.assert_allclose(got[1:], want[1:], rtol=0, atol=1e-12)
 
 
 def test_bootstrap_is_seeded_and_independent_of_other_rows():
