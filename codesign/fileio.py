@@ -16,13 +16,15 @@ import contextlib
 import json
 import math
 import os
+import signal
 import tempfile
+import threading
 from pathlib import Path
 from typing import Iterator
 from codesign.errors import UserError
 
 __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "check_output_file", "check_output_folder",
-           "owned_folder", "strict_json"]
+           "owned_folder", "stops_held", "strict_json"]
 
 
 def _umask() -> int:
@@ -52,6 +54,33 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     except BaseException:
         tmp_path.unlink(missing_ok=True)
         raise
+
+
+@contextlib.contextmanager
+def stops_held() -> Iterator[None]:
+    """SIGINT and SIGTERM held back while the block runs, then delivered as they would have been.
+
+    For files that must agree with each other, each written atomically: a stop landing between two
+    of them would leave one without the other. The block's own handlers only note a signal (Python
+    runs handlers in the main thread, whichever thread the signal reached); on leaving, the previous
+    handlers come back and a noted signal is raised again, so Ctrl-C still interrupts and SIGTERM
+    still ends the process, once the files agree. Python lets only the main thread set handlers:
+    elsewhere the block runs with the process's handlers as they are. SIGKILL cannot be held; a
+    reader that joins such files must repair or refuse a disagreement itself.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    noted: list[int] = []
+    stops = (signal.SIGINT, signal.SIGTERM)
+    previous = {s: signal.signal(s, lambda signum, frame: noted.append(signum)) for s in stops}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        if noted:
+            signal.raise_signal(noted[0])
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:

@@ -62,3 +62,18 @@ def test_a_figure_is_saved_only_into_an_existing_folder(tmp_path):
     assert list(tmp_path.iterdir()) == []
     assert save(fig, tmp_path / "c.png") == [tmp_path / "c.png"]
     plt.close(fig)
+
+
+def test_a_stop_inside_stops_held_waits_for_the_block_and_is_then_delivered(tmp_path):
+    import os
+    import signal
+
+    written = []
+    with pytest.raises(KeyboardInterrupt):
+        with fileio.stops_held():
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C between two writes that must agree
+            for name in ("a.txt", "b.txt"):
+                fileio.atomic_write_text(tmp_path / name, "x")
+                written.append(name)
+    assert written == ["a.txt", "b.txt"] and (tmp_path / "b.txt").is_file()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handler as it was

@@ -36,7 +36,7 @@ from typing import Any, Callable
 
 from codesign.control.registry import make_controller
 from codesign.errors import UserError, did_you_mean
-from codesign.fileio import owned_folder
+from codesign.fileio import owned_folder, stops_held
 from codesign.sim.tasks import EVAL_DRAWS, task_names
 from codesign.environment import environment_id, numerical_environment, resume_note, worker_note
 import numpy as np
@@ -351,7 +351,7 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     import pyarrow.parquet as pq
 
     from codesign.results.store import (
-        EVALUATIONS_FILE, RESCORED_FILE, conform, evaluation_rows, merge_rescored, write_meta, write_table,
+        EVALUATIONS_FILE, RESCORED_FILE, conform, evaluation_rows, write_meta, write_table,
     )
     from codesign.results.folder import read_meta
     from codesign.study.evaluators import SimEvaluator
@@ -394,8 +394,18 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     text = resume_note(earlier, record["environment"])
     if text and progress is not None:
         progress(f"note: {name}: {text}")
-    if todo:
-        with DriverLock(root, brief=True):
+    with stops_held(), DriverLock(root, brief=True):
+        if rescored_path.is_file():
+            # A run killed (SIGKILL) between its two writes left rows in rescored.parquet that
+            # evaluations.parquet lacks: merged in again before anything else.
+            table = conform(pq.read_table(rescored_path))
+            have = pq.read_table(root / EVALUATIONS_FILE, columns=["trial", "task", "controller"])
+            if not set(_keys(table)) <= set(_keys(have)):
+                _merge_into_evaluations(root, table)
+                if progress is not None:
+                    progress(f"note: {root / EVALUATIONS_FILE}: rows of rescored.parquet an interrupted run had not "
+                             "merged in yet are merged in again")
+        if todo:
             save_meta()
     running: set[int] = set()
     try:
@@ -422,16 +432,14 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
                                       _num(trial_row.get("eta_exact")), results)
                 done += 1
                 record.update(updated=_now(), bodies_done=done, bodies_left=len(plan) - done)
-                with DriverLock(root, brief=True):
+                # Both tables and meta.json, or none of them: a stop (Ctrl-C, SIGTERM) waits for all
+                # three, so evaluations.parquet never lacks a row rescored.parquet has.
+                with stops_held(), DriverLock(root, brief=True):
                     # The tables as they are now: another name's run may have added rows since.
                     table = conform(pq.read_table(rescored_path)) if rescored_path.is_file() else None
                     table = new if table is None else pa.concat_tables([table, new])
                     write_table(table, rescored_path)
-                    study_rows = conform(pq.read_table(root / EVALUATIONS_FILE))
-                    keep = [i for i, c in enumerate(study_rows.column("controller").to_pylist())
-                            if c not in set(table.column("controller").to_pylist())]
-                    write_table(merge_rescored(study_rows.take(pa.array(keep, pa.int64())), root),
-                                root / EVALUATIONS_FILE)
+                    _merge_into_evaluations(root, table)
                     save_meta()
                 written += new.num_rows
                 # This run's cost: a replay's row also counts what its policy's learning once cost.
@@ -448,6 +456,25 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
         if owns:
             executor.close()
     return RescoreSummary(name, done, len(plan) - done, written, core, time.perf_counter() - t0)
+
+
+def _keys(table) -> list[tuple]:
+    """(trial, task, controller) of every row of a pyarrow ``table``."""
+    return list(zip(*(table.column(c).to_pylist() for c in ("trial", "task", "controller"))))
+
+
+def _merge_into_evaluations(root: Path, rescored) -> None:
+    """evaluations.parquet as the study's own rows plus every row of ``rescored`` (the table
+    rescored.parquet holds); call it holding the folder's lock."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from codesign.results.store import EVALUATIONS_FILE, conform, merge_rescored, write_table
+
+    study_rows = conform(pq.read_table(root / EVALUATIONS_FILE))
+    names = set(rescored.column("controller").to_pylist())
+    keep = [i for i, c in enumerate(study_rows.column("controller").to_pylist()) if c not in names]
+    write_table(merge_rescored(study_rows.take(pa.array(keep, pa.int64())), root), root / EVALUATIONS_FILE)
 
 
 #: The columns of a study row that describe how its artefact was learnt (kept by a replay's row).

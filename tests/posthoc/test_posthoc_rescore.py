@@ -77,6 +77,40 @@ def test_a_run_in_parts_resumes_where_it_stopped(study):
     assert mine.trial.nunique() == bodies and not mine.duplicated(["trial", "task"]).any()
 
 
+def test_a_stop_between_the_two_tables_waits_and_a_kill_there_is_repaired_by_the_next_run(study, monkeypatch):
+    """rescored.parquet and evaluations.parquet are written one after the other: Ctrl-C (or SIGTERM)
+    between them waits for both; rows a SIGKILL left in rescored.parquet alone are merged in by the
+    next run."""
+    import os
+    import signal
+
+    import codesign.results.store as store
+
+    root = study.output_dir
+    real = store.write_table
+
+    def interrupted(table, path):
+        real(table, path)
+        if path.name == "rescored.parquet":
+            os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(store, "write_table", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        _fake(results_dir=root, controller="prior", limit=3)
+    monkeypatch.setattr(store, "write_table", real)
+    rescored = pd.read_parquet(root / "rescored.parquet")
+    assert rescored.trial.nunique() == 1 and set(_rows(root, "prior").trial) == set(rescored.trial)
+    # A kill between the writes, made by hand: evaluations.parquet without the body's rows.
+    evals = pd.read_parquet(root / "evaluations.parquet")
+    evals[evals.controller != "prior"].to_parquet(root / "evaluations.parquet")
+    notes = []
+    _fake(results_dir=root, controller="prior", limit=1, progress=notes.append)
+    assert any("merged in again" in n for n in notes)
+    mine = _rows(root, "prior")
+    assert mine.trial.nunique() == 2 and not mine.duplicated(["trial", "task"]).any()
+    assert set(mine.trial) == set(pd.read_parquet(root / "rescored.parquet").trial)
+
+
 def test_the_random_order_is_one_permutation_fixed_by_the_spec_seed_and_kept_on_resume(study):
     root = study.output_dir
     trial_order = [int(t.trial) for t, _ in rescore_plan(root, "prior")[2]]
