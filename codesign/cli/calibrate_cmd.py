@@ -28,8 +28,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=int, default=1, help="controller seeds per body: their spread is the noise floor "
                                                          "(default 1)")
     p.add_argument("--limit", type=int, default=None, help="at most this many new rows this run (resumable)")
-    p.add_argument("--figures-only", action="store_true", help="no simulation: redraw figures/calibration_NAME.png "
-                   "from the stored calibration_NAME_bodies.parquet")
+    p.add_argument("--figures-only", action="store_true", help="no simulation: rewrite calibration_NAME.parquet and "
+                   "figures/calibration_NAME.png from the stored calibration_NAME_bodies.parquet (a run stopped "
+                   "before its end wrote its rows but not these)")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
     p.set_defaults(func=run)
 
@@ -60,14 +61,27 @@ def study_rows(root: Path, bodies: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(keep, columns=["trial", "tracking_error_mps"])
 
 
-def run(args: argparse.Namespace) -> int:
-
-    from codesign.analysis.audit_figures import calibration_figure
-    from codesign.posthoc.calibration import calibrate, calibration_table
-    from codesign.results.reader import _read
+def _write_table(root: Path, name: str, bodies: pd.DataFrame) -> tuple[Path, pd.DataFrame]:
+    """calibration_NAME.parquet, the summary of the rows in ``bodies``, beside them: its path and table."""
+    from codesign.posthoc.calibration import calibration_table
+    from codesign.results.reader import ALL, load
     from codesign.results.store import write_table
 
     import pyarrow as pa
+
+    _, evaluations = load(root, ALL, notes=lambda m: None)  # rescored controllers' rows too
+    table = calibration_table(bodies, evaluations[evaluations.controller == name])
+    out = root / f"calibration_{name}.parquet"
+    write_table(pa.Table.from_pandas(table, preserve_index=False), out)
+    return out, table
+
+
+def run(args: argparse.Namespace) -> int:
+
+    from codesign.analysis.audit_figures import calibration_figure
+    from codesign.posthoc.calibration import calibrate
+    from codesign.results.reader import _read
+
 
     name = args.name or args.controller
     root = Path(args.results)
@@ -76,11 +90,11 @@ def run(args: argparse.Namespace) -> int:
         if not path.is_file():
             raise UserError(f"--figures-only: no {path.name} in {root}: run codesign calibrate first")
         bodies = _read(path)
+        out, _ = _write_table(root, name, bodies)
         fig = calibration_figure(bodies, owned_folder(root / 'figures') / f'calibration_{name}.png', name,
                                  study_rows(root, bodies))
-        print(f"wrote {fig}")
+        print(f"wrote {out} and {fig}")
         return 0
-    from codesign.results.reader import ALL, load
 
     check_count("--seeds", args.seeds, "episodes")
     if args.limit is not None:
@@ -88,10 +102,7 @@ def run(args: argparse.Namespace) -> int:
     bodies = calibrate(root, args.controller, name=name, settings=parse_assignments(args.setting, "--setting"),
                        progress=lambda m: print(m, file=sys.stderr, flush=True), tasks=args.tasks, seeds=args.seeds,
                        limit=args.limit)
-    _, evaluations = load(root, ALL, notes=lambda m: None)  # rescored controllers' rows too
-    table = calibration_table(bodies, evaluations[evaluations.controller == name])
-    out = root / f"calibration_{name}.parquet"
-    write_table(pa.Table.from_pandas(table, preserve_index=False), out)
+    out, table = _write_table(root, name, bodies)
     fig = calibration_figure(bodies, owned_folder(root / "figures") / f"calibration_{name}.png", name,
                              study_rows(root, bodies))
     if args.json:

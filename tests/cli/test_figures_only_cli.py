@@ -1,10 +1,11 @@
-"""``codesign audit --figures-only`` and ``codesign calibrate --figures-only``: redraw from stored tables,
-simulate nothing, write no table."""
+"""``codesign audit --figures-only`` and ``codesign calibrate --figures-only``: redraw from stored tables and
+simulate nothing; the audit writes no table, the calibration its summary (derived from its stored rows)."""
 from __future__ import annotations
 
 import shutil
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from codesign.cli.main import main
@@ -41,4 +42,7 @@ def test_calibrate_figures_only_draws_the_calibration_and_the_studys_rows(tmp_pa
     before = sorted(p.name for p in tmp_path.iterdir())
     assert main(["calibrate", str(tmp_path), "--figures-only"]) == 0
     assert (tmp_path / "figures" / "calibration_planner.png").stat().st_size > 1000
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([*before, "figures"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([*before, "calibration_planner.parquet", "figures"])
+    # The summary a stopped run did not get to write: the one the finished run wrote, from the same rows.
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "calibration_planner.parquet"),
+                                  pd.read_parquet(V2 / "calibration_planner.parquet"))
