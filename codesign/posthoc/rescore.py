@@ -394,19 +394,20 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     text = resume_note(earlier, record["environment"])
     if text and progress is not None:
         progress(f"note: {name}: {text}")
-    with stops_held(), DriverLock(root, brief=True):
-        if rescored_path.is_file():
-            # A run killed (SIGKILL) between its two writes left rows in rescored.parquet that
-            # evaluations.parquet lacks: merged in again before anything else.
-            table = conform(pq.read_table(rescored_path))
-            have = pq.read_table(root / EVALUATIONS_FILE, columns=["trial", "task", "controller"])
-            if not set(_keys(table)) <= set(_keys(have)):
-                _merge_into_evaluations(root, table)
+    # A run killed (SIGKILL) between its two writes left rows in rescored.parquet that
+    # evaluations.parquet lacks: merged in again before anything else (the lock only when needed).
+    keys = ["trial", "task", "controller"]
+    orphans = rescored_path.is_file() and not (set(_keys(pq.read_table(rescored_path, columns=keys)))
+                                               <= set(_keys(pq.read_table(root / EVALUATIONS_FILE, columns=keys))))
+    if orphans or todo:
+        with stops_held(), DriverLock(root, brief=True):
+            if orphans:
+                _merge_into_evaluations(root, conform(pq.read_table(rescored_path)))
                 if progress is not None:
-                    progress(f"note: {root / EVALUATIONS_FILE}: rows of rescored.parquet an interrupted run had not "
-                             "merged in yet are merged in again")
-        if todo:
-            save_meta()
+                    progress(f"note: {root / EVALUATIONS_FILE}: rows of rescored.parquet an interrupted run had "
+                             "not merged in yet are merged in again")
+            if todo:
+                save_meta()
     running: set[int] = set()
     try:
         while pending or running:
