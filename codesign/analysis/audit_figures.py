@@ -207,43 +207,75 @@ def _model_words(bodies: pd.DataFrame) -> str:
 
 def calibration_figure(bodies: pd.DataFrame, path: str | os.PathLike, name: str = "planner",
                        study: pd.DataFrame | None = None) -> Path:
-    """Tracking error against eta per leg count: the controller, planner-full and the prior, per body
-    (markers, not lines: each point is another body), on the same episodes, all from the calibration's
-    own run. ``study``: the study's own rows of the same controller, settings and episodes (``trial``,
-    ``tracking_error_mps``), another run of it, drawn beside (crosses) so that the two can be told
-    apart; None or empty: the title says the study's rows are not drawn."""
+    """Tracking error against eta, one row of panels per task and one column per leg count: the
+    controller, planner-full and the prior, per body (markers, not lines: each point is another body),
+    on the same episodes, all from the calibration's own run. With several controller seeds a body's
+    dot is their mean and its bar their range (the seed spread). ``study``: the study's own rows of the
+    same controller, settings and episodes (``trial``, ``task``, ``tracking_error_mps``), another run
+    of it, drawn beside (crosses) so that the two can be told apart; None or empty: the title says the
+    study's rows are not drawn."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-
+    bodies = bodies if "task" in bodies else bodies.assign(task="flat")
+    tasks = sorted(set(bodies.task.astype(str)))
     legs = sorted(set(bodies.n_legs.astype(int)))
-    fig, axes = plt.subplots(1, len(legs), figsize=(3.6 * len(legs), 3.6), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(len(tasks), len(legs), figsize=(3.6 * len(legs), 0.6 + 3.2 * len(tasks)),
+                             sharey="row", squeeze=False)
     episodes = sorted(set(bodies.episodes.astype(int)))
     drawn = study is not None and len(study) > 0
-    for ax, n in zip(axes[0], legs):
-        g = bodies[bodies.n_legs == n].sort_values("eta")
-        ax.plot(g.eta, g.full_tracking_error_mps, "s", color="0.35", label="planner-full (episode's model)")
-        ax.plot(g.eta, g.tracking_error_mps, "o", color="tab:blue", label=f"{name} ({_model_words(bodies)}), calibration run")
-        if drawn:
-            s = g[["trial", "eta"]].merge(study[["trial", "tracking_error_mps"]], on="trial")
-            ax.plot(s.eta, s.tracking_error_mps, "x", color="tab:blue", ms=6, mew=1.1,
-                    label=f"{name}, the study's rows (another run)")
-        ax.plot(g.eta, g.prior_tracking_error_mps, "^", color="tab:orange", mfc="none", label="prior, zero shot")
-        seeds = int(g.controller_seed.nunique()) if "controller_seed" in g else 1
-        ax.set_title(f"{n} legs ({g.trial.nunique()} bodies" + (f", up to {seeds} seeds each)" if seeds > 1 else ")"))
-        ax.set_xlabel("dynamic isotropy eta")
-        ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("tracking error, m/s (lower is better)")
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=len(labels), frameon=False, fontsize=8)
+    if drawn and "task" not in study:
+        study = study.assign(task=tasks[0]) if len(tasks) == 1 else None
+        drawn = study is not None
+    several = bool(bodies.groupby(["task", "trial"]).size().max() > 1)  # one marker style for all panels
+    label = f"{name} ({_model_words(bodies)}), calibration run" + (", mean and range over seeds" if several else "")
+    for row, task in zip(axes, tasks):
+        for ax, n in zip(row, legs):
+            g = bodies[(bodies.task.astype(str) == task) & (bodies.n_legs == n)]
+            if g.empty:
+                ax.set_visible(False)
+                continue
+            per = (g.groupby("trial").agg(eta=("eta", "first"), err=("tracking_error_mps", "mean"),
+                                          lo=("tracking_error_mps", "min"), hi=("tracking_error_mps", "max"),
+                                          full=("full_tracking_error_mps", "first"),
+                                          prior=("prior_tracking_error_mps", "first"),
+                                          seeds=("tracking_error_mps", "size"))
+                   .reset_index().sort_values("eta"))
+            ax.plot(per.eta, per.full, "s", color="0.35", label="planner-full (episode's model)")
+            seeds = int(per.seeds.max())
+            if several:
+                ax.errorbar(per.eta, per.err, yerr=[per.err - per.lo, per.hi - per.err], fmt="o", color="tab:blue",
+                            ms=4, elinewidth=1, capsize=2, label=label)
+            else:
+                ax.plot(per.eta, per.err, "o", color="tab:blue", label=label)
+            if drawn:
+                s = per[["trial", "eta"]].merge(study[study.task.astype(str) == task][["trial", "tracking_error_mps"]],
+                                                on="trial")
+                ax.plot(s.eta, s.tracking_error_mps, "x", color="tab:blue", ms=6, mew=1.1,
+                        label=f"{name}, the study's rows (another run)")
+            ax.plot(per.eta, per.prior, "^", color="tab:orange", mfc="none", label="prior, zero shot")
+            ax.set_title(f"{task.replace('_', ' ')}, {n} legs ({len(per)} bodies"
+                         + (f", up to {seeds} seeds each)" if seeds > 1 else ")"), fontsize=9)
+            ax.set_xlabel("dynamic isotropy eta")
+            ax.grid(alpha=0.3)
+        row[0].set_ylabel("tracking error, m/s\n(lower is better)")
+    handles, labels = {}, []
+    for ax in axes.flat:  # every marker kind once, whichever panel first has it
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in handles:
+                handles[lab] = h
+                labels.append(lab)
+    fig.legend([handles[lab] for lab in labels], labels, loc="lower center", ncol=min(len(labels), 2), frameon=False,
+               fontsize=8)
     which = ("dots: the calibration's own run; crosses: the study's rows of the same settings and episodes"
              if drawn else f"the calibration's own run; the study has no {_controller_of(bodies, name)} rows of these "
              "settings and episodes to draw beside it")
     fig.suptitle(f"{name} against planner-full on the audit panel ({'/'.join(map(str, episodes))} held-out episodes "
                  f"per body)\n{which}", fontsize=9)
-    fig.tight_layout(rect=(0, 0.08, 1, 0.93))
+    height = 0.6 + 3.2 * len(tasks)  # inches: the legend below and the two-line title above keep their size
+    fig.tight_layout(rect=(0, 0.45 / height, 1, 1 - 0.35 / height))
     path = Path(path)
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=130, format="png")

@@ -44,7 +44,7 @@ def _same_settings(a: str, b: str) -> bool:
 
 def study_rows(root: Path, bodies: pd.DataFrame) -> pd.DataFrame:
     """The study's own rows of the calibrated controller on the calibration's bodies, task, episodes,
-    eval seed and settings (``trial``, ``tracking_error_mps``); empty when the study has none (another
+    eval seed and settings (``trial``, ``task``, ``tracking_error_mps``); empty when the study has none (another
     setting was calibrated, or the controller never re-scored the study)."""
     import pandas as pd
 
@@ -57,8 +57,9 @@ def study_rows(root: Path, bodies: pd.DataFrame) -> pd.DataFrame:
                & (ev.episodes == b.episodes) & (ev.eval_seed == b.eval_seed)]
         r = r[[_same_settings(v, b.settings) for v in r.controller_settings]]
         if len(r) == 1:
-            keep.append({"trial": int(b.trial), "tracking_error_mps": float(r.tracking_error_mps.iloc[0])})
-    return pd.DataFrame(keep, columns=["trial", "tracking_error_mps"])
+            keep.append({"trial": int(b.trial), "task": str(b.task),
+                         "tracking_error_mps": float(r.tracking_error_mps.iloc[0])})
+    return pd.DataFrame(keep, columns=["trial", "task", "tracking_error_mps"]).drop_duplicates(["trial", "task"])
 
 
 def _write_table(root: Path, name: str, bodies: pd.DataFrame) -> tuple[Path, pd.DataFrame]:

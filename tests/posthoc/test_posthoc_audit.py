@@ -373,6 +373,43 @@ def test_the_calibration_figure_tells_its_own_run_from_the_studys_rows(tmp_path,
     assert not [line for ax in fig.axes for line in ax.lines if line.get_marker() == "x"]
 
 
+def test_the_calibration_figure_gives_each_task_its_own_row_and_draws_the_seed_range(tmp_path, monkeypatch):
+    """Flat and leg-failure rows of a body are different runs: they go to panels of their own (one row
+    per task), and with several seeds a body is one dot at the seeds' mean with a bar over their range."""
+    import numpy as np
+    import pandas as pd
+
+    import matplotlib.figure
+
+    import codesign.analysis.audit_figures as audit_figures
+
+    drawn = []
+    real = matplotlib.figure.Figure.savefig
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", lambda fig, *a, **k: (drawn.append(fig), real(fig, *a, **k))[1])
+    rows = [{"trial": t, "task": task, "n_legs": 12 if t < 2 else 20, "eta": 0.3 + 0.1 * t, "episodes": 4,
+             "controller": "planner", "controller_seed": seed,
+             "tracking_error_mps": base + 0.01 * seed + (0.2 if task == "leg_failure" else 0.0),
+             "full_tracking_error_mps": 0.3, "prior_tracking_error_mps": 0.8}
+            for t, base in enumerate([0.5, 0.45, 0.4, 0.35]) for task in ("flat", "leg_failure") for seed in (0, 1, 2)]
+    study = pd.DataFrame({"trial": [0, 0], "task": ["flat", "leg_failure"], "tracking_error_mps": [0.51, 0.71]})
+    audit_figures.calibration_figure(pd.DataFrame(rows), tmp_path / "c.png", "planner", study)
+    fig = drawn[-1]
+    titles = sorted(ax.get_title() for ax in fig.axes)
+    assert titles == ["flat, 12 legs (2 bodies, up to 3 seeds each)", "flat, 20 legs (2 bodies, up to 3 seeds each)",
+                      "leg failure, 12 legs (2 bodies, up to 3 seeds each)",
+                      "leg failure, 20 legs (2 bodies, up to 3 seeds each)"]
+    by_title = {ax.get_title(): ax for ax in fig.axes}
+    lf = by_title["leg failure, 12 legs (2 bodies, up to 3 seeds each)"]
+    dots = [line for line in lf.lines if line.get_marker() == "o"]
+    assert len(dots) == 1 and np.allclose(dots[0].get_ydata(), [0.71, 0.66])  # seed means, leg failure's own
+    bars = lf.collections[0].get_segments()
+    assert np.allclose(sorted(seg[1][1] - seg[0][1] for seg in bars), [0.02, 0.02])  # seeds 0..2 span 0.02 m/s
+    crosses = [line for line in lf.lines if line.get_marker() == "x"]
+    assert np.allclose(crosses[0].get_ydata(), [0.71])  # the study's leg-failure row, not its flat one
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert len(labels) == len(set(labels)) == 4
+
+
 @pytest.mark.skipif(not (Path(__file__).parents[2] / "results" / "redundancy-small-v2"
                          / "calibration_planner_bodies.parquet").is_file(), reason="no v2 calibration")
 def test_the_v2_calibration_finds_the_studys_planner_rows_of_its_settings_only():
