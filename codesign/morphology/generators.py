@@ -40,6 +40,7 @@ __all__ = [
     "polyhedron",
     "thomson",
     "thomson_energy",
+    "write_thomson_table",
     "fibonacci",
     "random_directions",
     "perturbed",
@@ -168,8 +169,49 @@ def _canonical_orientation(x: np.ndarray) -> np.ndarray:
     return x @ vecs
 
 
+#: The packaged layouts (``codesign/data``): what :func:`thomson` computes at seed 0 and 12 starts for
+#: ``THOMSON_TABLE_LEGS``, read instead of recomputed (1-4 core-s a layout, once per process: every
+#: Ray worker and test process paid it). Written by :func:`write_thomson_table`.
+THOMSON_TABLE = "thomson.npz"
+THOMSON_TABLE_LEGS = range(4, 49)
+
+
+@functools.lru_cache(maxsize=1)
+def _thomson_table() -> dict[int, tuple[float, bytes]]:
+    from importlib import resources
+
+    path = resources.files("codesign") / "data" / THOMSON_TABLE
+    if not path.is_file():
+        return {}
+    with path.open("rb") as f, np.load(f) as z:
+        return {int(k[1:]): (float(z[f"e{k[1:]}"]), np.ascontiguousarray(z[k], dtype=np.float64).tobytes())
+                for k in z.files if k.startswith("x")}
+
+
+def write_thomson_table(path: str | Path, leg_counts=THOMSON_TABLE_LEGS) -> Path:
+    """Compute the seed-0, 12-start layout of every leg count in ``leg_counts`` (never the table) and
+    write them to ``path`` (``.npz``: ``x{N}`` the (N, 3) directions, ``e{N}`` the energy)."""
+    from codesign.fileio import atomic_path
+
+    arrays = {}
+    for n in leg_counts:
+        energy, raw = _thomson_search(int(n), 0, 12)
+        arrays[f"x{n}"], arrays[f"e{n}"] = np.frombuffer(raw).reshape(int(n), 3), np.float64(energy)
+    path = Path(path)
+    with atomic_path(path, suffix=".npz") as tmp:
+        np.savez(tmp, **arrays)
+    return path
+
+
 @functools.lru_cache(maxsize=256)
 def _thomson_cached(n: int, seed: int, n_starts: int) -> tuple[float, bytes]:
+    if seed == 0 and n_starts == 12 and n in _thomson_table():
+        return _thomson_table()[n]
+    return _thomson_search(n, seed, n_starts)
+
+
+def _thomson_search(n: int, seed: int, n_starts: int) -> tuple[float, bytes]:
+    """The best of ``n_starts`` L-BFGS polishes (energy, directions' bytes in the inertia frame)."""
     rng = np.random.default_rng([seed, n])
     starts = [fibonacci(n).directions] + [_unit(rng.standard_normal((n, 3))) for _ in range(n_starts - 1)]
     best_e, best_x = math.inf, None
