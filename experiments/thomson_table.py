@@ -9,16 +9,23 @@ with the commit and command and lists each layout's energy against the known min
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
+# One BLAS thread, as the CLI, its Ray workers and the test suite run: L-BFGS's floating-point path
+# depends on the thread count (a multi-threaded BLAS gave thomson:20 in another orientation, and
+# thomson:12 6e-7 away), and the table must hold the layouts the committed studies were run on.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
 
-from codesign.morphology import KNOWN_THOMSON_MINIMA
-from codesign.morphology.generators import THOMSON_TABLE, THOMSON_TABLE_LEGS, write_thomson_table
+import numpy as np  # noqa: E402 (after the thread settings, which numpy reads on import)
 
-from provenance import announce
+from codesign.morphology import KNOWN_THOMSON_MINIMA  # noqa: E402
+from codesign.morphology.generators import THOMSON_TABLE, THOMSON_TABLE_LEGS, write_thomson_table  # noqa: E402
+
+from provenance import announce  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
