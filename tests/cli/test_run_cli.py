@@ -112,6 +112,8 @@ def test_signal_prints_the_command_that_continues(tmp_path, signum, name, status
 
     run = json.loads((tmp_path / "out" / "meta.json").read_text())["runs"][-1]
     assert run["stopped"] == "interrupted" and run["wall_seconds"] > 0
+    if signum == signal.SIGINT:  # the same continue command as SIGTERM's (asserted above): one resume is enough
+        return
     again = subprocess.run(_cli(*argv, "--quiet", "--set", f"n_trials={done + 3}"), capture_output=True, text=True,
                            cwd=tmp_path, timeout=120)
     assert again.returncode == 0, again.stderr

@@ -141,6 +141,28 @@ def test_thomson_is_deterministic_for_a_seed():
     assert parse("thomson:14:3").spec == "thomson:14:3"
 
 
+def _search_against_table(leg_counts):
+    table = generators._thomson_table()
+    assert sorted(table) == list(generators.THOMSON_TABLE_LEGS)  # packaged: every leg count it promises
+    for n in leg_counts:
+        energy, raw = generators._thomson_search(n, 0, 12)  # the search itself, never the table
+        np.testing.assert_allclose(np.frombuffer(table[n][1]).reshape(n, 3), np.frombuffer(raw).reshape(n, 3),
+                                   rtol=0, atol=1e-9, err_msg=f"{n} legs")
+        assert math.isclose(table[n][0], energy, rel_tol=1e-12)
+        assert math.isclose(thomson(n).params["energy"], energy, rel_tol=1e-12)
+
+
+def test_the_packaged_layouts_are_what_the_search_finds():
+    """thomson:N at seed 0 and 12 starts reads the packaged table; the search gives the same layouts
+    (here the study's leg counts; all of them in the slow test)."""
+    _search_against_table([12, 20])
+
+
+@pytest.mark.slow
+def test_every_packaged_layout_is_what_the_search_finds():
+    _search_against_table(generators.THOMSON_TABLE_LEGS)
+
+
 def test_thomson_seed_changes_starts_not_quality():
     a, b = thomson(13, seed=1, n_starts=4), thomson(13, seed=2, n_starts=4)
     assert a.seed == 1 and b.seed == 2
