@@ -41,7 +41,8 @@ from codesign.sim.tasks import EVAL_DRAWS, task_names
 from codesign.environment import environment_id, numerical_environment, resume_note, worker_note
 import numpy as np
 
-__all__ = ["ORDERS", "RUN_NAME", "RescoreSummary", "check_run_name", "rescore", "rescore_plan"]
+__all__ = ["ORDERS", "RUN_NAME", "RescoreSummary", "add_rescored_curves", "check_run_name", "curves_from_artefacts",
+           "rescore", "rescore_plan"]
 
 ORDERS = ("trial", "random")
 #: What a rescoring's name may be made of (it names rows, a lock file and saved artefacts).
@@ -351,7 +352,8 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     import pyarrow.parquet as pq
 
     from codesign.results.store import (
-        EVALUATIONS_FILE, RESCORED_FILE, conform, evaluation_rows, write_meta, write_table,
+        EVALUATIONS_FILE, LEARNING_CURVES_FILE, RESCORED_CURVES_FILE, RESCORED_FILE, conform, curve_rows,
+        evaluation_rows, write_meta, write_table,
     )
     from codesign.results.folder import read_meta
     from codesign.study.evaluators import SimEvaluator
@@ -399,13 +401,22 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
     keys = ["trial", "task", "controller"]
     orphans = rescored_path.is_file() and not (set(_keys(pq.read_table(rescored_path, columns=keys)))
                                                <= set(_keys(pq.read_table(root / EVALUATIONS_FILE, columns=keys))))
-    if orphans or todo:
+    curves_path, study_curves = root / RESCORED_CURVES_FILE, root / LEARNING_CURVES_FILE
+    stray = curves_path.is_file() and not (set(_keys(pq.read_table(curves_path, columns=keys)))
+                                           <= (set(_keys(pq.read_table(study_curves, columns=keys)))
+                                               if study_curves.is_file() else set()))
+    if orphans or stray or todo:
         with stops_held(), DriverLock(root, brief=True):
             if orphans:
                 _merge_into_evaluations(root, conform(pq.read_table(rescored_path)))
                 if progress is not None:
                     progress(f"note: {root / EVALUATIONS_FILE}: rows of rescored.parquet an interrupted run had "
                              "not merged in yet are merged in again")
+            if stray:
+                add_rescored_curves(root, None)
+                if progress is not None:
+                    progress(f"note: {study_curves}: curves of {RESCORED_CURVES_FILE} an interrupted run had not "
+                             "merged in yet are merged in again")
             if todo:
                 save_meta()
     running: set[int] = set()
@@ -441,6 +452,7 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
                     table = new if table is None else pa.concat_tables([table, new])
                     write_table(table, rescored_path)
                     _merge_into_evaluations(root, table)
+                    add_rescored_curves(root, curve_rows(int(trial_row.trial), results))
                     save_meta()
                 written += new.num_rows
                 # This run's cost: a replay's row also counts what its policy's learning once cost.
@@ -476,6 +488,75 @@ def _merge_into_evaluations(root: Path, rescored) -> None:
     names = set(rescored.column("controller").to_pylist())
     keep = [i for i, c in enumerate(study_rows.column("controller").to_pylist()) if c not in names]
     write_table(merge_rescored(study_rows.take(pa.array(keep, pa.int64())), root), root / EVALUATIONS_FILE)
+
+
+def add_rescored_curves(root: Path, curves) -> None:
+    """Add ``curves`` (:data:`~codesign.results.schema.LEARNING_CURVES_SCHEMA` rows of rescored
+    controllers; None: none) to rescored_learning_curves.parquet, replacing any of the same trial,
+    task and controller, and write learning_curves.parquet as the study's own curves plus every
+    rescored one; call it holding the folder's lock."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    from codesign.results.store import (
+        LEARNING_CURVES_FILE, RESCORED_CURVES_FILE, conform_curves, merge_rescored_curves, write_table,
+    )
+
+    path = root / RESCORED_CURVES_FILE
+    table = conform_curves(pq.read_table(path)) if path.is_file() else None
+    if curves is not None and curves.num_rows:
+        if table is not None:
+            new = set(_keys(curves))
+            table = table.filter(pa.array([k not in new for k in _keys(table)], pa.bool_()))
+        table = curves if table is None else pa.concat_tables([table, conform_curves(curves)])
+        write_table(table, path)
+    if table is None:
+        return
+    study = root / LEARNING_CURVES_FILE
+    own = conform_curves(pq.read_table(study)) if study.is_file() else table.slice(0, 0)
+    rescored_names = pa.array(sorted(set(table.column("controller").to_pylist())), pa.string())
+    own = own.filter(pc.invert(pc.is_in(own.column("controller"), value_set=rescored_names)))
+    write_table(merge_rescored_curves(own, root), study)
+
+
+def curves_from_artefacts(results_dir: str | Path, name: str) -> int:
+    """The learning curves of rescored controller ``name``'s rows that learnt a policy, read from the
+    policies they saved (``policies/trial-NNNNN-TASK-NAME.npz``, whose meta keeps the curve) and added
+    to the folder's tables (:func:`add_rescored_curves`), for rows rescored before the curves were
+    tabled; rows whose curves are tabled already are left alone. Returns the number of rows' curves added."""
+    import pyarrow.parquet as pq
+
+    from codesign.control.io import load_policy
+    from codesign.results.paths import policy_path
+    from codesign.results.store import RESCORED_CURVES_FILE, RESCORED_FILE, curve_rows
+    from codesign.study.storage import DriverLock
+
+    root = Path(results_dir)
+    path = root / RESCORED_FILE
+    if not path.is_file():
+        raise UserError(f"{root}: no {RESCORED_FILE}: nothing was rescored here")
+    keys = ["trial", "task", "controller"]
+    rows = [k for k in _keys(pq.read_table(path, columns=keys)) if k[2] == name]
+    if not rows:
+        raise UserError(f"{path}: no rows of controller {name!r}")
+    curves = root / RESCORED_CURVES_FILE
+    have = set(_keys(pq.read_table(curves, columns=keys))) if curves.is_file() else set()
+    learnt = [(t, k) for t, k, _ in rows if (t, k, name) not in have and policy_path(root, t, k, name).is_file()]
+    if not learnt and not have:
+        raise UserError(f"{root / 'policies'}: no saved policies of {name!r} (a replay or a planner learns none)")
+    tables = []
+    for trial, task in learnt:
+        saved = load_policy(policy_path(root, trial, task, name))
+        table = curve_rows(trial, [{"task": task, "controller": name, "curve": saved.meta.get("curve") or []}])
+        if table.num_rows:  # a policy saved without its curve has none to give
+            tables.append(table)
+    if tables:
+        import pyarrow as pa
+
+        with stops_held(), DriverLock(root, brief=True):
+            add_rescored_curves(root, pa.concat_tables(tables))
+    return len(tables)
 
 
 #: The columns of a study row that describe how its artefact was learnt (kept by a replay's row).

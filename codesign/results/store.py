@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import yaml
 
@@ -47,6 +48,7 @@ __all__ = [
     "TRIALS_FILE", "EVALUATIONS_FILE", "SPEC_FILE", "META_FILE", "ResultStore", "trials_table",
     "evaluations_table", "learning_curves_table", "LEARNING_CURVES_FILE", "write_table", "write_text",
     "RESCORED_FILE", "evaluation_rows", "conform", "merge_rescored", "EPISODES_FILE", "episodes_table", "add_episodes",
+    "RESCORED_CURVES_FILE", "curve_rows", "conform_curves", "merge_rescored_curves",
 ]
 
 TRIALS_FILE = "trials.parquet"
@@ -56,6 +58,8 @@ SPEC_FILE = "spec.yaml"
 META_FILE = "meta.json"
 #: Rows ``codesign rescore`` added to a finished study (merged into evaluations.parquet).
 RESCORED_FILE = "rescored.parquet"
+#: Learning curves of the controllers ``codesign rescore`` trained (merged into learning_curves.parquet).
+RESCORED_CURVES_FILE = "rescored_learning_curves.parquet"
 
 _TABLE_STATES = TRIAL_STATES
 
@@ -293,15 +297,53 @@ def merge_rescored(study_rows: pa.Table, directory: str | Path) -> pa.Table:
     return pa.concat_tables([study_rows, extra.take(pa.array(keep, pa.int64()))])
 
 
+def _curve_row(trial: int, result: Mapping[str, Any], g: Mapping[str, Any]) -> dict[str, Any]:
+    return {"trial": int(trial), "task": result["task"], "generation": _int(g.get("generation")),
+            "best": _float(g.get("best")), "mean": _float(g.get("mean")), "policy": _float(g.get("policy")),
+            "val": _float(g.get("val")), "sim_steps": _int(g.get("sim_steps")),
+            "evaluations": _int(g.get("evaluations")), "seconds": _float(g.get("seconds")),
+            "controller": result.get("controller", LEGACY_CONTROLLER)}
+
+
 def learning_curves_table(trials: Sequence[Any]) -> pa.Table:
     """One row per COMPLETE trial, task and training generation (:data:`LEARNING_CURVES_SCHEMA`)."""
-    rows = [{"trial": t.number, "task": r["task"], "generation": _int(g.get("generation")),
-             "best": _float(g.get("best")), "mean": _float(g.get("mean")), "policy": _float(g.get("policy")),
-             "val": _float(g.get("val")), "sim_steps": _int(g.get("sim_steps")),
-             "evaluations": _int(g.get("evaluations")), "seconds": _float(g.get("seconds")),
-             "controller": r.get("controller", LEGACY_CONTROLLER)}
-            for t, r in _task_results(trials) for g in r.get("curve") or ()]
+    rows = [_curve_row(t.number, r, g) for t, r in _task_results(trials) for g in r.get("curve") or ()]
     return pa.Table.from_pylist(rows, schema=LEARNING_CURVES_SCHEMA)
+
+
+def curve_rows(trial: int, results: Sequence[Mapping[str, Any]]) -> pa.Table:
+    """:data:`LEARNING_CURVES_SCHEMA` rows of trial ``trial``'s results (per-task dicts, as an
+    evaluator returns them); a result without a ``curve`` (a planner's, a replay's) adds none."""
+    rows = [_curve_row(trial, r, g) for r in results for g in r.get("curve") or ()]
+    return pa.Table.from_pylist(rows, schema=LEARNING_CURVES_SCHEMA)
+
+
+def conform_curves(table: pa.Table) -> pa.Table:
+    """A learning-curves table read from disk in :data:`LEARNING_CURVES_SCHEMA`: columns an older
+    version did not write are null, and a null controller is the legacy one's (``cmaes``)."""
+    columns = []
+    for f in LEARNING_CURVES_SCHEMA:
+        if f.name in table.column_names:
+            col = table.column(f.name).cast(f.type)
+        else:
+            col = pa.nulls(table.num_rows, f.type)
+        if f.name == "controller":
+            col = pc.fill_null(col, LEGACY_CONTROLLER)
+        columns.append(col)
+    return pa.Table.from_arrays(columns, schema=LEARNING_CURVES_SCHEMA)
+
+
+def merge_rescored_curves(study_curves: pa.Table, directory: str | Path) -> pa.Table:
+    """The study's own learning curves with those of ``rescored_learning_curves.parquet`` (if any)
+    added, as :func:`merge_rescored` does for the evaluation rows."""
+    path = Path(directory) / RESCORED_CURVES_FILE
+    if not path.is_file():
+        return study_curves
+    extra = conform_curves(pq.read_table(path))
+    have = set(zip(*(study_curves.column(x).to_pylist() for x in ("trial", "task", "controller"))))
+    keep = [i for i, key in enumerate(zip(*(extra.column(x).to_pylist() for x in ("trial", "task", "controller"))))
+            if key not in have]
+    return pa.concat_tables([conform_curves(study_curves), extra.take(pa.array(keep, pa.int64()))])
 
 
 class ResultStore:
@@ -333,7 +375,8 @@ class ResultStore:
         start = time.perf_counter()
         write_table(trials_table(trials, self.param_types, self.objective_metrics), self.directory / TRIALS_FILE)
         write_table(merge_rescored(evaluations_table(trials), self.directory), self.directory / EVALUATIONS_FILE)
-        write_table(learning_curves_table(trials), self.directory / LEARNING_CURVES_FILE)
+        write_table(merge_rescored_curves(learning_curves_table(trials), self.directory),
+                    self.directory / LEARNING_CURVES_FILE)
         self._last_cost = time.perf_counter() - start
         self._last_write = time.monotonic()
 

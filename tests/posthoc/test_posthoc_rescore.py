@@ -11,7 +11,7 @@ from codesign.errors import UserError
 from codesign.study.driver import run_study
 from codesign.study.evaluators import FakeEvaluator
 from codesign.study.executors import SerialExecutor
-from codesign.posthoc.rescore import rescore, rescore_plan
+from codesign.posthoc.rescore import curves_from_artefacts, rescore, rescore_plan
 from codesign.study.spec import load_spec
 
 from study_fixtures import write_spec
@@ -356,6 +356,56 @@ def test_a_policy_learnt_on_a_new_task_is_saved_and_is_the_one_scored(saved_stud
     again = evaluate_agent(agent, morph, task_config("payload"), episodes=2, seed=int(row.eval_seed), nthread=1,
                            draw=row.eval_draw).summary()
     assert again["tracking_error_mps"] == pytest.approx(row.tracking_error_mps, rel=1e-9)
+    # Its learning curve is in learning_curves.parquet beside the study's own, as the artefact keeps it.
+    curves = pd.read_parquet(saved_study / "learning_curves.parquet")
+    mine = curves[curves.controller == "cmaes-more"].sort_values("generation")
+    assert len(mine) > 0 and set(mine.trial) == {int(row.trial)} and set(mine.task) == {"payload"}
+    assert (mine.sim_steps.diff().dropna() > 0).all() and mine.sim_steps.iloc[-1] <= row.train_sim_steps
+    assert mine.best.tolist() == pytest.approx([g["best"] for g in agent.meta["curve"]])
+    assert set(curves.controller) == {"cmaes", "cmaes-more"} and set(curves[curves.controller == "cmaes"].task) <= {
+        "flat", "leg_failure"}
+    pd.testing.assert_frame_equal(pd.read_parquet(saved_study / "rescored_learning_curves.parquet"),
+                                  mine.reset_index(drop=True), check_dtype=False)
+    # Rows rescored before curves were tabled get them from the saved policies, once.
+    (saved_study / "rescored_learning_curves.parquet").unlink()
+    curves[curves.controller != "cmaes-more"].to_parquet(saved_study / "learning_curves.parquet")
+    assert curves_from_artefacts(saved_study, "cmaes-more") == 1
+    assert curves_from_artefacts(saved_study, "cmaes-more") == 0
+    back = pd.read_parquet(saved_study / "learning_curves.parquet")
+    pd.testing.assert_frame_equal(back[back.controller == "cmaes-more"].reset_index(drop=True),
+                                  mine.reset_index(drop=True), check_dtype=False)
+    with pytest.raises(UserError, match="no rows of controller 'cmaes-less'"):
+        curves_from_artefacts(saved_study, "cmaes-less")
+
+
+def test_rescored_curves_survive_the_study_writing_its_tables_and_a_kill_before_their_merge(study, tmp_path):
+    """learning_curves.parquet is the study's curves plus rescored_learning_curves.parquet's: a study
+    that writes its tables again keeps them, and curves a SIGKILL left in the rescored file alone are
+    merged in by the next rescore."""
+    import pyarrow as pa
+
+    from codesign.results.schema import LEARNING_CURVES_SCHEMA
+    from codesign.results.store import write_table
+
+    root = study.output_dir
+    trial = int(_rows(root).trial.iloc[0])
+    rows = [{"trial": trial, "task": "payload", "generation": g, "best": -1.0 + 0.1 * g, "mean": None, "policy": None,
+             "val": None, "sim_steps": 1000 * (g + 1), "evaluations": None, "seconds": 0.5, "controller": "cmaes-more"}
+            for g in range(3)]
+    write_table(pa.Table.from_pylist(rows, schema=LEARNING_CURVES_SCHEMA), root / "rescored_learning_curves.parquet")
+    before = pd.read_parquet(root / "learning_curves.parquet")
+    assert "cmaes-more" not in set(before.controller)  # as a kill between the two writes leaves it
+    notes = []
+    _fake(results_dir=root, controller="prior", limit=1, progress=notes.append)
+    assert any("learning_curves.parquet: curves of rescored_learning_curves.parquet" in n for n in notes)
+    after = pd.read_parquet(root / "learning_curves.parquet")
+    assert after[after.controller == "cmaes-more"].best.tolist() == pytest.approx([-1.0, -0.9, -0.8])
+    pd.testing.assert_frame_equal(after[after.controller != "cmaes-more"].reset_index(drop=True),
+                                  before.reset_index(drop=True), check_dtype=False)
+    more = load_spec(write_spec(tmp_path, BODY.replace("n_trials: 8", "n_trials: 10")))
+    run_study(more, FakeEvaluator(), progress=False)
+    again = pd.read_parquet(root / "learning_curves.parquet")
+    assert again[again.controller == "cmaes-more"].best.tolist() == pytest.approx([-1.0, -0.9, -0.8])
 
 
 def test_rescorings_of_two_names_share_a_folder_and_keep_each_other_s_rows(study):
