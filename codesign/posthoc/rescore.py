@@ -452,7 +452,9 @@ def _rescore(root, controller, name, settings, tasks, trials, limit, order, exec
                     table = new if table is None else pa.concat_tables([table, new])
                     write_table(table, rescored_path)
                     _merge_into_evaluations(root, table)
-                    add_rescored_curves(root, curve_rows(int(trial_row.trial), results))
+                    curves = curve_rows(int(trial_row.trial), results)
+                    if curves.num_rows:  # a learning controller's; a planner or a replay learns none
+                        add_rescored_curves(root, curves)
                     save_meta()
                 written += new.num_rows
                 # This run's cost: a replay's row also counts what its policy's learning once cost.
@@ -505,7 +507,7 @@ def add_rescored_curves(root: Path, curves) -> None:
 
     path = root / RESCORED_CURVES_FILE
     table = conform_curves(pq.read_table(path)) if path.is_file() else None
-    if curves is not None and curves.num_rows:
+    if curves is not None and curves.num_rows:  # else only the merge, as a repair after a kill
         if table is not None:
             new = set(_keys(curves))
             table = table.filter(pa.array([k not in new for k in _keys(table)], pa.bool_()))
