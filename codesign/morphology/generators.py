@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import functools
 import math
+from importlib import resources
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +31,7 @@ import numpy as np
 from scipy import optimize
 
 from codesign.errors import MorphologyError, UserError, did_you_mean
+from codesign.fileio import atomic_path
 from codesign.morphology import io
 from codesign.morphology.core import Morphology, check_leg_limit
 from codesign.registry import Registry, calling_module
@@ -178,8 +180,6 @@ THOMSON_TABLE_LEGS = range(4, 49)
 
 @functools.lru_cache(maxsize=1)
 def _thomson_table() -> dict[int, tuple[float, bytes]]:
-    from importlib import resources
-
     path = resources.files("codesign") / "data" / THOMSON_TABLE
     if not path.is_file():
         return {}
@@ -191,8 +191,6 @@ def _thomson_table() -> dict[int, tuple[float, bytes]]:
 def write_thomson_table(path: str | Path, leg_counts=THOMSON_TABLE_LEGS) -> Path:
     """Compute the seed-0, 12-start layout of every leg count in ``leg_counts`` (never the table) and
     write them to ``path`` (``.npz``: ``x{N}`` the (N, 3) directions, ``e{N}`` the energy)."""
-    from codesign.fileio import atomic_path
-
     arrays = {}
     for n in leg_counts:
         energy, raw = _thomson_search(int(n), 0, 12)
