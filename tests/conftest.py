@@ -38,3 +38,15 @@ settings.load_profile("codesign")
 def results_dir(tmp_path_factory):
     """A contract-conforming results folder (read-only: copy it before changing files)."""
     return write_results(tmp_path_factory.mktemp("results") / "study")
+
+
+@pytest.fixture
+def ctrl_c():
+    """SIGINT raising KeyboardInterrupt, as in an interactive shell, whatever this process inherited:
+    a suite started in the background (``nohup``, ``cmd &``) ignores SIGINT, and a test of what
+    Ctrl-C does would then see nothing. The inherited handler comes back after the test."""
+    import signal
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)

@@ -64,7 +64,7 @@ def test_a_figure_is_saved_only_into_an_existing_folder(tmp_path):
     plt.close(fig)
 
 
-def test_a_stop_inside_stops_held_waits_for_the_block_and_is_then_delivered(tmp_path):
+def test_a_stop_inside_stops_held_waits_for_the_block_and_is_then_delivered(tmp_path, ctrl_c):
     import os
     import signal
 

@@ -77,7 +77,7 @@ def test_a_run_in_parts_resumes_where_it_stopped(study):
     assert mine.trial.nunique() == bodies and not mine.duplicated(["trial", "task"]).any()
 
 
-def test_a_stop_between_the_two_tables_waits_and_a_kill_there_is_repaired_by_the_next_run(study, monkeypatch):
+def test_a_stop_between_the_two_tables_waits_and_a_kill_there_is_repaired_by_the_next_run(study, monkeypatch, ctrl_c):
     """rescored.parquet and evaluations.parquet are written one after the other: Ctrl-C (or SIGTERM)
     between them waits for both; rows a SIGKILL left in rescored.parquet alone are merged in by the
     next run."""
