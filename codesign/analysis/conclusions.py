@@ -33,7 +33,8 @@ its 95% interval, the bodies it rests on and whether the interval supports the p
   ground's, fitted to each body's paired difference (positive: leg count matters less on terrain),
   and eta's Spearman with terrain success per leg count;
 - **the symmetric trend** (a study of symmetric layouts): Spearman's rho between leg count and
-  flat tracking error; the paper's direction is negative.
+  tracking error on flat ground and, where the study ran it, under leg failure (the paper:
+  redundancy stays beneficial); the paper's direction is negative.
 
 Controllers are compared on the same bodies: by default (``common``) each study's rows are cut
 to the (body, task) pairs that every compared controller scored, so a study re-scored only in part
@@ -67,6 +68,8 @@ __all__ = ["ETA_FIXED", "ETA_HIGH", "ETA_EXTREME", "EXTREME_PAIRS", "LEG_TASKS",
 
 #: Where the leg-count effects are read: the centre of the powered study's quota range [0.505, 0.845].
 ETA_FIXED = 0.675
+#: The tasks of the symmetric trend's rows, where a study has them.
+SYMMETRIC_TASKS = ("flat", "leg_failure")
 #: "Near the extreme" for the paper's claim that the advantage of more legs shrinks there: the
 #: highest eta inside every leg count's range in both redundancy studies (12-leg bodies reach 0.85
 #: at most), fixed before any effect there was computed.
@@ -243,15 +246,18 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, commo
     for controller in controllers(evals):
         mine = with_designs(trials, evals[evals.controller == controller])
         if kind == "symmetric":
-            flat = mine[mine.task == "flat"]
-            corr = correlations(flat.assign(legs=flat.n_legs.astype(float), one="all"), "tracking_error_mps",
-                                value="legs", by="one", split=None, n_boot=n_boot, seed=seed)
-            r = corr[corr.group == "all"].iloc[0]
-            rows.append({"claim": "more legs, lower flat tracking error (symmetric layouts)", "study": study,
-                         "task": "flat", "metric": "tracking_error_mps", "controller": controller,
-                         "estimate": r.spearman_rho, "lo": r.spearman_lo, "hi": r.spearman_hi, "n": int(r.n),
-                         "verdict": _verdict(r.spearman_lo, r.spearman_hi, -1),
-                         "command": f"codesign conclusions --symmetric {root}{flag}"})
+            # Flat ground, and leg failure where the study ran it (the paper: redundancy stays beneficial).
+            for task in [t for t in SYMMETRIC_TASKS if (mine.task == t).any()]:
+                rows_task = mine[mine.task == task]
+                corr = correlations(rows_task.assign(legs=rows_task.n_legs.astype(float), one="all"),
+                                    "tracking_error_mps", value="legs", by="one", split=None, n_boot=n_boot, seed=seed)
+                r = corr[corr.group == "all"].iloc[0]
+                words = "flat" if task == "flat" else task.replace("_", "-")
+                rows.append({"claim": f"more legs, lower {words} tracking error (symmetric layouts)", "study": study,
+                             "task": task, "metric": "tracking_error_mps", "controller": controller,
+                             "estimate": r.spearman_rho, "lo": r.spearman_lo, "hi": r.spearman_hi, "n": int(r.n),
+                             "verdict": _verdict(r.spearman_lo, r.spearman_hi, -1),
+                             "command": f"codesign conclusions --symmetric {root}{flag}"})
             continue
         pop = sampled(mine)
         mine_replayed = None if replayed is None else replayed[replayed.controller == controller]

@@ -291,3 +291,26 @@ def test_the_near_extreme_and_terrain_claims_read_known_effects(tmp_path):
     # No 12-leg body reaches the paper's upper end of the mid-range: only 20 -> 32 is read there.
     assert not table.index.str.startswith(f"12 -> 20 legs: effect at eta {ETA_EXTREME:g}").any()
     assert table.index.str.startswith(f"20 -> 32 legs: effect at eta {ETA_EXTREME:g}").any()
+
+
+def test_the_symmetric_trend_is_read_on_flat_ground_and_under_leg_failure_where_the_study_ran_it(tmp_path):
+    """One row per task: leg failure's reads its own errors (here falling with leg count: supports),
+    flat ground's its own (here rising: contradicts); a study without leg failure has the flat row only."""
+    from analysis_results_factory import write_results
+
+    root = write_results(tmp_path / "r", tasks=("flat", "leg_failure"))
+    evals = pd.read_parquet(root / "evaluations.parquet")
+    rng = np.random.default_rng(0)
+    lf, flat = evals.task == "leg_failure", evals.task == "flat"
+    evals.loc[lf, "tracking_error_mps"] = 1.0 - evals.loc[lf, "n_legs"] / 40 + 0.001 * rng.standard_normal(lf.sum())
+    evals.loc[flat, "tracking_error_mps"] = evals.loc[flat, "n_legs"] / 40 + 0.001 * rng.standard_normal(flat.sum())
+    evals.to_parquet(root / "evaluations.parquet")
+    table = conclusions(symmetric=root, n_boot=100, controllers=None).set_index("claim")
+    lf_row = table.loc["more legs, lower leg-failure tracking error (symmetric layouts)"]
+    flat_row = table.loc["more legs, lower flat tracking error (symmetric layouts)"]
+    assert (lf_row.task, lf_row.verdict, flat_row.task, flat_row.verdict) == ("leg_failure", "supports", "flat",
+                                                                              "contradicts")
+    assert lf_row.estimate < -0.8 < 0.8 < flat_row.estimate
+    only_flat = write_results(tmp_path / "f", tasks=("flat",))
+    claims = conclusions(symmetric=only_flat, n_boot=100, controllers=None).claim.tolist()
+    assert claims == ["more legs, lower flat tracking error (symmetric layouts)"]
