@@ -65,7 +65,8 @@ def _positive(value, what: str) -> None:
 class PlannerSettings(ControllerSettings):
     """Predictive-sampling settings: the ``planner`` controller's, whose defaults these are (24
     plans over 1.2 s every other control step, in two rounds, on the nominal model with a 10 ms
-    step and the legs, friction and centre of mass it estimates, legs probed at the start, the
+    step and the legs, friction, centre of mass and payload it estimates (a task without a payload
+    range has no payload bank, so there it plans as without the key), legs probed at the start, the
     prior's and the rule's plans among the candidates; chosen on ``val`` episodes, REPRODUCTION.md),
     and ``planner-full``'s, which is a set of other defaults
     (``codesign.control.controllers.FULL_PLANNER_DEFAULTS``).
@@ -120,7 +121,7 @@ class PlannerSettings(ControllerSettings):
     timestep_s: float | None = 0.01
     ensemble: int = 1
     identify: int = 0
-    estimate: tuple[str, ...] = ("legs", "friction", "com")
+    estimate: tuple[str, ...] = ("legs", "friction", "com", "payload")
     legs_fit_ratio: float = 0.02
     probe_m: float = 0.04
     episodes: int | None = 4

@@ -128,7 +128,7 @@ def test_the_planner_senses_by_default_and_rows_recorded_before_read_as_the_nomi
     from codesign.control.registry import get_controller
 
     planner = get_controller("planner")
-    sensing = ("legs", "friction", "com")
+    sensing = ("legs", "friction", "com", "payload")
     assert make_controller("planner").settings.estimate == sensing
     assert make_controller("planner", {}).settings.estimate == sensing  # a user's empty settings
     assert planner.settings_from({}).estimate == sensing
@@ -141,3 +141,20 @@ def test_the_planner_senses_by_default_and_rows_recorded_before_read_as_the_nomi
     assert planner.recorded_settings_from({}).estimate == ()  # a record without the key: the planner it was then
     assert planner.recorded_settings_from({"estimate": ["legs"]}).estimate == ("legs",)
     assert make_controller("planner-full").settings.estimate == ()  # the yardstick knows the episode
+
+
+def test_estimating_a_payload_changes_nothing_on_a_task_without_one():
+    """``payload`` is in the default: on a task whose payload range is zero there is no bank to
+    score, so the planner's steps and scores are those it had without the key."""
+    from codesign.control.base import evaluate_agent
+
+    body = parse("octahedron")
+    task = default_config("flat").replace(duration_s=0.6, metric_start_s=0.2)
+    tiny = {"samples": 4, "horizon_s": 0.2, "knots": 2}
+    runs = []
+    for estimate in (["legs", "friction", "com"], ["legs", "friction", "com", "payload"]):
+        planner = make_controller("planner", {**tiny, "estimate": estimate})
+        res = evaluate_agent(planner.learn(body, task, seed=0).agent, body, task, episodes=1, seed=3, nthread=1)
+        runs.append((res.sim_steps, res.tracking_error_mps.tolist()))
+    assert runs[0] == runs[1]
+    assert task.payload_kg[1] == 0 and default_config("payload").payload_kg[1] > 0
