@@ -543,7 +543,7 @@ def curves_from_artefacts(results_dir: str | Path, name: str) -> int:
     if not rows:
         raise UserError(f"{path}: no rows of controller {name!r}")
     curves = root / RESCORED_CURVES_FILE
-    have = set(_keys(pq.read_table(curves, columns=keys))) if curves.is_file() else set()
+    have = {k for k in _keys(pq.read_table(curves, columns=keys)) if k[2] == name} if curves.is_file() else set()
     learnt = [(t, k) for t, k, _ in rows if (t, k, name) not in have and policy_path(root, t, k, name).is_file()]
     if not learnt and not have:
         raise UserError(f"{root / 'policies'}: no saved policies of {name!r} (a replay or a planner learns none)")
