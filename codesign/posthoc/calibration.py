@@ -36,7 +36,8 @@ __all__ = ["calibrate", "calibration_table", "compare_controllers", "CALIBRATION
 #: Columns of ``calibration_<name>.parquet``, one row per task and leg count.
 CALIBRATION_COLUMNS = ("task", "n_legs", "bodies", "spearman", "median_gap_mps", "slope", "slope_full",
                        "median_gain_over_prior_mps", "not_worse_than_prior", "median_core_seconds", "seeds",
-                       "seed_spread_mps", "study_median_abs_diff_mps")
+                       "seed_spread_mps", "median_gap_seed_min_mps", "median_gap_seed_max_mps", "spearman_seed_min",
+                       "spearman_seed_max", "study_median_abs_diff_mps")
 _EPISODES = re.compile(r"(?:^|,)mpc=(\d+)(?:,|$)")
 
 
@@ -201,6 +202,9 @@ def calibration_table(bodies: pd.DataFrame, study: pd.DataFrame | None = None) -
 
     A body's score is its mean over the controller's seeds; ``seed_spread_mps`` is the median over
     bodies of its seeds' standard deviation (NaN with one seed): the noise floor of every gap.
+    ``median_gap_seed_min_mps`` / ``_max_mps`` and ``spearman_seed_min`` / ``_max``: the median gap
+    and the Spearman of each seed alone, at their lowest and highest over the seeds every body of
+    the group has (NaN with one): how far a calibration of one seed can land from another's.
     ``study``: the study's own rows of the same controller (``evaluations.parquet``); where they
     were scored on the same episodes, ``study_median_abs_diff_mps`` is the median of
     |calibration seed 0 - study row| over those bodies.
@@ -218,6 +222,13 @@ def calibration_table(bodies: pd.DataFrame, study: pd.DataFrame | None = None) -
     groups += [((task, 0), g) for task, g in per_body.groupby("task", sort=True)]
     for (task, n), g in groups:
         te, full, prior = (g[c].to_numpy(float) for c in ("te", "full", "prior"))
+        mine = bodies[(bodies.task == task) & bodies.trial.isin(g.trial)]
+        complete = [j for j, r in mine.groupby("controller_seed") if r.trial.nunique() == len(g)]
+        gaps, rhos = [], []
+        for j in complete if len(complete) > 1 else ():
+            r = mine[mine.controller_seed == j].drop_duplicates("trial")
+            gaps.append(float(np.nanmedian(r.tracking_error_mps - r.full_tracking_error_mps)))
+            rhos.append(spearman(r.tracking_error_mps.to_numpy(float), r.full_tracking_error_mps.to_numpy(float)))
         agree = math.nan
         if study is not None and len(study):
             s = study[study.task == task].set_index("trial")
@@ -231,6 +242,9 @@ def calibration_table(bodies: pd.DataFrame, study: pd.DataFrame | None = None) -
                     "not_worse_than_prior": float(np.mean(te <= prior + 1e-12)),
                     "median_core_seconds": float(np.nanmedian(g.core)), "seeds": int(g.seeds.max()),
                     "seed_spread_mps": float(np.nanmedian(g.sd)) if g.seeds.max() > 1 else math.nan,
+                    "median_gap_seed_min_mps": min(gaps, default=math.nan),
+                    "median_gap_seed_max_mps": max(gaps, default=math.nan),
+                    "spearman_seed_min": min(rhos, default=math.nan), "spearman_seed_max": max(rhos, default=math.nan),
                     "study_median_abs_diff_mps": agree})
     return pd.DataFrame(out, columns=list(CALIBRATION_COLUMNS))
 

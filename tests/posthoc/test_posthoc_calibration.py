@@ -114,7 +114,26 @@ def test_seeds_give_the_noise_floor_and_study_rows_are_compared_on_the_same_epis
     row = calibration_table(pd.DataFrame(base), study).set_index("n_legs").loc[12]
     assert row.seeds == 2 and row.seed_spread_mps == pytest.approx(np.median([np.std([0.5, 0.6], ddof=1), 0.0]))
     assert row.median_gap_mps == pytest.approx(np.median([0.55 - 0.3, 0.4 - 0.2]))  # seed means
+    # Each seed alone: seed 0's gaps 0.2 and 0.2, seed 1's 0.3 and 0.2.
+    assert (row.median_gap_seed_min_mps, row.median_gap_seed_max_mps) == pytest.approx((0.2, 0.25))
+    one = calibration_table(pd.DataFrame(base)[lambda d: d.controller_seed == 0]).set_index("n_legs").loc[12]
+    assert np.isnan(one.median_gap_seed_min_mps) and np.isnan(one.spearman_seed_max)  # one seed: no range
     assert row.study_median_abs_diff_mps == pytest.approx(0.05)  # trial 1's study row has other episodes
+
+
+def test_each_seed_alone_gives_the_range_a_one_seed_calibration_could_have_landed_in():
+    """Three bodies, two seeds: seed 0 orders them as planner-full does, seed 1 reverses two of them."""
+    full = [0.2, 0.4, 0.6]
+    seed0, seed1 = [0.25, 0.45, 0.65], [0.30, 0.75, 0.70]
+    bodies = pd.DataFrame({"task": "flat", "n_legs": 12, "trial": [0, 1, 2] * 2, "eta": [0.7, 0.6, 0.5] * 2,
+                           "controller_seed": [0] * 3 + [1] * 3, "tracking_error_mps": seed0 + seed1,
+                           "full_tracking_error_mps": full * 2, "prior_tracking_error_mps": 0.9, "core_seconds": 1.0})
+    row = calibration_table(bodies).set_index("n_legs").loc[12]
+    assert (row.median_gap_seed_min_mps, row.median_gap_seed_max_mps) == pytest.approx((0.05, 0.10))
+    assert (row.spearman_seed_min, row.spearman_seed_max) == pytest.approx((0.5, 1.0))
+    # A seed that has not reached every body of the group is left out: seeds are compared on one set.
+    part = calibration_table(bodies.drop(index=5)).set_index("n_legs").loc[12]
+    assert np.isnan(part.median_gap_seed_min_mps)  # only seed 0 has all three bodies: no range
 
 
 def test_a_task_the_audit_did_not_run_gets_planner_full_on_the_same_episodes(folder):
