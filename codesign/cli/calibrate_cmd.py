@@ -42,15 +42,20 @@ def _same_settings(a: str, b: str) -> bool:
         return False
 
 
-def study_rows(root: Path, bodies: pd.DataFrame) -> pd.DataFrame:
-    """The study's own rows of the calibrated controller on the calibration's bodies, task, episodes,
-    eval seed and settings (``trial``, ``task``, ``tracking_error_mps``); empty when the study has none (another
-    setting was calibrated, or the controller never re-scored the study)."""
-    import pandas as pd
-
+def _evaluations(root: Path) -> pd.DataFrame:
     from codesign.results.reader import ALL, load
 
-    _, ev = load(root, ALL, notes=lambda m: None)
+    return load(root, ALL, notes=lambda m: None)[1]  # rescored controllers' rows too
+
+
+def study_rows(root: Path, bodies: pd.DataFrame, evaluations: pd.DataFrame | None = None) -> pd.DataFrame:
+    """The study's own rows of the calibrated controller on the calibration's bodies, task, episodes,
+    eval seed and settings (``trial``, ``task``, ``tracking_error_mps``); empty when the study has none (another
+    setting was calibrated, or the controller never re-scored the study). ``evaluations``: the
+    folder's rows, if already read."""
+    import pandas as pd
+
+    ev = _evaluations(root) if evaluations is None else evaluations
     keep = []
     for _, b in bodies.iterrows():
         r = ev[(ev.trial == b.trial) & (ev.task == b.task) & (ev.controller_type.astype(str) == str(b.controller))
@@ -62,24 +67,26 @@ def study_rows(root: Path, bodies: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(keep, columns=["trial", "task", "tracking_error_mps"]).drop_duplicates(["trial", "task"])
 
 
-def _write_table(root: Path, name: str, bodies: pd.DataFrame) -> tuple[Path, pd.DataFrame]:
-    """calibration_NAME.parquet, the summary of the rows in ``bodies``, beside them: its path and table."""
+def _summarise(root: Path, name: str, bodies: pd.DataFrame) -> tuple[Path, pd.DataFrame, Path]:
+    """calibration_NAME.parquet (the summary of the rows in ``bodies``) and figures/calibration_NAME.png
+    beside them: the table's path, the table and the figure's path."""
+    from codesign.analysis.audit_figures import calibration_figure
     from codesign.posthoc.calibration import calibration_table
-    from codesign.results.reader import ALL, load
     from codesign.results.store import write_table
 
     import pyarrow as pa
 
-    _, evaluations = load(root, ALL, notes=lambda m: None)  # rescored controllers' rows too
+    evaluations = _evaluations(root)
     table = calibration_table(bodies, evaluations[evaluations.controller == name])
     out = root / f"calibration_{name}.parquet"
     write_table(pa.Table.from_pandas(table, preserve_index=False), out)
-    return out, table
+    fig = calibration_figure(bodies, owned_folder(root / "figures") / f"calibration_{name}.png", name,
+                             study_rows(root, bodies, evaluations))
+    return out, table, fig
 
 
 def run(args: argparse.Namespace) -> int:
 
-    from codesign.analysis.audit_figures import calibration_figure
     from codesign.posthoc.calibration import calibrate
     from codesign.results.reader import _read
 
@@ -90,10 +97,7 @@ def run(args: argparse.Namespace) -> int:
         path = root / f"calibration_{name}_bodies.parquet"
         if not path.is_file():
             raise UserError(f"--figures-only: no {path.name} in {root}: run codesign calibrate first")
-        bodies = _read(path)
-        out, _ = _write_table(root, name, bodies)
-        fig = calibration_figure(bodies, owned_folder(root / 'figures') / f'calibration_{name}.png', name,
-                                 study_rows(root, bodies))
+        out, _, fig = _summarise(root, name, _read(path))
         print(f"wrote {out} and {fig}")
         return 0
 
@@ -103,9 +107,7 @@ def run(args: argparse.Namespace) -> int:
     bodies = calibrate(root, args.controller, name=name, settings=parse_assignments(args.setting, "--setting"),
                        progress=lambda m: print(m, file=sys.stderr, flush=True), tasks=args.tasks, seeds=args.seeds,
                        limit=args.limit)
-    out, table = _write_table(root, name, bodies)
-    fig = calibration_figure(bodies, owned_folder(root / "figures") / f"calibration_{name}.png", name,
-                             study_rows(root, bodies))
+    out, table, fig = _summarise(root, name, bodies)
     if args.json:
         print(table.to_json(orient="records"))
     else:

@@ -223,10 +223,9 @@ def calibration_table(bodies: pd.DataFrame, study: pd.DataFrame | None = None) -
     for (task, n), g in groups:
         te, full, prior = (g[c].to_numpy(float) for c in ("te", "full", "prior"))
         mine = bodies[(bodies.task == task) & bodies.trial.isin(g.trial)]
-        complete = [j for j, r in mine.groupby("controller_seed") if r.trial.nunique() == len(g)]
+        complete = [r.drop_duplicates("trial") for _, r in mine.groupby("controller_seed") if r.trial.nunique() == len(g)]
         gaps, rhos = [], []
-        for j in complete if len(complete) > 1 else ():
-            r = mine[mine.controller_seed == j].drop_duplicates("trial")
+        for r in complete if len(complete) > 1 else ():
             gaps.append(float(np.nanmedian(r.tracking_error_mps - r.full_tracking_error_mps)))
             rhos.append(spearman(r.tracking_error_mps.to_numpy(float), r.full_tracking_error_mps.to_numpy(float)))
         agree = math.nan
