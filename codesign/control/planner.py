@@ -49,6 +49,8 @@ PLANNER_MODELS = ("nominal", "episode")
 POLICY_CANDIDATES = ("prior", "rule")
 #: How long a start probe (``probe_m``) lasts, s: the legs' detection deadline.
 PROBE_S = 0.1
+#: Where a start probe sends a leg (``probe_side``).
+PROBE_SIDES = ("plan", "out")
 
 
 def _positive_int(value, what: str, low: int = 1) -> None:
@@ -99,11 +101,16 @@ class PlannerSettings(ControllerSettings):
       legs_fit_ratio: with ``legs`` estimated, a control step is evidence that a leg failed also
         where the disabled-leg prediction's error is below this fraction of the working one's (0:
         only where it is within the noise scales; :class:`~codesign.control.estimation.Estimator`);
-        without ``legs`` in ``estimate`` it is 0, whatever is set, and so is ``probe_m``.
+        without ``legs`` in ``estimate`` it is 0, whatever is set, and so is ``probe_m`` (and with
+        no probe, ``probe_side`` is ``"plan"``).
       probe_m: with ``legs`` estimated, over an episode's first :data:`PROBE_S` every leg's target is
         at least this far (m, within the stroke) from the extension measured, on the side the plan
         moves it to (out where the plan keeps it): a leg resting at its target looks the same failed
         or working, one sent away that does not move has failed; 0: no probe.
+      probe_side: where a probe sends a leg: ``"plan"``, the side the plan moves it to (out where
+        the plan keeps it), or ``"out"``, always outward (at least ``probe_m`` beyond the extension
+        measured): a failed leg under the core's weight gives way inward, the way a plan that
+        retracts it would move a working one, but never outward.
       episodes: held-out episodes a body is scored on where the study sets no
         ``evaluation.episodes`` (None: the default of every controller).
       seed: seeds the perturbations (None: the seed the planner is given, a trial's training seed).
@@ -124,6 +131,7 @@ class PlannerSettings(ControllerSettings):
     estimate: tuple[str, ...] = ("legs", "friction", "com", "payload")
     legs_fit_ratio: float = 0.02
     probe_m: float = 0.04
+    probe_side: str = "plan"
     episodes: int | None = 4
     seed: int | None = None
 
@@ -139,12 +147,16 @@ class PlannerSettings(ControllerSettings):
         if isinstance(self.probe_m, bool) or not (isinstance(self.probe_m, (int, float)) and
                                                    math.isfinite(self.probe_m) and self.probe_m >= 0):
             raise UserError(f"planner probe_m must be a number >= 0 (m), got {self.probe_m!r}")
+        if self.probe_side not in PROBE_SIDES:
+            raise UserError(f"planner probe_side must be one of {', '.join(PROBE_SIDES)}, got {self.probe_side!r}")
         if isinstance(self.legs_fit_ratio, bool) or not (isinstance(self.legs_fit_ratio, (int, float)) and
                                                           0 <= self.legs_fit_ratio < 1):
             raise UserError(f"planner legs_fit_ratio must be a number in [0, 1), got {self.legs_fit_ratio!r}")
         if "legs" not in self.estimate:  # no leg detector: nothing to probe for or to fit
             object.__setattr__(self, "probe_m", 0.0)
             object.__setattr__(self, "legs_fit_ratio", 0.0)
+        if not self.probe_m:  # no probe, no side
+            object.__setattr__(self, "probe_side", "plan")
         if self.episodes is not None and (isinstance(self.episodes, bool) or not isinstance(self.episodes, int)
                                           or self.episodes < 1):
             raise UserError(f"planner episodes must be a positive integer or null, got {self.episodes!r}")
@@ -467,6 +479,9 @@ class Planner:
         out = targets.copy()
         for e in np.flatnonzero(self.session.alive):
             q = self.estimator.last_state[e][1 + 7:1 + 7 + self.n]  # FULLPHYSICS: time, then qpos
+            if self.cfg.probe_side == "out":
+                out[e] = np.clip(np.maximum(targets[e], q + p), -self.h, self.h)
+                continue
             step = targets[e] - q
             side = np.where(step < 0, -1.0, 1.0)
             out[e] = np.clip(q + side * np.maximum(np.abs(step), p), -self.h, self.h)

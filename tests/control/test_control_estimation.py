@@ -74,24 +74,28 @@ def test_with_a_start_probe_a_failed_leg_is_flagged_within_0_1_s_whether_it_rest
     assert bottom not in est.record()["flagged_legs"][1] or est.flagged_at_s[1, bottom] > 0.1
 
 
-def test_the_probe_sends_every_leg_at_least_its_distance_from_where_it_is():
+@pytest.mark.parametrize("side", ["plan", "out"])
+def test_the_probe_sends_every_leg_at_least_its_distance_from_where_it_is(side):
     morph = parse("icosahedron")
     task = default_config("flat").replace(duration_s=0.2, metric_start_s=0.1)
     batch = sample_episodes(task, morph.n_legs, 3, range(1), "val")
     runner = EpisodeRunner(morph, backend="loop", nthread=1)
-    agent = make_controller("planner", **SMALL, probe_m=0.03).learn(morph, task, seed=0).agent
+    agent = make_controller("planner", **SMALL, probe_m=0.03, probe_side=side).learn(morph, task, seed=0).agent
     session = runner.start(batch)
     view = session.view(agent.true_state)
     agent.begin(view, runner)
-    moved = []
+    moved, outward = [], []
     while not session.done:
         q = session.mujoco_state(0)[1 + 7:1 + 7 + morph.n_legs]
         targets = agent.planner.targets()
         moved.append(np.abs(targets[0] - q).min())
+        outward.append((targets[0] - q).min())
         session.step(agent.planner.action(targets))
     half = agent.planner.h
     assert all(m >= 0.03 - 1e-12 for m in moved[:3])  # 0, 0.04 and 0.08 s: before 0.1 s
     assert np.all(np.abs(targets) <= half)
+    # "out" sends every leg outward; the plan's side sends some inward.
+    assert all(o >= 0.03 - 1e-12 for o in outward[:3]) == (side == "out")
 
 
 def test_the_centre_of_mass_estimate_moves_toward_the_episodes_offset():
@@ -122,6 +126,8 @@ def test_estimate_settings_are_checked():
         make_controller("planner", probe_m=-0.01)
     with pytest.raises(UserError, match=r"planner legs_fit_ratio must be a number in \[0, 1\), got 1.5"):
         make_controller("planner", legs_fit_ratio=1.5)
+    with pytest.raises(UserError, match="planner probe_side must be one of plan, out, got 'in'"):
+        make_controller("planner", probe_side="in")
 
 
 def test_the_planner_senses_by_default_and_rows_recorded_before_read_as_the_nominal_planner():
@@ -136,8 +142,10 @@ def test_the_planner_senses_by_default_and_rows_recorded_before_read_as_the_nomi
     # Rows recorded before the probe and the relative fit existed read as the detector they ran.
     old = planner.recorded_settings_from({"estimate": ["legs", "friction"]})
     assert (old.estimate, old.probe_m, old.legs_fit_ratio) == (("legs", "friction"), 0.0, 0.0)
-    nominal = make_controller("planner", estimate=[]).settings  # no detector: nothing to probe for
-    assert (nominal.probe_m, nominal.legs_fit_ratio) == (0.0, 0.0)
+    probed = planner.recorded_settings_from({"estimate": ["legs"], "probe_m": 0.04})  # before the probe had a side
+    assert (probed.probe_m, probed.probe_side) == (0.04, "plan")
+    nominal = make_controller("planner", estimate=[], probe_side="out").settings  # no detector: nothing to probe for
+    assert (nominal.probe_m, nominal.legs_fit_ratio, nominal.probe_side) == (0.0, 0.0, "plan")
     assert planner.recorded_settings_from({}).estimate == ()  # a record without the key: the planner it was then
     assert planner.recorded_settings_from({"estimate": ["legs"]}).estimate == ("legs",)
     assert make_controller("planner-full").settings.estimate == ()  # the yardstick knows the episode
