@@ -4,7 +4,8 @@ For each leg count, ``--bodies`` bodies of the Fibonacci family (perturbed by ``
 seeds from ``--seed``) each play ``--episodes`` leg-failure ``val`` episodes of their own
 (``per_body`` draws; never ``eval``), ``--duration-s`` long, under the planner with its defaults
 (``--setting`` changes any planner setting). The table gives, per leg count:
-the failed legs and the share flagged within ``--within-s`` of the start (and at all), the share
+the failed legs and the share flagged within ``--within-s`` of the start (and at all, and when the
+last of them was), the share
 of working legs ever flagged, the median absolute error of the friction planned on at the end
 against the episode's, with ``com`` in ``estimate`` the median distance of the centre-of-mass
 estimate from the episode's (beside the nominal model's, the offset itself), and the core-seconds
@@ -47,7 +48,7 @@ def _one_body(morph, task, settings: dict, episodes: int, seed: int, within_s: f
     rec = agent.describe().get("estimates")
     if rec is None:
         raise UserError("bench estimation: the planner estimates nothing; give --setting 'estimate=[legs, friction, com]'")
-    out = {"failed": 0, "flagged_in_time": 0, "flagged_ever": 0, "working": 0, "false_flags": 0,
+    out = {"failed": 0, "flagged_in_time": 0, "flagged_ever": 0, "working": 0, "false_flags": 0, "flag_times_s": [],
            "friction_errors": [], "com_errors_m": [], "com_offsets_m": [], "core_seconds": core, "sim_s": episodes * task.duration_s}
     for e in range(episodes):
         failed = set(np.flatnonzero(res.disabled[e]).tolist())
@@ -56,6 +57,7 @@ def _one_body(morph, task, settings: dict, episodes: int, seed: int, within_s: f
         out["working"] += morph.n_legs - len(failed)
         out["flagged_ever"] += sum(1 for i in failed if i in flags)
         out["flagged_in_time"] += sum(1 for i in failed if i in flags and flags[i] <= within_s + 1e-9)
+        out["flag_times_s"] += [float(flags[i]) for i in failed if i in flags]
         out["false_flags"] += sum(1 for i in flags if i not in failed)
         if "estimated_friction" in rec and np.isfinite(res.friction[e]):
             out["friction_errors"].append(abs(rec["estimated_friction"][e] - float(res.friction[e])))
@@ -88,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
                "flagged_within_s": args.within_s,
                "share_flagged_in_time": total["flagged_in_time"] / total["failed"] if total["failed"] else None,
                "share_flagged_ever": total["flagged_ever"] / total["failed"] if total["failed"] else None,
+               "latest_flag_s": max(total["flag_times_s"]) if total["flag_times_s"] else None,
                "share_working_flagged": total["false_flags"] / total["working"],
                "median_friction_error": float(np.median(total["friction_errors"])) if total["friction_errors"] else None,
                "median_com_error_m": float(np.median(total["com_errors_m"])) if total["com_errors_m"] else None,
@@ -99,11 +102,12 @@ def run(args: argparse.Namespace) -> int:
                 return "n/a" if v is None else f"{100 * v:.1f}%"
 
             fr, com = row["median_friction_error"], row["median_com_error_m"]
+            last = "n/a" if row["latest_flag_s"] is None else f"{row['latest_flag_s']:.2f} s"
             com_text = ("" if com is None else f"centre of mass error median {100 * com:.1f} cm "
                         f"(offset {100 * row['median_com_offset_m']:.1f} cm), ")
             print(f"{n} legs, {row['episodes']} episodes: failed legs flagged within {args.within_s:g} s "
                   f"{pct(row['share_flagged_in_time'])} ({row['failed_legs']} failed; {pct(row['share_flagged_ever'])} "
-                  f"ever), working legs flagged {pct(row['share_working_flagged'])} of {row['working_legs']}, "
+                  f"ever, the last at {last}), working legs flagged {pct(row['share_working_flagged'])} of {row['working_legs']}, "
                   f"friction error median {'n/a' if fr is None else f'{fr:.3f}'}, {com_text}"
                   f"{row['core_seconds_per_sim_s']:.1f} core-s per simulated s", flush=True)
     if args.json:

@@ -20,6 +20,12 @@ def test_the_table_measures_flags_friction_and_the_centre_of_mass(capsys):
     assert 0.0 < row["median_com_offset_m"] <= math.sqrt(3) * 0.05
     assert 0.0 <= row["median_com_error_m"] <= 2 * math.sqrt(3) * 0.05
     assert 0.0 <= row["median_friction_error"] <= 0.7
+    # The last failed leg's flag: within the episode, and late exactly where some were not in time.
+    if row["share_flagged_ever"]:
+        assert 0.0 < row["latest_flag_s"] <= 0.3 + 1e-9
+        assert (row["latest_flag_s"] > row["flagged_within_s"] + 1e-9) == (row["share_flagged_in_time"] < row["share_flagged_ever"])
+    else:
+        assert row["latest_flag_s"] is None
 
 
 def test_without_com_the_table_leaves_its_error_out(capsys):
