@@ -233,7 +233,7 @@ class RuleController(Controller):
 FULL_PLANNER_DEFAULTS: dict[str, Any] = {
     "samples": 64, "horizon_s": 1.2, "knots": 6, "noise": 0.5, "replan_every": 1, "rounds": 1, "shrink": 0.5,
     "model": "episode", "candidates": (), "timestep_s": None, "ensemble": 1, "identify": 0, "estimate": (),
-    "legs_fit_ratio": 0.0, "probe_m": 0.0, "probe_side": "plan", "episodes": 4, "seed": 0}
+    "legs_fit_ratio": 0.0, "legs_threshold": 100.0, "probe_m": 0.0, "probe_side": "plan", "episodes": 4, "seed": 0}
 
 
 class PlannerAgent(Agent):
@@ -299,8 +299,9 @@ class PlannerController(Controller):
                    "the rule's plans among its candidates)")
     # How planner rows recorded before each key existed ran: on the nominal model before estimation,
     # without the relative fit or the start probe before those, and probed on the plan's side before
-    # the probe had a side to choose.
-    LATER_SETTINGS = {"estimate": (), "legs_fit_ratio": 0.0, "probe_m": 0.0, "probe_side": "plan"}
+    # the probe had a side to choose, and flagging past 100 before the threshold was a setting.
+    LATER_SETTINGS = {"estimate": (), "legs_fit_ratio": 0.0, "legs_threshold": 100.0, "probe_m": 0.0,
+                      "probe_side": "plan"}
 
     def default_episodes(self) -> int | None:
         return self.settings.episodes

@@ -103,6 +103,9 @@ class PlannerSettings(ControllerSettings):
         only where it is within the noise scales; :class:`~codesign.control.estimation.Estimator`);
         without ``legs`` in ``estimate`` it is 0, whatever is set, and so is ``probe_m`` (and with
         no probe, ``probe_side`` is ``"plan"``).
+      legs_threshold: with ``legs`` estimated, the evidence (squared-error gap in noise units,
+        fading by :attr:`~codesign.control.estimation.Estimator.DECAY` a step) past which a leg is
+        flagged; without ``legs`` in ``estimate`` it is 100, whatever is set.
       probe_m: with ``legs`` estimated, over an episode's first :data:`PROBE_S` every leg's target is
         at least this far (m, within the stroke) from the extension measured, on the side the plan
         moves it to (out where the plan keeps it): a leg resting at its target looks the same failed
@@ -130,6 +133,7 @@ class PlannerSettings(ControllerSettings):
     identify: int = 0
     estimate: tuple[str, ...] = ("legs", "friction", "com", "payload")
     legs_fit_ratio: float = 0.02
+    legs_threshold: float = 100.0
     probe_m: float = 0.04
     probe_side: str = "plan"
     episodes: int | None = 4
@@ -152,9 +156,13 @@ class PlannerSettings(ControllerSettings):
         if isinstance(self.legs_fit_ratio, bool) or not (isinstance(self.legs_fit_ratio, (int, float)) and
                                                           0 <= self.legs_fit_ratio < 1):
             raise UserError(f"planner legs_fit_ratio must be a number in [0, 1), got {self.legs_fit_ratio!r}")
-        if "legs" not in self.estimate:  # no leg detector: nothing to probe for or to fit
+        if isinstance(self.legs_threshold, bool) or not (isinstance(self.legs_threshold, (int, float)) and
+                                                          math.isfinite(self.legs_threshold) and self.legs_threshold > 0):
+            raise UserError(f"planner legs_threshold must be a positive number, got {self.legs_threshold!r}")
+        if "legs" not in self.estimate:  # no leg detector: nothing to probe for, to fit or to pass
             object.__setattr__(self, "probe_m", 0.0)
             object.__setattr__(self, "legs_fit_ratio", 0.0)
+            object.__setattr__(self, "legs_threshold", 100.0)
         if not self.probe_m:  # no probe, no side
             object.__setattr__(self, "probe_side", "plan")
         if self.episodes is not None and (isinstance(self.episodes, bool) or not isinstance(self.episodes, int)
@@ -269,7 +277,8 @@ class Planner:
             self.ensembles = self._ensembles(runner, session, cfg.ensemble - 1)
         self.hypotheses = self._ensembles(runner, session, cfg.identify) if cfg.identify else None
         self.estimator = (Estimator(self.models, session, cfg.estimate, self.sub, self.dt, predict_models=fine,
-                                    predict_sub=rc.substeps, fit_ratio=cfg.legs_fit_ratio)
+                                    predict_sub=rc.substeps, fit_ratio=cfg.legs_fit_ratio,
+                                    threshold=cfg.legs_threshold)
                           if cfg.estimate else None)
         if self.estimator is not None:
             self.models = [self.estimator.model(e) for e in range(session.size)]

@@ -41,6 +41,9 @@ def test_a_leg_that_fails_mid_episode_is_flagged_soon_after_and_no_healthy_leg_i
     assert not est.flagged[1].any()  # the other episode kept every leg
     rec = est.record()
     assert rec["flagged_legs"] == [[4], []] and math.isclose(rec["flagged_at_s"][0][0], est.flagged_at_s[0, 4])
+    # The threshold is the setting's: past what no evidence reaches, nothing is flagged.
+    est, _ = _run(morph, batch, {**SMALL, "estimate": ["legs"], "legs_threshold": 1e12}, at_step=25, leg=4)
+    assert not est.flagged.any()
 
 
 def test_the_friction_estimate_moves_toward_the_episodes_friction():
@@ -128,6 +131,8 @@ def test_estimate_settings_are_checked():
         make_controller("planner", legs_fit_ratio=1.5)
     with pytest.raises(UserError, match="planner probe_side must be one of plan, out, got 'in'"):
         make_controller("planner", probe_side="in")
+    with pytest.raises(UserError, match="planner legs_threshold must be a positive number, got 0"):
+        make_controller("planner", legs_threshold=0)
 
 
 def test_the_planner_senses_by_default_and_rows_recorded_before_read_as_the_nominal_planner():
@@ -144,8 +149,9 @@ def test_the_planner_senses_by_default_and_rows_recorded_before_read_as_the_nomi
     assert (old.estimate, old.probe_m, old.legs_fit_ratio) == (("legs", "friction"), 0.0, 0.0)
     probed = planner.recorded_settings_from({"estimate": ["legs"], "probe_m": 0.04})  # before the probe had a side
     assert (probed.probe_m, probed.probe_side) == (0.04, "plan")
-    nominal = make_controller("planner", estimate=[], probe_side="out").settings  # no detector: nothing to probe for
-    assert (nominal.probe_m, nominal.legs_fit_ratio, nominal.probe_side) == (0.0, 0.0, "plan")
+    assert planner.recorded_settings_from({"estimate": ["legs"]}).legs_threshold == 100.0  # before it was a setting
+    nominal = make_controller("planner", estimate=[], probe_side="out", legs_threshold=5).settings  # no detector
+    assert (nominal.probe_m, nominal.legs_fit_ratio, nominal.probe_side, nominal.legs_threshold) == (0.0, 0.0, "plan", 100.0)
     assert planner.recorded_settings_from({}).estimate == ()  # a record without the key: the planner it was then
     assert planner.recorded_settings_from({"estimate": ["legs"]}).estimate == ("legs",)
     assert make_controller("planner-full").settings.estimate == ()  # the yardstick knows the episode
