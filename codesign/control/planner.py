@@ -107,13 +107,12 @@ class PlannerSettings(ControllerSettings):
         fading by :attr:`~codesign.control.estimation.Estimator.DECAY` a step) past which a leg is
         flagged; without ``legs`` in ``estimate`` it is 100, whatever is set.
       probe_m: with ``legs`` estimated, over an episode's first :data:`PROBE_S` every leg's target is
-        at least this far (m, within the stroke) from the extension measured, on the side the plan
-        moves it to (out where the plan keeps it): a leg resting at its target looks the same failed
-        or working, one sent away that does not move has failed; 0: no probe.
+        at least this far (m, within the stroke) from the extension measured, on the side
+        ``probe_side`` names: a leg resting at its target looks the same failed or working, one sent
+        away that does not move has failed; 0: no probe.
       probe_side: where a probe sends a leg: ``"plan"``, the side the plan moves it to (out where
         the plan keeps it), or ``"out"``, always outward (at least ``probe_m`` beyond the extension
-        measured): a failed leg under the core's weight gives way inward, the way a plan that
-        retracts it would move a working one, but never outward.
+        measured).
       episodes: held-out episodes a body is scored on where the study sets no
         ``evaluation.episodes`` (None: the default of every controller).
       seed: seeds the perturbations (None: the seed the planner is given, a trial's training seed).
