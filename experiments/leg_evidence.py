@@ -6,7 +6,7 @@ The episodes of ``codesign bench estimation --bodies BODIES --episodes EPISODES 
 leg-failure episodes of 1 s, each body's own, perturbed Fibonacci bodies), played by the planner with
 its defaults (``--setting`` changes one) the way :func:`codesign.control.base.evaluate_agent` plays them,
 reading the estimator's evidence after every control step. One line per body, episode and leg: whether
-the leg failed, its largest evidence within the detection deadline (0.1 s) and after it, and when it
+the leg failed, its largest evidence within the detection deadline (``PROBE_S``, 0.1 s) and after it, and when it
 was flagged; then, per leg count and candidate threshold, the share of failed legs whose evidence
 passed it in time and the share of working legs whose evidence ever did. Evidence after a flag
 follows the threshold that ran (100 by default), so the shares for other thresholds read the
@@ -21,6 +21,7 @@ import sys
 import numpy as np
 
 from codesign.config import parse_assignments
+from codesign.control.planner import PROBE_S
 from codesign.control.registry import make_controller
 from codesign.morphology import fibonacci, perturbed
 from codesign.sim.runner import EpisodeRunner
@@ -29,7 +30,7 @@ from codesign.sim.tasks import body_stream, default_config, sample_episodes
 from provenance import announce
 
 CANDIDATES = (100.0, 70.0, 50.0, 30.0, 20.0)
-DEADLINE_S = 0.1
+DEADLINE_S = PROBE_S  # the legs' detection deadline, s, as the planner defines it
 
 
 def _body(morph, task, settings: dict, episodes: int, seed: int) -> list[tuple]:
@@ -39,16 +40,14 @@ def _body(morph, task, settings: dict, episodes: int, seed: int) -> list[tuple]:
     session = runner.start(batch, reward=True)
     view = session.view(agent.true_state)
     agent.begin(view, runner)
-    dt = None
     window = np.zeros((episodes, morph.n_legs))
     after = np.zeros((episodes, morph.n_legs))
     while not session.done:
         k = session.k
         action = agent.act(view)  # the estimator reads this step's measured state first
         est = agent.planner.estimator
-        dt = est.dt
         ev = est.evidence
-        if k * dt < DEADLINE_S - 1e-9:
+        if k * est.dt < DEADLINE_S - 1e-9:
             window = np.maximum(window, ev)
         else:
             after = np.maximum(after, ev)
