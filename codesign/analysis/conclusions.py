@@ -33,8 +33,12 @@ its 95% interval, the bodies it rests on and whether the interval supports the p
   ground's, fitted to each body's paired difference (positive: leg count matters less on terrain),
   and eta's Spearman with terrain success per leg count;
 - **the symmetric trend** (a study of symmetric layouts): Spearman's rho between leg count and
-  tracking error on flat ground and, where the study ran it, under leg failure (the paper:
-  redundancy stays beneficial); the paper's direction is negative.
+  tracking error on flat ground and, where the study ran them, under leg failure (the paper:
+  redundancy stays beneficial) and with payloads (the paper: more legs help, as on flat ground);
+  the paper's direction is negative. Where the study ran terrain and flat ground on the same
+  layouts, Spearman's rho between leg count and each layout's terrain minus flat tracking error:
+  positive (the error falls less with leg count on terrain) is the paper's "leg count matters less
+  on terrain".
 
 Controllers are compared on the same bodies: by default (``common``) each study's rows are cut
 to the (body, task) pairs that every compared controller scored, so a study re-scored only in part
@@ -69,7 +73,7 @@ __all__ = ["ETA_FIXED", "ETA_HIGH", "ETA_EXTREME", "EXTREME_PAIRS", "LEG_TASKS",
 #: Where the leg-count effects are read: the centre of the powered study's quota range [0.505, 0.845].
 ETA_FIXED = 0.675
 #: The tasks of the symmetric trend's rows, where a study has them.
-SYMMETRIC_TASKS = ("flat", "leg_failure")
+SYMMETRIC_TASKS = ("flat", "leg_failure", "payload")
 #: "Near the extreme" for the paper's claim that the advantage of more legs shrinks there: the
 #: highest eta inside every leg count's range in both redundancy studies (12-leg bodies reach 0.85
 #: at most), fixed before any effect there was computed.
@@ -258,6 +262,8 @@ def _study_rows(root: Path, kind: str, n_boot: int, seed: int, names=None, commo
                              "estimate": r.spearman_rho, "lo": r.spearman_lo, "hi": r.spearman_hi, "n": int(r.n),
                              "verdict": _verdict(r.spearman_lo, r.spearman_hi, -1),
                              "command": f"codesign conclusions --symmetric {root}{flag}"})
+            rows += _symmetric_terrain_rows(mine, n_boot=n_boot, seed=seed, study=study, controller=controller,
+                                            command=f"codesign conclusions --symmetric {root}{flag}")
             continue
         pop = sampled(mine)
         mine_replayed = None if replayed is None else replayed[replayed.controller == controller]
@@ -321,6 +327,28 @@ def _change_row(a: int, b: int, high: float, r: dict, *, study: str, task: str, 
                      f"extreme), {task.replace('_', ' ')}{beyond}", "study": study, "task": task,
             "metric": "tracking_error_mps", "controller": controller, "estimate": r["change"], "lo": r["lo"],
             "hi": r["hi"], "n": r["n"], "verdict": _verdict(r["lo"], r["hi"], +1), "command": command}
+
+
+def _symmetric_terrain_rows(mine: pd.DataFrame, *, n_boot: int, seed: int, study: str, controller: str,
+                            command: str) -> list[dict]:
+    """The paper's "leg count matters less on terrain" on symmetric layouts: Spearman's rho of leg count
+    with each layout's terrain minus flat tracking error (the same layout's two rows paired; positive:
+    the error falls less with leg count on terrain); none without both tasks' rows."""
+    from codesign.analysis.stats import correlations
+
+    terrain, flat = mine[mine.task == "terrain"], mine[mine.task == "flat"]
+    both = terrain.merge(flat[["trial", "tracking_error_mps"]], on="trial", suffixes=("", "_flat"))
+    if both.empty:
+        return []
+    both = both.assign(legs=both.n_legs.astype(float), one="all",
+                       terrain_minus_flat_mps=both.tracking_error_mps - both.tracking_error_mps_flat)
+    corr = correlations(both, "terrain_minus_flat_mps", value="legs", by="one", split=None, n_boot=n_boot, seed=seed)
+    r = corr[corr.group == "all"].iloc[0]
+    return [{"claim": "more legs, terrain's tracking error minus flat ground's higher (leg count matters less on "
+                      "terrain; symmetric layouts)", "study": study, "task": "terrain",
+             "metric": "tracking_error_mps", "controller": controller, "estimate": r.spearman_rho,
+             "lo": r.spearman_lo, "hi": r.spearman_hi, "n": int(r.n), "verdict": _verdict(r.spearman_lo, r.spearman_hi, 1),
+             "command": command}]
 
 
 def _terrain_rows(pop: pd.DataFrame, *, n_boot: int, seed: int, study: str, controller: str, command: str) -> list[dict]:

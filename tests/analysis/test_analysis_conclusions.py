@@ -314,3 +314,35 @@ def test_the_symmetric_trend_is_read_on_flat_ground_and_under_leg_failure_where_
     only_flat = write_results(tmp_path / "f", tasks=("flat",))
     claims = conclusions(symmetric=only_flat, n_boot=100, controllers=None).claim.tolist()
     assert claims == ["more legs, lower flat tracking error (symmetric layouts)"]
+
+
+def test_symmetric_payload_gets_the_trend_and_terrain_is_read_against_flat_ground_layout_by_layout(tmp_path):
+    """Payload: the same trend row as flat ground. Terrain: leg count's Spearman with each layout's
+    terrain minus flat error. Here terrain's error falls half as fast as flat's (the difference
+    rises with leg count: supports "matters less on terrain"); then terrain falls as fast as flat
+    (the difference is noise: not supported); a study without terrain has no such row."""
+    from analysis_results_factory import write_results
+
+    root = write_results(tmp_path / "r", tasks=("flat", "payload", "terrain"))
+    evals = pd.read_parquet(root / "evaluations.parquet")
+    rng = np.random.default_rng(1)
+    legs = evals.n_legs / 40
+    noise = 0.001 * rng.standard_normal(len(evals))
+    for task, slope in (("flat", 1.0), ("payload", 1.0), ("terrain", 0.5)):
+        at = evals.task == task
+        evals.loc[at, "tracking_error_mps"] = 1.0 - slope * legs[at] + noise[at]
+    evals.to_parquet(root / "evaluations.parquet")
+    claim = ("more legs, terrain's tracking error minus flat ground's higher (leg count matters less on terrain; "
+             "symmetric layouts)")
+    table = conclusions(symmetric=root, n_boot=200, controllers=None).set_index("claim")
+    payload, terrain = table.loc["more legs, lower payload tracking error (symmetric layouts)"], table.loc[claim]
+    assert (payload.task, payload.verdict, terrain.task, terrain.verdict) == ("payload", "supports", "terrain",
+                                                                              "supports")
+    assert terrain.estimate > 0.8 and terrain.n == (evals.task == "terrain").sum()
+    at = evals.task == "terrain"
+    evals.loc[at, "tracking_error_mps"] = 1.0 - legs[at] + noise[at]
+    evals.to_parquet(root / "evaluations.parquet")
+    same = conclusions(symmetric=root, n_boot=200, controllers=None).set_index("claim").loc[claim]
+    assert same.verdict != "supports" and same.lo < 0.5
+    no_terrain = write_results(tmp_path / "f", tasks=("flat", "payload"))
+    assert claim not in conclusions(symmetric=no_terrain, n_boot=100, controllers=None).claim.tolist()

@@ -22,7 +22,9 @@ from codesign.sim.tasks import default_config
 
 load_plugins()  # before the parametrization below reads the registry
 
-TASK = default_config("flat").replace(duration_s=1.2, metric_start_s=0.4)
+# 15 control periods of 0.04 s: the planners' episodes are the contract's cost.
+TASK = default_config("flat").replace(duration_s=0.6, metric_start_s=0.2)
+CONTROL_STEPS = 15
 MORPH = parse("octahedron")
 BUILTIN = ("cmaes", "prior", "rule", "planner", "planner-full", "passive")
 # Each controller made small enough for a test: a tiny CMA-ES budget, a planner of few short plans.
@@ -82,17 +84,17 @@ def test_the_budget_is_counted_and_reported(name):
     else:
         assert learned.sim_steps > 0
     res = evaluate_agent(learned.agent, MORPH, TASK, episodes=2, seed=5)
-    episode_steps = 2 * 30 * 8  # episodes x control steps x substeps
+    episode_steps = 2 * CONTROL_STEPS * 8  # episodes x control steps x substeps
     assert res.sim_steps == episode_steps + res.planning_sim_steps
     if controller.name in ("planner", "planner-full"):
         s = controller.settings
-        plans = 2 * -(-30 // s.replan_every)  # episodes x replans (no episode diverged)
+        plans = 2 * -(-CONTROL_STEPS // s.replan_every)  # episodes x replans (no episode diverged)
         assert not res.diverged.any()
         # With estimation, each control step after the first also predicts its hypotheses one period.
         est = learned.agent.planner.estimator
         sensed = 0 if est is None else est.sim_steps
         assert (est is None) == (not s.estimate)
-        assert 0 <= sensed <= 2 * 29 * (2 + 2 * 8) * 8
+        assert 0 <= sensed <= 2 * (CONTROL_STEPS - 1) * (2 + 2 * 8) * 8
         assert res.planning_sim_steps == plans * s.physics_steps_per_plan(0.04, 0.005) + sensed
     else:
         assert res.planning_sim_steps == 0
@@ -149,7 +151,7 @@ def test_a_controller_from_outside_the_package_registers_like_the_built_ins():
         register_controller(ZeroController, origin="tests")
         res = evaluate_agent(make_controller("test-zero").learn(MORPH, TASK, seed=0).agent, MORPH, TASK, episodes=1,
                              seed=0)
-        assert res.planning_sim_steps == 0 and res.sim_steps == 30 * 8
+        assert res.planning_sim_steps == 0 and res.sim_steps == CONTROL_STEPS * 8
         with pytest.raises(UserError, match="already registered"):
             register_controller(type("ZeroController", (ZeroController,), {}))
     assert "test-zero" not in controller_types()
