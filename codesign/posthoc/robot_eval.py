@@ -26,6 +26,7 @@ import json
 import math
 import time
 from collections.abc import Callable, Sequence
+from datetime import datetime, timezone
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -285,6 +286,15 @@ def _read_rows(path: Path) -> list[dict[str, Any]]:
     return pd.read_parquet(path).to_dict("records") if path.exists() else []
 
 
+def _runs(earlier: dict) -> list[dict]:
+    """The runs a folder's settings record: its ``runs``, or (a folder written before they were kept)
+    the one run its top-level keys name."""
+    if "runs" in earlier:
+        return list(earlier["runs"])
+    keys = ("bodies", "controllers", "protocols", "command", "codesign", "environment")
+    return [{k: earlier[k] for k in keys if k in earlier}] if earlier else []
+
+
 def run_robot_eval(bodies: Sequence[str], controllers: Sequence[str], out: str | Path, *, episodes: int, seed: int,
                    protocols: Sequence[str] | None = None, sim_steps: int | None = None, command: str = "",
                    progress: Callable[[str], None] | None = None) -> Path:
@@ -294,7 +304,8 @@ def run_robot_eval(bodies: Sequence[str], controllers: Sequence[str], out: str |
     :data:`CURVES_FILE` (each learning controller's curve per body and protocol),
     :data:`SUMMARY_FILE` (:func:`summarize_protocol` per body), :data:`COSTS_FILE` (physics steps
     and core-seconds per body, controller and protocol) and :data:`SETTINGS_FILE` (what was asked,
-    the package version and the machine). A unit (body, controller, protocol) is written as it
+    the package version and the machine; ``runs`` keeps every run's command, protocols and start,
+    so a folder continued with other protocols still names each command that wrote it). A unit (body, controller, protocol) is written as it
     finishes, and running the same command again skips the units already there; a folder made
     with other episodes or seed is refused rather than mixed.
     """
@@ -305,6 +316,7 @@ def run_robot_eval(bodies: Sequence[str], controllers: Sequence[str], out: str |
     morphologies = {spec: parse(spec) for spec in bodies}
     settings = {"episodes": int(episodes), "seed": int(seed), "sim_steps": sim_steps}
     settings_path = out / SETTINGS_FILE
+    earlier: dict = {}
     if settings_path.exists():
         earlier = json.loads(settings_path.read_text())
         differ = {k: (earlier.get(k), v) for k, v in settings.items() if earlier.get(k) != v}
@@ -315,9 +327,11 @@ def run_robot_eval(bodies: Sequence[str], controllers: Sequence[str], out: str |
     elif not out.parent.is_dir():
         raise UserError(f"-o {out}: its parent folder {out.parent} does not exist")
     out.mkdir(exist_ok=True)
-    write_text(json.dumps({**settings, "bodies": list(bodies), "controllers": list(controllers),
-                           "protocols": [p.name for p in chosen], "command": command, "codesign": __version__,
-                           "environment": numerical_environment()}, indent=2, sort_keys=True) + "\n", settings_path)
+    this = {"bodies": list(bodies), "controllers": list(controllers), "protocols": [p.name for p in chosen],
+            "command": command, "codesign": __version__, "environment": numerical_environment(),
+            "started": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    write_text(json.dumps({**settings, **this, "runs": [*_runs(earlier), this]}, indent=2, sort_keys=True) + "\n",
+               settings_path)
     episode_rows = _read_rows(out / EPISODES_FILE)
     cost_rows = _read_rows(out / COSTS_FILE)
     curve_rows = _read_rows(out / CURVES_FILE)

@@ -75,20 +75,40 @@ def test_unknown_protocol_suggests_one():
 def test_a_small_run_writes_its_tables_and_continues(tmp_path):
     out = tmp_path / "eval"
     said: list[str] = []
-    run_robot_eval(["thomson:12"], ["passive"], out, episodes=2, seed=1, protocols=["flat"], progress=said.append)
+    run_robot_eval(["thomson:12"], ["passive"], out, episodes=2, seed=1, protocols=["flat"], progress=said.append,
+                   command="first")
     episodes = pd.read_parquet(out / EPISODES_FILE)
     assert len(episodes) == 2 and set(episodes["protocol"]) == {"flat"}
     assert np.isfinite(episodes["tracking_error_mps"]).all()
     assert json.loads((out / SETTINGS_FILE).read_text())["episodes"] == 2
     said.clear()
     run_robot_eval(["thomson:12"], ["passive"], out, episodes=2, seed=1, protocols=["flat", "push"],
-                   progress=said.append)
+                   progress=said.append, command="second")
+    # Every run's command stays on record, not only the last one's.
+    settings = json.loads((out / SETTINGS_FILE).read_text())
+    assert [(r["command"], r["protocols"]) for r in settings["runs"]] == [("first", ["flat"]),
+                                                                        ("second", ["flat", "push"])]
+    assert settings["command"] == "second" and all("started" in r and "environment" in r for r in settings["runs"])
     assert not any("flat" in line for line in said) and any("push written" in line for line in said)
     episodes2 = pd.read_parquet(out / EPISODES_FILE)
     pd.testing.assert_frame_equal(episodes2[episodes2["protocol"] == "flat"].reset_index(drop=True), episodes)
     summary = pd.read_parquet(out / SUMMARY_FILE)
     assert set(summary["protocol"]) == {"flat", "push"}
     assert len(pd.read_parquet(out / COSTS_FILE)) == 2
+
+
+def test_a_folder_written_before_runs_were_kept_keeps_its_one_run_first(tmp_path):
+    out = tmp_path / "eval"
+    out.mkdir()
+    legacy = {"episodes": 2, "seed": 1, "sim_steps": None, "bodies": ["thomson:12"], "controllers": ["passive"],
+              "protocols": ["flat"], "command": "codesign robot-eval thomson:12 ...", "codesign": "0.1.0",
+              "environment": {"python": "3.11"}}
+    (out / SETTINGS_FILE).write_text(json.dumps(legacy))
+    run_robot_eval(["thomson:12"], ["passive"], out, episodes=2, seed=1, protocols=["push"], command="later")
+    runs = json.loads((out / SETTINGS_FILE).read_text())["runs"]
+    assert runs[0] == {k: legacy[k] for k in ("bodies", "controllers", "protocols", "command", "codesign",
+                                              "environment")}
+    assert [r["command"] for r in runs] == [legacy["command"], "later"]
 
 
 def test_a_folder_of_other_settings_is_refused(tmp_path):
