@@ -4,9 +4,11 @@ protocol, level and episode index; a level's episode i is the same draw whatever
     python experiments/robot_eval_matched.py DIR_A DIR_B [PROTOCOL] [--controller NAME ...] | tee LOG
 
 For every body and level of PROTOCOL (default ``legs_off``) that both folders hold, each controller's
-retention (velocity kept against level 0 on the same episodes, 95% interval;
+retention (velocity kept against the protocol's first level on the same episodes, 95% interval;
 :func:`codesign.posthoc.robot_eval.retention`) on the shared episodes only, and its mean
-along-track speed there (m/s).
+along-track speed there (m/s); for a protocol measured by success (terrain), each controller's
+success rate on the shared episodes (95% Wilson interval,
+:func:`codesign.sim.metrics.rate_interval`) instead of the retention.
 """
 
 from __future__ import annotations
@@ -18,16 +20,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from codesign.posthoc.robot_eval import retention
+from codesign.posthoc.robot_eval import protocol, retention
+from codesign.sim.metrics import rate_interval
 
 from provenance import announce
 
 EPISODES = "robot_eval_episodes.parquet"
 
 
-def _along(df: pd.DataFrame, level: float, episodes: np.ndarray) -> np.ndarray:
-    """Along-track speeds (m/s) of ``episodes`` at ``level``, in that order."""
-    return df[df.level == level].set_index("episode").loc[episodes, "along_mps"].to_numpy(float)
+def _along(df: pd.DataFrame, level: float, episodes: np.ndarray, column: str = "along_mps") -> np.ndarray:
+    """``column`` (default the along-track speed, m/s) of ``episodes`` at ``level``, in that order."""
+    return df[df.level == level].set_index("episode").loc[episodes, column].to_numpy(float)
 
 
 def main(argv: list[str]) -> int:
@@ -44,20 +47,27 @@ def main(argv: list[str]) -> int:
     if args.controller:
         a, b = a[a.controller.isin(args.controller)], b[b.controller.isin(args.controller)]
     key = ["body", "level", "episode"]
+    success = protocol(args.protocol).measure == "success"
     for body in sorted(set(a.body) & set(b.body)):
         for ca in sorted(set(a[a.body == body].controller)):
             for cb in sorted(set(b[b.body == body].controller)):
                 ea = a[(a.body == body) & (a.controller == ca)]
                 eb = b[(b.body == body) & (b.controller == cb)]
                 shared = ea[key].merge(eb[key], on=key)
-                ref = shared[shared.level == 0].episode.unique()
+                first = min(shared.level)
+                ref = shared[shared.level == first].episode.unique()
+                what = "success" if success else "retention"
                 print(f"{body}, {args.protocol}: {ca} ({args.a}) against {cb} ({args.b}), {len(ref)} shared episodes a level")
-                print("level | " + ca + " retention | " + cb + " retention | mean along-track speed, m/s: " + f"{ca} / {cb}")
+                print(f"level | {ca} {what} | {cb} {what} | mean along-track speed, m/s: {ca} / {cb}")
                 for level in sorted(shared.level.unique()):
                     eps = np.intersect1d(shared[shared.level == level].episode, ref)
 
-                    ra = retention(_along(ea, level, eps), _along(ea, 0.0, eps))
-                    rb = retention(_along(eb, level, eps), _along(eb, 0.0, eps))
+                    if success:
+                        ra = rate_interval(_along(ea, level, eps, "success").astype(bool))
+                        rb = rate_interval(_along(eb, level, eps, "success").astype(bool))
+                    else:
+                        ra = retention(_along(ea, level, eps), _along(ea, first, eps))
+                        rb = retention(_along(eb, level, eps), _along(eb, first, eps))
                     print(f"{level:g} | {ra[0]:.3f} [{ra[1]:.3f}, {ra[2]:.3f}] | {rb[0]:.3f} [{rb[1]:.3f}, {rb[2]:.3f}] | "
                           f"{_along(ea, level, eps).mean():.3f} / {_along(eb, level, eps).mean():.3f}")
     return 0
