@@ -35,7 +35,7 @@ import numpy as np
 
 from codesign import __version__
 from codesign.control.base import evaluate_agent
-from codesign.control.registry import make_controller
+from codesign.control.registry import get_controller, make_controller
 from codesign.environment import numerical_environment
 from codesign.errors import UserError, did_you_mean
 from codesign.morphology import parse
@@ -44,7 +44,8 @@ from codesign.sim.metrics import mean_interval, rate_interval
 from codesign.sim.tasks import load, sample_episodes
 
 __all__ = ["CURVES_FILE", "Protocol", "PROTOCOLS", "protocol", "evaluate_protocol", "summarize_protocol", "retention",
-           "EPISODE_COLUMNS", "run_robot_eval", "headline_table", "HEADLINES", "shown", "EPISODES_FILE", "SUMMARY_FILE", "COSTS_FILE", "SETTINGS_FILE"]
+           "EPISODE_COLUMNS", "run_robot_eval", "headline_table", "HEADLINES", "shown", "EPISODES_FILE", "SUMMARY_FILE", "COSTS_FILE", "SETTINGS_FILE",
+           "LEVELS_FILE", "AGENTS_DIR", "learn_protocol", "evaluate_level"]
 
 EPISODES_FILE = "robot_eval_episodes.parquet"
 SUMMARY_FILE = "robot_eval.parquet"
@@ -53,6 +54,14 @@ COSTS_FILE = "robot_eval_costs.parquet"
 #: per generation), as a study keeps them in learning_curves.parquet.
 CURVES_FILE = "robot_eval_curves.parquet"
 SETTINGS_FILE = "robot_eval.json"
+#: What each (body, controller, protocol) has finished: a ``learn`` row once the controller learnt
+#: (its physics steps and core-seconds) and an ``eval`` row per level scored (its episodes, physics
+#: steps and core-seconds), each written after what it records is on disk: a run stopped inside a
+#: unit continues at its next level, not at its start.
+LEVELS_FILE = "robot_eval_levels.parquet"
+#: Where a learning controller's agent of each unit is saved once learnt, so that a continued unit
+#: scores the same agent without learning again.
+AGENTS_DIR = "agents"
 
 #: The controller whose rows are compared with the paper's passive robot.
 PASSIVE = "passive"
@@ -145,6 +154,35 @@ def _along_mps(results, batch, duration_s: float) -> np.ndarray:
     return np.where(speed > 0, along, np.nan)
 
 
+def learn_protocol(morphology, proto: Protocol, controller: str, *, seed: int, settings: dict[str, Any] | None = None,
+                   sim_steps: int | None = None):
+    """``controller`` learnt on the protocol's training task: (its :class:`~codesign.control.base.Learned`,
+    ``{"learn_sim_steps", "learn_core_seconds"}``, its learning curve's rows)."""
+    t0 = time.process_time()
+    learned = make_controller(controller, settings or {}).learn(morphology, proto.learn_config(), seed=seed,
+                                                                  sim_steps=sim_steps)
+    cost = {"learn_sim_steps": int(learned.sim_steps), "learn_core_seconds": time.process_time() - t0}
+    return learned, cost, [{"controller": controller, "protocol": proto.name, **c} for c in learned.curve]
+
+
+def evaluate_level(agent, morphology, proto: Protocol, controller: str, level, *, episodes: int,
+                   seed: int) -> tuple[list[dict[str, Any]], int, float]:
+    """One level's ``episodes`` evaluation episodes of ``seed`` under ``agent``: (the per-episode rows
+    (:data:`EPISODE_COLUMNS`), their physics steps, their core-seconds). A level's episodes do not
+    depend on which levels were scored before it (a new session per call)."""
+    t0 = time.process_time()
+    task = proto.task_config(level)
+    results = evaluate_agent(agent, morphology, task, episodes=episodes, seed=seed)
+    batch = sample_episodes(task, morphology.n_legs, seed, range(episodes), "eval")
+    along = _along_mps(results, batch, task.duration_s)
+    rows = [{"controller": controller, "protocol": proto.name, "level": math.nan if level is None else float(level),
+             "episode": e, "along_mps": float(along[e]), "success": bool(results.success[e]),
+             "tracking_error_mps": float(results.tracking_error_mps[e]),
+             "stabilization_distance_m": float(results.stabilization_distance_m[e]),
+             "diverged": bool(results.diverged[e])} for e in range(episodes)]
+    return rows, int(results.sim_steps), time.process_time() - t0
+
+
 def evaluate_protocol(morphology, proto: Protocol, controller: str, *, episodes: int, seed: int,
                       settings: dict[str, Any] | None = None, sim_steps: int | None = None,
                       progress: Callable[[str], None] | None = None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
@@ -155,30 +193,19 @@ def evaluate_protocol(morphology, proto: Protocol, controller: str, *, episodes:
     (``learn_sim_steps``, ``learn_core_seconds``, ``eval_sim_steps``, ``eval_core_seconds``) and the
     learning curve (the controller's rows; none for a controller that does not learn).
     """
-    t0 = time.process_time()
-    learned = make_controller(controller, settings or {}).learn(morphology, proto.learn_config(), seed=seed,
-                                                                  sim_steps=sim_steps)
-    cost = {"learn_sim_steps": int(learned.sim_steps), "learn_core_seconds": time.process_time() - t0,
-            "eval_sim_steps": 0}
-    t1 = time.process_time()
+    learned, cost, curve = learn_protocol(morphology, proto, controller, seed=seed, settings=settings,
+                                          sim_steps=sim_steps)
+    cost.update(eval_sim_steps=0, eval_core_seconds=0.0)
     rows: list[dict[str, Any]] = []
     for level in proto.levels:
-        task = proto.task_config(level)
-        results = evaluate_agent(learned.agent, morphology, task, episodes=episodes, seed=seed)
-        batch = sample_episodes(task, morphology.n_legs, seed, range(episodes), "eval")
-        along = _along_mps(results, batch, task.duration_s)
-        cost["eval_sim_steps"] += int(results.sim_steps)
-        for e in range(episodes):
-            rows.append({"controller": controller, "protocol": proto.name,
-                         "level": math.nan if level is None else float(level), "episode": e,
-                         "along_mps": float(along[e]), "success": bool(results.success[e]),
-                         "tracking_error_mps": float(results.tracking_error_mps[e]),
-                         "stabilization_distance_m": float(results.stabilization_distance_m[e]),
-                         "diverged": bool(results.diverged[e])})
+        level_rows, steps, core_s = evaluate_level(learned.agent, morphology, proto, controller, level,
+                                                   episodes=episodes, seed=seed)
+        rows += level_rows
+        cost["eval_sim_steps"] += steps
+        cost["eval_core_seconds"] += core_s
         if progress is not None:
             progress(f"{controller} {proto.name} {'' if level is None else f'{proto.key}={level} '}done")
-    cost["eval_core_seconds"] = time.process_time() - t1
-    return rows, cost, [{"controller": controller, "protocol": proto.name, **c} for c in learned.curve]
+    return rows, cost, curve
 
 
 def retention(values: np.ndarray, reference: np.ndarray, confidence: float = 0.95) -> tuple[float, float, float]:
@@ -286,6 +313,36 @@ def _read_rows(path: Path) -> list[dict[str, Any]]:
     return pd.read_parquet(path).to_dict("records") if path.exists() else []
 
 
+def _level_key(level) -> float | None:
+    """A level as a key that NaN (a protocol of one level) matches itself with."""
+    return None if level is None or (isinstance(level, float) and math.isnan(level)) else float(level)
+
+
+def _agent_path(out: Path, spec: str, controller: str, protocol_name: str) -> Path:
+    """Where a learning controller's agent of a unit is saved (the body spec made a file name)."""
+    import re
+
+    return out / AGENTS_DIR / f"{re.sub(r'[^A-Za-z0-9._-]+', '_', spec)}-{controller}-{protocol_name}.npz"
+
+
+def _unit_agent(out: Path, spec: str, morphology, proto: Protocol, controller: str, mine: list[dict], *, seed: int,
+                sim_steps: int | None):
+    """(agent, learn cost) of a unit that learnt in an earlier run (its learn row in ``mine``): a
+    learning controller's saved agent, another's made again (it learns nothing: free and the same);
+    (None, None) where the unit has not learnt yet, or its saved agent is gone (it learns again)."""
+    learnt = [r for r in mine if r["stage"] == "learn"]
+    if not learnt:
+        return None, None
+    cost = {"learn_sim_steps": int(learnt[-1]["sim_steps"]), "learn_core_seconds": float(learnt[-1]["core_seconds"])}
+    if get_controller(controller).learned:
+        path = _agent_path(out, spec, controller, proto.name)
+        if not path.is_file():
+            return None, None
+        return make_controller(controller).load(path), cost
+    learned, _, _ = learn_protocol(morphology, proto, controller, seed=seed, sim_steps=sim_steps)
+    return learned.agent, cost
+
+
 def _runs(earlier: dict) -> list[dict]:
     """The runs a folder's settings record: its ``runs``, or (a folder written before they were kept)
     the one run its top-level keys name."""
@@ -305,9 +362,12 @@ def run_robot_eval(bodies: Sequence[str], controllers: Sequence[str], out: str |
     :data:`SUMMARY_FILE` (:func:`summarize_protocol` per body), :data:`COSTS_FILE` (physics steps
     and core-seconds per body, controller and protocol) and :data:`SETTINGS_FILE` (what was asked,
     the package version and the machine; ``runs`` keeps every run's command, protocols and start,
-    so a folder continued with other protocols still names each command that wrote it). A unit (body, controller, protocol) is written as it
-    finishes, and running the same command again skips the units already there; a folder made
-    with other episodes or seed is refused rather than mixed.
+    so a folder continued with other protocols still names each command that wrote it) and
+    :data:`LEVELS_FILE` (what each unit has finished). Each level of a unit (body, controller,
+    protocol) is written as it finishes, a learning controller's agent is saved under
+    :data:`AGENTS_DIR` once learnt, and running the same command again skips the units and levels
+    already there (a unit is scored by the agent it learnt first); a folder made with other
+    episodes or seed is refused rather than mixed.
     """
     out = Path(out)
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 2:
@@ -335,22 +395,58 @@ def run_robot_eval(bodies: Sequence[str], controllers: Sequence[str], out: str |
     episode_rows = _read_rows(out / EPISODES_FILE)
     cost_rows = _read_rows(out / COSTS_FILE)
     curve_rows = _read_rows(out / CURVES_FILE)
+    level_rows = _read_rows(out / LEVELS_FILE)
     done = {(r["body"], r["controller"], r["protocol"]) for r in cost_rows}
     for spec, morphology in morphologies.items():
         for controller in controllers:
             for proto in chosen:
-                if (spec, controller, proto.name) in done:
+                unit = (spec, controller, proto.name)
+                if unit in done:
                     continue
-                rows, cost, curve = evaluate_protocol(morphology, proto, controller, episodes=episodes, seed=seed,
-                                                      sim_steps=sim_steps, progress=progress)
                 meta = {"body": spec, "n_legs": morphology.n_legs}
-                episode_rows += [{**meta, **r} for r in rows]
+                mine = [r for r in level_rows if (r["body"], r["controller"], r["protocol"]) == unit]
+                scored = {_level_key(r["level"]): r for r in mine if r["stage"] == "eval"}
+                # Rows of a level this unit had not finished (a run stopped between writing them and
+                # recording the level) are dropped: the level is scored again, once.
+                episode_rows = [r for r in episode_rows if (r["body"], r["controller"], r["protocol"]) != unit
+                                or _level_key(r["level"]) in scored]
+                agent, learn = _unit_agent(out, spec, morphology, proto, controller, mine, seed=seed,
+                                           sim_steps=sim_steps)
+                if learn is None:  # learnt just now: its curve and its learn row, before any level is scored
+                    learned, learn, curve = learn_protocol(morphology, proto, controller, seed=seed, sim_steps=sim_steps)
+                    agent = learned.agent
+                    if get_controller(controller).learned:
+                        path = _agent_path(out, spec, controller, proto.name)
+                        path.parent.mkdir(exist_ok=True)
+                        agent.save(path)
+                    curve_rows = [r for r in curve_rows if (r["body"], r["controller"], r["protocol"]) != unit]
+                    if curve:
+                        curve_rows += [{**meta, **c} for c in curve]
+                        _write(curve_rows, out / CURVES_FILE)
+                    level_rows.append({**meta, "controller": controller, "protocol": proto.name, "stage": "learn",
+                                       "level": math.nan, "episodes": 0, "sim_steps": learn["learn_sim_steps"],
+                                       "core_seconds": learn["learn_core_seconds"]})
+                    _write(level_rows, out / LEVELS_FILE)
+                for level in proto.levels:
+                    if _level_key(level) in scored:
+                        continue
+                    rows, steps, core_s = evaluate_level(agent, morphology, proto, controller, level,
+                                                         episodes=episodes, seed=seed)
+                    episode_rows += [{**meta, **r} for r in rows]
+                    _write(episode_rows, out / EPISODES_FILE)
+                    scored[_level_key(level)] = row = {
+                        **meta, "controller": controller, "protocol": proto.name, "stage": "eval",
+                        "level": math.nan if level is None else float(level), "episodes": int(episodes),
+                        "sim_steps": steps, "core_seconds": core_s}
+                    level_rows.append(row)
+                    _write(level_rows, out / LEVELS_FILE)  # after its episodes: the level counts as done
+                    if progress is not None:
+                        progress(f"{controller} {proto.name} {'' if level is None else f'{proto.key}={level} '}done "
+                                 f"({core_s:,.0f} core-s)")
+                cost = {**learn, "eval_sim_steps": sum(int(scored[_level_key(v)]["sim_steps"]) for v in proto.levels),
+                        "eval_core_seconds": sum(float(scored[_level_key(v)]["core_seconds"]) for v in proto.levels)}
                 cost_rows.append({**meta, "controller": controller, "protocol": proto.name, **cost})
-                if curve:
-                    curve_rows += [{**meta, **c} for c in curve]
-                    _write(curve_rows, out / CURVES_FILE)
-                _write(episode_rows, out / EPISODES_FILE)
-                _write(cost_rows, out / COSTS_FILE)  # last: a unit counts as done once its episodes are on disk
+                _write(cost_rows, out / COSTS_FILE)  # last: a unit counts as done once its levels are on disk
                 if progress is not None:
                     progress(f"{spec}: {controller} {proto.name} written ({cost['eval_sim_steps']:,} physics steps)")
     summary = []

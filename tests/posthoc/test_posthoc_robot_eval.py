@@ -175,3 +175,91 @@ def test_a_learning_controller_s_curve_is_kept_per_body_and_protocol(tmp_path):
     curves = pd.read_parquet(out / CURVES_FILE)
     assert set(curves.controller) == {"cmaes"} and set(curves.protocol) == {"flat"} and set(curves.body) == {"thomson:12"}
     assert {"generation", "best"} <= set(curves.columns) and len(curves) >= 1
+
+
+class _Stop(Exception):
+    """Stands for a kill: raised from inside a run."""
+
+
+def _stop_at(monkeypatch, call: int, target: str = "evaluate_agent"):
+    """Make the ``call``-th call of robot_eval's ``target`` raise :class:`_Stop`; returns the calls' log."""
+    import codesign.posthoc.robot_eval as robot_eval
+
+    real, calls = getattr(robot_eval, target), []
+
+    def spy(*args, **kwargs):
+        calls.append(args)
+        if len(calls) == call:
+            raise _Stop(f"stopped at call {call}")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(robot_eval, target, spy)
+    return calls
+
+
+def _episodes_of(out):
+    return pd.read_parquet(out / EPISODES_FILE).sort_values(["controller", "protocol", "level", "episode"]).reset_index(
+        drop=True)
+
+
+def test_a_run_stopped_inside_a_unit_continues_at_its_next_level_with_the_agent_it_learnt(tmp_path, monkeypatch):
+    """Stopped while scoring the third of legs_off's five levels: the next run scores the last three
+    only, with the agent learnt before the stop (saved: the controller does not learn again), and
+    the folder ends as a run without a stop leaves it. (A controller that learns nothing is made
+    again: the next test.)"""
+    from codesign.control.registry import get_controller
+    from codesign.posthoc.robot_eval import AGENTS_DIR, LEVELS_FILE
+
+    controller = "cmaes"
+    kw = dict(episodes=2, seed=1, protocols=["legs_off"], sim_steps=2000)
+    whole = tmp_path / "whole"
+    run_robot_eval(["octahedron"], [controller], whole, **kw)
+    out = tmp_path / "stopped"
+    with monkeypatch.context() as m:
+        _stop_at(m, 3)
+        with pytest.raises(_Stop):
+            run_robot_eval(["octahedron"], [controller], out, **kw)
+    levels = pd.read_parquet(out / LEVELS_FILE)
+    assert levels.stage.tolist() == ["learn", "eval", "eval"] and not (out / COSTS_FILE).exists()
+    assert sorted(pd.read_parquet(out / EPISODES_FILE).level.unique()) == [0.0, 1.0]
+    assert [p.name for p in (out / AGENTS_DIR).iterdir()] == ["octahedron-cmaes-legs_off.npz"]
+    with monkeypatch.context() as m:
+        calls = _stop_at(m, 0)
+        m.setattr(get_controller(controller), "learn", lambda *a, **k: pytest.fail("learnt again"))
+        run_robot_eval(["octahedron"], [controller], out, **kw)
+    assert len(calls) == 3  # levels 2, 3 and 4
+    pd.testing.assert_frame_equal(_episodes_of(out), _episodes_of(whole))
+    costs, whole_costs = pd.read_parquet(out / COSTS_FILE), pd.read_parquet(whole / COSTS_FILE)
+    assert len(costs) == 1
+    for key in ("learn_sim_steps", "eval_sim_steps"):
+        assert costs[key].tolist() == whole_costs[key].tolist()
+    pd.testing.assert_frame_equal(pd.read_parquet(out / SUMMARY_FILE), pd.read_parquet(whole / SUMMARY_FILE))
+
+
+def test_a_level_whose_rows_were_written_but_not_recorded_is_scored_again_once(tmp_path, monkeypatch):
+    """Stopped between writing a level's episodes and recording the level: the next run drops those
+    rows and scores the level again, so no episode is in the table twice; a controller that learns
+    nothing keeps no agent (it is made again)."""
+    import codesign.posthoc.robot_eval as robot_eval
+    from codesign.posthoc.robot_eval import AGENTS_DIR, LEVELS_FILE
+
+    out = tmp_path / "eval"
+    real = robot_eval._write
+
+    def write(rows, path):
+        if path.name == LEVELS_FILE and any(r["stage"] == "eval" for r in rows):
+            raise _Stop("stopped before the level was recorded")
+        return real(rows, path)
+
+    with monkeypatch.context() as m:
+        m.setattr(robot_eval, "_write", write)
+        with pytest.raises(_Stop):
+            run_robot_eval(["octahedron"], ["passive"], out, episodes=2, seed=1, protocols=["payload"])
+    assert len(pd.read_parquet(out / EPISODES_FILE)) == 2  # the first level's rows, not recorded
+    with monkeypatch.context() as m:
+        calls = _stop_at(m, 0)
+        run_robot_eval(["octahedron"], ["passive"], out, episodes=2, seed=1, protocols=["payload"])
+    assert len(calls) == 5  # the unrecorded level again, and the four after it
+    episodes = pd.read_parquet(out / EPISODES_FILE)
+    assert len(episodes) == 2 * 5 and not episodes.duplicated(["protocol", "level", "episode"]).any()
+    assert not (out / AGENTS_DIR).exists()
