@@ -20,8 +20,9 @@ import sys
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("status", help="summarise a study's results folder",
                        description="Counts per state and leg count, best objectives, quota fill, the simulation "
-                                   "time pruning saved and the last update of a results folder (results/<name>).")
-    p.add_argument("directory", metavar="DIR", help="results folder of a study")
+                                   "time pruning saved and the last update of a results folder (results/<name>); "
+                                   "of a codesign robot-eval folder, its units and levels done and the time left.")
+    p.add_argument("directory", metavar="DIR", help="results folder of a study, or of a robot evaluation")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -369,9 +370,39 @@ def _print(s: dict[str, Any]) -> None:
             print(f"    {g:>4}: " + " ".join(f"{b:>3}" for b in bins))
 
 
-def run(args: argparse.Namespace) -> int:
+def _robot_eval(directory: Path, as_json: bool) -> int:
+    """A ``codesign robot-eval`` folder: its units, levels done, core-seconds and time left."""
+    from codesign.posthoc.robot_eval import robot_eval_progress
 
-    summary = summarise(Path(args.directory))
+    s = robot_eval_progress(directory)
+    if as_json:
+        print(strict_json(s, default=str))
+        return 0
+    print(f"robot evaluation {s['folder']}: {s['episodes']} episodes a level, seed {s['seed']}")
+    for u in s["units"]:
+        print(f"  {u['body']}  {u['controller']}  {u['protocol']}: {u['state']} ({u['levels_done']} of {u['levels']} "
+              f"levels, {u['core_seconds']:,.0f} core-s)")
+    left = s["core_seconds_left"]
+    if s["done"] == len(s["units"]):
+        tail = "nothing left"
+    elif left is None:
+        tail = "time left unknown: no level of " + ("its" if s["units_without_estimate"] == 1 else "their") + \
+            " controller scored yet"
+    else:
+        tail = f"about {left / 3600:.1f} core-hours left (each level at the mean core-s of its controller's levels so far, on its protocol where there are any)"
+    print(f"{len(s['units'])} units asked: {s['done']} done, {s['in_progress']} in progress, {s['not_started']} not "
+          f"started; {s['core_seconds']:,.0f} core-s so far; {tail}")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    from codesign.posthoc.robot_eval import SETTINGS_FILE
+    from codesign.results.store import SPEC_FILE, TRIALS_FILE
+
+    directory = Path(args.directory)
+    if (directory / SETTINGS_FILE).is_file() and not any((directory / f).exists() for f in (SPEC_FILE, TRIALS_FILE)):
+        return _robot_eval(directory, args.json)
+    summary = summarise(directory)
     if args.json:
         print(strict_json(summary, default=str))
     else:

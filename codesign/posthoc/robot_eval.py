@@ -45,7 +45,7 @@ from codesign.sim.tasks import load, sample_episodes
 
 __all__ = ["CURVES_FILE", "Protocol", "PROTOCOLS", "protocol", "evaluate_protocol", "summarize_protocol", "retention",
            "EPISODE_COLUMNS", "run_robot_eval", "headline_table", "HEADLINES", "shown", "EPISODES_FILE", "SUMMARY_FILE", "COSTS_FILE", "SETTINGS_FILE",
-           "LEVELS_FILE", "AGENTS_DIR", "learn_protocol", "evaluate_level"]
+           "LEVELS_FILE", "AGENTS_DIR", "learn_protocol", "evaluate_level", "robot_eval_progress"]
 
 EPISODES_FILE = "robot_eval_episodes.parquet"
 SUMMARY_FILE = "robot_eval.parquet"
@@ -350,6 +350,71 @@ def _runs(earlier: dict) -> list[dict]:
         return list(earlier["runs"])
     keys = ("bodies", "controllers", "protocols", "command", "codesign", "environment")
     return [{k: earlier[k] for k in keys if k in earlier}] if earlier else []
+
+
+def robot_eval_progress(out: str | Path) -> dict[str, Any]:
+    """Where a robot evaluation folder stands: every unit (body, controller, protocol) its runs asked
+    for, with the levels done of the protocol's and their core-seconds; the totals; and the time
+    left, estimated from the mean core-seconds of the levels already scored with the same controller
+    and protocol, else with the same controller on any protocol (None where neither has been:
+    nothing to estimate from).
+
+    Units finished before levels were recorded (no :data:`LEVELS_FILE` rows) count as done with their
+    cost row's core-seconds.
+    """
+    out = Path(out)
+    path = out / SETTINGS_FILE
+    if not path.is_file():
+        raise UserError(f"{out}: a robot evaluation folder (codesign robot-eval -o), got no {SETTINGS_FILE}")
+    try:
+        settings = json.loads(path.read_text())
+    except ValueError as exc:
+        raise UserError(f"{path}: JSON written by codesign robot-eval, got {exc}") from None
+    costs = {(r["body"], r["controller"], r["protocol"]): r for r in _read_rows(out / COSTS_FILE)}
+    levels = _read_rows(out / LEVELS_FILE)
+    asked: dict[tuple, None] = {}
+    for run in _runs(settings):
+        for body in run.get("bodies", []):
+            for controller in run.get("controllers", []):
+                for name in run.get("protocols", []):
+                    asked[(body, controller, name)] = None
+    for unit in costs:  # a unit on disk that no recorded run names (an older folder's) is still shown
+        asked.setdefault(unit, None)
+    per_level: dict[tuple, list[float]] = {}
+    for r in levels:
+        if r["stage"] == "eval":
+            per_level.setdefault((r["controller"], r["protocol"]), []).append(float(r["core_seconds"]))
+    for unit, r in costs.items():
+        if not any((x["body"], x["controller"], x["protocol"]) == unit for x in levels):
+            n = len(protocol(unit[2]).levels)
+            per_level.setdefault(unit[1:], []).extend([float(r["eval_core_seconds"]) / n] * n)
+    units, left_s, unknown = [], 0.0, 0
+    for unit in asked:
+        body, controller, name = unit
+        n = len(protocol(name).levels)
+        mine = [r for r in levels if (r["body"], r["controller"], r["protocol"]) == unit]
+        core_s = sum(float(r["core_seconds"]) for r in mine)
+        if unit in costs:
+            done = n
+            if not mine:
+                core_s = float(costs[unit]["learn_core_seconds"]) + float(costs[unit]["eval_core_seconds"])
+        else:
+            done = len({_level_key(r["level"]) for r in mine if r["stage"] == "eval"})
+        state = "done" if unit in costs else "in progress" if mine else "not started"
+        units.append({"body": body, "controller": controller, "protocol": name, "state": state, "levels_done": done,
+                      "levels": n, "core_seconds": core_s})
+        if state != "done":
+            seen = per_level.get((controller, name)) or [v for (c, _), vs in per_level.items() if c == controller
+                                                         for v in vs]
+            if seen:
+                left_s += (n - done) * float(np.mean(seen))
+            else:
+                unknown += 1
+    return {"folder": str(out), "episodes": settings.get("episodes"), "seed": settings.get("seed"), "units": units,
+            "done": sum(u["state"] == "done" for u in units), "in_progress": sum(u["state"] == "in progress" for u in units),
+            "not_started": sum(u["state"] == "not started" for u in units),
+            "core_seconds": sum(u["core_seconds"] for u in units),
+            "core_seconds_left": None if unknown else left_s, "units_without_estimate": unknown}
 
 
 def run_robot_eval(bodies: Sequence[str], controllers: Sequence[str], out: str | Path, *, episodes: int, seed: int,

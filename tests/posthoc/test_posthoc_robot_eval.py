@@ -263,3 +263,33 @@ def test_a_level_whose_rows_were_written_but_not_recorded_is_scored_again_once(t
     episodes = pd.read_parquet(out / EPISODES_FILE)
     assert len(episodes) == 2 * 5 and not episodes.duplicated(["protocol", "level", "episode"]).any()
     assert not (out / AGENTS_DIR).exists()
+
+
+def test_progress_counts_units_and_levels_and_estimates_the_rest_from_the_same_controller(tmp_path, monkeypatch,
+                                                                                         capsys):
+    from codesign.cli.main import main
+    from codesign.posthoc.robot_eval import robot_eval_progress
+
+    out = tmp_path / "eval"
+    run_robot_eval(["octahedron"], ["passive"], out, episodes=2, seed=1, protocols=["push"])
+    with monkeypatch.context() as m:
+        _stop_at(m, 3)
+        with pytest.raises(_Stop):
+            run_robot_eval(["octahedron"], ["passive"], out, episodes=2, seed=1, protocols=["push", "payload", "legs_off"])
+    p = robot_eval_progress(out)
+    states = {u["protocol"]: (u["state"], u["levels_done"], u["levels"]) for u in p["units"]}
+    assert states == {"push": ("done", 1, 1), "payload": ("in progress", 2, 5), "legs_off": ("not started", 0, 5)}
+    levels = pd.read_parquet(out / "robot_eval_levels.parquet")
+    payload = levels[(levels.protocol == "payload") & (levels.stage == "eval")].core_seconds
+    everything = levels[levels.stage == "eval"].core_seconds
+    # payload's 3 levels left at payload's mean; legs_off's 5 (no level scored yet) at the controller's mean.
+    assert p["core_seconds_left"] == pytest.approx(3 * payload.mean() + 5 * everything.mean())
+    assert p["core_seconds"] == pytest.approx(levels.core_seconds.sum())
+    assert main(["status", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1] == "  octahedron  passive  push: done (1 of 1 levels, " + f"{p['units'][0]['core_seconds']:,.0f} core-s)"
+    assert lines[-1].startswith("3 units asked: 1 done, 1 in progress, 1 not started;") and "core-hours left" in lines[-1]
+    assert main(["status", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["in_progress"] == 1
+    with pytest.raises(UserError, match="a robot evaluation folder .* got no robot_eval.json"):
+        robot_eval_progress(tmp_path)
