@@ -8,6 +8,7 @@ import shlex
 import sys
 from pathlib import Path
 
+from codesign.config import Context
 from codesign.errors import UserError
 from codesign.fileio import atomic_write_text
 from codesign.limits import check_count
@@ -37,6 +38,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sim-steps", type=int, default=None, metavar="N",
                    help="physics steps of each learning run (default: the controller's own budget)")
     p.add_argument("--output", "-o", required=True, metavar="DIR", help="results folder (created; its parent must exist)")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="learning runs and levels at once: more than 1 runs them on local Ray workers (default 1)")
+    p.add_argument("--address", default=None, help="a Ray cluster to run them on (--workers at once)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=run)
 
@@ -77,8 +81,17 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"codesign robot-eval: {line}", file=sys.stderr, flush=True)
 
+    if args.workers < 1:
+        raise UserError(f"--workers: a positive integer, got {args.workers}")
+    if args.address is not None:
+        from codesign.study.checks import check_ray_address
+
+        check_ray_address(args.address, Context("--address", Path(".")))
+    from codesign.plugins import load_plugins
+
     run_robot_eval(args.specs, controllers, out, episodes=args.episodes, seed=args.seed, protocols=protocols,
-                   sim_steps=args.sim_steps, command=command, progress=progress)
+                   sim_steps=args.sim_steps, command=command, progress=progress, workers=args.workers,
+                   address=args.address, worker_setup=load_plugins)
     summary = pd.read_parquet(out / SUMMARY_FILE)
     written = robot_eval_figure(summary, out / "robot_eval")
     atomic_write_text(out / "robot_eval.md", headline_table(summary))

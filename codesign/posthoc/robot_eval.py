@@ -24,10 +24,12 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import time
 from collections.abc import Callable, Sequence
-from datetime import datetime, timezone
 from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -320,8 +322,6 @@ def _level_key(level) -> float | None:
 
 def _agent_path(out: Path, spec: str, controller: str, protocol_name: str) -> Path:
     """Where a learning controller's agent of a unit is saved (the body spec made a file name)."""
-    import re
-
     return out / AGENTS_DIR / f"{re.sub(r'[^A-Za-z0-9._-]+', '_', spec)}-{controller}-{protocol_name}.npz"
 
 
@@ -341,6 +341,118 @@ def _unit_agent(out: Path, spec: str, morphology, proto: Protocol, controller: s
         return make_controller(controller).load(path), cost
     learned, _, _ = learn_protocol(morphology, proto, controller, seed=seed, sim_steps=sim_steps)
     return learned.agent, cost
+
+
+def _unit(row: dict) -> tuple:
+    return row["body"], row["controller"], row["protocol"]
+
+
+def _save(rows: list[dict], out: Path, name: str, rank: dict[tuple, int]) -> None:
+    """Write one of the folder's tables with its rows by unit (``rank``: the units in the order the
+    folder first held them, then this run's), then (learn first) level and episode; stable, so a
+    curve's generations keep their order."""
+    def order(row: dict) -> tuple:
+        level = _level_key(row.get("level"))
+        return (rank.setdefault(_unit(row), len(rank)), row.get("stage") != "learn",
+                -math.inf if level is None else level, row.get("episode", -1))
+
+    rows.sort(key=order)
+    _write(rows, out / name)
+
+
+def _run_units(out: Path, units: list, morphologies: dict, tables: dict, pool, *, episodes: int, seed: int,
+               sim_steps: int | None, progress: Callable[[str], None] | None) -> None:
+    """Learn and score ``units`` (body spec, controller, protocol) on ``pool``, writing each result as
+    it comes back: a unit's learn row after its agent and curve, a level's row after its episodes,
+    the unit's cost row after its last level. Work is handed out in unit order (a unit's learning
+    before its levels), so a stopped run leaves few units half done."""
+    rank: dict[tuple, int] = {}
+    for name in (EPISODES_FILE, COSTS_FILE, CURVES_FILE, LEVELS_FILE):
+        for r in tables[name]:
+            rank.setdefault(_unit(r), len(rank))
+    for spec, controller, proto in units:
+        rank.setdefault((spec, controller, proto.name), len(rank))
+
+    def finish(i: int) -> None:
+        """Unit ``i``'s cost row, once its every level is on disk."""
+        st = state[i]
+        spec, controller, name = st["unit"]
+        if len(st["scored"]) < len(st["proto"].levels):
+            return
+        levels = [st["scored"][_level_key(v)] for v in st["proto"].levels]
+        cost = {**st["learn"], "eval_sim_steps": sum(int(r["sim_steps"]) for r in levels),
+                "eval_core_seconds": sum(float(r["core_seconds"]) for r in levels)}
+        tables[COSTS_FILE].append({**st["meta"], "controller": controller, "protocol": name, **cost})
+        _save(tables[COSTS_FILE], out, COSTS_FILE, rank)  # last: a unit counts as done once its levels are on disk
+        if progress is not None:
+            progress(f"{spec}: {controller} {name} written ({cost['eval_sim_steps']:,} physics steps)")
+
+    calls: list[tuple] = []  # (unit index, level index or -1 to learn, the call)
+    state: dict[int, dict] = {}
+    for i, (spec, controller, proto) in enumerate(units):
+        unit = (spec, controller, proto.name)
+        morphology = morphologies[spec]
+        mine = [r for r in tables[LEVELS_FILE] if _unit(r) == unit]
+        scored = {_level_key(r["level"]): r for r in mine if r["stage"] == "eval"}
+        # Rows of a level this unit had not finished (a run stopped between writing them and
+        # recording the level) are dropped: the level is scored again, once.
+        tables[EPISODES_FILE][:] = [r for r in tables[EPISODES_FILE] if _unit(r) != unit or _level_key(r["level"]) in scored]
+        agent, learn = _unit_agent(out, spec, morphology, proto, controller, mine, seed=seed, sim_steps=sim_steps)
+        state[i] = {"unit": unit, "proto": proto, "morphology": morphology, "agent": agent, "learn": learn,
+                    "scored": scored, "meta": {"body": spec, "n_legs": morphology.n_legs}}
+        if learn is None:
+            calls.append((i, -1, partial(learn_protocol, morphology, proto, controller, seed=seed, sim_steps=sim_steps)))
+        else:
+            calls += _level_calls(i, state[i], episodes, seed)
+            finish(i)  # stopped after its last level was recorded, before its cost row
+    calls.sort(key=lambda c: c[:2])
+    while calls or pool.pending:
+        while calls and pool.pending < pool.capacity:
+            i, j, call = calls.pop(0)
+            pool.submit((i, j), call)
+        for (i, j), value in pool.wait(timeout_s=1.0):
+            st = state[i]
+            spec, controller, name = st["unit"]
+            if j < 0:
+                learned, st["learn"], curve = value
+                st["agent"] = learned.agent
+                if get_controller(controller).learned:
+                    path = _agent_path(out, spec, controller, name)
+                    path.parent.mkdir(exist_ok=True)
+                    st["agent"].save(path)
+                tables[CURVES_FILE][:] = [r for r in tables[CURVES_FILE] if _unit(r) != st["unit"]]
+                if curve:
+                    tables[CURVES_FILE] += [{**st["meta"], **c} for c in curve]
+                    _save(tables[CURVES_FILE], out, CURVES_FILE, rank)
+                tables[LEVELS_FILE].append({**st["meta"], "controller": controller, "protocol": name, "stage": "learn",
+                                            "level": math.nan, "episodes": 0, "sim_steps": st["learn"]["learn_sim_steps"],
+                                            "core_seconds": st["learn"]["learn_core_seconds"]})
+                _save(tables[LEVELS_FILE], out, LEVELS_FILE, rank)
+                calls = sorted(calls + _level_calls(i, st, episodes, seed), key=lambda c: c[:2])
+                continue
+            level = st["proto"].levels[j]
+            rows, steps, core_s = value
+            tables[EPISODES_FILE] += [{**st["meta"], **r} for r in rows]
+            _save(tables[EPISODES_FILE], out, EPISODES_FILE, rank)
+            st["scored"][_level_key(level)] = row = {
+                **st["meta"], "controller": controller, "protocol": name, "stage": "eval",
+                "level": math.nan if level is None else float(level), "episodes": int(episodes), "sim_steps": steps,
+                "core_seconds": core_s}
+            tables[LEVELS_FILE].append(row)
+            _save(tables[LEVELS_FILE], out, LEVELS_FILE, rank)  # after its episodes: the level counts as done
+            proto = st["proto"]
+            if progress is not None:
+                progress(f"{spec}: {controller} {name} {'' if level is None else f'{proto.key}={level} '}done "
+                         f"({core_s:,.0f} core-s)")
+            finish(i)
+
+
+def _level_calls(i: int, st: dict, episodes: int, seed: int) -> list[tuple]:
+    """The calls that score unit ``i``'s levels not scored yet (its agent known)."""
+    proto, (_, controller, _) = st["proto"], st["unit"]
+    return [(i, j, partial(evaluate_level, st["agent"], st["morphology"], proto, controller, level, episodes=episodes,
+                           seed=seed))
+            for j, level in enumerate(proto.levels) if _level_key(level) not in st["scored"]]
 
 
 def _runs(earlier: dict) -> list[dict]:
@@ -419,7 +531,8 @@ def robot_eval_progress(out: str | Path) -> dict[str, Any]:
 
 def run_robot_eval(bodies: Sequence[str], controllers: Sequence[str], out: str | Path, *, episodes: int, seed: int,
                    protocols: Sequence[str] | None = None, sim_steps: int | None = None, command: str = "",
-                   progress: Callable[[str], None] | None = None) -> Path:
+                   progress: Callable[[str], None] | None = None, workers: int = 1, address: str | None = None,
+                   worker_setup: Callable[[], object] | None = None, pool=None) -> Path:
     """Every body (a morphology SPEC) under every protocol and controller, into folder ``out``.
 
     Writes :data:`EPISODES_FILE` (one row per body, controller, protocol, level and episode),
@@ -433,6 +546,12 @@ def run_robot_eval(bodies: Sequence[str], controllers: Sequence[str], out: str |
     :data:`AGENTS_DIR` once learnt, and running the same command again skips the units and levels
     already there (a unit is scored by the agent it learnt first); a folder made with other
     episodes or seed is refused rather than mixed.
+
+    The learning runs and the levels run on ``pool`` (default: :func:`codesign.study.executors.make_pool`
+    of ``workers`` and ``address``: this process, or Ray workers on this machine or a cluster, each
+    calling ``worker_setup`` first); every table is written by this process, in (body, controller,
+    protocol, level, episode) order whatever order the work finishes in, so the folder does not
+    depend on how many workers made it.
     """
     out = Path(out)
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 2:
@@ -457,63 +576,22 @@ def run_robot_eval(bodies: Sequence[str], controllers: Sequence[str], out: str |
             "started": datetime.now(timezone.utc).isoformat(timespec="seconds")}
     write_text(json.dumps({**settings, **this, "runs": [*_runs(earlier), this]}, indent=2, sort_keys=True) + "\n",
                settings_path)
-    episode_rows = _read_rows(out / EPISODES_FILE)
-    cost_rows = _read_rows(out / COSTS_FILE)
-    curve_rows = _read_rows(out / CURVES_FILE)
-    level_rows = _read_rows(out / LEVELS_FILE)
-    done = {(r["body"], r["controller"], r["protocol"]) for r in cost_rows}
-    for spec, morphology in morphologies.items():
-        for controller in controllers:
-            for proto in chosen:
-                unit = (spec, controller, proto.name)
-                if unit in done:
-                    continue
-                meta = {"body": spec, "n_legs": morphology.n_legs}
-                mine = [r for r in level_rows if (r["body"], r["controller"], r["protocol"]) == unit]
-                scored = {_level_key(r["level"]): r for r in mine if r["stage"] == "eval"}
-                # Rows of a level this unit had not finished (a run stopped between writing them and
-                # recording the level) are dropped: the level is scored again, once.
-                episode_rows = [r for r in episode_rows if (r["body"], r["controller"], r["protocol"]) != unit
-                                or _level_key(r["level"]) in scored]
-                agent, learn = _unit_agent(out, spec, morphology, proto, controller, mine, seed=seed,
-                                           sim_steps=sim_steps)
-                if learn is None:  # learnt just now: its curve and its learn row, before any level is scored
-                    learned, learn, curve = learn_protocol(morphology, proto, controller, seed=seed, sim_steps=sim_steps)
-                    agent = learned.agent
-                    if get_controller(controller).learned:
-                        path = _agent_path(out, spec, controller, proto.name)
-                        path.parent.mkdir(exist_ok=True)
-                        agent.save(path)
-                    curve_rows = [r for r in curve_rows if (r["body"], r["controller"], r["protocol"]) != unit]
-                    if curve:
-                        curve_rows += [{**meta, **c} for c in curve]
-                        _write(curve_rows, out / CURVES_FILE)
-                    level_rows.append({**meta, "controller": controller, "protocol": proto.name, "stage": "learn",
-                                       "level": math.nan, "episodes": 0, "sim_steps": learn["learn_sim_steps"],
-                                       "core_seconds": learn["learn_core_seconds"]})
-                    _write(level_rows, out / LEVELS_FILE)
-                for level in proto.levels:
-                    if _level_key(level) in scored:
-                        continue
-                    rows, steps, core_s = evaluate_level(agent, morphology, proto, controller, level,
-                                                         episodes=episodes, seed=seed)
-                    episode_rows += [{**meta, **r} for r in rows]
-                    _write(episode_rows, out / EPISODES_FILE)
-                    scored[_level_key(level)] = row = {
-                        **meta, "controller": controller, "protocol": proto.name, "stage": "eval",
-                        "level": math.nan if level is None else float(level), "episodes": int(episodes),
-                        "sim_steps": steps, "core_seconds": core_s}
-                    level_rows.append(row)
-                    _write(level_rows, out / LEVELS_FILE)  # after its episodes: the level counts as done
-                    if progress is not None:
-                        progress(f"{controller} {proto.name} {'' if level is None else f'{proto.key}={level} '}done "
-                                 f"({core_s:,.0f} core-s)")
-                cost = {**learn, "eval_sim_steps": sum(int(scored[_level_key(v)]["sim_steps"]) for v in proto.levels),
-                        "eval_core_seconds": sum(float(scored[_level_key(v)]["core_seconds"]) for v in proto.levels)}
-                cost_rows.append({**meta, "controller": controller, "protocol": proto.name, **cost})
-                _write(cost_rows, out / COSTS_FILE)  # last: a unit counts as done once its levels are on disk
-                if progress is not None:
-                    progress(f"{spec}: {controller} {proto.name} written ({cost['eval_sim_steps']:,} physics steps)")
+    tables = {name: _read_rows(out / name) for name in (EPISODES_FILE, COSTS_FILE, CURVES_FILE, LEVELS_FILE)}
+    done = {_unit(r) for r in tables[COSTS_FILE]}
+    units = [(spec, controller, proto) for spec in morphologies for controller in controllers for proto in chosen
+             if (spec, controller, proto.name) not in done]
+    owns = pool is None
+    if owns:
+        from codesign.study.executors import make_pool
+
+        pool = make_pool(workers, address, worker_setup)
+    try:
+        _run_units(out, units, morphologies, tables, pool, episodes=episodes, seed=seed, sim_steps=sim_steps,
+                   progress=progress)
+    finally:
+        if owns:
+            pool.close()
+    episode_rows = tables[EPISODES_FILE]
     summary = []
     for spec in dict.fromkeys(r["body"] for r in episode_rows):
         mine = [r for r in episode_rows if r["body"] == spec]

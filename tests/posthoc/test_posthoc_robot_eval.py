@@ -293,3 +293,51 @@ def test_progress_counts_units_and_levels_and_estimates_the_rest_from_the_same_c
     assert json.loads(capsys.readouterr().out)["in_progress"] == 1
     with pytest.raises(UserError, match="a robot evaluation folder .* got no robot_eval.json"):
         robot_eval_progress(tmp_path)
+
+
+class _ReversePool:
+    """Runs the calls in flight in the reverse of their order when waited for, three at a time: work
+    that finishes out of order, as it does on several workers."""
+
+    capacity = 3
+
+    def __init__(self):
+        self.calls = []
+
+    @property
+    def pending(self):
+        return len(self.calls)
+
+    def submit(self, key, fn, *args):
+        self.calls.append((key, fn, args))
+
+    def wait(self, timeout_s=None):
+        done, self.calls = self.calls[::-1], []
+        return [(key, fn(*args)) for key, fn, args in done]
+
+    def close(self):
+        self.calls = []
+
+
+def test_work_that_finishes_out_of_order_writes_the_folder_a_single_process_writes(tmp_path):
+    kw = dict(episodes=2, seed=1, protocols=["push", "payload"])
+    run_robot_eval(["octahedron"], ["passive"], tmp_path / "one", **kw)
+    run_robot_eval(["octahedron"], ["passive"], tmp_path / "many", pool=_ReversePool(), **kw)
+    for name in (EPISODES_FILE, SUMMARY_FILE):
+        pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "many" / name), pd.read_parquet(tmp_path / "one" / name))
+    for name in (COSTS_FILE, "robot_eval_levels.parquet"):
+        a, b = pd.read_parquet(tmp_path / "many" / name), pd.read_parquet(tmp_path / "one" / name)
+        pd.testing.assert_frame_equal(a.drop(columns=a.filter(like="core_seconds").columns),
+                                      b.drop(columns=b.filter(like="core_seconds").columns))
+
+
+@pytest.mark.slow  # starts a local Ray instance (about 15 s on 2 cores); run with -m slow
+def test_two_ray_workers_write_the_folder_one_process_writes(tmp_path, capsys):
+    from codesign.cli.main import main
+
+    argv = ["robot-eval", "octahedron", "--controllers", "passive,cmaes", "--protocols", "legs_off", "--episodes", "2",
+            "--sim-steps", "2000", "--quiet"]
+    assert main([*argv, "-o", str(tmp_path / "one")]) == 0
+    assert main([*argv, "-o", str(tmp_path / "two"), "--workers", "2"]) == 0
+    for name in (EPISODES_FILE, SUMMARY_FILE):
+        pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "two" / name), pd.read_parquet(tmp_path / "one" / name))

@@ -15,10 +15,10 @@ from codesign.errors import UserError
 from codesign.registry import Registry, calling_module
 from codesign.study.evaluators import Evaluator
 from codesign.study.executors.base import Executor, Job, Outcome, run_job
-from codesign.study.executors.serial import SerialExecutor
+from codesign.study.executors.serial import SerialExecutor, SerialPool
 
-__all__ = ["Executor", "Job", "Outcome", "SerialExecutor", "EXECUTORS", "make_executor", "register_executor",
-           "executor_types", "run_job"]
+__all__ = ["Executor", "Job", "Outcome", "SerialExecutor", "SerialPool", "EXECUTORS", "make_executor",
+           "register_executor", "executor_types", "run_job", "make_pool"]
 
 
 def _ray(spec, evaluator: Evaluator, worker_setup: Callable[[], object] | None = None) -> Executor:
@@ -56,3 +56,16 @@ def executor_types() -> tuple[str, ...]:
 def make_executor(spec, evaluator: Evaluator, worker_setup: Callable[[], object] | None = None) -> Executor:
     """The executor named by an ``ExecutorSpec``; its workers call ``worker_setup`` before their first job."""
     return EXECUTORS.get(spec.type)(spec, evaluator, worker_setup)
+
+
+def make_pool(workers: int = 1, address: str | None = None, worker_setup: Callable[[], object] | None = None):
+    """Where work other than a study's trials runs: in this process (one worker, no address:
+    :class:`SerialPool`) or on Ray workers (``RayPool``, ``workers`` calls at once: on a new local
+    instance, or on the cluster at ``address``)."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise UserError(f"--workers: a positive integer, got {workers!r}")
+    if workers == 1 and address is None:
+        return SerialPool()
+    from codesign.study.executors.ray_executor import RayPool  # Ray is imported only for more than one worker
+
+    return RayPool(address=address, workers=workers, worker_setup=worker_setup)

@@ -25,7 +25,7 @@ from codesign.errors import UserError
 from codesign.study.evaluators import Evaluator
 from codesign.study.executors.base import Executor, Job, Outcome, error_message, full_traceback, run_job
 
-__all__ = ["RayExecutor", "reap_orphans", "DRIVER_ENV"]
+__all__ = ["RayExecutor", "RayPool", "reap_orphans", "DRIVER_ENV"]
 
 #: Set in the environment of every process of a local Ray instance a driver starts: ``PID:START``
 #: of that driver. Ray's reaper stops most of an instance when its driver is killed, but not its
@@ -148,6 +148,106 @@ def _run_on_node(evaluator: Evaluator, job: Job, worker_setup: Callable[[], obje
     return run_job(evaluator, job, ray.get_runtime_context().get_node_id())
 
 
+def _start_ray(address: str | None) -> tuple[Any, bool]:
+    """(ray, whether this process started it): a new local instance confined to 127.0.0.1 (after
+    stopping an earlier killed driver's orphans) or a connection to the cluster at ``address``;
+    nothing started where Ray is already initialised in this process."""
+    ray = _import_ray(local=address is None)
+    if ray.is_initialized():
+        return ray, False
+    if address is None:
+        _check_loopback(ray)  # before ray.init: nothing has listened yet
+        reap_orphans()
+        os.environ[DRIVER_ENV] = _process_tag(os.getpid())  # inherited by every process Ray starts
+    try:
+        ray.init(address="local" if address is None else address, include_dashboard=False,
+                 logging_level=logging.WARNING, log_to_driver=False, configure_logging=True)
+    except ConnectionError as exc:
+        raise UserError(f"executor.address: a reachable Ray cluster, got {address!r} ({exc})") from None
+    finally:
+        os.environ.pop(DRIVER_ENV, None)  # the instance's processes have it; nothing else we start
+    if address is None:
+        try:
+            _check_loopback(ray)
+        except UserError:
+            ray.shutdown()
+            raise
+    return ray, True
+
+
+def _call_on_node(fn: Callable[..., Any], args: tuple, worker_setup: Callable[[], object] | None) -> tuple:
+    """``fn(*args)`` on a worker: ("ok", value) or ("error", the exception, its whole traceback)."""
+    try:
+        if worker_setup is not None:
+            worker_setup()
+        return "ok", fn(*args)
+    except Exception as exc:  # noqa: BLE001 (handed to the driver, which raises it: nothing is swallowed)
+        return "error", exc, full_traceback(exc)
+
+
+class RayPool:
+    """Picklable calls on Ray workers, local or on a cluster, started and confined as
+    :class:`RayExecutor` starts Ray: for work that is not a study's trial (a robot evaluation's
+    units, say).
+
+    Args:
+      address: Ray cluster address, or ``None`` for a new local instance.
+      workers: calls in flight at most (``None``: the cluster's CPUs / cpus_per_call, at least 1).
+      cpus_per_call: CPUs Ray reserves for each call.
+      worker_setup: as :class:`RayExecutor`'s.
+
+    :meth:`wait` hands back ``(key, value)`` per finished call and raises what a call raised
+    (a :class:`~codesign.errors.UserError` as itself, anything else as a RuntimeError carrying the
+    worker's traceback).
+    """
+
+    def __init__(self, address: str | None = None, workers: int | None = None, cpus_per_call: float = 1.0,
+                 worker_setup: Callable[[], object] | None = None) -> None:
+        if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+            raise ValueError(f"workers must be an integer >= 1 or None, got {workers!r}")
+        self._ray, self._owns = _start_ray(address)
+        total = float(self._ray.cluster_resources().get("CPU", 0.0))
+        self.capacity = workers if workers is not None else max(1, int(total // cpus_per_call))
+        self._remote = self._ray.remote(num_cpus=cpus_per_call, max_retries=0)(_call_on_node)
+        self._worker_setup = worker_setup
+        self._pending: dict[Any, Any] = {}
+
+    def submit(self, key: Any, fn: Callable[..., Any], *args: Any) -> None:
+        if len(self._pending) >= self.capacity:
+            raise RuntimeError(f"RayPool has {len(self._pending)} calls in flight, its capacity")
+        self._pending[self._remote.remote(fn, args, self._worker_setup)] = key
+
+    @property
+    def pending(self) -> int:
+        return len(self._pending)
+
+    def wait(self, timeout_s: float | None = None) -> list[tuple[Any, Any]]:
+        if not self._pending:
+            return []
+        ready, _ = self._ray.wait(list(self._pending), num_returns=1, timeout=timeout_s)
+        out = []
+        for ref in ready:
+            key = self._pending.pop(ref)
+            try:
+                got = self._ray.get(ref)
+            except Exception as exc:  # noqa: BLE001 (the worker died: raised with what Ray said)
+                raise RuntimeError(f"call {key!r}: worker lost: {error_message(exc)}") from exc
+            if got[0] == "error":
+                if isinstance(got[1], UserError):
+                    raise got[1]
+                raise RuntimeError(f"call {key!r} failed on a worker: {error_message(got[1])}\n{got[2]}")
+            out.append((key, got[1]))
+        return out
+
+    def close(self) -> None:
+        for ref in list(self._pending):
+            self._ray.cancel(ref, force=True)
+        self._pending = {}
+        if self._owns and self._ray.is_initialized():
+            self._ray.shutdown()
+            self._owns = False
+
+
 class RayExecutor(Executor):
     """Args:
       evaluator: what each job runs (pickled to the workers).
@@ -169,27 +269,8 @@ class RayExecutor(Executor):
         if isinstance(cpus_per_trial, bool) or not isinstance(cpus_per_trial, (int, float)) or not (
                 math.isfinite(cpus_per_trial) and cpus_per_trial > 0):
             raise ValueError(f"cpus_per_trial must be a number > 0, got {cpus_per_trial!r}")
-        ray = _import_ray(local=address is None)
-        self._ray = ray
-        self._owns = not ray.is_initialized()
-        if self._owns:
-            if address is None:
-                _check_loopback(ray)  # before ray.init: nothing has listened yet
-                reap_orphans()
-                os.environ[DRIVER_ENV] = _process_tag(os.getpid())  # inherited by every process Ray starts
-            try:
-                ray.init(address="local" if address is None else address, include_dashboard=False,
-                         logging_level=logging.WARNING, log_to_driver=False, configure_logging=True)
-            except ConnectionError as exc:
-                raise UserError(f"executor.address: a reachable Ray cluster, got {address!r} ({exc})") from None
-            finally:
-                os.environ.pop(DRIVER_ENV, None)  # the instance's processes have it; nothing else we start
-            if address is None:
-                try:
-                    _check_loopback(ray)
-                except UserError:
-                    self.close()
-                    raise
+        self._ray, self._owns = _start_ray(address)
+        ray = self._ray
         total = float(ray.cluster_resources().get("CPU", 0.0))
         if total < cpus_per_trial:
             self.close()
