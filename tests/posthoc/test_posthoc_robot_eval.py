@@ -341,3 +341,25 @@ def test_two_ray_workers_write_the_folder_one_process_writes(tmp_path, capsys):
     assert main([*argv, "-o", str(tmp_path / "two"), "--workers", "2"]) == 0
     for name in (EPISODES_FILE, SUMMARY_FILE):
         pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "two" / name), pd.read_parquet(tmp_path / "one" / name))
+
+
+def test_a_unit_stopped_after_its_last_level_gets_its_cost_row_without_scoring_again(tmp_path, monkeypatch):
+    import codesign.posthoc.robot_eval as robot_eval
+
+    out = tmp_path / "eval"
+    real = robot_eval._write
+
+    def write(rows, path):
+        if path.name == COSTS_FILE:
+            raise _Stop("stopped before the unit's cost row")
+        return real(rows, path)
+
+    with monkeypatch.context() as m:
+        m.setattr(robot_eval, "_write", write)
+        with pytest.raises(_Stop):
+            run_robot_eval(["octahedron"], ["passive"], out, episodes=2, seed=1, protocols=["push"])
+    assert not (out / COSTS_FILE).exists()
+    with monkeypatch.context() as m:
+        calls = _stop_at(m, 0)
+        run_robot_eval(["octahedron"], ["passive"], out, episodes=2, seed=1, protocols=["push"])
+    assert calls == [] and len(pd.read_parquet(out / COSTS_FILE)) == 1 and len(pd.read_parquet(out / EPISODES_FILE)) == 2
