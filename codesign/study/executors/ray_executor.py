@@ -148,10 +148,11 @@ def _run_on_node(evaluator: Evaluator, job: Job, worker_setup: Callable[[], obje
     return run_job(evaluator, job, ray.get_runtime_context().get_node_id())
 
 
-def _start_ray(address: str | None) -> tuple[Any, bool]:
+def _start_ray(address: str | None, label: str = "executor.address") -> tuple[Any, bool]:
     """(ray, whether this process started it): a new local instance confined to 127.0.0.1 (after
     stopping an earlier killed driver's orphans) or a connection to the cluster at ``address``;
-    nothing started where Ray is already initialised in this process."""
+    nothing started where Ray is already initialised in this process. ``label`` names the setting
+    in the one line a user's mistake gets."""
     ray = _import_ray(local=address is None)
     if ray.is_initialized():
         return ray, False
@@ -163,7 +164,7 @@ def _start_ray(address: str | None) -> tuple[Any, bool]:
         ray.init(address="local" if address is None else address, include_dashboard=False,
                  logging_level=logging.WARNING, log_to_driver=False, configure_logging=True)
     except ConnectionError as exc:
-        raise UserError(f"executor.address: a reachable Ray cluster, got {address!r} ({exc})") from None
+        raise UserError(f"{label}: a reachable Ray cluster, got {address!r} ({exc})") from None
     finally:
         os.environ.pop(DRIVER_ENV, None)  # the instance's processes have it; nothing else we start
     if address is None:
@@ -195,6 +196,7 @@ class RayPool:
       workers: calls in flight at most (``None``: the cluster's CPUs / cpus_per_call, at least 1).
       cpus_per_call: CPUs Ray reserves for each call.
       worker_setup: as :class:`RayExecutor`'s.
+      label: the address's name in a user's error (a command line's ``--address``).
 
     :meth:`wait` hands back ``(key, value)`` per finished call and raises what a call raised
     (a :class:`~codesign.errors.UserError` as itself, anything else as a RuntimeError carrying the
@@ -202,10 +204,10 @@ class RayPool:
     """
 
     def __init__(self, address: str | None = None, workers: int | None = None, cpus_per_call: float = 1.0,
-                 worker_setup: Callable[[], object] | None = None) -> None:
+                 worker_setup: Callable[[], object] | None = None, label: str = "--address") -> None:
         if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
             raise ValueError(f"workers must be an integer >= 1 or None, got {workers!r}")
-        self._ray, self._owns = _start_ray(address)
+        self._ray, self._owns = _start_ray(address, label)
         total = float(self._ray.cluster_resources().get("CPU", 0.0))
         self.capacity = workers if workers is not None else max(1, int(total // cpus_per_call))
         self._remote = self._ray.remote(num_cpus=cpus_per_call, max_retries=0)(_call_on_node)
