@@ -5,6 +5,9 @@ Executor``; :func:`register_executor` adds one (a queue system, say) from outsid
 ``worker_setup`` is a picklable callable (or None) that every worker process must call once before
 its first job: the command line passes :func:`codesign.plugins.load_plugins`, so that a worker knows
 the plug-ins' controllers and tasks that the driver knows. An in-process executor may ignore it.
+
+Work that is not a study's trial (a robot evaluation's learning runs and levels) goes to a pool,
+:func:`make_pool`: picklable calls in this process or on the same Ray workers.
 """
 
 from __future__ import annotations
