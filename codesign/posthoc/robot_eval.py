@@ -22,6 +22,7 @@ task of that name) with the ``train``/``val`` streams, and is then scored on the
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import re
@@ -321,8 +322,10 @@ def _level_key(level) -> float | None:
 
 
 def _agent_path(out: Path, spec: str, controller: str, protocol_name: str) -> Path:
-    """Where a learning controller's agent of a unit is saved (the body spec made a file name)."""
-    return out / AGENTS_DIR / f"{re.sub(r'[^A-Za-z0-9._-]+', '_', spec)}-{controller}-{protocol_name}.npz"
+    """Where a learning controller's agent of a unit is saved: the body spec made a file name, cut
+    short, with a hash of the whole spec (two specs never share a file, however long or alike)."""
+    tag = hashlib.sha1(spec.encode()).hexdigest()[:8]
+    return out / AGENTS_DIR / f"{re.sub(r'[^A-Za-z0-9._-]+', '_', spec)[:60]}-{tag}-{controller}-{protocol_name}.npz"
 
 
 def _unit_agent(out: Path, spec: str, morphology, proto: Protocol, controller: str, mine: list[dict], *, seed: int,
@@ -360,24 +363,30 @@ def _save(rows: list[dict], out: Path, name: str, rank: dict[tuple, int]) -> Non
     _write(rows, out / name)
 
 
-def _run_units(out: Path, units: list, morphologies: dict, tables: dict, pool, *, episodes: int, seed: int,
-               sim_steps: int | None, progress: Callable[[str], None] | None) -> None:
+def _run_units(out: Path, units: list, morphologies: dict, tables: dict, pool, *, runs: list[dict], episodes: int,
+               seed: int, sim_steps: int | None, progress: Callable[[str], None] | None) -> None:
     """Learn and score ``units`` (body spec, controller, protocol) on ``pool``, writing each result as
     it comes back: a unit's learn row after its agent and curve, a level's row after its episodes,
     the unit's cost row after its last level. Work is handed out in unit order (a unit's learning
     before its levels), so a stopped run leaves few units half done."""
+    # Tables list units in the order the folder's runs asked for them (each run's bodies x
+    # controllers x protocols), not in the order work finished: a parallel run stopped early and
+    # continued writes what an unstopped one writes. Units no recorded run names come first.
     rank: dict[tuple, int] = {}
+    asked = [(b, c, p) for run in runs for b in run.get("bodies", []) for c in run.get("controllers", [])
+             for p in run.get("protocols", [])]
     for name in (EPISODES_FILE, COSTS_FILE, CURVES_FILE, LEVELS_FILE):
         for r in tables[name]:
-            rank.setdefault(_unit(r), len(rank))
-    for spec, controller, proto in units:
-        rank.setdefault((spec, controller, proto.name), len(rank))
+            if _unit(r) not in asked:
+                rank.setdefault(_unit(r), len(rank))
+    for unit in asked:
+        rank.setdefault(unit, len(rank))
 
     def finish(i: int) -> None:
         """Unit ``i``'s cost row, once its every level is on disk."""
         st = state[i]
         spec, controller, name = st["unit"]
-        if len(st["scored"]) < len(st["proto"].levels):
+        if any(_level_key(v) not in st["scored"] for v in st["proto"].levels):
             return
         levels = [st["scored"][_level_key(v)] for v in st["proto"].levels]
         cost = {**st["learn"], "eval_sim_steps": sum(int(r["sim_steps"]) for r in levels),
@@ -398,6 +407,13 @@ def _run_units(out: Path, units: list, morphologies: dict, tables: dict, pool, *
         # recording the level) are dropped: the level is scored again, once.
         tables[EPISODES_FILE][:] = [r for r in tables[EPISODES_FILE] if _unit(r) != unit or _level_key(r["level"]) in scored]
         agent, learn = _unit_agent(out, spec, morphology, proto, controller, mine, seed=seed, sim_steps=sim_steps)
+        if learn is None and scored:
+            # Its levels were scored by an agent that is gone (its file deleted): the unit starts over,
+            # so that one agent scores all of it.
+            scored = {}
+            for name in (EPISODES_FILE, LEVELS_FILE):
+                tables[name][:] = [r for r in tables[name] if _unit(r) != unit]
+            _save(tables[LEVELS_FILE], out, LEVELS_FILE, rank)
         state[i] = {"unit": unit, "proto": proto, "morphology": morphology, "agent": agent, "learn": learn,
                     "scored": scored, "meta": {"body": spec, "n_legs": morphology.n_legs}}
         if learn is None:
@@ -429,6 +445,7 @@ def _run_units(out: Path, units: list, morphologies: dict, tables: dict, pool, *
                                             "core_seconds": st["learn"]["learn_core_seconds"]})
                 _save(tables[LEVELS_FILE], out, LEVELS_FILE, rank)
                 calls = sorted(calls + _level_calls(i, st, episodes, seed), key=lambda c: c[:2])
+                finish(i)
                 continue
             level = st["proto"].levels[j]
             rows, steps, core_s = value
@@ -469,7 +486,8 @@ def robot_eval_progress(out: str | Path) -> dict[str, Any]:
     for, with the levels done of the protocol's and their core-seconds; the totals; and the time
     left, estimated from the mean core-seconds of the levels already scored with the same controller
     and protocol, else with the same controller on any protocol (None where neither has been:
-    nothing to estimate from).
+    nothing to estimate from), plus, for a unit that has not learnt yet, the mean learning run of
+    the same controller (and protocol where there is one).
 
     Units finished before levels were recorded (no :data:`LEVELS_FILE` rows) count as done with their
     cost row's core-seconds.
@@ -493,9 +511,13 @@ def robot_eval_progress(out: str | Path) -> dict[str, Any]:
     for unit in costs:  # a unit on disk that no recorded run names (an older folder's) is still shown
         asked.setdefault(unit, None)
     per_level: dict[tuple, list[float]] = {}
+    per_learn: dict[tuple, list[float]] = {}
     for r in levels:
-        if r["stage"] == "eval":
-            per_level.setdefault((r["controller"], r["protocol"]), []).append(float(r["core_seconds"]))
+        into = per_level if r["stage"] == "eval" else per_learn
+        into.setdefault((r["controller"], r["protocol"]), []).append(float(r["core_seconds"]))
+    for unit, r in costs.items():
+        if not any(_unit(x) == unit for x in levels):
+            per_learn.setdefault(unit[1:], []).append(float(r["learn_core_seconds"]))
     for unit, r in costs.items():
         if not any((x["body"], x["controller"], x["protocol"]) == unit for x in levels):
             n = len(protocol(unit[2]).levels)
@@ -522,6 +544,10 @@ def robot_eval_progress(out: str | Path) -> dict[str, Any]:
                 left_s += (n - done) * float(np.mean(seen))
             else:
                 unknown += 1
+            if not any(r["stage"] == "learn" for r in mine):  # and its learning, where it has not learnt yet
+                learnt = per_learn.get((controller, name)) or [v for (c, _), vs in per_learn.items() if c == controller
+                                                               for v in vs]
+                left_s += float(np.mean(learnt)) if learnt else 0.0
     return {"folder": str(out), "episodes": settings.get("episodes"), "seed": settings.get("seed"), "units": units,
             "done": sum(u["state"] == "done" for u in units), "in_progress": sum(u["state"] == "in progress" for u in units),
             "not_started": sum(u["state"] == "not started" for u in units),
@@ -586,12 +612,13 @@ def run_robot_eval(bodies: Sequence[str], controllers: Sequence[str], out: str |
 
         pool = make_pool(workers, address, worker_setup)
     try:
-        _run_units(out, units, morphologies, tables, pool, episodes=episodes, seed=seed, sim_steps=sim_steps,
-                   progress=progress)
+        _run_units(out, units, morphologies, tables, pool, runs=[*_runs(earlier), this], episodes=episodes, seed=seed,
+                   sim_steps=sim_steps, progress=progress)
     finally:
         if owns:
             pool.close()
-    episode_rows = tables[EPISODES_FILE]
+    finished = {_unit(r) for r in tables[COSTS_FILE]}
+    episode_rows = [r for r in tables[EPISODES_FILE] if _unit(r) in finished]  # a half-done unit of an earlier run waits
     summary = []
     for spec in dict.fromkeys(r["body"] for r in episode_rows):
         mine = [r for r in episode_rows if r["body"] == spec]

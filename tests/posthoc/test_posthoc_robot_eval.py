@@ -222,7 +222,13 @@ def test_a_run_stopped_inside_a_unit_continues_at_its_next_level_with_the_agent_
     levels = pd.read_parquet(out / LEVELS_FILE)
     assert levels.stage.tolist() == ["learn", "eval", "eval"] and not (out / COSTS_FILE).exists()
     assert sorted(pd.read_parquet(out / EPISODES_FILE).level.unique()) == [0.0, 1.0]
-    assert [p.name for p in (out / AGENTS_DIR).iterdir()] == ["octahedron-cmaes-legs_off.npz"]
+    (saved,) = (out / AGENTS_DIR).iterdir()
+    assert saved.name.startswith("octahedron-") and saved.name.endswith("-cmaes-legs_off.npz")
+    import shutil
+
+    gone = tmp_path / "agent-gone"
+    shutil.copytree(out, gone)
+    shutil.rmtree(gone / AGENTS_DIR)
     with monkeypatch.context() as m:
         calls = _stop_at(m, 0)
         m.setattr(get_controller(controller), "learn", lambda *a, **k: pytest.fail("learnt again"))
@@ -234,6 +240,14 @@ def test_a_run_stopped_inside_a_unit_continues_at_its_next_level_with_the_agent_
     for key in ("learn_sim_steps", "eval_sim_steps"):
         assert costs[key].tolist() == whole_costs[key].tolist()
     pd.testing.assert_frame_equal(pd.read_parquet(out / SUMMARY_FILE), pd.read_parquet(whole / SUMMARY_FILE))
+    # Its saved agent deleted, the unit starts over (learns again and scores every level with the new
+    # agent), rather than mixing two agents' levels.
+    with monkeypatch.context() as m:
+        calls = _stop_at(m, 0)
+        run_robot_eval(["octahedron"], [controller], gone, **kw)
+    assert len(calls) == 5
+    pd.testing.assert_frame_equal(_episodes_of(gone), _episodes_of(whole))
+    assert pd.read_parquet(gone / LEVELS_FILE).stage.tolist() == ["learn"] + ["eval"] * 5
 
 
 def test_a_level_whose_rows_were_written_but_not_recorded_is_scored_again_once(tmp_path, monkeypatch):
@@ -282,8 +296,10 @@ def test_progress_counts_units_and_levels_and_estimates_the_rest_from_the_same_c
     levels = pd.read_parquet(out / "robot_eval_levels.parquet")
     payload = levels[(levels.protocol == "payload") & (levels.stage == "eval")].core_seconds
     everything = levels[levels.stage == "eval"].core_seconds
-    # payload's 3 levels left at payload's mean; legs_off's 5 (no level scored yet) at the controller's mean.
-    assert p["core_seconds_left"] == pytest.approx(3 * payload.mean() + 5 * everything.mean())
+    learns = levels[levels.stage == "learn"].core_seconds
+    # payload's 3 levels left at payload's mean; legs_off's 5 (no level scored yet) at the controller's
+    # mean, and its learning (not begun) at the controller's mean learning run.
+    assert p["core_seconds_left"] == pytest.approx(3 * payload.mean() + 5 * everything.mean() + learns.mean())
     assert p["core_seconds"] == pytest.approx(levels.core_seconds.sum())
     assert main(["status", str(out)]) == 0
     lines = capsys.readouterr().out.splitlines()
@@ -293,6 +309,9 @@ def test_progress_counts_units_and_levels_and_estimates_the_rest_from_the_same_c
     assert json.loads(capsys.readouterr().out)["in_progress"] == 1
     with pytest.raises(UserError, match="a robot evaluation folder .* got no robot_eval.json"):
         robot_eval_progress(tmp_path)
+    # A run of the finished protocol alone summarises it alone: the half-done payload unit waits.
+    run_robot_eval(["octahedron"], ["passive"], out, episodes=2, seed=1, protocols=["push"])
+    assert set(pd.read_parquet(out / SUMMARY_FILE).protocol) == {"push"}
 
 
 class _ReversePool:
@@ -363,3 +382,37 @@ def test_a_unit_stopped_after_its_last_level_gets_its_cost_row_without_scoring_a
         calls = _stop_at(m, 0)
         run_robot_eval(["octahedron"], ["passive"], out, episodes=2, seed=1, protocols=["push"])
     assert calls == [] and len(pd.read_parquet(out / COSTS_FILE)) == 1 and len(pd.read_parquet(out / EPISODES_FILE)) == 2
+
+
+class _StopAfterOnePool(_ReversePool):
+    """Two calls in flight; the first wait runs the last one submitted, the second is a kill."""
+
+    capacity = 2
+
+    def __init__(self):
+        super().__init__()
+        self.waits = 0
+
+    def wait(self, timeout_s=None):
+        self.waits += 1
+        if self.waits > 1:
+            raise _Stop("killed while work was in flight")
+        key, fn, args = self.calls.pop()
+        return [(key, fn(*args))]
+
+
+def test_a_parallel_run_stopped_early_and_continued_lists_units_in_the_order_asked_for(tmp_path):
+    """The second unit's work finished first, then the run was killed: continued, the folder lists
+    the units in the command's order, as an unstopped run does, not in the order work finished."""
+    from codesign.posthoc.robot_eval import LEVELS_FILE
+
+    kw = dict(episodes=2, seed=1, protocols=["push", "flat"])
+    run_robot_eval(["octahedron"], ["passive"], tmp_path / "one", **kw)
+    with pytest.raises(_Stop):
+        run_robot_eval(["octahedron"], ["passive"], tmp_path / "two", pool=_StopAfterOnePool(), **kw)
+    assert pd.read_parquet(tmp_path / "two" / LEVELS_FILE).protocol.tolist() == ["flat"]  # the second unit first
+    run_robot_eval(["octahedron"], ["passive"], tmp_path / "two", **kw)
+    for name in (EPISODES_FILE, SUMMARY_FILE, LEVELS_FILE):
+        a, b = pd.read_parquet(tmp_path / "two" / name), pd.read_parquet(tmp_path / "one" / name)
+        pd.testing.assert_frame_equal(a.drop(columns=a.filter(like="core_seconds").columns),
+                                      b.drop(columns=b.filter(like="core_seconds").columns))

@@ -208,11 +208,14 @@ class RayPool:
         if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
             raise ValueError(f"workers must be an integer >= 1 or None, got {workers!r}")
         self._ray, self._owns = _start_ray(address, label)
+        self._pending: dict[Any, Any] = {}
         total = float(self._ray.cluster_resources().get("CPU", 0.0))
+        if total < cpus_per_call:  # no call could ever start
+            self.close()
+            raise UserError(f"{label}: a Ray cluster with at least {cpus_per_call:g} CPUs, got {total:g}")
         self.capacity = workers if workers is not None else max(1, int(total // cpus_per_call))
         self._remote = self._ray.remote(num_cpus=cpus_per_call, max_retries=0)(_call_on_node)
         self._worker_setup = worker_setup
-        self._pending: dict[Any, Any] = {}
 
     def submit(self, key: Any, fn: Callable[..., Any], *args: Any) -> None:
         if len(self._pending) >= self.capacity:
