@@ -205,15 +205,14 @@ def _episodes_of(out):
 def test_a_run_stopped_inside_a_unit_continues_at_its_next_level_with_the_agent_it_learnt(tmp_path, monkeypatch):
     """Stopped while scoring the third of legs_off's five levels: the next run scores the last three
     only, with the agent learnt before the stop (saved: the controller does not learn again), and
-    the folder ends as a run without a stop leaves it. (A controller that learns nothing is made
-    again: the next test.)"""
+    the folder ends as a run without a stop leaves it. With its saved agent deleted instead, the
+    unit starts over (learns again and scores all five levels): that copy is the run without a stop
+    the first is compared with. (A controller that learns nothing is made again: the next test.)"""
     from codesign.control.registry import get_controller
     from codesign.posthoc.robot_eval import AGENTS_DIR, LEVELS_FILE
 
     controller = "cmaes"
     kw = dict(episodes=2, seed=1, protocols=["legs_off"], sim_steps=2000)
-    whole = tmp_path / "whole"
-    run_robot_eval(["octahedron"], [controller], whole, **kw)
     out = tmp_path / "stopped"
     with monkeypatch.context() as m:
         _stop_at(m, 3)
@@ -234,20 +233,18 @@ def test_a_run_stopped_inside_a_unit_continues_at_its_next_level_with_the_agent_
         m.setattr(get_controller(controller), "learn", lambda *a, **k: pytest.fail("learnt again"))
         run_robot_eval(["octahedron"], [controller], out, **kw)
     assert len(calls) == 3  # levels 2, 3 and 4
+    # Its saved agent deleted, the unit starts over rather than mixing two agents' levels.
+    with monkeypatch.context() as m:
+        calls = _stop_at(m, 0)
+        run_robot_eval(["octahedron"], [controller], gone, **kw)
+    assert len(calls) == 5 and pd.read_parquet(gone / LEVELS_FILE).stage.tolist() == ["learn"] + ["eval"] * 5
+    whole = gone
     pd.testing.assert_frame_equal(_episodes_of(out), _episodes_of(whole))
     costs, whole_costs = pd.read_parquet(out / COSTS_FILE), pd.read_parquet(whole / COSTS_FILE)
     assert len(costs) == 1
     for key in ("learn_sim_steps", "eval_sim_steps"):
         assert costs[key].tolist() == whole_costs[key].tolist()
     pd.testing.assert_frame_equal(pd.read_parquet(out / SUMMARY_FILE), pd.read_parquet(whole / SUMMARY_FILE))
-    # Its saved agent deleted, the unit starts over (learns again and scores every level with the new
-    # agent), rather than mixing two agents' levels.
-    with monkeypatch.context() as m:
-        calls = _stop_at(m, 0)
-        run_robot_eval(["octahedron"], [controller], gone, **kw)
-    assert len(calls) == 5
-    pd.testing.assert_frame_equal(_episodes_of(gone), _episodes_of(whole))
-    assert pd.read_parquet(gone / LEVELS_FILE).stage.tolist() == ["learn"] + ["eval"] * 5
 
 
 def test_a_level_whose_rows_were_written_but_not_recorded_is_scored_again_once(tmp_path, monkeypatch):
@@ -339,7 +336,8 @@ class _ReversePool:
 
 
 def test_work_that_finishes_out_of_order_writes_the_folder_a_single_process_writes(tmp_path):
-    kw = dict(episodes=2, seed=1, protocols=["push", "payload"])
+    """Levels of one unit finished in reverse (units finished out of order: the parallel-run test below)."""
+    kw = dict(episodes=2, seed=1, protocols=["payload"])
     run_robot_eval(["octahedron"], ["passive"], tmp_path / "one", **kw)
     run_robot_eval(["octahedron"], ["passive"], tmp_path / "many", pool=_ReversePool(), **kw)
     for name in (EPISODES_FILE, SUMMARY_FILE):
