@@ -8,7 +8,9 @@ retention (velocity kept against the protocol's first level on the same episodes
 :func:`codesign.posthoc.robot_eval.retention`) on the shared episodes only, and its mean
 along-track speed there (m/s); for a protocol measured by success (terrain), each controller's
 success rate on the shared episodes (95% Wilson interval,
-:func:`codesign.sim.metrics.rate_interval`) instead of the retention.
+:func:`codesign.sim.metrics.rate_interval`) instead of the retention; for one measured by a mean
+(flat ground's tracking error, a push's distance to rest), each controller's mean there (95% t
+interval, :func:`codesign.sim.metrics.mean_interval`).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from codesign.posthoc.robot_eval import protocol, retention
-from codesign.sim.metrics import rate_interval
+from codesign.sim.metrics import mean_interval, rate_interval
 
 from provenance import announce
 
@@ -47,13 +49,23 @@ def main(argv: list[str]) -> int:
     if args.controller:
         a, b = a[a.controller.isin(args.controller)], b[b.controller.isin(args.controller)]
     key = ["body", "level", "episode"]
-    success = protocol(args.protocol).measure == "success"
+    proto = protocol(args.protocol)
+    success = proto.measure == "success"
+    mean = not success and not proto.retention  # flat ground, a push: one level, a mean
     for body in sorted(set(a.body) & set(b.body)):
         for ca in sorted(set(a[a.body == body].controller)):
             for cb in sorted(set(b[b.body == body].controller)):
                 ea = a[(a.body == body) & (a.controller == ca)]
                 eb = b[(b.body == body) & (b.controller == cb)]
                 shared = ea[key].merge(eb[key], on=key)
+                if mean:
+                    eps = shared.episode.unique()
+                    ma = mean_interval(ea.set_index("episode").loc[eps, proto.measure].to_numpy(float))
+                    mb = mean_interval(eb.set_index("episode").loc[eps, proto.measure].to_numpy(float))
+                    print(f"{body}, {args.protocol}: {ca} ({args.a}) against {cb} ({args.b}), {len(eps)} shared episodes")
+                    print(f"{proto.measure} ({proto.unit}) | {ca} {ma[0]:.3f} [{ma[1]:.3f}, {ma[2]:.3f}] | "
+                          f"{cb} {mb[0]:.3f} [{mb[1]:.3f}, {mb[2]:.3f}]")
+                    continue
                 first = min(shared.level)
                 ref = shared[shared.level == first].episode.unique()
                 what = "success" if success else "retention"
