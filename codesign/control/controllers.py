@@ -23,12 +23,14 @@ import numpy as np
 from codesign.control.base import (
     Agent, Controller, ControllerSettings, Learned, read_settings, register_controller, write_settings,
 )
+from codesign.control.estimation import PlanningRanges
 from codesign.control.planner import Planner, PlannerSettings
 from codesign.control.policy import OBSERVATIONS, FeatureMap, SharedLegPolicy
 from codesign.control.training import ADAPT, FITNESS, TRAIN_COMMANDS, TrainConfig, rule_params
 from codesign.config import Check, check_seed
 from codesign.errors import UserError
 from codesign.control.prior import load_prior_policy
+from codesign.sim.tasks import default_config as task_config
 
 __all__ = ["LEGACY_CONTROLLER", "PolicyAgent", "PlannerAgent", "PlannerSettings", "FULL_PLANNER_DEFAULTS", "PriorSettings",
            "CMAESSettings", "CMAESController", "PriorController", "RuleController", "PlannerController", "FullPlannerController",
@@ -242,8 +244,11 @@ class PlannerAgent(Agent):
     backend = "loop"
     true_state = True  # it plans from each episode's MuJoCo state
 
-    def __init__(self, controller: str, settings: PlannerSettings, seed: int, nthread: int | None = None) -> None:
+    def __init__(self, controller: str, settings: PlannerSettings, seed: int, nthread: int | None = None,
+                 ranges=None) -> None:
         self.controller, self.settings, self.seed, self.nthread = controller, settings, int(seed), nthread
+        # What the estimator's banks span: the ranges of the task it learnt on (None: each session's task).
+        self.ranges = ranges
         self.planner: Planner | None = None
         self._steps_before = 0  # physics steps of earlier sessions' planners
         self._picks: dict[str, int] = {}
@@ -273,13 +278,15 @@ class PlannerAgent(Agent):
     def begin(self, session, runner) -> None:
         if self.planner is not None:
             self._picks, self._steps_before = self.picks, self.sim_steps
-        self.planner = Planner(session, runner, self.settings, self._policies(), seed=self.seed, nthread=self.nthread)
+        self.planner = Planner(session, runner, self.settings, self._policies(), seed=self.seed, nthread=self.nthread,
+                               ranges=self.ranges)
 
     def act(self, session) -> np.ndarray:
         return self.planner.act()
 
     def save(self, path) -> Path:
-        return write_settings(path, self.controller, self.settings, {"seed": self.seed})
+        return write_settings(path, self.controller, self.settings,
+                              {"seed": self.seed, "ranges": None if self.ranges is None else self.ranges.to_dict()})
 
     def describe(self) -> dict[str, Any]:
         out: dict[str, Any] = {"seed": self.seed, "plans_from": self.picks}
@@ -307,11 +314,14 @@ class PlannerController(Controller):
         return self.settings.episodes
 
     def learn(self, morphology, task, *, seed, sim_steps=None, nthread=None, progress=None) -> Learned:
-        return Learned(PlannerAgent(self.name, self.settings, seed, nthread))
+        task_cfg = task_config(task) if isinstance(task, str) else task
+        return Learned(PlannerAgent(self.name, self.settings, seed, nthread, ranges=PlanningRanges.of(task_cfg)))
 
     def load(self, path) -> PlannerAgent:
         settings, data = read_settings(path, type(self))
-        return PlannerAgent(self.name, settings, int(data.get("seed", 0)))
+        ranges = data.get("ranges")  # an artefact saved before ranges were kept: each session's task's
+        return PlannerAgent(self.name, settings, int(data.get("seed", 0)),
+                            ranges=None if ranges is None else PlanningRanges.from_dict(ranges))
 
 
 @register_controller

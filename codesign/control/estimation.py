@@ -29,19 +29,21 @@ nothing else is read (never the episode's draws). What is estimated (:data:`ESTI
   as friction.
 
 Estimates are kept per episode (:meth:`Estimator.record`) so their errors against the episode's
-truth can be measured.
+truth can be measured. The banks and the box span :class:`PlanningRanges`: those of the task the
+planner learnt on (a study's own task; a robot evaluation's training task), not of the episode.
 """
 
 from __future__ import annotations
 
 import copy
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from codesign.errors import UserError
 
-__all__ = ["ESTIMATES", "Estimator"]
+__all__ = ["ESTIMATES", "Estimator", "PlanningRanges"]
 
 ESTIMATES = ("legs", "friction", "com", "payload")
 _CORE = 1  # body 0 is the world
@@ -59,6 +61,44 @@ def check_estimates(values) -> tuple[str, ...]:
     if len(set(out)) != len(out):
         raise UserError(f"planner estimate lists a quantity twice: {list(out)}")
     return out
+
+
+@dataclass(frozen=True)
+class PlanningRanges:
+    """The ranges the estimator's banks and box span: those of the task the controller learnt on
+    (what it may know before an episode), not those of the episode it is scored on. Scored on the
+    task it learnt on, they are that task's; scored at a fixed payload mass after learning on a
+    range, the bank spans the range and does not hold the episode's mass for free.
+
+    ``friction``: the ground's sliding friction range (None: friction is not randomised);
+    ``core_com_m``: half-width of the core's centre-of-mass box (m); ``payload_kg``: the payload
+    mass range; ``payload_offset_m``: how far a payload may sit off centre (m).
+    """
+
+    friction: tuple[float, float] | None
+    core_com_m: float
+    payload_kg: tuple[float, float]
+    payload_offset_m: float
+
+    @classmethod
+    def of(cls, task) -> "PlanningRanges":
+        """The ranges of a task config."""
+        dr = task.randomization
+        return cls(friction=(float(dr.friction[0]), float(dr.friction[1])) if dr.enabled else None,
+                   core_com_m=float(dr.core_com_m) if dr.enabled else 0.0,
+                   payload_kg=(float(task.payload_kg[0]), float(task.payload_kg[1])),
+                   payload_offset_m=float(task.payload_offset_m))
+
+    def to_dict(self) -> dict:
+        return {"friction": None if self.friction is None else list(self.friction), "core_com_m": self.core_com_m,
+                "payload_kg": list(self.payload_kg), "payload_offset_m": self.payload_offset_m}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "PlanningRanges":
+        f = data.get("friction")
+        return cls(friction=None if f is None else (float(f[0]), float(f[1])), core_com_m=float(data["core_com_m"]),
+                   payload_kg=(float(data["payload_kg"][0]), float(data["payload_kg"][1])),
+                   payload_offset_m=float(data["payload_offset_m"]))
 
 
 class Estimator:
@@ -80,6 +120,7 @@ class Estimator:
         (one that gives way under the core) is not predicted within :attr:`FIT` either.
       forget_per_step: what a bank's and the centre of mass's evidence keeps from one control step
         to the next.
+      ranges: the ranges the banks and the box span (None: those of the session's task).
     """
 
     #: Scales of a leg's prediction error (m, m/s) below which it is noise, not evidence.
@@ -95,7 +136,7 @@ class Estimator:
     def __init__(self, models: list, session, estimate: tuple[str, ...], sub: int, control_dt_s: float, *,
                  predict_models: list | None = None, predict_sub: int | None = None, threshold: float = 100.0,
                  fit_ratio: float = 0.0,
-                 forget_per_step: float = 0.5 ** (0.04 / 1.0)) -> None:
+                 forget_per_step: float = 0.5 ** (0.04 / 1.0), ranges: PlanningRanges | None = None) -> None:
         import mujoco
 
         self._mujoco = mujoco
@@ -109,21 +150,20 @@ class Estimator:
         self.fine = [copy.copy(m) for m in (predict_models or models)]  # ... and what predicts
         self.psub = int(predict_sub or sub)
         self._banks: dict[tuple, list] = {}
-        task = session.task
-        dr = task.randomization
+        self.ranges = r = ranges if ranges is not None else PlanningRanges.of(session.task)
         nominal_mu = float(m0.geom_friction[0, 0])
-        if "friction" in estimate and dr.enabled and dr.friction[1] > dr.friction[0]:
-            bank = np.linspace(dr.friction[0], dr.friction[1], BANK_SIZE - 1)
+        if "friction" in estimate and r.friction is not None and r.friction[1] > r.friction[0]:
+            bank = np.linspace(r.friction[0], r.friction[1], BANK_SIZE - 1)
             self.frictions = np.unique(np.append(bank, nominal_mu))
         else:
             self.frictions = np.array([nominal_mu])
-        lo, hi = task.payload_kg
+        lo, hi = r.payload_kg
         if "payload" in estimate and hi > 0:
             self.payloads = np.unique(np.append(np.linspace(lo, hi, BANK_SIZE - 1), 0.0))
         else:
             self.payloads = np.array([0.0])
         # The centre of mass: the box it is drawn in (with a payload, the payload's offset widens it).
-        box = (dr.core_com_m if dr.enabled else 0.0) + (task.payload_offset_m if hi > 0 else 0.0)
+        box = r.core_com_m + (r.payload_offset_m if hi > 0 else 0.0)
         self.com_box_m = float(box) if "com" in estimate else 0.0
         self.com = np.zeros((self.size, 3))  # what the planning models use
         self.com_fit = np.zeros((self.size, 3))  # the least-squares estimate

@@ -236,7 +236,7 @@ class Planner:
     """
 
     def __init__(self, session, runner, cfg: PlannerSettings, policies: dict | None = None, *, seed: int = 0,
-                 nthread: int | None = None) -> None:
+                 nthread: int | None = None, ranges=None) -> None:
         import mujoco
 
         if not session.keeps_mujoco_state:
@@ -277,7 +277,7 @@ class Planner:
         self.hypotheses = self._ensembles(runner, session, cfg.identify) if cfg.identify else None
         self.estimator = (Estimator(self.models, session, cfg.estimate, self.sub, self.dt, predict_models=fine,
                                     predict_sub=rc.substeps, fit_ratio=cfg.legs_fit_ratio,
-                                    threshold=cfg.legs_threshold)
+                                    threshold=cfg.legs_threshold, ranges=ranges)
                           if cfg.estimate else None)
         if self.estimator is not None:
             self.models = [self.estimator.model(e) for e in range(session.size)]

@@ -172,3 +172,44 @@ def test_estimating_a_payload_changes_nothing_on_a_task_without_one():
         runs.append((res.sim_steps, res.tracking_error_mps.tolist()))
     assert runs[0] == runs[1]
     assert task.payload_kg[1] == 0 and default_config("payload").payload_kg[1] > 0
+
+
+def test_the_banks_span_the_task_the_planner_learnt_on_not_the_episode_it_is_scored_on(tmp_path):
+    """Learnt on the payload task (0-20 kg) and scored at a fixed 40 kg, its payload bank spans
+    0-20 kg: the episode's mass is not among its candidates for free. Learnt on the task it is scored
+    on (a study), the banks are that task's, and the episodes play as with no ranges given."""
+    from codesign.control.base import evaluate_agent
+    from codesign.control.estimation import PlanningRanges
+
+    body = parse("octahedron")
+    tiny = {"samples": 4, "horizon_s": 0.2, "knots": 2}
+    fixed = default_config("payload_fixed").replace(payload_kg=(40.0, 40.0), duration_s=0.6, metric_start_s=0.2)
+    trained = default_config("payload")
+    planner = make_controller("planner", tiny)
+    batch = sample_episodes(fixed, body.n_legs, 3, range(1), "eval")
+    learnt_on_range, _ = _run_agent(planner.learn(body, trained, seed=0).agent, body, batch)
+    assert learnt_on_range.payloads.tolist() == pytest.approx(np.linspace(0.0, 20.0, 7).tolist())  # 0-20 kg, not 40
+    learnt_on_fixed, _ = _run_agent(planner.learn(body, fixed, seed=0).agent, body, batch)
+    assert learnt_on_fixed.payloads.tolist() == [0.0, 40.0]
+    # A study learns and scores on one task: the same episodes as an agent that takes each session's ranges.
+    agent = planner.learn(body, fixed, seed=0).agent
+    assert agent.ranges == PlanningRanges.of(fixed)
+    runs = []
+    for ranges in (agent.ranges, None):
+        agent.ranges = ranges
+        res = evaluate_agent(agent, body, fixed, episodes=1, seed=3, nthread=1)
+        runs.append((res.sim_steps, res.tracking_error_mps.tolist()))
+    assert runs[0] == runs[1]
+    # The artefact keeps them.
+    agent.ranges = PlanningRanges.of(trained)
+    assert planner.load(agent.save(tmp_path / "planner.json")).ranges == PlanningRanges.of(trained)
+
+
+def _run_agent(agent, morph, batch):
+    runner = EpisodeRunner(morph, backend="loop", nthread=1)
+    session = runner.start(batch)
+    view = session.view(agent.true_state)
+    agent.begin(view, runner)
+    while not session.done:
+        session.step(agent.act(view))
+    return agent.planner.estimator, session
