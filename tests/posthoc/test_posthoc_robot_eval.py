@@ -247,25 +247,33 @@ def test_a_run_stopped_inside_a_unit_continues_at_its_next_level_with_the_agent_
     pd.testing.assert_frame_equal(pd.read_parquet(out / SUMMARY_FILE), pd.read_parquet(whole / SUMMARY_FILE))
 
 
-def test_a_level_whose_rows_were_written_but_not_recorded_is_scored_again_once(tmp_path, monkeypatch):
-    """Stopped between writing a level's episodes and recording the level: the next run drops those
-    rows and scores the level again, so no episode is in the table twice; a controller that learns
-    nothing keeps no agent (it is made again)."""
+def _killed_writing(monkeypatch, when, out, protocol_name):
+    """A passive robot-eval of ``protocol_name`` into ``out`` killed at the first table write that
+    ``when(rows, path)`` picks, before that write."""
     import codesign.posthoc.robot_eval as robot_eval
-    from codesign.posthoc.robot_eval import AGENTS_DIR, LEVELS_FILE
 
-    out = tmp_path / "eval"
     real = robot_eval._write
 
     def write(rows, path):
-        if path.name == LEVELS_FILE and any(r["stage"] == "eval" for r in rows):
-            raise _Stop("stopped before the level was recorded")
+        if when(rows, path):
+            raise _Stop(f"killed before writing {path.name}")
         return real(rows, path)
 
     with monkeypatch.context() as m:
         m.setattr(robot_eval, "_write", write)
         with pytest.raises(_Stop):
-            run_robot_eval(["octahedron"], ["passive"], out, episodes=2, seed=1, protocols=["payload"])
+            run_robot_eval(["octahedron"], ["passive"], out, episodes=2, seed=1, protocols=[protocol_name])
+
+
+def test_a_level_whose_rows_were_written_but_not_recorded_is_scored_again_once(tmp_path, monkeypatch):
+    """Stopped between writing a level's episodes and recording the level: the next run drops those
+    rows and scores the level again, so no episode is in the table twice; a controller that learns
+    nothing keeps no agent (it is made again)."""
+    from codesign.posthoc.robot_eval import AGENTS_DIR, LEVELS_FILE
+
+    out = tmp_path / "eval"
+    _killed_writing(monkeypatch, lambda rows, path: path.name == LEVELS_FILE and any(r["stage"] == "eval" for r in rows),
+                    out, "payload")
     assert len(pd.read_parquet(out / EPISODES_FILE)) == 2  # the first level's rows, not recorded
     with monkeypatch.context() as m:
         calls = _stop_at(m, 0)
@@ -361,20 +369,9 @@ def test_two_ray_workers_write_the_folder_one_process_writes(tmp_path, capsys):
 
 
 def test_a_unit_stopped_after_its_last_level_gets_its_cost_row_without_scoring_again(tmp_path, monkeypatch):
-    import codesign.posthoc.robot_eval as robot_eval
 
     out = tmp_path / "eval"
-    real = robot_eval._write
-
-    def write(rows, path):
-        if path.name == COSTS_FILE:
-            raise _Stop("stopped before the unit's cost row")
-        return real(rows, path)
-
-    with monkeypatch.context() as m:
-        m.setattr(robot_eval, "_write", write)
-        with pytest.raises(_Stop):
-            run_robot_eval(["octahedron"], ["passive"], out, episodes=2, seed=1, protocols=["push"])
+    _killed_writing(monkeypatch, lambda rows, path: path.name == COSTS_FILE, out, "push")
     assert not (out / COSTS_FILE).exists()
     with monkeypatch.context() as m:
         calls = _stop_at(m, 0)
