@@ -46,7 +46,7 @@ from codesign.results.store import write_table, write_text
 from codesign.sim.metrics import mean_interval, rate_interval
 from codesign.sim.tasks import load, sample_episodes
 
-__all__ = ["CURVES_FILE", "Protocol", "PROTOCOLS", "protocol", "evaluate_protocol", "summarize_protocol", "retention",
+__all__ = ["CURVES_FILE", "Protocol", "PROTOCOLS", "protocol", "summarize_protocol", "retention",
            "EPISODE_COLUMNS", "run_robot_eval", "headline_table", "HEADLINES", "shown", "EPISODES_FILE", "SUMMARY_FILE", "COSTS_FILE", "SETTINGS_FILE",
            "LEVELS_FILE", "AGENTS_DIR", "learn_protocol", "evaluate_level", "robot_eval_progress"]
 
@@ -184,31 +184,6 @@ def evaluate_level(agent, morphology, proto: Protocol, controller: str, level, *
              "stabilization_distance_m": float(results.stabilization_distance_m[e]),
              "diverged": bool(results.diverged[e])} for e in range(episodes)]
     return rows, int(results.sim_steps), time.process_time() - t0
-
-
-def evaluate_protocol(morphology, proto: Protocol, controller: str, *, episodes: int, seed: int,
-                      settings: dict[str, Any] | None = None, sim_steps: int | None = None,
-                      progress: Callable[[str], None] | None = None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """Learn ``controller`` on the protocol's training task, then run every level's ``episodes``
-    evaluation episodes of ``seed``.
-
-    Returns the per-episode rows (:data:`EPISODE_COLUMNS`), what learning and scoring cost
-    (``learn_sim_steps``, ``learn_core_seconds``, ``eval_sim_steps``, ``eval_core_seconds``) and the
-    learning curve (the controller's rows; none for a controller that does not learn).
-    """
-    learned, cost, curve = learn_protocol(morphology, proto, controller, seed=seed, settings=settings,
-                                          sim_steps=sim_steps)
-    cost.update(eval_sim_steps=0, eval_core_seconds=0.0)
-    rows: list[dict[str, Any]] = []
-    for level in proto.levels:
-        level_rows, steps, core_s = evaluate_level(learned.agent, morphology, proto, controller, level,
-                                                   episodes=episodes, seed=seed)
-        rows += level_rows
-        cost["eval_sim_steps"] += steps
-        cost["eval_core_seconds"] += core_s
-        if progress is not None:
-            progress(f"{controller} {proto.name} {'' if level is None else f'{proto.key}={level} '}done")
-    return rows, cost, curve
 
 
 def retention(values: np.ndarray, reference: np.ndarray, confidence: float = 0.95) -> tuple[float, float, float]:
