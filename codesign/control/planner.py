@@ -303,7 +303,9 @@ class Planner:
             archs = {(self.policies[c][0], self.policies[c][2]) for c in cfg.candidates}
             if len(archs) != 1:
                 raise UserError("planner candidates must share one policy architecture and observation mode")
-        self.shadow = {id(m): [mujoco.MjData(m) for _ in cfg.candidates] for m in self.models}
+        # The candidates' closed-loop data per planning model, with the model it is for (held, so that
+        # its id is never a new model's while the entry lives): {id(model): (model, [MjData])}.
+        self.shadow = {id(m): (m, [mujoco.MjData(m) for _ in cfg.candidates]) for m in self.models}
         self.sim_steps = 0
         self.plans = 0
         self.made = np.zeros(session.size, dtype=int)  # plans made per episode
@@ -346,8 +348,14 @@ class Planner:
         params = np.stack([self.policies[k][1] for k in names])
         m = self.models[e]
         if id(m) not in self.shadow:
-            self.shadow[id(m)] = [mujoco.MjData(m) for _ in names]
-        datas = self.shadow[id(m)]
+            # A model planned on for the first time (an estimate moved): fresh data for it, and the data
+            # of models no longer planned on go, or a long session would hold two MjData per estimate.
+            live = {id(x) for x in self.models}
+            if self.hypotheses is not None:
+                live |= {id(x) for members in self.hypotheses for x in members}
+            self.shadow = {k: v for k, v in self.shadow.items() if k in live}
+            self.shadow[id(m)] = (m, [mujoco.MjData(m) for _ in names])
+        datas = self.shadow[id(m)][1]
         for d in datas:
             mujoco.mj_setState(m, d, state, self.spec)
             mujoco.mj_forward(m, d)

@@ -19,6 +19,11 @@ SMALL = {"samples": 8, "horizon_s": 0.4, "knots": 3}
 
 def _run(morph, batch, settings, *, at_step=None, leg=None):
     """Run a sensing planner on ``batch``; at control step ``at_step`` leg ``leg`` of episode 0 fails."""
+    planner, session = _run_planner(morph, batch, settings, at_step=at_step, leg=leg)
+    return planner.estimator, session
+
+
+def _run_planner(morph, batch, settings, *, at_step=None, leg=None):
     runner = EpisodeRunner(morph, backend="loop", nthread=1)
     agent = make_controller("planner", **settings).learn(morph, batch.task, seed=0).agent
     session = runner.start(batch)
@@ -28,7 +33,7 @@ def _run(morph, batch, settings, *, at_step=None, leg=None):
         if session.k == at_step:
             session.episode_model(0).actuator_forcerange[leg] = 0.0  # the motor gives out
         session.step(agent.act(view))
-    return agent.planner.estimator, session
+    return agent.planner, session
 
 
 def test_a_leg_that_fails_mid_episode_is_flagged_soon_after_and_no_healthy_leg_is():
@@ -44,6 +49,19 @@ def test_a_leg_that_fails_mid_episode_is_flagged_soon_after_and_no_healthy_leg_i
     # The threshold is the setting's: past what no evidence reaches, nothing is flagged.
     est, _ = _run(morph, batch, {**SMALL, "estimate": ["legs"], "legs_threshold": 1e12}, at_step=25, leg=4)
     assert not est.flagged.any()
+
+
+def test_a_planner_holds_data_only_for_the_models_it_plans_on_now():
+    # Every moved estimate is a new planning model; the candidates' data for the old ones must go, or a
+    # level of many long episodes holds two MjData per estimate (a 16-episode level held gigabytes).
+    morph = parse("icosahedron")
+    task = default_config("flat").replace(duration_s=2.0, metric_start_s=0.5)
+    batch = sample_episodes(task, morph.n_legs, 3, range(2), "val")
+    batch = dataclasses.replace(batch, friction=np.array([0.12, 0.75]))
+    planner, _ = _run_planner(morph, batch, {**SMALL}, at_step=25, leg=4)
+    assert planner.estimator.flagged[0, 4]  # so episode 0's model moved at least once
+    assert set(planner.shadow) == {id(m) for m in planner.models}
+    assert all(planner.shadow[id(m)][0] is m for m in planner.models)
 
 
 def test_the_friction_estimate_moves_toward_the_episodes_friction():
