@@ -4,10 +4,11 @@
 
 For each count in ``EPISODES`` a fresh process learns the ``planner`` (its defaults) on ``TASK`` and
 plays that many ``val`` episodes of seed 99 in one session, as :func:`codesign.control.base.evaluate_agent`
-does for a study's body or a robot evaluation's level. Each line gives the process's peak resident
-memory, its growth over the session (peak minus the peak before it), the ``MjData`` the planner still
-holds for its policy candidates at the end (``Planner.shadow``) and the core-seconds. A fresh process
-per count, because a peak never comes down.
+does for a study's body or a robot evaluation's level (stepped here as evaluate_agent steps it, to read
+what the planner holds before the session's end releases it). Each line gives the process's peak
+resident memory, its growth over the session (peak minus the peak before it), the ``MjData`` the
+planner holds for its policy candidates at the session's end (``Planner.shadow``) and the
+core-seconds. A fresh process per count, because a peak never comes down.
 """
 
 from __future__ import annotations
@@ -27,19 +28,27 @@ def _peak_mib() -> float:
 
 
 def _one(spec: str, task_name: str, episodes: int) -> dict:
-    from codesign.control.base import evaluate_agent
     from codesign.control.registry import make_controller
     from codesign.morphology import parse
-    from codesign.sim.tasks import default_config
+    from codesign.sim.runner import EpisodeRunner
+    from codesign.sim.tasks import default_config, sample_episodes
 
     morph, task = parse(spec), default_config(task_name)
     agent = make_controller("planner", {}).learn(morph, task, seed=99).agent
     before = _peak_mib()
     c0 = time.process_time()
-    res = evaluate_agent(agent, morph, task, episodes=episodes, seed=99, split="val", nthread=1)
+    # The session evaluate_agent runs, stepped here to read what the planner holds before its end.
+    runner = EpisodeRunner(morph, nthread=1, backend=agent.backend)
+    session = runner.start(sample_episodes(task, morph.n_legs, 99, range(episodes), "val"), reward=True)
+    view = session.view(agent.true_state)
+    agent.begin(view, runner)
+    while not session.done:
+        session.step(agent.act(view))
+    res = session.results()
     held = sum(len(v[1]) if isinstance(v, tuple) else len(v) for v in agent.planner.shadow.values())
+    agent.end()
     return {"episodes": episodes, "peak_mib": _peak_mib(), "growth_mib": _peak_mib() - before, "mjdata_held": held,
-            "core_s": time.process_time() - c0, "sim_steps": int(res.sim_steps),
+            "core_s": time.process_time() - c0, "sim_steps": int(res.sim_steps + agent.sim_steps),
             "tracking_error_mps": float(res.tracking_error_mps.mean())}
 
 

@@ -87,6 +87,11 @@ class Agent(ABC):
     def begin(self, session, runner) -> None:
         """Called when a session starts (reset any per-episode state here)."""
 
+    def end(self) -> None:
+        """Called when the session :meth:`begin` started is over: release what only it needed (an
+        agent kept for more sessions, as a robot evaluation keeps one per unit, must not hold every
+        episode's models until the next one). What :meth:`describe` reports of it stays."""
+
     @abstractmethod
     def act(self, session) -> np.ndarray:
         """(B, n) actions in [-1, 1] for the session's current control step."""
@@ -262,6 +267,7 @@ def evaluate_agent(agent: Agent, morphology, task, *, episodes: int, seed: int, 
     while not session.done:
         session.step(agent.act(view))
     results = session.results()
+    agent.end()
     results.planning_sim_steps = int(agent.sim_steps - before)
     results.sim_steps += results.planning_sim_steps
     return results

@@ -249,13 +249,21 @@ class PlannerAgent(Agent):
         self.controller, self.settings, self.seed, self.nthread = controller, settings, int(seed), nthread
         # What the estimator's banks span: the ranges of the task it learnt on (None: each session's task).
         self.ranges = ranges
-        self.planner: Planner | None = None
+        self.planner: Planner | None = None  # the running session's (None once it ended)
         self._steps_before = 0  # physics steps of earlier sessions' planners
+        self._estimation_before = 0  # ... of which their estimators'
         self._picks: dict[str, int] = {}
+        self._estimates: dict | None = None  # the last ended session's, episode by episode
 
     @property
     def sim_steps(self) -> int:
         return self._steps_before + (self.planner.sim_steps if self.planner is not None else 0)
+
+    @property
+    def estimation_sim_steps(self) -> int:
+        """Physics steps its estimators predicted with, all sessions together (part of :attr:`sim_steps`)."""
+        est = self.planner.estimator if self.planner is not None else None
+        return self._estimation_before + (est.sim_steps if est is not None else 0)
 
     @property
     def picks(self) -> dict[str, int]:
@@ -276,10 +284,20 @@ class PlannerAgent(Agent):
         return out
 
     def begin(self, session, runner) -> None:
-        if self.planner is not None:
-            self._picks, self._steps_before = self.picks, self.sim_steps
+        self.end()  # a session its caller never ended: its planner goes before the next one is built
         self.planner = Planner(session, runner, self.settings, self._policies(), seed=self.seed, nthread=self.nthread,
                                ranges=self.ranges)
+
+    def end(self) -> None:
+        if self.planner is None:
+            return
+        est = self.planner.estimator
+        self._estimates = est.record() if est is not None else None
+        self._picks, self._steps_before = self.picks, self.sim_steps
+        self._estimation_before = self.estimation_sim_steps
+        # The planner holds the session (every episode's model and data) and its own models and data
+        # for each of them: tens of MiB an episode.
+        self.planner = None
 
     def act(self, session) -> np.ndarray:
         return self.planner.act()
@@ -290,8 +308,10 @@ class PlannerAgent(Agent):
 
     def describe(self) -> dict[str, Any]:
         out: dict[str, Any] = {"seed": self.seed, "plans_from": self.picks}
-        if self.planner is not None and self.planner.estimator is not None:
-            out["estimates"] = self.planner.estimator.record()  # of its last session, episode by episode
+        est = self.planner.estimator if self.planner is not None else None
+        estimates = est.record() if est is not None else self._estimates
+        if estimates is not None:
+            out["estimates"] = estimates  # of its last session, episode by episode
         return out
 
 

@@ -116,6 +116,9 @@ class PlannerSettings(ControllerSettings):
       episodes: held-out episodes a body is scored on where the study sets no
         ``evaluation.episodes`` (None: the default of every controller).
       seed: seeds the perturbations (None: the seed the planner is given, a trial's training seed).
+        One stream serves a session's episodes, drawn episode by episode at each replan: an episode's
+        plans depend on the episodes it shares its session with (how many, and when any retired), and
+        the same session gives the same plans.
     """
 
     samples: int = 24
@@ -337,7 +340,9 @@ class Planner:
     def _policy_plans(self, e: int, state: np.ndarray) -> list[np.ndarray]:
         """The (n_plan, n) targets each candidate policy sets, run closed loop on the planning model
         from ``state`` (noise-free observations, the nominal action-filter coefficient). The
-        candidates step together, one ``MjData`` each, so the policy is evaluated once per step."""
+        candidates step together, one ``MjData`` each, so the policy is evaluated once per step. The
+        data persist per planning model, warm start included: a run's solver starts where that model's
+        last run left it (episodes planned on one model share it)."""
         from codesign.sim.robot import quat_to_mat
         from codesign.sim.runner import Observation
 

@@ -91,9 +91,11 @@ def test_the_budget_is_counted_and_reported(name):
         plans = 2 * -(-CONTROL_STEPS // s.replan_every)  # episodes x replans (no episode diverged)
         assert not res.diverged.any()
         # With estimation, each control step after the first also predicts its hypotheses one period.
-        est = learned.agent.planner.estimator
-        sensed = 0 if est is None else est.sim_steps
-        assert (est is None) == (not s.estimate)
+        sensed = learned.agent.estimation_sim_steps
+        assert (sensed > 0) == bool(s.estimate)
+        # The session is over: its planner (every episode's models and data) is gone, its record is not.
+        assert learned.agent.planner is None
+        assert ("estimates" in learned.agent.describe()) == bool(s.estimate)
         assert 0 <= sensed <= 2 * (CONTROL_STEPS - 1) * (2 + 2 * 8) * 8
         assert res.planning_sim_steps == plans * s.physics_steps_per_plan(0.04, 0.005) + sensed
     else:
