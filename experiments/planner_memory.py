@@ -45,6 +45,7 @@ def _one(spec: str, task_name: str, episodes: int) -> dict:
     while not session.done:
         session.step(agent.act(view))
     res = session.results()
+    # (model, [MjData]) per entry since 7cdeb0f, [MjData] before it
     held = sum(len(v[1]) if isinstance(v, tuple) else len(v) for v in agent.planner.shadow.values())
     agent.end()
     return {"episodes": episodes, "peak_mib": _peak_mib(), "growth_mib": _peak_mib() - before, "mjdata_held": held,
