@@ -369,7 +369,6 @@ def test_two_ray_workers_write_the_folder_one_process_writes(tmp_path, capsys):
 
 
 def test_a_unit_stopped_after_its_last_level_gets_its_cost_row_without_scoring_again(tmp_path, monkeypatch):
-
     out = tmp_path / "eval"
     _killed_writing(monkeypatch, lambda rows, path: path.name == COSTS_FILE, out, "push")
     assert not (out / COSTS_FILE).exists()
