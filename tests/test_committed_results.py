@@ -20,6 +20,19 @@ from codesign.results.schema import (
 )
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
+
+
+def _assert_replayed(again, stored) -> None:
+    """Scores replayed from a committed row equal the stored ones: to the last bit on a CPU without
+    AVX-512, where every committed row that records its numerical environment was computed
+    until 2026-12-25 (``environments`` in each study's meta.json), and to rounding on one with it, whose kernels round differently
+    (3e-16 to 4e-15 m/s seen; another episode or seed moves a score by 1e-3 or more)."""
+    from codesign.environment import numerical_environment
+
+    if "avx512f" in numerical_environment()["simd"]:
+        np.testing.assert_allclose(again, stored, rtol=1e-9, atol=0)
+    else:
+        np.testing.assert_array_equal(again, stored)
 FOLDERS = sorted(p for p in RESULTS.iterdir() if (p / "trials.parquet").is_file()) if RESULTS.is_dir() else []
 
 
@@ -133,9 +146,9 @@ def test_committed_studies_load_with_the_shared_draw_they_were_made_with(folder)
 
 
 @pytest.mark.skipif(not (RESULTS / "redundancy-small-v2" / "episodes.parquet").is_file(), reason="no v2 episodes")
-def test_a_shared_draw_replays_the_committed_episodes_bit_for_bit():
+def test_a_shared_draw_replays_the_committed_episodes():
     """The episodes a shared study plays are those it played before draws existed: a v2 body's saved
-    policy, replayed on its row's stream, repeats the stored per-episode scores exactly."""
+    policy, replayed on its row's stream, repeats the stored per-episode scores (``_assert_replayed``)."""
     import pandas as pd
 
     from codesign.control.io import load_policy
@@ -156,13 +169,13 @@ def test_a_shared_draw_replays_the_committed_episodes_bit_for_bit():
                      episodes=4, seed=int(row.eval_seed), hidden=saved.hidden, branch=saved.branch,
                      observation=saved.observation, draw="shared", nthread=1)
     want = stored[(stored.trial == row.trial) & (stored.task == "leg_failure")].sort_values("episode").head(4)
-    np.testing.assert_array_equal(again.tracking_error_mps, want.tracking_error_mps.to_numpy())
+    _assert_replayed(again.tracking_error_mps, want.tracking_error_mps.to_numpy())
 
 
 @pytest.mark.slow
-def test_a_committed_planner_row_is_reproduced_bit_for_bit_from_its_seed():
+def test_a_committed_planner_row_is_reproduced_from_its_seed():
     """The study-scale planner is deterministic given the row's training seed: a v2 body's planner
-    row (12 legs, flat, 4 shared episodes) comes back episode for episode. So a calibration that
+    row (12 legs, flat, 4 shared episodes) comes back episode for episode (``_assert_replayed``). So a calibration that
     differs from the study's rows differs by its planner seed (calibrate seeds with eval_seed + j)."""
     import json
 
@@ -182,4 +195,4 @@ def test_a_committed_planner_row_is_reproduced_bit_for_bit_from_its_seed():
                                  eval_seed=int(row.eval_seed), eval_draw="shared",
                                  task_overrides={k: dict(v) for k, v in spec.task_overrides.items()}, nthread=1)
     stored = json.loads(row.controller_record)["per_episode"]["tracking_error_mps"]
-    assert out["record"]["per_episode"]["tracking_error_mps"] == stored
+    _assert_replayed(out["record"]["per_episode"]["tracking_error_mps"], stored)

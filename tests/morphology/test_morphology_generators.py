@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
+from scipy.linalg import orthogonal_procrustes
 
 from codesign.errors import MorphologyError, UserError
 from codesign.isotropy import dynamic_isotropy, dynamic_isotropy_batch
@@ -146,8 +147,17 @@ def _search_against_table(leg_counts):
     assert sorted(table) == list(generators.THOMSON_TABLE_LEGS)  # packaged: every leg count it promises
     for n in leg_counts:
         energy, raw = generators._thomson_search(n, 0, 12)  # the search itself, never the table
-        np.testing.assert_allclose(np.frombuffer(table[n][1]).reshape(n, 3), np.frombuffer(raw).reshape(n, 3),
-                                   rtol=0, atol=1e-9, err_msg=f"{n} legs")
+        packaged, found = np.frombuffer(table[n][1]).reshape(n, 3), np.frombuffer(raw).reshape(n, 3)
+        # The same legs in the same order, up to a proper rotation and the polish's tolerance. Where
+        # the inertia tensor is (nearly) isotropic, as for the icosahedral 12 and 32, the inertia
+        # frame the search rotates into is set by rounding, which differs between CPUs' kernels; and
+        # L-BFGS stops where its gradient test passes, which rounding moves too (an AVX-512 machine
+        # against the table: 7e-7 at 12 legs and 4e-3 at 32 before the rotation, at most 1.4e-7
+        # after it, at 39 legs; energies equal to 1e-15). The table is what fixes thomson:N across
+        # machines.
+        rotation, _ = orthogonal_procrustes(found, packaged)
+        assert np.linalg.det(rotation) > 0, f"{n} legs: a reflection, not a rotation"
+        np.testing.assert_allclose(found @ rotation, packaged, rtol=0, atol=1e-6, err_msg=f"{n} legs")
         assert math.isclose(table[n][0], energy, rel_tol=1e-12)
         assert math.isclose(thomson(n).params["energy"], energy, rel_tol=1e-12)
 
