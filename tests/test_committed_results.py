@@ -20,20 +20,20 @@ from codesign.results.schema import (
 )
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
+FOLDERS = sorted(p for p in RESULTS.iterdir() if (p / "trials.parquet").is_file()) if RESULTS.is_dir() else []
 
 
 def _assert_replayed(again, stored) -> None:
     """Scores replayed from a committed row equal the stored ones: to the last bit on a CPU without
-    AVX-512, where every committed row that records its numerical environment was computed
-    until 2026-12-25 (``environments`` in each study's meta.json), and to rounding on one with it, whose kernels round differently
-    (3e-16 to 4e-15 m/s seen; another episode or seed moves a score by 1e-3 or more)."""
+    AVX-512, where the rows these tests replay were computed, and to rounding on one with it, whose
+    kernels round differently (3e-16 to 4e-15 m/s seen; another episode or seed moves a score by
+    1e-3 or more)."""
     from codesign.environment import numerical_environment
 
     if "avx512f" in numerical_environment()["simd"]:
         np.testing.assert_allclose(again, stored, rtol=1e-9, atol=0)
     else:
         np.testing.assert_array_equal(again, stored)
-FOLDERS = sorted(p for p in RESULTS.iterdir() if (p / "trials.parquet").is_file()) if RESULTS.is_dir() else []
 
 
 @pytest.mark.skipif(not FOLDERS, reason="no results folders in this checkout")
