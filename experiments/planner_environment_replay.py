@@ -23,7 +23,7 @@ import provenance
 
 from codesign.control.pipeline import evaluate_morphology
 from codesign.environment import process_environment
-from codesign.results.reader import ALL, load, morphology_of
+from codesign.results.reader import ALL, load, morphology_of, row_draw
 from codesign.study.spec import load_spec
 
 
@@ -35,7 +35,7 @@ def replay(root: Path, spec, trials, row) -> tuple[np.ndarray, float]:
         controllers=[{"type": "planner", "name": str(row.controller),
                       "settings": json.loads(row.controller_settings)}],
         train_seed=int(row.train_seed), eval_episodes=int(row.episodes), eval_seed=int(row.eval_seed),
-        eval_draw=str(row.eval_draw), task_overrides={k: dict(v) for k, v in spec.task_overrides.items()},
+        eval_draw=row_draw(row), task_overrides={k: dict(v) for k, v in spec.task_overrides.items()},
         nthread=1)
     return np.asarray(out["record"]["per_episode"]["tracking_error_mps"]), time.process_time() - c0
 
